@@ -1,0 +1,166 @@
+"""`ContactForceEstimator`: FMI 2.0 Co-Simulation wrapper of the truck_contact_forces core.
+
+Thin by design: it registers the variables of `truck_contact_forces.interface`, copies the
+inputs into the core, and copies the forces out. The physics is in the core (SPEC 3-5).
+
+Timing (direct feedthrough): the forces read at a communication point are the estimates for
+the inputs set at that point. After fmi2SetReal on an input, the next fmi2GetReal evaluates
+the core for the current time; fmi2DoStep(t, h) commits the sample at t (evaluating it if the
+inputs were not read back) and advances the clock to t + h, where the outputs hold their
+values until new inputs arrive. A master that reads outputs right after doStep (FMPy's
+simulate_fmu) therefore records at t + h the estimate from the inputs at t.
+
+Bad input never raises through FMI (pythonfmu would tear the instance down): a parameter out
+of range makes fmi2DoStep return fmi2Discard with an error message naming the parameter; a
+non-finite input, steering beyond delta_max or standstill hold the affected forces, set a bit
+of `estimator_status` and log a warning (see `truck_contact_forces.signals.Status`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+from pythonfmu.default_experiment import DefaultExperiment
+
+from truck_contact_forces import ObserverSettings, ParameterError, VehicleParameters, __version__
+from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore
+from truck_contact_forces.interface import OBSERVER_SETTING_NAMES, VEHICLE_PARAMETER_NAMES, estimator_variables
+from truck_contact_forces.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
+
+_VARIABLE_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_INITIAL_OUTPUT = {"Real": 0.0, "Integer": 0, "Boolean": False}
+_LOGGED_BITS = (Status.INPUT_NOT_FINITE, Status.STEERING_OUT_OF_RANGE, Status.STANDSTILL,
+                Status.STRAIGHT_LINE_PAPER_MODE)
+
+
+class ContactForceEstimator(Fmi2Slave):
+    author = "truck-contact-forces project"
+    version = __version__
+    description = ("Virtual sensor of the eight truck tyre contact forces (front/rear longitudinal and "
+                   "lateral, four vertical) from CAN-bus signals, air-spring forces and axle "
+                   "accelerometers, by sliding-mode unknown-input observers (Khemoudj, Imine, Djemai, "
+                   "IEEE CCA 2009)")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=15.0, step_size=0.01)
+        self._inputs = np.zeros(len(INPUT_NAMES))
+        self._values = {}          # parameters and outputs by name
+        self._core = None
+        self._time = 0.0           # current communication point [s]
+        self._dirty = True         # inputs changed since the core was last evaluated
+        self._committed_status = 0
+        self._committed_bad_inputs = ()
+        self._status = 0
+        for var in estimator_variables():
+            self._register(var)
+
+    def _register(self, var):
+        kind = _VARIABLE_CLASS[var.type]
+        if var.causality == "input":
+            index = INPUT_NAMES.index(var.name)
+            self._inputs[index] = var.start
+            getter = lambda i=index: float(self._inputs[i])
+            setter = lambda value, i=index: self._set_input(i, value)
+        elif var.causality == "output":
+            self._values[var.name] = _INITIAL_OUTPUT[var.type]
+            getter = lambda name=var.name: self._output(name)
+            setter = None
+        else:
+            self._values[var.name] = var.start
+            getter = lambda name=var.name: self._values[name]
+            setter = lambda value, name=var.name: self._values.__setitem__(name, value)
+        self.register_variable(kind(var.name, causality=getattr(Fmi2Causality, var.causality),
+                                    variability=getattr(Fmi2Variability, var.variability),
+                                    description=var.description, getter=getter, setter=setter),
+                               nested=False)
+
+    # FMI entry points ------------------------------------------------------------------------
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._time = float(start_time)
+
+    def exit_initialization_mode(self):
+        try:
+            vehicle = VehicleParameters(**{n: float(self._values[n]) for n in VEHICLE_PARAMETER_NAMES})
+            settings = ObserverSettings(**{n: self._typed_setting(n) for n in OBSERVER_SETTING_NAMES})
+            self._core = EstimatorCore(vehicle, settings)
+        except (ParameterError, ValueError) as exc:
+            self._core = None
+            self._status = Status.PARAMETER_ERROR
+            self._values["estimator_status"] = self._status
+            self.log(f"ContactForceEstimator cannot run: {exc}. Correct the parameter and re-instantiate.",
+                     Fmi2Status.error)
+        self._dirty = True
+
+    def do_step(self, current_time, step_size):
+        if self._core is None:
+            self.log(f"t = {current_time:g} s: estimator disabled by a parameter error (see the first "
+                     "error message); outputs are not estimates", Fmi2Status.error)
+            return False
+        try:
+            if self._dirty or self._core.t_last != current_time:
+                self._evaluate(current_time)
+            self._log_status_changes(current_time)
+            self._time = current_time + step_size
+            return True
+        except Exception as exc:  # never let an exception tear the instance down
+            self.log(f"t = {current_time:g} s: internal error in the estimator step: {exc!r}", Fmi2Status.error)
+            return False
+
+    # Helpers ---------------------------------------------------------------------------------
+
+    def _typed_setting(self, name):
+        value = self._values[name]
+        default = getattr(ObserverSettings(), name)
+        if isinstance(default, bool):
+            return bool(value)
+        if isinstance(default, int):
+            return int(value)
+        return float(value)
+
+    def _set_input(self, index, value):
+        self._inputs[index] = value
+        self._dirty = True
+
+    def _output(self, name):
+        if self._dirty and self._core is not None:
+            try:
+                self._evaluate(self._time)
+            except Exception as exc:
+                self.log(f"t = {self._time:g} s: internal error evaluating the estimator: {exc!r}",
+                         Fmi2Status.error)
+        return self._values[name]
+
+    def _evaluate(self, t):
+        core = self._core
+        forces = core.update(t, self._inputs)
+        for name, value in zip(FORCE_NAMES, forces.tolist()):
+            self._values[name] = value
+        for name, value in zip(DERIVATIVE_NAMES, core.derivatives.tolist()):
+            self._values[name] = value if math.isfinite(value) else 0.0
+        self._status = core.status
+        self._values["estimator_status"] = core.status
+        self._values["estimate_valid"] = (core.status & Status.INVALID) == 0
+        self._dirty = False
+
+    def _log_status_changes(self, t):
+        core = self._core
+        previous, current = self._committed_status, core.status
+        for bit in _LOGGED_BITS:
+            started, ended = (current & bit) and not (previous & bit), (previous & bit) and not (current & bit)
+            if bit == Status.INPUT_NOT_FINITE and current & bit and core.bad_inputs != self._committed_bad_inputs:
+                started = True
+            if started:
+                detail = ""
+                if bit == Status.INPUT_NOT_FINITE:
+                    detail = " (" + ", ".join(f"{n} = {self._inputs[INPUT_NAMES.index(n)]!r}"
+                                              for n in core.bad_inputs) + ")"
+                self.log(f"t = {t:g} s: {Status.DESCRIPTIONS[bit]}{detail}", Fmi2Status.warning)
+            elif ended:
+                self.log(f"t = {t:g} s: cleared: {Status.DESCRIPTIONS[bit]}", Fmi2Status.ok)
+        self._committed_status = current
+        self._committed_bad_inputs = core.bad_inputs

@@ -1,0 +1,185 @@
+"""The contact-force estimator: observers (SPEC 4) + reconstruction (SPEC 5, 3.2), no FMI.
+
+`ContactForceEstimator.update(t, inputs)` takes one sample of the 16 inputs of SPEC 6.1 (in
+the order of `signals.INPUTS`) measured at time t [s] and returns the eight forces of SPEC 1
+at that time. Sample semantics, which the FMU relies on for direct feedthrough:
+
+- a sample at a later time than the previous one advances the observers by the elapsed time;
+- a sample at the same time as the previous one replaces it (the observers are rolled back
+  to before the previous sample and advanced again), so a host may set inputs and read
+  outputs several times at one communication point;
+- a sample with a NaN or infinite input is skipped: the observers keep their state and the
+  forces are held; the next finite sample is processed over the whole elapsed time.
+
+Every bad-input condition sets a bit of `status` (see `signals.Status`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiator
+from .parameters import ObserverSettings, VehicleParameters
+from .reconstruction import (axle_vertical_forces, front_axle_lateral_force, lateral_forces_lateral_mode,
+                             lateral_forces_paper_mode, longitudinal_forces)
+from .signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, VELOCITY_INPUT_INDEX, Status
+
+LATERAL_MODE_PAPER = 1
+_VELOCITY_INDEX = list(VELOCITY_INPUT_INDEX)
+OBSERVER_FIRST_ORDER, OBSERVER_SUPER_TWISTING, OBSERVER_SUPER_TWISTING_KNOWN_INPUT = 1, 2, 3
+
+
+def make_observer(settings: ObserverSettings):
+    """The observer of `settings.observer` for the channels [yaw_rate, omega_f, omega_r]."""
+    options = dict(implicit=settings.discretisation == 1, n_substeps=settings.n_substeps,
+                   lead_compensation=settings.lead_compensation)
+    if settings.observer == OBSERVER_FIRST_ORDER:
+        return FirstOrderSlidingModeObserver(settings.K, settings.tau_eq, **options)
+    return SuperTwistingDifferentiator(settings.alpha, settings.lambda_,
+                                       use_known_input=settings.observer == OBSERVER_SUPER_TWISTING_KNOWN_INPUT,
+                                       **options)
+
+
+class ContactForceEstimator:
+    """Estimator of the eight contact forces from the signals of SPEC 6.1."""
+
+    def __init__(self, vehicle: VehicleParameters, settings: ObserverSettings | None = None) -> None:
+        self.vehicle = vehicle
+        self.settings = settings if settings is not None else ObserverSettings()
+        self.observer = make_observer(self.settings)
+        p = vehicle
+        # Constants of the reconstruction, computed once.
+        self._inverse_wheel_inertia = np.array([0.0, 1.0 / p.I_w_f, 1.0 / p.I_w_r])  # 1/(kg.m2)
+        self._uses_known_input = self.settings.observer != OBSERVER_SUPER_TWISTING
+        self._front_share = p.l_r / p.wheelbase  # static front axle load share [-]
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the state before the first sample."""
+        self.observer.reset()
+        self.t_last = None                    # time of the last sample [s]
+        self.t_observed = None                # time of the last sample fed to the observers [s]
+        self.forces = np.zeros(len(FORCE_NAMES))  # [N], order of signals.FORCES
+        self.status = 0
+        self.bad_inputs: tuple[str, ...] = ()  # names of the non-finite inputs of the last sample
+        self._before_last_sample = None
+
+    @property
+    def derivatives(self) -> np.ndarray:
+        """Estimates of d/dt [yaw_rate, omega_f, omega_r] [rad/s2] at the last sample."""
+        return self.observer.derivative
+
+    def _snapshot(self) -> tuple:
+        return (self.observer.get_state(), self.t_last, self.t_observed, self.forces, self.status,
+                self.bad_inputs)
+
+    def _restore(self, snapshot: tuple) -> None:
+        observer_state, self.t_last, self.t_observed, self.forces, self.status, self.bad_inputs = snapshot
+        self.observer.set_state(observer_state)
+
+    def get_state(self) -> tuple:
+        """Snapshot of the complete estimator state (for FMU get/set state and rollback)."""
+        return self._snapshot(), self._before_last_sample
+
+    def set_state(self, state: tuple) -> None:
+        snapshot, self._before_last_sample = state
+        self._restore(snapshot)
+
+    def update(self, t: float, inputs) -> np.ndarray:
+        """Process the sample `inputs` (16 values, order of signals.INPUTS) taken at `t` [s].
+
+        Returns the eight forces [N] (order of signals.FORCES); `status`, `bad_inputs` and
+        `derivatives` describe the sample. Raises ValueError if t is before the last sample.
+        """
+        if self.t_last is not None and t == self.t_last:
+            self._restore(self._before_last_sample)
+        elif self.t_last is not None and t < self.t_last:
+            raise ValueError(f"sample time {t} s is before the previous sample at {self.t_last} s")
+        self._before_last_sample = self._snapshot()
+        self.t_last = t
+
+        u = np.asarray(inputs, dtype=float)
+        finite = np.isfinite(u)
+        if not finite.all():
+            self.bad_inputs = tuple(name for name, ok in zip(INPUT_NAMES, finite) if not ok)
+            self.status = Status.INPUT_NOT_FINITE
+            return self.forces
+        self.bad_inputs = ()
+
+        observer_state = self.observer.get_state()
+        h = 0.0 if self.t_observed is None else t - self.t_observed
+        f_known = None
+        delta, T_f, T_r, _, omega_f, omega_r, a_x, a_y, F_s_fl, F_s_fr, F_s_rl, F_s_rr, \
+            a_z_f, a_z_r, a_phi_f, a_phi_r = u.tolist()
+        if self._uses_known_input:
+            f_known = self._inverse_wheel_inertia * np.array([0.0, T_f, T_r])
+        yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, u[_VELOCITY_INDEX], f_known).tolist()
+
+        forces, status = self._reconstruct(delta, T_f, T_r, omega_f, omega_r, a_x, a_y,
+                                           F_s_fl, F_s_fr, F_s_rl, F_s_rr, a_z_f, a_z_r, a_phi_f, a_phi_r,
+                                           yaw_acc, omega_f_dot, omega_r_dot)
+        if not np.isfinite(forces).all() or not np.isfinite(self.observer.derivative).all():
+            # finite inputs beyond the numeric range (e.g. 1e308): refuse the sample
+            self.observer.set_state(observer_state)
+            self.bad_inputs = tuple(name for name, value in zip(INPUT_NAMES, u) if abs(value) > 1e150) or INPUT_NAMES
+            self.status = Status.INPUT_NOT_FINITE
+            return self.forces
+        if not self.observer.sliding.all():
+            status |= Status.OBSERVER_NOT_SLIDING
+        self.t_observed = t
+        self.forces = forces
+        self.status = status
+        return forces
+
+    def _reconstruct(self, delta, T_f, T_r, omega_f, omega_r, a_x, a_y, F_s_fl, F_s_fr, F_s_rl, F_s_rr,
+                     a_z_f, a_z_r, a_phi_f, a_phi_r, yaw_acc, omega_f_dot, omega_r_dot):
+        """SPEC 5 and 3.2 for one sample, with the bad-input rules of signals.Status."""
+        p, s = self.vehicle, self.settings
+        status = 0
+        if max(abs(omega_f) * p.r_w_f, abs(omega_r) * p.r_w_r) < s.v_standstill:
+            # A held brake makes T a capacity, not the torque the tyre reacts: the wheel
+            # equation does not apply. Take the body equation, split by static axle load.
+            status |= Status.STANDSTILL
+            F_x_f, F_x_r = p.m * a_x * self._front_share, p.m * a_x * (1.0 - self._front_share)
+        else:
+            F_x_f, F_x_r = longitudinal_forces(p, T_f, T_r, omega_f_dot, omega_r_dot)
+
+        if abs(delta) >= s.delta_max:
+            status |= Status.STEERING_OUT_OF_RANGE
+            held = self.forces
+            return np.array([F_x_f, F_x_r, *held[2:]]), status
+        if s.lateral_mode == LATERAL_MODE_PAPER:
+            if abs(delta) < s.delta_min:
+                status |= Status.STRAIGHT_LINE_PAPER_MODE
+                F_y_f = F_y_r = 0.0
+            else:
+                F_y_f, F_y_r = lateral_forces_paper_mode(p, delta, F_x_f, F_x_r, a_x, yaw_acc)
+        else:
+            F_y_f, F_y_r = lateral_forces_lateral_mode(p, delta, F_x_f, a_y, yaw_acc)
+
+        F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
+                                              a_z_f, a_phi_f, front_axle_lateral_force(delta, F_x_f, F_y_f))
+        F_z_rl, F_z_rr = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_rc_r, F_s_rl, F_s_rr,
+                                              a_z_r, a_phi_r, F_y_r)
+        return np.array([F_x_f, F_x_r, F_y_f, F_y_r, F_z_fl, F_z_fr, F_z_rl, F_z_rr]), status
+
+    def run(self, times, inputs) -> dict[str, np.ndarray]:
+        """Process a whole record: `times` [s] (n,), `inputs` (n, 16). Returns arrays by name.
+
+        Keys: the force names [N], the derivative-estimate names [rad/s2] and
+        `estimator_status`. Resets the estimator first.
+        """
+        self.reset()
+        times = np.asarray(times, dtype=float)
+        inputs = np.asarray(inputs, dtype=float)
+        forces = np.empty((times.size, len(FORCE_NAMES)))
+        derivatives = np.empty((times.size, 3))
+        status = np.empty(times.size, dtype=int)
+        for k, (t, u) in enumerate(zip(times, inputs)):
+            forces[k] = self.update(float(t), u)
+            derivatives[k] = self.derivatives
+            status[k] = self.status
+        result = {name: forces[:, i] for i, name in enumerate(FORCE_NAMES)}
+        result.update({name: derivatives[:, i] for i, name in enumerate(DERIVATIVE_NAMES)})
+        result["estimator_status"] = status
+        return result

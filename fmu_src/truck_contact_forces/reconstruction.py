@@ -1,0 +1,54 @@
+"""Reconstruction of the contact forces from the derivative estimates, SPEC 5 and 3.2.
+
+Longitudinal forces from the wheel equations (paper (18) with the physical,
+traction-positive sign of SPEC 3.1); lateral forces in the `paper` mode (paper (19), from
+the a_x and yaw equations, singular at delta = 0) or the `lateral` mode (default, from the
+a_y and yaw equations, determinant -(l_f + l_r) cos(delta)); vertical wheel forces from the
+axle model of SPEC 3.2 with the roll-centre height h_rc. Floats or numpy arrays, SI units.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .parameters import VehicleParameters
+from .vehicle_model import GRAVITY
+
+
+def longitudinal_forces(p: VehicleParameters, T_f, T_r, omega_f_dot, omega_r_dot):
+    """SPEC 5: F_x = (T - I_w domega/dt) / r_w per axle [N], from torques [N.m], rad/s2."""
+    return (T_f - p.I_w_f * omega_f_dot) / p.r_w_f, (T_r - p.I_w_r * omega_r_dot) / p.r_w_r
+
+
+def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acceleration):
+    """SPEC 5 `lateral` mode: (F_y_f, F_y_r) [N] from the a_y [m/s2] and yaw [rad/s2] equations."""
+    front_x_lateral = F_x_f * np.sin(delta)      # body-y part of the front longitudinal force [N]
+    A = p.m * a_y - front_x_lateral              # = F_y_r + F_y_f cos(delta) [N]
+    B = p.I_z * yaw_acceleration - p.l_f * front_x_lateral  # = l_f F_y_f cos(delta) - l_r F_y_r [N.m]
+    L = p.l_f + p.l_r
+    return (p.l_r * A + B) / (L * np.cos(delta)), (p.l_f * A - B) / L
+
+
+def lateral_forces_paper_mode(p: VehicleParameters, delta, F_x_f, F_x_r, a_x, yaw_acceleration):
+    """SPEC 5 `paper` mode (paper (19), corrected signs): (F_y_f, F_y_r) [N]; needs delta != 0."""
+    c, s = np.cos(delta), np.sin(delta)
+    F_y_f = (F_x_r + F_x_f * c - p.m * a_x) / s
+    F_y_r = (p.l_f * (F_x_f * s + F_y_f * c) - p.I_z * yaw_acceleration) / p.l_r
+    return F_y_f, F_y_r
+
+
+def front_axle_lateral_force(delta, F_x_f, F_y_f):
+    """Front axle lateral force in the axle (body) frame, F_x_f sin(delta) + F_y_f cos(delta) [N]."""
+    return F_x_f * np.sin(delta) + F_y_f * np.cos(delta)
+
+
+def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y, g: float = GRAVITY):
+    """SPEC 3.2: wheel loads (F_z_l, F_z_r) [N] of one axle.
+
+    S = F_s_l + F_s_r + m_a (g + a_z), D = (I_a a_phi + l_s (F_s_l - F_s_r) - h_rc F_y) / l_t,
+    F_z_l = (S + D) / 2, F_z_r = (S - D) / 2. Masses kg, inertia kg.m2, lengths m, forces N,
+    a_z m/s2, a_phi rad/s2; F_y is the axle's lateral force in the axle frame.
+    """
+    S = F_s_l + F_s_r + m_a * (g + a_z)
+    D = (I_a * a_phi + l_s * (F_s_l - F_s_r) - h_rc * F_y) / l_t
+    return 0.5 * (S + D), 0.5 * (S - D)

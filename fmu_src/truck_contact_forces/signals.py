@@ -1,0 +1,108 @@
+"""The estimator's signal table: every input and output, its unit and meaning (SPEC 6.1).
+
+This is the one place where the names of the estimator's signals are written down. The
+core (`estimator.py`), the FMU wrapper and `modelDescription.xml` all read them from here,
+so the public contract of SPEC 6.1 cannot drift between them.
+"""
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Signal:
+    """One scalar signal: FMU variable name, SI unit (FMI unit name) and description."""
+
+    name: str
+    unit: str
+    description: str
+
+
+# Inputs, in the order the core expects them (SPEC 6.1). Units are SI (SPEC 2).
+INPUTS: tuple[Signal, ...] = (
+    Signal("delta", "rad", "Road-wheel steering angle of the front axle, positive to the left"),
+    Signal("T_f", "N.m", "Net wheel torque of the front axle about the spin axis (drive +, brake -)"),
+    Signal("T_r", "N.m", "Net wheel torque of the rear axle about the spin axis (drive +, brake -)"),
+    Signal("yaw_rate", "rad/s", "Yaw rate, positive counter-clockwise seen from above (left turn)"),
+    Signal("omega_f", "rad/s", "Mean wheel spin speed of the front axle"),
+    Signal("omega_r", "rad/s", "Mean wheel spin speed of the rear axle"),
+    Signal("a_x", "m/s2", "Longitudinal acceleration at the CG, body frame, gravity removed"),
+    Signal("a_y", "m/s2", "Lateral acceleration at the CG, body frame, gravity removed"),
+    Signal("F_s_fl", "N", "Air-spring force front left (pressure x effective area), positive in compression"),
+    Signal("F_s_fr", "N", "Air-spring force front right (pressure x effective area), positive in compression"),
+    Signal("F_s_rl", "N", "Air-spring force rear left (pressure x effective area), positive in compression"),
+    Signal("F_s_rr", "N", "Air-spring force rear right (pressure x effective area), positive in compression"),
+    Signal("a_z_f", "m/s2", "Vertical (hop) acceleration of the front axle, positive up, gravity removed"),
+    Signal("a_z_r", "m/s2", "Vertical (hop) acceleration of the rear axle, positive up, gravity removed"),
+    Signal("a_phi_f", "rad/s2", "Roll acceleration of the front axle, positive about +x (left side up)"),
+    Signal("a_phi_r", "rad/s2", "Roll acceleration of the rear axle, positive about +x (left side up)"),
+)
+
+# The eight contact forces (SPEC 1), in the order the core returns them.
+FORCES: tuple[Signal, ...] = (
+    Signal("F_x_f", "N", "Total longitudinal tyre force of the front axle, wheel frame, traction positive"),
+    Signal("F_x_r", "N", "Total longitudinal tyre force of the rear axle, wheel frame, traction positive"),
+    Signal("F_y_f", "N", "Total lateral tyre force of the front axle, wheel frame, positive to the left"),
+    Signal("F_y_r", "N", "Total lateral tyre force of the rear axle, wheel frame, positive to the left"),
+    Signal("F_z_fl", "N", "Vertical force of the front-left wheel, positive upward on the tyre (a load)"),
+    Signal("F_z_fr", "N", "Vertical force of the front-right wheel, positive upward on the tyre (a load)"),
+    Signal("F_z_rl", "N", "Vertical force of the rear-left wheel, positive upward on the tyre (a load)"),
+    Signal("F_z_rr", "N", "Vertical force of the rear-right wheel, positive upward on the tyre (a load)"),
+)
+
+# Real-valued diagnostics: the observers' derivative estimates (SPEC 4).
+DERIVATIVES: tuple[Signal, ...] = (
+    Signal("yaw_acceleration_est", "rad/s2", "Observer estimate of d(yaw_rate)/dt"),
+    Signal("omega_f_dot_est", "rad/s2", "Observer estimate of d(omega_f)/dt"),
+    Signal("omega_r_dot_est", "rad/s2", "Observer estimate of d(omega_r)/dt"),
+)
+
+INPUT_NAMES: tuple[str, ...] = tuple(s.name for s in INPUTS)
+FORCE_NAMES: tuple[str, ...] = tuple(s.name for s in FORCES)
+DERIVATIVE_NAMES: tuple[str, ...] = tuple(s.name for s in DERIVATIVES)
+
+# The measured velocities X_v = [r, omega_f, omega_r] of SPEC 4, as indices into INPUTS.
+VELOCITY_INPUT_INDEX: tuple[int, ...] = tuple(
+    INPUT_NAMES.index(n) for n in ("yaw_rate", "omega_f", "omega_r")
+)
+
+
+class Status:
+    """Bits of the integer diagnostic output `estimator_status` (0: all estimates valid).
+
+    The policy for bad input (README, "Bad input"): the FMU never stops on a bad sample and
+    never outputs a non-finite force. It holds the last valid estimate of the forces that
+    the bad signal feeds, sets the bit below, and logs a warning naming the signal when the
+    condition starts and an info message when it ends.
+    """
+
+    INPUT_NOT_FINITE = 1
+    """An input is NaN or infinite: the sample is skipped, all forces are held."""
+    STEERING_OUT_OF_RANGE = 2
+    """|delta| >= delta_max (cos(delta) -> 0): lateral and vertical forces are held."""
+    STANDSTILL = 4
+    """Wheel speeds below v_standstill: F_x from m a_x split by static axle load."""
+    STRAIGHT_LINE_PAPER_MODE = 8
+    """lateral_mode 1 ('paper') with |delta| < delta_min: lateral forces set to zero."""
+    OBSERVER_NOT_SLIDING = 16
+    """At least one observer is not on its sliding surface (start-up, transient)."""
+    PARAMETER_ERROR = 32
+    """A parameter is out of range: the estimator does not run, doStep returns discard."""
+
+    INVALID = INPUT_NOT_FINITE | STEERING_OUT_OF_RANGE | OBSERVER_NOT_SLIDING | PARAMETER_ERROR
+    """Bits that make `estimate_valid` false (a force is held, stale or not yet converged)."""
+
+    DESCRIPTIONS: dict[int, str] = {
+        INPUT_NOT_FINITE: "input not finite, all forces held",
+        STEERING_OUT_OF_RANGE: "steering beyond delta_max, lateral and vertical forces held",
+        STANDSTILL: "standstill, longitudinal forces from m*a_x split by static load",
+        STRAIGHT_LINE_PAPER_MODE: "paper mode below delta_min, lateral forces set to zero",
+        OBSERVER_NOT_SLIDING: "observer not sliding (converging)",
+        PARAMETER_ERROR: "parameter out of range, estimator disabled",
+    }
+
+    @classmethod
+    def describe(cls, status: int) -> str:
+        """Human-readable list of the bits set in `status`."""
+        if status == 0:
+            return "ok"
+        return "; ".join(text for bit, text in cls.DESCRIPTIONS.items() if status & bit)

@@ -1,0 +1,136 @@
+"""The paper's simulation set-up (SPEC 7): a constant-steer curve with injected forces.
+
+The plant is the estimator's own model (SPEC 3), noise-free: smooth force histories are
+injected as unknown inputs and the measured signals follow from the model equations. Every
+history is a constant plus sinusoids (`Harmonics`), so the model is integrated in closed
+form: the samples satisfy SPEC 3 to round-off, at any sample rate, with no integrator error.
+
+- Steering: constant road-wheel angle `delta` for the whole run (the paper's curve).
+- Injected forces: F_x_f, F_x_r, F_y_f and the oscillating part of F_y_r; the mean of F_y_r
+  balances the mean yaw moment, so that the yaw rate stays bounded (a steady curve).
+- Body (SPEC 3.1): a_x, a_y and the yaw acceleration from the forces; yaw rate = its integral.
+- Wheels: rolling without slip on the integrated speed, omega = v / r_w, and the torques that
+  make the wheel equations hold, T = r_w F_x + I_w domega/dt.
+- Axles (SPEC 3.2): air-spring forces with the static load, the lateral load transfer and a
+  ride oscillation; axle heave and roll accelerations of road-induced motion; the true wheel
+  loads from the axle model with the true lateral forces.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from truck_contact_forces import FORCE_NAMES, VehicleParameters, load_vehicle_parameters
+from truck_contact_forces.reconstruction import axle_vertical_forces, front_axle_lateral_force
+from truck_contact_forces.vehicle_model import GRAVITY, body_accelerations
+
+
+@dataclass(frozen=True)
+class Harmonics:
+    """c0 + sum_i a_i sin(2 pi f_i t + phi_i): value, time derivative and integral from 0."""
+
+    c0: float = 0.0
+    terms: tuple[tuple[float, float, float], ...] = ()  # (amplitude [unit], frequency [Hz], phase [rad])
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        return self.c0 + sum(a * np.sin(2 * np.pi * f * t + ph) for a, f, ph in self.terms)
+
+    def derivative(self, t):
+        t = np.asarray(t, dtype=float)
+        return 0.0 * t + sum(a * 2 * np.pi * f * np.cos(2 * np.pi * f * t + ph) for a, f, ph in self.terms)
+
+    def integral(self, t):
+        """Integral from 0 to t."""
+        t = np.asarray(t, dtype=float)
+        return self.c0 * t + sum(a / (2 * np.pi * f) * (np.cos(ph) - np.cos(2 * np.pi * f * t + ph))
+                                 for a, f, ph in self.terms)
+
+    def scaled(self, k: float) -> "Harmonics":
+        return Harmonics(k * self.c0, tuple((k * a, f, ph) for a, f, ph in self.terms))
+
+    def __add__(self, other: "Harmonics") -> "Harmonics":
+        return Harmonics(self.c0 + other.c0, self.terms + other.terms)
+
+
+@dataclass(frozen=True)
+class PaperScenario:
+    """Parameters of the constant-steer curve. Defaults: the mining truck, as in the paper."""
+
+    vehicle: str = "mining_truck_76t"
+    duration: float = 15.0          # s, as the paper's figures
+    delta: float = 0.02             # rad, constant road-wheel angle (radius about 215 m)
+    speed0: float = 8.0             # m/s, initial speed
+    yaw_rate0: float = 0.037        # rad/s, initial yaw rate (8 m/s on about 215 m)
+    # Injected forces [N]: a traction-driven rear axle, a rolling front axle, cornering forces.
+    F_x_f: Harmonics = Harmonics(-3.0e3, ((2.0e3, 0.25, 0.5), (8.0e2, 0.9, 1.3)))
+    F_x_r: Harmonics = Harmonics(1.2e4, ((8.0e3, 0.15, 0.0), (3.0e3, 0.6, 1.0)))
+    F_y_f: Harmonics = Harmonics(1.4e4, ((5.0e3, 0.3, 0.0), (1.5e3, 1.1, 2.0)))
+    F_y_r_oscillation: Harmonics = Harmonics(0.0, ((6.0e3, 0.2, 2.0), (1.0e3, 0.8, 0.3)))
+    # Axles: ride oscillation of the air-spring forces [N] and road-induced accelerations.
+    spring_ride: Harmonics = Harmonics(0.0, ((6.0e3, 1.4, 0.0), (2.0e3, 2.3, 1.0)))
+    a_z_front: Harmonics = Harmonics(0.0, ((0.6, 1.4, 0.3), (0.4, 9.0, 0.0)))     # m/s2
+    a_z_rear: Harmonics = Harmonics(0.0, ((0.5, 1.6, 1.1), (0.4, 8.0, 0.7)))      # m/s2
+    a_phi_front: Harmonics = Harmonics(0.0, ((0.3, 1.2, 0.0), (0.2, 7.0, 0.5)))   # rad/s2
+    a_phi_rear: Harmonics = Harmonics(0.0, ((0.25, 1.0, 0.9), (0.2, 6.5, 0.2)))   # rad/s2
+    roll_arm: float = 1.6           # m, height of the sprung CG above the spring line (load transfer)
+
+
+def generate(scenario: PaperScenario = PaperScenario(), sample_period: float = 1e-3,
+             vehicle: VehicleParameters | None = None) -> pd.DataFrame:
+    """Sample the scenario every `sample_period` seconds.
+
+    Returns a DataFrame: `time` [s], the 16 estimator inputs of SPEC 6.1 and the true forces
+    `<force>_true` [N], all in SI units.
+    """
+    p = vehicle if vehicle is not None else load_vehicle_parameters(scenario.vehicle)
+    n = int(round(scenario.duration / sample_period))
+    t = np.arange(n + 1) * sample_period
+    c, s = np.cos(scenario.delta), np.sin(scenario.delta)
+
+    # Mean of F_y_r that cancels the mean yaw moment (SPEC 3.1 yaw equation).
+    front_y_mean = scenario.F_x_f.c0 * s + scenario.F_y_f.c0 * c
+    F_y_r = Harmonics(p.l_f * front_y_mean / p.l_r) + scenario.F_y_r_oscillation
+
+    # Body equations are linear in the forces at constant delta: combine the harmonics.
+    a_x_h = (scenario.F_x_r + scenario.F_x_f.scaled(c) + scenario.F_y_f.scaled(-s)).scaled(1.0 / p.m)
+    front_y_h = scenario.F_x_f.scaled(s) + scenario.F_y_f.scaled(c)
+    yaw_acc_h = (front_y_h.scaled(p.l_f) + F_y_r.scaled(-p.l_r)).scaled(1.0 / p.I_z)
+
+    F_x_f, F_x_r, F_y_f, F_y_r_t = scenario.F_x_f(t), scenario.F_x_r(t), scenario.F_y_f(t), F_y_r(t)
+    a_x, a_y, yaw_acc = body_accelerations(p, scenario.delta, F_x_f, F_x_r, F_y_f, F_y_r_t)
+    yaw_rate = scenario.yaw_rate0 + yaw_acc_h.integral(t)
+    speed = scenario.speed0 + a_x_h.integral(t)
+    omega_f, omega_r = speed / p.r_w_f, speed / p.r_w_r
+    T_f = p.r_w_f * F_x_f + p.I_w_f * a_x / p.r_w_f
+    T_r = p.r_w_r * F_x_r + p.I_w_r * a_x / p.r_w_r
+
+    # Air springs: static sprung load per side, lateral load transfer (outer = right in a
+    # left turn), ride oscillation; axle accelerations of the road.
+    def springs(axle_share, m_a, l_s, ride_sign):
+        static = (p.m * GRAVITY * axle_share - m_a * GRAVITY) / 2.0
+        transfer = (p.m * axle_share - m_a) * a_y * scenario.roll_arm / (2.0 * l_s)
+        ride = ride_sign * scenario.spring_ride(t)
+        return static - transfer + ride, static + transfer + ride
+
+    F_s_fl, F_s_fr = springs(p.l_r / p.wheelbase, p.m_a_f, p.l_s_f, 1.0)
+    F_s_rl, F_s_rr = springs(p.l_f / p.wheelbase, p.m_a_r, p.l_s_r, -0.8)
+    a_z_f, a_z_r = scenario.a_z_front(t), scenario.a_z_rear(t)
+    a_phi_f, a_phi_r = scenario.a_phi_front(t), scenario.a_phi_rear(t)
+    F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
+                                          a_z_f, a_phi_f, front_axle_lateral_force(scenario.delta, F_x_f, F_y_f))
+    F_z_rl, F_z_rr = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_rc_r, F_s_rl, F_s_rr,
+                                          a_z_r, a_phi_r, F_y_r_t)
+
+    columns = {"time": t, "delta": np.full_like(t, scenario.delta), "T_f": T_f, "T_r": T_r,
+               "yaw_rate": yaw_rate, "omega_f": omega_f, "omega_r": omega_r, "a_x": a_x, "a_y": a_y,
+               "F_s_fl": F_s_fl, "F_s_fr": F_s_fr, "F_s_rl": F_s_rl, "F_s_rr": F_s_rr,
+               "a_z_f": a_z_f, "a_z_r": a_z_r, "a_phi_f": a_phi_f, "a_phi_r": a_phi_r}
+    truth = dict(zip(FORCE_NAMES, (F_x_f, F_x_r, F_y_f, F_y_r_t, F_z_fl, F_z_fr, F_z_rl, F_z_rr)))
+    columns.update({f"{name}_true": value for name, value in truth.items()})
+    columns.update({"yaw_acceleration_true": yaw_acc, "omega_f_dot_true": a_x / p.r_w_f,
+                    "omega_r_dot_true": a_x / p.r_w_r})
+    return pd.DataFrame(columns)

@@ -1,0 +1,133 @@
+"""The paper's scenario through the estimator FMU (SPEC 7): error tables, plots, floors.
+
+For every observer configuration of `scenarios/paper_constant_steer.toml` and every
+communication step, the closed-form signals of `paper_scenario` are fed to the real
+`ContactForceEstimator.fmu` through FMPy (`fmu_runner`), and the errors against the injected
+forces are measured after the settling time. Writes `errors.csv`, `errors.md` and one PNG
+per configuration and step into the output folder, prints the table and checks the floors
+(super-twisting with the paper's gains below 10 N longitudinal and 15 N lateral; first-order
+raw chattering of at least a thousand newtons). Returns False if a floor is missed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import pandas as pd
+
+from truck_contact_forces import FORCE_NAMES, load_vehicle_parameters
+
+from .fmu_runner import run_estimator_fmu
+from .metrics import error_table
+from .paper_scenario import PaperScenario, generate
+from .plots import plot_forces
+
+SCENARIO_FILE = Path(__file__).with_name("scenarios") / "paper_constant_steer.toml"
+LONGITUDINAL, LATERAL = ("F_x_f", "F_x_r"), ("F_y_f", "F_y_r")
+
+
+def load_configuration(path: Path = SCENARIO_FILE) -> dict:
+    with path.open("rb") as stream:
+        return tomllib.load(stream)
+
+
+def run(fmu_path: Path, output_dir: Path, steps: list[float] | None = None,
+        observers: list[str] | None = None, plots: bool = True) -> tuple[pd.DataFrame, bool]:
+    """Run the validation; return the long error table and whether every floor is met."""
+    config = load_configuration()
+    vehicle = load_vehicle_parameters(config["vehicle"])
+    vehicle_values = dataclasses.asdict(vehicle)
+    scenario = PaperScenario(vehicle=config["vehicle"])
+    steps = steps or config["communication_steps"]
+    names = observers or list(config["observers"])
+    settle, window = config["settle_time"], config["paper_window"]
+    rows, verdicts = [], []
+    output_dir.mkdir(parents=True, exist_ok=True)
+    for step in steps:
+        signals = generate(scenario, step, vehicle)
+        for name in names:
+            observer = config["observers"][name]
+            started = time.perf_counter()
+            estimate = run_estimator_fmu(fmu_path, signals, {**vehicle_values, **observer["parameters"]})
+            elapsed = time.perf_counter() - started
+            table = error_table(estimate, signals, FORCE_NAMES, t_from=settle)
+            paper = error_table(estimate, signals, FORCE_NAMES, t_from=window[0], t_to=window[1])
+            table["max_abs_error_paper_window_N"] = paper["max_abs_error_N"]
+            table.insert(0, "force", table.index)
+            table.insert(0, "step_s", step)
+            table.insert(0, "observer", name)
+            rows.append(table.reset_index(drop=True))
+            print(f"  {name:24s} h = {step * 1e3:4.0f} ms  ({len(signals)} steps in {elapsed:.1f} s)",
+                  flush=True)
+            verdicts += check_floors(name, observer, step, table)
+            if plots and step in (steps[0], steps[-1]):
+                plot_forces(signals, estimate, f"{observer['label']}, communication step {step * 1e3:g} ms",
+                            output_dir / f"{name}_{step * 1e3:g}ms.png")
+    errors = pd.concat(rows, ignore_index=True)
+    errors.to_csv(output_dir / "errors.csv", index=False)
+    (output_dir / "errors.md").write_text(markdown_report(config, errors, verdicts))
+    return errors, all(ok for ok, _ in verdicts)
+
+
+def check_floors(name: str, observer: dict, step: float, table: pd.DataFrame) -> list[tuple[bool, str]]:
+    """The floors of the estimator issue, at the paper's 1 kHz rate."""
+    if step > 0.001 + 1e-12:
+        return []
+    verdicts = []
+    floors = observer.get("floors")
+    if floors:
+        long_max = table.loc[list(LONGITUDINAL), "max_abs_error_N"].max()
+        lat_max = table.loc[list(LATERAL), "max_abs_error_N"].max()
+        verdicts.append((long_max < floors["longitudinal_N"],
+                         f"{name}: max longitudinal error {long_max:.3f} N < {floors['longitudinal_N']} N"))
+        verdicts.append((lat_max < floors["lateral_N"],
+                         f"{name}: max lateral error {lat_max:.3f} N < {floors['lateral_N']} N"))
+    if "chattering_floor_N" in observer:
+        band = table.loc[list(LONGITUDINAL), "max_abs_error_N"].min()
+        verdicts.append((band >= observer["chattering_floor_N"],
+                         f"{name}: chattering visible, longitudinal error band {band:.0f} N "
+                         f">= {observer['chattering_floor_N']} N"))
+    return verdicts
+
+
+def markdown_report(config: dict, errors: pd.DataFrame, verdicts) -> str:
+    lines = [f"# {config['description']}", "",
+             f"Vehicle `{config['vehicle']}`; errors from t = {config['settle_time']} s to the end; "
+             f"the last column is the paper's figure-13 window {config['paper_window']} s.", ""]
+    for name, group in errors.groupby("observer", sort=False):
+        lines += [f"## {config['observers'][name]['label']}", "",
+                  "| step [ms] | force | max abs [N] | RMS [N] | RMS / peak [%] | max abs 9.9-10 s [N] |",
+                  "| --- | --- | --- | --- | --- | --- |"]
+        for _, r in group.iterrows():
+            lines.append(f"| {r.step_s * 1e3:g} | {r.force} | {r.max_abs_error_N:.4g} | {r.rms_error_N:.4g} | "
+                         f"{100 * r.rms_normalised:.3g} | {r.max_abs_error_paper_window_N:.4g} |")
+        lines.append("")
+    lines += ["## Floors (1 kHz)", ""] + [f"- {'PASS' if ok else 'FAIL'}: {text}" for ok, text in verdicts]
+    return "\n".join(lines) + "\n"
+
+
+def print_summary(errors: pd.DataFrame) -> None:
+    pivot = errors.pivot_table(index=["observer", "step_s"], columns="force", values="max_abs_error_N",
+                               sort=False)[list(FORCE_NAMES)]
+    with pd.option_context("display.width", 200, "display.max_columns", 20, "display.float_format",
+                           lambda v: f"{v:10.3f}"):
+        print("\nMaximum absolute error [N] after the settling time:")
+        print(pivot)
+
+
+def main(fmu_path: Path, output_dir: Path, steps=None, observers=None) -> int:
+    print(f"Paper scenario through {fmu_path}:")
+    errors, ok = run(fmu_path, output_dir, steps, observers)
+    print_summary(errors)
+    print()
+    print((output_dir / "errors.md").read_text().split("## Floors (1 kHz)")[1].strip())
+    print(f"\nReport: {output_dir / 'errors.md'}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main(Path("dist/ContactForceEstimator.fmu"), Path("results/paper_scenario")))
