@@ -25,10 +25,10 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 
-from truck_contact_forces import ObserverSettings, ParameterError, VehicleParameters, __version__
+from truck_contact_forces import ParameterError, __version__
 from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore
-from truck_contact_forces.interface import OBSERVER_SETTING_NAMES, VEHICLE_PARAMETER_NAMES, estimator_variables
-from truck_contact_forces.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
+from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values
+from truck_contact_forces.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
 
 _VARIABLE_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _INITIAL_OUTPUT = {"Real": 0.0, "Integer": 0, "Boolean": False}
@@ -85,15 +85,13 @@ class ContactForceEstimator(Fmi2Slave):
 
     def exit_initialization_mode(self):
         try:
-            vehicle = VehicleParameters(**{n: float(self._values[n]) for n in VEHICLE_PARAMETER_NAMES})
-            settings = ObserverSettings(**{n: self._typed_setting(n) for n in OBSERVER_SETTING_NAMES})
-            self._core = EstimatorCore(vehicle, settings)
-        except (ParameterError, ValueError) as exc:
+            self._core = EstimatorCore(*parameters_from_fmu_values(self._values))
+        except ParameterError as exc:
             self._core = None
             self._status = Status.PARAMETER_ERROR
             self._values["estimator_status"] = self._status
-            self.log(f"ContactForceEstimator cannot run: {exc}. Correct the parameter and re-instantiate.",
-                     Fmi2Status.error)
+            self.log(f"ContactForceEstimator cannot run: {exc}. Correct the parameters and instantiate "
+                     "again.", Fmi2Status.error)
         self._dirty = True
 
     def do_step(self, current_time, step_size):
@@ -113,14 +111,19 @@ class ContactForceEstimator(Fmi2Slave):
 
     # Helpers ---------------------------------------------------------------------------------
 
-    def _typed_setting(self, name):
-        value = self._values[name]
-        default = getattr(ObserverSettings(), name)
-        if isinstance(default, bool):
-            return bool(value)
-        if isinstance(default, int):
-            return int(value)
-        return float(value)
+    def _condition_detail(self, bit):
+        """The signal values behind a status bit, for the log message."""
+        value = lambda name: float(self._inputs[INPUT_NAMES.index(name)])
+        settings = self._core.settings
+        if bit == Status.INPUT_NOT_FINITE:
+            return ", ".join(f"{n} = {value(n)} {INPUTS[INPUT_NAMES.index(n)].unit}, limit "
+                             f"{INPUTS[INPUT_NAMES.index(n)].limit:g}" for n in self._core.bad_inputs)
+        if bit == Status.STEERING_OUT_OF_RANGE:
+            return f"delta = {value('delta'):.4g} rad, delta_max = {settings.delta_max:.4g} rad"
+        if bit == Status.STANDSTILL:
+            return (f"omega_f = {value('omega_f'):.4g} rad/s, omega_r = {value('omega_r'):.4g} rad/s, "
+                    f"v_standstill = {settings.v_standstill:.4g} m/s")
+        return f"delta = {value('delta'):.4g} rad, delta_min = {settings.delta_min:.4g} rad"
 
     def _set_input(self, index, value):
         self._inputs[index] = value
@@ -155,11 +158,8 @@ class ContactForceEstimator(Fmi2Slave):
             if bit == Status.INPUT_NOT_FINITE and current & bit and core.bad_inputs != self._committed_bad_inputs:
                 started = True
             if started:
-                detail = ""
-                if bit == Status.INPUT_NOT_FINITE:
-                    detail = " (" + ", ".join(f"{n} = {self._inputs[INPUT_NAMES.index(n)]!r}"
-                                              for n in core.bad_inputs) + ")"
-                self.log(f"t = {t:g} s: {Status.DESCRIPTIONS[bit]}{detail}", Fmi2Status.warning)
+                self.log(f"t = {t:g} s: {Status.DESCRIPTIONS[bit]} ({self._condition_detail(bit)})",
+                         Fmi2Status.warning)
             elif ended:
                 self.log(f"t = {t:g} s: cleared: {Status.DESCRIPTIONS[bit]}", Fmi2Status.ok)
         self._committed_status = current

@@ -69,7 +69,7 @@ class FmuInstance:
         self.slave = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self.unzip_directory,
                                modelIdentifier=self.model_description.coSimulation.modelIdentifier,
                                instanceName=instance_name)
-        self.slave.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
 
     def value_references(self, names) -> list[int]:
         missing = [n for n in names if n not in self.variables]

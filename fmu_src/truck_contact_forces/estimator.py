@@ -8,8 +8,9 @@ at that time. Sample semantics, which the FMU relies on for direct feedthrough:
 - a sample at the same time as the previous one replaces it (the observers are rolled back
   to before the previous sample and advanced again), so a host may set inputs and read
   outputs several times at one communication point;
-- a sample with a NaN or infinite input is skipped: the observers keep their state and the
-  forces are held; the next finite sample is processed over the whole elapsed time.
+- a sample with a NaN or infinite input, or one beyond its plausibility limit
+  (`signals.Signal.limit`), is skipped: the observers keep their state and the forces are
+  held; the next good sample is processed over the whole elapsed time.
 
 Every bad-input condition sets a bit of `status` (see `signals.Status`).
 """
@@ -22,10 +23,11 @@ from .observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiato
 from .parameters import ObserverSettings, VehicleParameters
 from .reconstruction import (axle_vertical_forces, front_axle_lateral_force, lateral_forces_lateral_mode,
                              lateral_forces_paper_mode, longitudinal_forces)
-from .signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, VELOCITY_INPUT_INDEX, Status
+from .signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_LIMITS, INPUT_NAMES, VELOCITY_INPUT_INDEX, Status
 
 LATERAL_MODE_PAPER = 1
 _VELOCITY_INDEX = list(VELOCITY_INPUT_INDEX)
+_INPUT_LIMITS = np.array(INPUT_LIMITS)
 OBSERVER_FIRST_ORDER, OBSERVER_SUPER_TWISTING, OBSERVER_SUPER_TWISTING_KNOWN_INPUT = 1, 2, 3
 
 
@@ -99,9 +101,9 @@ class ContactForceEstimator:
         self.t_last = t
 
         u = np.asarray(inputs, dtype=float)
-        finite = np.isfinite(u)
-        if not finite.all():
-            self.bad_inputs = tuple(name for name, ok in zip(INPUT_NAMES, finite) if not ok)
+        plausible = np.abs(u) <= _INPUT_LIMITS  # False for NaN too
+        if not plausible.all():
+            self.bad_inputs = tuple(name for name, ok in zip(INPUT_NAMES, plausible) if not ok)
             self.status = Status.INPUT_NOT_FINITE
             return self.forces
         self.bad_inputs = ()
@@ -119,9 +121,9 @@ class ContactForceEstimator:
                                            F_s_fl, F_s_fr, F_s_rl, F_s_rr, a_z_f, a_z_r, a_phi_f, a_phi_r,
                                            yaw_acc, omega_f_dot, omega_r_dot)
         if not np.isfinite(forces).all() or not np.isfinite(self.observer.derivative).all():
-            # finite inputs beyond the numeric range (e.g. 1e308): refuse the sample
+            # a last guard: never output a non-finite force, whatever the cause
             self.observer.set_state(observer_state)
-            self.bad_inputs = tuple(name for name, value in zip(INPUT_NAMES, u) if abs(value) > 1e150) or INPUT_NAMES
+            self.bad_inputs = INPUT_NAMES
             self.status = Status.INPUT_NOT_FINITE
             return self.forces
         if not self.observer.sliding.all():

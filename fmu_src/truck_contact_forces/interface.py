@@ -10,10 +10,11 @@ FMI library is imported here.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
-from .parameters import ObserverSettings, VehicleParameters, load_vehicle_parameters
+from .parameters import ObserverSettings, ParameterError, VehicleParameters, load_vehicle_parameters
 from .signals import DERIVATIVES, FORCES, INPUTS, Status
 
 DEFAULT_VEHICLE = "road_truck_18t"
@@ -49,16 +50,30 @@ class FmuVariable:
     start: Any = None  # inputs and parameters only
 
 
+ROLL_CENTRE_AT_AXLE = -1.0
+"""FMU value of h_rc_f / h_rc_r meaning "at the axle CG, h_rc = h_a" (the paper's assumption 1)."""
+_ROLL_CENTRE_OF = {"h_rc_f": "h_a_f", "h_rc_r": "h_a_r"}
+
+
 def _parameter_variables(cls: type, defaults: Any) -> list[FmuVariable]:
     variables = []
     for f in dataclasses.fields(cls):
         value = getattr(defaults, f.name)
+        if f.name in _ROLL_CENTRE_OF and value == getattr(defaults, _ROLL_CENTRE_OF[f.name]):
+            value = ROLL_CENTRE_AT_AXLE
         kind = "Boolean" if isinstance(value, bool) else "Integer" if isinstance(value, int) else "Real"
-        description = f.metadata["description"]
-        if "choices" in f.metadata:
-            description += ": " + ", ".join(f"{k} {v}" for k, v in f.metadata["choices"].items())
-        variables.append(FmuVariable(f.name, kind, "parameter", "fixed", f.metadata["unit"], description,
-                                     value))
+        meta = f.metadata
+        description = meta["description"]
+        if "choices" in meta:
+            description += ": " + ", ".join(f"{k} {v}" for k, v in meta["choices"].items())
+        elif "strict" in meta:
+            unit = f" {meta['unit']}" if meta["unit"] else ""
+            description += f" ({'>' if meta['strict'] else '>='} {meta['minimum']:g}{unit}" + (
+                f", <= {meta['maximum']:g}{unit})" if meta["maximum"] != float("inf") else ")")
+        if f.name in _ROLL_CENTRE_OF:
+            description += (f"; {ROLL_CENTRE_AT_AXLE:g} (or any negative value): equal to "
+                            f"{_ROLL_CENTRE_OF[f.name]}, the paper's assumption 1")
+        variables.append(FmuVariable(f.name, kind, "parameter", "fixed", meta["unit"], description, value))
     return variables
 
 
@@ -67,7 +82,9 @@ def estimator_variables(vehicle: VehicleParameters | None = None,
     """Every variable of the estimator FMU, parameters starting at `vehicle` and `settings`."""
     vehicle = vehicle if vehicle is not None else load_vehicle_parameters(DEFAULT_VEHICLE)
     settings = settings if settings is not None else ObserverSettings()
-    inputs = [FmuVariable(s.name, "Real", "input", "continuous", s.unit, s.description, 0.0) for s in INPUTS]
+    inputs = [FmuVariable(s.name, "Real", "input", "continuous", s.unit,
+                          f"{s.description}; |value| > {s.limit:g} {s.unit} is treated as a sensor fault", 0.0)
+              for s in INPUTS]
     outputs = [FmuVariable(s.name, "Real", "output", "continuous", s.unit, s.description)
                for s in FORCES + DERIVATIVES]
     outputs += [
@@ -81,5 +98,30 @@ def estimator_variables(vehicle: VehicleParameters | None = None,
                  + _parameter_variables(ObserverSettings, settings))
 
 
-VEHICLE_PARAMETER_NAMES = tuple(f.name for f in dataclasses.fields(VehicleParameters))
-OBSERVER_SETTING_NAMES = tuple(f.name for f in dataclasses.fields(ObserverSettings))
+def parameters_from_fmu_values(values: dict) -> tuple[VehicleParameters, ObserverSettings]:
+    """Build the core's parameters from FMU parameter values (by name, FMI-typed).
+
+    Raises ParameterError listing every value out of range, of both dataclasses.
+    """
+    vehicle_values = {}
+    for f in dataclasses.fields(VehicleParameters):
+        value = float(values[f.name])
+        if f.name in _ROLL_CENTRE_OF and value < 0.0:
+            value = math.nan  # VehicleParameters: roll centre at the axle CG
+        vehicle_values[f.name] = value
+    settings_values = {}
+    for f in dataclasses.fields(ObserverSettings):
+        kind = type(f.default)  # bool, int or float
+        settings_values[f.name] = kind(values[f.name])
+    errors, vehicle, settings = [], None, None
+    try:
+        vehicle = VehicleParameters(**vehicle_values)
+    except ParameterError as exc:
+        errors.append(str(exc))
+    try:
+        settings = ObserverSettings(**settings_values)
+    except ParameterError as exc:
+        errors.append(str(exc))
+    if errors:
+        raise ParameterError("; ".join(errors))
+    return vehicle, settings

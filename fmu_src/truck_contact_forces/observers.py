@@ -50,7 +50,7 @@ class _SlidingModeObserver:
     """Common step logic: initialisation, sub-steps, state snapshot. Not used directly."""
 
     def __init__(self, n_channels: int, implicit: bool = True, n_substeps: int = 1,
-                 lead_compensation: bool = False) -> None:
+                 lead_compensation: bool = True) -> None:
         if n_substeps < 1:
             raise ValueError(f"n_substeps = {n_substeps} must be >= 1")
         self.n_channels = n_channels
@@ -140,7 +140,7 @@ class FirstOrderSlidingModeObserver(_SlidingModeObserver):
     _INTERNAL = ("switching", "switching_filtered")
 
     def __init__(self, K, tau_eq: float = 0.0, implicit: bool = True, n_substeps: int = 1,
-                 lead_compensation: bool = False) -> None:
+                 lead_compensation: bool = True) -> None:
         self.K = np.asarray(K, dtype=float)
         if np.any(~np.isfinite(self.K)) or np.any(self.K <= 0.0):
             raise ValueError(f"first-order gains K = {self.K.tolist()} must be finite and > 0")
@@ -191,7 +191,7 @@ class SuperTwistingDifferentiator(_SlidingModeObserver):
     _INTERNAL = ("z",)
 
     def __init__(self, alpha, lambda_, use_known_input: bool = False, implicit: bool = True,
-                 n_substeps: int = 1, lead_compensation: bool = False) -> None:
+                 n_substeps: int = 1, lead_compensation: bool = True) -> None:
         self.alpha = np.asarray(alpha, dtype=float)
         self.lambda_ = np.asarray(lambda_, dtype=float)
         for name, gain in (("alpha", self.alpha), ("lambda", self.lambda_)):

@@ -35,37 +35,45 @@ def _choice(description: str, choices: dict[int, str], default: int) -> Any:
     return field(default=default, metadata=dict(unit="", description=description, choices=choices))
 
 
-def _check_fields(obj: Any) -> None:
-    """Raise ParameterError for the first field of `obj` outside its declared range."""
+def field_errors(obj: Any) -> list[str]:
+    """One message per field of `obj` outside its declared range (empty if all are valid)."""
+    errors = []
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
         meta = f.metadata
         if "choices" in meta:
             if isinstance(value, bool) or not isinstance(value, int) or value not in meta["choices"]:
                 allowed = ", ".join(f"{k} ({v})" for k, v in meta["choices"].items())
-                raise ParameterError(f"parameter '{f.name}' = {value!r} is not one of {allowed}")
+                errors.append(f"parameter '{f.name}' = {value!r} is not one of {allowed}")
             continue
         if meta.get("boolean"):
             if not isinstance(value, bool):
-                raise ParameterError(f"parameter '{f.name}' = {value!r} must be true or false")
+                errors.append(f"parameter '{f.name}' = {value!r} must be true or false")
             continue
         if meta.get("integer"):
             if isinstance(value, bool) or not isinstance(value, int) or value < meta["minimum"]:
-                raise ParameterError(
-                    f"parameter '{f.name}' = {value!r} must be an integer >= {meta['minimum']}")
+                errors.append(f"parameter '{f.name}' = {value!r} must be an integer >= {meta['minimum']}")
             continue
         unit = f" {meta['unit']}" if meta["unit"] else ""
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ParameterError(f"parameter '{f.name}' = {value!r}{unit} is not a finite number")
+            errors.append(f"parameter '{f.name}' = {value!r}{unit} is not a finite number")
+            continue
         low, high = meta["minimum"], meta["maximum"]
         too_low = value <= low if meta["strict"] else value < low
         if too_low or value > high:
             bound = f"> {low:g}" if meta["strict"] else f">= {low:g}"
             if math.isfinite(high):
                 bound += f" and <= {high:g}"
-            raise ParameterError(
-                f"parameter '{f.name}' = {value:g}{unit} is out of range: "
-                f"{meta['description'].lower()} must be {bound}{unit}")
+            errors.append(f"parameter '{f.name}' = {value:g}{unit} is out of range: "
+                          f"{meta['description'].lower()} must be {bound}{unit}")
+    return errors
+
+
+def _check_fields(obj: Any) -> None:
+    """Raise ParameterError listing every field of `obj` outside its declared range."""
+    errors = field_errors(obj)
+    if errors:
+        raise ParameterError("; ".join(errors))
 
 
 @dataclass(frozen=True)

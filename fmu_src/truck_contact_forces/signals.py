@@ -10,31 +10,37 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Signal:
-    """One scalar signal: FMU variable name, SI unit (FMI unit name) and description."""
+    """One scalar signal: FMU variable name, SI unit (FMI unit name) and description.
+
+    `limit` is the largest magnitude a working sensor can deliver [unit]; an input beyond it
+    (a CAN error code, a unit mix-up) is treated like a non-finite one.
+    """
 
     name: str
     unit: str
     description: str
+    limit: float = float("inf")
 
 
-# Inputs, in the order the core expects them (SPEC 6.1). Units are SI (SPEC 2).
+# Inputs, in the order the core expects them (SPEC 6.1). Units are SI (SPEC 2). The last
+# field is the plausibility limit |value| <= limit of a working sensor.
 INPUTS: tuple[Signal, ...] = (
-    Signal("delta", "rad", "Road-wheel steering angle of the front axle, positive to the left"),
-    Signal("T_f", "N.m", "Net wheel torque of the front axle about the spin axis (drive +, brake -)"),
-    Signal("T_r", "N.m", "Net wheel torque of the rear axle about the spin axis (drive +, brake -)"),
-    Signal("yaw_rate", "rad/s", "Yaw rate, positive counter-clockwise seen from above (left turn)"),
-    Signal("omega_f", "rad/s", "Mean wheel spin speed of the front axle"),
-    Signal("omega_r", "rad/s", "Mean wheel spin speed of the rear axle"),
-    Signal("a_x", "m/s2", "Longitudinal acceleration at the CG, body frame, gravity removed"),
-    Signal("a_y", "m/s2", "Lateral acceleration at the CG, body frame, gravity removed"),
-    Signal("F_s_fl", "N", "Air-spring force front left (pressure x effective area), positive in compression"),
-    Signal("F_s_fr", "N", "Air-spring force front right (pressure x effective area), positive in compression"),
-    Signal("F_s_rl", "N", "Air-spring force rear left (pressure x effective area), positive in compression"),
-    Signal("F_s_rr", "N", "Air-spring force rear right (pressure x effective area), positive in compression"),
-    Signal("a_z_f", "m/s2", "Vertical (hop) acceleration of the front axle, positive up, gravity removed"),
-    Signal("a_z_r", "m/s2", "Vertical (hop) acceleration of the rear axle, positive up, gravity removed"),
-    Signal("a_phi_f", "rad/s2", "Roll acceleration of the front axle, positive about +x (left side up)"),
-    Signal("a_phi_r", "rad/s2", "Roll acceleration of the rear axle, positive about +x (left side up)"),
+    Signal("delta", "rad", "Road-wheel steering angle of the front axle, positive to the left", 3.2),
+    Signal("T_f", "N.m", "Net wheel torque of the front axle about the spin axis (drive +, brake -)", 1e6),
+    Signal("T_r", "N.m", "Net wheel torque of the rear axle about the spin axis (drive +, brake -)", 1e6),
+    Signal("yaw_rate", "rad/s", "Yaw rate, positive counter-clockwise seen from above (left turn)", 10.0),
+    Signal("omega_f", "rad/s", "Mean wheel spin speed of the front axle", 500.0),
+    Signal("omega_r", "rad/s", "Mean wheel spin speed of the rear axle", 500.0),
+    Signal("a_x", "m/s2", "Longitudinal acceleration at the CG, body frame, gravity removed", 50.0),
+    Signal("a_y", "m/s2", "Lateral acceleration at the CG, body frame, gravity removed", 50.0),
+    Signal("F_s_fl", "N", "Air-spring force front left (pressure x effective area), positive in compression", 1e7),
+    Signal("F_s_fr", "N", "Air-spring force front right (pressure x effective area), positive in compression", 1e7),
+    Signal("F_s_rl", "N", "Air-spring force rear left (pressure x effective area), positive in compression", 1e7),
+    Signal("F_s_rr", "N", "Air-spring force rear right (pressure x effective area), positive in compression", 1e7),
+    Signal("a_z_f", "m/s2", "Vertical (hop) acceleration of the front axle, positive up, gravity removed", 500.0),
+    Signal("a_z_r", "m/s2", "Vertical (hop) acceleration of the rear axle, positive up, gravity removed", 500.0),
+    Signal("a_phi_f", "rad/s2", "Roll acceleration of the front axle, positive about +x (left side up)", 1000.0),
+    Signal("a_phi_r", "rad/s2", "Roll acceleration of the rear axle, positive about +x (left side up)", 1000.0),
 )
 
 # The eight contact forces (SPEC 1), in the order the core returns them.
@@ -61,6 +67,8 @@ FORCE_NAMES: tuple[str, ...] = tuple(s.name for s in FORCES)
 DERIVATIVE_NAMES: tuple[str, ...] = tuple(s.name for s in DERIVATIVES)
 
 # The measured velocities X_v = [r, omega_f, omega_r] of SPEC 4, as indices into INPUTS.
+INPUT_LIMITS: tuple[float, ...] = tuple(s.limit for s in INPUTS)
+
 VELOCITY_INPUT_INDEX: tuple[int, ...] = tuple(
     INPUT_NAMES.index(n) for n in ("yaw_rate", "omega_f", "omega_r")
 )
@@ -76,7 +84,7 @@ class Status:
     """
 
     INPUT_NOT_FINITE = 1
-    """An input is NaN or infinite: the sample is skipped, all forces are held."""
+    """An input is NaN, infinite or beyond its limit: the sample is skipped, forces are held."""
     STEERING_OUT_OF_RANGE = 2
     """|delta| >= delta_max (cos(delta) -> 0): lateral and vertical forces are held."""
     STANDSTILL = 4
@@ -92,7 +100,7 @@ class Status:
     """Bits that make `estimate_valid` false (a force is held, stale or not yet converged)."""
 
     DESCRIPTIONS: dict[int, str] = {
-        INPUT_NOT_FINITE: "input not finite, all forces held",
+        INPUT_NOT_FINITE: "input not finite or beyond its physical limit, all forces held",
         STEERING_OUT_OF_RANGE: "steering beyond delta_max, lateral and vertical forces held",
         STANDSTILL: "standstill, longitudinal forces from m*a_x split by static load",
         STRAIGHT_LINE_PAPER_MODE: "paper mode below delta_min, lateral forces set to zero",

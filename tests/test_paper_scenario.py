@@ -1,0 +1,46 @@
+"""The paper's scenario generator satisfies the model of SPEC 3 (it is the plant of SPEC 7)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from harness.paper_scenario import Harmonics, PaperScenario, generate
+from truck_contact_forces.vehicle_model import body_accelerations, wheel_accelerations
+
+
+@pytest.fixture(scope="module")
+def signals(mining_truck):
+    return generate(PaperScenario(), 1e-3, mining_truck)
+
+
+def test_harmonics_derivative_and_integral_are_consistent():
+    h = Harmonics(2.0, ((3.0, 0.7, 0.4), (1.0, 2.0, 1.0)))
+    t = np.linspace(0.0, 5.0, 50001)
+    np.testing.assert_allclose(np.gradient(h(t), t)[1:-1], h.derivative(t)[1:-1], atol=1e-5)
+    trapezoid = np.concatenate([[0.0], np.cumsum(0.5 * (h(t)[1:] + h(t)[:-1]) * np.diff(t))])
+    np.testing.assert_allclose(trapezoid, h.integral(t), atol=1e-6)
+
+
+def test_signals_satisfy_the_model_equations(signals, mining_truck):
+    s, p = signals, mining_truck
+    a_x, a_y, yaw_acc = body_accelerations(p, s.delta, s.F_x_f_true, s.F_x_r_true, s.F_y_f_true, s.F_y_r_true)
+    np.testing.assert_allclose(s.a_x, a_x, atol=1e-12)
+    np.testing.assert_allclose(s.a_y, a_y, atol=1e-12)
+    omega_f_dot, omega_r_dot = wheel_accelerations(p, s.T_f, s.T_r, s.F_x_f_true, s.F_x_r_true)
+    np.testing.assert_allclose(omega_f_dot, s.omega_f_dot_true, atol=1e-12)
+    # the measured velocities are the integrals of those derivatives (central differences, O(h^2))
+    t = s.time.to_numpy()
+    for velocity, derivative in (("yaw_rate", yaw_acc), ("omega_f", omega_f_dot), ("omega_r", omega_r_dot)):
+        np.testing.assert_allclose(np.gradient(s[velocity].to_numpy(), t)[1:-1], np.asarray(derivative)[1:-1],
+                                   atol=5e-6)
+
+
+def test_scenario_is_a_steady_curve_with_the_papers_force_levels(signals):
+    assert (signals.delta == PaperScenario().delta).all()
+    assert signals.yaw_rate.between(0.0, 0.2).all()  # bounded, left turn
+    for name in ("F_x_r", "F_y_f", "F_y_r"):
+        assert 1e4 <= signals[f"{name}_true"].abs().max() <= 3e4  # paper figure 12
+    for name in ("F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr"):
+        assert signals[f"{name}_true"].between(1.4e5, 2.5e5).all()  # paper figure 14
+    assert (signals.F_z_fr_true > signals.F_z_fl_true).mean() > 0.9  # outer wheel loaded

@@ -1,0 +1,90 @@
+"""Parameter sets load with units and sources; impossible values are refused by name."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from truck_contact_forces import (ObserverSettings, ParameterError, VehicleParameters, available_parameter_sets,
+                                  load_vehicle_parameters)
+from truck_contact_forces.parameters import PARAMETER_SET_DIR
+
+
+def test_bundled_sets():
+    assert set(available_parameter_sets()) >= {"road_truck_18t", "mining_truck_76t"}
+
+
+def test_road_truck_is_18_t_within_eu_axle_limits(road_truck):
+    front, rear = road_truck.static_wheel_loads()
+    assert road_truck.m == 18000.0
+    assert 2 * rear / 9.81 <= 11500.0          # EU 96/53/EC driving-axle limit [kg]
+    assert 2 * (front + rear) == pytest.approx(road_truck.m * 9.81)
+
+
+def test_mining_truck_wheel_loads_are_in_the_papers_range(mining_truck):
+    for load in mining_truck.static_wheel_loads():
+        assert 1.4e5 <= load <= 2.5e5
+
+
+def test_roll_centre_defaults_to_axle_height(road_truck):
+    assert road_truck.h_rc_f == road_truck.h_a_f and road_truck.h_rc_r == road_truck.h_a_r
+
+
+def test_every_entry_has_unit_and_source():
+    import tomllib
+    for path in PARAMETER_SET_DIR.glob("*.toml"):
+        data = tomllib.loads(path.read_text())
+        for name, entry in data.items():
+            if name != "meta":
+                assert entry["unit"] == VehicleParameters.__dataclass_fields__[name].metadata["unit"]
+                assert entry["source"]
+
+
+def test_negative_mass_is_refused_by_name(road_truck):
+    with pytest.raises(ParameterError, match=r"parameter 'm' = -1 kg is out of range: total mass must be > 0"):
+        dataclasses.replace(road_truck, m=-1.0)
+
+
+def test_zero_wheelbase_is_refused(road_truck):
+    with pytest.raises(ParameterError, match=r"parameter 'l_f' = 0 m is out of range"):
+        dataclasses.replace(road_truck, l_f=0.0)
+
+
+def test_all_bad_parameters_are_listed(road_truck):
+    with pytest.raises(ParameterError, match=r"'I_z' = nan kg.m2 is not a finite number; parameter 'r_w_f'"):
+        dataclasses.replace(road_truck, I_z=math.nan, r_w_f=-0.5)
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(alpha_wf=0.0), r"'alpha_wf' = 0 rad/s3 is out of range"),
+    (dict(lambda_r=-40.0), r"'lambda_r' = -40 is out of range"),
+    (dict(K_wr=math.inf), r"'K_wr' = inf rad/s2 is not a finite number"),
+    (dict(tau_eq=-0.1), r"'tau_eq' = -0.1 s is out of range"),
+    (dict(observer=7), r"'observer' = 7 is not one of 1 \(first-order"),
+    (dict(lateral_mode=0), r"'lateral_mode' = 0 is not one of"),
+    (dict(n_substeps=0), r"'n_substeps' = 0 must be an integer >= 1"),
+    (dict(delta_max=1.6), r"'delta_max' = 1.6 rad is out of range"),
+])
+def test_impossible_observer_settings_are_refused(change, message):
+    with pytest.raises(ParameterError, match=message):
+        ObserverSettings(**change)
+
+
+def test_wrong_unit_in_a_file_is_refused(tmp_path):
+    source = (PARAMETER_SET_DIR / "road_truck_18t.toml").read_text()
+    bad = tmp_path / "tonnes.toml"
+    bad.write_text(source.replace('value = 18000.0, unit = "kg"', 'value = 18.0, unit = "t"'))
+    with pytest.raises(ParameterError, match=r"'m' is given in 't', expected 'kg'"):
+        load_vehicle_parameters(bad)
+
+
+def test_missing_parameter_and_missing_file(tmp_path):
+    source = (PARAMETER_SET_DIR / "road_truck_18t.toml").read_text()
+    short = tmp_path / "short.toml"
+    short.write_text("\n".join(line for line in source.splitlines() if not line.startswith("I_z")))
+    with pytest.raises(ParameterError, match="missing parameters I_z"):
+        load_vehicle_parameters(short)
+    with pytest.raises(ParameterError, match="parameter set 'no_such_truck' not found"):
+        load_vehicle_parameters("no_such_truck")

@@ -1,0 +1,92 @@
+"""The reconstruction (SPEC 5, 3.2) inverts the model equations (SPEC 3) exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from truck_contact_forces.reconstruction import (axle_vertical_forces, front_axle_lateral_force,
+                                                 lateral_forces_lateral_mode, lateral_forces_paper_mode,
+                                                 longitudinal_forces)
+from truck_contact_forces.vehicle_model import (GRAVITY, axle_roll_residual, axle_vertical_residual,
+                                                body_accelerations, wheel_accelerations)
+
+RNG = np.random.default_rng(2009)
+N = 2000
+
+
+@pytest.fixture(params=["road_truck", "mining_truck"])
+def vehicle(request):
+    return request.getfixturevalue(request.param)
+
+
+def random_forces(scale=3e4):
+    delta = RNG.uniform(-0.7, 0.7, N)
+    delta[:10] = 0.0  # the lateral mode is regular at delta = 0
+    return delta, *(RNG.uniform(-scale, scale, N) for _ in range(4))
+
+
+def test_longitudinal_forces_invert_the_wheel_equations(vehicle):
+    _, F_x_f, F_x_r, _, _ = random_forces()
+    T_f, T_r = RNG.uniform(-2e4, 2e4, N), RNG.uniform(-2e4, 2e4, N)
+    omega_f_dot, omega_r_dot = wheel_accelerations(vehicle, T_f, T_r, F_x_f, F_x_r)
+    got_f, got_r = longitudinal_forces(vehicle, T_f, T_r, omega_f_dot, omega_r_dot)
+    np.testing.assert_allclose(got_f, F_x_f, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got_r, F_x_r, rtol=0, atol=1e-9)
+
+
+def test_lateral_mode_inverts_the_lateral_and_yaw_equations(vehicle):
+    delta, F_x_f, F_x_r, F_y_f, F_y_r = random_forces()
+    _, a_y, yaw_acc = body_accelerations(vehicle, delta, F_x_f, F_x_r, F_y_f, F_y_r)
+    got_f, got_r = lateral_forces_lateral_mode(vehicle, delta, F_x_f, a_y, yaw_acc)
+    np.testing.assert_allclose(got_f, F_y_f, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(got_r, F_y_r, rtol=0, atol=1e-8)
+
+
+def test_paper_mode_inverts_the_longitudinal_and_yaw_equations(vehicle):
+    delta, F_x_f, F_x_r, F_y_f, F_y_r = random_forces()
+    steered = np.abs(delta) > 0.05  # singular at delta = 0 (SPEC 5)
+    a_x, _, yaw_acc = body_accelerations(vehicle, delta, F_x_f, F_x_r, F_y_f, F_y_r)
+    got_f, got_r = lateral_forces_paper_mode(vehicle, delta[steered], F_x_f[steered], F_x_r[steered],
+                                             a_x[steered], yaw_acc[steered])
+    np.testing.assert_allclose(got_f, F_y_f[steered], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(got_r, F_y_r[steered], rtol=0, atol=1e-6)
+
+
+def test_axle_model_satisfies_both_newton_equations(vehicle):
+    F_s_l, F_s_r = RNG.uniform(3e4, 2e5, N), RNG.uniform(3e4, 2e5, N)
+    a_z, a_phi, F_y = RNG.uniform(-3, 3, N), RNG.uniform(-2, 2, N), RNG.uniform(-5e4, 5e4, N)
+    p = vehicle
+    for h_rc in (p.h_a_r, 0.0):
+        F_z_l, F_z_r = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y)
+        np.testing.assert_allclose(axle_vertical_residual(p.m_a_r, F_z_l, F_z_r, F_s_l, F_s_r, a_z), 0, atol=1e-9)
+        np.testing.assert_allclose(
+            axle_roll_residual(p.I_a_r, p.l_t_r, p.l_s_r, h_rc, F_z_l, F_z_r, F_s_l, F_s_r, F_y, a_phi), 0, atol=1e-8)
+
+
+def test_axle_model_balances_a_static_load_to_round_off(road_truck):
+    p = road_truck
+    F_s = 0.5 * (p.m * GRAVITY * p.l_r / p.wheelbase - p.m_a_f * GRAVITY)  # sprung load per side [N]
+    F_z_l, F_z_r = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s, F_s, 0.0, 0.0, 0.0)
+    assert F_z_l == F_z_r
+    assert F_z_l + F_z_r == pytest.approx(p.m * GRAVITY * p.l_r / p.wheelbase, rel=1e-15)
+
+
+def test_outer_wheel_is_loaded_in_a_left_turn(road_truck):
+    # SPEC 3.2 sign check: F_y > 0 and more load on the right spring give F_z_r > F_z_l.
+    p = road_truck
+    F_z_l, F_z_r = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_rc_r, 4.0e4, 5.0e4, 0.0, 0.0, 2.0e4)
+    assert F_z_r > F_z_l
+
+
+def test_roll_centre_height_moves_the_split_by_h_fy_over_l_t(road_truck):
+    p, F_y = road_truck, 2.0e4
+    paper = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_a_r, 4.5e4, 4.5e4, 0.0, 0.0, F_y)
+    ground = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, 0.0, 4.5e4, 4.5e4, 0.0, 0.0, F_y)
+    assert paper[1] - ground[1] == pytest.approx(p.h_a_r * F_y / p.l_t_r / 2.0, rel=1e-12)
+
+
+def test_front_axle_lateral_force_is_the_body_y_resultant(road_truck):
+    delta, F_x_f, F_y_f = 0.3, 1.0e4, 2.0e4
+    _, a_y, _ = body_accelerations(road_truck, delta, F_x_f, 0.0, F_y_f, 0.0)
+    assert front_axle_lateral_force(delta, F_x_f, F_y_f) == pytest.approx(road_truck.m * a_y, rel=1e-14)
