@@ -18,9 +18,6 @@ of `estimator_status` and log a warning (see `truck_contact_forces.signals.Statu
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
@@ -47,14 +44,13 @@ class ContactForceEstimator(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=15.0, step_size=0.01)
-        self._inputs = np.zeros(len(INPUT_NAMES))
+        self._inputs = [0.0] * len(INPUT_NAMES)
         self._values = {}          # parameters and outputs by name
         self._core = None
         self._time = 0.0           # current communication point [s]
         self._dirty = True         # inputs changed since the core was last evaluated
         self._committed_status = 0
         self._committed_bad_inputs = ()
-        self._status = 0
         for var in estimator_variables():
             self._register(var)
 
@@ -63,7 +59,7 @@ class ContactForceEstimator(Fmi2Slave):
         if var.causality == "input":
             index = INPUT_NAMES.index(var.name)
             self._inputs[index] = var.start
-            getter = lambda i=index: float(self._inputs[i])
+            getter = lambda i=index: self._inputs[i]
             setter = lambda value, i=index: self._set_input(i, value)
         elif var.causality == "output":
             self._values[var.name] = _INITIAL_OUTPUT[var.type]
@@ -88,8 +84,7 @@ class ContactForceEstimator(Fmi2Slave):
             self._core = EstimatorCore(*parameters_from_fmu_values(self._values))
         except ParameterError as exc:
             self._core = None
-            self._status = Status.PARAMETER_ERROR
-            self._values["estimator_status"] = self._status
+            self._values["estimator_status"] = Status.PARAMETER_ERROR
             self.log(f"ContactForceEstimator cannot run: {exc}. Correct the parameters and instantiate "
                      "again.", Fmi2Status.error)
         self._dirty = True
@@ -100,7 +95,7 @@ class ContactForceEstimator(Fmi2Slave):
                      "error message); outputs are not estimates", Fmi2Status.error)
             return False
         try:
-            if self._dirty or self._core.t_last != current_time:
+            if self._dirty or not self._core.has_sample_at(current_time):
                 self._evaluate(current_time)
             self._log_status_changes(current_time)
             self._time = current_time + step_size
@@ -141,11 +136,10 @@ class ContactForceEstimator(Fmi2Slave):
     def _evaluate(self, t):
         core = self._core
         forces = core.update(t, self._inputs)
-        for name, value in zip(FORCE_NAMES, forces.tolist()):
+        for name, value in zip(FORCE_NAMES, forces):
             self._values[name] = value
-        for name, value in zip(DERIVATIVE_NAMES, core.derivatives.tolist()):
-            self._values[name] = value if math.isfinite(value) else 0.0
-        self._status = core.status
+        for name, value in zip(DERIVATIVE_NAMES, core.derivatives):
+            self._values[name] = value
         self._values["estimator_status"] = core.status
         self._values["estimate_valid"] = (core.status & Status.INVALID) == 0
         self._dirty = False

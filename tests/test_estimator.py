@@ -51,9 +51,11 @@ def test_sample_at_the_same_time_replaces_the_previous_one(mining_truck, scenari
     estimator = ContactForceEstimator(mining_truck)
     for k in range(40):
         estimator.update(k * 1e-3, rows[k])
-    reference = estimator.update(40e-3, rows[40]).copy()
+    reference = estimator.update(40e-3, rows[40])
     estimator.update(40e-3, rows[40] * 1.5)   # a first, wrong sample at t = 40 ms ...
     np.testing.assert_array_equal(estimator.update(40e-3, rows[40]), reference)  # ... replaced
+    # a time that differs by accumulated round-off (0.1 + 0.2 vs 0.3) is the same instant
+    np.testing.assert_array_equal(estimator.update(40e-3 + 5e-17, rows[40]), reference)
     with pytest.raises(ValueError, match="before the previous sample"):
         estimator.update(30e-3, rows[30])
 
@@ -71,7 +73,7 @@ def converged(mining_truck, scenario_1khz):
 @pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
 def test_non_finite_input_holds_all_forces_and_names_the_signal(converged, value):
     estimator, rows = converged
-    held = estimator.forces.copy()
+    held = estimator.forces
     bad = rows[2000].copy()
     bad[INPUT_NAMES.index("a_y")] = value
     np.testing.assert_array_equal(estimator.update(2.0, bad), held)
@@ -85,7 +87,7 @@ def test_non_finite_input_holds_all_forces_and_names_the_signal(converged, value
 def test_input_beyond_its_physical_limit_is_refused_like_a_nan(converged, name, value):
     # e.g. a J1939 error value or a unit mix-up (wheel speed in rpm instead of rad/s)
     estimator, rows = converged
-    held = estimator.forces.copy()
+    held = estimator.forces
     bad = rows[2000].copy()
     bad[INPUT_NAMES.index(name)] = value
     np.testing.assert_array_equal(estimator.update(2.0, bad), held)
@@ -94,7 +96,7 @@ def test_input_beyond_its_physical_limit_is_refused_like_a_nan(converged, name, 
 
 def test_steering_near_90_degrees_holds_lateral_and_vertical_forces(converged):
     estimator, rows = converged
-    held = estimator.forces.copy()
+    held = estimator.forces
     bad = rows[2000].copy()
     bad[INPUT_NAMES.index("delta")] = np.radians(89.9)
     forces = estimator.update(2.0, bad)

@@ -167,3 +167,15 @@ def test_fmu_runs_on_its_own_copy_of_the_core(estimator_fmu, tmp_path, paper_sig
     report = json.loads(done.stdout.strip().splitlines()[-1])
     assert "/resources/truck_contact_forces/" in report["file"]
     assert np.isfinite(report["F_z_fl"])
+
+
+def test_communication_points_with_round_off_are_one_instant(estimator_fmu, mining_truck):
+    # Steps of 0.1 s: the FMU's own clock (t + h) and the master's points (k * 0.1) differ by
+    # round-off; the estimator must still see one sample per communication point.
+    signals = generate(PaperScenario(duration=3.0), 0.1, mining_truck)
+    signals["time"] = np.arange(len(signals)) * 0.1
+    assert (signals["time"].to_numpy()[1:] != np.cumsum(np.full(len(signals) - 1, 0.1))).any()
+    fmu = run_estimator_fmu(estimator_fmu, signals, dataclasses.asdict(mining_truck))
+    core = core_outputs(mining_truck, signals)
+    for name in FORCE_NAMES:
+        np.testing.assert_allclose(fmu[name], core[name], rtol=1e-13, atol=1e-9)

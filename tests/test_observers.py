@@ -26,7 +26,7 @@ def test_implicit_super_twisting_error_is_that_of_the_mean_slope(h):
     observer = SuperTwistingDifferentiator([600.0], [40.0], lead_compensation=False)
     t, error = differentiate(observer, h)
     assert np.max(np.abs(error[t >= 0.05])) <= 0.5 * h * OMEGA ** 2 * (1 + 1e-6)
-    assert observer.sliding.all()
+    assert all(observer.sliding)
 
 
 @pytest.mark.parametrize("h", [1e-3, 5e-3, 1e-2])
@@ -108,7 +108,7 @@ def test_state_snapshot_restores_exactly():
     for k in range(20):
         observer.step(0.01, [np.sin(0.1 * k), np.cos(0.1 * k)])
     state = observer.get_state()
-    first = observer.step(0.01, [0.3, 0.4]).copy()
+    first = observer.step(0.01, [0.3, 0.4])
     observer.step(0.01, [5.0, -5.0])
     observer.set_state(state)
     np.testing.assert_array_equal(observer.step(0.01, [0.3, 0.4]), first)

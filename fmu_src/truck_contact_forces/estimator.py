@@ -5,9 +5,9 @@ the order of `signals.INPUTS`) measured at time t [s] and returns the eight forc
 at that time. Sample semantics, which the FMU relies on for direct feedthrough:
 
 - a sample at a later time than the previous one advances the observers by the elapsed time;
-- a sample at the same time as the previous one replaces it (the observers are rolled back
-  to before the previous sample and advanced again), so a host may set inputs and read
-  outputs several times at one communication point;
+- a sample at the same time as the previous one (within round-off, `has_sample_at`)
+  replaces it (the observers are rolled back to before the previous sample and advanced
+  again), so a host may set inputs and read outputs several times at one communication point;
 - a sample with a NaN or infinite input, or one beyond its plausibility limit
   (`signals.Signal.limit`), is skipped: the observers keep their state and the forces are
   held; the next good sample is processed over the whole elapsed time.
@@ -17,17 +17,18 @@ Every bad-input condition sets a bit of `status` (see `signals.Status`).
 
 from __future__ import annotations
 
+import math
+import operator
+
 import numpy as np
 
 from .observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiator
 from .parameters import ObserverSettings, VehicleParameters
 from .reconstruction import (axle_vertical_forces, front_axle_lateral_force, lateral_forces_lateral_mode,
                              lateral_forces_paper_mode, longitudinal_forces)
-from .signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_LIMITS, INPUT_NAMES, VELOCITY_INPUT_INDEX, Status
+from .signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_LIMITS, INPUT_NAMES, Status
 
 LATERAL_MODE_PAPER = 1
-_VELOCITY_INDEX = list(VELOCITY_INPUT_INDEX)
-_INPUT_LIMITS = np.array(INPUT_LIMITS)
 OBSERVER_FIRST_ORDER, OBSERVER_SUPER_TWISTING, OBSERVER_SUPER_TWISTING_KNOWN_INPUT = 1, 2, 3
 
 
@@ -50,8 +51,6 @@ class ContactForceEstimator:
         self.settings = settings if settings is not None else ObserverSettings()
         self.observer = make_observer(self.settings)
         p = vehicle
-        # Constants of the reconstruction, computed once.
-        self._inverse_wheel_inertia = np.array([0.0, 1.0 / p.I_w_f, 1.0 / p.I_w_r])  # 1/(kg.m2)
         self._uses_known_input = self.settings.observer != OBSERVER_SUPER_TWISTING
         self._front_share = p.l_r / p.wheelbase  # static front axle load share [-]
         self.reset()
@@ -61,13 +60,13 @@ class ContactForceEstimator:
         self.observer.reset()
         self.t_last = None                    # time of the last sample [s]
         self.t_observed = None                # time of the last sample fed to the observers [s]
-        self.forces = np.zeros(len(FORCE_NAMES))  # [N], order of signals.FORCES
+        self.forces = (0.0,) * len(FORCE_NAMES)  # [N], order of signals.FORCES
         self.status = 0
         self.bad_inputs: tuple[str, ...] = ()  # names of the non-finite inputs of the last sample
         self._before_last_sample = None
 
     @property
-    def derivatives(self) -> np.ndarray:
+    def derivatives(self) -> tuple[float, float, float]:
         """Estimates of d/dt [yaw_rate, omega_f, omega_r] [rad/s2] at the last sample."""
         return self.observer.derivative
 
@@ -87,46 +86,52 @@ class ContactForceEstimator:
         snapshot, self._before_last_sample = state
         self._restore(snapshot)
 
-    def update(self, t: float, inputs) -> np.ndarray:
+    def has_sample_at(self, t: float) -> bool:
+        """True if the last sample was taken at `t` [s], up to round-off of accumulated time.
+
+        Masters compute communication points as t0 + k h or as a running sum; the two differ
+        by round-off, which must not make one instant look like two.
+        """
+        return self.t_last is not None and abs(t - self.t_last) <= 1e-9 + 1e-12 * abs(t)
+
+    def update(self, t: float, inputs) -> tuple[float, ...]:
         """Process the sample `inputs` (16 values, order of signals.INPUTS) taken at `t` [s].
 
-        Returns the eight forces [N] (order of signals.FORCES); `status`, `bad_inputs` and
+        Returns the eight forces [N] as a tuple (order of signals.FORCES); `status`, `bad_inputs` and
         `derivatives` describe the sample. Raises ValueError if t is before the last sample.
         """
-        if self.t_last is not None and t == self.t_last:
+        if self.has_sample_at(t):
+            t = self.t_last
             self._restore(self._before_last_sample)
         elif self.t_last is not None and t < self.t_last:
             raise ValueError(f"sample time {t} s is before the previous sample at {self.t_last} s")
         self._before_last_sample = self._snapshot()
         self.t_last = t
 
-        u = np.asarray(inputs, dtype=float)
-        plausible = np.abs(u) <= _INPUT_LIMITS  # False for NaN too
-        if not plausible.all():
-            self.bad_inputs = tuple(name for name, ok in zip(INPUT_NAMES, plausible) if not ok)
+        u = [float(v) for v in inputs]
+        if not all(map(operator.le, map(abs, u), INPUT_LIMITS)):  # NaN fails the comparison too
+            self.bad_inputs = tuple(name for name, value, limit in zip(INPUT_NAMES, u, INPUT_LIMITS)
+                                    if not abs(value) <= limit)
             self.status = Status.INPUT_NOT_FINITE
             return self.forces
         self.bad_inputs = ()
 
-        observer_state = self.observer.get_state()
         h = 0.0 if self.t_observed is None else t - self.t_observed
-        f_known = None
-        delta, T_f, T_r, _, omega_f, omega_r, a_x, a_y, F_s_fl, F_s_fr, F_s_rl, F_s_rr, \
-            a_z_f, a_z_r, a_phi_f, a_phi_r = u.tolist()
-        if self._uses_known_input:
-            f_known = self._inverse_wheel_inertia * np.array([0.0, T_f, T_r])
-        yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, u[_VELOCITY_INDEX], f_known).tolist()
+        delta, T_f, T_r, yaw_rate, omega_f, omega_r, a_x, a_y, F_s_fl, F_s_fr, F_s_rl, F_s_rr, \
+            a_z_f, a_z_r, a_phi_f, a_phi_r = u
+        f_known = (0.0, T_f / self.vehicle.I_w_f, T_r / self.vehicle.I_w_r) if self._uses_known_input else None
+        yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known)
 
         forces, status = self._reconstruct(delta, T_f, T_r, omega_f, omega_r, a_x, a_y,
                                            F_s_fl, F_s_fr, F_s_rl, F_s_rr, a_z_f, a_z_r, a_phi_f, a_phi_r,
                                            yaw_acc, omega_f_dot, omega_r_dot)
-        if not np.isfinite(forces).all() or not np.isfinite(self.observer.derivative).all():
+        if not all(map(math.isfinite, forces + self.observer.derivative)):
             # a last guard: never output a non-finite force, whatever the cause
-            self.observer.set_state(observer_state)
+            self.observer.set_state(self._before_last_sample[0])
             self.bad_inputs = INPUT_NAMES
             self.status = Status.INPUT_NOT_FINITE
             return self.forces
-        if not self.observer.sliding.all():
+        if not all(self.observer.sliding):
             status |= Status.OBSERVER_NOT_SLIDING
         self.t_observed = t
         self.forces = forces
@@ -148,8 +153,7 @@ class ContactForceEstimator:
 
         if abs(delta) >= s.delta_max:
             status |= Status.STEERING_OUT_OF_RANGE
-            held = self.forces
-            return np.array([F_x_f, F_x_r, *held[2:]]), status
+            return (F_x_f, F_x_r) + self.forces[2:], status
         if s.lateral_mode == LATERAL_MODE_PAPER:
             if abs(delta) < s.delta_min:
                 status |= Status.STRAIGHT_LINE_PAPER_MODE
@@ -163,7 +167,7 @@ class ContactForceEstimator:
                                               a_z_f, a_phi_f, front_axle_lateral_force(delta, F_x_f, F_y_f))
         F_z_rl, F_z_rr = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_rc_r, F_s_rl, F_s_rr,
                                               a_z_r, a_phi_r, F_y_r)
-        return np.array([F_x_f, F_x_r, F_y_f, F_y_r, F_z_fl, F_z_fr, F_z_rl, F_z_rr]), status
+        return (F_x_f, F_x_r, F_y_f, F_y_r, F_z_fl, F_z_fr, F_z_rl, F_z_rr), status
 
     def run(self, times, inputs) -> dict[str, np.ndarray]:
         """Process a whole record: `times` [s] (n,), `inputs` (n, 16). Returns arrays by name.

@@ -32,22 +32,59 @@ mean, which removes the first-order error term (measured: paper scenario at 10 m
 force error 70 N without, 2 N with).
 
 The known input f_known is averaged over a sub-step (trapezoid) in the implicit scheme and
-taken at its start in the explicit one. State is held in attributes that each step replaces
-rather than mutates, so `get_state()` is a cheap snapshot and `set_state()` a rollback.
+taken at its start in the explicit one. State is held in tuples of floats, one entry per
+channel, that each step replaces, so `get_state()` is a cheap snapshot and `set_state()` a
+rollback. The channels are few (three) and stepped at every communication point inside an
+FMU, so the arithmetic is scalar (`math`), which costs a fraction of numpy's per-call
+overhead on 3-element arrays.
 """
 
 from __future__ import annotations
 
 import math
-
-import numpy as np
+from typing import Sequence
 
 IMPLICIT = 1
 EXPLICIT = 2
 
 
+def _sign(v: float) -> float:
+    return 1.0 if v > 0.0 else -1.0 if v < 0.0 else 0.0
+
+
+def implicit_first_order_step(h: float, x_hat: float, x_new: float, f_mean: float, K: float):
+    """Backward Euler of dx_hat/dt = f + K sign(x - x_hat) over h, closed form.
+
+    Returns (x_hat_new, sign_value, sliding): sign_value in [-1, 1] is the selected element
+    of Sgn(e_new); on the surface (|w| <= h K) e_new = 0 and sign_value = w / (h K).
+    """
+    w = x_new - x_hat - h * f_mean
+    threshold = h * K
+    if abs(w) <= threshold:
+        return x_new, w / threshold, True
+    sign_w = _sign(w)
+    return x_new - (w - threshold * sign_w), sign_w, False
+
+
+def implicit_super_twisting_step(h: float, x_hat: float, z: float, x_new: float, f_mean: float,
+                                 alpha: float, lam: float):
+    """Backward Euler of the super-twisting equations over h, closed form (SPEC 4.2, 4.3).
+
+    Solves e + h lambda |e|^(1/2) s + h^2 alpha s = w, s in Sgn(e), with
+    w = x_new - x_hat - h (f_mean + z). Returns (x_hat_new, z_new, sliding).
+    """
+    w = x_new - x_hat - h * (f_mean + z)
+    threshold = h * h * alpha
+    if abs(w) <= threshold:
+        return x_new, z + w / h, True           # e = 0, s = w / (h^2 alpha)
+    sign_w = _sign(w)
+    hl = h * lam
+    root = 0.5 * (math.sqrt(hl * hl + 4.0 * (abs(w) - threshold)) - hl)  # sqrt|e|
+    return x_new - sign_w * root * root, z + h * alpha * sign_w, False
+
+
 class _SlidingModeObserver:
-    """Common step logic: initialisation, sub-steps, state snapshot. Not used directly."""
+    """Common step logic: initialisation, sub-steps, lead, state snapshot. Not used directly."""
 
     def __init__(self, n_channels: int, implicit: bool = True, n_substeps: int = 1,
                  lead_compensation: bool = True) -> None:
@@ -61,24 +98,25 @@ class _SlidingModeObserver:
 
     def reset(self) -> None:
         """Forget all samples; the next `step` initialises the observer on its measurement."""
+        zeros = (0.0,) * self.n_channels
         self.initialised = False
-        self.x_last = np.zeros(self.n_channels)      # last measurement [unit of x]
-        self.f_last = np.zeros(self.n_channels)      # known input at the last sample [unit of x / s]
-        self.x_hat = np.zeros(self.n_channels)       # estimate of x [unit of x]
-        self.derivative = np.zeros(self.n_channels)  # estimate of dx/dt [unit of x / s]
-        self.sliding = np.zeros(self.n_channels, dtype=bool)  # on the sliding surface after the last step
-        self.unknown_part = np.zeros(self.n_channels)  # derivative - f_known, before the lead [unit of x / s]
-        self.h_last = 0.0                            # length of the last step [s]
+        self.x_last = zeros          # last measurement [unit of x]
+        self.f_last = zeros          # known input at the last sample [unit of x / s]
+        self.x_hat = zeros           # estimate of x [unit of x]
+        self.derivative = zeros      # estimate of dx/dt [unit of x / s]
+        self.sliding = (False,) * self.n_channels  # on the sliding surface after the last step
+        self.unknown_part = zeros    # derivative - f_known, before the lead [unit of x / s]
+        self.h_last = 0.0            # length of the last step [s]
         self._reset_internal()
 
-    def step(self, h: float, x: np.ndarray, f_known: np.ndarray | None = None) -> np.ndarray:
+    def step(self, h: float, x: Sequence[float], f_known: Sequence[float] | None = None) -> tuple:
         """Take the sample `x` measured `h` seconds after the previous one; return dx/dt estimate.
 
         `f_known` is the known part of dx/dt at this sample (SPEC 4.1; ignored by the pure
         differentiator). The first call initialises x_hat on x and returns f_known (or 0).
         """
-        x = np.asarray(x, dtype=float)
-        f = np.zeros(self.n_channels) if f_known is None else np.asarray(f_known, dtype=float)
+        x = tuple(float(v) for v in x)
+        f = (0.0,) * self.n_channels if f_known is None else tuple(float(v) for v in f_known)
         if not self.initialised:
             self.initialised = True
             self.x_hat = x
@@ -88,17 +126,18 @@ class _SlidingModeObserver:
             if n == 1:
                 self._substep(h, self.x_last, x, self.f_last, f)
             else:
-                dh = h / n
+                x0, f0 = self.x_last, self.f_last
                 for j in range(n):
                     a, b = j / n, (j + 1) / n
-                    self._substep(dh, self.x_last + a * (x - self.x_last), self.x_last + b * (x - self.x_last),
-                                  self.f_last + a * (f - self.f_last), self.f_last + b * (f - self.f_last))
-            unknown = self.derivative - f
+                    self._substep(h / n, _lerp(x0, x, a), _lerp(x0, x, b), _lerp(f0, f, a), _lerp(f0, f, b))
+            unknown = tuple(d - fk for d, fk in zip(self.derivative, f))
             if self.lead_compensation and self.implicit and self.h_last > 0.0:
                 # On the sliding surface the implicit estimate of the unknown part is its mean
                 # over the step, i.e. its value h/2 ago: extrapolate linearly to this sample
                 # from the previous step's mean (centres (h + h_last)/2 apart).
-                self.derivative = f + unknown + (unknown - self.unknown_part) * (h / (h + self.h_last))
+                gain = h / (h + self.h_last)
+                self.derivative = tuple(fk + u + (u - u_prev) * gain
+                                        for fk, u, u_prev in zip(f, unknown, self.unknown_part))
             self.unknown_part = unknown
             self.h_last = h
         self.x_last = x
@@ -108,7 +147,7 @@ class _SlidingModeObserver:
     _STATE = ("initialised", "x_last", "f_last", "x_hat", "derivative", "sliding", "unknown_part", "h_last")
 
     def get_state(self) -> tuple:
-        """Snapshot of the whole observer state (the arrays are never mutated in place)."""
+        """Snapshot of the whole observer state (immutable values, never mutated in place)."""
         return tuple(getattr(self, name) for name in self._STATE + self._INTERNAL)
 
     def set_state(self, state: tuple) -> None:
@@ -122,11 +161,22 @@ class _SlidingModeObserver:
     def _reset_internal(self) -> None:
         raise NotImplementedError
 
-    def _initialise(self, f: np.ndarray) -> None:
+    def _initialise(self, f: tuple) -> None:
         raise NotImplementedError
 
-    def _substep(self, h: float, x_a: np.ndarray, x_b: np.ndarray, f_a: np.ndarray, f_b: np.ndarray) -> None:
+    def _substep(self, h: float, x_a: tuple, x_b: tuple, f_a: tuple, f_b: tuple) -> None:
         raise NotImplementedError
+
+
+def _lerp(a: tuple, b: tuple, s: float) -> tuple:
+    return tuple(ai + s * (bi - ai) for ai, bi in zip(a, b))
+
+
+def _positive_gains(name: str, values) -> tuple[float, ...]:
+    gains = tuple(float(v) for v in values)
+    if not gains or not all(math.isfinite(g) and g > 0.0 for g in gains):
+        raise ValueError(f"{name} = {list(gains)} must be finite and > 0")
+    return gains
 
 
 class FirstOrderSlidingModeObserver(_SlidingModeObserver):
@@ -141,42 +191,41 @@ class FirstOrderSlidingModeObserver(_SlidingModeObserver):
 
     def __init__(self, K, tau_eq: float = 0.0, implicit: bool = True, n_substeps: int = 1,
                  lead_compensation: bool = True) -> None:
-        self.K = np.asarray(K, dtype=float)
-        if np.any(~np.isfinite(self.K)) or np.any(self.K <= 0.0):
-            raise ValueError(f"first-order gains K = {self.K.tolist()} must be finite and > 0")
+        self.K = _positive_gains("first-order gains K", K)
         if not (math.isfinite(tau_eq) and tau_eq >= 0.0):
             raise ValueError(f"tau_eq = {tau_eq} s must be finite and >= 0")
         self.tau_eq = float(tau_eq)
-        super().__init__(self.K.size, implicit, n_substeps, lead_compensation)
+        super().__init__(len(self.K), implicit, n_substeps, lead_compensation)
 
     def _reset_internal(self) -> None:
-        self.switching = np.zeros(self.n_channels)           # K sign(e) [unit of x / s]
-        self.switching_filtered = np.zeros(self.n_channels)  # after the tau_eq filter
+        self.switching = (0.0,) * self.n_channels           # K sign(e) [unit of x / s]
+        self.switching_filtered = (0.0,) * self.n_channels  # after the tau_eq filter
 
-    def _initialise(self, f: np.ndarray) -> None:
+    def _initialise(self, f: tuple) -> None:
         self.derivative = f
 
     def _substep(self, h, x_a, x_b, f_a, f_b) -> None:
-        K = self.K
-        if self.implicit:
-            w = x_b - self.x_hat - h * 0.5 * (f_a + f_b)
-            threshold = h * K
-            self.sliding = np.abs(w) <= threshold
-            sign_value = np.where(self.sliding, w / threshold, np.sign(w))
-            self.x_hat = x_b - (w - threshold * sign_value)
-        else:
-            self.x_hat = self.x_hat + h * (f_a + K * np.sign(x_a - self.x_hat))
-            e = x_b - self.x_hat
-            sign_value = np.sign(e)
-            # explicit switching never rests on the surface: sliding means within one step's band
-            self.sliding = np.abs(e) <= h * K
-        self.switching = K * sign_value
+        x_hat, switching, sliding = [], [], []
+        for i, K in enumerate(self.K):
+            if self.implicit:
+                xh, sign_value, on_surface = implicit_first_order_step(h, self.x_hat[i], x_b[i],
+                                                                       0.5 * (f_a[i] + f_b[i]), K)
+            else:
+                xh = self.x_hat[i] + h * (f_a[i] + K * _sign(x_a[i] - self.x_hat[i]))
+                e = x_b[i] - xh
+                sign_value = _sign(e)
+                on_surface = abs(e) <= h * K  # explicit switching never rests on the surface: within one step's band
+            x_hat.append(xh)
+            switching.append(K * sign_value)
+            sliding.append(on_surface)
+        self.x_hat, self.switching, self.sliding = tuple(x_hat), tuple(switching), tuple(sliding)
         if self.tau_eq > 0.0:
             decay = math.exp(-h / self.tau_eq)  # exact discretisation of the first-order lag
-            self.switching_filtered = decay * self.switching_filtered + (1.0 - decay) * self.switching
+            self.switching_filtered = tuple(decay * v_f + (1.0 - decay) * v
+                                            for v_f, v in zip(self.switching_filtered, self.switching))
         else:
             self.switching_filtered = self.switching
-        self.derivative = f_b + self.switching_filtered
+        self.derivative = tuple(f + v for f, v in zip(f_b, self.switching_filtered))
 
 
 class SuperTwistingDifferentiator(_SlidingModeObserver):
@@ -192,43 +241,36 @@ class SuperTwistingDifferentiator(_SlidingModeObserver):
 
     def __init__(self, alpha, lambda_, use_known_input: bool = False, implicit: bool = True,
                  n_substeps: int = 1, lead_compensation: bool = True) -> None:
-        self.alpha = np.asarray(alpha, dtype=float)
-        self.lambda_ = np.asarray(lambda_, dtype=float)
-        for name, gain in (("alpha", self.alpha), ("lambda", self.lambda_)):
-            if np.any(~np.isfinite(gain)) or np.any(gain <= 0.0):
-                raise ValueError(f"super-twisting gains {name} = {gain.tolist()} must be finite and > 0")
-        if self.alpha.shape != self.lambda_.shape:
+        self.alpha = _positive_gains("super-twisting gains alpha", alpha)
+        self.lambda_ = _positive_gains("super-twisting gains lambda", lambda_)
+        if len(self.alpha) != len(self.lambda_):
             raise ValueError("alpha and lambda must have one value per channel")
         self.use_known_input = use_known_input
-        super().__init__(self.alpha.size, implicit, n_substeps, lead_compensation)
+        super().__init__(len(self.alpha), implicit, n_substeps, lead_compensation)
 
     def _reset_internal(self) -> None:
-        self.z = np.zeros(self.n_channels)  # estimate of dx/dt, or of its unknown part [unit of x / s]
+        self.z = (0.0,) * self.n_channels  # estimate of dx/dt, or of its unknown part [unit of x / s]
 
-    def _initialise(self, f: np.ndarray) -> None:
+    def _initialise(self, f: tuple) -> None:
         self.derivative = f if self.use_known_input else self.z
 
     def _substep(self, h, x_a, x_b, f_a, f_b) -> None:
-        alpha, lam = self.alpha, self.lambda_
-        if self.use_known_input:
-            f_mean, f_start = 0.5 * (f_a + f_b), f_a
-        else:
-            f_mean = f_start = f_b = 0.0
-        if self.implicit:
-            w = x_b - self.x_hat - h * (f_mean + self.z)
-            threshold = h * h * alpha
-            abs_w = np.abs(w)
-            self.sliding = abs_w <= threshold
-            sign_value = np.where(self.sliding, w / threshold, np.sign(w))
-            # off the surface: u = sqrt|e| solves u^2 + h lambda u - (|w| - h^2 alpha) = 0
-            hl = h * lam
-            u = 0.5 * (np.sqrt(hl * hl + 4.0 * np.maximum(abs_w - threshold, 0.0)) - hl)
-            self.z = self.z + h * alpha * sign_value
-            self.x_hat = x_b - np.sign(w) * u * u
-        else:
-            e = x_a - self.x_hat
-            sign_e = np.sign(e)
-            self.x_hat = self.x_hat + h * (f_start + self.z + lam * np.sqrt(np.abs(e)) * sign_e)
-            self.z = self.z + h * alpha * sign_e
-            self.sliding = np.abs(x_b - self.x_hat) <= h * h * alpha
-        self.derivative = f_b + self.z
+        known = self.use_known_input
+        x_hat, z, sliding, derivative = [], [], [], []
+        for i, (alpha, lam) in enumerate(zip(self.alpha, self.lambda_)):
+            if self.implicit:
+                f_mean = 0.5 * (f_a[i] + f_b[i]) if known else 0.0
+                xh, zi, on_surface = implicit_super_twisting_step(h, self.x_hat[i], self.z[i], x_b[i], f_mean,
+                                                                  alpha, lam)
+            else:
+                e = x_a[i] - self.x_hat[i]
+                sign_e = _sign(e)
+                f_start = f_a[i] if known else 0.0
+                xh = self.x_hat[i] + h * (f_start + self.z[i] + lam * math.sqrt(abs(e)) * sign_e)
+                zi = self.z[i] + h * alpha * sign_e
+                on_surface = abs(x_b[i] - xh) <= h * h * alpha
+            x_hat.append(xh)
+            z.append(zi)
+            sliding.append(on_surface)
+            derivative.append((f_b[i] if known else 0.0) + zi)
+        self.x_hat, self.z, self.sliding, self.derivative = tuple(x_hat), tuple(z), tuple(sliding), tuple(derivative)

@@ -9,10 +9,8 @@ axle model of SPEC 3.2 with the roll-centre height h_rc. Floats or numpy arrays,
 
 from __future__ import annotations
 
-import numpy as np
-
 from .parameters import VehicleParameters
-from .vehicle_model import GRAVITY
+from .vehicle_model import GRAVITY, sin_cos
 
 
 def longitudinal_forces(p: VehicleParameters, T_f, T_r, omega_f_dot, omega_r_dot):
@@ -22,16 +20,17 @@ def longitudinal_forces(p: VehicleParameters, T_f, T_r, omega_f_dot, omega_r_dot
 
 def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acceleration):
     """SPEC 5 `lateral` mode: (F_y_f, F_y_r) [N] from the a_y [m/s2] and yaw [rad/s2] equations."""
-    front_x_lateral = F_x_f * np.sin(delta)      # body-y part of the front longitudinal force [N]
+    s, c = sin_cos(delta)
+    front_x_lateral = F_x_f * s                  # body-y part of the front longitudinal force [N]
     A = p.m * a_y - front_x_lateral              # = F_y_r + F_y_f cos(delta) [N]
     B = p.I_z * yaw_acceleration - p.l_f * front_x_lateral  # = l_f F_y_f cos(delta) - l_r F_y_r [N.m]
     L = p.l_f + p.l_r
-    return (p.l_r * A + B) / (L * np.cos(delta)), (p.l_f * A - B) / L
+    return (p.l_r * A + B) / (L * c), (p.l_f * A - B) / L
 
 
 def lateral_forces_paper_mode(p: VehicleParameters, delta, F_x_f, F_x_r, a_x, yaw_acceleration):
     """SPEC 5 `paper` mode (paper (19), corrected signs): (F_y_f, F_y_r) [N]; needs delta != 0."""
-    c, s = np.cos(delta), np.sin(delta)
+    s, c = sin_cos(delta)
     F_y_f = (F_x_r + F_x_f * c - p.m * a_x) / s
     F_y_r = (p.l_f * (F_x_f * s + F_y_f * c) - p.I_z * yaw_acceleration) / p.l_r
     return F_y_f, F_y_r
@@ -39,7 +38,8 @@ def lateral_forces_paper_mode(p: VehicleParameters, delta, F_x_f, F_x_r, a_x, ya
 
 def front_axle_lateral_force(delta, F_x_f, F_y_f):
     """Front axle lateral force in the axle (body) frame, F_x_f sin(delta) + F_y_f cos(delta) [N]."""
-    return F_x_f * np.sin(delta) + F_y_f * np.cos(delta)
+    s, c = sin_cos(delta)
+    return F_x_f * s + F_y_f * c
 
 
 def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y, g: float = GRAVITY):

@@ -9,6 +9,8 @@ All functions take floats or numpy arrays (broadcast), SI units.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .parameters import VehicleParameters
@@ -16,9 +18,16 @@ from .parameters import VehicleParameters
 GRAVITY = 9.81  # m/s2, SPEC 3.2
 
 
+def sin_cos(angle):
+    """(sin, cos) of a float with `math` (fast in the per-step path) or of an array with numpy."""
+    if isinstance(angle, float):
+        return math.sin(angle), math.cos(angle)
+    return np.sin(angle), np.cos(angle)
+
+
 def body_accelerations(p: VehicleParameters, delta, F_x_f, F_x_r, F_y_f, F_y_r):
     """SPEC 3.1: (a_x [m/s2], a_y [m/s2], yaw acceleration [rad/s2]) from the axle forces [N]."""
-    c, s = np.cos(delta), np.sin(delta)
+    s, c = sin_cos(delta)
     front_x = F_x_f * c - F_y_f * s   # front axle force in body x [N]
     front_y = F_x_f * s + F_y_f * c   # front axle force in body y [N]
     a_x = (F_x_r + front_x) / p.m
