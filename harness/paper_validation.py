@@ -24,10 +24,12 @@ from truck_contact_forces import FORCE_NAMES, load_vehicle_parameters
 from .fmu_runner import run_estimator_fmu
 from .metrics import error_table
 from .paper_scenario import PaperScenario, generate
-from .plots import plot_forces
+from .plots import plot_comparison, plot_forces
 
 SCENARIO_FILE = Path(__file__).with_name("scenarios") / "paper_constant_steer.toml"
 LONGITUDINAL, LATERAL = ("F_x_f", "F_x_r"), ("F_y_f", "F_y_r")
+SUMMARY_FIGURE = {"first_order_raw": "first order, raw (paper fig. 7)",
+                  "super_twisting": "super-twisting, implicit (default)"}
 
 
 def load_configuration(path: Path = SCENARIO_FILE) -> dict:
@@ -45,7 +47,7 @@ def run(fmu_path: Path, output_dir: Path, steps: list[float] | None = None,
     steps = steps or config["communication_steps"]
     names = observers or list(config["observers"])
     settle, window = config["settle_time"], config["paper_window"]
-    rows, verdicts = [], []
+    rows, verdicts, summary = [], [], {}
     output_dir.mkdir(parents=True, exist_ok=True)
     for step in steps:
         signals = generate(scenario, step, vehicle)
@@ -67,6 +69,12 @@ def run(fmu_path: Path, output_dir: Path, steps: list[float] | None = None,
             if plots and step in (steps[0], steps[-1]):
                 plot_forces(signals, estimate, f"{observer['label']}, communication step {step * 1e3:g} ms",
                             output_dir / f"{name}_{step * 1e3:g}ms.png")
+            if step == steps[0] and name in SUMMARY_FIGURE:
+                summary[SUMMARY_FIGURE[name]] = estimate
+        if plots and step == steps[0] and len(summary) == len(SUMMARY_FIGURE):
+            plot_comparison(signals, summary, ("F_x_r", "F_y_f", "F_z_rr"), output_dir / "summary.png",
+                            title=f"Paper scenario, {config['vehicle']}, {step * 1e3:g} ms: estimate and "
+                                  "injected force, 7-8 s")
     errors = pd.concat(rows, ignore_index=True)
     errors.to_csv(output_dir / "errors.csv", index=False)
     (output_dir / "errors.md").write_text(markdown_report(config, errors, verdicts))

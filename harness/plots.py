@@ -55,3 +55,31 @@ def plot_forces(truth: pd.DataFrame, estimate: pd.DataFrame, title: str, path: P
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def plot_comparison(truth: pd.DataFrame, estimates: dict[str, pd.DataFrame], forces, path: Path,
+                    zoom: tuple[float, float] = (7.0, 8.0), title: str = "") -> Path:
+    """One column per estimate (label -> frame), one row per force, zoomed: estimate vs true."""
+    t = truth["time"].to_numpy()
+    window = (t >= zoom[0]) & (t <= zoom[1])
+    fig, axes = plt.subplots(len(forces), len(estimates), figsize=(4.2 * len(estimates), 2.4 * len(forces)),
+                             squeeze=False, sharex=True)
+    for column, (label, estimate) in enumerate(estimates.items()):
+        for row, name in enumerate(forces):
+            ax = axes[row, column]
+            ax.plot(t[window], estimate[name].to_numpy()[window], lw=0.6, label="estimation")
+            ax.plot(t[window], truth[f"{name}_true"].to_numpy()[window], lw=1.4, label="model")
+            ax.set_title(f"{TITLES[name]}: {label}", fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.grid(alpha=0.3)
+            if column == 0:
+                ax.set_ylabel("N")
+        axes[-1, column].set_xlabel("time (s)")
+    axes[0, 0].legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path

@@ -13,7 +13,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from harness.fmu_runner import FmuLog, FmuRunError, run_estimator_fmu
+from harness.fmu_runner import FmuInstance, FmuLog, FmuRunError, run_estimator_fmu
 from harness.metrics import error_table
 from harness.paper_scenario import PaperScenario, generate
 from truck_contact_forces import FORCE_NAMES, INPUT_NAMES, ContactForceEstimator, ObserverSettings, Status
@@ -170,12 +170,27 @@ def test_fmu_runs_on_its_own_copy_of_the_core(estimator_fmu, tmp_path, paper_sig
 
 
 def test_communication_points_with_round_off_are_one_instant(estimator_fmu, mining_truck):
-    # Steps of 0.1 s: the FMU's own clock (t + h) and the master's points (k * 0.1) differ by
-    # round-off; the estimator must still see one sample per communication point.
-    signals = generate(PaperScenario(duration=3.0), 0.1, mining_truck)
-    signals["time"] = np.arange(len(signals)) * 0.1
-    assert (signals["time"].to_numpy()[1:] != np.cumsum(np.full(len(signals) - 1, 0.1))).any()
-    fmu = run_estimator_fmu(estimator_fmu, signals, dataclasses.asdict(mining_truck))
+    # A master that calls doStep(k h, h): the FMU's own clock (k h + h) and the next point
+    # ((k + 1) h) differ by round-off, which must not split one instant into two samples.
+    h = 0.01
+    signals = generate(PaperScenario(duration=3.0), h, mining_truck)
+    k = np.arange(len(signals))
+    assert (k[:-1] * h + h != k[1:] * h).any()
+    fmu = FmuInstance(estimator_fmu, "round-off")
+    try:
+        slave = fmu.slave
+        inputs, forces = fmu.value_references(INPUT_NAMES), fmu.value_references(FORCE_NAMES)
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        fmu.set_start_values(dataclasses.asdict(mining_truck))
+        slave.exitInitializationMode()
+        rows, recorded = signals[list(INPUT_NAMES)].to_numpy(), []
+        for step in k:
+            slave.setReal(inputs, rows[step].tolist())
+            recorded.append(slave.getReal(forces))
+            slave.doStep(step * h, h)
+    finally:
+        fmu.close()
     core = core_outputs(mining_truck, signals)
-    for name in FORCE_NAMES:
-        np.testing.assert_allclose(fmu[name], core[name], rtol=1e-13, atol=1e-9)
+    np.testing.assert_allclose(np.array(recorded), np.column_stack([core[n] for n in FORCE_NAMES]),
+                               rtol=1e-13, atol=1e-9)
