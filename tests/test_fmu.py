@@ -70,9 +70,10 @@ def test_model_description_is_generated_from_the_variable_table(model_descriptio
 
 def test_parameter_start_values_are_the_road_truck_set(model_description, road_truck):
     start = {v.name: v.start for v in model_description.modelVariables if v.causality == "parameter"}
-    for name, value in dataclasses.asdict(road_truck).items():
-        expected = ROLL_CENTRE_AT_AXLE if name.startswith("h_rc") else value
-        assert float(start[name]) == expected
+    values = dataclasses.asdict(road_truck)
+    for name, value in values.items():
+        at_axle = name.startswith("h_rc") and value == values[name.replace("h_rc", "h_a")]
+        assert float(start[name]) == (ROLL_CENTRE_AT_AXLE if at_axle else value)
     experiment = model_description.defaultExperiment
     assert (float(experiment.startTime), float(experiment.stopTime), float(experiment.stepSize)) == (0.0, 15.0, 0.01)
 

@@ -28,8 +28,10 @@ def test_mining_truck_wheel_loads_are_in_the_papers_range(mining_truck):
         assert 1.4e5 <= load <= 2.5e5
 
 
-def test_roll_centre_defaults_to_axle_height(road_truck):
-    assert road_truck.h_rc_f == road_truck.h_a_f and road_truck.h_rc_r == road_truck.h_a_r
+def test_roll_centre_defaults_to_axle_height(mining_truck, road_truck):
+    # the mining truck's set gives no roll centre: the paper's assumption 1 (h_rc = h_a)
+    assert mining_truck.h_rc_f == mining_truck.h_a_f and mining_truck.h_rc_r == mining_truck.h_a_r
+    assert (road_truck.h_rc_f, road_truck.h_rc_r) == (0.55, 0.80)
 
 
 def test_every_entry_has_unit_and_source():

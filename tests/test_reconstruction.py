@@ -57,11 +57,23 @@ def test_axle_model_satisfies_both_newton_equations(vehicle):
     F_s_l, F_s_r = RNG.uniform(3e4, 2e5, N), RNG.uniform(3e4, 2e5, N)
     a_z, a_phi, F_y = RNG.uniform(-3, 3, N), RNG.uniform(-2, 2, N), RNG.uniform(-5e4, 5e4, N)
     p = vehicle
-    for h_rc in (p.h_a_r, 0.0):
-        F_z_l, F_z_r = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y)
+    for h_rc, ratio in ((p.h_a_r, 0.0), (0.0, 0.0), (p.h_rc_r, 4.7)):
+        F_z_l, F_z_r = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y,
+                                            ratio)
         np.testing.assert_allclose(axle_vertical_residual(p.m_a_r, F_z_l, F_z_r, F_s_l, F_s_r, a_z), 0, atol=1e-9)
-        np.testing.assert_allclose(
-            axle_roll_residual(p.I_a_r, p.l_t_r, p.l_s_r, h_rc, F_z_l, F_z_r, F_s_l, F_s_r, F_y, a_phi), 0, atol=1e-8)
+        np.testing.assert_allclose(axle_roll_residual(p.I_a_r, p.l_t_r, p.l_s_r, h_rc, F_z_l, F_z_r, F_s_l, F_s_r,
+                                                      F_y, a_phi, ratio), 0, atol=1e-8)
+
+
+def test_anti_roll_bar_moment_is_read_from_the_spring_force_difference(road_truck):
+    # Body rolled by dphi relative to the axle, springs k_s at +-l_s and a bar of q times their
+    # roll stiffness: the axle carries l_s (F_s_l - F_s_r) + k_arb dphi = -(1 + q) 2 k_s l_s^2 dphi.
+    p, k_s, dphi, q = road_truck, 2.5e5, 0.03, 4.7
+    F_s_l, F_s_r = 4.5e4 - k_s * p.l_s_r * dphi, 4.5e4 + k_s * p.l_s_r * dphi
+    k_arb = q * 2.0 * k_s * p.l_s_r ** 2
+    F_z_l, F_z_r = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, 0.0, F_s_l, F_s_r, 0.0, 0.0, 0.0, q)
+    springs_moment = p.l_s_r * (F_s_l - F_s_r)
+    assert p.l_t_r * (F_z_l - F_z_r) == pytest.approx(springs_moment - k_arb * dphi, rel=1e-12)
 
 
 def test_axle_model_balances_a_static_load_to_round_off(road_truck):

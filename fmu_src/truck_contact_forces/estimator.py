@@ -164,9 +164,10 @@ class ContactForceEstimator:
             F_y_f, F_y_r = lateral_forces_lateral_mode(p, delta, F_x_f, a_y, yaw_acc)
 
         F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
-                                              a_z_f, a_phi_f, front_axle_lateral_force(delta, F_x_f, F_y_f))
+                                              a_z_f, a_phi_f, front_axle_lateral_force(delta, F_x_f, F_y_f),
+                                              p.roll_stiffness_ratio_f)
         F_z_rl, F_z_rr = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_rc_r, F_s_rl, F_s_rr,
-                                              a_z_r, a_phi_r, F_y_r)
+                                              a_z_r, a_phi_r, F_y_r, p.roll_stiffness_ratio_r)
         return (F_x_f, F_x_r, F_y_f, F_y_r, F_z_fl, F_z_fr, F_z_rl, F_z_rr), status
 
     def run(self, times, inputs) -> dict[str, np.ndarray]:

@@ -104,6 +104,12 @@ class VehicleParameters:
                               default=math.nan)
     h_rc_r: float = _quantity("m", "Rear roll-centre height above ground", strict=False, maximum=5.0,
                               default=math.nan)
+    roll_stiffness_ratio_f: float = _quantity(
+        "", "Front anti-roll bar roll stiffness over the springs' (0: none, paper assumption 4)", strict=False,
+        maximum=50.0, default=0.0)
+    roll_stiffness_ratio_r: float = _quantity(
+        "", "Rear anti-roll bar roll stiffness over the springs' (0: none, paper assumption 4)", strict=False,
+        maximum=50.0, default=0.0)
 
     def __post_init__(self) -> None:
         # The paper's assumption 1: roll centre at the axle CG, unless the set says otherwise.

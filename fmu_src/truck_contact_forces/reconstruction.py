@@ -42,13 +42,20 @@ def front_axle_lateral_force(delta, F_x_f, F_y_f):
     return F_x_f * s + F_y_f * c
 
 
-def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y, g: float = GRAVITY):
+def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y, roll_stiffness_ratio=0.0,
+                         g: float = GRAVITY):
     """SPEC 3.2: wheel loads (F_z_l, F_z_r) [N] of one axle.
 
-    S = F_s_l + F_s_r + m_a (g + a_z), D = (I_a a_phi + l_s (F_s_l - F_s_r) - h_rc F_y) / l_t,
+    S = F_s_l + F_s_r + m_a (g + a_z), D = (I_a a_phi + l_s (1 + q) (F_s_l - F_s_r) - h_rc F_y) / l_t,
     F_z_l = (S + D) / 2, F_z_r = (S - D) / 2. Masses kg, inertia kg.m2, lengths m, forces N,
     a_z m/s2, a_phi rad/s2; F_y is the axle's lateral force in the axle frame.
+
+    Beyond the paper (its assumption 4): an anti-roll bar of roll stiffness q times the
+    springs' (q = k_arb / (2 k_s l_s^2)) passes a roll moment k_arb (phi_body - phi_axle) that
+    no pressure sensor sees; but the spring force difference measures the same relative roll,
+    F_s_l - F_s_r = -2 k_s l_s (phi_body - phi_axle), so that moment is -q l_s (F_s_l - F_s_r).
+    q = 0 is the paper's model.
     """
     S = F_s_l + F_s_r + m_a * (g + a_z)
-    D = (I_a * a_phi + l_s * (F_s_l - F_s_r) - h_rc * F_y) / l_t
+    D = (I_a * a_phi + l_s * (1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r) - h_rc * F_y) / l_t
     return 0.5 * (S + D), 0.5 * (S - D)

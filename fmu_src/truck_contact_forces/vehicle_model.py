@@ -46,6 +46,9 @@ def axle_vertical_residual(m_a, F_z_l, F_z_r, F_s_l, F_s_r, a_z, g: float = GRAV
     return F_z_l + F_z_r - F_s_l - F_s_r - m_a * (g + a_z)
 
 
-def axle_roll_residual(I_a, l_t, l_s, h_rc, F_z_l, F_z_r, F_s_l, F_s_r, F_y, a_phi):
-    """SPEC 3.2 roll balance l_t (F_z_l - F_z_r) + h_rc F_y - l_s (F_s_l - F_s_r) - I_a a_phi [N.m]."""
-    return l_t * (F_z_l - F_z_r) + h_rc * F_y - l_s * (F_s_l - F_s_r) - I_a * a_phi
+def axle_roll_residual(I_a, l_t, l_s, h_rc, F_z_l, F_z_r, F_s_l, F_s_r, F_y, a_phi, roll_stiffness_ratio=0.0):
+    """SPEC 3.2 roll balance l_t (F_z_l - F_z_r) + h_rc F_y - l_s (1 + q) (F_s_l - F_s_r) - I_a a_phi [N.m].
+
+    q: anti-roll bar over spring roll stiffness (see reconstruction.axle_vertical_forces).
+    """
+    return l_t * (F_z_l - F_z_r) + h_rc * F_y - l_s * (1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r) - I_a * a_phi

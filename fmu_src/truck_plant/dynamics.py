@@ -1,0 +1,253 @@
+"""Reference truck plant: a two-axle truck richer than the estimator's model (SPEC 6.2).
+
+Degrees of freedom (body frame at the CG, ISO 8855, small pitch and roll angles):
+
+- planar motion: v_x, v_y, yaw rate r, heading psi, position X, Y, travelled distance s;
+- four wheels' spin omega (fl, fr, rl, rr), driven by half the axle's drive torque (open
+  differential) and braked by half the axle's brake torque; rolling-resistance moment
+  f_rr F_z r_w;
+- tyres: Magic Formula, combined slip, load dependent (`tyre.py`), with first-order transient
+  slip (relaxation lengths sigma_x, sigma_y): sigma_x dk/dt = (omega r_w - v_long) - |v_long| k,
+  sigma_y da/dt = v_lat - |v_long| a; twin tyres share the wheel position's load;
+- sprung body: heave z_s, roll phi about the roll axis (through the roll centres h_rc), pitch
+  theta, coupled to the planar motion by the sprung mass m_s at h_s above the roll axis:
+      m a_p - m_s h_s phi''        = sum F_y            (a_p = dv_y/dt + r v_x)
+      I_xs phi'' - m_s h_s a_p     = m_s g h_s phi + M_roll
+      m a_px + m_s h_p theta''     = sum F_x - F_drag   (a_px = dv_x/dt - r v_y)
+      I_ys theta'' + m_s h_p a_px  = m_s g h_p theta + M_pitch
+  with M_roll, M_pitch from the springs, dampers and anti-roll bars at the four corners;
+- each axle: heave z_a and roll phi_a of the unsprung mass on the tyres' vertical stiffness
+  and damping, with the springs and dampers to the body at +-l_s, the lateral force passed to
+  the body at the roll centre h_rc:
+      m_a z_a''  = sum dF_z - sum dF_susp
+      I_a phi_a'' = l_t (F_z_l - F_z_r) - l_s (dF_susp_l - dF_susp_r) + h_rc F_y
+                   - (h_rc - h_a) m_a a_p + k_arb (phi - phi_a)
+  so that the load transfer comes out of the dynamics;
+- road: flat or ISO 8608 (`road.py`); aerodynamic drag 0.5 rho CdA v_x |v_x|.
+
+Displacements are measured from the static equilibrium on flat ground; static preloads come
+from the axle loads. What the estimator's model lacks, and this plant has: tyre slip and
+relaxation, left/right force differences (a yaw moment), rolling resistance (a wheel moment
+the wheel equation books as force), drag, roll/pitch inertial coupling of the accelerations
+at the sprung CG, damper forces (not in the air-spring pressure), the axle's own lateral
+inertia, road input, and sensor sampling (`sensors.py`).
+
+Integration: classical Runge-Kutta 4 with internal sub-steps of at most `max_substep`
+(2.5 ms), inputs held over the communication step. The stiffest modes (wheel spin with
+transient slip, about 100 rad/s; axle hop and roll, 50-80 rad/s) keep |lambda| h <= 0.3, well
+inside RK4's stability limit of 2.78 (checked in tests/test_plant.py from the Jacobian).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .parameters import GRAVITY, TruckDescription
+from .road import RoadProfile
+
+STATE_NAMES = ("X", "Y", "psi", "s", "v_x", "v_y", "r",
+               "omega_fl", "omega_fr", "omega_rl", "omega_rr",
+               "kappa_fl", "kappa_fr", "kappa_rl", "kappa_rr",
+               "alpha_fl", "alpha_fr", "alpha_rl", "alpha_rr",
+               "z_s", "w_s", "phi", "p", "theta", "q",
+               "z_af", "w_af", "phi_af", "p_af", "z_ar", "w_ar", "phi_ar", "p_ar")
+_I = {name: i for i, name in enumerate(STATE_NAMES)}
+OMEGA, KAPPA, ALPHA = slice(7, 11), slice(11, 15), slice(15, 19)
+BRAKE_SPEED = 0.5  # rad/s, wheel speed over which a brake torque reaches its full value (tanh)
+
+
+@dataclass
+class Commands:
+    """Driver commands held over a communication step."""
+
+    delta: float = 0.0      # rad, road-wheel steering angle of the front axle
+    T_drive_f: float = 0.0  # N.m, drive torque on the front axle (0 for a 4x2)
+    T_drive_r: float = 0.0  # N.m, drive torque on the rear axle
+    T_brake_f: float = 0.0  # N.m, brake torque capacity on the front axle (>= 0)
+    T_brake_r: float = 0.0  # N.m, rear
+
+
+class TruckPlantModel:
+    """The plant's equations and integrator, no FMI."""
+
+    def __init__(self, truck: TruckDescription, road: RoadProfile | None = None,
+                 max_substep: float = 2.5e-3) -> None:
+        self.truck = truck
+        self.road = road if road is not None else RoadProfile()
+        self.max_substep = max_substep
+        v, p = truck.vehicle, truck.plant
+        m_s = truck.sprung_mass
+        self.m_s = m_s
+        # corner geometry, order fl, fr, rl, rr
+        self.x = np.array([v.l_f, v.l_f, -v.l_r, -v.l_r])              # m, axle positions
+        self.y_t = np.array([v.l_t_f, -v.l_t_f, v.l_t_r, -v.l_t_r])    # m, tyre contact
+        self.y_s = np.array([v.l_s_f, -v.l_s_f, v.l_s_r, -v.l_s_r])    # m, spring line
+        self.n_tyres = np.array([p.tyres_front] * 2 + [p.tyres_rear] * 2, dtype=float)
+        self.I_w = np.array([v.I_w_f / 2] * 2 + [v.I_w_r / 2] * 2)      # kg.m2 per wheel
+        self.r_w = np.array([v.r_w_f] * 2 + [v.r_w_r] * 2)              # m
+        self.k_s = np.array([p.k_s_f] * 2 + [p.k_s_r] * 2)
+        self.c_s = np.array([p.c_s_f] * 2 + [p.c_s_r] * 2)
+        self.k_arb = np.array(truck.anti_roll_stiffness)  # N.m/rad, front, rear
+        self.k_t = self.n_tyres * truck.tyre.vertical_stiffness
+        self.c_t = self.n_tyres * truck.tyre.vertical_damping
+        # static loads (flat ground): tyres F_z0, springs F_s0 per corner
+        L = v.wheelbase
+        axle_load = np.array([v.m * GRAVITY * v.l_r / L, v.m * GRAVITY * v.l_f / L])  # N
+        self.F_z0 = np.repeat(axle_load / 2.0, 2)
+        self.F_s0 = self.F_z0 - np.repeat([v.m_a_f * GRAVITY / 2.0, v.m_a_r * GRAVITY / 2.0], 2)
+        # sprung-mass CG height and its lever arms above the roll / pitch axis
+        h_s_cg = (v.m * p.h_cg - v.m_a_f * v.h_a_f - v.m_a_r * v.h_a_r) / m_s
+        h_axis = (v.h_rc_f * v.l_r + v.h_rc_r * v.l_f) / L
+        self.h_s = h_s_cg - h_axis
+        self.I_xs = p.I_xx_s + m_s * self.h_s ** 2
+        self.I_ys = p.I_yy_s + m_s * self.h_s ** 2
+        roll = np.array([[v.m, -m_s * self.h_s], [-m_s * self.h_s, self.I_xs]])
+        pitch = np.array([[v.m, m_s * self.h_s], [m_s * self.h_s, self.I_ys]])
+        self._roll_inverse, self._pitch_inverse = np.linalg.inv(roll), np.linalg.inv(pitch)
+        self.state = np.zeros(len(STATE_NAMES))
+        self.time = 0.0
+
+    # -- set-up ------------------------------------------------------------------------------
+
+    def reset(self, speed: float, time: float = 0.0) -> None:
+        """Static equilibrium, driving straight at `speed` [m/s], wheels rolling freely."""
+        self.state = np.zeros(len(STATE_NAMES))
+        self.state[_I["v_x"]] = speed
+        self.state[OMEGA] = speed / self.r_w
+        self.time = time
+
+    # -- equations ---------------------------------------------------------------------------
+
+    def derivative(self, y: np.ndarray, c: Commands, outputs: bool = False):
+        """dy/dt for state y under commands c; with `outputs`, also the measured quantities."""
+        v, p, tyre = self.truck.vehicle, self.truck.plant, self.truck.tyre
+        v_x, v_y, r = y[4], y[5], y[6]
+        omega, kappa, alpha = y[OMEGA], y[KAPPA], y[ALPHA]
+        z_s, w_s, phi, p_rate, theta, q = y[19:25]
+        z_a = np.array([y[25], y[25], y[29], y[29]])
+        w_a = np.array([y[26], y[26], y[30], y[30]])
+        phi_a = np.array([y[27], y[27], y[31], y[31]])
+        p_a = np.array([y[28], y[28], y[32], y[32]])
+
+        # wheel-centre velocities in the wheel frames
+        s_d, c_d = math.sin(c.delta), math.cos(c.delta)
+        sin_w, cos_w = np.array([s_d, s_d, 0.0, 0.0]), np.array([c_d, c_d, 1.0, 1.0])
+        v_cx, v_cy = v_x - r * self.y_t, v_y + r * self.x
+        v_long = v_cx * cos_w + v_cy * sin_w
+        v_lat = -v_cx * sin_w + v_cy * cos_w
+
+        # vertical: road, tyre deflection, suspension
+        s_axle = np.array([y[3], y[3], y[3] - v.wheelbase, y[3] - v.wheelbase])
+        (h_l, h_r), (dh_l, dh_r) = self.road.height_and_slope(s_axle[[0, 2]], s_axle[[0, 2]])
+        road = np.array([h_l[0], h_r[0], h_l[1], h_r[1]])
+        road_rate = np.array([dh_l[0], dh_r[0], dh_l[1], dh_r[1]]) * v_x
+        tyre_compression = road - (z_a + self.y_t * phi_a)
+        tyre_rate = road_rate - (w_a + self.y_t * p_a)
+        F_z = np.maximum(self.F_z0 + self.k_t * tyre_compression + self.c_t * tyre_rate, 0.0)
+        spring = (z_a + self.y_s * phi_a) - (z_s + self.y_s * phi - self.x * theta)
+        spring_rate = (w_a + self.y_s * p_a) - (w_s + self.y_s * p_rate - self.x * q)
+        dF_spring = self.k_s * spring                 # air-spring force minus preload [N]
+        dF_susp = dF_spring + self.c_s * spring_rate  # total suspension force minus preload [N]
+        arb = self.k_arb * (phi - np.array([y[27], y[31]]))  # N.m, on the axle
+
+        # tyre forces (wheel frame), per wheel position
+        F_x_w, F_y_w = tyre.forces(F_z / self.n_tyres, kappa, alpha)
+        F_x_w, F_y_w = F_x_w * self.n_tyres, F_y_w * self.n_tyres
+        F_xb = F_x_w * cos_w - F_y_w * sin_w
+        F_yb = F_x_w * sin_w + F_y_w * cos_w
+
+        # wheel spin
+        spin = np.tanh(omega / BRAKE_SPEED)
+        T_wheel = np.array([c.T_drive_f, c.T_drive_f, c.T_drive_r, c.T_drive_r]) / 2.0 \
+            - np.array([c.T_brake_f, c.T_brake_f, c.T_brake_r, c.T_brake_r]) / 2.0 * spin
+        M_roll_res = tyre.rolling_resistance * F_z * self.r_w * spin
+        omega_dot = (T_wheel - self.r_w * F_x_w - M_roll_res) / self.I_w
+        sigma_x, sigma_y = tyre.relaxation_length_longitudinal, tyre.relaxation_length_lateral
+        kappa_dot = ((omega * self.r_w - v_long) - np.abs(v_long) * kappa) / sigma_x
+        alpha_dot = (v_lat - np.abs(v_long) * alpha) / sigma_y
+
+        # body: planar motion coupled with roll and pitch of the sprung mass
+        drag = 0.5 * p.air_density * p.CdA * v_x * abs(v_x)
+        M_roll = float(np.dot(self.y_s, dF_susp)) - arb.sum()
+        M_pitch = -float(np.dot(self.x, dF_susp))
+        m_s, h = self.m_s, self.h_s
+        a_p, phi_dd = self._roll_inverse @ np.array([F_yb.sum(), m_s * GRAVITY * h * phi + M_roll])
+        a_px, theta_dd = self._pitch_inverse @ np.array([F_xb.sum() - drag, m_s * GRAVITY * h * theta + M_pitch])
+        r_dot = (float(np.dot(self.x, F_yb)) - float(np.dot(self.y_t, F_xb))) / v.I_z
+        z_s_dd = dF_susp.sum() / m_s
+
+        # axles
+        F_y_axle = np.array([F_yb[0] + F_yb[1], F_yb[2] + F_yb[3]])
+        dF_z = F_z - self.F_z0
+        m_a, I_a = np.array([v.m_a_f, v.m_a_r]), np.array([v.I_a_f, v.I_a_r])
+        h_rc, h_a = np.array([v.h_rc_f, v.h_rc_r]), np.array([v.h_a_f, v.h_a_r])
+        z_a_dd = (dF_z[[0, 2]] + dF_z[[1, 3]] - dF_susp[[0, 2]] - dF_susp[[1, 3]]) / m_a
+        roll_tyres = self.y_t * F_z
+        roll_springs = self.y_s * dF_susp
+        phi_a_dd = (roll_tyres[[0, 2]] + roll_tyres[[1, 3]] - roll_springs[[0, 2]] - roll_springs[[1, 3]]
+                    + h_rc * F_y_axle - (h_rc - h_a) * m_a * a_p + arb) / I_a
+
+        psi = y[2]
+        dy = np.empty_like(y)
+        dy[0] = v_x * math.cos(psi) - v_y * math.sin(psi)
+        dy[1] = v_x * math.sin(psi) + v_y * math.cos(psi)
+        dy[2] = r
+        dy[3] = v_x
+        dy[4] = a_px + r * v_y
+        dy[5] = a_p - r * v_x
+        dy[6] = r_dot
+        dy[OMEGA], dy[KAPPA], dy[ALPHA] = omega_dot, kappa_dot, alpha_dot
+        dy[19:25] = (w_s, z_s_dd, p_rate, phi_dd, q, theta_dd)
+        dy[25:29] = (w_a[0], z_a_dd[0], p_a[0], phi_a_dd[0])
+        dy[29:33] = (w_a[2], z_a_dd[1], p_a[2], phi_a_dd[1])
+        if not outputs:
+            return dy
+        exact = {
+            "delta": c.delta, "T_f": T_wheel[0] + T_wheel[1], "T_r": T_wheel[2] + T_wheel[3],
+            "yaw_rate": r, "omega_f": 0.5 * (omega[0] + omega[1]), "omega_r": 0.5 * (omega[2] + omega[3]),
+            # accelerometer at the sprung-mass CG, kinematic (gravity removed), body frame
+            "a_x": a_px + h * theta_dd, "a_y": a_p - h * phi_dd,
+            "F_s_fl": self.F_s0[0] + dF_spring[0], "F_s_fr": self.F_s0[1] + dF_spring[1],
+            "F_s_rl": self.F_s0[2] + dF_spring[2], "F_s_rr": self.F_s0[3] + dF_spring[3],
+            "a_z_f": z_a_dd[0], "a_z_r": z_a_dd[1], "a_phi_f": phi_a_dd[0], "a_phi_r": phi_a_dd[1],
+        }
+        truth = {
+            "F_x_f_true": F_x_w[0] + F_x_w[1], "F_x_r_true": F_x_w[2] + F_x_w[3],
+            "F_y_f_true": F_y_w[0] + F_y_w[1], "F_y_r_true": F_y_w[2] + F_y_w[3],
+            "F_z_fl_true": F_z[0], "F_z_fr_true": F_z[1], "F_z_rl_true": F_z[2], "F_z_rr_true": F_z[3],
+        }
+        states = {
+            "speed": math.hypot(v_x, v_y), "side_slip": math.atan2(v_y, max(abs(v_x), 1e-6)),
+            "roll_angle": phi, "pitch_angle": theta, "x_position": y[0], "y_position": y[1], "yaw_angle": psi,
+            "lateral_acceleration_plane": a_p,
+        }
+        return dy, exact, truth, states
+
+    # -- integration -------------------------------------------------------------------------
+
+    def step(self, h: float, commands: Commands) -> None:
+        """Advance by h [s] with RK4 sub-steps of at most max_substep, commands held."""
+        if h <= 0.0:
+            return
+        n = max(1, math.ceil(h / self.max_substep - 1e-9))
+        dt = h / n
+        y = self.state
+        f = self.derivative
+        for _ in range(n):
+            k1 = f(y, commands)
+            k2 = f(y + 0.5 * dt * k1, commands)
+            k3 = f(y + 0.5 * dt * k2, commands)
+            k4 = f(y + dt * k3, commands)
+            y = y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        if not np.isfinite(y).all():
+            raise FloatingPointError(f"plant state not finite at t = {self.time + h:g} s")
+        self.state = y
+        self.time += h
+
+    def measure(self, commands: Commands):
+        """(exact estimator inputs, true forces, plotted states) at the current state."""
+        _, exact, truth, states = self.derivative(self.state, commands, outputs=True)
+        return exact, truth, states

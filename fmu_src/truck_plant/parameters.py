@@ -1,0 +1,88 @@
+"""Parameters of the reference truck plant: the estimator's vehicle set plus plant-only data.
+
+A plant set is `data/<vehicle>.toml` (suspension, inertias of the sprung body, tyres per wheel,
+aerodynamics, sensor scales), each field with unit and source; the vehicle parameters that the
+estimator also uses (masses, geometry, wheel inertias and radii, roll centres) come from the
+estimator's set of the same name, so that each fact is written once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from truck_contact_forces.parameters import ParameterError, VehicleParameters, load_vehicle_parameters
+
+from .tyre import MagicFormulaTyre
+
+DATA_DIR = Path(__file__).with_name("data")
+GRAVITY = 9.81  # m/s2
+
+
+@dataclass(frozen=True)
+class PlantParameters:
+    """Plant-only parameters (SI units; see the data files for sources)."""
+
+    h_cg: float          # m, CG height of the whole vehicle above ground
+    I_xx_s: float        # kg.m2, sprung-mass roll inertia about its CG
+    I_yy_s: float        # kg.m2, sprung-mass pitch inertia about its CG
+    k_s_f: float         # N/m, suspension spring stiffness per side, front
+    k_s_r: float         # N/m, rear
+    c_s_f: float         # N.s/m, damper per side at the spring line, front
+    c_s_r: float         # N.s/m, rear
+    tyres_front: int     # tyres per wheel position, front
+    tyres_rear: int      # tyres per wheel position, rear (2: twin tyres)
+    tyre_load_scale: float    # scale of the tyre set's nominal load (MF LFZO)
+    tyre_radius_scale: float  # scale of the tyre set's radius and relaxation lengths
+    CdA: float           # m2, drag coefficient x frontal area
+    air_density: float   # kg/m3
+    steering_ratio: float     # steering-wheel angle / road-wheel angle, -
+    T_ref_f: float       # N.m, reference torque of the front axle signal (1 % resolution)
+    T_ref_r: float       # N.m, rear
+    A_s_f: float         # m2, air-spring effective area, front (pressure = force / area)
+    A_s_r: float         # m2, rear
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if not value > 0.0:
+                raise ParameterError(f"plant parameter '{f.name}' = {value!r} must be > 0")
+
+
+@dataclass(frozen=True)
+class TruckDescription:
+    """Everything the plant needs: estimator-side vehicle parameters, plant data, tyre."""
+
+    name: str
+    vehicle: VehicleParameters
+    plant: PlantParameters
+    tyre: MagicFormulaTyre
+
+    @property
+    def sprung_mass(self) -> float:
+        """kg."""
+        return self.vehicle.m - self.vehicle.m_a_f - self.vehicle.m_a_r
+
+    @property
+    def anti_roll_stiffness(self) -> tuple[float, float]:
+        """Anti-roll bar roll stiffness front, rear [N.m/rad], from the vehicle set's ratio to the
+        springs' roll stiffness 2 k_s l_s^2 (the one place that fact is written)."""
+        v, p = self.vehicle, self.plant
+        return (v.roll_stiffness_ratio_f * 2.0 * p.k_s_f * v.l_s_f ** 2,
+                v.roll_stiffness_ratio_r * 2.0 * p.k_s_r * v.l_s_r ** 2)
+
+
+def load_truck(name: str) -> TruckDescription:
+    """Load the vehicle set and plant set called `name` (e.g. "road_truck_18t")."""
+    path = DATA_DIR / f"{name}.toml"
+    if not path.is_file():
+        available = sorted(p.stem for p in DATA_DIR.glob("*truck*.toml"))
+        raise ParameterError(f"plant set '{name}' not found (looked for {path}); available: {', '.join(available)}")
+    with path.open("rb") as stream:
+        data = tomllib.load(stream)
+    values = {k: v["value"] for k, v in data.items() if k != "meta"}
+    plant = PlantParameters(**values)
+    tyre = MagicFormulaTyre.load(load_scale=plant.tyre_load_scale, radius_scale=plant.tyre_radius_scale)
+    return TruckDescription(name, load_vehicle_parameters(data["meta"]["vehicle"]), plant, tyre)
