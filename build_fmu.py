@@ -2,6 +2,9 @@
 
 - `dist/ContactForceEstimator.fmu`: the estimator (SPEC 6.1), from
   `fmu_src/contact_force_estimator_fmu.py` and the core package `fmu_src/truck_contact_forces`.
+- `dist/TruckPlant.fmu`: the reference plant (SPEC 6.2), from `fmu_src/truck_plant_fmu.py` and
+  the packages `truck_plant` and `truck_contact_forces` (whose signal table and vehicle sets
+  it shares).
 
 pythonfmu writes no units, so the build adds `UnitDefinitions` and a `unit` attribute on every
 Real from the variable table (`truck_contact_forces.interface`), then runs FMPy's
@@ -24,9 +27,12 @@ DIST = HERE / "dist"
 sys.path.insert(0, str(FMU_SRC))
 
 from truck_contact_forces.interface import UNITS, estimator_variables  # noqa: E402
+from truck_plant.interface import plant_variables  # noqa: E402
 
 ESTIMATOR_SCRIPT = FMU_SRC / "contact_force_estimator_fmu.py"
+PLANT_SCRIPT = FMU_SRC / "truck_plant_fmu.py"
 CORE_PACKAGE = FMU_SRC / "truck_contact_forces"
+PLANT_PACKAGE = FMU_SRC / "truck_plant"
 
 
 class BuildError(RuntimeError):
@@ -95,15 +101,24 @@ def validate(fmu: Path) -> None:
         raise BuildError(f"{fmu.name} failed FMPy validation:\n  " + "\n  ".join(problems))
 
 
-def build_estimator(dist: Path = DIST) -> Path:
-    """Build, add units to and validate dist/ContactForceEstimator.fmu; return its path."""
+def build(script: Path, packages: list[Path], variables, dist: Path) -> Path:
+    """Build one FMU with pythonfmu, add units and InitialUnknowns, validate; return its path."""
     from pythonfmu import FmuBuilder
     dist.mkdir(parents=True, exist_ok=True)
-    fmu = Path(FmuBuilder.build_FMU(ESTIMATOR_SCRIPT, dest=dist, project_files=[CORE_PACKAGE]))
-    variables = estimator_variables()
+    fmu = Path(FmuBuilder.build_FMU(script, dest=dist, project_files=packages))
     rewrite_model_description(fmu, lambda xml: add_units(xml, variables))
     validate(fmu)
     return fmu
+
+
+def build_estimator(dist: Path = DIST) -> Path:
+    """dist/ContactForceEstimator.fmu."""
+    return build(ESTIMATOR_SCRIPT, [CORE_PACKAGE], estimator_variables(), dist)
+
+
+def build_plant(dist: Path = DIST) -> Path:
+    """dist/TruckPlant.fmu."""
+    return build(PLANT_SCRIPT, [PLANT_PACKAGE, CORE_PACKAGE], plant_variables(), dist)
 
 
 def main(argv=None) -> int:
@@ -111,11 +126,11 @@ def main(argv=None) -> int:
     parser.add_argument("--dist", type=Path, default=DIST, help="output folder (default: dist/)")
     args = parser.parse_args(argv)
     try:
-        fmu = build_estimator(args.dist)
+        for fmu in (build_estimator(args.dist), build_plant(args.dist)):
+            print(f"built and validated {fmu}")
     except BuildError as exc:
         print(f"build failed: {exc}", file=sys.stderr)
         return 1
-    print(f"built and validated {fmu}")
     return 0
 
 

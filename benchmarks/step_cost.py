@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 import build_fmu  # noqa: E402
 from harness.fmu_runner import FmuInstance  # noqa: E402
-from harness.paper_scenario import PaperScenario, generate  # noqa: E402
+from truck_plant.prescribed_forces import PaperScenario, generate  # noqa: E402
 from truck_contact_forces import (DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, ContactForceEstimator,  # noqa: E402
                                   load_vehicle_parameters)
 

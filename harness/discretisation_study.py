@@ -23,7 +23,7 @@ from truck_contact_forces import (FORCE_NAMES, INPUT_NAMES, ContactForceEstimato
 
 from .metrics import error_table
 from .paper_validation import load_configuration
-from .paper_scenario import PaperScenario, generate
+from truck_plant.prescribed_forces import PaperScenario, generate
 
 SCHEMES = {
     "implicit + lead (default)": dict(discretisation=1, lead_compensation=True),

@@ -88,6 +88,8 @@ class FmuInstance:
                 self.slave.setInteger(vr, [int(value)])
             elif kind == "Boolean":
                 self.slave.setBoolean(vr, [bool(value)])
+            elif kind == "String":
+                self.slave.setString(vr, [str(value)])
             else:
                 raise TypeError(f"cannot set {kind} variable {name}")
 

@@ -1,7 +1,7 @@
 """The paper's scenario through the estimator FMU (SPEC 7): error tables, plots, floors.
 
 For every observer configuration of `scenarios/paper_constant_steer.toml` and every
-communication step, the closed-form signals of `paper_scenario` are fed to the real
+communication step, the closed-form signals of `truck_plant.prescribed_forces` are fed to the real
 `ContactForceEstimator.fmu` through FMPy (`fmu_runner`), and the errors against the injected
 forces are measured after the settling time. Writes `errors.csv`, `errors.md` and one PNG
 per configuration and step into the output folder, prints the table and checks the floors
@@ -23,7 +23,7 @@ from truck_contact_forces import FORCE_NAMES, load_vehicle_parameters
 
 from .fmu_runner import run_estimator_fmu
 from .metrics import error_table
-from .paper_scenario import PaperScenario, generate
+from truck_plant.prescribed_forces import PaperScenario, generate
 from .plots import plot_comparison, plot_forces
 
 SCENARIO_FILE = Path(__file__).with_name("scenarios") / "paper_constant_steer.toml"

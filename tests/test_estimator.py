@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from harness.metrics import error_table
-from harness.paper_scenario import PaperScenario, generate
+from truck_plant.prescribed_forces import PaperScenario, generate
 from truck_contact_forces import FORCE_NAMES, INPUT_NAMES, ContactForceEstimator, ObserverSettings, Status
 
 SETTLE = 1.0  # s

@@ -15,7 +15,7 @@ from fmpy.validation import validate_fmu
 
 from harness.fmu_runner import FmuInstance, FmuLog, FmuRunError, run_estimator_fmu
 from harness.metrics import error_table
-from harness.paper_scenario import PaperScenario, generate
+from truck_plant.prescribed_forces import PaperScenario, generate
 from truck_contact_forces import FORCE_NAMES, INPUT_NAMES, ContactForceEstimator, ObserverSettings, Status
 from truck_contact_forces.interface import ROLL_CENTRE_AT_AXLE, UNITS, estimator_variables
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.paper_scenario import Harmonics, PaperScenario, generate
+from truck_plant.prescribed_forces import Harmonics, PaperScenario, generate
 from truck_contact_forces.vehicle_model import body_accelerations, wheel_accelerations
 
 

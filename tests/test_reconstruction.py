@@ -29,8 +29,9 @@ def random_forces(scale=3e4):
 def test_longitudinal_forces_invert_the_wheel_equations(vehicle):
     _, F_x_f, F_x_r, _, _ = random_forces()
     T_f, T_r = RNG.uniform(-2e4, 2e4, N), RNG.uniform(-2e4, 2e4, N)
-    omega_f_dot, omega_r_dot = wheel_accelerations(vehicle, T_f, T_r, F_x_f, F_x_r)
-    got_f, got_r = longitudinal_forces(vehicle, T_f, T_r, omega_f_dot, omega_r_dot)
+    F_z_f, F_z_r = RNG.uniform(5e4, 4e5, N), RNG.uniform(5e4, 4e5, N)  # with rolling resistance if f_rr > 0
+    omega_f_dot, omega_r_dot = wheel_accelerations(vehicle, T_f, T_r, F_x_f, F_x_r, F_z_f, F_z_r)
+    got_f, got_r = longitudinal_forces(vehicle, T_f, T_r, omega_f_dot, omega_r_dot, F_z_f, F_z_r)
     np.testing.assert_allclose(got_f, F_x_f, rtol=0, atol=1e-9)
     np.testing.assert_allclose(got_r, F_x_r, rtol=0, atol=1e-9)
 
@@ -57,12 +58,13 @@ def test_axle_model_satisfies_both_newton_equations(vehicle):
     F_s_l, F_s_r = RNG.uniform(3e4, 2e5, N), RNG.uniform(3e4, 2e5, N)
     a_z, a_phi, F_y = RNG.uniform(-3, 3, N), RNG.uniform(-2, 2, N), RNG.uniform(-5e4, 5e4, N)
     p = vehicle
+    a_y = RNG.uniform(-4, 4, N)
     for h_rc, ratio in ((p.h_a_r, 0.0), (0.0, 0.0), (p.h_rc_r, 4.7)):
         F_z_l, F_z_r = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y,
-                                            ratio)
+                                            ratio, a_y, p.h_a_r)
         np.testing.assert_allclose(axle_vertical_residual(p.m_a_r, F_z_l, F_z_r, F_s_l, F_s_r, a_z), 0, atol=1e-9)
         np.testing.assert_allclose(axle_roll_residual(p.I_a_r, p.l_t_r, p.l_s_r, h_rc, F_z_l, F_z_r, F_s_l, F_s_r,
-                                                      F_y, a_phi, ratio), 0, atol=1e-8)
+                                                      F_y, a_phi, ratio, p.m_a_r, a_y, p.h_a_r), 0, atol=1e-8)
 
 
 def test_anti_roll_bar_moment_is_read_from_the_spring_force_difference(road_truck):

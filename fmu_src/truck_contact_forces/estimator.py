@@ -26,6 +26,7 @@ from .observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiato
 from .parameters import ObserverSettings, VehicleParameters
 from .reconstruction import (axle_vertical_forces, front_axle_lateral_force, lateral_forces_lateral_mode,
                              lateral_forces_paper_mode, longitudinal_forces)
+from .vehicle_model import GRAVITY
 from .signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_LIMITS, INPUT_NAMES, Status
 
 LATERAL_MODE_PAPER = 1
@@ -143,13 +144,17 @@ class ContactForceEstimator:
         """SPEC 5 and 3.2 for one sample, with the bad-input rules of signals.Status."""
         p, s = self.vehicle, self.settings
         status = 0
+        # axle loads first: their sum does not depend on the lateral forces (SPEC 3.2)
+        F_z_front = F_s_fl + F_s_fr + p.m_a_f * (GRAVITY + a_z_f)
+        F_z_rear = F_s_rl + F_s_rr + p.m_a_r * (GRAVITY + a_z_r)
         if max(abs(omega_f) * p.r_w_f, abs(omega_r) * p.r_w_r) < s.v_standstill:
             # A held brake makes T a capacity, not the torque the tyre reacts: the wheel
             # equation does not apply. Take the body equation, split by static axle load.
             status |= Status.STANDSTILL
             F_x_f, F_x_r = p.m * a_x * self._front_share, p.m * a_x * (1.0 - self._front_share)
         else:
-            F_x_f, F_x_r = longitudinal_forces(p, T_f, T_r, omega_f_dot, omega_r_dot)
+            F_x_f, F_x_r = longitudinal_forces(p, T_f, T_r, omega_f_dot, omega_r_dot,
+                                               math.copysign(F_z_front, omega_f), math.copysign(F_z_rear, omega_r))
 
         if abs(delta) >= s.delta_max:
             status |= Status.STEERING_OUT_OF_RANGE
@@ -165,9 +170,9 @@ class ContactForceEstimator:
 
         F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
                                               a_z_f, a_phi_f, front_axle_lateral_force(delta, F_x_f, F_y_f),
-                                              p.roll_stiffness_ratio_f)
+                                              p.roll_stiffness_ratio_f, a_y, p.h_a_f)
         F_z_rl, F_z_rr = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_rc_r, F_s_rl, F_s_rr,
-                                              a_z_r, a_phi_r, F_y_r, p.roll_stiffness_ratio_r)
+                                              a_z_r, a_phi_r, F_y_r, p.roll_stiffness_ratio_r, a_y, p.h_a_r)
         return (F_x_f, F_x_r, F_y_f, F_y_r, F_z_fl, F_z_fr, F_z_rl, F_z_rr), status
 
     def run(self, times, inputs) -> dict[str, np.ndarray]:

@@ -104,6 +104,8 @@ class VehicleParameters:
                               default=math.nan)
     h_rc_r: float = _quantity("m", "Rear roll-centre height above ground", strict=False, maximum=5.0,
                               default=math.nan)
+    f_rr: float = _quantity("", "Rolling-resistance coefficient of the tyres (0: the paper's wheel equation)",
+                            strict=False, maximum=0.1, default=0.0)
     roll_stiffness_ratio_f: float = _quantity(
         "", "Front anti-roll bar roll stiffness over the springs' (0: none, paper assumption 4)", strict=False,
         maximum=50.0, default=0.0)

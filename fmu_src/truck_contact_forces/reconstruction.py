@@ -13,9 +13,15 @@ from .parameters import VehicleParameters
 from .vehicle_model import GRAVITY, sin_cos
 
 
-def longitudinal_forces(p: VehicleParameters, T_f, T_r, omega_f_dot, omega_r_dot):
-    """SPEC 5: F_x = (T - I_w domega/dt) / r_w per axle [N], from torques [N.m], rad/s2."""
-    return (T_f - p.I_w_f * omega_f_dot) / p.r_w_f, (T_r - p.I_w_r * omega_r_dot) / p.r_w_r
+def longitudinal_forces(p: VehicleParameters, T_f, T_r, omega_f_dot, omega_r_dot, F_z_f=0.0, F_z_r=0.0):
+    """SPEC 5: F_x = (T - I_w domega/dt) / r_w - f_rr F_z per axle [N], torques [N.m], rad/s2.
+
+    Beyond the paper: the rolling-resistance moment f_rr F_z r_w of a rolling tyre acts on
+    the wheel, not on the contact force; with the axle load F_z [N] and `p.f_rr` it is taken
+    off (f_rr = 0, the default, is the paper's wheel equation).
+    """
+    return ((T_f - p.I_w_f * omega_f_dot) / p.r_w_f - p.f_rr * F_z_f,
+            (T_r - p.I_w_r * omega_r_dot) / p.r_w_r - p.f_rr * F_z_r)
 
 
 def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acceleration):
@@ -43,19 +49,25 @@ def front_axle_lateral_force(delta, F_x_f, F_y_f):
 
 
 def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y, roll_stiffness_ratio=0.0,
-                         g: float = GRAVITY):
+                         a_y=0.0, h_a=None, g: float = GRAVITY):
     """SPEC 3.2: wheel loads (F_z_l, F_z_r) [N] of one axle.
 
-    S = F_s_l + F_s_r + m_a (g + a_z), D = (I_a a_phi + l_s (1 + q) (F_s_l - F_s_r) - h_rc F_y) / l_t,
+    S = F_s_l + F_s_r + m_a (g + a_z),
+    D = (I_a a_phi + l_s (1 + q) (F_s_l - F_s_r) - h_rc F_y + (h_rc - h_a) m_a a_y) / l_t,
     F_z_l = (S + D) / 2, F_z_r = (S - D) / 2. Masses kg, inertia kg.m2, lengths m, forces N,
-    a_z m/s2, a_phi rad/s2; F_y is the axle's lateral force in the axle frame.
+    a_z, a_y m/s2, a_phi rad/s2; F_y is the axle's lateral force in the axle frame.
 
-    Beyond the paper (its assumption 4): an anti-roll bar of roll stiffness q times the
-    springs' (q = k_arb / (2 k_s l_s^2)) passes a roll moment k_arb (phi_body - phi_axle) that
-    no pressure sensor sees; but the spring force difference measures the same relative roll,
-    F_s_l - F_s_r = -2 k_s l_s (phi_body - phi_axle), so that moment is -q l_s (F_s_l - F_s_r).
-    q = 0 is the paper's model.
+    Beyond the paper, both zero in its model:
+    - roll centre at h_rc != h_a (SPEC 3.2): the axle passes F_y - m_a a_y (its own lateral
+      inertia taken off) to the body at h_rc, so the lateral roll moment on the axle is
+      h_rc F_y - (h_rc - h_a) m_a a_y; `h_a` defaults to h_rc (no correction);
+    - anti-roll bar (the paper's assumption 4) of roll stiffness q times the springs'
+      (q = k_arb / (2 k_s l_s^2)): its moment k_arb (phi_body - phi_axle) reaches no pressure
+      sensor, but the spring force difference measures the same relative roll,
+      F_s_l - F_s_r = -2 k_s l_s (phi_body - phi_axle), so the moment is -q l_s (F_s_l - F_s_r).
     """
+    h_a = h_rc if h_a is None else h_a
     S = F_s_l + F_s_r + m_a * (g + a_z)
-    D = (I_a * a_phi + l_s * (1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r) - h_rc * F_y) / l_t
+    D = (I_a * a_phi + l_s * (1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r) - h_rc * F_y
+         + (h_rc - h_a) * m_a * a_y) / l_t
     return 0.5 * (S + D), 0.5 * (S - D)

@@ -222,7 +222,6 @@ class TruckPlantModel:
         states = {
             "speed": math.hypot(v_x, v_y), "side_slip": math.atan2(v_y, max(abs(v_x), 1e-6)),
             "roll_angle": phi, "pitch_angle": theta, "x_position": y[0], "y_position": y[1], "yaw_angle": psi,
-            "lateral_acceleration_plane": a_p,
         }
         return dy, exact, truth, states
 

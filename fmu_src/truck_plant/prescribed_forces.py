@@ -1,4 +1,5 @@
-"""The paper's simulation set-up (SPEC 7): a constant-steer curve with injected forces.
+"""The plant's `prescribed_forces` mode: the paper's set-up (SPEC 7), a constant-steer curve
+with forces injected into the estimator's own model.
 
 The plant is the estimator's own model (SPEC 3), noise-free: smooth force histories are
 injected as unknown inputs and the measured signals follow from the model equations. Every
@@ -86,9 +87,14 @@ def generate(scenario: PaperScenario = PaperScenario(), sample_period: float = 1
     Returns a DataFrame: `time` [s], the 16 estimator inputs of SPEC 6.1 and the true forces
     `<force>_true` [N], all in SI units.
     """
-    p = vehicle if vehicle is not None else load_vehicle_parameters(scenario.vehicle)
     n = int(round(scenario.duration / sample_period))
-    t = np.arange(n + 1) * sample_period
+    return pd.DataFrame(evaluate(scenario, np.arange(n + 1) * sample_period, vehicle))
+
+
+def evaluate(scenario: PaperScenario, t, vehicle: VehicleParameters | None = None) -> dict[str, np.ndarray]:
+    """The scenario's signals at the times `t` [s] (array): a dict of arrays by column name."""
+    p = vehicle if vehicle is not None else load_vehicle_parameters(scenario.vehicle)
+    t = np.asarray(t, dtype=float)
     c, s = np.cos(scenario.delta), np.sin(scenario.delta)
 
     # Mean of F_y_r that cancels the mean yaw moment (SPEC 3.1 yaw equation).
@@ -121,9 +127,10 @@ def generate(scenario: PaperScenario = PaperScenario(), sample_period: float = 1
     a_z_f, a_z_r = scenario.a_z_front(t), scenario.a_z_rear(t)
     a_phi_f, a_phi_r = scenario.a_phi_front(t), scenario.a_phi_rear(t)
     F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
-                                          a_z_f, a_phi_f, front_axle_lateral_force(scenario.delta, F_x_f, F_y_f))
+                                          a_z_f, a_phi_f, front_axle_lateral_force(scenario.delta, F_x_f, F_y_f),
+                                          p.roll_stiffness_ratio_f)
     F_z_rl, F_z_rr = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_rc_r, F_s_rl, F_s_rr,
-                                          a_z_r, a_phi_r, F_y_r_t)
+                                          a_z_r, a_phi_r, F_y_r_t, p.roll_stiffness_ratio_r)
 
     columns = {"time": t, "delta": np.full_like(t, scenario.delta), "T_f": T_f, "T_r": T_r,
                "yaw_rate": yaw_rate, "omega_f": omega_f, "omega_r": omega_r, "a_x": a_x, "a_y": a_y,
@@ -133,4 +140,4 @@ def generate(scenario: PaperScenario = PaperScenario(), sample_period: float = 1
     columns.update({f"{name}_true": value for name, value in truth.items()})
     columns.update({"yaw_acceleration_true": yaw_acc, "omega_f_dot_true": a_x / p.r_w_f,
                     "omega_r_dot_true": a_x / p.r_w_r})
-    return pd.DataFrame(columns)
+    return columns
