@@ -27,7 +27,8 @@ def test_signals_satisfy_the_model_equations(signals, mining_truck):
     a_x, a_y, yaw_acc = body_accelerations(p, s.delta, s.F_x_f_true, s.F_x_r_true, s.F_y_f_true, s.F_y_r_true)
     np.testing.assert_allclose(s.a_x, a_x, atol=1e-12)
     np.testing.assert_allclose(s.a_y, a_y, atol=1e-12)
-    omega_f_dot, omega_r_dot = wheel_accelerations(p, s.T_f, s.T_r, s.F_x_f_true, s.F_x_r_true)
+    omega_f_dot, omega_r_dot = wheel_accelerations(p, s.T_f, s.T_r, s.F_x_f_true, s.F_x_r_true,
+                                                   s.F_z_fl_true + s.F_z_fr_true, s.F_z_rl_true + s.F_z_rr_true)
     np.testing.assert_allclose(omega_f_dot, s.omega_f_dot_true, atol=1e-12)
     # the measured velocities are the integrals of those derivatives (central differences, O(h^2))
     t = s.time.to_numpy()

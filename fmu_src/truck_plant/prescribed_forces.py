@@ -11,7 +11,7 @@ form: the samples satisfy SPEC 3 to round-off, at any sample rate, with no integ
   balances the mean yaw moment, so that the yaw rate stays bounded (a steady curve).
 - Body (SPEC 3.1): a_x, a_y and the yaw acceleration from the forces; yaw rate = its integral.
 - Wheels: rolling without slip on the integrated speed, omega = v / r_w, and the torques that
-  make the wheel equations hold, T = r_w F_x + I_w domega/dt.
+  make the wheel equations hold, T = r_w (F_x + f_rr F_z) + I_w domega/dt.
 - Axles (SPEC 3.2): air-spring forces with the static load, the lateral load transfer and a
   ride oscillation; axle heave and roll accelerations of road-induced motion; the true wheel
   loads from the axle model with the true lateral forces.
@@ -111,8 +111,6 @@ def evaluate(scenario: PaperScenario, t, vehicle: VehicleParameters | None = Non
     yaw_rate = scenario.yaw_rate0 + yaw_acc_h.integral(t)
     speed = scenario.speed0 + a_x_h.integral(t)
     omega_f, omega_r = speed / p.r_w_f, speed / p.r_w_r
-    T_f = p.r_w_f * F_x_f + p.I_w_f * a_x / p.r_w_f
-    T_r = p.r_w_r * F_x_r + p.I_w_r * a_x / p.r_w_r
 
     # Air springs: static sprung load per side, lateral load transfer (outer = right in a
     # left turn), ride oscillation; axle accelerations of the road.
@@ -128,9 +126,12 @@ def evaluate(scenario: PaperScenario, t, vehicle: VehicleParameters | None = Non
     a_phi_f, a_phi_r = scenario.a_phi_front(t), scenario.a_phi_rear(t)
     F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
                                           a_z_f, a_phi_f, front_axle_lateral_force(scenario.delta, F_x_f, F_y_f),
-                                          p.roll_stiffness_ratio_f)
+                                          p.roll_stiffness_ratio_f, a_y, p.h_a_f)
     F_z_rl, F_z_rr = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_rc_r, F_s_rl, F_s_rr,
-                                          a_z_r, a_phi_r, F_y_r_t, p.roll_stiffness_ratio_r)
+                                          a_z_r, a_phi_r, F_y_r_t, p.roll_stiffness_ratio_r, a_y, p.h_a_r)
+    # torques that make the wheel equations (with rolling resistance f_rr F_z r_w) hold
+    T_f = p.r_w_f * (F_x_f + p.f_rr * (F_z_fl + F_z_fr)) + p.I_w_f * a_x / p.r_w_f
+    T_r = p.r_w_r * (F_x_r + p.f_rr * (F_z_rl + F_z_rr)) + p.I_w_r * a_x / p.r_w_r
 
     columns = {"time": t, "delta": np.full_like(t, scenario.delta), "T_f": T_f, "T_r": T_r,
                "yaw_rate": yaw_rate, "omega_f": omega_f, "omega_r": omega_r, "a_x": a_x, "a_y": a_y,
