@@ -38,8 +38,11 @@ def column_units() -> dict[str, str]:
 
 def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre, observers: dict[str, dict],
                      step: float = 0.01, sensors: str = "realistic", sensor_seed: int = 1, road_seed: int = 1,
-                     log: FmuLog | None = None) -> pd.DataFrame:
+                     log: FmuLog | None = None, plant_mode: int = 1) -> pd.DataFrame:
     """Run one manoeuvre; `observers` maps a label to estimator parameter values.
+
+    `plant_mode` 2 runs the plant's prescribed_forces mode (the paper's set-up; the manoeuvre
+    then only gives the truck and the duration).
 
     Returns a DataFrame: `time` [s], the plant outputs (measured estimator inputs, `*_true`
     forces, states), the commands, and per observer `<label>.<estimate>` with
@@ -58,7 +61,8 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
         command_vrs = plant.value_references(command_names)
         plant.call("setupExperiment", None, 0.0, manoeuvre.duration)
         plant.call("enterInitializationMode")
-        plant.set_start_values({"vehicle": manoeuvre.vehicle, "mode": 1, "sensor_profile": SENSOR_PROFILES[sensors],
+        plant.set_start_values({"vehicle": manoeuvre.vehicle, "mode": plant_mode,
+                                "sensor_profile": SENSOR_PROFILES[sensors],
                                 "sensor_seed": sensor_seed, "road_class": manoeuvre.road_class,
                                 "road_seed": road_seed, "initial_speed": manoeuvre.speed})
         plant.call("exitInitializationMode")

@@ -80,6 +80,12 @@ class Manoeuvre:
         return self.speed + change, slope
 
 
+def paper_manoeuvre(vehicle: str = "mining_truck_76t", duration: float = 15.0) -> Manoeuvre:
+    """The paper's set-up for the plant's prescribed_forces mode (SPEC 7): truck and duration."""
+    return Manoeuvre(name=PAPER_SCENARIO, description="Paper's constant-steer curve, injected forces",
+                     vehicle=vehicle, duration=duration, settle_time=1.0, speed=8.0, amplitude=0.0)
+
+
 def load_manoeuvre(name: str, vehicle: str) -> Manoeuvre:
     path = SCENARIO_DIR / f"{name}.toml"
     if not path.is_file():

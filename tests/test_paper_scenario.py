@@ -45,3 +45,13 @@ def test_scenario_is_a_steady_curve_with_the_papers_force_levels(signals):
     for name in ("F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr"):
         assert signals[f"{name}_true"].between(1.4e5, 2.5e5).all()  # paper figure 14
     assert (signals.F_z_fr_true > signals.F_z_fl_true).mean() > 0.9  # outer wheel loaded
+
+
+def test_first_order_gains_of_the_scenario_file_satisfy_condition_14(signals, mining_truck):
+    # paper (14): K larger than the bound of the unknown part of each derivative
+    from harness.paper_validation import load_configuration
+    p = mining_truck
+    gains = load_configuration()["observers"]["first_order_raw"]["parameters"]
+    assert signals.yaw_acceleration_true.abs().max() < gains["K_r"]
+    assert (signals.omega_f_dot_true - signals.T_f / p.I_w_f).abs().max() < gains["K_wf"]
+    assert (signals.omega_r_dot_true - signals.T_r / p.I_w_r).abs().max() < gains["K_wr"]

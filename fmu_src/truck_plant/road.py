@@ -3,8 +3,8 @@
 ISO 8608 gives the displacement power spectral density G_d(n) = G_d(n0) (n / n0)^-2 with
 n0 = 0.1 cycle/m and, for the classes' geometric means, G_d(n0) = 16, 64, 256, 1024 x 1e-6 m3
 (A, B, C, D). A track is synthesised as a sum of cosines (harmonic superposition, ISO 8608
-annex / Cebon 1999): h(s) = sum_i sqrt(2 G_d(n_i) dn) cos(2 pi n_i s + phi_i), n_i evenly
-spaced over 0.011-2.83 cycle/m (wavelengths 0.35-90 m), random phases from `seed`. Left and
+annex / Cebon 1999): h(s) = sum_i sqrt(2 G_d(n_i) dn_i) cos(2 pi n_i s + phi_i), n_i in
+log-spaced bins over 0.011-2.83 cycle/m (wavelengths 0.35-90 m), random phases from `seed`. Left and
 right tracks have independent phases; the rear axle meets the same profile as the front one,
 a wheelbase later, because both evaluate the profile at their own travelled distance.
 """
@@ -36,8 +36,9 @@ class RoadProfile:
             self._wavenumbers = np.zeros(0)
             self._phases = np.zeros((2, 0))
             return
-        n = np.linspace(0.011, 2.83, self.n_components)  # cycle/m
-        dn = n[1] - n[0]
+        edges = np.geomspace(0.011, 2.83, self.n_components + 1)  # cycle/m, log-spaced bins
+        n = np.sqrt(edges[:-1] * edges[1:])                        # bin centres
+        dn = np.diff(edges)
         G = ISO8608_G0[self.road_class] * (n / N0) ** -2.0
         rng = np.random.default_rng(self.seed)
         self._wavenumbers = 2.0 * np.pi * n                        # rad/m

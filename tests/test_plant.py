@@ -1,0 +1,145 @@
+"""Physics checks of the reference plant core (no FMI): statics, tyres, cornering, integrator."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from truck_plant.dynamics import Commands, TruckPlantModel
+from truck_plant.parameters import GRAVITY, load_truck
+from truck_plant.road import ISO8608_G0, N0, RoadProfile
+from truck_plant.sensors import SensorModel, realistic_signals
+from truck_contact_forces.signals import INPUT_NAMES
+
+
+@pytest.fixture(scope="module", params=["road_truck_18t", "mining_truck_76t"])
+def truck(request):
+    return load_truck(request.param)
+
+
+def test_static_wheel_loads_sum_to_the_weight(truck):
+    model = TruckPlantModel(truck)
+    model.reset(0.0)
+    exact, truth, _ = model.measure(Commands())
+    loads = [truth[f"F_z_{c}_true"] for c in ("fl", "fr", "rl", "rr")]
+    assert sum(loads) == pytest.approx(truck.vehicle.m * GRAVITY, rel=1e-12)
+    front, rear = truck.vehicle.static_wheel_loads()
+    assert loads == pytest.approx([front, front, rear, rear], rel=1e-12)
+    # and at rest nothing moves: all accelerations vanish
+    assert np.abs(model.derivative(model.state, Commands())).max() < 1e-9
+
+
+def test_tyre_forces_saturate_at_the_friction_limit(truck):
+    tyre = truck.tyre
+    F_z = tyre.nominal_load
+    mu_x, mu_y = tyre.friction(F_z)
+    slips = np.linspace(-1.0, 1.0, 401)
+    F_x, _ = tyre.forces(F_z, slips, 0.0)
+    _, F_y = tyre.forces(F_z, 0.0, slips)
+    assert np.abs(F_x).max() <= mu_x * F_z * (1 + 1e-9) and np.abs(F_x).max() >= 0.95 * mu_x * F_z
+    assert np.abs(F_y).max() <= mu_y * F_z
+    # combined slip stays inside the friction ellipse
+    k, a = np.meshgrid(slips, slips)
+    F_x, F_y = tyre.forces(F_z, k, a)
+    assert ((F_x / (mu_x * F_z)) ** 2 + (F_y / (mu_y * F_z)) ** 2).max() <= 1.0 + 1e-9
+    # sign conventions: traction for positive slip, force against the sliding direction
+    assert tyre.forces(F_z, 0.05, 0.0)[0] > 0 and tyre.forces(F_z, 0.0, 0.05)[1] < 0
+
+
+def steady_cornering(truck, speed, delta, duration=8.0):
+    model = TruckPlantModel(truck)
+    model.reset(speed)
+    v = truck.vehicle
+    resistance_torque = (truck.tyre.rolling_resistance * v.m * GRAVITY
+                         + 0.5 * truck.plant.air_density * truck.plant.CdA * speed ** 2) * v.r_w_r
+    for _ in range(int(duration / 0.01)):
+        model.step(0.01, Commands(delta=delta, T_drive_r=resistance_torque))
+    exact, truth, states = model.measure(Commands(delta=delta, T_drive_r=resistance_torque))
+    return exact, states
+
+
+def test_steady_cornering_agrees_with_the_linear_bicycle_model():
+    # delta = L / R + K_us a_y at small a_y, with K_us = (m / L) (l_r / C_f - l_f / C_r) and the
+    # axle cornering stiffnesses C of the Magic Formula at the static loads. K_us is a small
+    # difference of two slip angles, so second-order effects weigh: the rolling-resistance
+    # moments of the laterally loaded outer wheels make a yaw moment that adds about 10 %
+    # understeer. Without rolling resistance the plant must agree to 3 %, with it to 15 %.
+    base = load_truck("road_truck_18t")
+    v, p = base.vehicle, base.plant
+    front, rear = v.static_wheel_loads()
+    C_f = 2 * p.tyres_front * base.tyre.cornering_stiffness(front / p.tyres_front)
+    C_r = 2 * p.tyres_rear * base.tyre.cornering_stiffness(rear / p.tyres_rear)
+    K_us_linear = v.m / v.wheelbase * (v.l_r / C_f - v.l_f / C_r)  # rad / (m/s2)
+    assert K_us_linear > 0  # an understeering truck
+    no_rolling_resistance = dataclasses.replace(base, tyre=dataclasses.replace(base.tyre, rolling_resistance=0.0))
+    for truck, tolerance in ((no_rolling_resistance, 0.03), (base, 0.15)):
+        for speed in (12.0, 20.0):
+            delta = 0.006
+            exact, states = steady_cornering(truck, speed, delta)
+            a_y = exact["yaw_rate"] * states["speed"]
+            assert a_y < 0.5  # small lateral acceleration
+            K_us = (delta - v.wheelbase * exact["yaw_rate"] / states["speed"]) / a_y
+            assert K_us == pytest.approx(K_us_linear, rel=tolerance)
+
+
+def numerical_jacobian(model, y, commands, eps=1e-6):
+    f0 = model.derivative(y, commands)
+    J = np.empty((y.size, y.size))
+    for i in range(y.size):
+        dy = np.zeros_like(y)
+        dy[i] = eps * max(1.0, abs(y[i]))
+        J[:, i] = (model.derivative(y + dy, commands) - f0) / dy[i]
+    return J
+
+
+@pytest.mark.parametrize("speed", [3.0, 22.0])
+def test_rk4_substep_is_inside_the_stability_region(truck, speed):
+    # Stability of the fixed-step integrator at any communication step: the sub-step is at most
+    # max_substep, and the stiffest eigenvalue times it must stay well inside RK4's real-axis
+    # limit 2.785 (and its imaginary-axis limit 2.83).
+    model = TruckPlantModel(truck)
+    model.reset(speed)
+    commands = Commands(delta=0.03, T_drive_r=2000.0)
+    for _ in range(200):
+        model.step(0.01, commands)
+    eigenvalues = np.linalg.eigvals(numerical_jacobian(model, model.state, commands))
+    assert np.abs(eigenvalues).max() * model.max_substep < 1.0
+    assert eigenvalues.real.max() < 1e-6 or abs(eigenvalues.real.max()) < 1e-3  # no unstable mode
+
+
+def test_plant_trajectory_does_not_depend_on_the_communication_step():
+    truck = load_truck("road_truck_18t")
+    finals = []
+    for h in (0.001, 0.01):
+        model = TruckPlantModel(truck)
+        model.reset(20.0)
+        for k in range(int(round(3.0 / h))):
+            model.step(h, Commands(delta=0.02 if k * h >= 1.0 else 0.0, T_drive_r=1500.0))
+        finals.append(model.state.copy())
+    np.testing.assert_allclose(finals[0][4:7], finals[1][4:7], rtol=0, atol=2e-3)  # v_x, v_y, r
+
+
+def test_iso8608_profile_has_the_class_variance():
+    road = RoadProfile("C", seed=3)
+    expected = ISO8608_G0["C"] * N0 ** 2 * (1 / 0.011 - 1 / 2.83)  # integral of G0 (n/n0)^-2 over the band
+    assert road.variance() == pytest.approx(expected, rel=0.05)
+    s = np.linspace(0.0, 5000.0, 200001)
+    (left, right), _ = road.height_and_slope(s, s)
+    assert np.var(left) == pytest.approx(expected, rel=0.25)
+    assert abs(np.corrcoef(left, right)[0, 1]) < 0.3  # independent tracks
+
+
+def test_realistic_sensors_sample_hold_and_quantise(truck):
+    sensors = SensorModel(truck, "realistic", seed=5)
+    table = realistic_signals(truck)
+    assert set(table) == set(INPUT_NAMES)
+    readings = [sensors.measure(k * 0.001, {name: 10.0 + 0.01 * k for name in INPUT_NAMES}) for k in range(200)]
+    wheel = np.array([r["omega_f"] for r in readings])
+    assert len(np.unique(wheel)) == 10          # HRW every 20 ms over 0.2 s
+    assert np.allclose(wheel / table["omega_f"].resolution, np.round(wheel / table["omega_f"].resolution))
+    spring = np.array([r["F_s_fl"] for r in readings])
+    assert len(np.unique(spring)) == 2          # ASC4 every 100 ms
+    again = SensorModel(truck, "realistic", seed=5).measure(0.0, {name: 10.0 for name in INPUT_NAMES})
+    assert again == readings[0]
