@@ -5,6 +5,7 @@
   run              one manoeuvre through the plant and estimator FMUs: results and plots
   report           every manoeuvre, truck and observer: tables, plots and the summary
   discretisation   errors of each discretisation at 1, 5 and 10 ms (core, no FMU)
+  signals          which sensor signal limits the estimate (core co-simulation, no FMU)
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ def main(argv=None) -> int:
     paper.add_argument("--out", type=Path, default=Path("results/paper_scenario"))
     paper.add_argument("--step", type=float, action="append", help="communication step [s] (repeatable)")
     paper.add_argument("--observer", action="append", help="configuration name (repeatable)")
+    paper.add_argument("--plant", type=Path, default=Path("dist/TruckPlant.fmu"),
+                       help="also run the floor configurations through this plant FMU (if it exists)")
     for name, text in (("run", "one manoeuvre through the plant and estimator FMUs"),
                        ("report", "all manoeuvres, trucks and observers")):
         sub = commands.add_parser(name, help=text)
@@ -34,12 +37,16 @@ def main(argv=None) -> int:
         sub.add_argument("--out", type=Path, default=Path("results/report"))
         if name == "run":
             sub.add_argument("--observer", action="append", help="observer of observers.toml (repeatable)")
+    signals = commands.add_parser("signals", help="which signal limits the estimate (core)")
+    signals.add_argument("--observer", default="super_twisting_tuned")
+    signals.add_argument("--out", type=Path, default=Path("results/signal_study"))
     study = commands.add_parser("discretisation", help="discretisation errors at 1, 5, 10 ms (core)")
     study.add_argument("--out", type=Path, default=Path("results/discretisation"))
     args = parser.parse_args(argv)
     if args.command == "paper":
         from .paper_validation import main as paper_main
-        return paper_main(args.fmu, args.out, args.step, args.observer)
+        return paper_main(args.fmu, args.out, args.step, args.observer,
+                          args.plant if args.plant.is_file() else None)
     if args.command in ("run", "report"):
         from . import report
         if args.command == "report":
@@ -59,6 +66,9 @@ def main(argv=None) -> int:
                 index=False))
             print(f"written: {args.out / args.scenario[0] / vehicle}")
         return 0
+    if args.command == "signals":
+        from .signal_study import main as signals_main
+        return signals_main(args.out, args.observer)
     from .discretisation_study import main as study_main
     return study_main(args.out)
 

@@ -38,8 +38,13 @@ def load_configuration(path: Path = SCENARIO_FILE) -> dict:
 
 
 def run(fmu_path: Path, output_dir: Path, steps: list[float] | None = None,
-        observers: list[str] | None = None, plots: bool = True) -> tuple[pd.DataFrame, bool]:
-    """Run the validation; return the long error table and whether every floor is met."""
+        observers: list[str] | None = None, plots: bool = True,
+        plant_fmu: Path | None = None) -> tuple[pd.DataFrame, bool]:
+    """Run the validation; return the long error table and whether every floor is met.
+
+    With `plant_fmu`, the configurations that carry floors also run through the two FMUs
+    (the plant in its prescribed_forces mode), at the first communication step.
+    """
     config = load_configuration()
     vehicle = load_vehicle_parameters(config["vehicle"])
     vehicle_values = dataclasses.asdict(vehicle)
@@ -75,10 +80,42 @@ def run(fmu_path: Path, output_dir: Path, steps: list[float] | None = None,
             plot_comparison(signals, summary, ("F_x_r", "F_y_f", "F_z_rr"), output_dir / "summary.png",
                             title=f"Paper scenario, {config['vehicle']}, {step * 1e3:g} ms: estimate and "
                                   "injected force, 7-8 s")
+    if plant_fmu is not None:
+        rows += through_plant(plant_fmu, fmu_path, config, steps[0], verdicts)
     errors = pd.concat(rows, ignore_index=True)
     errors.to_csv(output_dir / "errors.csv", index=False)
     (output_dir / "errors.md").write_text(markdown_report(config, errors, verdicts))
     return errors, all(ok for ok, _ in verdicts)
+
+
+def through_plant(plant_fmu: Path, fmu_path: Path, config: dict, step: float, verdicts: list) -> list[pd.DataFrame]:
+    """The floor configurations co-simulated with TruckPlant.fmu in prescribed_forces mode."""
+    from .cosim import estimates_of, run_cosimulation
+    from .scenario import paper_manoeuvre
+    names = [n for n, o in config["observers"].items() if "floors" in o or "chattering_floor_N" in o]
+    vehicle = dataclasses.asdict(load_vehicle_parameters(config["vehicle"]))
+    observers = {n: {**vehicle, **config["observers"][n]["parameters"]} for n in names}
+    started = time.perf_counter()
+    frame = run_cosimulation(plant_fmu, fmu_path, paper_manoeuvre(config["vehicle"]), observers, step=step,
+                             sensors="ideal", plant_mode=2)
+    print(f"  through TruckPlant.fmu   h = {step * 1e3:4.0f} ms  ({len(frame)} steps in "
+          f"{time.perf_counter() - started:.1f} s)", flush=True)
+    truth = frame[["time"] + [f"{n}_true" for n in FORCE_NAMES]]
+    rows = []
+    for name in names:
+        table = error_table(estimates_of(frame, name), truth, FORCE_NAMES, t_from=config["settle_time"])
+        window = config["paper_window"]
+        paper = error_table(estimates_of(frame, name), truth, FORCE_NAMES, t_from=window[0], t_to=window[1])
+        table["max_abs_error_paper_window_N"] = paper["max_abs_error_N"]
+        label = f"{name}@TruckPlant"
+        verdicts += check_floors(label, config["observers"][name], step, table)
+        table.insert(0, "force", table.index)
+        table.insert(0, "step_s", step)
+        table.insert(0, "observer", label)
+        rows.append(table.reset_index(drop=True))
+        config["observers"][label] = {**config["observers"][name],
+                                      "label": config["observers"][name]["label"] + ", through TruckPlant.fmu"}
+    return rows
 
 
 def check_floors(name: str, observer: dict, step: float, table: pd.DataFrame) -> list[tuple[bool, str]]:
@@ -127,9 +164,9 @@ def print_summary(errors: pd.DataFrame) -> None:
         print(pivot)
 
 
-def main(fmu_path: Path, output_dir: Path, steps=None, observers=None) -> int:
+def main(fmu_path: Path, output_dir: Path, steps=None, observers=None, plant_fmu: Path | None = None) -> int:
     print(f"Paper scenario through {fmu_path}:")
-    errors, ok = run(fmu_path, output_dir, steps, observers)
+    errors, ok = run(fmu_path, output_dir, steps, observers, plant_fmu=plant_fmu)
     print_summary(errors)
     print()
     print((output_dir / "errors.md").read_text().split("## Floors (1 kHz)")[1].strip())

@@ -64,11 +64,15 @@ def realistic_signals(truck: TruckDescription) -> dict[str, CanSignal]:
 class SensorModel:
     """Turns the plant's exact signals into what the estimator receives."""
 
-    def __init__(self, truck: TruckDescription, profile: str = "ideal", seed: int = 0) -> None:
+    def __init__(self, truck: TruckDescription, profile: str = "ideal", seed: int = 0,
+                 exact_signals: frozenset[str] = frozenset()) -> None:
+        """`exact_signals`: inputs delivered exactly even in the realistic profile (for studies
+        of which signal limits the estimate)."""
         if profile not in ("ideal", "realistic"):
             raise ValueError(f"sensor profile {profile!r} is not 'ideal' or 'realistic'")
         self.profile = profile
         self.table = realistic_signals(truck)
+        self.exact_signals = exact_signals
         self.rng = np.random.default_rng(seed)
         self._held: dict[str, float] = {}
         self._frame: dict[str, int] = {}
@@ -83,6 +87,9 @@ class SensorModel:
             return {name: exact[name] for name in INPUT_NAMES}
         out = {}
         for name in INPUT_NAMES:
+            if name in self.exact_signals:
+                out[name] = exact[name]
+                continue
             signal = self.table[name]
             frame = math.floor(t / signal.period + 1e-6)
             if self._frame.get(name) != frame:
