@@ -15,7 +15,7 @@ from truck_contact_forces import FORCE_NAMES, INPUT_NAMES, ContactForceEstimator
 from truck_plant.parameters import load_truck
 from fmpy.validation import validate_fmu
 
-TUNED = {"observer": 3, "alpha_r": 1.1, "lambda_r": 1.5, "alpha_wf": 33.0, "lambda_wf": 8.2,
+TUNED = {"observer": 2, "alpha_r": 1.1, "lambda_r": 1.5, "alpha_wf": 33.0, "lambda_wf": 8.2,
          "alpha_wr": 33.0, "lambda_wr": 8.2}
 
 
