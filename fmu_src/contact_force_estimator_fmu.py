@@ -25,6 +25,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from truck_contact_forces import ParameterError, __version__
 from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore
 from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values
+from truck_contact_forces.parameters import levant_bound
 from truck_contact_forces.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
 
 _VARIABLE_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
@@ -82,6 +83,12 @@ class ContactForceEstimator(Fmi2Slave):
     def exit_initialization_mode(self):
         try:
             self._core = EstimatorCore(*parameters_from_fmu_values(self._values))
+            settings = self._core.settings
+            if settings.observer != 1:
+                bounds = ", ".join(f"{name} {levant_bound(a, l):.3g} rad/s3" for name, a, l in
+                                   zip(("yaw_rate", "omega_f", "omega_r"), settings.alpha, settings.lambda_))
+                self.log(f"super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: {bounds}",
+                         Fmi2Status.ok)
         except ParameterError as exc:
             self._core = None
             self._values["estimator_status"] = Status.PARAMETER_ERROR

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from truck_plant.parameters import GRAVITY, TruckDescription, load_truck
+from truck_plant.parameters import GRAVITY, TruckDescription
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 PAPER_SCENARIO = "paper_constant_steer"
@@ -124,7 +124,3 @@ class SpeedDriver:
                     "T_brake_f": 0.0, "T_brake_r": 0.0}
         return {"steering_cmd": manoeuvre.steering_angle(t), "T_drive_f": 0.0, "T_drive_r": 0.0,
                 "T_brake_f": -torque * front_share, "T_brake_r": -torque * (1.0 - front_share)}
-
-
-def truck_for(manoeuvre: Manoeuvre) -> TruckDescription:
-    return load_truck(manoeuvre.vehicle)

@@ -141,6 +141,8 @@ def test_bad_inputs_hold_the_forces_flag_and_log_the_signal(estimator_fmu, minin
     assert "a_y = nan m/s2" in text and "omega_f = inf rad/s" in text
     assert "delta = 1.553 rad, delta_max = 1 rad" in text
     assert "standstill" in text and "cleared: input not finite" in text
+    # at initialisation the FMU states the range its super-twisting gains cover (SPEC 4.2)
+    assert "Levant's condition for |d2x/dt2| up to: yaw_rate 200 rad/s3" in text
 
 
 def test_parameter_out_of_range_is_an_fmi_discard_naming_the_parameter(estimator_fmu, mining_truck, paper_signals):

@@ -44,10 +44,6 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-IMPLICIT = 1
-EXPLICIT = 2
-
-
 def _sign(v: float) -> float:
     return 1.0 if v > 0.0 else -1.0 if v < 0.0 else 0.0
 

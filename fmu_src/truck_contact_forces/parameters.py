@@ -196,11 +196,6 @@ def levant_bound(alpha: float, lambda_: float) -> float:
     return min(root, alpha)
 
 
-def parameter_fields(cls: type) -> tuple[dataclasses.Field, ...]:
-    """The fields of a parameter dataclass, in declaration order."""
-    return dataclasses.fields(cls)
-
-
 def available_parameter_sets() -> list[str]:
     """Names of the bundled vehicle parameter sets."""
     return sorted(p.stem for p in PARAMETER_SET_DIR.glob("*.toml"))
