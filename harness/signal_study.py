@@ -10,7 +10,6 @@ normalised RMS error when a group is made exact shows how much that group limits
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import pandas as pd
