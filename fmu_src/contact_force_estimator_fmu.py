@@ -10,37 +10,47 @@ inputs were not read back) and advances the clock to t + h, where the outputs ho
 values until new inputs arrive. A master that reads outputs right after doStep (FMPy's
 simulate_fmu) therefore records at t + h the estimate from the inputs at t.
 
-Bad input never raises through FMI (pythonfmu would tear the instance down): a parameter out
-of range makes fmi2DoStep return fmi2Discard with an error message naming the parameter; a
-non-finite input, steering beyond delta_max or standstill hold the affected forces, set a bit
-of `estimator_status` and log a warning (see `truck_contact_forces.signals.Status`).
+Errors: a parameter out of range makes fmi2ExitInitializationMode return fmi2Error, with a
+message naming every bad parameter; an unexpected Python exception in any call is logged and
+returned as fmi2Error by the FMU's native guard (`native/fmi2_guard.c`), which keeps the
+instance in the error state until fmi2Reset. Bad signals are not errors: a non-finite input,
+steering beyond delta_max or standstill hold the affected forces, set a bit of
+`estimator_status` and log a warning (see `truck_contact_forces.signals.Status`).
+
+FMU state: fmi2GetFMUstate saves the observers' hidden states with the variables
+(`fmu_slave_base.TableSlave`).
 """
 
 from __future__ import annotations
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 
-from truck_contact_forces import ParameterError, __version__
-from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore
-from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values
-from truck_contact_forces.parameters import levant_bound
-from truck_contact_forces.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
+from fmu_slave_base import ModuleScope, TableSlave
 
-_VARIABLE_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_MODULES = ModuleScope()
+with _MODULES.active():  # this FMU's own copy of the project's packages
+    from truck_contact_forces import ParameterError, __version__
+    from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore
+    from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values
+    from truck_contact_forces.parameters import levant_bound
+    from truck_contact_forces.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
+
 _INITIAL_OUTPUT = {"Real": 0.0, "Integer": 0, "Boolean": False}
 _LOGGED_BITS = (Status.INPUT_NOT_FINITE, Status.STEERING_OUT_OF_RANGE, Status.STANDSTILL,
                 Status.STRAIGHT_LINE_PAPER_MODE)
 
 
-class ContactForceEstimator(Fmi2Slave):
+class ContactForceEstimator(TableSlave):
     author = "truck-contact-forces project"
     version = __version__
     description = ("Virtual sensor of the eight truck tyre contact forces (front/rear longitudinal and "
                    "lateral, four vertical) from CAN-bus signals, air-spring forces and axle "
                    "accelerometers, by sliding-mode unknown-input observers (Khemoudj, Imine, Djemai, "
                    "IEEE CCA 2009)")
+    MODULE_SCOPE = _MODULES
+    STATE_ATTRIBUTES = ("_inputs", "_values", "_core", "_time", "_dirty", "_committed_status",
+                        "_committed_bad_inputs")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -52,28 +62,29 @@ class ContactForceEstimator(Fmi2Slave):
         self._dirty = True         # inputs changed since the core was last evaluated
         self._committed_status = 0
         self._committed_bad_inputs = ()
-        for var in estimator_variables():
-            self._register(var)
+        variables = estimator_variables()
+        for var in variables:
+            if var.causality == "input":
+                self._inputs[INPUT_NAMES.index(var.name)] = var.start
+            else:
+                self._values[var.name] = _INITIAL_OUTPUT[var.type] if var.causality == "output" else var.start
+        self.register_table(variables, self._getter, self._setter)
 
-    def _register(self, var):
-        kind = _VARIABLE_CLASS[var.type]
+    def _getter(self, var):
         if var.causality == "input":
             index = INPUT_NAMES.index(var.name)
-            self._inputs[index] = var.start
-            getter = lambda i=index: self._inputs[i]
-            setter = lambda value, i=index: self._set_input(i, value)
-        elif var.causality == "output":
-            self._values[var.name] = _INITIAL_OUTPUT[var.type]
-            getter = lambda name=var.name: self._output(name)
-            setter = None
-        else:
-            self._values[var.name] = var.start
-            getter = lambda name=var.name: self._values[name]
-            setter = lambda value, name=var.name: self._values.__setitem__(name, value)
-        self.register_variable(kind(var.name, causality=getattr(Fmi2Causality, var.causality),
-                                    variability=getattr(Fmi2Variability, var.variability),
-                                    description=var.description, getter=getter, setter=setter),
-                               nested=False)
+            return lambda: self._inputs[index]
+        if var.causality == "output":
+            return lambda: self._output(var.name)
+        return lambda: self._values[var.name]
+
+    def _setter(self, var):
+        if var.causality == "input":
+            index = INPUT_NAMES.index(var.name)
+            return lambda value: self._set_input(index, value)
+        if var.causality == "output":
+            return None
+        return lambda value: self._values.__setitem__(var.name, value)
 
     # FMI entry points ------------------------------------------------------------------------
 
@@ -83,33 +94,27 @@ class ContactForceEstimator(Fmi2Slave):
     def exit_initialization_mode(self):
         try:
             self._core = EstimatorCore(*parameters_from_fmu_values(self._values))
-            settings = self._core.settings
-            if settings.observer != 1:
-                bounds = ", ".join(f"{name} {levant_bound(a, l):.3g} rad/s3" for name, a, l in
-                                   zip(("yaw_rate", "omega_f", "omega_r"), settings.alpha, settings.lambda_))
-                self.log(f"super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: {bounds}",
-                         Fmi2Status.ok)
         except ParameterError as exc:
-            self._core = None
             self._values["estimator_status"] = Status.PARAMETER_ERROR
-            self.log(f"ContactForceEstimator cannot run: {exc}. Correct the parameters and instantiate "
-                     "again.", Fmi2Status.error)
+            self.log(f"ContactForceEstimator cannot run: {exc}. Correct the parameters, then call "
+                     "fmi2Reset or instantiate again.", Fmi2Status.error)
+            return
+        settings = self._core.settings
+        if settings.observer != 1:
+            bounds = ", ".join(f"{name} {levant_bound(a, l):.3g} rad/s3" for name, a, l in
+                               zip(("yaw_rate", "omega_f", "omega_r"), settings.alpha, settings.lambda_))
+            self.log(f"super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: {bounds}",
+                     Fmi2Status.ok)
         self._dirty = True
 
     def do_step(self, current_time, step_size):
         if self._core is None:
-            self.log(f"t = {current_time:g} s: estimator disabled by a parameter error (see the first "
-                     "error message); outputs are not estimates", Fmi2Status.error)
-            return False
-        try:
-            if self._dirty or not self._core.has_sample_at(current_time):
-                self._evaluate(current_time)
-            self._log_status_changes(current_time)
-            self._time = current_time + step_size
-            return True
-        except Exception as exc:  # never let an exception tear the instance down
-            self.log(f"t = {current_time:g} s: internal error in the estimator step: {exc!r}", Fmi2Status.error)
-            return False
+            raise RuntimeError("fmi2DoStep before fmi2ExitInitializationMode")
+        if self._dirty or not self._core.has_sample_at(current_time):
+            self._evaluate(current_time)
+        self._log_status_changes(current_time)
+        self._time = current_time + step_size
+        return True
 
     # Helpers ---------------------------------------------------------------------------------
 
@@ -133,11 +138,7 @@ class ContactForceEstimator(Fmi2Slave):
 
     def _output(self, name):
         if self._dirty and self._core is not None:
-            try:
-                self._evaluate(self._time)
-            except Exception as exc:
-                self.log(f"t = {self._time:g} s: internal error evaluating the estimator: {exc!r}",
-                         Fmi2Status.error)
+            self._evaluate(self._time)
         return self._values[name]
 
     def _evaluate(self, t):

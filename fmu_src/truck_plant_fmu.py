@@ -2,43 +2,48 @@
 
 Thin: registers the variables of `truck_plant.interface`, passes the commands to the core,
 steps it, and copies the measured signals, the true forces and the states out. Outputs after
-fmi2DoStep(t, h) are those at t + h (no direct feedthrough). Errors (unknown truck, a bad
-parameter, a diverging state) are logged and make fmi2DoStep return fmi2Discard.
+fmi2DoStep(t, h) are those at t + h (no direct feedthrough).
+
+Errors: an unknown truck or a bad parameter makes fmi2ExitInitializationMode return fmi2Error
+with the reason; a state that leaves its valid range makes fmi2DoStep return fmi2Discard (the
+step is not taken: retry with a smaller step or stop). FMU state saves the plant's integrator
+state, road and sensor generators (`fmu_slave_base.TableSlave`).
 """
 
 from __future__ import annotations
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
-from truck_plant.interface import COMMANDS, plant_variables
-from truck_plant.plant import ReferencePlant
+from fmu_slave_base import ModuleScope, TableSlave
 
-_VARIABLE_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_MODULES = ModuleScope()
+with _MODULES.active():  # this FMU's own copy of the project's packages
+    from truck_contact_forces import __version__
+    from truck_plant.interface import COMMANDS, plant_variables
+    from truck_plant.plant import ReferencePlant
 
 
-class TruckPlant(Fmi2Slave):
+class TruckPlant(TableSlave):
     author = "truck-contact-forces project"
     description = ("Reference two-axle truck for validating the contact-force estimator: planar and "
                    "wheel dynamics, Magic Formula tyres, axle and body roll, ISO 8608 road, CAN sensors")
+    version = __version__
+    MODULE_SCOPE = _MODULES
+    STATE_ATTRIBUTES = ("_values", "_plant", "_start_time")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
         self._values = {}
         self._plant = None
-        self._failed = False
-        for var in plant_variables():
+        self._start_time = 0.0
+        variables = plant_variables()
+        for var in variables:
             self._values[var.name] = var.start if var.start is not None else 0.0
-            setter = None if var.causality == "output" else \
-                (lambda value, n=var.name: self._values.__setitem__(n, value))
-            self.register_variable(
-                _VARIABLE_CLASS[var.type](var.name, causality=getattr(Fmi2Causality, var.causality),
-                                          variability=getattr(Fmi2Variability, var.variability),
-                                          description=var.description,
-                                          getter=lambda n=var.name: self._values[n], setter=setter),
-                nested=False)
+        self.register_table(variables, getter=lambda var: (lambda: self._values[var.name]),
+                            setter=lambda var: None if var.causality == "output" else
+                            (lambda value: self._values.__setitem__(var.name, value)))
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._start_time = float(start_time)
@@ -50,25 +55,24 @@ class TruckPlant(Fmi2Slave):
                                          sensor_profile=int(v["sensor_profile"]), sensor_seed=int(v["sensor_seed"]),
                                          road_class=int(v["road_class"]), road_seed=int(v["road_seed"]),
                                          initial_speed=float(v["initial_speed"]),
-                                         max_substep=float(v["max_substep"]),
-                                         start_time=getattr(self, "_start_time", 0.0))
-            self._values.update(self._plant.outputs(self._commands()))
-        except Exception as exc:  # a bad parameter: reported, the instance stays usable
-            self._plant = None
-            self.log(f"TruckPlant cannot run: {exc}", Fmi2Status.error)
+                                         max_substep=float(v["max_substep"]), start_time=self._start_time)
+        except ValueError as exc:  # an unknown truck or a parameter out of range (ParameterError)
+            self.log(f"TruckPlant cannot run: {exc}. Correct the parameters, then call fmi2Reset or "
+                     "instantiate again.", Fmi2Status.error)
+            return
+        self._values.update(self._plant.outputs(self._commands()))
 
     def do_step(self, current_time, step_size):
         if self._plant is None:
-            self.log(f"t = {current_time:g} s: plant not initialised (see the first error message)", Fmi2Status.error)
-            return False
+            raise RuntimeError("fmi2DoStep before fmi2ExitInitializationMode")
+        commands = self._commands()
         try:
-            commands = self._commands()
             self._plant.step(current_time, step_size, commands)
-            self._values.update(self._plant.outputs(commands))
-            return True
-        except Exception as exc:
-            self.log(f"t = {current_time:g} s: plant step failed: {exc}", Fmi2Status.error)
+        except FloatingPointError as exc:
+            self.log(f"t = {current_time:g} s: plant step not taken: {exc}", Fmi2Status.discard)
             return False
+        self._values.update(self._plant.outputs(commands))
+        return True
 
     def _commands(self):
         return {name: float(self._values[name]) for name, _, _ in COMMANDS}

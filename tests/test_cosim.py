@@ -75,14 +75,15 @@ def test_paper_scenario_through_the_two_fmus(plant_fmu, estimator_fmu):
     assert fo.loc[["F_x_f", "F_x_r"], "max_abs_error_N"].min() > 1000.0
 
 
-def test_bad_plant_parameter_is_an_fmi_discard_with_the_reason(plant_fmu):
+def test_bad_plant_parameter_is_an_fmi_error_with_the_reason(plant_fmu):
     fmu = FmuInstance(plant_fmu, "plant")
     try:
         fmu.call("setupExperiment", None, 0.0, 1.0)
         fmu.call("enterInitializationMode")
         fmu.set_start_values({"vehicle": "no_such_truck", "road_class": 9})
-        fmu.call("exitInitializationMode")
-        with pytest.raises(FmuRunError, match="(?s)discard.*TruckPlant cannot run: parameter 'road_class' = 9"):
+        with pytest.raises(FmuRunError, match="(?s)status 3 .error.*TruckPlant cannot run: parameter 'road_class' = 9"):
+            fmu.call("exitInitializationMode")
+        with pytest.raises(FmuRunError, match="fmi2DoStep refused: the instance is in the error state"):
             fmu.call("doStep", 0.0, 0.01)
     finally:
         fmu.close()

@@ -145,31 +145,34 @@ def test_bad_inputs_hold_the_forces_flag_and_log_the_signal(estimator_fmu, minin
     assert "Levant's condition for |d2x/dt2| up to: yaw_rate 200 rad/s3" in text
 
 
-def test_parameter_out_of_range_is_an_fmi_discard_naming_the_parameter(estimator_fmu, mining_truck, paper_signals):
-    with pytest.raises(FmuRunError, match="(?s)fmi2DoStep failed with status 2 .discard.*"
+def test_parameter_out_of_range_is_an_fmi_error_naming_the_parameter(estimator_fmu, mining_truck, paper_signals):
+    with pytest.raises(FmuRunError, match="(?s)fmi2ExitInitializationMode failed with status 3 .error.*"
                                           "parameter 'm' = -1 kg is out of range.*'alpha_r' = 0 rad/s3"):
         run_estimator_fmu(estimator_fmu, paper_signals.iloc[:10],
                           {**dataclasses.asdict(mining_truck), "m": -1.0, "alpha_r": 0.0})
 
 
-def test_fmu_runs_on_its_own_copy_of_the_core(estimator_fmu, tmp_path, paper_signals):
-    # In a fresh interpreter the FMU imports the core package shipped in its resources/,
-    # not the one of the project: the .fmu is self-contained apart from numpy.
+def test_fmu_runs_on_its_own_copy_of_the_core(estimator_fmu, tmp_path):
+    # The host has a different package under the core's name imported: the FMU must use the
+    # copy in its resources/ folder, and leave the host's module where it was.
+    host_copy = tmp_path / "truck_contact_forces"
+    host_copy.mkdir()
+    (host_copy / "__init__.py").write_text('MARKER = "host copy"\n')
     script = tmp_path / "run.py"
     script.write_text(textwrap.dedent(f"""
         import json, sys
-        import numpy as np
+        import truck_contact_forces
         from fmpy import simulate_fmu
-        result = simulate_fmu({str(estimator_fmu)!r}, stop_time=0.1, step_size=0.01)
-        module = sys.modules["truck_contact_forces"]
-        print(json.dumps({{"file": module.__file__, "F_z_fl": float(result["F_z_fl"][-1])}}))
+        results = [simulate_fmu({str(estimator_fmu)!r}, stop_time=0.1, step_size=0.01) for _ in range(2)]
+        print(json.dumps({{"host_module": sys.modules["truck_contact_forces"].MARKER,
+                          "F_z_fl": [float(r["F_z_fl"][-1]) for r in results]}}))
     """))
-    done = subprocess.run([sys.executable, "-I", str(script)], capture_output=True, text=True, cwd=tmp_path,
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path,
                           timeout=120)
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout.strip().splitlines()[-1])
-    assert "/resources/truck_contact_forces/" in report["file"]
-    assert np.isfinite(report["F_z_fl"])
+    assert report["host_module"] == "host copy"
+    assert np.isfinite(report["F_z_fl"]).all() and report["F_z_fl"][0] == report["F_z_fl"][1] > 1000.0  # unsprung weight
 
 
 def test_communication_points_with_round_off_are_one_instant(estimator_fmu, mining_truck):

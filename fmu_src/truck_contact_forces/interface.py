@@ -36,6 +36,23 @@ UNITS: dict[str, dict[str, int]] = {
     "kg.m2": {"kg": 1, "m": 2},
 }
 
+# FMI 2.0 display units: name -> (unit, factor); value in the display unit = factor * value.
+DISPLAY_UNITS: dict[str, tuple[str, float]] = {
+    "deg": ("rad", 180.0 / math.pi),
+    "deg/s": ("rad/s", 180.0 / math.pi),
+    "rpm": ("rad/s", 30.0 / math.pi),
+    "km/h": ("m/s", 3.6),
+    "kN": ("N", 1e-3),
+}
+_DISPLAY_UNIT_OF_UNIT = {"rad": "deg", "m/s": "km/h", "N": "kN"}
+_DISPLAY_UNIT_OF_NAME = {"yaw_rate": "deg/s", "omega_f": "rpm", "omega_r": "rpm"}
+
+
+def display_unit(name: str, unit: str) -> str:
+    """The unit a vehicle engineer reads `name` in (deg, deg/s, rpm, km/h, kN), or "" for `unit`."""
+    shown = _DISPLAY_UNIT_OF_NAME.get(name, _DISPLAY_UNIT_OF_UNIT.get(unit, ""))
+    return shown if shown and DISPLAY_UNITS[shown][0] == unit else ""
+
 
 @dataclass(frozen=True)
 class FmuVariable:

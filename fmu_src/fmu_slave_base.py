@@ -1,0 +1,187 @@
+"""`TableSlave`: what the project's two FMU classes share on top of pythonfmu's `Fmi2Slave`.
+
+Shipped inside both FMUs (a resource module beside the slave script). No physics here:
+
+- `register_table`: registers the variables of an interface table (`truck_contact_forces.
+  interface.FmuVariable` rows), so the FMU class and the model description cannot disagree;
+- `ModuleScope`: the FMU's code uses the project's packages from its own `resources/` folder,
+  whatever copies the host process or other FMUs have imported under the same names;
+- errors: no Python exception may reach pythonfmu's C++ layer (its exception path corrupts
+  the interpreter's memory). Every FMI entry point catches it and logs it with status error;
+  the FMU's native guard (`native/fmi2_guard.c`) turns an error message logged during a call
+  into fmi2Error for that call, and keeps the instance in the error state until fmi2Reset or
+  fmi2SetFMUstate. A subclass reports a failure the same way: log with Fmi2Status.error;
+- FMU state (FMI 2.0 section 2.1.8, `canGetAndSetFMUstate` and `canSerializeFMUstate`):
+  pythonfmu's default saves only the registered variables, not what lives behind them (the
+  observers' states, the plant's integrator state). A subclass names its state-carrying
+  attributes in `STATE_ATTRIBUTES`; fmi2GetFMUstate deep-copies them, fmi2SetFMUstate restores
+  a copy (so one saved state can be restored many times), and serialisation pickles them.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import importlib
+import math
+import pickle
+import sys
+import traceback
+from contextlib import contextmanager
+from typing import Any, Callable, ClassVar
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+
+_VARIABLE_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_STATE_FORMAT = "truck-contact-forces FMU state 1"
+
+
+PROJECT_PACKAGES = ("truck_contact_forces", "truck_plant")
+
+
+def _project_modules() -> list[str]:
+    return [name for name in sys.modules if name.split(".")[0] in PROJECT_PACKAGES]
+
+
+class ModuleScope:
+    """The project's modules as this FMU imported them from its own resources/ folder.
+
+    The host process may hold other copies under the same names: the project's own harness
+    imports `truck_contact_forces`, and another FMU (or an earlier instance, unzipped into a
+    folder since deleted) leaves its copy in `sys.modules`. Inside `active()` the FMU's copies
+    replace them in `sys.modules`; on leaving, the host's come back. The slave script imports
+    the packages inside `active()`; pickling an FMU state (which finds classes by module name)
+    runs inside it too. The packages import nothing lazily, so nothing else needs it.
+    """
+
+    def __init__(self) -> None:
+        self.modules: dict[str, object] = {}
+
+    @contextmanager
+    def active(self):
+        saved = {name: sys.modules.pop(name) for name in _project_modules()}
+        sys.modules.update(self.modules)
+        importlib.invalidate_caches()
+        try:
+            yield self
+        finally:
+            self.modules = {name: sys.modules.pop(name) for name in _project_modules()}
+            sys.modules.update(saved)
+
+
+# Entry points a subclass defines, with what each returns to pythonfmu after an exception.
+_SUBCLASS_ENTRY_POINTS = {"setup_experiment": None, "enter_initialization_mode": None,
+                          "exit_initialization_mode": None, "do_step": False, "terminate": None}
+
+
+def _exception_text(function: str, exc: Exception) -> str:
+    where = traceback.extract_tb(exc.__traceback__)[-1]
+    return (f"{function} failed: {type(exc).__name__}: {exc} "
+            f"(in {where.name}, {where.filename.rsplit('/', 1)[-1]} line {where.lineno})")
+
+
+def _reporting_errors(method: Callable, fallback: Any) -> Callable:
+    """`method`, but an exception is logged as an error and `fallback` returned."""
+    @functools.wraps(method)
+    def call(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except Exception as exc:
+            self.log(_exception_text(method.__name__, exc), Fmi2Status.error)
+            return fallback
+    return call
+
+
+class TableSlave(Fmi2Slave):
+    """Abstract: a pythonfmu slave whose variables come from a table and whose state is complete."""
+
+    STATE_ATTRIBUTES: ClassVar[tuple[str, ...]] = ()
+    MODULE_SCOPE: ClassVar[ModuleScope]  # the slave script's scope
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        for name, fallback in _SUBCLASS_ENTRY_POINTS.items():
+            if name in cls.__dict__:
+                setattr(cls, name, _reporting_errors(cls.__dict__[name], fallback))
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        # pythonfmu takes the class from the cached slave module: forgetting the module makes
+        # the next instance import it anew, from its own resources/ folder (first on sys.path).
+        sys.modules.pop(type(self).__module__, None)
+
+    def register_table(self, variables, getter: Callable[[Any], Callable[[], Any]],
+                       setter: Callable[[Any], Callable[[Any], None] | None]) -> None:
+        """Register each row of `variables`; `getter(row)` and `setter(row)` give its accessors."""
+        for var in variables:
+            self.register_variable(
+                _VARIABLE_CLASS[var.type](var.name, causality=getattr(Fmi2Causality, var.causality),
+                                          variability=getattr(Fmi2Variability, var.variability),
+                                          description=var.description, getter=getter(var), setter=setter(var)),
+                nested=False)
+
+    # Getters and setters: a failure is logged; getters then return NaN, 0, False or "".
+
+    def _get(self, function, getter, vrs, missing):
+        try:
+            return getter(vrs)
+        except Exception as exc:
+            self.log(_exception_text(function, exc), Fmi2Status.error)
+            return [missing] * len(vrs)
+
+    def _set(self, function, setter, vrs, values):
+        try:
+            setter(vrs, values)
+        except Exception as exc:
+            self.log(_exception_text(function, exc), Fmi2Status.error)
+
+    def get_real(self, vrs):
+        return self._get("fmi2GetReal", super().get_real, vrs, math.nan)
+
+    def get_integer(self, vrs):
+        return self._get("fmi2GetInteger", super().get_integer, vrs, 0)
+
+    def get_boolean(self, vrs):
+        return self._get("fmi2GetBoolean", super().get_boolean, vrs, False)
+
+    def get_string(self, vrs):
+        return self._get("fmi2GetString", super().get_string, vrs, "")
+
+    def set_real(self, vrs, values):
+        self._set("fmi2SetReal", super().set_real, vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._set("fmi2SetInteger", super().set_integer, vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._set("fmi2SetBoolean", super().set_boolean, vrs, values)
+
+    def set_string(self, vrs, values):
+        self._set("fmi2SetString", super().set_string, vrs, values)
+
+    # FMU state -----------------------------------------------------------------------------
+
+    @functools.partial(_reporting_errors, fallback=None)
+    def _get_fmu_state(self) -> dict[str, Any]:
+        return {"format": _STATE_FORMAT, "class": type(self).__name__,
+                "attributes": copy.deepcopy({name: getattr(self, name) for name in self.STATE_ATTRIBUTES})}
+
+    @functools.partial(_reporting_errors, fallback=None)
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        if not isinstance(state, dict) or state.get("format") != _STATE_FORMAT \
+                or state.get("class") != type(self).__name__:
+            raise ValueError(f"fmi2SetFMUstate: not a state of a {type(self).__name__} FMU of this version")
+        for name, value in copy.deepcopy(state["attributes"]).items():
+            setattr(self, name, value)
+
+    @functools.partial(_reporting_errors, fallback=b"")
+    def _fmu_state_to_bytes(self, state: dict[str, Any]) -> bytes:
+        with self.MODULE_SCOPE.active():
+            return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @functools.partial(_reporting_errors, fallback=None)
+    def _fmu_state_from_bytes(self, data: bytes) -> dict[str, Any]:
+        # Only bytes this FMU serialised belong here (FMI 2.0 fmi2DeSerializeFMUstate).
+        with self.MODULE_SCOPE.active():
+            return pickle.loads(data)
