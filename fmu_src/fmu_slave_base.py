@@ -175,13 +175,22 @@ class TableSlave(Fmi2Slave):
         for name, value in copy.deepcopy(state["attributes"]).items():
             setattr(self, name, value)
 
-    @functools.partial(_reporting_errors, fallback=b"")
-    def _fmu_state_to_bytes(self, state: dict[str, Any]) -> bytes:
-        with self.MODULE_SCOPE.active():
-            return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+    # pythonfmu calls these two on the class, not on the instance: they cannot log. A failure
+    # gives bytes that do not deserialise, or a state that fmi2SetFMUstate refuses with an error.
 
-    @functools.partial(_reporting_errors, fallback=None)
-    def _fmu_state_from_bytes(self, data: bytes) -> dict[str, Any]:
+    @classmethod
+    def _fmu_state_to_bytes(cls, state: dict[str, Any]) -> bytes:
+        try:
+            with cls.MODULE_SCOPE.active():
+                return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:
+            return b""
+
+    @classmethod
+    def _fmu_state_from_bytes(cls, data: bytes) -> dict[str, Any] | None:
         # Only bytes this FMU serialised belong here (FMI 2.0 fmi2DeSerializeFMUstate).
-        with self.MODULE_SCOPE.active():
-            return pickle.loads(data)
+        try:
+            with cls.MODULE_SCOPE.active():
+                return pickle.loads(data)
+        except Exception:
+            return None

@@ -17,7 +17,7 @@ import pandas as pd
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CoSimulation, fmi2False, fmi2True)
 from fmpy import calloc, free
 from ctypes import byref
 
@@ -49,7 +49,10 @@ class FmuInstance:
     """An instantiated FMI 2.0 Co-Simulation FMU with access to its variables by name."""
 
     def __init__(self, fmu_path: str | Path, instance_name: str, log: FmuLog | None = None,
-                 unzip_directory: str | None = None) -> None:
+                 unzip_directory: str | None = None, logging_on: bool = True,
+                 resource_location: str | None = None) -> None:
+        """Extract (unless `unzip_directory`) and instantiate; `resource_location` replaces
+        FMPy's `file:///.../resources` URI (FMI 2.0.5 also allows `file:/...`)."""
         fmu_path = Path(fmu_path)
         if not fmu_path.is_file():
             raise FileNotFoundError(f"FMU not found: {fmu_path} (build it with `python build_fmu.py`)")
@@ -69,7 +72,15 @@ class FmuInstance:
         self.slave = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self.unzip_directory,
                                modelIdentifier=self.model_description.coSimulation.modelIdentifier,
                                instanceName=instance_name)
-        self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+        if resource_location is None:
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        else:
+            self.slave.callbacks = self._callbacks
+            self.slave.component = self.slave.fmi2Instantiate(
+                instance_name.encode(), fmi2CoSimulation, self.model_description.guid.encode(),
+                resource_location.encode(), byref(self._callbacks), fmi2False, fmi2True if logging_on else fmi2False)
+            if self.slave.component is None:
+                raise FmuRunError(f"fmi2Instantiate returned NULL\nFMU log:\n{self.log.text()}")
 
     def value_references(self, names) -> list[int]:
         missing = [n for n in names if n not in self.variables]

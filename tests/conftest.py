@@ -31,6 +31,12 @@ def estimator_fmu(tmp_path_factory, build_module) -> Path:
 
 
 @pytest.fixture(scope="session")
+def plant_fmu(tmp_path_factory, build_module) -> Path:
+    """dist/TruckPlant.fmu built by build_fmu.py."""
+    return build_module.build_plant(tmp_path_factory.mktemp("plant"))
+
+
+@pytest.fixture(scope="session")
 def mining_truck():
     from truck_contact_forces import load_vehicle_parameters
     return load_vehicle_parameters("mining_truck_76t")
