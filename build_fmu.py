@@ -283,13 +283,22 @@ def build_plant(dist: Path = DIST) -> Path:
     return build(PLANT, dist)
 
 
+def build_system(dist: Path = DIST) -> Path:
+    """Both FMUs and dist/TruckWithEstimator.ssp (harness/ssp.py)."""
+    sys.path.insert(0, str(HERE))
+    from harness.ssp import SYSTEM_NAME, write_ssp
+    estimator, plant = build_estimator(dist), build_plant(dist)
+    for fmu in (estimator, plant):
+        print(f"built and validated {fmu}")
+    return write_ssp(dist / f"{SYSTEM_NAME}.ssp", plant, estimator)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dist", type=Path, default=DIST, help="output folder (default: dist/)")
     args = parser.parse_args(argv)
     try:
-        for fmu in (build_estimator(args.dist), build_plant(args.dist)):
-            print(f"built and validated {fmu}")
+        print(f"wrote {build_system(args.dist)}")
     except BuildError as exc:
         print(f"build failed: {exc}", file=sys.stderr)
         return 1

@@ -1,0 +1,109 @@
+"""`TruckWithEstimator.ssp`: the plant and the estimator as one SSP 1.0 system.
+
+The archive holds `SystemStructure.ssd` and both FMUs under `resources/`. The system has two
+components, `plant` (TruckPlant.fmu) and `estimator` (ContactForceEstimator.fmu); each of
+the 16 estimator inputs of SPEC 6.1 is connected from the plant output of the same name. One
+parameter set, `paper`, binds the parameters of the paper's set-up (SPEC 7): the plant in its
+prescribed_forces mode with the mining truck and ideal sensors, the estimator with the same
+truck's parameters and its default observer settings (super-twisting, the paper's gains).
+Values come from the variable tables and the parameter-set files, nothing is restated here.
+
+Any SSP 1.0 host runs it (the project's `truck-fmu-host` runs it in `ecos`); the step size is
+the host's: the paper's figures are for 1 ms.
+"""
+
+from __future__ import annotations
+
+import math
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree
+
+from truck_contact_forces.interface import estimator_variables
+from truck_contact_forces.parameters import load_vehicle_parameters
+from truck_contact_forces.signals import INPUT_NAMES
+from truck_plant.interface import plant_variables
+
+SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+SYSTEM_NAME = "TruckWithEstimator"
+PARAMETER_SET = "paper"
+PAPER_TRUCK = "mining_truck_76t"
+PAPER_DURATION = 15.0  # s, as harness.scenario.paper_manoeuvre
+PLANT_PAPER_VALUES = {"vehicle": PAPER_TRUCK, "mode": 2, "sensor_profile": 1}
+
+ElementTree.register_namespace("ssd", SSD)
+ElementTree.register_namespace("ssc", SSC)
+ElementTree.register_namespace("ssv", SSV)
+
+
+def _tag(namespace: str, name: str) -> str:
+    return f"{{{namespace}}}{name}"
+
+
+def _value_text(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError(f"SSP parameter value {value} is not finite")
+        return repr(value)
+    return str(value)
+
+
+def _component(parent, name: str, source: str, variables, values: dict) -> None:
+    component = ElementTree.SubElement(parent, _tag(SSD, "Component"), name=name, source=source,
+                                       type="application/x-fmu-sharedlibrary")
+    connectors = ElementTree.SubElement(component, _tag(SSD, "Connectors"))
+    for var in variables:
+        if var.causality in ("input", "output") and var.name in INPUT_NAMES:
+            connector = ElementTree.SubElement(connectors, _tag(SSD, "Connector"), name=var.name,
+                                               kind=var.causality)
+            ElementTree.SubElement(connector, _tag(SSC, var.type))
+    bindings = ElementTree.SubElement(component, _tag(SSD, "ParameterBindings"))
+    binding = ElementTree.SubElement(bindings, _tag(SSD, "ParameterBinding"))
+    holder = ElementTree.SubElement(binding, _tag(SSD, "ParameterValues"))
+    parameter_set = ElementTree.SubElement(holder, _tag(SSV, "ParameterSet"), version="1.0", name=PARAMETER_SET)
+    parameters = ElementTree.SubElement(parameter_set, _tag(SSV, "Parameters"))
+    kind_of = {var.name: var.type for var in variables}
+    for name, value in values.items():
+        parameter = ElementTree.SubElement(parameters, _tag(SSV, "Parameter"), name=name)
+        ElementTree.SubElement(parameter, _tag(SSV, kind_of[name]), value=_value_text(value))
+
+
+def paper_parameter_values() -> tuple[dict, dict]:
+    """(plant values, estimator values) of the `paper` parameter set, FMU-typed."""
+    vehicle = load_vehicle_parameters(PAPER_TRUCK)
+    estimator = {v.name: v.start for v in estimator_variables(vehicle) if v.causality == "parameter"}
+    return dict(PLANT_PAPER_VALUES), estimator
+
+
+def system_structure() -> bytes:
+    """SystemStructure.ssd of the system."""
+    root = ElementTree.Element(_tag(SSD, "SystemStructureDescription"), version="1.0", name=SYSTEM_NAME,
+                               generationTool="truck-contact-forces build_fmu.py")
+    system = ElementTree.SubElement(root, _tag(SSD, "System"), name=SYSTEM_NAME,
+                                    description="TruckPlant feeding the ContactForceEstimator, connected by name")
+    elements = ElementTree.SubElement(system, _tag(SSD, "Elements"))
+    plant_values, estimator_values = paper_parameter_values()
+    _component(elements, "plant", "resources/TruckPlant.fmu", plant_variables(), plant_values)
+    _component(elements, "estimator", "resources/ContactForceEstimator.fmu", estimator_variables(),
+               estimator_values)
+    connections = ElementTree.SubElement(system, _tag(SSD, "Connections"))
+    for name in INPUT_NAMES:
+        ElementTree.SubElement(connections, _tag(SSD, "Connection"), startElement="plant", startConnector=name,
+                               endElement="estimator", endConnector=name)
+    ElementTree.SubElement(root, _tag(SSD, "DefaultExperiment"), startTime="0.0", stopTime=repr(PAPER_DURATION))
+    ElementTree.indent(root)
+    return ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def write_ssp(path: Path, plant_fmu: Path, estimator_fmu: Path) -> Path:
+    """Write the .ssp archive (SSP 1.0 section 7: SystemStructure.ssd at the root)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("SystemStructure.ssd", system_structure())
+        archive.write(plant_fmu, "resources/TruckPlant.fmu")
+        archive.write(estimator_fmu, "resources/ContactForceEstimator.fmu")
+    return path
