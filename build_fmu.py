@@ -5,7 +5,9 @@
 - `dist/TruckPlant.fmu`: the reference plant (SPEC 6.2), from `fmu_src/truck_plant_fmu.py` and
   the packages `truck_plant` and `truck_contact_forces` (whose signal table and vehicle sets
   it shares).
-- `dist/TruckWithEstimator.ssp`: both FMUs connected (SSP 1.0), see `harness/ssp.py`.
+- `dist/TruckWithEstimator.ssp`: both FMUs connected (SSP 1.0), see `harness/ssp.py`;
+- `dist/cross-check/fmus/2.0/cs/linux64/truck-contact-forces/<version>/<Model>/`: the
+  fmi-cross-check folders of both FMUs, see `harness/cross_check.py`.
 
 pythonfmu builds each archive; this script then completes it for hosts that are not Python:
 
@@ -284,12 +286,16 @@ def build_plant(dist: Path = DIST) -> Path:
 
 
 def build_system(dist: Path = DIST) -> Path:
-    """Both FMUs and dist/TruckWithEstimator.ssp (harness/ssp.py)."""
+    """Both FMUs, dist/TruckWithEstimator.ssp (harness/ssp.py) and dist/cross-check/
+    (harness/cross_check.py); returns the .ssp."""
     sys.path.insert(0, str(HERE))
+    from harness.cross_check import write_cross_check
     from harness.ssp import SYSTEM_NAME, write_ssp
     estimator, plant = build_estimator(dist), build_plant(dist)
     for fmu in (estimator, plant):
         print(f"built and validated {fmu}")
+    for folder in write_cross_check(dist / "cross-check", estimator, plant):
+        print(f"wrote {folder}")
     return write_ssp(dist / f"{SYSTEM_NAME}.ssp", plant, estimator)
 
 

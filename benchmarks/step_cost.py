@@ -32,9 +32,11 @@ from truck_contact_forces import (DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Co
 
 
 def build_shell(dist: Path) -> Path:
-    from pythonfmu import FmuBuilder
-    return Path(FmuBuilder.build_FMU(Path(__file__).with_name("empty_estimator_shell_fmu.py"), dest=dist,
-                                     project_files=[build_fmu.CORE_PACKAGE]))
+    """The empty FMU, built like the estimator (same packages, guard and model description)."""
+    recipe = dataclasses.replace(build_fmu.ESTIMATOR, model_identifier="EmptyEstimatorShell",
+                                 script=Path(__file__).with_name("empty_estimator_shell_fmu.py"),
+                                 summary="Benchmark baseline: the estimator's interface without its numerics")
+    return build_fmu.build(recipe, dist)
 
 
 class SteppedFmu:
