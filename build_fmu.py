@@ -21,7 +21,10 @@ pythonfmu builds each archive; this script then completes it for hosts that are 
   `fmu_src/native/fmi2_guard.c` (libpython loading, fmi2Error instead of fmi2Fatal, logging,
   `file:/` URIs). Only linux64 is built: the guard is compiled here, for this platform.
 
-Then FMPy's `validate_fmu` checks each FMU; any problem fails the build.
+`needsExecutionTool` is false: the model is inside the FMU; the Python runtime it needs is an
+external dependency, stated in `externalDependencies.txt` (hosts such as PyFMI refuse FMUs
+that need an execution tool). Then FMPy's `validate_fmu` checks each FMU; any problem fails
+the build.
 """
 
 from __future__ import annotations
@@ -91,6 +94,7 @@ PLANT = FmuRecipe(
 def complete_model_description(model_description: bytes, recipe: FmuRecipe) -> bytes:
     """Add units, display units, output dependencies and InitialUnknowns (FMI 2.0 2.2.2, 2.2.8)."""
     root = ElementTree.fromstring(model_description)
+    root.set("generationTool", f"truck-contact-forces {__version__} build_fmu.py ({root.get('generationTool')})")
     by_name = {v.name: v for v in recipe.variables}
     used = sorted({v.unit for v in recipe.variables if v.unit})
     unknown = [u for u in used if u not in UNITS]
@@ -269,7 +273,7 @@ def build(recipe: FmuRecipe, dist: Path = DIST) -> Path:
         documentation = write_documentation(recipe, Path(tmp) / "documentation")
         fmu = Path(FmuBuilder.build_FMU(recipe.script, dest=dist, project_files=[*recipe.packages, SLAVE_BASE],
                                         documentation_folder=documentation, canGetAndSetFMUstate=True,
-                                        canSerializeFMUstate=True))
+                                        canSerializeFMUstate=True, needsExecutionTool=False))
         repackage(fmu, recipe, compile_guard(Path(tmp) / f"{recipe.model_identifier}.so"))
     validate(fmu)
     return fmu

@@ -103,7 +103,9 @@ def test_output_dependencies_state_the_feedthrough(estimator_fmu, plant_fmu):
     assert [u.variable.name for u in estimator.initialUnknowns] == [u.variable.name for u in estimator.outputs]
     plant = read_model_description(str(plant_fmu))
     assert plant.outputs and all(unknown.dependencies == [] for unknown in plant.outputs)
-    assert plant.coSimulation.canGetAndSetFMUstate and plant.coSimulation.canSerializeFMUstate
+    for description in (estimator, plant):
+        cs = description.coSimulation
+        assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate and not cs.needsExecutionTool
 
 
 def test_documentation_says_what_the_host_needs(estimator_fmu, plant_fmu):
