@@ -151,9 +151,10 @@ def external_dependencies(recipe: FmuRecipe) -> str:
 The FMU runs Python code inside the host process (pythonfmu {importlib.metadata.version("pythonfmu")}).
 The host needs:
 
-1. CPython {major_minor} (this FMU was built with {platform.python_version()}) as a shared
-   library, {soname}. Python hosts (FMPy) already have it. Other hosts: the FMU's binary
-   loads it by name, so its folder must be on LD_LIBRARY_PATH, or the host is started with
+1. CPython {major_minor} (this FMU was built with {platform.python_version()}) as a shared library,
+   {soname}. Python hosts (FMPy) already have it. Other hosts: the FMU's binary
+   loads it by name, then from {sysconfig.get_config_var("LIBDIR")} (where it was on the
+   build machine); otherwise put its folder on LD_LIBRARY_PATH, or start the host with
    LD_PRELOAD=/path/to/{soname}.
 2. The standard library of that Python: if it is not where the library was built to look,
    PYTHONHOME=<prefix> (python{major_minor} -c "import sys; print(sys.base_prefix)").
@@ -161,8 +162,9 @@ The host needs:
 {packages}
    (the versions this FMU was built and tested with).
 
-The project's `tools/fmu-host` runs an FMU or an SSP file in a native host (ecos) with
-LD_PRELOAD, PYTHONHOME and PYTHONPATH found from a Python environment.
+The project's command `truck-fmu-host env` prints LD_PRELOAD, PYTHONHOME and PYTHONPATH
+found from a Python environment, and `truck-fmu-host simulate` runs an FMU or an SSP file
+in the native host ecos with them.
 
 When something is missing, fmi2Instantiate returns NULL and the FMI log says what to set.
 Known limits: Windows and macOS binaries are not included; Simulink needs its out-of-process
@@ -212,8 +214,11 @@ def write_documentation(recipe: FmuRecipe, folder: Path) -> Path:
 
 # -- the native guard -------------------------------------------------------------------------
 
-def compile_guard(output: Path) -> Path:
-    """Compile fmu_src/native/fmi2_guard.c for this Python into `output` (a .so)."""
+def compile_guard(output: Path, soname: str | None = None, libdir: str | None = None) -> Path:
+    """Compile fmu_src/native/fmi2_guard.c for this Python into `output` (a .so).
+
+    `soname` and `libdir` (default: this Python's) say where the guard looks for libpython.
+    """
     import fmpy
     compiler = shutil.which(sysconfig.get_config_var("CC").split()[0] if sysconfig.get_config_var("CC") else "cc") \
         or shutil.which("cc") or shutil.which("gcc")
@@ -223,8 +228,9 @@ def compile_guard(output: Path) -> Path:
     include = Path(sysconfig.get_paths()["include"])
     if not (include / "Python.h").exists():
         raise BuildError(f"Python.h not found in {include}: install this Python's headers (Debian: python3-dev)")
-    soname = sysconfig.get_config_var("INSTSONAME") or f"libpython{sys.version_info.major}.{sys.version_info.minor}.so"
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    soname = soname or sysconfig.get_config_var("INSTSONAME") or \
+        f"libpython{sys.version_info.major}.{sys.version_info.minor}.so"
+    libdir = libdir if libdir is not None else sysconfig.get_config_var("LIBDIR") or ""
     command = [compiler, "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Wno-unused-parameter", "-Werror",
                f"-I{include}", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
                f'-DPYTHON_SONAME="{soname}"', f'-DPYTHON_LIBDIR="{libdir}"',

@@ -141,3 +141,22 @@ def test_launcher_refuses_a_missing_file_and_a_foreign_python(tmp_path, estimato
     assert done.returncode == 2 and "missing.ssp: no such file" in done.stderr
     with pytest.raises(native_host.NativeHostError, match=r"built for Python 2\.7; this is Python 3\."):
         native_host.python_environment([("Old.fmu", "2.7", [])])
+
+
+def test_a_missing_libpython_is_reported_through_the_fmi_log(estimator_fmu, build_module, tmp_path):
+    # The real guard, compiled to look for a library that does not exist, in a copy of the FMU,
+    # run by ecos without LD_PRELOAD: instantiate must fail with a message, not silently.
+    guard = build_module.compile_guard(tmp_path / "ContactForceEstimator.so", soname="libpython-missing.so.1.0",
+                                       libdir=str(tmp_path / "nowhere"))
+    broken = tmp_path / "ContactForceEstimator.fmu"
+    with zipfile.ZipFile(estimator_fmu) as source, zipfile.ZipFile(broken, "w") as target:
+        for item in source.infolist():
+            if item.filename != "binaries/linux64/ContactForceEstimator.so":
+                target.writestr(item, source.read(item.filename))
+        target.write(guard, "binaries/linux64/ContactForceEstimator.so")
+    done = subprocess.run([str(native_host.ecos_executable()), "simulate", "--path", str(broken), "--stepSize",
+                           "0.01", "--stopTime", "0.05", "--logLevel", "debug"], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=120, env={"PATH": "/usr/bin:/bin"})
+    output = done.stdout + done.stderr
+    assert "fmi2Error this FMU runs Python 3." in output and "cannot load libpython-missing.so.1.0" in output
+    assert "start the host with LD_PRELOAD=/path/to/libpython-missing.so.1.0" in output

@@ -134,7 +134,7 @@ static int start_python(const fmi2CallbackFunctions *host, const char *instance)
             host_log(host, env, instance, fmi2Error,
                      "this FMU runs Python %d.%d and cannot load %s (%s). Put the folder of %s on "
                      "LD_LIBRARY_PATH or start the host with LD_PRELOAD=/path/to/%s "
-                     "(documentation/externalDependencies.txt in the FMU; tools/fmu-host does it)",
+                     "(documentation/externalDependencies.txt in the FMU; `truck-fmu-host env` prints it)",
                      PY_MAJOR_VERSION, PY_MINOR_VERSION, PYTHON_SONAME, dlerror(), PYTHON_SONAME, PYTHON_SONAME);
             return 0;
         }
