@@ -26,6 +26,7 @@ import importlib
 import math
 import pickle
 import sys
+import threading
 import traceback
 from contextlib import contextmanager
 from typing import Any, Callable, ClassVar
@@ -38,6 +39,7 @@ _STATE_FORMAT = "truck-contact-forces FMU state 1"
 
 
 PROJECT_PACKAGES = ("truck_contact_forces", "truck_plant")
+_SCOPE_LOCK = threading.RLock()  # hosts such as ecos call FMU instances from several threads
 
 
 def _project_modules() -> list[str]:
@@ -60,14 +62,15 @@ class ModuleScope:
 
     @contextmanager
     def active(self):
-        saved = {name: sys.modules.pop(name) for name in _project_modules()}
-        sys.modules.update(self.modules)
-        importlib.invalidate_caches()
-        try:
-            yield self
-        finally:
-            self.modules = {name: sys.modules.pop(name) for name in _project_modules()}
-            sys.modules.update(saved)
+        with _SCOPE_LOCK:
+            saved = {name: sys.modules.pop(name) for name in _project_modules()}
+            sys.modules.update(self.modules)
+            importlib.invalidate_caches()
+            try:
+                yield self
+            finally:
+                self.modules = {name: sys.modules.pop(name) for name in _project_modules()}
+                sys.modules.update(saved)
 
 
 # Entry points a subclass defines, with what each returns to pythonfmu after an exception.

@@ -160,3 +160,13 @@ def test_a_missing_libpython_is_reported_through_the_fmi_log(estimator_fmu, buil
     output = done.stdout + done.stderr
     assert "fmi2Error this FMU runs Python 3." in output and "cannot load libpython-missing.so.1.0" in output
     assert "start the host with LD_PRELOAD=/path/to/libpython-missing.so.1.0" in output
+
+
+def test_launcher_names_what_this_python_lacks(monkeypatch):
+    with pytest.raises(native_host.NativeHostError, match="cannot import: pip install no_such_package_xyz"):
+        native_host.python_environment([("X.fmu", "", [("no_such_package_xyz", "1.0")])])
+    real = native_host.sysconfig.get_config_var
+    missing = {"LIBDIR": "/nonexistent", "INSTSONAME": "libpython-none.so.1.0", "LDLIBRARY": "libpython-none.so"}
+    monkeypatch.setattr(native_host.sysconfig, "get_config_var", lambda name: missing.get(name, real(name)))
+    with pytest.raises(native_host.NativeHostError, match="has no shared library libpython-none.so.1.0"):
+        native_host.python_environment()
