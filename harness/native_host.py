@@ -6,7 +6,8 @@ finds from the Python environment it runs in, and checks, before it starts the h
 
 - LD_PRELOAD: this Python's shared library (`sysconfig` LIBDIR / INSTSONAME);
 - PYTHONHOME: its prefix (`sys.base_prefix`), where the standard library is;
-- PYTHONPATH: the folders the FMUs' packages (numpy, pandas) are imported from here.
+- PYTHONPATH: the folders the FMUs' packages (numpy, pandas) are imported from here, and
+  this environment's site-packages (for their dependencies).
 
 The Python must be the one the FMUs were built for (major.minor, read from the FMUs). ecos
 comes with the `ecospy` package; it needs Debian's `libtbb12`.
@@ -103,6 +104,10 @@ def python_environment(requirements=()) -> dict[str, str]:
                                   f"cannot import: pip install {name}")
         folder = str(Path(spec.origin).resolve().parents[1])
         if folder not in folders:
+            folders.append(folder)
+    for key in ("purelib", "platlib"):  # where those packages' own dependencies are
+        folder = str(Path(sysconfig.get_paths()[key]).resolve())
+        if folder not in folders and Path(folder).is_dir():
             folders.append(folder)
     for fmu, _, packages in requirements:
         for name, built_with in packages:

@@ -278,3 +278,16 @@ def test_resource_uri_forms_of_fmi_2_0_5(form, estimator_fmu, mining_truck, sign
     finally:
         fmu.close()
     np.testing.assert_array_equal(forces, reference)
+
+
+def test_a_percent_sign_in_a_message_is_text_not_a_format(plant_fmu):
+    # pythonfmu hands each message over as a printf format: a user's string with % in it
+    # (here an unknown truck name) must arrive as written, and must not crash the host.
+    name = "truck_%s_%n_%d_100%"
+    fmu = FmuInstance(plant_fmu, "percent")
+    try:
+        with pytest.raises(FmuRunError, match="status 3"):
+            start(fmu, {"vehicle": name})
+    finally:
+        fmu.close()
+    assert f"plant set '{name}' not found" in fmu.log.text()

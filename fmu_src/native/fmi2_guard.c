@@ -18,7 +18,8 @@
  *     2.1.3): steps and setters are refused until fmi2Reset, or fmi2SetFMUstate with a state
  *     saved before; getters, fmi2Terminate and fmi2FreeInstance stay allowed.
  *   - logging: pythonfmu drops every message when loggingOn is false. The guard runs it with
- *     logging on and forwards warnings and errors always, the rest only when the host asked.
+ *     logging on and forwards warnings and errors always, the rest only when the host asked
+ *     (by status; log categories are not filtered). Messages are passed on as text.
  *   - resource URI: "file:/path" and "file://localhost/path" (FMI 2.0.5, RFC 8089) are given to
  *     pythonfmu as "file:///path", the only form it reads.
  *
@@ -86,17 +87,16 @@ static void host_log(const fmi2CallbackFunctions *host, fmi2ComponentEnvironment
 #define GUARD_LOG(g, status, ...) \
     host_log(&(g)->host, (g)->host.componentEnvironment, (g)->instance_name, status, __VA_ARGS__)
 
-/* pythonfmu's messages reach the host through here: fatal (a Python exception) becomes error. */
+/* pythonfmu's messages reach the host through here: fatal (a Python exception) becomes error.
+ * pythonfmu 0.7 passes each message as the format string with no arguments, so it is used as
+ * text, never formatted: a '%' in a Python message (a user's string, say) must not be read
+ * as a conversion. */
 static void inner_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
-                         fmi2String category, fmi2String format, ...) {
+                         fmi2String category, fmi2String message, ...) {
     Guard *g = (Guard *)env;
-    char message[MESSAGE_SIZE];
-    va_list args;
-    va_start(args, format);
-    vsnprintf(message, sizeof message, format, args);
-    va_end(args);
     static const char fatal_prefix[] = "Fatal py exception encountered: ";
-    const char *text = message;
+    const char *text = message != NULL ? message : "";
+    if (category == NULL) category = "logAll";
     if (status >= fmi2Error) g->error_logged = 1;
     if (status == fmi2Fatal) {
         status = fmi2Error;
@@ -104,11 +104,11 @@ static void inner_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2
         if (strncmp(text, fatal_prefix, sizeof fatal_prefix - 1) == 0) text += sizeof fatal_prefix - 1;
     }
     if (status < fmi2Warning && !g->logging_on) return;
+    const char *prefix = text == message ? "" : "Python exception in ";
     if (g->host.logger != NULL) {
-        g->host.logger(g->host.componentEnvironment, instance, status, category, "%s%s",
-                       text == message ? "" : "Python exception in ", text);
+        g->host.logger(g->host.componentEnvironment, instance, status, category, "%s%s", prefix, text);
     } else {
-        fprintf(stderr, "[%s] %s\n", instance, text);
+        fprintf(stderr, "[%s] %s%s\n", instance, prefix, text);
     }
 }
 
@@ -298,8 +298,10 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
                                const fmi2String categories[]) {
     Guard *g = (Guard *)c;
     if (g == NULL) return fmi2Error;
-    g->logging_on = loggingOn;  /* pythonfmu keeps logging; inner_logger filters */
-    return CALL_INNER(g, fmi2SetDebugLogging, fmi2True, nCategories, categories);
+    /* pythonfmu keeps logging every category (it would drop warnings and errors otherwise);
+     * inner_logger filters by status: warnings and errors always, the rest when asked for. */
+    g->logging_on = loggingOn;
+    return CALL_INNER(g, fmi2SetDebugLogging, fmi2True, 0, NULL);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
