@@ -234,7 +234,7 @@ def compile_guard(output: Path, soname: str | None = None, libdir: str | None = 
     command = [compiler, "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Wno-unused-parameter", "-Werror",
                f"-I{include}", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
                f'-DPYTHON_SONAME="{soname}"', f'-DPYTHON_LIBDIR="{libdir}"',
-               str(GUARD_SOURCE), "-o", str(output), "-ldl"]
+               str(GUARD_SOURCE), "-o", str(output), "-pthread", "-ldl"]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
         raise BuildError(f"compiling {GUARD_SOURCE.name} failed:\n{' '.join(command)}\n{result.stderr}")

@@ -100,10 +100,13 @@ def system_structure() -> bytes:
 
 
 def write_ssp(path: Path, plant_fmu: Path, estimator_fmu: Path) -> Path:
-    """Write the .ssp archive (SSP 1.0 section 7: SystemStructure.ssd at the root)."""
+    """Write the .ssp archive (SSP 1.0 section 7: SystemStructure.ssd at the root), then
+    validate its SystemStructure.ssd against the SSP 1.0 schema (FMPy's copy of it)."""
+    from fmpy.ssp.ssd import read_ssd
     path.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.writestr("SystemStructure.ssd", system_structure())
         archive.write(plant_fmu, "resources/TruckPlant.fmu")
         archive.write(estimator_fmu, "resources/ContactForceEstimator.fmu")
+    read_ssd(str(path), validate=True)  # raises with the schema's messages
     return path

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from fmpy.ssp.ssd import read_ssd
 
 from harness import native_host
 from harness.cosim import estimates_of, run_cosimulation
@@ -56,6 +57,9 @@ def test_ssp_names_both_fmus_connections_and_parameters(system):
         assert (f'startElement="plant" startConnector="{name}" endElement="estimator" '
                 f'endConnector="{name}"') in ssd
     assert f'name="{PARAMETER_SET}"' in ssd and '<ssv:String value="mining_truck_76t"' in ssd
+    description = read_ssd(str(system), validate=True)  # the SSP 1.0 schema
+    assert [e.name for e in description.system.elements] == ["plant", "estimator"]
+    assert len(description.system.connections) == len(INPUT_NAMES)
 
 
 def test_env_command_finds_this_python(system, tmp_path):

@@ -31,6 +31,7 @@
 #define _GNU_SOURCE
 #include <Python.h>
 #include <dlfcn.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -227,10 +228,16 @@ static char *normalised_uri(const char *uri) {
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
+/* Hosts may instantiate from several threads: Python and pythonfmu's binary start once. */
+static pthread_mutex_t start_lock = PTHREAD_MUTEX_INITIALIZER;
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
-    if (!start_python(functions, instanceName) || !load_inner(functions, instanceName)) return NULL;
+    pthread_mutex_lock(&start_lock);
+    int ready = start_python(functions, instanceName) && load_inner(functions, instanceName);
+    pthread_mutex_unlock(&start_lock);
+    if (!ready) return NULL;
     Guard *g = calloc(1, sizeof *g);
     if (g == NULL) return NULL;
     if (functions != NULL) g->host = *functions;
