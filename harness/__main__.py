@@ -2,6 +2,8 @@
 
   paper            the paper's scenario through the estimator FMU (SPEC 7): error tables,
                    plots and floors; exit status 1 if a floor is missed
+  native           the paper's floors through dist/TruckWithEstimator.ssp in the native
+                   host ecos (truck-fmu-host); exit status 1 if a floor is missed
   run              one manoeuvre through the plant and estimator FMUs: results and plots
   report           every manoeuvre, truck and observer: tables, plots and the summary
   discretisation   errors of each discretisation at 1, 5 and 10 ms (core, no FMU)
@@ -25,6 +27,9 @@ def main(argv=None) -> int:
     paper.add_argument("--observer", action="append", help="configuration name (repeatable)")
     paper.add_argument("--plant", type=Path, default=Path("dist/TruckPlant.fmu"),
                        help="also run the floor configurations through this plant FMU (if it exists)")
+    native = commands.add_parser("native", help="the paper's floors through the .ssp in ecos")
+    native.add_argument("--ssp", type=Path, default=Path("dist/TruckWithEstimator.ssp"))
+    native.add_argument("--out", type=Path, default=Path("results/native_host"))
     for name, text in (("run", "one manoeuvre through the plant and estimator FMUs"),
                        ("report", "all manoeuvres, trucks and observers")):
         sub = commands.add_parser(name, help=text)
@@ -47,6 +52,9 @@ def main(argv=None) -> int:
         from .paper_validation import main as paper_main
         return paper_main(args.fmu, args.out, args.step, args.observer,
                           args.plant if args.plant.is_file() else None)
+    if args.command == "native":
+        from .paper_validation import run_native
+        return 0 if run_native(args.ssp, args.out)[1] else 1
     if args.command in ("run", "report"):
         from . import report
         if args.command == "report":

@@ -171,7 +171,7 @@ def simulate(path: Path, step_size: float, stop_time: float, output_dir: Path, p
         if message:  # the FMUs' own messages, at any ecos log level
             errors += message.group(1) in ("fmi2Error", "fmi2Fatal")
             print(f"FMU {message.group(1)[4:].lower()}: {message.group(2)}")
-        elif verbose or "[debug]" not in line:
+        elif verbose or not ("[debug]" in line or "% complete" in line):
             print(line)
     if done.returncode != 0 or errors:
         print(f"truck-fmu-host: failed (ecos exit code {done.returncode}, {errors} FMU error message(s))",

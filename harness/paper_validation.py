@@ -118,6 +118,32 @@ def through_plant(plant_fmu: Path, fmu_path: Path, config: dict, step: float, ve
     return rows
 
 
+def run_native(ssp_path: Path, output_dir: Path) -> tuple[pd.DataFrame, bool]:
+    """The paper's floors through dist/TruckWithEstimator.ssp in the native host ecos.
+
+    Runs the `paper` parameter set at 1 ms over the whole scenario with `truck-fmu-host`, reads
+    ecos's CSV and measures the estimator's errors against the plant's injected forces.
+    """
+    from . import native_host
+    from .ssp import PAPER_OBSERVER, PARAMETER_SET, SYSTEM_NAME
+    config = load_configuration()
+    step = 0.001
+    if native_host.simulate(ssp_path, step, PaperScenario().duration, output_dir, PARAMETER_SET) != 0:
+        return pd.DataFrame(), False
+    csv = pd.read_csv(output_dir / f"{SYSTEM_NAME}.csv", skipinitialspace=True)
+    csv.columns = [c.strip() for c in csv.columns]
+    estimates = {name: csv[f"estimator::{name}[REAL]"].to_numpy() for name in FORCE_NAMES}
+    truth = pd.DataFrame({"time": csv["time"], **{f"{n}_true": csv[f"plant::{n}_true[REAL]"] for n in FORCE_NAMES}})
+    table = error_table(estimates, truth, FORCE_NAMES, t_from=config["settle_time"])
+    verdicts = check_floors(f"{PAPER_OBSERVER}@ecos", config["observers"][PAPER_OBSERVER], step, table)
+    print(f"{SYSTEM_NAME}.ssp in ecos, 1 ms, maximum absolute error [N] after {config['settle_time']} s:")
+    print(table["max_abs_error_N"].to_frame().T.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
+    for ok, text in verdicts:
+        print(f"- {'PASS' if ok else 'FAIL'}: {text}")
+    table.to_csv(output_dir / "errors.csv")
+    return table, all(ok for ok, _ in verdicts)
+
+
 def check_floors(name: str, observer: dict, step: float, table: pd.DataFrame) -> list[tuple[bool, str]]:
     """The floors of the estimator issue, at the paper's 1 kHz rate."""
     if step > 0.001 + 1e-12:

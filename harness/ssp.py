@@ -4,9 +4,10 @@ The archive holds `SystemStructure.ssd` and both FMUs under `resources/`. The sy
 components, `plant` (TruckPlant.fmu) and `estimator` (ContactForceEstimator.fmu); each of
 the 16 estimator inputs of SPEC 6.1 is connected from the plant output of the same name. One
 parameter set, `paper`, binds the parameters of the paper's set-up (SPEC 7): the plant in its
-prescribed_forces mode with the mining truck and ideal sensors, the estimator with the same
-truck's parameters and its default observer settings (super-twisting, the paper's gains).
-Values come from the variable tables and the parameter-set files, nothing is restated here.
+prescribed_forces mode with the paper's truck and ideal sensors, the estimator with the same
+truck's parameters and the `super_twisting` configuration of
+`scenarios/paper_constant_steer.toml` (the paper's gains, the one with floors). Values come
+from the variable tables, the parameter-set files and that configuration file.
 
 Any SSP 1.0 host runs it (the project's `truck-fmu-host` runs it in `ecos`); the step size is
 the host's: the paper's figures are for 1 ms.
@@ -23,15 +24,17 @@ from truck_contact_forces.interface import estimator_variables
 from truck_contact_forces.parameters import load_vehicle_parameters
 from truck_contact_forces.signals import INPUT_NAMES
 from truck_plant.interface import plant_variables
+from truck_plant.prescribed_forces import PaperScenario
+
+from .paper_validation import load_configuration
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 SYSTEM_NAME = "TruckWithEstimator"
 PARAMETER_SET = "paper"
-PAPER_TRUCK = "mining_truck_76t"
-PAPER_DURATION = 15.0  # s, as harness.scenario.paper_manoeuvre
-PLANT_PAPER_VALUES = {"vehicle": PAPER_TRUCK, "mode": 2, "sensor_profile": 1}
+PAPER_OBSERVER = "super_twisting"  # of scenarios/paper_constant_steer.toml
+PLANT_PRESCRIBED_FORCES, SENSORS_IDEAL = 2, 1
 
 ElementTree.register_namespace("ssd", SSD)
 ElementTree.register_namespace("ssc", SSC)
@@ -74,9 +77,13 @@ def _component(parent, name: str, source: str, variables, values: dict) -> None:
 
 def paper_parameter_values() -> tuple[dict, dict]:
     """(plant values, estimator values) of the `paper` parameter set, FMU-typed."""
-    vehicle = load_vehicle_parameters(PAPER_TRUCK)
-    estimator = {v.name: v.start for v in estimator_variables(vehicle) if v.causality == "parameter"}
-    return dict(PLANT_PAPER_VALUES), estimator
+    config = load_configuration()
+    estimator = {v.name: v.start for v in estimator_variables(load_vehicle_parameters(config["vehicle"]))
+                 if v.causality == "parameter"}
+    for name, value in config["observers"][PAPER_OBSERVER]["parameters"].items():
+        estimator[name] = type(estimator[name])(value)
+    plant = {"vehicle": config["vehicle"], "mode": PLANT_PRESCRIBED_FORCES, "sensor_profile": SENSORS_IDEAL}
+    return plant, estimator
 
 
 def system_structure() -> bytes:
@@ -94,7 +101,8 @@ def system_structure() -> bytes:
     for name in INPUT_NAMES:
         ElementTree.SubElement(connections, _tag(SSD, "Connection"), startElement="plant", startConnector=name,
                                endElement="estimator", endConnector=name)
-    ElementTree.SubElement(root, _tag(SSD, "DefaultExperiment"), startTime="0.0", stopTime=repr(PAPER_DURATION))
+    ElementTree.SubElement(root, _tag(SSD, "DefaultExperiment"), startTime="0.0",
+                           stopTime=repr(PaperScenario().duration))
     ElementTree.indent(root)
     return ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True)
 

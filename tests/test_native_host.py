@@ -19,7 +19,8 @@ from fmpy.ssp.ssd import read_ssd
 from harness import native_host
 from harness.cosim import estimates_of, run_cosimulation
 from harness.scenario import paper_manoeuvre
-from harness.ssp import PARAMETER_SET, write_ssp
+from harness.paper_validation import load_configuration
+from harness.ssp import PAPER_OBSERVER, PARAMETER_SET, write_ssp
 from truck_contact_forces import FORCE_NAMES, INPUT_NAMES
 
 STEP = 1e-3       # s, the paper's step
@@ -38,7 +39,8 @@ def system(tmp_path_factory, estimator_fmu, plant_fmu) -> Path:
 @pytest.fixture(scope="module")
 def harness_run(estimator_fmu, plant_fmu) -> pd.DataFrame:
     """The same system through the FMPy harness: the paper's set-up, default (paper) gains."""
-    frame = run_cosimulation(plant_fmu, estimator_fmu, paper_manoeuvre(duration=DURATION), {"paper": {}},
+    observer = load_configuration()["observers"][PAPER_OBSERVER]["parameters"]
+    frame = run_cosimulation(plant_fmu, estimator_fmu, paper_manoeuvre(duration=DURATION), {"paper": observer},
                              step=STEP, sensors="ideal", plant_mode=2)
     return estimates_of(frame, "paper").set_index("time")
 
