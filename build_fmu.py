@@ -141,9 +141,14 @@ def python_requirements(recipe: FmuRecipe) -> list[str]:
     return [f"{name}=={importlib.metadata.version(name)}" for name in recipe.requirements]
 
 
+def python_soname() -> str:
+    """The soname of this Python's shared library (what the guard loads)."""
+    return sysconfig.get_config_var("INSTSONAME") or f"libpython{sys.version_info.major}.{sys.version_info.minor}.so"
+
+
 def external_dependencies(recipe: FmuRecipe) -> str:
     """documentation/externalDependencies.txt (FMI 2.0 section 2.4)."""
-    soname = sysconfig.get_config_var("INSTSONAME") or f"libpython{sys.version_info.major}.{sys.version_info.minor}.so"
+    soname = python_soname()
     major_minor = f"{sys.version_info.major}.{sys.version_info.minor}"
     packages = "\n".join(f"   - {line}" for line in python_requirements(recipe))
     return f"""{recipe.model_identifier} {__version__}: FMI 2.0 Co-Simulation, platform {PLATFORM} only.
@@ -228,8 +233,7 @@ def compile_guard(output: Path, soname: str | None = None, libdir: str | None = 
     include = Path(sysconfig.get_paths()["include"])
     if not (include / "Python.h").exists():
         raise BuildError(f"Python.h not found in {include}: install this Python's headers (Debian: python3-dev)")
-    soname = soname or sysconfig.get_config_var("INSTSONAME") or \
-        f"libpython{sys.version_info.major}.{sys.version_info.minor}.so"
+    soname = soname or python_soname()
     libdir = libdir if libdir is not None else sysconfig.get_config_var("LIBDIR") or ""
     command = [compiler, "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Wno-unused-parameter", "-Werror",
                f"-I{include}", f"-I{Path(fmpy.__file__).parent / 'c-code'}",

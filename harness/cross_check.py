@@ -18,7 +18,9 @@ FMU against them checks the FMU:
 
 from __future__ import annotations
 
+import importlib.metadata
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -79,8 +81,6 @@ README = """# {model} {version} (truck-contact-forces)
 
 
 def _write_model(folder: Path, fmu: Path, inputs: pd.DataFrame, reference: pd.DataFrame, text: dict) -> Path:
-    import importlib.metadata
-    import sys
     folder.mkdir(parents=True, exist_ok=True)
     model = folder.name
     shutil.copy2(fmu, folder / f"{model}.fmu")
