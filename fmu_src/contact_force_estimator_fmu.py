@@ -1,7 +1,8 @@
 """`ContactForceEstimator`: FMI 2.0 Co-Simulation wrapper of the truck_contact_forces core.
 
 Thin by design: it registers the variables of `truck_contact_forces.interface`, copies the
-inputs into the core, and copies the forces out. The physics is in the core (SPEC 3-5).
+inputs into the core, and copies the forces out. The physics is in the core (docs/method.md
+sections 3-5).
 
 Timing (direct feedthrough): the forces read at a communication point are the estimates for
 the inputs set at that point. After fmi2SetReal on an input, the next fmi2GetReal evaluates
@@ -15,7 +16,7 @@ message naming every bad parameter; an unexpected Python exception in any call i
 returned as fmi2Error by the FMU's native guard (`native/fmi2_guard.c`), which keeps the
 instance in the error state until fmi2Reset. Bad signals are not errors: a non-finite input,
 steering beyond delta_max or standstill hold the affected forces, set a bit of
-`estimator_status` and log a warning (see `truck_contact_forces.signals.Status`).
+`estimator_status` and log a warning (see `truck_contract.signals.Status`).
 
 FMU state: fmi2GetFMUstate saves the observers' hidden states with the variables
 (`fmu_slave_base.TableSlave`).
@@ -30,11 +31,13 @@ from fmu_slave_base import ModuleScope, TableSlave
 
 _MODULES = ModuleScope()
 with _MODULES.active():  # this FMU's own copy of the project's packages
-    from truck_contact_forces import ParameterError, __version__
+    from truck_contract import __version__
+    from truck_contract.codes import Observer
+    from truck_contract.parameter_fields import ParameterError
+    from truck_contract.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
     from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore
     from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values
-    from truck_contact_forces.parameters import levant_bound
-    from truck_contact_forces.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
+    from truck_contact_forces.settings import levant_bound
 
 _INITIAL_OUTPUT = {"Real": 0.0, "Integer": 0, "Boolean": False}
 _LOGGED_BITS = (Status.INPUT_NOT_FINITE, Status.STEERING_OUT_OF_RANGE, Status.STANDSTILL,
@@ -100,7 +103,7 @@ class ContactForceEstimator(TableSlave):
                      "fmi2Reset or instantiate again.", Fmi2Status.error)
             return
         settings = self._core.settings
-        if settings.observer != 1:
+        if settings.observer != Observer.FIRST_ORDER:
             bounds = ", ".join(f"{name} {levant_bound(a, l):.3g} rad/s3" for name, a, l in
                                zip(("yaw_rate", "omega_f", "omega_r"), settings.alpha, settings.lambda_))
             self.log(f"super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: {bounds}",

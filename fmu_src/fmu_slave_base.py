@@ -2,8 +2,8 @@
 
 Shipped inside both FMUs (a resource module beside the slave script). No physics here:
 
-- `register_table`: registers the variables of an interface table (`truck_contact_forces.
-  interface.FmuVariable` rows), so the FMU class and the model description cannot disagree;
+- `register_table`: registers the variables of an interface table (`truck_contract.fmi.
+  FmuVariable` rows), so the FMU class and the model description cannot disagree;
 - `ModuleScope`: the FMU's code uses the project's packages from its own `resources/` folder,
   whatever copies the host process or other FMUs have imported under the same names;
 - errors: no Python exception may reach pythonfmu's C++ layer (its exception path corrupts
@@ -38,7 +38,7 @@ _VARIABLE_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String
 _STATE_FORMAT = "truck-contact-forces FMU state 1"
 
 
-PROJECT_PACKAGES = ("truck_contact_forces", "truck_plant")
+PROJECT_PACKAGES = ("truck_contract", "truck_contact_forces", "truck_plant")
 _SCOPE_LOCK = threading.RLock()  # hosts such as ecos call FMU instances from several threads
 
 

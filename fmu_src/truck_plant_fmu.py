@@ -12,6 +12,8 @@ state, road and sensor generators (`fmu_slave_base.TableSlave`).
 
 from __future__ import annotations
 
+import dataclasses
+
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
@@ -19,9 +21,11 @@ from fmu_slave_base import ModuleScope, TableSlave
 
 _MODULES = ModuleScope()
 with _MODULES.active():  # this FMU's own copy of the project's packages
-    from truck_contact_forces import __version__
-    from truck_plant.interface import COMMANDS, plant_variables
+    from truck_contract import __version__
+    from truck_contract.parameter_fields import ParameterError
+    from truck_plant.interface import COMMAND_NAMES, plant_variables
     from truck_plant.plant import ReferencePlant
+    from truck_plant.settings import PlantSettings
 
 
 class TruckPlant(TableSlave):
@@ -51,12 +55,9 @@ class TruckPlant(TableSlave):
     def exit_initialization_mode(self):
         v = self._values
         try:
-            self._plant = ReferencePlant(vehicle=str(v["vehicle"]), mode=int(v["mode"]),
-                                         sensor_profile=int(v["sensor_profile"]), sensor_seed=int(v["sensor_seed"]),
-                                         road_class=int(v["road_class"]), road_seed=int(v["road_seed"]),
-                                         initial_speed=float(v["initial_speed"]),
-                                         max_substep=float(v["max_substep"]), start_time=self._start_time)
-        except ValueError as exc:  # an unknown truck or a parameter out of range (ParameterError)
+            settings = PlantSettings(**{f.name: v[f.name] for f in dataclasses.fields(PlantSettings)})
+            self._plant = ReferencePlant(settings, start_time=self._start_time)
+        except ParameterError as exc:  # an unknown truck or a parameter out of range
             self.log(f"TruckPlant cannot run: {exc}. Correct the parameters, then call fmi2Reset or "
                      "instantiate again.", Fmi2Status.error)
             return
@@ -75,4 +76,4 @@ class TruckPlant(TableSlave):
         return True
 
     def _commands(self):
-        return {name: float(self._values[name]) for name, _, _ in COMMANDS}
+        return {name: float(self._values[name]) for name in COMMAND_NAMES}

@@ -1,84 +1,210 @@
-"""Command line of the harness: `python -m harness <command>`.
+"""Command line of the harness: `python -m harness <command>` (`--help` on each command).
 
-  paper            the paper's scenario through the estimator FMU (SPEC 7): error tables,
-                   plots and floors; exit status 1 if a floor is missed
-  native           the paper's floors through dist/TruckWithEstimator.ssp in the native
-                   host ecos (truck-fmu-host); exit status 1 if a floor is missed
+  paper            the paper's scenario through the estimator FMU (docs/method.md section 7.1):
+                   error tables, plots and floors; exit status 1 if a floor is missed
+  native           the paper's floors through dist/TruckWithEstimator.ssp in the native host
+                   ecos (truck-fmu-host); exit status 1 if a floor is missed
   run              one manoeuvre through the plant and estimator FMUs: results and plots
-  report           every manoeuvre, truck and observer: tables, plots and the summary
+  report           every manoeuvre, truck and observer: tables, plots, floors (--check: exit
+                   status 1 if a floor is missed)
   discretisation   errors of each discretisation at 1, 5 and 10 ms (core, no FMU)
   signals          which sensor signal limits the estimate (core co-simulation, no FMU)
+
+A mistake in the command line gets one line naming the bad value and the valid choices, and
+exit status 2; a run that fails gets one line saying why (and the FMU's error messages), and
+exit status 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
+from truck_contract.codes import SensorProfile
+from truck_contract.parameter_fields import ParameterError
+from truck_plant.parameters import available_trucks
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m harness", description=__doc__.splitlines()[0])
-    commands = parser.add_subparsers(dest="command", required=True)
-    paper = commands.add_parser("paper", help="the paper's scenario through the estimator FMU")
-    paper.add_argument("--fmu", type=Path, default=Path("dist/ContactForceEstimator.fmu"))
-    paper.add_argument("--out", type=Path, default=Path("results/paper_scenario"))
-    paper.add_argument("--step", type=float, action="append", help="communication step [s] (repeatable)")
-    paper.add_argument("--observer", action="append", help="configuration name (repeatable)")
-    paper.add_argument("--plant", type=Path, default=Path("dist/TruckPlant.fmu"),
-                       help="also run the floor configurations through this plant FMU (if it exists)")
-    native = commands.add_parser("native", help="the paper's floors through the .ssp in ecos")
-    native.add_argument("--ssp", type=Path, default=Path("dist/TruckWithEstimator.ssp"))
-    native.add_argument("--out", type=Path, default=Path("results/native_host"))
-    for name, text in (("run", "one manoeuvre through the plant and estimator FMUs"),
-                       ("report", "all manoeuvres, trucks and observers")):
-        sub = commands.add_parser(name, help=text)
-        sub.add_argument("--plant", type=Path, default=Path("dist/TruckPlant.fmu"))
-        sub.add_argument("--fmu", type=Path, default=Path("dist/ContactForceEstimator.fmu"))
-        sub.add_argument("--step", type=float, default=0.01, help="communication step [s] (default 0.01)")
-        sub.add_argument("--sensors", choices=["ideal", "realistic"], default="realistic")
-        sub.add_argument("--scenario", action="append", help="scenario name (repeatable; run: exactly one)")
-        sub.add_argument("--vehicle", action="append", help="road_truck_18t or mining_truck_76t (repeatable)")
-        sub.add_argument("--out", type=Path, default=Path("results/report"))
-        if name == "run":
-            sub.add_argument("--observer", action="append", help="observer of observers.toml (repeatable)")
-    signals = commands.add_parser("signals", help="which signal limits the estimate (core)")
-    signals.add_argument("--observer", default="super_twisting_tuned")
-    signals.add_argument("--out", type=Path, default=Path("results/signal_study"))
-    study = commands.add_parser("discretisation", help="discretisation errors at 1, 5, 10 ms (core)")
-    study.add_argument("--out", type=Path, default=Path("results/discretisation"))
-    args = parser.parse_args(argv)
+from .configurations import load_observers
+from .fmu_runner import FmuRunError
+from .native_host import NativeHostError
+from .scenario import ScenarioError, available_scenarios
+
+PROG = "python -m harness"
+ESTIMATOR_FMU, PLANT_FMU, SSP = "dist/ContactForceEstimator.fmu", "dist/TruckPlant.fmu", "dist/TruckWithEstimator.ssp"
+MAX_STEP = 0.1  # s, the slowest CAN message period of the sensor profile (section 8)
+
+
+class CommandLine(argparse.ArgumentParser):
+    """argparse with one-line errors: `<prog>: error: <what is wrong> (see --help)`, exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def communication_step(text: str) -> float:
+    """A communication step [s]: a number > 0 and <= MAX_STEP."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
+    if not (math.isfinite(value) and 0.0 < value <= MAX_STEP):
+        raise argparse.ArgumentTypeError(f"{text} s is not a communication step: it must be > 0 and <= {MAX_STEP:g} s")
+    return value
+
+
+def built_file(text: str) -> Path:
+    """A file that `python build_fmu.py` writes, which must exist."""
+    path = Path(text)
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"{path} not found: build it with `python build_fmu.py`")
+    return path
+
+
+def sensor_profile(text: str) -> SensorProfile:
+    try:
+        return SensorProfile[text.upper()]
+    except KeyError:
+        raise argparse.ArgumentTypeError(
+            f"invalid choice: '{text}' (choose from {', '.join(p.name.lower() for p in SensorProfile)})") from None
+
+
+def _paper_observers() -> list[str]:
+    from .paper_validation import load_configuration
+    return list(load_configuration()["observers"])
+
+
+def _add_fmus(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--plant", type=built_file, default=PLANT_FMU, metavar="FMU",
+                        help="the plant FMU (default: %(default)s)")
+    parser.add_argument("--fmu", type=built_file, default=ESTIMATOR_FMU,
+                        help="the estimator FMU (default: %(default)s)")
+
+
+def _add_manoeuvre_options(parser: argparse.ArgumentParser, one_scenario: bool) -> None:
+    parser.add_argument("--step", type=communication_step, default=0.01,
+                        help="communication step [s], > 0 and <= 0.1 (default: %(default)s)")
+    parser.add_argument("--sensors", type=sensor_profile, default="realistic",
+                        help="sensor profile: ideal or realistic (default: %(default)s)")
+    if one_scenario:
+        parser.add_argument("--scenario", choices=available_scenarios(), required=True,
+                            help="the manoeuvre: " + ", ".join(available_scenarios()))
+    else:
+        parser.add_argument("--scenario", choices=available_scenarios(), action="append",
+                            help="a manoeuvre (repeatable; default: all of " + ", ".join(available_scenarios()) + ")")
+    parser.add_argument("--vehicle", choices=available_trucks(), action="append",
+                        help="a truck (repeatable; default: " + ("road_truck_18t" if one_scenario else "all") + ")")
+    parser.add_argument("--observer", choices=list(load_observers()), action="append",
+                        help="an observer configuration of harness/observers.toml (repeatable; default: all)")
+
+
+def parser() -> CommandLine:
+    main = CommandLine(prog=PROG, description=__doc__.split("\n\n")[0].splitlines()[0],
+                       epilog="Each command: " + PROG + " <command> --help")
+    commands = main.add_subparsers(dest="command", required=True, metavar="<command>")
+
+    paper = commands.add_parser("paper", help="the paper's scenario through the estimator FMU",
+                                description="The paper's constant-steer scenario (mining truck, injected forces, "
+                                            "noise-free) through the estimator FMU at each step: error tables, "
+                                            "plots and the paper's floors (exit status 1 if one is missed).")
+    paper.add_argument("--fmu", type=built_file, default=ESTIMATOR_FMU, help="the estimator FMU (default: %(default)s)")
+    paper.add_argument("--out", type=Path, default=Path("results/paper_scenario"),
+                       help="output folder (default: %(default)s)")
+    paper.add_argument("--step", type=communication_step, action="append",
+                       help="communication step [s] (repeatable; default: 0.001, 0.005 and 0.01)")
+    paper.add_argument("--observer", choices=_paper_observers(), action="append",
+                       help="configuration of harness/scenarios/paper_constant_steer.toml (repeatable; default: all)")
+    paper.add_argument("--plant", type=Path, default=Path(PLANT_FMU), metavar="FMU",
+                       help="also run the floor configurations through this plant FMU, if it exists "
+                            "(default: %(default)s)")
+
+    native = commands.add_parser("native", help="the paper's floors through the .ssp in ecos",
+                                 description="The SSP's `paper` parameter set at 1 ms in the native host ecos "
+                                             "(truck-fmu-host); checks the paper's floors on ecos's CSV (exit "
+                                             "status 1 if one is missed).")
+    native.add_argument("--ssp", type=built_file, default=SSP, help="the SSP file (default: %(default)s)")
+    native.add_argument("--out", type=Path, default=Path("results/native_host"),
+                        help="output folder (default: %(default)s)")
+
+    run = commands.add_parser("run", help="one manoeuvre through the plant and estimator FMUs",
+                              description="One manoeuvre through TruckPlant.fmu and the estimator FMU, every "
+                                          "observer configuration on one plant run: time series, error tables "
+                                          "and plots in OUT/<scenario>/<vehicle>/.")
+    _add_fmus(run)
+    _add_manoeuvre_options(run, one_scenario=True)
+    run.add_argument("--out", type=Path, default=Path("results/run"), help="output folder (default: %(default)s)")
+
+    report = commands.add_parser("report", help="all manoeuvres, trucks and observers, with floors",
+                                 description="Every manoeuvre with every truck through the two FMUs, every "
+                                             "observer configuration: tables, plots, summary.md and the verdict "
+                                             "of each configuration's floors.")
+    _add_fmus(report)
+    _add_manoeuvre_options(report, one_scenario=False)
+    report.add_argument("--out", type=Path, default=Path("results/report"), help="output folder (default: %(default)s)")
+    report.add_argument("--check", action="store_true",
+                        help="exit status 1 if a floor is missed (for CI; default: exit status 0 with the verdict)")
+    report.add_argument("--no-plots", dest="plots", action="store_false", help="skip the plots (default: plots)")
+
+    signals = commands.add_parser("signals", help="which signal limits the estimate (core, no FMU)",
+                                  description="Road truck, the floors' manoeuvres, realistic sensors: the error "
+                                              "again with one group of signals exact, for each group.")
+    signals.add_argument("--observer", choices=list(load_observers()), default="super_twisting_tuned",
+                         help="observer configuration of harness/observers.toml (default: %(default)s)")
+    signals.add_argument("--out", type=Path, default=Path("results/signal_study"),
+                         help="output folder (default: %(default)s)")
+
+    study = commands.add_parser("discretisation", help="discretisation errors at 1, 5, 10 ms (core, no FMU)",
+                                description="The paper's scenario through the core with each discretisation of "
+                                            "the sign terms at 1, 5 and 10 ms.")
+    study.add_argument("--out", type=Path, default=Path("results/discretisation"),
+                       help="output folder (default: %(default)s)")
+    return main
+
+
+def _run(args: argparse.Namespace) -> int:
     if args.command == "paper":
         from .paper_validation import main as paper_main
-        return paper_main(args.fmu, args.out, args.step, args.observer,
-                          args.plant if args.plant.is_file() else None)
+        return paper_main(args.fmu, args.out, args.step, args.observer, args.plant if args.plant.is_file() else None)
     if args.command == "native":
         from .paper_validation import run_native
         return 0 if run_native(args.ssp, args.out)[1] else 1
     if args.command in ("run", "report"):
         from . import report
-        if args.command == "report":
-            return report.main(args.plant, args.fmu, args.out, args.step, args.sensors, args.scenario, args.vehicle)
-        if not args.scenario or len(args.scenario) != 1:
-            parser.error("run needs exactly one --scenario")
-        observers = report.load_observers()
+        observers = load_observers()
         if args.observer:
-            unknown = set(args.observer) - set(observers)
-            if unknown:
-                parser.error(f"unknown observers {sorted(unknown)}; known: {sorted(observers)}")
-            observers = {k: observers[k] for k in args.observer}
-        for vehicle in args.vehicle or ["road_truck_18t"]:
-            errors = report.run_one(args.plant, args.fmu, args.scenario[0], vehicle, observers, args.step,
-                                    args.sensors, args.out)
-            print(errors[["observer", "force", "max_abs_error_N", "rms_error_N", "rms_normalised"]].to_string(
-                index=False))
-            print(f"written: {args.out / args.scenario[0] / vehicle}")
-        return 0
+            observers = {name: observers[name] for name in args.observer}
+        if args.command == "report":
+            return report.main(args.plant, args.fmu, args.out, args.step, args.sensors, observers, args.scenario,
+                               args.vehicle, args.plots, args.check)
+        return report.run_single(args.plant, args.fmu, args.scenario, args.vehicle or ["road_truck_18t"],
+                                 observers, args.step, args.sensors, args.out)
     if args.command == "signals":
         from .signal_study import main as signals_main
         return signals_main(args.out, args.observer)
     from .discretisation_study import main as study_main
     return study_main(args.out)
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    command = f"{PROG} {args.command}"
+    try:
+        return _run(args)
+    except (FmuRunError, ScenarioError, ParameterError, NativeHostError, OSError) as exc:
+        first, *rest = str(exc).splitlines() or [type(exc).__name__]
+        print(f"{command}: error: {first}", file=sys.stderr)
+        for line in rest:
+            if line.startswith(("[error]", "[fatal]")):  # the FMU's own error messages
+                print(f"  {line}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: say so in one line, not a traceback
+        print(f"{command}: internal error: {type(exc).__name__}: {exc} (please report it with this command line)",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Why the default discretisation (SPEC 4.3): errors of each scheme at 1, 5 and 10 ms.
+"""Why the default discretisation (docs/method.md section 4.3): errors of each scheme at 1, 5 and 10 ms.
 
 Runs the core estimator (no FMU: the FMU gives the same numbers to round-off, see the tests)
 on the paper's scenario sampled at each communication step, for each observer with
@@ -18,12 +18,13 @@ from pathlib import Path
 
 import pandas as pd
 
-from truck_contact_forces import (FORCE_NAMES, INPUT_NAMES, ContactForceEstimator, ObserverSettings,
-                                  load_vehicle_parameters)
+from truck_contact_forces import ContactForceEstimator, ObserverSettings
+from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
+from truck_contract.vehicle import load_vehicle_parameters
+from truck_plant.prescribed_forces import PaperScenario, generate
 
 from .metrics import error_table
 from .paper_validation import load_configuration
-from truck_plant.prescribed_forces import PaperScenario, generate
 
 SCHEMES = {
     "implicit + lead (default)": dict(discretisation=1, lead_compensation=True),
@@ -42,7 +43,7 @@ def run(steps=(0.001, 0.005, 0.01)) -> pd.DataFrame:
     settings_fields = {f.name for f in dataclasses.fields(ObserverSettings)}
     rows = []
     for step in steps:
-        signals = generate(PaperScenario(vehicle=config["vehicle"]), step, vehicle)
+        signals = generate(PaperScenario(), step, vehicle)
         inputs = signals[list(INPUT_NAMES)].to_numpy()
         for name in observer_names:
             base = {k: v for k, v in config["observers"][name]["parameters"].items() if k in settings_fields}

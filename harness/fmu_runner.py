@@ -1,33 +1,36 @@
-"""Run the estimator FMU through FMPy's FMU2Slave on a table of input signals.
+"""A small FMI 2.0 Co-Simulation master layer over FMPy: one instance, variables by name.
 
-`run_estimator_fmu` is a small co-simulation master for one FMU: at each sample time it sets
-the 16 inputs, reads the outputs (the estimator has direct feedthrough, so these are the
-estimates for those inputs) and then calls fmi2DoStep to the next sample time. Messages the
-FMU logs are collected in an `FmuLog`. An FMI call that fails raises `FmuRunError` with the
-FMU's own messages, so the user sees why.
+`FmuInstance` takes every name, type and value reference from the FMU's model description
+(FMPy's `read_model_description`), so it drives any FMU with the same interface, Python or
+native. Every FMI call goes through one checking path (`call`): a failed call raises
+`FmuRunError` with the FMU's own log messages, so a user sees why. Start values are applied
+with FMPy's `apply_start_values`.
+
+`run_estimator_fmu` runs an estimator FMU on a table of input signals: at each sample time it
+sets the inputs, reads the outputs (direct feedthrough: the estimate for those inputs) and
+steps to the next sample time.
 """
 
 from __future__ import annotations
 
+from ctypes import byref
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable, Sequence
 
-import numpy as np
 import pandas as pd
-from fmpy import extract, read_model_description
+from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CoSimulation, fmi2False, fmi2True)
-from fmpy import calloc, free
-from ctypes import byref
-
-from truck_contact_forces.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES
+from fmpy.logging import addLoggerProxy
+from fmpy.simulation import apply_start_values
 
 STATUS_LABELS = ("ok", "warning", "discard", "error", "fatal", "pending")
 
 
 class FmuRunError(RuntimeError):
-    """An FMI call failed; the message includes what the FMU logged."""
+    """An FMI call failed or an FMU cannot be used; the message includes what the FMU logged."""
 
 
 @dataclass
@@ -44,9 +47,12 @@ class FmuLog:
     def text(self) -> str:
         return "\n".join(f"[{status}] {instance}: {message}" for instance, status, _, message in self.messages)
 
+    def errors(self) -> list[str]:
+        return [message for _, status, _, message in self.messages if status in ("error", "fatal")]
+
 
 class FmuInstance:
-    """An instantiated FMI 2.0 Co-Simulation FMU with access to its variables by name."""
+    """An instantiated FMI 2.0 Co-Simulation FMU whose variables are addressed by name."""
 
     def __init__(self, fmu_path: str | Path, instance_name: str, log: FmuLog | None = None,
                  unzip_directory: str | None = None, logging_on: bool = True,
@@ -55,8 +61,10 @@ class FmuInstance:
         FMPy's `file:///.../resources` URI (FMI 2.0.5 also allows `file:/...`)."""
         fmu_path = Path(fmu_path)
         if not fmu_path.is_file():
-            raise FileNotFoundError(f"FMU not found: {fmu_path} (build it with `python build_fmu.py`)")
+            raise FmuRunError(f"FMU not found: {fmu_path} (build it with `python build_fmu.py`)")
         self.model_description = read_model_description(str(fmu_path))
+        if self.model_description.coSimulation is None:
+            raise FmuRunError(f"{fmu_path.name} is not a Co-Simulation FMU")
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self.unzip_directory = unzip_directory or extract(str(fmu_path))
         self.log = log if log is not None else FmuLog()
@@ -64,52 +72,93 @@ class FmuInstance:
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self.log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(self._callbacks))
-        except ImportError:  # older FMPy: messages arrive unformatted
-            pass
+        addLoggerProxy(byref(self._callbacks))
         self.slave = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self.unzip_directory,
                                modelIdentifier=self.model_description.coSimulation.modelIdentifier,
                                instanceName=instance_name)
         if resource_location is None:
-            self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+            self.call(self.slave.instantiate, callbacks=self._callbacks, loggingOn=logging_on)
         else:
             self.slave.callbacks = self._callbacks
             self.slave.component = self.slave.fmi2Instantiate(
                 instance_name.encode(), fmi2CoSimulation, self.model_description.guid.encode(),
                 resource_location.encode(), byref(self._callbacks), fmi2False, fmi2True if logging_on else fmi2False)
-            if self.slave.component is None:
-                raise FmuRunError(f"fmi2Instantiate returned NULL\nFMU log:\n{self.log.text()}")
+        if not self.slave.component:
+            raise FmuRunError(f"fmi2Instantiate returned NULL\nFMU log:\n{self.log.text()}")
 
-    def value_references(self, names) -> list[int]:
-        missing = [n for n in names if n not in self.variables]
-        if missing:
-            raise KeyError(f"{self.model_description.modelName} has no variables {missing}")
-        return [self.variables[n].valueReference for n in names]
+    # -- the one checked call path ---------------------------------------------------------------
 
-    def set_start_values(self, values: dict) -> None:
-        """Set parameters/inputs by name, each with the setter of its FMI type."""
-        for name, value in values.items():
-            vr = self.value_references([name])
-            kind = self.variables[name].type
-            if kind == "Real":
-                self.slave.setReal(vr, [float(value)])
-            elif kind == "Integer":
-                self.slave.setInteger(vr, [int(value)])
-            elif kind == "Boolean":
-                self.slave.setBoolean(vr, [bool(value)])
-            elif kind == "String":
-                self.slave.setString(vr, [str(value)])
-            else:
-                raise TypeError(f"cannot set {kind} variable {name}")
-
-    def call(self, function: str, *args):
-        """Call an FMU2Slave method; on failure raise FmuRunError with the FMU's messages."""
+    def call(self, function: Callable, *args, **kwargs):
+        """`function` (a method of `self.slave`) with its FMI status checked: FmuRunError with the log."""
         try:
-            return getattr(self.slave, function)(*args)
+            return function(*args, **kwargs)
         except FMICallException as exc:
             raise FmuRunError(f"{exc}\nFMU log:\n{self.log.text()}") from exc
+
+    # -- variables by name -----------------------------------------------------------------------
+
+    def names(self, causality: str) -> list[str]:
+        """Names of the variables of one causality ("input", "output", "parameter"), in file order."""
+        return [v.name for v in self.model_description.modelVariables if v.causality == causality]
+
+    def value_references(self, names: Sequence[str]) -> list[int]:
+        """The value references of `names` (FmuRunError if the FMU has no such variable)."""
+        self._by_type(names)
+        return [self.variables[name].valueReference for name in names]
+
+    def _by_type(self, names: Sequence[str]) -> dict[str, tuple[list[int], list[int]]]:
+        missing = [n for n in names if n not in self.variables]
+        if missing:
+            raise FmuRunError(f"{self.model_description.modelName} has no variables {missing}")
+        groups: dict[str, tuple[list[int], list[int]]] = {}
+        for position, name in enumerate(names):
+            variable = self.variables[name]
+            vrs, positions = groups.setdefault(variable.type, ([], []))
+            vrs.append(variable.valueReference)
+            positions.append(position)
+        return groups
+
+    def reader(self, names: Sequence[str]) -> Callable[[], list]:
+        """A function that returns the current values of `names`, in that order, each of its type."""
+        groups = [(getattr(self.slave, f"get{kind}"), vrs, positions)
+                  for kind, (vrs, positions) in self._by_type(names).items()]
+        size = len(names)
+
+        def read() -> list:
+            values = [None] * size
+            for getter, vrs, positions in groups:
+                for position, value in zip(positions, self.call(getter, vrs)):
+                    values[position] = value
+            return values
+        return read
+
+    def writer(self, names: Sequence[str]) -> Callable[[Sequence], None]:
+        """A function that sets `names` (in that order) to the values it is given."""
+        groups = [(getattr(self.slave, f"set{kind}"), vrs, positions)
+                  for kind, (vrs, positions) in self._by_type(names).items()]
+
+        def write(values: Sequence) -> None:
+            for setter, vrs, positions in groups:
+                self.call(setter, vrs, [values[p] for p in positions])
+        return write
+
+    # -- life cycle ------------------------------------------------------------------------------
+
+    def initialise(self, start_time: float, stop_time: float, start_values: dict | None = None) -> None:
+        """fmi2SetupExperiment, fmi2EnterInitializationMode, the start values, fmi2ExitInitializationMode."""
+        self.call(self.slave.setupExperiment, None, float(start_time), float(stop_time))
+        self.call(self.slave.enterInitializationMode)
+        self.set_values(start_values or {})
+        self.call(self.slave.exitInitializationMode)
+
+    def set_values(self, values: dict) -> None:
+        """Set variables by name (FMPy's `apply_start_values`: each with the setter of its type)."""
+        unknown = self.call(apply_start_values, self.slave, self.model_description, values)
+        if unknown:
+            raise FmuRunError(f"{self.model_description.modelName} has no variables {sorted(unknown)}")
+
+    def do_step(self, t: float, h: float) -> None:
+        self.call(self.slave.doStep, float(t), float(h))
 
     def close(self) -> None:
         try:
@@ -121,39 +170,30 @@ class FmuInstance:
 
 def run_estimator_fmu(fmu_path: str | Path, signals: pd.DataFrame, start_values: dict | None = None,
                       log: FmuLog | None = None) -> pd.DataFrame:
-    """Simulate the estimator FMU on `signals` (`time` [s] + the 16 inputs of SPEC 6.1).
+    """Simulate an estimator FMU on `signals` (`time` [s] and a column per FMU input).
 
     The communication points are the sample times of `signals`. Returns a DataFrame with
-    `time` [s], the eight forces [N], the derivative estimates [rad/s2], `estimator_status`
-    and `estimate_valid`, each row the FMU's outputs for that row's inputs.
+    `time` [s] and every output of the FMU (names, types and units from its model
+    description), each row the FMU's outputs for that row's inputs.
     """
     time = signals["time"].to_numpy(dtype=float)
-    inputs = signals[list(INPUT_NAMES)].to_numpy(dtype=float)
     fmu = FmuInstance(fmu_path, "estimator", log)
     try:
-        input_vrs = fmu.value_references(INPUT_NAMES)
-        real_outputs = list(FORCE_NAMES) + list(DERIVATIVE_NAMES)
-        real_vrs = fmu.value_references(real_outputs)
-        status_vr, valid_vr = fmu.value_references(["estimator_status", "estimate_valid"])
-        fmu.call("setupExperiment", None, float(time[0]), float(time[-1]))
-        fmu.call("enterInitializationMode")
-        fmu.set_start_values(start_values or {})
-        fmu.call("setReal", input_vrs, inputs[0].tolist())
-        fmu.call("exitInitializationMode")
-        reals = np.empty((time.size, len(real_outputs)))
-        status = np.empty(time.size, dtype=int)
-        valid = np.empty(time.size, dtype=bool)
+        inputs, outputs = fmu.names("input"), fmu.names("output")
+        missing = sorted(set(inputs) - set(signals.columns))
+        if missing:
+            raise FmuRunError(f"the signals have no column for the FMU inputs {missing}")
+        rows = signals[inputs].to_numpy(dtype=float).tolist()
+        write, read = fmu.writer(inputs), fmu.reader(outputs)
+        fmu.initialise(time[0], time[-1], start_values)
+        recorded = []
         for k, t in enumerate(time):
-            fmu.call("setReal", input_vrs, inputs[k].tolist())
-            reals[k] = fmu.call("getReal", real_vrs)
-            status[k], = fmu.call("getInteger", [status_vr])
-            valid[k], = fmu.call("getBoolean", [valid_vr])
+            write(rows[k])
+            recorded.append(read())
             if k + 1 < time.size:
-                fmu.call("doStep", float(t), float(time[k + 1] - t))
+                fmu.do_step(t, time[k + 1] - t)
     finally:
         fmu.close()
-    result = pd.DataFrame(reals, columns=real_outputs)
+    result = pd.DataFrame(recorded, columns=outputs)
     result.insert(0, "time", time)
-    result["estimator_status"] = status
-    result["estimate_valid"] = valid
     return result

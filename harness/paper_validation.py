@@ -1,4 +1,4 @@
-"""The paper's scenario through the estimator FMU (SPEC 7): error tables, plots, floors.
+"""The paper's scenario through the estimator FMU (docs/method.md section 7.1): errors, plots, floors.
 
 For every observer configuration of `scenarios/paper_constant_steer.toml` and every
 communication step, the closed-form signals of `truck_plant.prescribed_forces` are fed to the real
@@ -12,18 +12,21 @@ raw chattering of at least a thousand newtons). Returns False if a floor is miss
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
 import tomllib
 from pathlib import Path
 
 import pandas as pd
+from fmpy.ssp.ssd import read_ssd
 
-from truck_contact_forces import FORCE_NAMES, load_vehicle_parameters
+from truck_contract.codes import PlantMode, SensorProfile
+from truck_contract.signals import FORCE_NAMES
+from truck_contract.vehicle import load_vehicle_parameters
+from truck_plant.prescribed_forces import PaperScenario, generate
 
+from .configurations import resolve
 from .fmu_runner import run_estimator_fmu
 from .metrics import error_table
-from truck_plant.prescribed_forces import PaperScenario, generate
 from .plots import plot_comparison, plot_forces
 
 SCENARIO_FILE = Path(__file__).with_name("scenarios") / "paper_constant_steer.toml"
@@ -33,8 +36,17 @@ SUMMARY_FIGURE = {"first_order_raw": "first order, raw (paper fig. 7)",
 
 
 def load_configuration(path: Path = SCENARIO_FILE) -> dict:
+    """The paper scenario's file, observer presets resolved, with the scenario's truck as `vehicle`."""
     with path.open("rb") as stream:
-        return tomllib.load(stream)
+        config = tomllib.load(stream)
+    config["observers"] = resolve(config["observers"])
+    config["vehicle"] = PaperScenario().vehicle
+    return config
+
+
+def floor_configurations(config: dict) -> list[str]:
+    """The configurations that carry a floor (an accuracy or a chattering floor)."""
+    return [name for name, o in config["observers"].items() if "floors" in o or "chattering_floor_N" in o]
 
 
 def run(fmu_path: Path, output_dir: Path, steps: list[float] | None = None,
@@ -48,7 +60,7 @@ def run(fmu_path: Path, output_dir: Path, steps: list[float] | None = None,
     config = load_configuration()
     vehicle = load_vehicle_parameters(config["vehicle"])
     vehicle_values = dataclasses.asdict(vehicle)
-    scenario = PaperScenario(vehicle=config["vehicle"])
+    scenario = PaperScenario()
     steps = steps or config["communication_steps"]
     names = observers or list(config["observers"])
     settle, window = config["settle_time"], config["paper_window"]
@@ -92,12 +104,11 @@ def through_plant(plant_fmu: Path, fmu_path: Path, config: dict, step: float, ve
     """The floor configurations co-simulated with TruckPlant.fmu in prescribed_forces mode."""
     from .cosim import estimates_of, run_cosimulation
     from .scenario import paper_manoeuvre
-    names = [n for n, o in config["observers"].items() if "floors" in o or "chattering_floor_N" in o]
-    vehicle = dataclasses.asdict(load_vehicle_parameters(config["vehicle"]))
-    observers = {n: {**vehicle, **config["observers"][n]["parameters"]} for n in names}
+    names = floor_configurations(config)
+    observers = {n: config["observers"][n]["parameters"] for n in names}
     started = time.perf_counter()
-    frame = run_cosimulation(plant_fmu, fmu_path, paper_manoeuvre(config["vehicle"]), observers, step=step,
-                             sensors="ideal", plant_mode=2)
+    frame = run_cosimulation(plant_fmu, fmu_path, paper_manoeuvre(), observers, step=step,
+                             sensors=SensorProfile.IDEAL, plant_mode=PlantMode.PRESCRIBED_FORCES)
     print(f"  through TruckPlant.fmu   h = {step * 1e3:4.0f} ms  ({len(frame)} steps in "
           f"{time.perf_counter() - started:.1f} s)", flush=True)
     truth = frame[["time"] + [f"{n}_true" for n in FORCE_NAMES]]
@@ -118,25 +129,29 @@ def through_plant(plant_fmu: Path, fmu_path: Path, config: dict, step: float, ve
     return rows
 
 
+PAPER_PARAMETER_SET = "paper"   # the SSP's parameter set of the paper's set-up
+PAPER_OBSERVER = "super_twisting"  # the configuration of the paper scenario's file that it binds
+
+
 def run_native(ssp_path: Path, output_dir: Path) -> tuple[pd.DataFrame, bool]:
     """The paper's floors through dist/TruckWithEstimator.ssp in the native host ecos.
 
-    Runs the `paper` parameter set at 1 ms over the whole scenario with `truck-fmu-host`, reads
-    ecos's CSV and measures the estimator's errors against the plant's injected forces.
+    Runs the SSP's `paper` parameter set at 1 ms over the whole scenario with `truck-fmu-host`,
+    reads ecos's CSV and measures the estimator's errors against the plant's injected forces.
     """
     from . import native_host
-    from .ssp import PAPER_OBSERVER, PARAMETER_SET, SYSTEM_NAME
     config = load_configuration()
     step = 0.001
-    if native_host.simulate(ssp_path, step, PaperScenario().duration, output_dir, PARAMETER_SET) != 0:
+    system_name = read_ssd(str(ssp_path)).name
+    if native_host.simulate(ssp_path, step, PaperScenario().duration, output_dir, PAPER_PARAMETER_SET) != 0:
         return pd.DataFrame(), False
-    csv = pd.read_csv(output_dir / f"{SYSTEM_NAME}.csv", skipinitialspace=True)
+    csv = pd.read_csv(output_dir / f"{system_name}.csv", skipinitialspace=True)
     csv.columns = [c.strip() for c in csv.columns]
     estimates = {name: csv[f"estimator::{name}[REAL]"].to_numpy() for name in FORCE_NAMES}
     truth = pd.DataFrame({"time": csv["time"], **{f"{n}_true": csv[f"plant::{n}_true[REAL]"] for n in FORCE_NAMES}})
     table = error_table(estimates, truth, FORCE_NAMES, t_from=config["settle_time"])
     verdicts = check_floors(f"{PAPER_OBSERVER}@ecos", config["observers"][PAPER_OBSERVER], step, table)
-    print(f"{SYSTEM_NAME}.ssp in ecos, 1 ms, maximum absolute error [N] after {config['settle_time']} s:")
+    print(f"{ssp_path.name} in ecos, 1 ms, maximum absolute error [N] after {config['settle_time']} s:")
     print(table["max_abs_error_N"].to_frame().T.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
     for ok, text in verdicts:
         print(f"- {'PASS' if ok else 'FAIL'}: {text}")
@@ -199,6 +214,3 @@ def main(fmu_path: Path, output_dir: Path, steps=None, observers=None, plant_fmu
     print(f"\nReport: {output_dir / 'errors.md'}")
     return 0 if ok else 1
 
-
-if __name__ == "__main__":
-    sys.exit(main(Path("dist/ContactForceEstimator.fmu"), Path("results/paper_scenario")))

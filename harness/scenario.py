@@ -17,14 +17,21 @@ from pathlib import Path
 
 import numpy as np
 
-from truck_plant.parameters import GRAVITY, TruckDescription
+from truck_contract.constants import GRAVITY
+from truck_plant.parameters import TruckDescription, available_trucks
+from truck_plant.prescribed_forces import PaperScenario
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 PAPER_SCENARIO = "paper_constant_steer"
 
 
+class ScenarioError(ValueError):
+    """A scenario that does not exist, or has no settings for the truck asked for."""
+
+
 def available_scenarios() -> list[str]:
-    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+    """The manoeuvres of scenarios/ (the paper's scenario, which `python -m harness paper` runs, apart)."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml") if p.stem != PAPER_SCENARIO)
 
 
 @dataclass(frozen=True)
@@ -80,20 +87,25 @@ class Manoeuvre:
         return self.speed + change, slope
 
 
-def paper_manoeuvre(vehicle: str = "mining_truck_76t", duration: float = 15.0) -> Manoeuvre:
-    """The paper's set-up for the plant's prescribed_forces mode (SPEC 7): truck and duration."""
+def paper_manoeuvre(duration: float | None = None) -> Manoeuvre:
+    """The paper's set-up for the plant's prescribed_forces mode (docs/method.md section 7.1):
+    its truck and duration (the plant generates the rest)."""
+    paper = PaperScenario()
     return Manoeuvre(name=PAPER_SCENARIO, description="Paper's constant-steer curve, injected forces",
-                     vehicle=vehicle, duration=duration, settle_time=1.0, speed=8.0, amplitude=0.0)
+                     vehicle=paper.vehicle, duration=paper.duration if duration is None else duration,
+                     settle_time=1.0, speed=paper.speed0, amplitude=0.0)
 
 
 def load_manoeuvre(name: str, vehicle: str) -> Manoeuvre:
+    """The scenario `name` of scenarios/ for the truck `vehicle`; ScenarioError names the choices."""
     path = SCENARIO_DIR / f"{name}.toml"
-    if not path.is_file():
-        raise FileNotFoundError(f"scenario '{name}' not found; available: {', '.join(available_scenarios())}")
+    if name not in available_scenarios():
+        raise ScenarioError(f"unknown scenario '{name}'; choose from {', '.join(available_scenarios())}")
     with path.open("rb") as stream:
         data = tomllib.load(stream)
     if vehicle not in data.get("vehicles", {}):
-        raise KeyError(f"scenario '{name}' has no settings for vehicle '{vehicle}'")
+        raise ScenarioError(f"scenario '{name}' has no settings for the truck '{vehicle}'; it has "
+                            f"{', '.join(data.get('vehicles', {})) or 'none'} (trucks: {', '.join(available_trucks())})")
     per_vehicle = data["vehicles"][vehicle]
     return Manoeuvre(name=name, description=data["description"], vehicle=vehicle, duration=data["duration"],
                      settle_time=data.get("settle_time", 1.0), speed=per_vehicle["speed"],

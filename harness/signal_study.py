@@ -14,14 +14,17 @@ from pathlib import Path
 
 import pandas as pd
 
-from truck_contact_forces import FORCE_NAMES, INPUT_NAMES, ContactForceEstimator, ObserverSettings
+from truck_contact_forces import ContactForceEstimator, ObserverSettings
+from truck_contract.codes import SensorProfile
+from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 from truck_plant.dynamics import Commands, TruckPlantModel
 from truck_plant.parameters import load_truck
-from truck_plant.road import ROAD_CLASSES, RoadProfile
+from truck_plant.road import RoadProfile
 from truck_plant.sensors import SensorModel
 
 from .metrics import error_table
-from .report import FLOOR_SCENARIOS, IN_PLANE, VERTICAL, load_observers
+from .configurations import load_observers
+from .report import FLOOR_SCENARIOS, IN_PLANE, VERTICAL
 from .scenario import SpeedDriver, load_manoeuvre
 
 GROUPS = {
@@ -42,9 +45,9 @@ def run_core(scenario: str, vehicle: str, settings: ObserverSettings, exact: fro
     """Plant core + sensors + estimator core; returns the error table of the run."""
     manoeuvre = load_manoeuvre(scenario, vehicle)
     truck = load_truck(vehicle)
-    plant = TruckPlantModel(truck, RoadProfile(ROAD_CLASSES[manoeuvre.road_class], 1))
+    plant = TruckPlantModel(truck, RoadProfile(manoeuvre.road_class, 1))
     plant.reset(manoeuvre.speed)
-    sensors = SensorModel(truck, "realistic", seed, exact)
+    sensors = SensorModel(truck, SensorProfile.REALISTIC, seed, exact)
     estimator = ContactForceEstimator(truck.vehicle, settings)
     driver = SpeedDriver(truck)
     rows, truths = [], []

@@ -11,17 +11,14 @@ from harness.cosim import estimates_of, run_cosimulation
 from harness.fmu_runner import FmuInstance, FmuLog, FmuRunError
 from harness.metrics import error_table
 from harness.scenario import load_manoeuvre, paper_manoeuvre
-from truck_contact_forces import FORCE_NAMES, INPUT_NAMES, ContactForceEstimator, ObserverSettings
+from truck_contact_forces import ContactForceEstimator, ObserverSettings
+from truck_contact_forces.settings import observer_preset
+from truck_contract.codes import PlantMode, SensorProfile
+from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 from truck_plant.parameters import load_truck
 from fmpy.validation import validate_fmu
 
-TUNED = {"observer": 2, "alpha_r": 1.1, "lambda_r": 1.5, "alpha_wf": 33.0, "lambda_wf": 8.2,
-         "alpha_wr": 33.0, "lambda_wr": 8.2}
-
-
-@pytest.fixture(scope="module")
-def plant_fmu(tmp_path_factory, build_module):
-    return build_module.build_plant(tmp_path_factory.mktemp("plant"))
+TUNED = observer_preset("can_signals")["parameters"]
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +26,7 @@ def step_steer(plant_fmu, estimator_fmu):
     manoeuvre = dataclasses.replace(load_manoeuvre("step_steer", "road_truck_18t"), duration=4.0)
     log = FmuLog()
     frame = run_cosimulation(plant_fmu, estimator_fmu, manoeuvre, {"paper": {"observer": 2}, "tuned": TUNED},
-                             step=0.01, sensors="realistic", log=log)
+                             step=0.01, sensors=SensorProfile.REALISTIC, log=log)
     return manoeuvre, frame, log
 
 
@@ -65,8 +62,8 @@ def test_paper_scenario_through_the_two_fmus(plant_fmu, estimator_fmu):
     # the plant's prescribed_forces mode is the paper's set-up: the estimator issue's floors hold
     observers = {"st": {"observer": 2},
                  "fo_raw": {"observer": 1, "discretisation": 2, "K_r": 0.1, "K_wf": 4.0, "K_wr": 12.0}}
-    frame = run_cosimulation(plant_fmu, estimator_fmu, paper_manoeuvre(), observers, step=0.001, sensors="ideal",
-                             plant_mode=2)
+    frame = run_cosimulation(plant_fmu, estimator_fmu, paper_manoeuvre(), observers, step=0.001, sensors=SensorProfile.IDEAL,
+                             plant_mode=PlantMode.PRESCRIBED_FORCES)
     truth = frame[["time"] + [f"{n}_true" for n in FORCE_NAMES]]
     st = error_table(estimates_of(frame, "st"), truth, FORCE_NAMES, t_from=1.0)
     assert st.loc[["F_x_f", "F_x_r"], "max_abs_error_N"].max() < 10.0
@@ -78,12 +75,13 @@ def test_paper_scenario_through_the_two_fmus(plant_fmu, estimator_fmu):
 def test_bad_plant_parameter_is_an_fmi_error_with_the_reason(plant_fmu):
     fmu = FmuInstance(plant_fmu, "plant")
     try:
-        fmu.call("setupExperiment", None, 0.0, 1.0)
-        fmu.call("enterInitializationMode")
-        fmu.set_start_values({"vehicle": "no_such_truck", "road_class": 9})
-        with pytest.raises(FmuRunError, match="(?s)status 3 .error.*TruckPlant cannot run: parameter 'road_class' = 9"):
-            fmu.call("exitInitializationMode")
+        fmu.call(fmu.slave.setupExperiment, None, 0.0, 1.0)
+        fmu.call(fmu.slave.enterInitializationMode)
+        fmu.set_values({"vehicle": "no_such_truck", "road_class": 9})
+        with pytest.raises(FmuRunError, match="(?s)status 3 .error.*TruckPlant cannot run: parameter 'vehicle' = 'no_such_truck' is "
+                           "out of range: .* must be one of mining_truck_76t, road_truck_18t; parameter 'road_class' = 9"):
+            fmu.call(fmu.slave.exitInitializationMode)
         with pytest.raises(FmuRunError, match="fmi2DoStep refused: the instance is in the error state"):
-            fmu.call("doStep", 0.0, 0.01)
+            fmu.call(fmu.slave.doStep, 0.0, 0.01)
     finally:
         fmu.close()

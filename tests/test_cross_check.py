@@ -13,8 +13,9 @@ from fmpy.cross_check import validate_result
 from fmpy.cross_check.validate_vendor_repo import read_csv, validate_test_fmu
 from fmpy.util import read_ref_opt_file
 
-from harness.cross_check import PLATFORM, TOOL, write_cross_check
-from truck_contact_forces import __version__
+from fmu_build.cross_check import TOOL, write_cross_check
+from fmu_build.documentation import PLATFORM
+from truck_contract import __version__
 
 FILES = ("{m}.fmu", "{m}_in.csv", "{m}_ref.csv", "{m}_ref.opt", "ReadMe.md")
 

@@ -7,7 +7,8 @@ import pytest
 
 from harness.metrics import error_table
 from truck_plant.prescribed_forces import PaperScenario, generate
-from truck_contact_forces import FORCE_NAMES, INPUT_NAMES, ContactForceEstimator, ObserverSettings, Status
+from truck_contact_forces import ContactForceEstimator, ObserverSettings
+from truck_contract.signals import FORCE_NAMES, INPUT_NAMES, Status
 
 SETTLE = 1.0  # s
 

@@ -16,8 +16,10 @@ from fmpy.validation import validate_fmu
 from harness.fmu_runner import FmuInstance, FmuLog, FmuRunError, run_estimator_fmu
 from harness.metrics import error_table
 from truck_plant.prescribed_forces import PaperScenario, generate
-from truck_contact_forces import FORCE_NAMES, INPUT_NAMES, ContactForceEstimator, ObserverSettings, Status
-from truck_contact_forces.interface import ROLL_CENTRE_AT_AXLE, UNITS, estimator_variables
+from truck_contact_forces import ContactForceEstimator, ObserverSettings
+from truck_contact_forces.interface import ROLL_CENTRE_AT_AXLE, estimator_variables
+from truck_contract.fmi import UNITS
+from truck_contract.signals import FORCE_NAMES, INPUT_NAMES, Status
 
 # SPEC 6.1, written out: the public contract, so that a rename fails here.
 SPEC_INPUTS = {"delta": "rad", "T_f": "N.m", "T_r": "N.m", "yaw_rate": "rad/s", "omega_f": "rad/s",
@@ -188,7 +190,7 @@ def test_communication_points_with_round_off_are_one_instant(estimator_fmu, mini
         inputs, forces = fmu.value_references(INPUT_NAMES), fmu.value_references(FORCE_NAMES)
         slave.setupExperiment(startTime=0.0)
         slave.enterInitializationMode()
-        fmu.set_start_values(dataclasses.asdict(mining_truck))
+        fmu.set_values(dataclasses.asdict(mining_truck))
         slave.exitInitializationMode()
         rows, recorded = signals[list(INPUT_NAMES)].to_numpy(), []
         for step in k:

@@ -15,8 +15,8 @@ import pytest
 from fmpy import read_model_description
 
 from harness.fmu_runner import FmuInstance, FmuRunError
-from truck_contact_forces import FORCE_NAMES, INPUT_NAMES
-from truck_plant.interface import COMMANDS
+from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
+from truck_plant.interface import COMMAND_NAMES
 from truck_plant.prescribed_forces import PaperScenario, generate
 
 STEP = 0.01  # s
@@ -28,10 +28,10 @@ def signals(mining_truck):
 
 
 def start(fmu: FmuInstance, start_values: dict) -> None:
-    fmu.call("setupExperiment", None, 0.0, None)
-    fmu.call("enterInitializationMode")
-    fmu.set_start_values(start_values)
-    fmu.call("exitInitializationMode")
+    fmu.call(fmu.slave.setupExperiment, None, 0.0, None)
+    fmu.call(fmu.slave.enterInitializationMode)
+    fmu.set_values(start_values)
+    fmu.call(fmu.slave.exitInitializationMode)
 
 
 def drive_estimator(fmu: FmuInstance, signals, k_from: int, k_to: int) -> np.ndarray:
@@ -40,22 +40,22 @@ def drive_estimator(fmu: FmuInstance, signals, k_from: int, k_to: int) -> np.nda
     rows, time = signals[list(INPUT_NAMES)].to_numpy(), signals["time"].to_numpy()
     recorded = []
     for k in range(k_from, k_to):
-        fmu.call("setReal", inputs, rows[k].tolist())
-        recorded.append(fmu.call("getReal", forces))
-        fmu.call("doStep", float(time[k]), STEP)
+        fmu.call(fmu.slave.setReal, inputs, rows[k].tolist())
+        recorded.append(fmu.call(fmu.slave.getReal, forces))
+        fmu.call(fmu.slave.doStep, float(time[k]), STEP)
     return np.array(recorded)
 
 
 def drive_plant(fmu: FmuInstance, k_from: int, k_to: int) -> np.ndarray:
     """A steer-and-drive command, stepped for k_from..k_to-1; every Real output per step."""
-    commands = fmu.value_references([name for name, _, _ in COMMANDS])
+    commands = fmu.value_references(COMMAND_NAMES)
     outputs = [v.valueReference for v in fmu.model_description.modelVariables
                if v.causality == "output" and v.type == "Real"]
     recorded = []
     for k in range(k_from, k_to):
-        fmu.call("setReal", commands, [0.02 * np.sin(k * STEP), 0.0, 4000.0, 0.0, 0.0])
-        fmu.call("doStep", k * STEP, STEP)
-        recorded.append(fmu.call("getReal", outputs))
+        fmu.call(fmu.slave.setReal, commands, [0.02 * np.sin(k * STEP), 0.0, 4000.0, 0.0, 0.0])
+        fmu.call(fmu.slave.doStep, k * STEP, STEP)
+        recorded.append(fmu.call(fmu.slave.getReal, outputs))
     return np.array(recorded)
 
 
@@ -150,11 +150,11 @@ def test_python_exception_is_an_fmi_error_and_reset_recovers(estimator_fmu, mini
         # an invalid value reference raises KeyError inside the Python slave
         with pytest.raises(FmuRunError, match=r"(?s)fmi2GetReal failed with status 3 \(error\).*"
                                               r"fmi2GetReal failed: KeyError: 9999"):
-            fmu.call("getReal", [9999])
+            fmu.call(fmu.slave.getReal, [9999])
         with pytest.raises(FmuRunError, match="fmi2DoStep refused: the instance is in the error state"):
-            fmu.call("doStep", 0.3, STEP)
-        assert np.isfinite(fmu.call("getReal", fmu.value_references(FORCE_NAMES))).all()  # getters allowed
-        fmu.call("reset")
+            fmu.call(fmu.slave.doStep, 0.3, STEP)
+        assert np.isfinite(fmu.call(fmu.slave.getReal, fmu.value_references(FORCE_NAMES))).all()  # getters allowed
+        fmu.call(fmu.slave.reset)
         start(fmu, start_values)
         again = drive_estimator(fmu, signals, 0, 120)
     finally:
@@ -179,7 +179,7 @@ def test_reset_then_run_equals_a_fresh_plant(plant_fmu):
     try:
         start(fmu, PLANT_START)
         first = drive_plant(fmu, 0, 80)
-        fmu.call("reset")
+        fmu.call(fmu.slave.reset)
         start(fmu, PLANT_START)
         second = drive_plant(fmu, 0, 80)
     finally:
@@ -216,13 +216,13 @@ def test_estimator_state_includes_the_hidden_observer_state(estimator_fmu, minin
     try:
         start(fmu, dataclasses.asdict(mining_truck))
         drive_estimator(fmu, signals, 0, 100)
-        state = fmu.call("getFMUstate")
+        state = fmu.call(fmu.slave.getFMUstate)
         ahead = drive_estimator(fmu, signals, 100, 160)
-        fmu.call("setFMUstate", state)
+        fmu.call(fmu.slave.setFMUstate, state)
         replay = drive_estimator(fmu, signals, 100, 160)
-        serialized = fmu.call("serializeFMUstate", state)
-        fmu.call("freeFMUstate", state)
-        fmu.call("setFMUstate", fmu.call("deSerializeFMUstate", serialized))
+        serialized = fmu.call(fmu.slave.serializeFMUstate, state)
+        fmu.call(fmu.slave.freeFMUstate, state)
+        fmu.call(fmu.slave.setFMUstate, fmu.call(fmu.slave.deSerializeFMUstate, serialized))
         from_bytes = drive_estimator(fmu, signals, 100, 160)
     finally:
         fmu.close()
@@ -237,9 +237,9 @@ def test_plant_state_replays_the_integrator_road_and_sensor_noise(plant_fmu):
     try:
         start(fmu, PLANT_START)
         drive_plant(fmu, 0, 50)
-        state = fmu.call("getFMUstate")
+        state = fmu.call(fmu.slave.getFMUstate)
         ahead = drive_plant(fmu, 50, 90)
-        fmu.call("setFMUstate", fmu.call("deSerializeFMUstate", fmu.call("serializeFMUstate", state)))
+        fmu.call(fmu.slave.setFMUstate, fmu.call(fmu.slave.deSerializeFMUstate, fmu.call(fmu.slave.serializeFMUstate, state)))
         replay = drive_plant(fmu, 50, 90)
     finally:
         fmu.close()
@@ -251,11 +251,11 @@ def test_set_state_leaves_the_error_state(estimator_fmu, mining_truck, signals):
     try:
         start(fmu, dataclasses.asdict(mining_truck))
         drive_estimator(fmu, signals, 0, 50)
-        state = fmu.call("getFMUstate")
+        state = fmu.call(fmu.slave.getFMUstate)
         ahead = drive_estimator(fmu, signals, 50, 70)
         with pytest.raises(FmuRunError):
-            fmu.call("getReal", [9999])
-        fmu.call("setFMUstate", state)
+            fmu.call(fmu.slave.getReal, [9999])
+        fmu.call(fmu.slave.setFMUstate, state)
         replay = drive_estimator(fmu, signals, 50, 70)
     finally:
         fmu.close()
@@ -290,4 +290,4 @@ def test_a_percent_sign_in_a_message_is_text_not_a_format(plant_fmu):
             start(fmu, {"vehicle": name})
     finally:
         fmu.close()
-    assert f"plant set '{name}' not found" in fmu.log.text()
+    assert f"parameter 'vehicle' = '{name}' is out of range" in fmu.log.text()

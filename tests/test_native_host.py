@@ -16,12 +16,14 @@ import pandas as pd
 import pytest
 from fmpy.ssp.ssd import read_ssd
 
+from fmu_build.native_guard import compile_guard
+from fmu_build.ssp import PARAMETER_SET, write_ssp
 from harness import native_host
 from harness.cosim import estimates_of, run_cosimulation
+from harness.paper_validation import PAPER_OBSERVER, load_configuration
 from harness.scenario import paper_manoeuvre
-from harness.paper_validation import load_configuration
-from harness.ssp import PAPER_OBSERVER, PARAMETER_SET, write_ssp
-from truck_contact_forces import FORCE_NAMES, INPUT_NAMES
+from truck_contract.codes import PlantMode, SensorProfile
+from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 
 STEP = 1e-3       # s, the paper's step
 DURATION = 2.0    # s
@@ -41,7 +43,7 @@ def harness_run(estimator_fmu, plant_fmu) -> pd.DataFrame:
     """The same system through the FMPy harness: the paper's set-up, default (paper) gains."""
     observer = load_configuration()["observers"][PAPER_OBSERVER]["parameters"]
     frame = run_cosimulation(plant_fmu, estimator_fmu, paper_manoeuvre(duration=DURATION), {"paper": observer},
-                             step=STEP, sensors="ideal", plant_mode=2)
+                             step=STEP, sensors=SensorProfile.IDEAL, plant_mode=PlantMode.PRESCRIBED_FORCES)
     return estimates_of(frame, "paper").set_index("time")
 
 
@@ -149,10 +151,10 @@ def test_launcher_refuses_a_missing_file_and_a_foreign_python(tmp_path, estimato
         native_host.python_environment([("Old.fmu", "2.7", [])])
 
 
-def test_a_missing_libpython_is_reported_through_the_fmi_log(estimator_fmu, build_module, tmp_path):
+def test_a_missing_libpython_is_reported_through_the_fmi_log(estimator_fmu, tmp_path):
     # The real guard, compiled to look for a library that does not exist, in a copy of the FMU,
     # run by ecos without LD_PRELOAD: instantiate must fail with a message, not silently.
-    guard = build_module.compile_guard(tmp_path / "ContactForceEstimator.so", soname="libpython-missing.so.1.0",
+    guard = compile_guard(tmp_path / "ContactForceEstimator.so", soname="libpython-missing.so.1.0",
                                        libdir=str(tmp_path / "nowhere"))
     broken = tmp_path / "ContactForceEstimator.fmu"
     with zipfile.ZipFile(estimator_fmu) as source, zipfile.ZipFile(broken, "w") as target:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from truck_contact_forces.observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiator
-from truck_contact_forces.parameters import levant_bound
+from truck_contact_forces.settings import levant_bound
 
 OMEGA = 2.0  # rad/s; x = 1 + sin(OMEGA t): |x''| <= OMEGA^2 = 4, |x'''| <= OMEGA^3 = 8
 

@@ -1,4 +1,4 @@
-"""The paper's scenario generator satisfies the model of SPEC 3 (it is the plant of SPEC 7)."""
+"""The paper's scenario generator satisfies the forward model (docs/method.md sections 3, 7.1)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from truck_plant.prescribed_forces import Harmonics, PaperScenario, generate
-from truck_contact_forces.vehicle_model import body_accelerations, wheel_accelerations
+from truck_contract.vehicle_model import axle_accelerations, body_accelerations, wheel_accelerations
 
 
 @pytest.fixture(scope="module")
@@ -30,6 +30,13 @@ def test_signals_satisfy_the_model_equations(signals, mining_truck):
     omega_f_dot, omega_r_dot = wheel_accelerations(p, s.T_f, s.T_r, s.F_x_f_true, s.F_x_r_true,
                                                    s.F_z_fl_true + s.F_z_fr_true, s.F_z_rl_true + s.F_z_rr_true)
     np.testing.assert_allclose(omega_f_dot, s.omega_f_dot_true, atol=1e-12)
+    F_y_front = s.F_x_f_true * np.sin(s.delta) + s.F_y_f_true * np.cos(s.delta)
+    for axle, F_y in (("f", F_y_front), ("r", s.F_y_r_true)):
+        a_z, a_phi = axle_accelerations(*(getattr(p, f"{n}_{axle}") for n in ("m_a", "I_a", "l_t", "l_s", "h_rc", "h_a")),
+                                        s[f"F_z_{axle}l_true"], s[f"F_z_{axle}r_true"], s[f"F_s_{axle}l"],
+                                        s[f"F_s_{axle}r"], F_y, s.a_y, getattr(p, f"roll_stiffness_ratio_{axle}"))
+        np.testing.assert_allclose(s[f"a_z_{axle}"], a_z, atol=1e-12)
+        np.testing.assert_allclose(s[f"a_phi_{axle}"], a_phi, atol=1e-12)
     # the measured velocities are the integrals of those derivatives (central differences, O(h^2))
     t = s.time.to_numpy()
     for velocity, derivative in (("yaw_rate", yaw_acc), ("omega_f", omega_f_dot), ("omega_r", omega_r_dot)):

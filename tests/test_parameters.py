@@ -7,20 +7,22 @@ import math
 
 import pytest
 
-from truck_contact_forces import (ObserverSettings, ParameterError, VehicleParameters, available_parameter_sets,
-                                  load_vehicle_parameters)
-from truck_contact_forces.parameters import PARAMETER_SET_DIR
+from truck_contact_forces.settings import ObserverSettings, available_presets, observer_preset
+from truck_contract.constants import GRAVITY
+from truck_contract.parameter_fields import ParameterError
+from truck_contract.vehicle import VEHICLE_SET_DIR, VehicleParameters, available_vehicles, load_vehicle_parameters
+from truck_plant.settings import PlantSettings
 
 
 def test_bundled_sets():
-    assert set(available_parameter_sets()) >= {"road_truck_18t", "mining_truck_76t"}
+    assert set(available_vehicles()) >= {"road_truck_18t", "mining_truck_76t"}
 
 
 def test_road_truck_is_18_t_within_eu_axle_limits(road_truck):
     front, rear = road_truck.static_wheel_loads()
     assert road_truck.m == 18000.0
-    assert 2 * rear / 9.81 <= 11500.0          # EU 96/53/EC driving-axle limit [kg]
-    assert 2 * (front + rear) == pytest.approx(road_truck.m * 9.81)
+    assert 2 * rear / GRAVITY <= 11500.0          # EU 96/53/EC driving-axle limit [kg]
+    assert 2 * (front + rear) == pytest.approx(road_truck.m * GRAVITY)
 
 
 def test_mining_truck_wheel_loads_are_in_the_papers_range(mining_truck):
@@ -36,7 +38,7 @@ def test_roll_centre_defaults_to_axle_height(mining_truck, road_truck):
 
 def test_every_entry_has_unit_and_source():
     import tomllib
-    for path in PARAMETER_SET_DIR.glob("*.toml"):
+    for path in VEHICLE_SET_DIR.glob("*.toml"):
         data = tomllib.loads(path.read_text())
         for name, entry in data.items():
             if name != "meta":
@@ -55,7 +57,8 @@ def test_zero_wheelbase_is_refused(road_truck):
 
 
 def test_all_bad_parameters_are_listed(road_truck):
-    with pytest.raises(ParameterError, match=r"'I_z' = nan kg.m2 is not a finite number; parameter 'r_w_f'"):
+    with pytest.raises(ParameterError, match=r"'I_z' = nan kg.m2 is not a finite number: yaw inertia about the CG must be > 0 kg.m2 and <= 1e\+08 "
+                       r"kg.m2; parameter 'r_w_f' = -0.5 m is out of range"):
         dataclasses.replace(road_truck, I_z=math.nan, r_w_f=-0.5)
 
 
@@ -64,9 +67,11 @@ def test_all_bad_parameters_are_listed(road_truck):
     (dict(lambda_r=-40.0), r"'lambda_r' = -40 is out of range"),
     (dict(K_wr=math.inf), r"'K_wr' = inf rad/s2 is not a finite number"),
     (dict(tau_eq=-0.1), r"'tau_eq' = -0.1 s is out of range"),
-    (dict(observer=7), r"'observer' = 7 is not one of 1 \(first-order"),
-    (dict(lateral_mode=0), r"'lateral_mode' = 0 is not one of"),
-    (dict(n_substeps=0), r"'n_substeps' = 0 must be an integer >= 1"),
+    (dict(observer=7), r"'observer' = 7 is out of range: observer type must be 1 first-order sliding mode, 2 "),
+    (dict(lateral_mode=0), r"'lateral_mode' = 0 is out of range: lateral reconstruction must be 1 paper, 2 lateral"),
+    (dict(n_substeps=0), r"'n_substeps' = 0 is out of range: .* must be an integer from 1 to 1000"),
+    (dict(n_substeps=2147483647), r"'n_substeps' = 2147483647 is out of range"),
+    (dict(lambda_wr=1e300), r"'lambda_wr' = 1e\+300 is out of range"),
     (dict(delta_max=1.6), r"'delta_max' = 1.6 rad is out of range"),
 ])
 def test_impossible_observer_settings_are_refused(change, message):
@@ -75,7 +80,7 @@ def test_impossible_observer_settings_are_refused(change, message):
 
 
 def test_wrong_unit_in_a_file_is_refused(tmp_path):
-    source = (PARAMETER_SET_DIR / "road_truck_18t.toml").read_text()
+    source = (VEHICLE_SET_DIR / "road_truck_18t.toml").read_text()
     bad = tmp_path / "tonnes.toml"
     bad.write_text(source.replace('value = 18000.0, unit = "kg"', 'value = 18.0, unit = "t"'))
     with pytest.raises(ParameterError, match=r"'m' is given in 't', expected 'kg'"):
@@ -83,10 +88,33 @@ def test_wrong_unit_in_a_file_is_refused(tmp_path):
 
 
 def test_missing_parameter_and_missing_file(tmp_path):
-    source = (PARAMETER_SET_DIR / "road_truck_18t.toml").read_text()
+    source = (VEHICLE_SET_DIR / "road_truck_18t.toml").read_text()
     short = tmp_path / "short.toml"
     short.write_text("\n".join(line for line in source.splitlines() if not line.startswith("I_z")))
     with pytest.raises(ParameterError, match="missing parameters I_z"):
         load_vehicle_parameters(short)
     with pytest.raises(ParameterError, match="parameter set 'no_such_truck' not found"):
         load_vehicle_parameters("no_such_truck")
+
+
+def test_presets_are_valid_settings_and_the_paper_preset_has_the_papers_gains():
+    assert {"paper", "can_signals"} <= set(available_presets())
+    for name in available_presets():
+        ObserverSettings(**observer_preset(name)["parameters"])
+    paper = observer_preset("paper")["parameters"]
+    assert [paper[f"alpha_{c}"] for c in ("r", "wf", "wr")] == [600.0] * 3
+    assert [paper[f"lambda_{c}"] for c in ("r", "wf", "wr")] == [40.0] * 3
+    with pytest.raises(ParameterError, match="observer preset 'bogus' not found; presets: can_signals, paper"):
+        observer_preset("bogus")
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(vehicle="no_truck"), r"'vehicle' = 'no_truck' is out of range: .* must be one of mining_truck_76t, road_truck_18t"),
+    (dict(mode=3), r"'mode' = 3 is out of range: plant mode must be 1 dynamics"),
+    (dict(sensor_seed=-1), r"'sensor_seed' = -1 is out of range: seed of the sensor noise must be an integer from 0"),
+    (dict(road_class=9), r"'road_class' = 9 is out of range: road \(ISO 8608 class\) must be 0 flat, 1 A"),
+    (dict(max_substep=0.01), r"'max_substep' = 0.01 s is out of range: largest internal RK4 sub-step must be > 0 s and <= 0.005 s"),
+])
+def test_impossible_plant_settings_are_refused_by_name(change, message):
+    with pytest.raises(ParameterError, match=message):
+        PlantSettings(**change)

@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 
 from truck_plant.dynamics import Commands, TruckPlantModel
-from truck_plant.parameters import GRAVITY, load_truck
+from truck_contract.codes import RoadClass, SensorProfile
+from truck_contract.constants import GRAVITY
+from truck_contract.signals import INPUT_NAMES
+from truck_plant.parameters import load_truck
 from truck_plant.road import ISO8608_G0, N0, RoadProfile
 from truck_plant.sensors import SensorModel, realistic_signals
-from truck_contact_forces.signals import INPUT_NAMES
 
 
 @pytest.fixture(scope="module", params=["road_truck_18t", "mining_truck_76t"])
@@ -122,8 +124,8 @@ def test_plant_trajectory_does_not_depend_on_the_communication_step():
 
 
 def test_iso8608_profile_has_the_class_variance():
-    road = RoadProfile("C", seed=3)
-    expected = ISO8608_G0["C"] * N0 ** 2 * (1 / 0.011 - 1 / 2.83)  # integral of G0 (n/n0)^-2 over the band
+    road = RoadProfile(RoadClass.C, seed=3)
+    expected = ISO8608_G0[RoadClass.C] * N0 ** 2 * (1 / 0.011 - 1 / 2.83)  # integral of G0 (n/n0)^-2 over the band
     assert road.variance() == pytest.approx(expected, rel=0.05)
     s = np.linspace(0.0, 5000.0, 200001)
     (left, right), _ = road.height_and_slope(s, s)
@@ -132,7 +134,7 @@ def test_iso8608_profile_has_the_class_variance():
 
 
 def test_realistic_sensors_sample_hold_and_quantise(truck):
-    sensors = SensorModel(truck, "realistic", seed=5)
+    sensors = SensorModel(truck, SensorProfile.REALISTIC, seed=5)
     table = realistic_signals(truck)
     assert set(table) == set(INPUT_NAMES)
     readings = [sensors.measure(k * 0.001, {name: 10.0 + 0.01 * k for name in INPUT_NAMES}) for k in range(200)]
@@ -141,5 +143,5 @@ def test_realistic_sensors_sample_hold_and_quantise(truck):
     assert np.allclose(wheel / table["omega_f"].resolution, np.round(wheel / table["omega_f"].resolution))
     spring = np.array([r["F_s_fl"] for r in readings])
     assert len(np.unique(spring)) == 2          # ASC4 every 100 ms
-    again = SensorModel(truck, "realistic", seed=5).measure(0.0, {name: 10.0 for name in INPUT_NAMES})
+    again = SensorModel(truck, SensorProfile.REALISTIC, seed=5).measure(0.0, {name: 10.0 for name in INPUT_NAMES})
     assert again == readings[0]

@@ -1,15 +1,15 @@
-"""The reconstruction (SPEC 5, 3.2) inverts the model equations (SPEC 3) exactly."""
+"""The reconstruction (docs/method.md sections 5, 3.2) inverts the forward model (section 3) exactly."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from truck_contact_forces.reconstruction import (axle_vertical_forces, front_axle_lateral_force,
-                                                 lateral_forces_lateral_mode, lateral_forces_paper_mode,
-                                                 longitudinal_forces)
-from truck_contact_forces.vehicle_model import (GRAVITY, axle_roll_residual, axle_vertical_residual,
-                                                body_accelerations, wheel_accelerations)
+from truck_contact_forces.reconstruction import (axle_vertical_forces, lateral_forces_lateral_mode,
+                                                 lateral_forces_paper_mode, longitudinal_forces)
+from truck_contract.constants import GRAVITY
+from truck_contract.vehicle_model import (axle_accelerations, body_accelerations, front_axle_lateral_force,
+                                          wheel_accelerations)
 
 RNG = np.random.default_rng(2009)
 N = 2000
@@ -46,7 +46,7 @@ def test_lateral_mode_inverts_the_lateral_and_yaw_equations(vehicle):
 
 def test_paper_mode_inverts_the_longitudinal_and_yaw_equations(vehicle):
     delta, F_x_f, F_x_r, F_y_f, F_y_r = random_forces()
-    steered = np.abs(delta) > 0.05  # singular at delta = 0 (SPEC 5)
+    steered = np.abs(delta) > 0.05  # singular at delta = 0 (section 5)
     a_x, _, yaw_acc = body_accelerations(vehicle, delta, F_x_f, F_x_r, F_y_f, F_y_r)
     got_f, got_r = lateral_forces_paper_mode(vehicle, delta[steered], F_x_f[steered], F_x_r[steered],
                                              a_x[steered], yaw_acc[steered])
@@ -54,17 +54,18 @@ def test_paper_mode_inverts_the_longitudinal_and_yaw_equations(vehicle):
     np.testing.assert_allclose(got_r, F_y_r[steered], rtol=0, atol=1e-6)
 
 
-def test_axle_model_satisfies_both_newton_equations(vehicle):
+def test_axle_model_inverts_the_forward_axle_equations(vehicle):
     F_s_l, F_s_r = RNG.uniform(3e4, 2e5, N), RNG.uniform(3e4, 2e5, N)
-    a_z, a_phi, F_y = RNG.uniform(-3, 3, N), RNG.uniform(-2, 2, N), RNG.uniform(-5e4, 5e4, N)
+    F_z_l, F_z_r = F_s_l + RNG.uniform(0, 2e4, N), F_s_r + RNG.uniform(0, 2e4, N)
+    F_y, a_y = RNG.uniform(-5e4, 5e4, N), RNG.uniform(-4, 4, N)
     p = vehicle
-    a_y = RNG.uniform(-4, 4, N)
     for h_rc, ratio in ((p.h_a_r, 0.0), (0.0, 0.0), (p.h_rc_r, 4.7)):
-        F_z_l, F_z_r = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y,
+        a_z, a_phi = axle_accelerations(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, h_rc, p.h_a_r, F_z_l, F_z_r, F_s_l, F_s_r,
+                                        F_y, a_y, ratio)
+        got_l, got_r = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y,
                                             ratio, a_y, p.h_a_r)
-        np.testing.assert_allclose(axle_vertical_residual(p.m_a_r, F_z_l, F_z_r, F_s_l, F_s_r, a_z), 0, atol=1e-9)
-        np.testing.assert_allclose(axle_roll_residual(p.I_a_r, p.l_t_r, p.l_s_r, h_rc, F_z_l, F_z_r, F_s_l, F_s_r,
-                                                      F_y, a_phi, ratio, p.m_a_r, a_y, p.h_a_r), 0, atol=1e-8)
+        np.testing.assert_allclose(got_l, F_z_l, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(got_r, F_z_r, rtol=0, atol=1e-8)
 
 
 def test_anti_roll_bar_moment_is_read_from_the_spring_force_difference(road_truck):
@@ -87,7 +88,7 @@ def test_axle_model_balances_a_static_load_to_round_off(road_truck):
 
 
 def test_outer_wheel_is_loaded_in_a_left_turn(road_truck):
-    # SPEC 3.2 sign check: F_y > 0 and more load on the right spring give F_z_r > F_z_l.
+    # Section 3.2 sign check: F_y > 0 and more load on the right spring give F_z_r > F_z_l.
     p = road_truck
     F_z_l, F_z_r = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_rc_r, 4.0e4, 5.0e4, 0.0, 0.0, 2.0e4)
     assert F_z_r > F_z_l

@@ -1,19 +1,16 @@
-"""Truck tyre contact-force estimation by sliding-mode unknown-input observers.
+"""Truck tyre contact-force estimation by sliding-mode unknown-input observers (no FMI here).
 
-Pure numpy core of the `ContactForceEstimator` FMU (no FMI in this package). It follows
-Khemoudj, Imine and Djemai, IEEE CCA 2009, as corrected in SPEC.md:
-`observers` (SPEC 4), `reconstruction` (SPEC 5, 3.2), `vehicle_model` (SPEC 3),
-`estimator` (both together), `signals` (the signal table of SPEC 6.1) and `parameters`
-(vehicle parameter sets and observer settings).
+The pure-Python core of the `ContactForceEstimator` FMU. It follows Khemoudj, Imine and
+Djemai, IEEE CCA 2009, with the corrections of docs/method.md: `observers` (section 4),
+`reconstruction` (sections 5 and 3.2), `estimator` (both together, with the bad-input rules),
+`settings` (observer type, gains, options and presets) and `interface` (the FMU variable
+table). What it shares with the reference plant (signals, vehicle parameters, forward model)
+is in the contract package `truck_contract`.
 """
 
+from truck_contract import __version__
+
 from .estimator import ContactForceEstimator
-from .parameters import (ObserverSettings, ParameterError, VehicleParameters, available_parameter_sets,
-                         load_vehicle_parameters)
-from .signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
+from .settings import ObserverSettings
 
-__version__ = "0.1.0"
-
-__all__ = ["ContactForceEstimator", "ObserverSettings", "ParameterError", "VehicleParameters",
-           "available_parameter_sets", "load_vehicle_parameters", "DERIVATIVE_NAMES", "FORCE_NAMES",
-           "INPUT_NAMES", "Status", "__version__"]
+__all__ = ["ContactForceEstimator", "ObserverSettings", "__version__"]

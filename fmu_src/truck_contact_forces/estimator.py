@@ -22,25 +22,26 @@ import operator
 
 import numpy as np
 
-from .observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiator
-from .parameters import ObserverSettings, VehicleParameters
-from .reconstruction import (axle_vertical_forces, front_axle_lateral_force, lateral_forces_lateral_mode,
-                             lateral_forces_paper_mode, longitudinal_forces)
-from .vehicle_model import GRAVITY
-from .signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_LIMITS, INPUT_NAMES, Status
+from truck_contract.codes import Discretisation, LateralMode, Observer
+from truck_contract.constants import GRAVITY
+from truck_contract.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_LIMITS, INPUT_NAMES, Status
+from truck_contract.vehicle import VehicleParameters
+from truck_contract.vehicle_model import front_axle_lateral_force
 
-LATERAL_MODE_PAPER = 1
-OBSERVER_FIRST_ORDER, OBSERVER_SUPER_TWISTING, OBSERVER_SUPER_TWISTING_KNOWN_INPUT = 1, 2, 3
+from .observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiator
+from .reconstruction import (axle_vertical_forces, lateral_forces_lateral_mode, lateral_forces_paper_mode,
+                             longitudinal_forces)
+from .settings import ObserverSettings
 
 
 def make_observer(settings: ObserverSettings):
     """The observer of `settings.observer` for the channels [yaw_rate, omega_f, omega_r]."""
-    options = dict(implicit=settings.discretisation == 1, n_substeps=settings.n_substeps,
+    options = dict(implicit=settings.discretisation == Discretisation.IMPLICIT, n_substeps=settings.n_substeps,
                    lead_compensation=settings.lead_compensation)
-    if settings.observer == OBSERVER_FIRST_ORDER:
+    if settings.observer == Observer.FIRST_ORDER:
         return FirstOrderSlidingModeObserver(settings.K, settings.tau_eq, **options)
     return SuperTwistingDifferentiator(settings.alpha, settings.lambda_,
-                                       use_known_input=settings.observer == OBSERVER_SUPER_TWISTING_KNOWN_INPUT,
+                                       use_known_input=settings.observer == Observer.SUPER_TWISTING_KNOWN_INPUT,
                                        **options)
 
 
@@ -52,8 +53,9 @@ class ContactForceEstimator:
         self.settings = settings if settings is not None else ObserverSettings()
         self.observer = make_observer(self.settings)
         p = vehicle
-        self._uses_known_input = self.settings.observer != OBSERVER_SUPER_TWISTING
-        self._front_share = p.l_r / p.wheelbase  # static front axle load share [-]
+        self._uses_known_input = self.settings.observer != Observer.SUPER_TWISTING
+        self._front_share = p.front_axle_share  # static front axle load share [-]
+        self._paper_lateral_mode = self.settings.lateral_mode == LateralMode.PAPER
         self.reset()
 
     def reset(self) -> None:
@@ -159,7 +161,7 @@ class ContactForceEstimator:
         if abs(delta) >= s.delta_max:
             status |= Status.STEERING_OUT_OF_RANGE
             return (F_x_f, F_x_r) + self.forces[2:], status
-        if s.lateral_mode == LATERAL_MODE_PAPER:
+        if self._paper_lateral_mode:
             if abs(delta) < s.delta_min:
                 status |= Status.STRAIGHT_LINE_PAPER_MODE
                 F_y_f = F_y_r = 0.0

@@ -9,8 +9,9 @@ axle model of SPEC 3.2 with the roll-centre height h_rc. Floats or numpy arrays,
 
 from __future__ import annotations
 
-from .parameters import VehicleParameters
-from .vehicle_model import GRAVITY, sin_cos
+from truck_contract.constants import GRAVITY
+from truck_contract.vehicle import VehicleParameters
+from truck_contract.vehicle_model import sin_cos
 
 
 def longitudinal_forces(p: VehicleParameters, T_f, T_r, omega_f_dot, omega_r_dot, F_z_f=0.0, F_z_r=0.0):
@@ -42,14 +43,8 @@ def lateral_forces_paper_mode(p: VehicleParameters, delta, F_x_f, F_x_r, a_x, ya
     return F_y_f, F_y_r
 
 
-def front_axle_lateral_force(delta, F_x_f, F_y_f):
-    """Front axle lateral force in the axle (body) frame, F_x_f sin(delta) + F_y_f cos(delta) [N]."""
-    s, c = sin_cos(delta)
-    return F_x_f * s + F_y_f * c
-
-
 def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y, roll_stiffness_ratio=0.0,
-                         a_y=0.0, h_a=None, g: float = GRAVITY):
+                         a_y=0.0, h_a=None):
     """SPEC 3.2: wheel loads (F_z_l, F_z_r) [N] of one axle.
 
     S = F_s_l + F_s_r + m_a (g + a_z),
@@ -67,7 +62,7 @@ def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y
       F_s_l - F_s_r = -2 k_s l_s (phi_body - phi_axle), so the moment is -q l_s (F_s_l - F_s_r).
     """
     h_a = h_rc if h_a is None else h_a
-    S = F_s_l + F_s_r + m_a * (g + a_z)
+    S = F_s_l + F_s_r + m_a * (GRAVITY + a_z)
     D = (I_a * a_phi + l_s * (1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r) - h_rc * F_y
          + (h_rc - h_a) * m_a * a_y) / l_t
     return 0.5 * (S + D), 0.5 * (S - D)

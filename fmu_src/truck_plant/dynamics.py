@@ -45,7 +45,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .parameters import GRAVITY, TruckDescription
+from truck_contract.constants import GRAVITY
+
+from .parameters import TruckDescription
 from .road import RoadProfile
 
 STATE_NAMES = ("X", "Y", "psi", "s", "v_x", "v_y", "r",

@@ -1,9 +1,10 @@
-"""Parameters of the reference truck plant: the estimator's vehicle set plus plant-only data.
+"""Parameters of the reference truck plant: the shared vehicle set plus plant-only data.
 
 A plant set is `data/<vehicle>.toml` (suspension, inertias of the sprung body, tyres per wheel,
 aerodynamics, sensor scales), each field with unit and source; the vehicle parameters that the
 estimator also uses (masses, geometry, wheel inertias and radii, roll centres) come from the
-estimator's set of the same name, so that each fact is written once.
+contract's vehicle set of the same name (`truck_contract/vehicles/`), so that each fact is
+written once (docs/method.md section 9).
 """
 
 from __future__ import annotations
@@ -13,12 +14,12 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from truck_contact_forces.parameters import ParameterError, VehicleParameters, load_vehicle_parameters
+from truck_contract.parameter_fields import ParameterError
+from truck_contract.vehicle import VehicleParameters, load_vehicle_parameters
 
 from .tyre import MagicFormulaTyre
 
 DATA_DIR = Path(__file__).with_name("data")
-GRAVITY = 9.81  # m/s2
 
 
 @dataclass(frozen=True)
@@ -74,14 +75,22 @@ class TruckDescription:
                 v.roll_stiffness_ratio_r * 2.0 * p.k_s_r * v.l_s_r ** 2)
 
 
+def available_trucks() -> list[str]:
+    """Names of the bundled trucks (a plant set in data/ that names its vehicle set)."""
+    return sorted(p.stem for p in DATA_DIR.glob("*.toml") if "vehicle" in _read(p).get("meta", {}))
+
+
+def _read(path: Path) -> dict:
+    with path.open("rb") as stream:
+        return tomllib.load(stream)
+
+
 def load_truck(name: str) -> TruckDescription:
     """Load the vehicle set and plant set called `name` (e.g. "road_truck_18t")."""
     path = DATA_DIR / f"{name}.toml"
-    if not path.is_file():
-        available = sorted(p.stem for p in DATA_DIR.glob("*truck*.toml"))
-        raise ParameterError(f"plant set '{name}' not found (looked for {path}); available: {', '.join(available)}")
-    with path.open("rb") as stream:
-        data = tomllib.load(stream)
+    if name not in available_trucks():
+        raise ParameterError(f"truck '{name}' not found; available: {', '.join(available_trucks())}")
+    data = _read(path)
     values = {k: v["value"] for k, v in data.items() if k != "meta"}
     plant = PlantParameters(**values)
     tyre = MagicFormulaTyre.load(load_scale=plant.tyre_load_scale, radius_scale=plant.tyre_radius_scale)

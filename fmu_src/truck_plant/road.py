@@ -15,23 +15,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-ISO8608_G0 = {"A": 16e-6, "B": 64e-6, "C": 256e-6, "D": 1024e-6}  # m3, G_d(n0) geometric means
+from truck_contract.codes import RoadClass
+
+ISO8608_G0 = {RoadClass.A: 16e-6, RoadClass.B: 64e-6, RoadClass.C: 256e-6, RoadClass.D: 1024e-6}
+"""m3, G_d(n0) of each class, the geometric mean of its band (ISO 8608)."""
 N0 = 0.1  # cycle/m
-ROAD_CLASSES = {0: "flat", 1: "A", 2: "B", 3: "C", 4: "D"}
 
 
 @dataclass
 class RoadProfile:
     """Heights and slopes of the left and right wheel tracks as functions of distance s [m]."""
 
-    road_class: str = "flat"
+    road_class: RoadClass = RoadClass.FLAT
     seed: int = 0
     n_components: int = 400
 
     def __post_init__(self) -> None:
-        if self.road_class not in ("flat", *ISO8608_G0):
-            raise ValueError(f"road class {self.road_class!r} is not flat, A, B, C or D")
-        if self.road_class == "flat":
+        self.road_class = RoadClass(self.road_class)  # a ValueError names the code if it is not one
+        if self.road_class == RoadClass.FLAT:
             self._amplitudes = np.zeros((2, 0))
             self._wavenumbers = np.zeros(0)
             self._phases = np.zeros((2, 0))

@@ -1,9 +1,9 @@
-"""Sensor profiles of SPEC 8: `ideal` (exact, every step) and `realistic` (CAN sampling).
+"""Sensor profiles of docs/method.md section 8: `ideal` (exact, every step) and `realistic` (CAN).
 
 `realistic`: each estimator input is sampled at the period of the CAN message that carries
 it and held between frames, quantised at that message's resolution and given Gaussian noise
-(reproducible from `seed`). The table below is SPEC 8's, the only place it is written in code;
-resolutions and noise are converted to the signal's SI unit with the vehicle's scales.
+(reproducible from `seed`). The table below is section 8's, the only place it is written in
+code; resolutions and noise are converted to the signal's SI unit with the vehicle's scales.
 """
 
 from __future__ import annotations
@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from truck_contact_forces.signals import INPUT_NAMES
+from truck_contract.codes import SensorProfile
+from truck_contract.signals import INPUT_NAMES
 
 from .parameters import TruckDescription
 
@@ -35,7 +36,7 @@ class CanSignal:
 
 
 def realistic_signals(truck: TruckDescription) -> dict[str, CanSignal]:
-    """SPEC 8's table in SI units for `truck` (steering ratio, rolling radii, torque scales)."""
+    """Section 8's table in SI units for `truck` (steering ratio, rolling radii, torque scales)."""
     v, p = truck.vehicle, truck.plant
     wheel_speed_f = CanSignal("HRW wheel speeds (SPN 1592-1595)", 0.020, KMH / 256.0 / v.r_w_f, 0.0)
     wheel_speed_r = CanSignal("HRW wheel speeds (SPN 1592-1595)", 0.020, KMH / 256.0 / v.r_w_r, 0.0)
@@ -64,13 +65,11 @@ def realistic_signals(truck: TruckDescription) -> dict[str, CanSignal]:
 class SensorModel:
     """Turns the plant's exact signals into what the estimator receives."""
 
-    def __init__(self, truck: TruckDescription, profile: str = "ideal", seed: int = 0,
+    def __init__(self, truck: TruckDescription, profile: SensorProfile = SensorProfile.IDEAL, seed: int = 0,
                  exact_signals: frozenset[str] = frozenset()) -> None:
         """`exact_signals`: inputs delivered exactly even in the realistic profile (for studies
         of which signal limits the estimate)."""
-        if profile not in ("ideal", "realistic"):
-            raise ValueError(f"sensor profile {profile!r} is not 'ideal' or 'realistic'")
-        self.profile = profile
+        self.profile = SensorProfile(profile)
         self.table = realistic_signals(truck)
         self.exact_signals = exact_signals
         self.rng = np.random.default_rng(seed)
@@ -78,12 +77,12 @@ class SensorModel:
         self._frame: dict[str, int] = {}
 
     def measure(self, t: float, exact: dict[str, float]) -> dict[str, float]:
-        """The estimator inputs at time t [s] from the exact values (by SPEC 6.1 name).
+        """The estimator inputs at time t [s] from the exact values (by estimator input name).
 
         Realistic profile: a frame of each message is sent at every multiple of its period;
         between frames the last received value is held.
         """
-        if self.profile == "ideal":
+        if self.profile == SensorProfile.IDEAL:
             return {name: exact[name] for name in INPUT_NAMES}
         out = {}
         for name in INPUT_NAMES:

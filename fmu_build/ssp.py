@@ -2,12 +2,11 @@
 
 The archive holds `SystemStructure.ssd` and both FMUs under `resources/`. The system has two
 components, `plant` (TruckPlant.fmu) and `estimator` (ContactForceEstimator.fmu); each of
-the 16 estimator inputs of SPEC 6.1 is connected from the plant output of the same name. One
-parameter set, `paper`, binds the parameters of the paper's set-up (SPEC 7): the plant in its
-prescribed_forces mode with the paper's truck and ideal sensors, the estimator with the same
-truck's parameters and the `super_twisting` configuration of
-`scenarios/paper_constant_steer.toml` (the paper's gains, the one with floors). Values come
-from the variable tables, the parameter-set files and that configuration file.
+the 16 estimator inputs (docs/method.md section 6.1) is connected from the plant output of the
+same name. One parameter set, `paper`, binds the parameters of the paper's set-up (section
+7.1): the plant in its prescribed_forces mode with the paper's truck and ideal sensors, the
+estimator with the same truck's parameters and the observer preset `paper` (the paper's
+gains). Values come from the variable tables, the vehicle sets and the preset file.
 
 Any SSP 1.0 host runs it (the project's `truck-fmu-host` runs it in `ecos`); the step size is
 the host's: the paper's figures are for 1 ms.
@@ -21,20 +20,19 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 from truck_contact_forces.interface import estimator_variables
-from truck_contact_forces.parameters import load_vehicle_parameters
-from truck_contact_forces.signals import INPUT_NAMES
+from truck_contact_forces.settings import observer_preset
+from truck_contract.codes import PlantMode, SensorProfile
+from truck_contract.signals import INPUT_NAMES
+from truck_contract.vehicle import load_vehicle_parameters
 from truck_plant.interface import plant_variables
 from truck_plant.prescribed_forces import PaperScenario
-
-from .paper_validation import load_configuration
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 SYSTEM_NAME = "TruckWithEstimator"
 PARAMETER_SET = "paper"
-PAPER_OBSERVER = "super_twisting"  # of scenarios/paper_constant_steer.toml
-PLANT_PRESCRIBED_FORCES, SENSORS_IDEAL = 2, 1
+PAPER_PRESET = "paper"  # of truck_contact_forces/presets.toml
 
 ElementTree.register_namespace("ssd", SSD)
 ElementTree.register_namespace("ssc", SSC)
@@ -77,12 +75,12 @@ def _component(parent, name: str, source: str, variables, values: dict) -> None:
 
 def paper_parameter_values() -> tuple[dict, dict]:
     """(plant values, estimator values) of the `paper` parameter set, FMU-typed."""
-    config = load_configuration()
-    estimator = {v.name: v.start for v in estimator_variables(load_vehicle_parameters(config["vehicle"]))
+    vehicle = PaperScenario().vehicle
+    estimator = {v.name: v.start for v in estimator_variables(load_vehicle_parameters(vehicle))
                  if v.causality == "parameter"}
-    for name, value in config["observers"][PAPER_OBSERVER]["parameters"].items():
+    for name, value in observer_preset(PAPER_PRESET)["parameters"].items():
         estimator[name] = type(estimator[name])(value)
-    plant = {"vehicle": config["vehicle"], "mode": PLANT_PRESCRIBED_FORCES, "sensor_profile": SENSORS_IDEAL}
+    plant = {"vehicle": vehicle, "mode": int(PlantMode.PRESCRIBED_FORCES), "sensor_profile": int(SensorProfile.IDEAL)}
     return plant, estimator
 
 

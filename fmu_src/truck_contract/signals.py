@@ -1,8 +1,9 @@
-"""The estimator's signal table: every input and output, its unit and meaning (SPEC 6.1).
+"""The signal table: every estimator input and output, its unit and meaning (docs/method.md 6.1).
 
-This is the one place where the names of the estimator's signals are written down. The
-core (`estimator.py`), the FMU wrapper and `modelDescription.xml` all read them from here,
-so the public contract of SPEC 6.1 cannot drift between them.
+This is the one place where the names of the signals are written down. The estimator core,
+both FMUs (the plant outputs every estimator input under the same name, and the true forces
+as `<force>_true`) and both model descriptions read them from here, so the public contract
+of section 6 cannot drift between them.
 """
 
 from dataclasses import dataclass
@@ -20,17 +21,18 @@ class Signal:
     unit: str
     description: str
     limit: float = float("inf")
+    display_unit: str = ""  # the unit hosts show, if not the default of `fmi.DEFAULT_DISPLAY_UNITS`
 
 
-# Inputs, in the order the core expects them (SPEC 6.1). Units are SI (SPEC 2). The last
+# Inputs, in the order the core expects them (section 6.1). Units are SI (section 2). The last
 # field is the plausibility limit |value| <= limit of a working sensor.
 INPUTS: tuple[Signal, ...] = (
     Signal("delta", "rad", "Road-wheel steering angle of the front axle, positive to the left", 3.2),
     Signal("T_f", "N.m", "Net wheel torque of the front axle about the spin axis (drive +, brake -)", 1e6),
     Signal("T_r", "N.m", "Net wheel torque of the rear axle about the spin axis (drive +, brake -)", 1e6),
-    Signal("yaw_rate", "rad/s", "Yaw rate, positive counter-clockwise seen from above (left turn)", 10.0),
-    Signal("omega_f", "rad/s", "Mean wheel spin speed of the front axle", 500.0),
-    Signal("omega_r", "rad/s", "Mean wheel spin speed of the rear axle", 500.0),
+    Signal("yaw_rate", "rad/s", "Yaw rate, positive counter-clockwise seen from above (left turn)", 10.0, "deg/s"),
+    Signal("omega_f", "rad/s", "Mean wheel spin speed of the front axle", 500.0, "rpm"),
+    Signal("omega_r", "rad/s", "Mean wheel spin speed of the rear axle", 500.0, "rpm"),
     Signal("a_x", "m/s2", "Longitudinal acceleration at the CG, body frame, gravity removed", 50.0),
     Signal("a_y", "m/s2", "Lateral acceleration at the CG, body frame, gravity removed", 50.0),
     Signal("F_s_fl", "N", "Air-spring force front left (pressure x effective area), positive in compression", 1e7),
@@ -43,7 +45,7 @@ INPUTS: tuple[Signal, ...] = (
     Signal("a_phi_r", "rad/s2", "Roll acceleration of the rear axle, positive about +x (left side up)", 1000.0),
 )
 
-# The eight contact forces (SPEC 1), in the order the core returns them.
+# The eight contact forces (section 1), in the order the core returns them.
 FORCES: tuple[Signal, ...] = (
     Signal("F_x_f", "N", "Total longitudinal tyre force of the front axle, wheel frame, traction positive"),
     Signal("F_x_r", "N", "Total longitudinal tyre force of the rear axle, wheel frame, traction positive"),
@@ -55,7 +57,7 @@ FORCES: tuple[Signal, ...] = (
     Signal("F_z_rr", "N", "Vertical force of the rear-right wheel, positive upward on the tyre (a load)"),
 )
 
-# Real-valued diagnostics: the observers' derivative estimates (SPEC 4).
+# Real-valued diagnostics: the observers' derivative estimates (section 4).
 DERIVATIVES: tuple[Signal, ...] = (
     Signal("yaw_acceleration_est", "rad/s2", "Observer estimate of d(yaw_rate)/dt"),
     Signal("omega_f_dot_est", "rad/s2", "Observer estimate of d(omega_f)/dt"),
@@ -66,18 +68,13 @@ INPUT_NAMES: tuple[str, ...] = tuple(s.name for s in INPUTS)
 FORCE_NAMES: tuple[str, ...] = tuple(s.name for s in FORCES)
 DERIVATIVE_NAMES: tuple[str, ...] = tuple(s.name for s in DERIVATIVES)
 
-# The measured velocities X_v = [r, omega_f, omega_r] of SPEC 4, as indices into INPUTS.
 INPUT_LIMITS: tuple[float, ...] = tuple(s.limit for s in INPUTS)
-
-VELOCITY_INPUT_INDEX: tuple[int, ...] = tuple(
-    INPUT_NAMES.index(n) for n in ("yaw_rate", "omega_f", "omega_r")
-)
 
 
 class Status:
     """Bits of the integer diagnostic output `estimator_status` (0: all estimates valid).
 
-    The policy for bad input (README, "Bad input"): the FMU never stops on a bad sample and
+    The policy for bad input (docs/method.md section 5.4): the FMU never stops on a bad sample and
     never outputs a non-finite force. It holds the last valid estimate of the forces that
     the bad signal feeds, sets the bit below, and logs a warning naming the signal when the
     condition starts and an info message when it ends.

@@ -1,0 +1,28 @@
+"""The build: from the cores and wrappers in `fmu_src/` to the FMUs, the SSP and the cross-check.
+
+One module per job, each importable on its own (the harness imports nothing from here):
+
+- `recipes`: what goes into each FMU (script, packages, variable table, requirements);
+- `model_description`: completes pythonfmu's `modelDescription.xml` (units, display units,
+  output dependencies, InitialUnknowns);
+- `documentation`: `documentation/index.html` and `externalDependencies.txt`;
+- `native_guard`: compiles the native guard in front of pythonfmu's binary;
+- `archive`: builds one FMU (pythonfmu, then the above), and validates it with FMPy;
+- `ssp`: `TruckWithEstimator.ssp` (SSP 1.0) with the `paper` parameter set;
+- `reference_results`: the committed reference results (`fmu_src/reference_results/`);
+- `cross_check`: the fmi-cross-check folders, from the committed reference results.
+
+`python build_fmu.py` runs them all (`build_all`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FMU_SRC = ROOT / "fmu_src"
+DIST = ROOT / "dist"
+
+
+class BuildError(RuntimeError):
+    """An FMU could not be built or failed validation."""

@@ -1,0 +1,96 @@
+"""The estimator's own settings: observer type, gains and reconstruction options.
+
+`ObserverSettings` holds what the estimator needs beyond the vehicle (docs/method.md
+sections 4 and 5) under the FMU parameter names of section 6.1; each field declares its
+unit, meaning and admissible range once (`truck_contract.parameter_fields`). Named presets
+(`presets.toml`: the paper's gains, the gains for CAN signals) are one name away.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from truck_contract.codes import Discretisation, LateralMode, Observer
+from truck_contract.parameter_fields import ParameterError, check_fields, choice, count, quantity, switch
+
+PRESET_FILE = Path(__file__).with_name("presets.toml")
+
+
+@dataclass(frozen=True)
+class ObserverSettings:
+    """Observer type, gains and reconstruction options (sections 4, 5; names of section 6.1)."""
+
+    observer: int = choice("Observer type", Observer, Observer.SUPER_TWISTING)
+    lateral_mode: int = choice("Lateral reconstruction", LateralMode, LateralMode.LATERAL)
+    discretisation: int = choice("Discretisation of the sign terms (section 4.3)", Discretisation,
+                                 Discretisation.IMPLICIT)
+    lead_compensation: bool = switch(
+        "Implicit scheme: extrapolate the estimate by half a step (removes its h/2 lag)", True)
+    n_substeps: int = count("Internal sub-steps per communication step", 1, 1000, 1)
+    # First-order gains: must exceed the bound of the unknown part (paper (14)).
+    K_r: float = quantity("rad/s2", "First-order gain, yaw rate", maximum=1e6, default=2.0)
+    K_wf: float = quantity("rad/s2", "First-order gain, front wheel speed", maximum=1e6, default=100.0)
+    K_wr: float = quantity("rad/s2", "First-order gain, rear wheel speed", maximum=1e6, default=100.0)
+    tau_eq: float = quantity("s", "Equivalent-injection filter time constant (0: raw)", strict=False,
+                             maximum=10.0, default=0.0)
+    # Super-twisting gains: the paper's alpha = 600, lambda = 40 (section III.B).
+    alpha_r: float = quantity("rad/s3", "Super-twisting alpha, yaw rate", maximum=1e8, default=600.0)
+    alpha_wf: float = quantity("rad/s3", "Super-twisting alpha, front wheel speed", maximum=1e8, default=600.0)
+    alpha_wr: float = quantity("rad/s3", "Super-twisting alpha, rear wheel speed", maximum=1e8, default=600.0)
+    lambda_r: float = quantity("", "Super-twisting lambda, yaw rate [(rad/s)^(1/2)/s]", maximum=1e4, default=40.0)
+    lambda_wf: float = quantity("", "Super-twisting lambda, front wheel [(rad/s)^(1/2)/s]", maximum=1e4,
+                                default=40.0)
+    lambda_wr: float = quantity("", "Super-twisting lambda, rear wheel [(rad/s)^(1/2)/s]", maximum=1e4,
+                                default=40.0)
+    # Reconstruction limits (section 5, and the bad-input rules of truck_contract.signals.Status).
+    delta_min: float = quantity("rad", "Paper mode straight-line threshold", strict=False,
+                                maximum=0.5, default=1e-3)
+    delta_max: float = quantity("rad", "Largest steering angle accepted", maximum=1.4, default=1.0)
+    v_standstill: float = quantity("m/s", "Standstill wheel-speed threshold", strict=False,
+                                   maximum=10.0, default=0.3)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+    @property
+    def K(self) -> tuple[float, float, float]:
+        return (self.K_r, self.K_wf, self.K_wr)
+
+    @property
+    def alpha(self) -> tuple[float, float, float]:
+        return (self.alpha_r, self.alpha_wf, self.alpha_wr)
+
+    @property
+    def lambda_(self) -> tuple[float, float, float]:
+        return (self.lambda_r, self.lambda_wf, self.lambda_wr)
+
+
+def levant_bound(alpha: float, lambda_: float) -> float:
+    """Largest Lipschitz constant L of dx/dt for which (alpha, lambda) satisfy section 4.2.
+
+    Levant (1998): alpha > L and lambda^2 >= 4 L (alpha + L) / (alpha - L); the second
+    holds for 4 L^2 + (4 alpha + lambda^2) L - lambda^2 alpha <= 0 [L in rad/s3].
+    """
+    b = 4.0 * alpha + lambda_ ** 2
+    root = (-b + math.sqrt(b * b + 16.0 * lambda_ ** 2 * alpha)) / 8.0
+    return min(root, alpha)
+
+
+def available_presets() -> list[str]:
+    """Names of the observer presets of `presets.toml`."""
+    with PRESET_FILE.open("rb") as stream:
+        return sorted(tomllib.load(stream))
+
+
+def observer_preset(name: str) -> dict:
+    """The FMU parameter values of the preset `name` (its `label` under the key "label")."""
+    with PRESET_FILE.open("rb") as stream:
+        presets = tomllib.load(stream)
+    if name not in presets:
+        raise ParameterError(f"observer preset '{name}' not found; presets: {', '.join(sorted(presets))}")
+    preset = presets[name]
+    ObserverSettings(**preset["parameters"])  # refuse a preset out of range where it is read
+    return preset

@@ -1,0 +1,112 @@
+"""Parameters with their unit, meaning and admissible range, declared once in a dataclass field.
+
+Both cores declare their parameters as frozen dataclasses whose fields come from the helpers
+below (`quantity`, `choice`, `names`, `count`, `switch`). From that one declaration
+`field_errors` checks a value and writes the message a user can act on, and
+`fmi.parameter_variables` writes the FMU variable with the range in its description, so the
+check and the documentation cannot disagree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Callable
+
+from .codes import Code
+
+
+class ParameterError(ValueError):
+    """A parameter is missing, has the wrong unit or is out of its admissible range."""
+
+
+def quantity(unit: str, description: str, minimum: float = 0.0, *, strict: bool = True,
+             maximum: float = math.inf, default: Any = dataclasses.MISSING) -> Any:
+    """A real parameter [unit]: > minimum (>= if not `strict`) and <= maximum."""
+    return dataclasses.field(default=default, metadata=dict(
+        kind="quantity", unit=unit, description=description, minimum=minimum, strict=strict, maximum=maximum))
+
+
+def choice(description: str, codes: type[Code], default: Code) -> Any:
+    """An integer parameter that takes one of the members of `codes`."""
+    return dataclasses.field(default=int(default), metadata=dict(
+        kind="choice", unit="", description=description, codes=codes))
+
+
+def names(description: str, available: Callable[[], list[str]], default: str) -> Any:
+    """A string parameter that names one of `available()` (e.g. a bundled vehicle set)."""
+    return dataclasses.field(default=default, metadata=dict(
+        kind="name", unit="", description=description, available=available))
+
+
+def count(description: str, minimum: int, maximum: int, default: int) -> Any:
+    """An integer parameter in [minimum, maximum] (a number of sub-steps, a seed)."""
+    return dataclasses.field(default=default, metadata=dict(
+        kind="count", unit="", description=description, minimum=minimum, maximum=maximum))
+
+
+def switch(description: str, default: bool) -> Any:
+    """A Boolean parameter."""
+    return dataclasses.field(default=default, metadata=dict(kind="switch", unit="", description=description))
+
+
+def admissible_values(f: dataclasses.Field) -> str:
+    """The admissible values of a field as a user reads them: '> 0 kg and <= 1e+06 kg', '1 paper, 2 lateral'."""
+    meta = f.metadata
+    kind = meta["kind"]
+    if kind == "choice":
+        return meta["codes"].choices_text()
+    if kind == "name":
+        return "one of " + ", ".join(meta["available"]())
+    if kind == "count":
+        return f"an integer from {meta['minimum']} to {meta['maximum']}"
+    if kind == "switch":
+        return "true or false"
+    unit = f" {meta['unit']}" if meta["unit"] else ""
+    text = f"{'>' if meta['strict'] else '>='} {meta['minimum']:g}{unit}"
+    if math.isfinite(meta["maximum"]):
+        text += f" and <= {meta['maximum']:g}{unit}"
+    return text
+
+
+def _is_admissible(f: dataclasses.Field, value: Any) -> bool:
+    meta = f.metadata
+    kind = meta["kind"]
+    if kind == "switch":
+        return isinstance(value, bool)
+    if isinstance(value, bool):
+        return False
+    if kind == "choice":
+        return isinstance(value, int) and value in {member.value for member in meta["codes"]}
+    if kind == "name":
+        return isinstance(value, str) and value in meta["available"]()
+    if kind == "count":
+        return isinstance(value, int) and meta["minimum"] <= value <= meta["maximum"]
+    if not isinstance(value, (int, float)) or not math.isfinite(value):
+        return False
+    too_low = value <= meta["minimum"] if meta["strict"] else value < meta["minimum"]
+    return not too_low and value <= meta["maximum"]
+
+
+def field_errors(obj: Any) -> list[str]:
+    """One message per field of the dataclass instance `obj` outside its admissible values."""
+    errors = []
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if not _is_admissible(f, value):
+            unit = f" {f.metadata['unit']}" if f.metadata["unit"] else ""
+            shown = f"{value:g}" if isinstance(value, float) else repr(value)
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            problem = ("is not a finite number" if f.metadata["kind"] == "quantity"
+                       and not (number and math.isfinite(value)) else "is out of range")
+            description = f.metadata["description"]
+            errors.append(f"parameter '{f.name}' = {shown}{unit} {problem}: "
+                          f"{description[0].lower()}{description[1:]} must be {admissible_values(f)}")
+    return errors
+
+
+def check_fields(obj: Any) -> None:
+    """Raise ParameterError listing every field of `obj` outside its admissible values."""
+    errors = field_errors(obj)
+    if errors:
+        raise ParameterError("; ".join(errors))

@@ -1,0 +1,127 @@
+"""Vehicle parameter sets: the masses, geometry and inertias both cores share (contract).
+
+`VehicleParameters` holds the parameters of the estimator's model (docs/method.md sections
+3.1 and 3.2) under their FMU names (section 6.1). Sets are TOML files in `vehicles/`, one
+parameter a line with its value, SI unit and source. Every value is checked when a set is
+loaded or built: a negative mass or a zero wheelbase raises `ParameterError` naming the
+parameter and its admissible range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from .constants import GRAVITY
+from .parameter_fields import ParameterError, check_fields, quantity
+
+VEHICLE_SET_DIR = Path(__file__).with_name("vehicles")
+
+
+@dataclass(frozen=True)
+class VehicleParameters:
+    """Vehicle parameters of the estimator's model (docs/method.md sections 3.1, 3.2; FMU names of 6.1).
+
+    The reference plant reads the same set for the parameters both models share."""
+
+    # In-plane model, section 3.1
+    m: float = quantity("kg", "Total mass", maximum=1e6)
+    I_z: float = quantity("kg.m2", "Yaw inertia about the CG", maximum=1e8)
+    l_f: float = quantity("m", "Distance CG to front axle", maximum=50.0)
+    l_r: float = quantity("m", "Distance CG to rear axle", maximum=50.0)
+    I_w_f: float = quantity("kg.m2", "Spin inertia of the front axle's wheels", maximum=1e5)
+    I_w_r: float = quantity("kg.m2", "Spin inertia of the rear axle's wheels", maximum=1e5)
+    r_w_f: float = quantity("m", "Effective rolling radius, front", maximum=5.0)
+    r_w_r: float = quantity("m", "Effective rolling radius, rear", maximum=5.0)
+    # Axle model, section 3.2
+    m_a_f: float = quantity("kg", "Front axle (unsprung) mass", maximum=1e5)
+    m_a_r: float = quantity("kg", "Rear axle (unsprung) mass", maximum=1e5)
+    I_a_f: float = quantity("kg.m2", "Front axle roll inertia about its CG", maximum=1e6)
+    I_a_r: float = quantity("kg.m2", "Rear axle roll inertia about its CG", maximum=1e6)
+    l_t_f: float = quantity("m", "Front half track (axle CG to tyre contact, laterally)", maximum=10.0)
+    l_t_r: float = quantity("m", "Rear half track (axle CG to tyre contact, laterally)", maximum=10.0)
+    l_s_f: float = quantity("m", "Front half spring track (axle CG to spring line)", maximum=10.0)
+    l_s_r: float = quantity("m", "Rear half spring track (axle CG to spring line)", maximum=10.0)
+    h_a_f: float = quantity("m", "Front axle CG height above ground", maximum=5.0)
+    h_a_r: float = quantity("m", "Rear axle CG height above ground", maximum=5.0)
+    h_rc_f: float = quantity("m", "Front roll-centre height above ground", strict=False, maximum=5.0,
+                             default=math.nan)
+    h_rc_r: float = quantity("m", "Rear roll-centre height above ground", strict=False, maximum=5.0,
+                             default=math.nan)
+    f_rr: float = quantity("", "Rolling-resistance coefficient of the tyres (0: the paper's wheel equation)",
+                           strict=False, maximum=0.1, default=0.0)
+    roll_stiffness_ratio_f: float = quantity(
+        "", "Front anti-roll bar roll stiffness over the springs' (0: none, paper assumption 4)", strict=False,
+        maximum=50.0, default=0.0)
+    roll_stiffness_ratio_r: float = quantity(
+        "", "Rear anti-roll bar roll stiffness over the springs' (0: none, paper assumption 4)", strict=False,
+        maximum=50.0, default=0.0)
+
+    def __post_init__(self) -> None:
+        # The paper's assumption 1: roll centre at the axle CG, unless the set says otherwise.
+        if isinstance(self.h_rc_f, float) and math.isnan(self.h_rc_f):
+            object.__setattr__(self, "h_rc_f", self.h_a_f)
+        if isinstance(self.h_rc_r, float) and math.isnan(self.h_rc_r):
+            object.__setattr__(self, "h_rc_r", self.h_a_r)
+        check_fields(self)
+
+    @property
+    def wheelbase(self) -> float:
+        """l_f + l_r [m]."""
+        return self.l_f + self.l_r
+
+    @property
+    def front_axle_share(self) -> float:
+        """Share of the weight the front axle carries at rest on flat ground, l_r / (l_f + l_r) [-]."""
+        return self.l_r / self.wheelbase
+
+    def static_wheel_loads(self) -> tuple[float, float]:
+        """Static vertical force per wheel (front, rear) on flat ground [N]."""
+        weight = self.m * GRAVITY
+        return (weight * self.front_axle_share / 2.0, weight * (1.0 - self.front_axle_share) / 2.0)
+
+
+def available_vehicles() -> list[str]:
+    """Names of the bundled vehicle parameter sets."""
+    return sorted(p.stem for p in VEHICLE_SET_DIR.glob("*.toml"))
+
+
+def load_vehicle_parameters(name_or_path: str | Path) -> VehicleParameters:
+    """Load and check a vehicle parameter set (bundled name or path to a TOML file).
+
+    Each entry is `name = { value = ..., unit = "...", source = "..." }`; the unit must be
+    the field's SI unit, so that a set written in other units is refused, not misread.
+    """
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = VEHICLE_SET_DIR / f"{name_or_path}.toml"
+    if not path.is_file():
+        raise ParameterError(f"parameter set '{name_or_path}' not found (looked for {path}); "
+                             f"bundled sets: {', '.join(available_vehicles())}")
+    with path.open("rb") as stream:
+        try:
+            data = tomllib.load(stream)
+        except tomllib.TOMLDecodeError as exc:
+            raise ParameterError(f"parameter set {path} is not valid TOML: {exc}") from exc
+    entries = {k: v for k, v in data.items() if k != "meta"}
+    known = {f.name: f for f in dataclasses.fields(VehicleParameters)}
+    values: dict[str, float] = {}
+    for name, entry in entries.items():
+        if name not in known:
+            raise ParameterError(f"{path.name}: unknown parameter '{name}'")
+        if not isinstance(entry, dict) or "value" not in entry or "unit" not in entry:
+            raise ParameterError(f"{path.name}: parameter '{name}' needs a value and a unit")
+        if entry["unit"] != known[name].metadata["unit"]:
+            raise ParameterError(f"{path.name}: parameter '{name}' is given in '{entry['unit']}', "
+                                 f"expected '{known[name].metadata['unit']}'")
+        if not entry.get("source"):
+            raise ParameterError(f"{path.name}: parameter '{name}' has no source")
+        values[name] = entry["value"]
+    missing = [n for n, f in known.items()
+               if n not in values and f.default is dataclasses.MISSING]
+    if missing:
+        raise ParameterError(f"{path.name}: missing parameters {', '.join(missing)}")
+    return VehicleParameters(**values)

@@ -1,0 +1,68 @@
+"""The forward vehicle model of docs/method.md section 3: forces in, accelerations out.
+
+`body_accelerations` and `wheel_accelerations` are section 3.1 (bicycle model with lumped
+wheel spin), `axle_accelerations` is section 3.2 (axle heave and roll). The estimator inverts
+these equations (`truck_contact_forces.reconstruction`); the paper's scenario of the plant
+(`truck_plant.prescribed_forces`) generates its signals with them, and the tests check that
+the reconstruction inverts them. Floats or numpy arrays (broadcast), SI units.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .constants import GRAVITY
+from .vehicle import VehicleParameters
+
+
+def sin_cos(angle):
+    """(sin, cos) of a float with `math` (fast in the per-step path) or of an array with numpy."""
+    if isinstance(angle, float):
+        return math.sin(angle), math.cos(angle)
+    return np.sin(angle), np.cos(angle)
+
+
+def front_axle_lateral_force(delta, F_x_f, F_y_f):
+    """Front axle force along the body y axis, F_x_f sin(delta) + F_y_f cos(delta) [N] (section 3.1)."""
+    s, c = sin_cos(delta)
+    return F_x_f * s + F_y_f * c
+
+
+def body_accelerations(p: VehicleParameters, delta, F_x_f, F_x_r, F_y_f, F_y_r):
+    """Section 3.1: (a_x [m/s2], a_y [m/s2], yaw acceleration [rad/s2]) from the axle forces [N]."""
+    s, c = sin_cos(delta)
+    front_x = F_x_f * c - F_y_f * s   # front axle force in body x [N]
+    front_y = F_x_f * s + F_y_f * c   # front axle force in body y [N]
+    a_x = (F_x_r + front_x) / p.m
+    a_y = (F_y_r + front_y) / p.m
+    yaw_acceleration = (p.l_f * front_y - p.l_r * F_y_r) / p.I_z
+    return a_x, a_y, yaw_acceleration
+
+
+def wheel_accelerations(p: VehicleParameters, T_f, T_r, F_x_f, F_x_r, F_z_f=0.0, F_z_r=0.0):
+    """Section 3.1 wheel spin: (domega_f/dt, domega_r/dt) [rad/s2] from torques [N.m] and forces [N],
+    with the rolling-resistance moment f_rr F_z r_w of the axle loads F_z [N] (0 by default)."""
+    return ((T_f - p.r_w_f * (F_x_f + p.f_rr * F_z_f)) / p.I_w_f,
+            (T_r - p.r_w_r * (F_x_r + p.f_rr * F_z_r)) / p.I_w_r)
+
+
+def axle_accelerations(m_a, I_a, l_t, l_s, h_rc, h_a, F_z_l, F_z_r, F_s_l, F_s_r, F_y, a_y=0.0,
+                       roll_stiffness_ratio=0.0):
+    """Section 3.2, one axle: (heave acceleration a_z [m/s2], roll acceleration a_phi [rad/s2]).
+
+        m_a (g + a_z) = F_z_l + F_z_r - F_s_l - F_s_r
+        I_a a_phi     = l_t (F_z_l - F_z_r) + h_rc F_y - (h_rc - h_a) m_a a_y - l_s (1 + q) (F_s_l - F_s_r)
+
+    Wheel loads F_z and spring forces F_s [N] (springs positive in compression), the axle's
+    lateral force F_y [N] in the axle frame, the body's lateral acceleration a_y [m/s2];
+    masses kg, inertia kg.m2, lengths m. Beyond the paper (both zero in its model): the roll
+    centre at h_rc instead of the axle CG h_a, through which the axle passes F_y less its own
+    lateral inertia m_a a_y to the body, and the anti-roll bar of q times the springs' roll
+    stiffness, whose moment the spring force difference measures.
+    """
+    a_z = (F_z_l + F_z_r - F_s_l - F_s_r) / m_a - GRAVITY
+    a_phi = (l_t * (F_z_l - F_z_r) + h_rc * F_y - (h_rc - h_a) * m_a * a_y
+             - l_s * (1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r)) / I_a
+    return a_z, a_phi

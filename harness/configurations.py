@@ -1,0 +1,31 @@
+"""Observer configurations of the harness: named sets of estimator FMU parameter values.
+
+A configuration (in `observers.toml`, or under `[observers]` in the paper scenario's file) has a
+`label`, optionally a `preset` of `truck_contact_forces/presets.toml` and `parameters`, which
+come on top of the preset's. Resolved here, so every study reads the same values.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from truck_contact_forces.settings import observer_preset
+
+OBSERVER_FILE = Path(__file__).with_name("observers.toml")
+
+
+def resolve(configurations: dict[str, dict]) -> dict[str, dict]:
+    """Each configuration with its preset's parameters merged under its own `parameters`."""
+    resolved = {}
+    for name, configuration in configurations.items():
+        parameters = dict(observer_preset(configuration["preset"])["parameters"]) if "preset" in configuration else {}
+        parameters.update(configuration.get("parameters", {}))
+        resolved[name] = {**configuration, "parameters": parameters}
+    return resolved
+
+
+def load_observers(path: Path = OBSERVER_FILE) -> dict[str, dict]:
+    """The report's observer configurations, by name."""
+    with path.open("rb") as stream:
+        return resolve(tomllib.load(stream))
