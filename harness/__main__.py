@@ -88,15 +88,16 @@ def _add_manoeuvre_options(parser: argparse.ArgumentParser, one_scenario: bool) 
     parser.add_argument("--sensors", type=sensor_profile, default="realistic",
                         help="sensor profile: ideal or realistic (default: %(default)s)")
     if one_scenario:
-        parser.add_argument("--scenario", choices=available_scenarios(), required=True,
-                            help="the manoeuvre: " + ", ".join(available_scenarios()))
+        parser.add_argument("--scenario", choices=available_scenarios(), required=True, metavar="NAME",
+                            help="the manoeuvre (required): " + ", ".join(available_scenarios()))
     else:
-        parser.add_argument("--scenario", choices=available_scenarios(), action="append",
+        parser.add_argument("--scenario", choices=available_scenarios(), action="append", metavar="NAME",
                             help="a manoeuvre (repeatable; default: all of " + ", ".join(available_scenarios()) + ")")
-    parser.add_argument("--vehicle", choices=available_trucks(), action="append",
+    parser.add_argument("--vehicle", choices=available_trucks(), action="append", metavar="NAME",
                         help="a truck (repeatable; default: " + ("road_truck_18t" if one_scenario else "all") + ")")
-    parser.add_argument("--observer", choices=list(load_observers()), action="append",
-                        help="an observer configuration of harness/observers.toml (repeatable; default: all)")
+    parser.add_argument("--observer", choices=list(load_observers()), action="append", metavar="NAME",
+                        help="an observer configuration of harness/observers.toml: " + ", ".join(load_observers())
+                             + " (repeatable; default: all)")
 
 
 def parser() -> CommandLine:
@@ -113,8 +114,9 @@ def parser() -> CommandLine:
                        help="output folder (default: %(default)s)")
     paper.add_argument("--step", type=communication_step, action="append",
                        help="communication step [s] (repeatable; default: 0.001, 0.005 and 0.01)")
-    paper.add_argument("--observer", choices=_paper_observers(), action="append",
-                       help="configuration of harness/scenarios/paper_constant_steer.toml (repeatable; default: all)")
+    paper.add_argument("--observer", choices=_paper_observers(), action="append", metavar="NAME",
+                       help="configuration of harness/scenarios/paper_constant_steer.toml: "
+                            + ", ".join(_paper_observers()) + " (repeatable; default: all)")
     paper.add_argument("--plant", type=Path, default=Path(PLANT_FMU), metavar="FMU",
                        help="also run the floor configurations through this plant FMU, if it exists "
                             "(default: %(default)s)")
@@ -149,8 +151,9 @@ def parser() -> CommandLine:
     signals = commands.add_parser("signals", help="which signal limits the estimate (core, no FMU)",
                                   description="Road truck, the floors' manoeuvres, realistic sensors: the error "
                                               "again with one group of signals exact, for each group.")
-    signals.add_argument("--observer", choices=list(load_observers()), default="super_twisting_tuned",
-                         help="observer configuration of harness/observers.toml (default: %(default)s)")
+    signals.add_argument("--observer", choices=list(load_observers()), default="super_twisting_tuned", metavar="NAME",
+                         help="observer configuration of harness/observers.toml: " + ", ".join(load_observers())
+                              + " (default: %(default)s)")
     signals.add_argument("--out", type=Path, default=Path("results/signal_study"),
                          help="output folder (default: %(default)s)")
 

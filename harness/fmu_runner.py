@@ -62,7 +62,10 @@ class FmuInstance:
         fmu_path = Path(fmu_path)
         if not fmu_path.is_file():
             raise FmuRunError(f"FMU not found: {fmu_path} (build it with `python build_fmu.py`)")
-        self.model_description = read_model_description(str(fmu_path))
+        try:
+            self.model_description = read_model_description(str(fmu_path))
+        except Exception as exc:  # not a zip archive, no or an invalid modelDescription.xml
+            raise FmuRunError(f"{fmu_path} is not a valid FMU: {exc}") from exc
         if self.model_description.coSimulation is None:
             raise FmuRunError(f"{fmu_path.name} is not a Co-Simulation FMU")
         self.variables = {v.name: v for v in self.model_description.modelVariables}

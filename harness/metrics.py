@@ -1,4 +1,4 @@
-"""Error metrics of SPEC 7: maximum absolute error, RMS error, RMS normalised by peak force."""
+"""Error metrics of docs/method.md section 7.3: maximum absolute error, RMS error, RMS normalised by peak force."""
 
 from __future__ import annotations
 

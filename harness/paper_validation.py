@@ -85,13 +85,13 @@ def run(fmu_path: Path, output_dir: Path, steps: list[float] | None = None,
             verdicts += check_floors(name, observer, step, table)
             if plots and step in (steps[0], steps[-1]):
                 plot_forces(signals, estimate, f"{observer['label']}, communication step {step * 1e3:g} ms",
-                            output_dir / f"{name}_{step * 1e3:g}ms.png")
+                            output_dir / f"{name}_{step * 1e3:g}ms.png", true_label="true (injected)")
             if step == steps[0] and name in SUMMARY_FIGURE:
                 summary[SUMMARY_FIGURE[name]] = estimate
         if plots and step == steps[0] and len(summary) == len(SUMMARY_FIGURE):
             plot_comparison(signals, summary, ("F_x_r", "F_y_f", "F_z_rr"), output_dir / "summary.png",
                             title=f"Paper scenario, {config['vehicle']}, {step * 1e3:g} ms: estimate and "
-                                  "injected force, 7-8 s")
+                                  "injected force, 7-8 s", true_label="true (injected)")
     if plant_fmu is not None:
         rows += through_plant(plant_fmu, fmu_path, config, steps[0], verdicts)
     errors = pd.concat(rows, ignore_index=True)

@@ -21,12 +21,12 @@ from truck_contact_forces.interface import ROLL_CENTRE_AT_AXLE, estimator_variab
 from truck_contract.fmi import UNITS
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES, Status
 
-# SPEC 6.1, written out: the public contract, so that a rename fails here.
-SPEC_INPUTS = {"delta": "rad", "T_f": "N.m", "T_r": "N.m", "yaw_rate": "rad/s", "omega_f": "rad/s",
+# docs/method.md section 6.1, written out: the public contract, so that a rename fails here.
+CONTRACT_INPUTS = {"delta": "rad", "T_f": "N.m", "T_r": "N.m", "yaw_rate": "rad/s", "omega_f": "rad/s",
                "omega_r": "rad/s", "a_x": "m/s2", "a_y": "m/s2", "F_s_fl": "N", "F_s_fr": "N", "F_s_rl": "N",
                "F_s_rr": "N", "a_z_f": "m/s2", "a_z_r": "m/s2", "a_phi_f": "rad/s2", "a_phi_r": "rad/s2"}
-SPEC_FORCES = ["F_x_f", "F_x_r", "F_y_f", "F_y_r", "F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr"]
-SPEC_PARAMETERS = ["m", "I_z", "l_f", "l_r", "I_w_f", "I_w_r", "r_w_f", "r_w_r", "m_a_f", "m_a_r", "I_a_f",
+CONTRACT_FORCES = ["F_x_f", "F_x_r", "F_y_f", "F_y_r", "F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr"]
+CONTRACT_PARAMETERS = ["m", "I_z", "l_f", "l_r", "I_w_f", "I_w_r", "r_w_f", "r_w_r", "m_a_f", "m_a_r", "I_a_f",
                    "I_a_r", "l_t_f", "l_t_r", "l_s_f", "l_s_r", "h_a_f", "h_a_r", "h_rc_f", "h_rc_r", "observer",
                    "lateral_mode", "K_r", "K_wf", "K_wr", "tau_eq", "alpha_r", "alpha_wf", "alpha_wr",
                    "lambda_r", "lambda_wf", "lambda_wr", "delta_min"]
@@ -49,13 +49,13 @@ def test_fmpy_validate_reports_no_problem(estimator_fmu):
 def test_interface_is_the_spec_contract(model_description):
     variables = {v.name: v for v in model_description.modelVariables}
     inputs = {v.name: v.unit for v in model_description.modelVariables if v.causality == "input"}
-    assert inputs == SPEC_INPUTS
+    assert inputs == CONTRACT_INPUTS
     outputs = [v.name for v in model_description.modelVariables if v.causality == "output"]
-    assert outputs[:8] == SPEC_FORCES and all(variables[n].unit == "N" for n in SPEC_FORCES)
+    assert outputs[:8] == CONTRACT_FORCES and all(variables[n].unit == "N" for n in CONTRACT_FORCES)
     parameters = {v.name for v in model_description.modelVariables if v.causality == "parameter"}
-    assert set(SPEC_PARAMETERS) <= parameters
+    assert set(CONTRACT_PARAMETERS) <= parameters
     assert variables["observer"].type == "Integer" and variables["lateral_mode"].type == "Integer"
-    assert variables["lateral_mode"].start == "2"   # `lateral` is the default (SPEC 5)
+    assert variables["lateral_mode"].start == "2"   # `lateral` is the default (section 5)
 
 
 def test_model_description_is_generated_from_the_variable_table(model_description):
@@ -143,7 +143,7 @@ def test_bad_inputs_hold_the_forces_flag_and_log_the_signal(estimator_fmu, minin
     assert "a_y = nan m/s2" in text and "omega_f = inf rad/s" in text
     assert "delta = 1.553 rad, delta_max = 1 rad" in text
     assert "standstill" in text and "cleared: input not finite" in text
-    # at initialisation the FMU states the range its super-twisting gains cover (SPEC 4.2)
+    # at initialisation the FMU states the range its super-twisting gains cover (section 4.2)
     assert "Levant's condition for |d2x/dt2| up to: yaw_rate 200 rad/s3" in text
 
 

@@ -1,4 +1,4 @@
-"""Closed-form checks of the differentiators (SPEC 4) on known smooth signals."""
+"""Closed-form checks of the differentiators (docs/method.md section 4) on known smooth signals."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
-"""The contact-force estimator: observers (SPEC 4) + reconstruction (SPEC 5, 3.2), no FMI.
+"""The contact-force estimator: observers (docs/method.md section 4) + reconstruction (sections 5, 3.2), no FMI.
 
-`ContactForceEstimator.update(t, inputs)` takes one sample of the 16 inputs of SPEC 6.1 (in
-the order of `signals.INPUTS`) measured at time t [s] and returns the eight forces of SPEC 1
+`ContactForceEstimator.update(t, inputs)` takes one sample of the 16 inputs of section 6.1 (in
+the order of `signals.INPUTS`) measured at time t [s] and returns the eight forces of section 1
 at that time. Sample semantics, which the FMU relies on for direct feedthrough:
 
 - a sample at a later time than the previous one advances the observers by the elapsed time;
@@ -46,7 +46,7 @@ def make_observer(settings: ObserverSettings):
 
 
 class ContactForceEstimator:
-    """Estimator of the eight contact forces from the signals of SPEC 6.1."""
+    """Estimator of the eight contact forces from the signals of section 6.1."""
 
     def __init__(self, vehicle: VehicleParameters, settings: ObserverSettings | None = None) -> None:
         self.vehicle = vehicle
@@ -143,10 +143,10 @@ class ContactForceEstimator:
 
     def _reconstruct(self, delta, T_f, T_r, omega_f, omega_r, a_x, a_y, F_s_fl, F_s_fr, F_s_rl, F_s_rr,
                      a_z_f, a_z_r, a_phi_f, a_phi_r, yaw_acc, omega_f_dot, omega_r_dot):
-        """SPEC 5 and 3.2 for one sample, with the bad-input rules of signals.Status."""
+        """Sections 5 and 3.2 for one sample, with the bad-input rules of section 5.4."""
         p, s = self.vehicle, self.settings
         status = 0
-        # axle loads first: their sum does not depend on the lateral forces (SPEC 3.2)
+        # axle loads first: their sum does not depend on the lateral forces (section 3.2)
         F_z_front = F_s_fl + F_s_fr + p.m_a_f * (GRAVITY + a_z_f)
         F_z_rear = F_s_rl + F_s_rr + p.m_a_r * (GRAVITY + a_z_r)
         if max(abs(omega_f) * p.r_w_f, abs(omega_r) * p.r_w_r) < s.v_standstill:

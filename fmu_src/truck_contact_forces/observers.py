@@ -1,17 +1,17 @@
-"""Sliding-mode observers of the derivatives of the measured velocities (SPEC 4).
+"""Sliding-mode observers of the derivatives of the measured velocities (docs/method.md section 4).
 
 Each observer differentiates a vector of measured velocities, one channel per component
 with diagonal gains, from samples taken at the communication points. Two observers:
 
-- `FirstOrderSlidingModeObserver`, SPEC 4.1 (paper section III.A, eq. (12)):
+- `FirstOrderSlidingModeObserver`, section 4.1 (paper section III.A, eq. (12)):
   dx_hat/dt = f_known + K sign(e), e = x - x_hat; derivative estimate f_known + K sign(e),
   optionally with the switching term low-pass filtered (equivalent output injection, tau_eq).
-- `SuperTwistingDifferentiator`, SPEC 4.2 (paper section III.B, eq. (15)):
+- `SuperTwistingDifferentiator`, section 4.2 (paper section III.B, eq. (15)):
   dx_hat/dt = [f_known +] z + lambda |e|^(1/2) sign(e), dz/dt = alpha sign(e); estimate
   [f_known +] z. Without the known input it is Levant's robust exact differentiator as in the
-  paper; with it (`use_known_input=True`) it is the super-twisting observer of SPEC 4.2.
+  paper; with it (`use_known_input=True`) it is the super-twisting observer of section 4.2.
 
-Discretisation (SPEC 4.3). Between two samples the measurement is interpolated linearly and
+Discretisation (section 4.3). Between two samples the measurement is interpolated linearly and
 the interval may be split into `n_substeps`. Two schemes per sub-step of length h:
 
 - implicit (default): backward Euler with the set-valued sign, solved in closed form
@@ -64,7 +64,7 @@ def implicit_first_order_step(h: float, x_hat: float, x_new: float, f_mean: floa
 
 def implicit_super_twisting_step(h: float, x_hat: float, z: float, x_new: float, f_mean: float,
                                  alpha: float, lam: float):
-    """Backward Euler of the super-twisting equations over h, closed form (SPEC 4.2, 4.3).
+    """Backward Euler of the super-twisting equations over h, closed form (section 4.2, 4.3).
 
     Solves e + h lambda |e|^(1/2) s + h^2 alpha s = w, s in Sgn(e), with
     w = x_new - x_hat - h (f_mean + z). Returns (x_hat_new, z_new, sliding).
@@ -108,7 +108,7 @@ class _SlidingModeObserver:
     def step(self, h: float, x: Sequence[float], f_known: Sequence[float] | None = None) -> tuple:
         """Take the sample `x` measured `h` seconds after the previous one; return dx/dt estimate.
 
-        `f_known` is the known part of dx/dt at this sample (SPEC 4.1; ignored by the pure
+        `f_known` is the known part of dx/dt at this sample (section 4.1; ignored by the pure
         differentiator). The first call initialises x_hat on x and returns f_known (or 0).
         """
         x = tuple(float(v) for v in x)
@@ -176,7 +176,7 @@ def _positive_gains(name: str, values) -> tuple[float, ...]:
 
 
 class FirstOrderSlidingModeObserver(_SlidingModeObserver):
-    """First-order sliding-mode observer, SPEC 4.1 (paper eq. (12), gain condition (14)).
+    """First-order sliding-mode observer, section 4.1 (paper eq. (12), gain condition (14)).
 
     Parameters: `K` gains per channel [unit of x / s], larger than the bound of the unknown
     part of dx/dt; `tau_eq` [s] time constant of the equivalent-injection filter on the
@@ -225,7 +225,7 @@ class FirstOrderSlidingModeObserver(_SlidingModeObserver):
 
 
 class SuperTwistingDifferentiator(_SlidingModeObserver):
-    """Super-twisting robust exact differentiator / observer, SPEC 4.2 (paper eq. (15)).
+    """Super-twisting robust exact differentiator / observer, section 4.2 (paper eq. (15)).
 
     Parameters per channel: `alpha` [unit of x / s^2], `lambda_` [(unit of x)^(1/2) / s].
     Levant's sufficient condition for |d2x/dt2| <= L: alpha > L and

@@ -1,10 +1,10 @@
-"""Reconstruction of the contact forces from the derivative estimates, SPEC 5 and 3.2.
+"""Reconstruction of the contact forces from the derivative estimates, docs/method.md sections 5 and 3.2.
 
 Longitudinal forces from the wheel equations (paper (18) with the physical,
-traction-positive sign of SPEC 3.1); lateral forces in the `paper` mode (paper (19), from
+traction-positive sign of section 3.1); lateral forces in the `paper` mode (paper (19), from
 the a_x and yaw equations, singular at delta = 0) or the `lateral` mode (default, from the
 a_y and yaw equations, determinant -(l_f + l_r) cos(delta)); vertical wheel forces from the
-axle model of SPEC 3.2 with the roll-centre height h_rc. Floats or numpy arrays, SI units.
+axle model of section 3.2 with the roll-centre height h_rc. Floats or numpy arrays, SI units.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from truck_contract.vehicle_model import sin_cos
 
 
 def longitudinal_forces(p: VehicleParameters, T_f, T_r, omega_f_dot, omega_r_dot, F_z_f=0.0, F_z_r=0.0):
-    """SPEC 5: F_x = (T - I_w domega/dt) / r_w - f_rr F_z per axle [N], torques [N.m], rad/s2.
+    """Section 5.1: F_x = (T - I_w domega/dt) / r_w - f_rr F_z per axle [N], torques [N.m], rad/s2.
 
     Beyond the paper: the rolling-resistance moment f_rr F_z r_w of a rolling tyre acts on
     the wheel, not on the contact force; with the axle load F_z [N] and `p.f_rr` it is taken
@@ -26,7 +26,7 @@ def longitudinal_forces(p: VehicleParameters, T_f, T_r, omega_f_dot, omega_r_dot
 
 
 def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acceleration):
-    """SPEC 5 `lateral` mode: (F_y_f, F_y_r) [N] from the a_y [m/s2] and yaw [rad/s2] equations."""
+    """Section 5.2 `lateral` mode: (F_y_f, F_y_r) [N] from the a_y [m/s2] and yaw [rad/s2] equations."""
     s, c = sin_cos(delta)
     front_x_lateral = F_x_f * s                  # body-y part of the front longitudinal force [N]
     A = p.m * a_y - front_x_lateral              # = F_y_r + F_y_f cos(delta) [N]
@@ -36,7 +36,7 @@ def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acc
 
 
 def lateral_forces_paper_mode(p: VehicleParameters, delta, F_x_f, F_x_r, a_x, yaw_acceleration):
-    """SPEC 5 `paper` mode (paper (19), corrected signs): (F_y_f, F_y_r) [N]; needs delta != 0."""
+    """Section 5.2 `paper` mode (paper (19), corrected signs): (F_y_f, F_y_r) [N]; needs delta != 0."""
     s, c = sin_cos(delta)
     F_y_f = (F_x_r + F_x_f * c - p.m * a_x) / s
     F_y_r = (p.l_f * (F_x_f * s + F_y_f * c) - p.I_z * yaw_acceleration) / p.l_r
@@ -45,7 +45,7 @@ def lateral_forces_paper_mode(p: VehicleParameters, delta, F_x_f, F_x_r, a_x, ya
 
 def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y, roll_stiffness_ratio=0.0,
                          a_y=0.0, h_a=None):
-    """SPEC 3.2: wheel loads (F_z_l, F_z_r) [N] of one axle.
+    """section 3.2: wheel loads (F_z_l, F_z_r) [N] of one axle.
 
     S = F_s_l + F_s_r + m_a (g + a_z),
     D = (I_a a_phi + l_s (1 + q) (F_s_l - F_s_r) - h_rc F_y + (h_rc - h_a) m_a a_y) / l_t,
@@ -53,7 +53,7 @@ def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y
     a_z, a_y m/s2, a_phi rad/s2; F_y is the axle's lateral force in the axle frame.
 
     Beyond the paper, both zero in its model:
-    - roll centre at h_rc != h_a (SPEC 3.2): the axle passes F_y - m_a a_y (its own lateral
+    - roll centre at h_rc != h_a (section 3.2): the axle passes F_y - m_a a_y (its own lateral
       inertia taken off) to the body at h_rc, so the lateral roll moment on the axle is
       h_rc F_y - (h_rc - h_a) m_a a_y; `h_a` defaults to h_rc (no correction);
     - anti-roll bar (the paper's assumption 4) of roll stiffness q times the springs'

@@ -1,4 +1,4 @@
-"""Reference truck plant: a two-axle truck richer than the estimator's model (SPEC 6.2).
+"""Reference truck plant: a two-axle truck richer than the estimator's model (docs/method.md section 9).
 
 Degrees of freedom (body frame at the CG, ISO 8855, small pitch and roll angles):
 
@@ -57,7 +57,20 @@ STATE_NAMES = ("X", "Y", "psi", "s", "v_x", "v_y", "r",
                "z_s", "w_s", "phi", "p", "theta", "q",
                "z_af", "w_af", "phi_af", "p_af", "z_ar", "w_ar", "phi_ar", "p_ar")
 _I = {name: i for i, name in enumerate(STATE_NAMES)}
-OMEGA, KAPPA, ALPHA = slice(7, 11), slice(11, 15), slice(15, 19)
+
+
+def _slice(first: str, last: str) -> slice:
+    return slice(_I[first], _I[last] + 1)
+
+
+# Named slices of the state vector (order of STATE_NAMES).
+PLANAR = _slice("X", "r")            # X, Y [m], psi [rad], s [m], v_x, v_y [m/s], r [rad/s]
+OMEGA = _slice("omega_fl", "omega_rr")  # wheel spin speeds fl, fr, rl, rr [rad/s]
+KAPPA = _slice("kappa_fl", "kappa_rr")  # transient longitudinal slips [-]
+ALPHA = _slice("alpha_fl", "alpha_rr")  # transient lateral slips (tan of the slip angle) [-]
+BODY = _slice("z_s", "q")            # sprung heave z_s [m], w_s [m/s], roll phi [rad], p [rad/s], pitch theta, q
+FRONT_AXLE = _slice("z_af", "p_af")  # front axle heave z_a [m], w_a [m/s], roll phi_a [rad], p_a [rad/s]
+REAR_AXLE = _slice("z_ar", "p_ar")   # rear axle, the same four
 BRAKE_SPEED = 0.5  # rad/s, wheel speed over which a brake torque reaches its full value (tanh)
 
 
@@ -125,88 +138,35 @@ class TruckPlantModel:
 
     def derivative(self, y: np.ndarray, c: Commands, outputs: bool = False):
         """dy/dt for state y under commands c; with `outputs`, also the measured quantities."""
-        v, p, tyre = self.truck.vehicle, self.truck.plant, self.truck.tyre
-        v_x, v_y, r = y[4], y[5], y[6]
-        omega, kappa, alpha = y[OMEGA], y[KAPPA], y[ALPHA]
-        z_s, w_s, phi, p_rate, theta, q = y[19:25]
-        z_a = np.array([y[25], y[25], y[29], y[29]])
-        w_a = np.array([y[26], y[26], y[30], y[30]])
-        phi_a = np.array([y[27], y[27], y[31], y[31]])
-        p_a = np.array([y[28], y[28], y[32], y[32]])
+        v = self.truck.vehicle
+        v_x, v_y, r = y[_I["v_x"]], y[_I["v_y"]], y[_I["r"]]
+        z_s, w_s, phi, p_rate, theta, q = y[BODY]
+        front, rear = y[FRONT_AXLE], y[REAR_AXLE]
+        # each axle's heave, heave rate, roll and roll rate, per corner (fl, fr, rl, rr)
+        z_a, w_a, phi_a, p_a = (np.array([front[i], front[i], rear[i], rear[i]]) for i in range(4))
 
-        # wheel-centre velocities in the wheel frames
-        s_d, c_d = math.sin(c.delta), math.cos(c.delta)
-        sin_w, cos_w = np.array([s_d, s_d, 0.0, 0.0]), np.array([c_d, c_d, 1.0, 1.0])
-        v_cx, v_cy = v_x - r * self.y_t, v_y + r * self.x
-        v_long = v_cx * cos_w + v_cy * sin_w
-        v_lat = -v_cx * sin_w + v_cy * cos_w
+        sin_w, cos_w, v_long, v_lat = self._wheel_velocities(c.delta, v_x, v_y, r)
+        F_z, dF_spring, dF_susp, arb = self._vertical_forces(y[_I["s"]], v_x, z_a, w_a, phi_a, p_a,
+                                                             z_s, w_s, phi, p_rate, theta, q,
+                                                             np.array([front[2], rear[2]]))
+        F_x_w, F_y_w, F_xb, F_yb = self._tyre_forces(F_z, y[KAPPA], y[ALPHA], sin_w, cos_w)
+        T_wheel, omega_dot, kappa_dot, alpha_dot = self._wheel_spin(c, y[OMEGA], y[KAPPA], y[ALPHA], F_z, F_x_w,
+                                                                    v_long, v_lat)
+        a_p, phi_dd, a_px, theta_dd, r_dot, z_s_dd = self._body_accelerations(v_x, phi, theta, dF_susp, arb,
+                                                                              F_xb, F_yb)
+        z_a_dd, phi_a_dd = self._axle_accelerations(F_z, dF_susp, F_yb, arb, a_p)
 
-        # vertical: road, tyre deflection, suspension
-        s_axle = np.array([y[3], y[3], y[3] - v.wheelbase, y[3] - v.wheelbase])
-        (h_l, h_r), (dh_l, dh_r) = self.road.height_and_slope(s_axle[[0, 2]], s_axle[[0, 2]])
-        road = np.array([h_l[0], h_r[0], h_l[1], h_r[1]])
-        road_rate = np.array([dh_l[0], dh_r[0], dh_l[1], dh_r[1]]) * v_x
-        tyre_compression = road - (z_a + self.y_t * phi_a)
-        tyre_rate = road_rate - (w_a + self.y_t * p_a)
-        F_z = np.maximum(self.F_z0 + self.k_t * tyre_compression + self.c_t * tyre_rate, 0.0)
-        spring = (z_a + self.y_s * phi_a) - (z_s + self.y_s * phi - self.x * theta)
-        spring_rate = (w_a + self.y_s * p_a) - (w_s + self.y_s * p_rate - self.x * q)
-        dF_spring = self.k_s * spring                 # air-spring force minus preload [N]
-        dF_susp = dF_spring + self.c_s * spring_rate  # total suspension force minus preload [N]
-        arb = self.k_arb * (phi - np.array([y[27], y[31]]))  # N.m, on the axle
-
-        # tyre forces (wheel frame), per wheel position
-        F_x_w, F_y_w = tyre.forces(F_z / self.n_tyres, kappa, alpha)
-        F_x_w, F_y_w = F_x_w * self.n_tyres, F_y_w * self.n_tyres
-        F_xb = F_x_w * cos_w - F_y_w * sin_w
-        F_yb = F_x_w * sin_w + F_y_w * cos_w
-
-        # wheel spin
-        spin = np.tanh(omega / BRAKE_SPEED)
-        T_wheel = np.array([c.T_drive_f, c.T_drive_f, c.T_drive_r, c.T_drive_r]) / 2.0 \
-            - np.array([c.T_brake_f, c.T_brake_f, c.T_brake_r, c.T_brake_r]) / 2.0 * spin
-        M_roll_res = tyre.rolling_resistance * F_z * self.r_w * spin
-        omega_dot = (T_wheel - self.r_w * F_x_w - M_roll_res) / self.I_w
-        sigma_x, sigma_y = tyre.relaxation_length_longitudinal, tyre.relaxation_length_lateral
-        kappa_dot = ((omega * self.r_w - v_long) - np.abs(v_long) * kappa) / sigma_x
-        alpha_dot = (v_lat - np.abs(v_long) * alpha) / sigma_y
-
-        # body: planar motion coupled with roll and pitch of the sprung mass
-        drag = 0.5 * p.air_density * p.CdA * v_x * abs(v_x)
-        M_roll = float(np.dot(self.y_s, dF_susp)) - arb.sum()
-        M_pitch = -float(np.dot(self.x, dF_susp))
-        m_s, h = self.m_s, self.h_s
-        a_p, phi_dd = self._roll_inverse @ np.array([F_yb.sum(), m_s * GRAVITY * h * phi + M_roll])
-        a_px, theta_dd = self._pitch_inverse @ np.array([F_xb.sum() - drag, m_s * GRAVITY * h * theta + M_pitch])
-        r_dot = (float(np.dot(self.x, F_yb)) - float(np.dot(self.y_t, F_xb))) / v.I_z
-        z_s_dd = dF_susp.sum() / m_s
-
-        # axles
-        F_y_axle = np.array([F_yb[0] + F_yb[1], F_yb[2] + F_yb[3]])
-        dF_z = F_z - self.F_z0
-        m_a, I_a = np.array([v.m_a_f, v.m_a_r]), np.array([v.I_a_f, v.I_a_r])
-        h_rc, h_a = np.array([v.h_rc_f, v.h_rc_r]), np.array([v.h_a_f, v.h_a_r])
-        z_a_dd = (dF_z[[0, 2]] + dF_z[[1, 3]] - dF_susp[[0, 2]] - dF_susp[[1, 3]]) / m_a
-        roll_tyres = self.y_t * F_z
-        roll_springs = self.y_s * dF_susp
-        phi_a_dd = (roll_tyres[[0, 2]] + roll_tyres[[1, 3]] - roll_springs[[0, 2]] - roll_springs[[1, 3]]
-                    + h_rc * F_y_axle - (h_rc - h_a) * m_a * a_p + arb) / I_a
-
-        psi = y[2]
+        psi = y[_I["psi"]]
         dy = np.empty_like(y)
-        dy[0] = v_x * math.cos(psi) - v_y * math.sin(psi)
-        dy[1] = v_x * math.sin(psi) + v_y * math.cos(psi)
-        dy[2] = r
-        dy[3] = v_x
-        dy[4] = a_px + r * v_y
-        dy[5] = a_p - r * v_x
-        dy[6] = r_dot
+        dy[PLANAR] = (v_x * math.cos(psi) - v_y * math.sin(psi), v_x * math.sin(psi) + v_y * math.cos(psi), r, v_x,
+                      a_px + r * v_y, a_p - r * v_x, r_dot)
         dy[OMEGA], dy[KAPPA], dy[ALPHA] = omega_dot, kappa_dot, alpha_dot
-        dy[19:25] = (w_s, z_s_dd, p_rate, phi_dd, q, theta_dd)
-        dy[25:29] = (w_a[0], z_a_dd[0], p_a[0], phi_a_dd[0])
-        dy[29:33] = (w_a[2], z_a_dd[1], p_a[2], phi_a_dd[1])
+        dy[BODY] = (w_s, z_s_dd, p_rate, phi_dd, q, theta_dd)
+        dy[FRONT_AXLE] = (w_a[0], z_a_dd[0], p_a[0], phi_a_dd[0])
+        dy[REAR_AXLE] = (w_a[2], z_a_dd[1], p_a[2], phi_a_dd[1])
         if not outputs:
             return dy
+        omega, h = y[OMEGA], self.h_s
         exact = {
             "delta": c.delta, "T_f": T_wheel[0] + T_wheel[1], "T_r": T_wheel[2] + T_wheel[3],
             "yaw_rate": r, "omega_f": 0.5 * (omega[0] + omega[1]), "omega_r": 0.5 * (omega[2] + omega[3]),
@@ -223,9 +183,85 @@ class TruckPlantModel:
         }
         states = {
             "speed": math.hypot(v_x, v_y), "side_slip": math.atan2(v_y, max(abs(v_x), 1e-6)),
-            "roll_angle": phi, "pitch_angle": theta, "x_position": y[0], "y_position": y[1], "yaw_angle": psi,
+            "roll_angle": phi, "pitch_angle": theta, "x_position": y[_I["X"]], "y_position": y[_I["Y"]],
+            "yaw_angle": psi,
         }
         return dy, exact, truth, states
+
+    # -- the steps of the derivative, per corner in the order fl, fr, rl, rr -----------------------
+
+    def _wheel_velocities(self, delta: float, v_x, v_y, r):
+        """(sin, cos) of each wheel's steering angle and its centre velocity along and across
+        the wheel [m/s]."""
+        s_d, c_d = math.sin(delta), math.cos(delta)
+        sin_w, cos_w = np.array([s_d, s_d, 0.0, 0.0]), np.array([c_d, c_d, 1.0, 1.0])
+        v_cx, v_cy = v_x - r * self.y_t, v_y + r * self.x
+        return sin_w, cos_w, v_cx * cos_w + v_cy * sin_w, -v_cx * sin_w + v_cy * cos_w
+
+    def _vertical_forces(self, distance, v_x, z_a, w_a, phi_a, p_a, z_s, w_s, phi, p_rate, theta, q, axle_roll):
+        """Tyre loads F_z [N] from the road and the axles; air-spring and total suspension forces
+        minus their preloads [N]; anti-roll bar moments on the front and rear axle [N.m]."""
+        wheelbase = self.truck.vehicle.wheelbase
+        s_axle = np.array([distance, distance, distance - wheelbase, distance - wheelbase])
+        (h_l, h_r), (dh_l, dh_r) = self.road.height_and_slope(s_axle[[0, 2]], s_axle[[0, 2]])
+        road = np.array([h_l[0], h_r[0], h_l[1], h_r[1]])
+        road_rate = np.array([dh_l[0], dh_r[0], dh_l[1], dh_r[1]]) * v_x
+        tyre_compression = road - (z_a + self.y_t * phi_a)
+        tyre_rate = road_rate - (w_a + self.y_t * p_a)
+        F_z = np.maximum(self.F_z0 + self.k_t * tyre_compression + self.c_t * tyre_rate, 0.0)
+        spring = (z_a + self.y_s * phi_a) - (z_s + self.y_s * phi - self.x * theta)
+        spring_rate = (w_a + self.y_s * p_a) - (w_s + self.y_s * p_rate - self.x * q)
+        dF_spring = self.k_s * spring                 # air-spring force minus preload [N]
+        dF_susp = dF_spring + self.c_s * spring_rate  # total suspension force minus preload [N]
+        arb = self.k_arb * (phi - axle_roll)          # N.m, on the axle
+        return F_z, dF_spring, dF_susp, arb
+
+    def _tyre_forces(self, F_z, kappa, alpha, sin_w, cos_w):
+        """Tyre forces per wheel position [N]: in the wheel frame (F_x_w, F_y_w) and the body frame."""
+        n = self.n_tyres
+        F_x_w, F_y_w = self.truck.tyre.forces(F_z / n, kappa, alpha)
+        F_x_w, F_y_w = F_x_w * n, F_y_w * n
+        return F_x_w, F_y_w, F_x_w * cos_w - F_y_w * sin_w, F_x_w * sin_w + F_y_w * cos_w
+
+    def _wheel_spin(self, c: Commands, omega, kappa, alpha, F_z, F_x_w, v_long, v_lat):
+        """Wheel torques [N.m] and the derivatives of the spin speeds and transient slips."""
+        tyre = self.truck.tyre
+        spin = np.tanh(omega / BRAKE_SPEED)
+        T_wheel = np.array([c.T_drive_f, c.T_drive_f, c.T_drive_r, c.T_drive_r]) / 2.0 \
+            - np.array([c.T_brake_f, c.T_brake_f, c.T_brake_r, c.T_brake_r]) / 2.0 * spin
+        M_roll_res = tyre.rolling_resistance * F_z * self.r_w * spin
+        omega_dot = (T_wheel - self.r_w * F_x_w - M_roll_res) / self.I_w
+        sigma_x, sigma_y = tyre.relaxation_length_longitudinal, tyre.relaxation_length_lateral
+        kappa_dot = ((omega * self.r_w - v_long) - np.abs(v_long) * kappa) / sigma_x
+        alpha_dot = (v_lat - np.abs(v_long) * alpha) / sigma_y
+        return T_wheel, omega_dot, kappa_dot, alpha_dot
+
+    def _body_accelerations(self, v_x, phi, theta, dF_susp, arb, F_xb, F_yb):
+        """Planar motion coupled with roll and pitch of the sprung mass: (a_p, phi'', a_px, theta'',
+        dr/dt, z_s'')."""
+        p = self.truck.plant
+        drag = 0.5 * p.air_density * p.CdA * v_x * abs(v_x)
+        M_roll = float(np.dot(self.y_s, dF_susp)) - arb.sum()
+        M_pitch = -float(np.dot(self.x, dF_susp))
+        m_s, h = self.m_s, self.h_s
+        a_p, phi_dd = self._roll_inverse @ np.array([F_yb.sum(), m_s * GRAVITY * h * phi + M_roll])
+        a_px, theta_dd = self._pitch_inverse @ np.array([F_xb.sum() - drag, m_s * GRAVITY * h * theta + M_pitch])
+        r_dot = (float(np.dot(self.x, F_yb)) - float(np.dot(self.y_t, F_xb))) / self.truck.vehicle.I_z
+        return a_p, phi_dd, a_px, theta_dd, r_dot, dF_susp.sum() / m_s
+
+    def _axle_accelerations(self, F_z, dF_susp, F_yb, arb, a_p):
+        """Heave and roll accelerations of the front and rear axle (z_a'' [m/s2], phi_a'' [rad/s2])."""
+        v = self.truck.vehicle
+        F_y_axle = np.array([F_yb[0] + F_yb[1], F_yb[2] + F_yb[3]])
+        dF_z = F_z - self.F_z0
+        m_a, I_a = np.array([v.m_a_f, v.m_a_r]), np.array([v.I_a_f, v.I_a_r])
+        h_rc, h_a = np.array([v.h_rc_f, v.h_rc_r]), np.array([v.h_a_f, v.h_a_r])
+        z_a_dd = (dF_z[[0, 2]] + dF_z[[1, 3]] - dF_susp[[0, 2]] - dF_susp[[1, 3]]) / m_a
+        roll_tyres = self.y_t * F_z
+        roll_springs = self.y_s * dF_susp
+        phi_a_dd = (roll_tyres[[0, 2]] + roll_tyres[[1, 3]] - roll_springs[[0, 2]] - roll_springs[[1, 3]]
+                    + h_rc * F_y_axle - (h_rc - h_a) * m_a * a_p + arb) / I_a
+        return z_a_dd, phi_a_dd
 
     # -- integration -------------------------------------------------------------------------
 

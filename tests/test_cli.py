@@ -1,0 +1,112 @@
+"""The harness's command line: a user's mistake gets one line and exit status 2, never a traceback."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from harness.configurations import load_observers
+from harness.report import FLOOR_SCENARIOS, summarise, verdict_text
+from harness.scenario import available_scenarios
+
+
+def harness(*arguments: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "harness", *arguments], capture_output=True, text=True,
+                          cwd=cwd, timeout=300)
+
+
+MISTAKES = [
+    (["run", "--scenario", "bogus"], r"argument --scenario: invalid choice: 'bogus' \(choose from .*step_steer"),
+    (["run", "--scenario", "step_steer", "--vehicle", "bogus"],
+     r"argument --vehicle: invalid choice: 'bogus' \(choose from .*mining_truck_76t.*road_truck_18t"),
+    (["paper", "--observer", "bogus"], r"argument --observer: invalid choice: 'bogus' \(choose from .*super_twisting"),
+    (["run", "--scenario", "step_steer", "--observer", "bogus"],
+     r"argument --observer: invalid choice: 'bogus' \(choose from .*super_twisting_tuned"),
+    (["run", "--scenario", "step_steer", "--step", "0"], r"argument --step: 0 s is not a communication step: "
+                                                          r"it must be > 0 and <= 0.1 s"),
+    (["run", "--scenario", "step_steer", "--step", "-0.01"], r"argument --step: -0.01 s is not a communication step"),
+    (["paper", "--step", "-1"], r"argument --step: -1 s is not a communication step"),
+    (["paper", "--step", "fast"], r"argument --step: 'fast' is not a number of seconds"),
+    (["report", "--step", "nan"], r"argument --step: nan s is not a communication step"),
+    (["run", "--scenario", "step_steer", "--sensors", "bogus"],
+     r"argument --sensors: invalid choice: 'bogus' \(choose from ideal, realistic\)"),
+    (["native", "--ssp", "missing.ssp"], r"argument --ssp: missing.ssp not found: build it with `python build_fmu.py`"),
+    (["run"], r"the following arguments are required: --scenario"),
+    (["bogus"], r"argument <command>: invalid choice: 'bogus'"),
+]
+
+
+@pytest.mark.parametrize("arguments, message", MISTAKES, ids=lambda a: " ".join(a) if isinstance(a, list) else "")
+def test_a_mistake_is_one_line_with_the_bad_value_and_exit_status_2(arguments, message, tmp_path):
+    (tmp_path / "dist").mkdir()
+    for name in ("ContactForceEstimator.fmu", "TruckPlant.fmu"):  # only the mistake under test is wrong
+        (tmp_path / "dist" / name).write_text("")
+    done = harness(*arguments, cwd=tmp_path)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
+    assert re.search(message, lines[0]), lines[0]
+
+
+def test_run_before_the_build_says_to_build(tmp_path):
+    done = harness("run", "--scenario", "step_steer", cwd=tmp_path)  # no dist/ in this folder
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        "python -m harness run: error: argument --plant: dist/TruckPlant.fmu not found: build it with "
+        "`python build_fmu.py` (see python -m harness run --help)"]
+
+
+def test_a_file_that_is_not_an_fmu_is_a_failed_run_in_one_line(tmp_path):
+    fake = tmp_path / "fake.fmu"
+    fake.write_text("not a zip archive")
+    done = harness("paper", "--fmu", str(fake), "--step", "0.01", "--observer", "super_twisting",
+                   "--out", str(tmp_path / "out"), cwd=tmp_path)
+    assert done.returncode == 1
+    assert "Traceback" not in done.stderr
+    error_lines = [line for line in done.stderr.splitlines() if "error" in line]
+    assert len(error_lines) == 1 and error_lines[0].startswith("python -m harness paper: error: "), done.stderr
+
+
+@pytest.mark.parametrize("command", ["paper", "native", "run", "report", "signals", "discretisation"])
+def test_every_command_has_a_description_and_every_option_help_with_its_default(command):
+    done = harness(command, "--help")
+    assert done.returncode == 0
+    text = done.stdout
+    options = [line.split()[0] for line in text.splitlines() if line.startswith("  --") and line.split()[0] != "--help"]
+    assert options, text
+    body = text.split("options:")[1]
+    for option in options:
+        entry = body.split(option, 1)[1].split("\n  --", 1)[0]
+        assert "default" in entry or "(required)" in entry, f"{command} {option} shows no default:\n{entry}"
+    assert text.split("\n\n")[1].strip(), "no description"
+
+
+def test_run_lists_the_valid_scenarios_in_its_help():
+    text = harness("run", "--help").stdout
+    assert all(name in text for name in available_scenarios())
+
+
+def _errors(worst_in_plane_percent: float) -> pd.DataFrame:
+    rows = []
+    for scenario in FLOOR_SCENARIOS:
+        for force in ("F_x_f", "F_x_r", "F_y_f", "F_y_r", "F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr"):
+            value = worst_in_plane_percent if force == "F_y_f" else 1.0
+            rows.append({"scenario": scenario, "vehicle": "road_truck_18t", "step_s": 0.01, "sensors": "realistic",
+                         "observer": "super_twisting_tuned", "force": force, "rms_normalised": value / 100.0})
+    return pd.DataFrame(rows)
+
+
+def test_the_report_verdict_follows_the_floors_of_the_configurations_that_have_them():
+    observers = load_observers()
+    assert "floors" in observers["super_twisting_tuned"] and "floors" not in observers["super_twisting_paper"]
+    _, verdicts = summarise(_errors(4.0), observers)
+    assert len(verdicts) == len(FLOOR_SCENARIOS) and all(v.passed for v in verdicts)
+    assert verdict_text(verdicts).endswith("PASS: all 3 floors met")
+    _, verdicts = summarise(_errors(6.0), observers)
+    assert not any(v.passed for v in verdicts)
+    assert verdict_text(verdicts).endswith("FAIL: 3 of 3 floors missed")
+    assert "in-plane worst 6.00 % (floor 5 %)" in verdicts[0].text
