@@ -1,13 +1,25 @@
-"""Cost of one communication step of the estimator FMU under FMPy, against an empty FMU.
+"""Cost of one communication step of the estimator FMU under FMPy, against two empty FMUs.
 
-    python benchmarks/step_cost.py [--steps 3000] [--rounds 7]
+    python benchmarks/step_cost.py [--steps 1000] [--rounds 21]
 
-Builds dist/ContactForceEstimator.fmu (through build_fmu.py) and an FMU with the same
-variables and an empty do_step (empty_estimator_shell_fmu.py), then runs both in this
-process, alternating rounds, on the paper's scenario at a 10 ms step. One communication step
-is what a master does each step: fmi2SetReal of the 16 inputs, fmi2GetReal of the 11 real
-outputs, fmi2GetInteger and fmi2GetBoolean of the diagnostics, fmi2DoStep. Prints the median
-cost per step of each, their ratio (floor: at most 2) and the core's own cost without FMI.
+Builds, into a temporary folder, ContactForceEstimator.fmu (as build_fmu.py does) and
+two FMUs whose do_step does nothing:
+
+- the project's empty shell (empty_estimator_shell_fmu.py): the estimator's variable table,
+  TableSlave and the native guard, built like the estimator;
+- a plain pythonfmu slave (plain_pythonfmu_slave_fmu.py): 16 Real inputs and 8 Real outputs
+  registered the ordinary pythonfmu way, built by FmuBuilder alone (no guard). This is the
+  issue's baseline.
+
+All three run in this process, alternating short rounds, on the paper's scenario at a 10 ms
+step; each cost is the median over the rounds, each ratio the median of the ratios within a
+round (the FMUs of one round run within milliseconds of each other, which cancels most of a
+shared machine's drift). One communication step is what a master does each
+step: fmi2SetReal of the 16 inputs, fmi2GetReal of the 8 forces, fmi2DoStep. The extended
+step also reads the 3 derivative estimates (in the same fmi2GetReal), estimator_status
+(fmi2GetInteger) and estimate_valid (fmi2GetBoolean). Prints the cost per step of each FMU,
+the estimator's ratio to the plain slave (target: at most 1.5 for the 16-in/8-out step) and
+to the empty shell, and the core's own cost (`ContactForceEstimator.update` alone).
 """
 
 from __future__ import annotations
@@ -24,88 +36,133 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import build_fmu  # noqa: E402
+from fmu_build.archive import build  # noqa: E402
+from fmu_build.recipes import ESTIMATOR  # noqa: E402
 from harness.fmu_runner import FmuInstance  # noqa: E402
+from truck_contact_forces import ContactForceEstimator  # noqa: E402
+from truck_contract.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES  # noqa: E402
+from truck_contract.vehicle import load_vehicle_parameters  # noqa: E402
 from truck_plant.prescribed_forces import PaperScenario, generate  # noqa: E402
-from truck_contact_forces import (DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, ContactForceEstimator,  # noqa: E402
-                                  load_vehicle_parameters)
+
+import plain_pythonfmu_slave_fmu as plain  # noqa: E402  (beside this script)
+
+TARGET = 1.5  # the issue's bound on the estimator's cost over the plain slave's (16-in/8-out step)
+STEPS = ("16-in/8-out", "extended")
 
 
 def build_shell(dist: Path) -> Path:
     """The empty FMU, built like the estimator (same packages, guard and model description)."""
-    recipe = dataclasses.replace(build_fmu.ESTIMATOR, model_identifier="EmptyEstimatorShell",
+    recipe = dataclasses.replace(ESTIMATOR, model_identifier="EmptyEstimatorShell",
                                  script=Path(__file__).with_name("empty_estimator_shell_fmu.py"),
                                  summary="Benchmark baseline: the estimator's interface without its numerics")
-    return build_fmu.build(recipe, dist)
+    return build(recipe, dist)
+
+
+def build_plain(dist: Path) -> Path:
+    """The plain pythonfmu slave, built by pythonfmu alone (its own binary, no guard)."""
+    from pythonfmu import FmuBuilder
+    dist.mkdir(parents=True, exist_ok=True)
+    return Path(FmuBuilder.build_FMU(Path(plain.__file__), dest=dist))
+
+
+@dataclasses.dataclass(frozen=True)
+class Names:
+    """The variables a step reads and writes, by name."""
+
+    inputs: tuple[str, ...]
+    forces: tuple[str, ...]
+    derivatives: tuple[str, ...]
+    status: str
+    valid: str
+
+
+ESTIMATOR_NAMES = Names(INPUT_NAMES, FORCE_NAMES, DERIVATIVE_NAMES, "estimator_status", "estimate_valid")
+PLAIN_NAMES = Names(tuple(f"u_{i}" for i in range(plain.N_INPUTS)), tuple(f"F_{i}" for i in range(plain.N_FORCES)),
+                    tuple(f"D_{i}" for i in range(plain.N_DERIVATIVES)), "status", "valid")
 
 
 class SteppedFmu:
     """One instance, initialised, that steps through the input rows on demand."""
 
-    def __init__(self, path: Path, name: str, start_values: dict, rows: np.ndarray, h: float) -> None:
+    def __init__(self, path: Path, name: str, names: Names, start_values: dict, rows: list, h: float) -> None:
         self.fmu = FmuInstance(path, name)
-        self.inputs = self.fmu.value_references(INPUT_NAMES)
-        self.reals = self.fmu.value_references(list(FORCE_NAMES) + list(DERIVATIVE_NAMES))
-        self.status, self.valid = self.fmu.value_references(["estimator_status", "estimate_valid"])
+        self.inputs = self.fmu.value_references(names.inputs)
+        self.forces = self.fmu.value_references(names.forces)
+        self.reals = self.fmu.value_references(names.forces + names.derivatives)
+        self.status, self.valid = self.fmu.value_references([names.status, names.valid])
         self.rows, self.h, self.k = rows, h, 0
-        slave = self.fmu.slave
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        self.fmu.set_start_values(start_values)
-        slave.exitInitializationMode()
+        self.fmu.initialise(0.0, 1e9, start_values)
 
-    def run(self, steps: int) -> float:
-        """Seconds per communication step over `steps` steps."""
+    def run(self, steps: int, extended: bool) -> float:
+        """Seconds per communication step over `steps` steps (the extended step if `extended`)."""
         slave, rows, h = self.fmu.slave, self.rows, self.h
         started = time.perf_counter()
-        for _ in range(steps):
-            k = self.k % len(rows)
-            slave.setReal(self.inputs, rows[k])
-            slave.getReal(self.reals)
-            slave.getInteger([self.status])
-            slave.getBoolean([self.valid])
-            slave.doStep(self.k * h, h)
-            self.k += 1
+        if extended:
+            for _ in range(steps):
+                slave.setReal(self.inputs, rows[self.k % len(rows)])
+                slave.getReal(self.reals)
+                slave.getInteger([self.status])
+                slave.getBoolean([self.valid])
+                slave.doStep(self.k * h, h)
+                self.k += 1
+        else:
+            for _ in range(steps):
+                slave.setReal(self.inputs, rows[self.k % len(rows)])
+                slave.getReal(self.forces)
+                slave.doStep(self.k * h, h)
+                self.k += 1
         return (time.perf_counter() - started) / steps
+
+
+def core_cost(vehicle, rows: list, h: float) -> float:
+    """Seconds per `ContactForceEstimator.update` call, no FMI."""
+    core = ContactForceEstimator(vehicle)
+    started = time.perf_counter()
+    for k, row in enumerate(rows):
+        core.update(k * h, row)
+    return (time.perf_counter() - started) / len(rows)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=3000, help="steps per round")
-    parser.add_argument("--rounds", type=int, default=7, help="alternating rounds per FMU")
+    parser.add_argument("--steps", type=int, default=1000, help="steps per round")
+    parser.add_argument("--rounds", type=int, default=21, help="alternating rounds per FMU and step")
     args = parser.parse_args(argv)
 
     vehicle = load_vehicle_parameters("mining_truck_76t")
     h = 0.01
     signals = generate(PaperScenario(duration=600.0), h, vehicle)  # long enough never to wrap in time
     rows = signals[list(INPUT_NAMES)].to_numpy().tolist()
+    start = dataclasses.asdict(vehicle)
     with tempfile.TemporaryDirectory() as tmp:
-        estimator_path = build_fmu.build_estimator(Path(tmp) / "estimator")
-        shell_path = build_shell(Path(tmp) / "shell")
-        start = dataclasses.asdict(vehicle)
-        estimator = SteppedFmu(estimator_path, "estimator", start, rows, h)
-        shell = SteppedFmu(shell_path, "shell", start, rows, h)
-        estimator.run(200), shell.run(200)  # warm-up
-        costs = {"estimator": [], "empty": []}
+        fmus = {"estimator": SteppedFmu(build(ESTIMATOR, Path(tmp) / "estimator"), "estimator",
+                                        ESTIMATOR_NAMES, start, rows, h),
+                "shell": SteppedFmu(build_shell(Path(tmp) / "shell"), "shell", ESTIMATOR_NAMES, start, rows, h),
+                "plain": SteppedFmu(build_plain(Path(tmp) / "plain"), "plain", PLAIN_NAMES, {}, rows, h)}
+        costs = {(name, step): [] for name in fmus for step in STEPS}
+        for fmu in fmus.values():  # warm-up
+            fmu.run(200, False), fmu.run(200, True)
         for _ in range(args.rounds):
-            costs["estimator"].append(estimator.run(args.steps))
-            costs["empty"].append(shell.run(args.steps))
-        estimator.fmu.close(), shell.fmu.close()
+            for step in STEPS:
+                for name, fmu in fmus.items():
+                    costs[name, step].append(fmu.run(args.steps, step == "extended"))
+        for fmu in fmus.values():
+            fmu.fmu.close()
+    core = np.median([core_cost(vehicle, rows[: args.steps], h) for _ in range(args.rounds)])
 
-    core = ContactForceEstimator(vehicle)
-    array_rows = np.asarray(rows[: args.steps])
-    started = time.perf_counter()
-    for k, row in enumerate(array_rows):
-        core.update(k * h, row)
-    core_cost = (time.perf_counter() - started) / len(array_rows)
-
-    est, empty = np.median(costs["estimator"]), np.median(costs["empty"])
-    print(f"communication step under FMPy (median of {args.rounds} rounds x {args.steps} steps):")
-    print(f"  ContactForceEstimator.fmu : {est * 1e6:8.1f} us/step")
-    print(f"  empty FMU, same variables : {empty * 1e6:8.1f} us/step")
-    print(f"  ratio                     : {est / empty:8.2f}   (floor: <= 2)")
-    print(f"  core alone, no FMI        : {core_cost * 1e6:8.1f} us/step")
-    return 0 if est / empty <= 2.0 else 1
+    us = {key: np.median(values) * 1e6 for key, values in costs.items()}
+    print(f"communication step under FMPy (median of {args.rounds} alternating rounds x {args.steps} steps), us/step:")
+    print(f"  {'':34s}{STEPS[0]:>14s}{STEPS[1]:>12s}")
+    for name, label in (("estimator", "ContactForceEstimator.fmu"), ("shell", "empty shell (TableSlave + guard)"),
+                        ("plain", "plain pythonfmu slave")):
+        print(f"  {label:34s}{us[name, STEPS[0]]:14.1f}{us[name, STEPS[1]]:12.1f}")
+    ratios = {step: [np.median(np.divide(costs["estimator", step], costs[baseline, step]))
+                     for baseline in ("plain", "shell")] for step in STEPS}
+    print(f"  {'ratio estimator / plain slave':34s}{ratios[STEPS[0]][0]:14.2f}{ratios[STEPS[1]][0]:12.2f}"
+          f"   (target: <= {TARGET} for {STEPS[0]})")
+    print(f"  {'ratio estimator / empty shell':34s}{ratios[STEPS[0]][1]:14.2f}{ratios[STEPS[1]][1]:12.2f}")
+    print(f"  core alone (update), no FMI       {core * 1e6:8.1f}")
+    return 0 if ratios[STEPS[0]][0] <= TARGET else 1
 
 
 if __name__ == "__main__":

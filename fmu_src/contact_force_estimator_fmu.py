@@ -20,9 +20,16 @@ steering beyond delta_max or standstill hold the affected forces, set a bit of
 
 FMU state: fmi2GetFMUstate saves the observers' hidden states with the variables
 (`fmu_slave_base.TableSlave`).
+
+Cost: a master calls fmi2SetReal on the inputs, fmi2GetReal on the outputs and fmi2DoStep
+every step. The first two take a fast path here (`set_real`, `get_real`: one Python call per
+FMI call, instead of pythonfmu's loop calling one accessor per variable); other variables go
+through the registered accessors. benchmarks/step_cost.py measures the step.
 """
 
 from __future__ import annotations
+
+import math
 
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
@@ -40,6 +47,7 @@ with _MODULES.active():  # this FMU's own copy of the project's packages
     from truck_contact_forces.settings import levant_bound
 
 _INITIAL_OUTPUT = {"Real": 0.0, "Integer": 0, "Boolean": False}
+_REAL_OUTPUT_NAMES = FORCE_NAMES + DERIVATIVE_NAMES
 _LOGGED_BITS = (Status.INPUT_NOT_FINITE, Status.STEERING_OUT_OF_RANGE, Status.STANDSTILL,
                 Status.STRAIGHT_LINE_PAPER_MODE)
 
@@ -52,14 +60,15 @@ class ContactForceEstimator(TableSlave):
                    "accelerometers, by sliding-mode unknown-input observers (Khemoudj, Imine, Djemai, "
                    "IEEE CCA 2009)")
     MODULE_SCOPE = _MODULES
-    STATE_ATTRIBUTES = ("_inputs", "_values", "_core", "_time", "_dirty", "_committed_status",
+    STATE_ATTRIBUTES = ("_inputs", "_outputs", "_values", "_core", "_time", "_dirty", "_committed_status",
                         "_committed_bad_inputs")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=15.0, step_size=0.01)
         self._inputs = [0.0] * len(INPUT_NAMES)
-        self._values = {}          # parameters and outputs by name
+        self._outputs = (0.0,) * len(_REAL_OUTPUT_NAMES)  # the Real outputs, order of _REAL_OUTPUT_NAMES
+        self._values = {}          # parameters and the other outputs by name
         self._core = None
         self._time = 0.0           # current communication point [s]
         self._dirty = True         # inputs changed since the core was last evaluated
@@ -69,14 +78,22 @@ class ContactForceEstimator(TableSlave):
         for var in variables:
             if var.causality == "input":
                 self._inputs[INPUT_NAMES.index(var.name)] = var.start
-            else:
+            elif var.name not in _REAL_OUTPUT_NAMES:
                 self._values[var.name] = _INITIAL_OUTPUT[var.type] if var.causality == "output" else var.start
         self.register_table(variables, self._getter, self._setter)
+        # For the fast paths: value reference -> position in _inputs, and in _outputs.
+        vr_of = {var.name: vr for vr, var in self.vars.items()}
+        self._input_position = {vr_of[name]: i for i, name in enumerate(INPUT_NAMES)}
+        self._output_position = {vr_of[name]: i for i, name in enumerate(_REAL_OUTPUT_NAMES)}
+        self._input_vrs, self._output_vrs = frozenset(self._input_position), frozenset(self._output_position)
 
     def _getter(self, var):
         if var.causality == "input":
             index = INPUT_NAMES.index(var.name)
             return lambda: self._inputs[index]
+        if var.name in _REAL_OUTPUT_NAMES:
+            index = _REAL_OUTPUT_NAMES.index(var.name)
+            return lambda: self._real_output(index)
         if var.causality == "output":
             return lambda: self._output(var.name)
         return lambda: self._values[var.name]
@@ -90,6 +107,30 @@ class ContactForceEstimator(TableSlave):
         return lambda value: self._values.__setitem__(var.name, value)
 
     # FMI entry points ------------------------------------------------------------------------
+
+    def set_real(self, vrs, values):
+        """fmi2SetReal; errors are logged (TableSlave)."""
+        self._set("fmi2SetReal", self._set_real, vrs, values)
+
+    def _set_real(self, vrs, values):
+        if not self._input_vrs.issuperset(vrs):  # parameters (or an error to report): the registered setters
+            return super().set_real(vrs, values)
+        inputs, position = self._inputs, self._input_position
+        for vr, value in zip(vrs, values):
+            inputs[position[vr]] = value
+        if vrs:
+            self._dirty = True
+
+    def get_real(self, vrs):
+        """fmi2GetReal; errors are logged and give NaN (TableSlave)."""
+        return self._get("fmi2GetReal", self._get_real, vrs, math.nan)
+
+    def _get_real(self, vrs):
+        if not self._output_vrs.issuperset(vrs):  # inputs, parameters (or an error): the registered getters
+            return super().get_real(vrs)
+        self._evaluate_if_dirty()
+        outputs, position = self._outputs, self._output_position
+        return [outputs[position[vr]] for vr in vrs]
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._time = float(start_time)
@@ -139,18 +180,22 @@ class ContactForceEstimator(TableSlave):
         self._inputs[index] = value
         self._dirty = True
 
-    def _output(self, name):
+    def _evaluate_if_dirty(self):
+        """Direct feedthrough: outputs read after new inputs are the core's for the current time."""
         if self._dirty and self._core is not None:
             self._evaluate(self._time)
+
+    def _output(self, name):
+        self._evaluate_if_dirty()
         return self._values[name]
+
+    def _real_output(self, index):
+        self._evaluate_if_dirty()
+        return self._outputs[index]
 
     def _evaluate(self, t):
         core = self._core
-        forces = core.update(t, self._inputs)
-        for name, value in zip(FORCE_NAMES, forces):
-            self._values[name] = value
-        for name, value in zip(DERIVATIVE_NAMES, core.derivatives):
-            self._values[name] = value
+        self._outputs = core.update(t, self._inputs) + core.derivatives
         self._values["estimator_status"] = core.status
         self._values["estimate_valid"] = (core.status & Status.INVALID) == 0
         self._dirty = False
@@ -158,6 +203,8 @@ class ContactForceEstimator(TableSlave):
     def _log_status_changes(self, t):
         core = self._core
         previous, current = self._committed_status, core.status
+        if current == previous and core.bad_inputs == self._committed_bad_inputs:
+            return  # nothing started or ended: the usual step
         for bit in _LOGGED_BITS:
             started, ended = (current & bit) and not (previous & bit), (previous & bit) and not (current & bit)
             if bit == Status.INPUT_NOT_FINITE and current & bit and core.bad_inputs != self._committed_bad_inputs:

@@ -35,7 +35,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.enums import Fmi2Status
 
 _VARIABLE_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
-_STATE_FORMAT = "truck-contact-forces FMU state 1"
+_STATE_FORMAT = "truck-contact-forces FMU state 2"  # 2: the estimator keeps its Real outputs in _outputs
 
 
 PROJECT_PACKAGES = ("truck_contract", "truck_contact_forces", "truck_plant")

@@ -18,7 +18,6 @@ Every bad-input condition sets a bit of `status` (see `signals.Status`).
 from __future__ import annotations
 
 import math
-import operator
 
 import numpy as np
 
@@ -32,6 +31,14 @@ from .observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiato
 from .reconstruction import (axle_vertical_forces, lateral_forces_lateral_mode, lateral_forces_paper_mode,
                              longitudinal_forces)
 from .settings import ObserverSettings
+
+
+def _within_limits(u) -> bool:
+    """True if every |u[i]| <= INPUT_LIMITS[i]; NaN fails the comparison, so it is False for NaN too."""
+    for value, limit in zip(u, INPUT_LIMITS):
+        if not abs(value) <= limit:
+            return False
+    return True
 
 
 def make_observer(settings: ObserverSettings):
@@ -111,8 +118,8 @@ class ContactForceEstimator:
         self._before_last_sample = self._snapshot()
         self.t_last = t
 
-        u = [float(v) for v in inputs]
-        if not all(map(operator.le, map(abs, u), INPUT_LIMITS)):  # NaN fails the comparison too
+        u = list(map(float, inputs))
+        if not _within_limits(u):
             self.bad_inputs = tuple(name for name, value, limit in zip(INPUT_NAMES, u, INPUT_LIMITS)
                                     if not abs(value) <= limit)
             self.status = Status.INPUT_NOT_FINITE

@@ -36,12 +36,15 @@ taken at its start in the explicit one. State is held in tuples of floats, one e
 channel, that each step replaces, so `get_state()` is a cheap snapshot and `set_state()` a
 rollback. The channels are few (three) and stepped at every communication point inside an
 FMU, so the arithmetic is scalar (`math`), which costs a fraction of numpy's per-call
-overhead on 3-element arrays.
+overhead on 3-element arrays; per channel it goes through `map` and comprehensions over
+`zip`, cheaper than indexing and appending in a loop (same operations in the same order, so
+the same bits).
 """
 
 from __future__ import annotations
 
 import math
+import operator
 from typing import Sequence
 
 def _sign(v: float) -> float:
@@ -111,8 +114,8 @@ class _SlidingModeObserver:
         `f_known` is the known part of dx/dt at this sample (section 4.1; ignored by the pure
         differentiator). The first call initialises x_hat on x and returns f_known (or 0).
         """
-        x = tuple(float(v) for v in x)
-        f = (0.0,) * self.n_channels if f_known is None else tuple(float(v) for v in f_known)
+        x = tuple(map(float, x))
+        f = (0.0,) * self.n_channels if f_known is None else tuple(map(float, f_known))
         if not self.initialised:
             self.initialised = True
             self.x_hat = x
@@ -126,14 +129,14 @@ class _SlidingModeObserver:
                 for j in range(n):
                     a, b = j / n, (j + 1) / n
                     self._substep(h / n, _lerp(x0, x, a), _lerp(x0, x, b), _lerp(f0, f, a), _lerp(f0, f, b))
-            unknown = tuple(d - fk for d, fk in zip(self.derivative, f))
+            unknown = tuple(map(operator.sub, self.derivative, f))
             if self.lead_compensation and self.implicit and self.h_last > 0.0:
                 # On the sliding surface the implicit estimate of the unknown part is its mean
                 # over the step, i.e. its value h/2 ago: extrapolate linearly to this sample
                 # from the previous step's mean (centres (h + h_last)/2 apart).
                 gain = h / (h + self.h_last)
-                self.derivative = tuple(fk + u + (u - u_prev) * gain
-                                        for fk, u, u_prev in zip(f, unknown, self.unknown_part))
+                self.derivative = tuple([fk + u + (u - u_prev) * gain
+                                         for fk, u, u_prev in zip(f, unknown, self.unknown_part)])
             self.unknown_part = unknown
             self.h_last = h
         self.x_last = x
@@ -142,9 +145,16 @@ class _SlidingModeObserver:
 
     _STATE = ("initialised", "x_last", "f_last", "x_hat", "derivative", "sliding", "unknown_part", "h_last")
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        # get_state runs at every sample (the estimator's rollback point): one C-level call
+        # instead of a generator of getattr. A class attribute, so deepcopy and pickle of an
+        # observer never see it.
+        cls._state_getter = operator.attrgetter(*(cls._STATE + cls._INTERNAL))
+
     def get_state(self) -> tuple:
         """Snapshot of the whole observer state (immutable values, never mutated in place)."""
-        return tuple(getattr(self, name) for name in self._STATE + self._INTERNAL)
+        return self._state_getter(self)
 
     def set_state(self, state: tuple) -> None:
         """Restore a snapshot taken by `get_state`."""
