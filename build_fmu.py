@@ -1,8 +1,11 @@
 """Build the project's FMUs, the SSP and the cross-check folders into dist/ (`python build_fmu.py`).
 
-- `dist/ContactForceEstimator.fmu`: the estimator (docs/method.md section 6.1);
+- `dist/ContactForceEstimator.fmu`: the estimator (docs/method.md section 6.1), Python;
+- `dist/ContactForceEstimatorNative.fmu`: the same estimator in C, linux64 + win64 + sources
+  (section 6.3), for hosts without Python;
 - `dist/TruckPlant.fmu`: the reference plant (section 6.2);
-- `dist/TruckWithEstimator.ssp`: both FMUs connected by name (SSP 1.0);
+- `dist/TruckWithEstimator.ssp` and `dist/TruckWithNativeEstimator.ssp`: the plant and the
+  Python or the native estimator connected by name (SSP 1.0);
 - `dist/cross-check/fmus/2.0/cs/linux64/truck-contact-forces/<version>/<Model>/`: the
   fmi-cross-check folders of both FMUs.
 
@@ -18,18 +21,20 @@ from pathlib import Path
 from fmu_build import DIST, BuildError
 from fmu_build.archive import build
 from fmu_build.cross_check import write_cross_check
+from fmu_build.native_fmu import build_native
 from fmu_build.recipes import ESTIMATOR, PLANT
-from fmu_build.ssp import SYSTEM_NAME, write_ssp
+from fmu_build.ssp import NATIVE_SYSTEM_NAME, SYSTEM_NAME, write_ssp
 
 
-def build_all(dist: Path = DIST) -> Path:
-    """Both FMUs, the .ssp and the cross-check folders; returns the .ssp."""
-    estimator, plant = build(ESTIMATOR, dist), build(PLANT, dist)
-    for fmu in (estimator, plant):
+def build_all(dist: Path = DIST) -> list[Path]:
+    """The three FMUs, both .ssp files and the cross-check folders; returns the .ssp files."""
+    estimator, plant, native = build(ESTIMATOR, dist), build(PLANT, dist), build_native(dist)
+    for fmu in (estimator, plant, native):
         print(f"built and validated {fmu}")
     for folder in write_cross_check(dist / "cross-check", estimator, plant):
         print(f"wrote {folder}")
-    return write_ssp(dist / f"{SYSTEM_NAME}.ssp", plant, estimator)
+    return [write_ssp(dist / f"{SYSTEM_NAME}.ssp", plant, estimator),
+            write_ssp(dist / f"{NATIVE_SYSTEM_NAME}.ssp", plant, native)]
 
 
 def main(argv=None) -> int:
@@ -37,8 +42,9 @@ def main(argv=None) -> int:
     parser.add_argument("--dist", type=Path, default=DIST, help="output folder (default: %(default)s)")
     args = parser.parse_args(argv)
     try:
-        print(f"wrote {build_all(args.dist)}")
-    except BuildError as exc:
+        for ssp in build_all(args.dist):
+            print(f"wrote {ssp}")
+    except (BuildError, OSError) as exc:
         print(f"build failed: {exc}", file=sys.stderr)
         return 1
     return 0

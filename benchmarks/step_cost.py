@@ -20,15 +20,37 @@ step also reads the 3 derivative estimates (in the same fmi2GetReal), estimator_
 (fmi2GetInteger) and estimate_valid (fmi2GetBoolean). Prints the cost per step of each FMU,
 the estimator's ratio to the plain slave (target: at most 1.5 for the 16-in/8-out step) and
 to the empty shell, and the core's own cost (`ContactForceEstimator.update` alone).
+
+Native section (ContactForceEstimatorNative.fmu, the estimator in C):
+
+- the native FMU (`fmu_build.native_fmu.build_native`, linux64 only) and an empty native FMU:
+  the same sources, build functions and flags, with `empty_estimator_core.c` (beside this
+  script: the API of estimator_core.h without numerics) in place of `estimator_core.c`. Both
+  run under FMPy in the same alternating way; the native FMU's cost over the empty one's
+  for the 16-in/8-out step must be at most 1.2 (the issue's floor);
+- the project's C test host (`fmu_build.test_host`, linux64) runs the native FMU on the paper
+  scenario at 1 ms in `--benchmark` mode (all 16 inputs set, every output read, fmi2DoStep,
+  no Python in the loop): at least 1e6 steps per second (the issue's floor).
+
+    python benchmarks/step_cost.py --sections native    # only the native section
+
+Exit code: 0 if every floor of the sections run is met, 1 otherwise.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
+import re
+import shutil
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
+import uuid
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +69,11 @@ from truck_plant.prescribed_forces import PaperScenario, generate  # noqa: E402
 import plain_pythonfmu_slave_fmu as plain  # noqa: E402  (beside this script)
 
 TARGET = 1.5  # the issue's bound on the estimator's cost over the plain slave's (16-in/8-out step)
+NATIVE_TARGET = 1.2  # the issue's bound on the native FMU's cost over the empty native FMU's (16-in/8-out)
+HOST_TARGET = 1e6  # the issue's floor on the C test host's steps per second with the native FMU
 STEPS = ("16-in/8-out", "extended")
+SECTIONS = ("python", "native")
+EMPTY_CORE = Path(__file__).with_name("empty_estimator_core.c")
 
 
 def build_shell(dist: Path) -> Path:
@@ -123,29 +149,116 @@ def core_cost(vehicle, rows: list, h: float) -> float:
     return (time.perf_counter() - started) / len(rows)
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=1000, help="steps per round")
-    parser.add_argument("--rounds", type=int, default=21, help="alternating rounds per FMU and step")
-    args = parser.parse_args(argv)
+def measure(fmus: dict, steps: int, rounds: int) -> dict:
+    """Seconds per step of each FMU and step kind: {(name, step): [one per round]}, alternating."""
+    costs = {(name, step): [] for name in fmus for step in STEPS}
+    for fmu in fmus.values():  # warm-up
+        fmu.run(200, False), fmu.run(200, True)
+    for _ in range(rounds):
+        for step in STEPS:
+            for name, fmu in fmus.items():
+                costs[name, step].append(fmu.run(steps, step == "extended"))
+    return costs
 
-    vehicle = load_vehicle_parameters("mining_truck_76t")
-    h = 0.01
-    signals = generate(PaperScenario(duration=600.0), h, vehicle)  # long enough never to wrap in time
-    rows = signals[list(INPUT_NAMES)].to_numpy().tolist()
-    start = dataclasses.asdict(vehicle)
+
+# -- native section -------------------------------------------------------------------------------
+
+def build_empty_native(dist: Path) -> Path:
+    """The empty native FMU (linux64): `build_native`'s steps with empty_estimator_core.c as estimator_core.c.
+
+    Same model description, FMI layer (fmi2_estimator.c), generated tables, compiler and flags
+    (`native_fmu.write_sources`, `compile_binary`, `model_description`); only the core and so
+    the GUID differ. The model identifier stays ContactForceEstimatorNative (the model
+    description is written with it); the two FMUs load from different folders.
+    """
+    from fmu_build import native_fmu
+    from fmu_build.archive import validate
+    digest = hashlib.sha256(native_fmu.model_guid().encode() + EMPTY_CORE.read_bytes()).hexdigest()
+    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
+    dist.mkdir(parents=True, exist_ok=True)
+    fmu = dist / f"{native_fmu.MODEL_IDENTIFIER}.fmu"
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        sources = native_fmu.write_sources(root / "sources", guid)
+        shutil.copy2(EMPTY_CORE, sources / "estimator_core.c")  # the C file swapped, under the name C_FILES gives
+        binaries = root / "binaries" / "linux64"
+        binaries.mkdir(parents=True)
+        native_fmu.compile_binary(sources, "linux64", binaries / f"{native_fmu.MODEL_IDENTIFIER}.so")
+        (root / "modelDescription.xml").write_bytes(native_fmu.model_description(guid))
+        with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
+            for path in sorted(root.rglob("*")):
+                if path.is_file():
+                    archive.write(path, path.relative_to(root).as_posix())
+    validate(fmu)
+    return fmu
+
+
+def host_steps_per_second(fmu: Path, vehicle, folder: Path, passes: int, runs: int) -> list[float]:
+    """Steps per second of the linux64 C test host on the paper scenario at 1 ms, `runs` runs of `passes` passes."""
+    from fmu_build.test_host import build_test_host
+    host = build_test_host("linux64", folder / "host")
+    unzipped = folder / "unzipped"
+    with zipfile.ZipFile(fmu) as archive:
+        archive.extractall(unzipped)
+    signals = generate(PaperScenario(), 1e-3, vehicle)
+    table = folder / "paper_1ms.csv"
+    with table.open("w") as out:
+        out.write(",".join(("time",) + INPUT_NAMES) + "\n")
+        for row in signals[["time", *INPUT_NAMES]].to_numpy().tolist():
+            out.write(",".join(repr(float(v)) for v in row) + "\n")
+    starts = [f"{name}={value!r}" for name, value in dataclasses.asdict(vehicle).items()]
+    rates = []
+    for _ in range(runs):
+        done = subprocess.run([str(host), str(unzipped), str(table), str(folder / "last_step.csv"),
+                               "--benchmark", str(passes), "--start", *starts],
+                              capture_output=True, text=True, env={}, timeout=600)
+        if done.returncode != 0:
+            raise RuntimeError(f"fmu_test_host --benchmark failed ({done.returncode}): {done.stderr.strip()}")
+        found = re.search(r"([0-9.eE+-]+) steps/s", done.stdout)
+        if found is None:
+            raise RuntimeError(f"fmu_test_host printed no steps/s: {done.stdout!r}")
+        rates.append(float(found.group(1)))
+    return rates
+
+
+def native_section(args, vehicle, rows: list, h: float, start: dict) -> bool:
+    """Print the native section; True if both floors are met."""
+    from fmu_build.native_fmu import build_native
+    with tempfile.TemporaryDirectory() as tmp:
+        native = build_native(Path(tmp) / "native", platforms=("linux64",))
+        fmus = {"native": SteppedFmu(native, "native", ESTIMATOR_NAMES, start, rows, h),
+                "empty": SteppedFmu(build_empty_native(Path(tmp) / "empty"), "empty", ESTIMATOR_NAMES, start, rows,
+                                    h)}
+        costs = measure(fmus, args.steps, args.rounds)
+        for fmu in fmus.values():
+            fmu.fmu.close()
+        rates = host_steps_per_second(native, vehicle, Path(tmp), args.host_passes, args.host_runs)
+    us = {key: np.median(values) * 1e6 for key, values in costs.items()}
+    ratios = {step: np.median(np.divide(costs["native", step], costs["empty", step])) for step in STEPS}
+    print(f"native FMU under FMPy (median of {args.rounds} alternating rounds x {args.steps} steps), us/step:")
+    print(f"  {'':34s}{STEPS[0]:>14s}{STEPS[1]:>12s}")
+    for name, label in (("native", "ContactForceEstimatorNative.fmu"), ("empty", "empty native FMU (no numerics)")):
+        print(f"  {label:34s}{us[name, STEPS[0]]:14.2f}{us[name, STEPS[1]]:12.2f}")
+    print(f"  {'ratio native / empty native':34s}{ratios[STEPS[0]]:14.3f}{ratios[STEPS[1]]:12.3f}"
+          f"   (floor: <= {NATIVE_TARGET} for {STEPS[0]})")
+    rate = statistics.median(rates)
+    print(f"C test host (linux64, --benchmark {args.host_passes} passes of the paper scenario at 1 ms, "
+          f"median of {args.host_runs} runs): {rate:.3g} steps/s (runs: {', '.join(f'{r:.3g}' for r in rates)}; "
+          f"floor: >= {HOST_TARGET:.0e})")
+    ok = ratios[STEPS[0]] <= NATIVE_TARGET and rate >= HOST_TARGET
+    if not ok:
+        print("native section: a floor is missed")
+    return ok
+
+
+def python_section(args, vehicle, rows: list, h: float, start: dict) -> bool:
+    """Print the Python FMUs' section (the estimator, the empty shell, the plain slave); True if the target is met."""
     with tempfile.TemporaryDirectory() as tmp:
         fmus = {"estimator": SteppedFmu(build(ESTIMATOR, Path(tmp) / "estimator"), "estimator",
                                         ESTIMATOR_NAMES, start, rows, h),
                 "shell": SteppedFmu(build_shell(Path(tmp) / "shell"), "shell", ESTIMATOR_NAMES, start, rows, h),
                 "plain": SteppedFmu(build_plain(Path(tmp) / "plain"), "plain", PLAIN_NAMES, {}, rows, h)}
-        costs = {(name, step): [] for name in fmus for step in STEPS}
-        for fmu in fmus.values():  # warm-up
-            fmu.run(200, False), fmu.run(200, True)
-        for _ in range(args.rounds):
-            for step in STEPS:
-                for name, fmu in fmus.items():
-                    costs[name, step].append(fmu.run(args.steps, step == "extended"))
+        costs = measure(fmus, args.steps, args.rounds)
         for fmu in fmus.values():
             fmu.fmu.close()
     core = np.median([core_cost(vehicle, rows[: args.steps], h) for _ in range(args.rounds)])
@@ -162,8 +275,31 @@ def main(argv=None) -> int:
           f"   (target: <= {TARGET} for {STEPS[0]})")
     print(f"  {'ratio estimator / empty shell':34s}{ratios[STEPS[0]][1]:14.2f}{ratios[STEPS[1]][1]:12.2f}")
     print(f"  core alone (update), no FMI       {core * 1e6:8.1f}")
-    return 0 if ratios[STEPS[0]][0] <= TARGET else 1
+    return ratios[STEPS[0]][0] <= TARGET
 
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=1000, help="steps per round")
+    parser.add_argument("--rounds", type=int, default=21, help="alternating rounds per FMU and step")
+    parser.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS),
+                        help="what to measure (default: both)")
+    parser.add_argument("--host-passes", type=int, default=100,
+                        help="C test host: passes over the 15 s paper scenario at 1 ms per run (default 100)")
+    parser.add_argument("--host-runs", type=int, default=3, help="C test host: runs, the median is reported")
+    args = parser.parse_args(argv)
+
+    vehicle = load_vehicle_parameters("mining_truck_76t")
+    h = 0.01
+    signals = generate(PaperScenario(duration=600.0), h, vehicle)  # long enough never to wrap in time
+    rows = signals[list(INPUT_NAMES)].to_numpy().tolist()
+    start = dataclasses.asdict(vehicle)
+    ok = True
+    if "python" in args.sections:
+        ok = python_section(args, vehicle, rows, h, start)
+    if "native" in args.sections:
+        ok = native_section(args, vehicle, rows, h, start) and ok
+    return 0 if ok else 1
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -8,11 +8,12 @@ One module per job, each importable on its own (the harness imports nothing from
 - `documentation`: `documentation/index.html` and `externalDependencies.txt`;
 - `native_guard`: compiles the native guard in front of pythonfmu's binary;
 - `archive`: builds one FMU (pythonfmu, then the above), and validates it with FMPy;
-- `ssp`: `TruckWithEstimator.ssp` (SSP 1.0) with the `paper` parameter set;
+- `native_tables`, `native_fmu`: the native estimator FMU (C), its tables generated from the contract;
+- `ssp`: `TruckWithEstimator.ssp` and `TruckWithNativeEstimator.ssp` (SSP 1.0), `paper` parameter set;
 - `reference_results`: the committed reference results (`fmu_src/reference_results/`);
 - `cross_check`: the fmi-cross-check folders, from the committed reference results.
 
-`python build_fmu.py` runs them all (`build_all`).
+`python build_fmu.py` (its `build_all`) runs them all.
 """
 
 from __future__ import annotations

@@ -10,9 +10,12 @@ until it is a deliberate, reviewed update of these files:
     python -m fmu_build.reference_results --update   # rewrite them (then review the diff)
 
 Cases: `TruckPlant/cross_check` (the cross-check manoeuvre, default parameters: commands in,
-selected outputs after each step), `ContactForceEstimator/cross_check` (that run's measured
-signals in, the eight forces out, default parameters) and `ContactForceEstimator/paper_scenario`
-(the paper's scenario at 10 ms for 5 s, mining truck, observer preset `paper`).
+every output after each step) and `TruckPlant/realistic_road_C` (the same with realistic
+sensors on an ISO 8608 class C road); `ContactForceEstimator/cross_check` and
+`ContactForceEstimator/realistic_road_C` (those runs' measured signals in, the eight forces out;
+default parameters, and the observer preset `can_signals`) and
+`ContactForceEstimator/paper_scenario` (the paper's scenario at 10 ms for 5 s, mining truck,
+observer preset `paper`).
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from . import FMU_SRC
-from .recipes import ESTIMATOR, PLANT  # noqa: F401  (puts fmu_src on sys.path)
+from .recipes import PLANT  # (also puts fmu_src on sys.path)
 
 from truck_contact_forces.estimator import ContactForceEstimator  # noqa: E402
 from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values  # noqa: E402
@@ -43,8 +46,8 @@ from truck_plant.settings import PlantSettings  # noqa: E402
 REFERENCE_DIR = FMU_SRC / "reference_results"
 RELATIVE_TOLERANCE = 1e-9
 """Largest difference to a reference column allowed, relative to the column's peak magnitude."""
-PLANT_REFERENCE_OUTPUTS = ("speed", "yaw_rate", "a_y", "roll_angle", "F_y_f_true", "F_y_r_true",
-                           "F_z_fl_true", "F_z_fr_true")
+PLANT_REFERENCE_OUTPUTS = tuple(v.name for v in PLANT.variables if v.causality == "output")
+REALISTIC_ROAD = {"sensor_profile": 2, "sensor_seed": 1, "road_class": 3, "road_seed": 1}  # ISO 8608 class C
 
 
 @dataclass(frozen=True)
@@ -74,7 +77,8 @@ class ReferenceCase:
         return pd.read_csv(self.folder / f"{self.name}_ref.csv")
 
 
-CASES = (ReferenceCase("TruckPlant", "cross_check"), ReferenceCase("ContactForceEstimator", "cross_check"),
+CASES = (ReferenceCase("TruckPlant", "cross_check"), ReferenceCase("TruckPlant", "realistic_road_C"),
+         ReferenceCase("ContactForceEstimator", "cross_check"), ReferenceCase("ContactForceEstimator", "realistic_road_C"),
          ReferenceCase("ContactForceEstimator", "paper_scenario"))
 
 
@@ -153,14 +157,19 @@ def write_all() -> None:
     times = step * np.arange(int(round(stop / step)) + 1)
     commands = pd.DataFrame([{"time": t, **cross_check_commands(float(t))} for t in times])
     commands = commands[["time", *COMMAND_NAMES]]
-    plant_ref = plant_core(commands, {}, step)
-    _write(CASES[0], "Drive torque ramped to 2500 N.m over 0.5 s, steering ramped to 0.03 rad between 1 and 2 s; "
-           "default parameters (road truck, ideal sensors, flat road); outputs after each step",
-           times, commands, plant_ref, {})
+    manoeuvre = "Drive torque ramped to 2500 N.m over 0.5 s, steering ramped to 0.03 rad between 1 and 2 s"
+    _write(CASES[0], f"{manoeuvre}; default parameters (road truck, ideal sensors, flat road); outputs after each "
+           "step", times, commands, plant_core(commands, {}, step), {})
+    _write(CASES[1], f"{manoeuvre}; realistic sensors (seed 1) on an ISO 8608 class C road (seed 1); outputs after "
+           "each step", times, commands, plant_core(commands, REALISTIC_ROAD, step), REALISTIC_ROAD)
     signals = plant_core(commands, {}, step, INPUT_NAMES)
-    _write(CASES[1], "The measured signals of the TruckPlant cross_check run; default parameters; "
+    _write(CASES[2], "The measured signals of the TruckPlant cross_check run; default parameters; "
            "each row's forces are the estimate for that row's inputs", times, signals,
            estimator_core(signals, {}), {})
+    realistic = plant_core(commands, REALISTIC_ROAD, step, INPUT_NAMES)
+    can_signals = dict(observer_preset("can_signals")["parameters"])
+    _write(CASES[3], "The measured signals of the TruckPlant realistic_road_C run; observer preset can_signals",
+           times, realistic, estimator_core(realistic, can_signals), can_signals)
     scenario = PaperScenario(duration=5.0)
     paper = generate(scenario, step)
     start_values = {v.name: v.start for v in estimator_variables(load_vehicle_parameters(scenario.vehicle))
@@ -168,7 +177,7 @@ def write_all() -> None:
                         load_vehicle_parameters(scenario.vehicle))}
     start_values.update(observer_preset("paper")["parameters"])
     paper_in = paper[["time", *INPUT_NAMES]]
-    _write(CASES[2], "The paper's constant-steer scenario (docs/method.md section 7.1), 5 s at 10 ms, mining truck, "
+    _write(CASES[4], "The paper's constant-steer scenario (docs/method.md section 7.1), 5 s at 10 ms, mining truck, "
            "observer preset paper", paper["time"].to_numpy(), paper_in, estimator_core(paper_in, start_values),
            start_values)
 
@@ -188,7 +197,8 @@ def main(argv=None) -> int:
         diffs = differences(case.reference(), run_core(case))
         column = max(diffs, key=diffs.get)
         worst = max(worst, diffs[column])
-        print(f"{case.model}/{case.name}: largest difference {diffs[column]:.3g} of peak ({column})")
+        shown = "none (identical)" if diffs[column] == 0.0 else f"{diffs[column]:.3g} of peak ({column})"
+        print(f"{case.model}/{case.name}: largest difference {shown}")
     verdict = "within" if worst <= RELATIVE_TOLERANCE else "OUTSIDE"
     print(f"{verdict} the tolerance {RELATIVE_TOLERANCE:g}")
     return 0 if worst <= RELATIVE_TOLERANCE else 1

@@ -20,7 +20,7 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 from truck_contact_forces.interface import estimator_variables
-from truck_contact_forces.settings import observer_preset
+from truck_contact_forces.settings import PAPER_PRESET, observer_preset
 from truck_contract.codes import PlantMode, SensorProfile
 from truck_contract.signals import INPUT_NAMES
 from truck_contract.vehicle import load_vehicle_parameters
@@ -31,8 +31,8 @@ SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 SYSTEM_NAME = "TruckWithEstimator"
-PARAMETER_SET = "paper"
-PAPER_PRESET = "paper"  # of truck_contact_forces/presets.toml
+NATIVE_SYSTEM_NAME = "TruckWithNativeEstimator"  # the same system with ContactForceEstimatorNative.fmu
+PARAMETER_SET = PAPER_PRESET  # the parameter set of the paper's set-up, named after its observer preset
 
 ElementTree.register_namespace("ssd", SSD)
 ElementTree.register_namespace("ssc", SSC)
@@ -84,17 +84,16 @@ def paper_parameter_values() -> tuple[dict, dict]:
     return plant, estimator
 
 
-def system_structure() -> bytes:
-    """SystemStructure.ssd of the system."""
-    root = ElementTree.Element(_tag(SSD, "SystemStructureDescription"), version="1.0", name=SYSTEM_NAME,
+def system_structure(name: str = SYSTEM_NAME, estimator_file: str = "ContactForceEstimator.fmu") -> bytes:
+    """SystemStructure.ssd of the system `name`, whose estimator is resources/`estimator_file`."""
+    root = ElementTree.Element(_tag(SSD, "SystemStructureDescription"), version="1.0", name=name,
                                generationTool="truck-contact-forces build_fmu.py")
-    system = ElementTree.SubElement(root, _tag(SSD, "System"), name=SYSTEM_NAME,
-                                    description="TruckPlant feeding the ContactForceEstimator, connected by name")
+    system = ElementTree.SubElement(root, _tag(SSD, "System"), name=name,
+                                    description=f"TruckPlant feeding {estimator_file}, connected by name")
     elements = ElementTree.SubElement(system, _tag(SSD, "Elements"))
     plant_values, estimator_values = paper_parameter_values()
     _component(elements, "plant", "resources/TruckPlant.fmu", plant_variables(), plant_values)
-    _component(elements, "estimator", "resources/ContactForceEstimator.fmu", estimator_variables(),
-               estimator_values)
+    _component(elements, "estimator", f"resources/{estimator_file}", estimator_variables(), estimator_values)
     connections = ElementTree.SubElement(system, _tag(SSD, "Connections"))
     for name in INPUT_NAMES:
         ElementTree.SubElement(connections, _tag(SSD, "Connection"), startElement="plant", startConnector=name,
@@ -106,13 +105,15 @@ def system_structure() -> bytes:
 
 
 def write_ssp(path: Path, plant_fmu: Path, estimator_fmu: Path) -> Path:
-    """Write the .ssp archive (SSP 1.0 section 7: SystemStructure.ssd at the root), then
-    validate its SystemStructure.ssd against the SSP 1.0 schema (FMPy's copy of it)."""
+    """Write the .ssp archive named after its system (`path`'s stem; SSP 1.0 section 7:
+    SystemStructure.ssd at the root), then validate its SystemStructure.ssd against the SSP 1.0
+    schema (FMPy's copy of it). The estimator is the Python or the native FMU: both have the
+    same variables."""
     from fmpy.ssp.ssd import read_ssd
     path.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr("SystemStructure.ssd", system_structure())
+        archive.writestr("SystemStructure.ssd", system_structure(path.stem, estimator_fmu.name))
         archive.write(plant_fmu, "resources/TruckPlant.fmu")
-        archive.write(estimator_fmu, "resources/ContactForceEstimator.fmu")
+        archive.write(estimator_fmu, f"resources/{estimator_fmu.name}")
     read_ssd(str(path), validate=True)  # raises with the schema's messages
     return path

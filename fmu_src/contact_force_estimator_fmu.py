@@ -43,7 +43,7 @@ with _MODULES.active():  # this FMU's own copy of the project's packages
     from truck_contract.parameter_fields import ParameterError
     from truck_contract.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
     from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore
-    from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values
+    from truck_contact_forces.interface import DEFAULT_EXPERIMENT, estimator_variables, parameters_from_fmu_values
     from truck_contact_forces.settings import levant_bound
 
 _INITIAL_OUTPUT = {"Real": 0.0, "Integer": 0, "Boolean": False}
@@ -65,7 +65,7 @@ class ContactForceEstimator(TableSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=15.0, step_size=0.01)
+        self.default_experiment = DefaultExperiment(**DEFAULT_EXPERIMENT)
         self._inputs = [0.0] * len(INPUT_NAMES)
         self._outputs = (0.0,) * len(_REAL_OUTPUT_NAMES)  # the Real outputs, order of _REAL_OUTPUT_NAMES
         self._values = {}          # parameters and the other outputs by name

@@ -20,11 +20,14 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import tempfile
+import zipfile
 from pathlib import Path
 
 from truck_contract.codes import SensorProfile
 from truck_contract.parameter_fields import ParameterError
 from truck_plant.parameters import available_trucks
+from truck_plant.settings import PlantSettings
 
 from .configurations import load_observers
 from .fmu_runner import FmuRunError
@@ -32,8 +35,10 @@ from .native_host import NativeHostError
 from .scenario import ScenarioError, available_scenarios
 
 PROG = "python -m harness"
+DEFAULT_VEHICLE = PlantSettings().vehicle
 ESTIMATOR_FMU, PLANT_FMU, SSP = "dist/ContactForceEstimator.fmu", "dist/TruckPlant.fmu", "dist/TruckWithEstimator.ssp"
-MAX_STEP = 0.1  # s, the slowest CAN message period of the sensor profile (section 8)
+MIN_STEP, MAX_STEP = 1e-4, 0.1  # s: 10 kHz, ten times the paper's rate; the slowest CAN message period (section 8)
+STEP_RANGE = f"> 0, >= {MIN_STEP:g} and <= {MAX_STEP:g}"
 
 
 class CommandLine(argparse.ArgumentParser):
@@ -49,16 +54,44 @@ def communication_step(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
-    if not (math.isfinite(value) and 0.0 < value <= MAX_STEP):
-        raise argparse.ArgumentTypeError(f"{text} s is not a communication step: it must be > 0 and <= {MAX_STEP:g} s")
+    if not (math.isfinite(value) and MIN_STEP <= value <= MAX_STEP):
+        raise argparse.ArgumentTypeError(f"{text} s is not a communication step: it must be >= {MIN_STEP:g} s and "
+                                         f"<= {MAX_STEP:g} s")
     return value
 
 
-def built_file(text: str) -> Path:
-    """A file that `python build_fmu.py` writes, which must exist."""
+def _archive(text: str, member: str, kind: str) -> Path:
+    """An archive that `python build_fmu.py` writes: it must exist and hold `member`."""
     path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{path} is a folder, not {kind} file")
     if not path.is_file():
         raise argparse.ArgumentTypeError(f"{path} not found: build it with `python build_fmu.py`")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            archive.getinfo(member)
+    except (zipfile.BadZipFile, KeyError, OSError):
+        raise argparse.ArgumentTypeError(f"{path} is not {kind} file (no {member} in it)") from None
+    return path
+
+
+def built_fmu(text: str) -> Path:
+    return _archive(text, "modelDescription.xml", "an FMU")
+
+
+def built_ssp(text: str) -> Path:
+    return _archive(text, "SystemStructure.ssd", "an SSP")
+
+
+def output_folder(text: str) -> Path:
+    """A folder the command may write into (created if missing)."""
+    path = Path(text)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"cannot write into {path}: {exc.strerror}") from None
     return path
 
 
@@ -76,15 +109,15 @@ def _paper_observers() -> list[str]:
 
 
 def _add_fmus(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--plant", type=built_file, default=PLANT_FMU, metavar="FMU",
+    parser.add_argument("--plant", type=built_fmu, default=PLANT_FMU, metavar="FMU",
                         help="the plant FMU (default: %(default)s)")
-    parser.add_argument("--fmu", type=built_file, default=ESTIMATOR_FMU,
+    parser.add_argument("--fmu", type=built_fmu, default=ESTIMATOR_FMU,
                         help="the estimator FMU (default: %(default)s)")
 
 
 def _add_manoeuvre_options(parser: argparse.ArgumentParser, one_scenario: bool) -> None:
     parser.add_argument("--step", type=communication_step, default=0.01,
-                        help="communication step [s], > 0 and <= 0.1 (default: %(default)s)")
+                        help=f"communication step [s], >= {MIN_STEP:g} and <= {MAX_STEP:g} (default: %(default)s)")
     parser.add_argument("--sensors", type=sensor_profile, default="realistic",
                         help="sensor profile: ideal or realistic (default: %(default)s)")
     if one_scenario:
@@ -94,7 +127,7 @@ def _add_manoeuvre_options(parser: argparse.ArgumentParser, one_scenario: bool) 
         parser.add_argument("--scenario", choices=available_scenarios(), action="append", metavar="NAME",
                             help="a manoeuvre (repeatable; default: all of " + ", ".join(available_scenarios()) + ")")
     parser.add_argument("--vehicle", choices=available_trucks(), action="append", metavar="NAME",
-                        help="a truck (repeatable; default: " + ("road_truck_18t" if one_scenario else "all") + ")")
+                        help="a truck (repeatable; default: " + (DEFAULT_VEHICLE if one_scenario else "all") + ")")
     parser.add_argument("--observer", choices=list(load_observers()), action="append", metavar="NAME",
                         help="an observer configuration of harness/observers.toml: " + ", ".join(load_observers())
                              + " (repeatable; default: all)")
@@ -109,24 +142,25 @@ def parser() -> CommandLine:
                                 description="The paper's constant-steer scenario (mining truck, injected forces, "
                                             "noise-free) through the estimator FMU at each step: error tables, "
                                             "plots and the paper's floors (exit status 1 if one is missed).")
-    paper.add_argument("--fmu", type=built_file, default=ESTIMATOR_FMU, help="the estimator FMU (default: %(default)s)")
-    paper.add_argument("--out", type=Path, default=Path("results/paper_scenario"),
+    paper.add_argument("--fmu", type=built_fmu, default=ESTIMATOR_FMU, help="the estimator FMU (default: %(default)s)")
+    paper.add_argument("--out", type=output_folder, default=Path("results/paper_scenario"),
                        help="output folder (default: %(default)s)")
     paper.add_argument("--step", type=communication_step, action="append",
-                       help="communication step [s] (repeatable; default: 0.001, 0.005 and 0.01)")
+                       help=f"communication step [s], >= {MIN_STEP:g} and <= {MAX_STEP:g} (repeatable; default: 0.001, 0.005 "
+                            "and 0.01; the floors are checked at 0.001)")
     paper.add_argument("--observer", choices=_paper_observers(), action="append", metavar="NAME",
                        help="configuration of harness/scenarios/paper_constant_steer.toml: "
                             + ", ".join(_paper_observers()) + " (repeatable; default: all)")
-    paper.add_argument("--plant", type=Path, default=Path(PLANT_FMU), metavar="FMU",
-                       help="also run the floor configurations through this plant FMU, if it exists "
-                            "(default: %(default)s)")
+    paper.add_argument("--plant", type=built_fmu, default=None, metavar="FMU",
+                       help=f"also run the floor configurations through this plant FMU (default: {PLANT_FMU} if it "
+                            "exists)")
 
     native = commands.add_parser("native", help="the paper's floors through the .ssp in ecos",
                                  description="The SSP's `paper` parameter set at 1 ms in the native host ecos "
                                              "(truck-fmu-host); checks the paper's floors on ecos's CSV (exit "
                                              "status 1 if one is missed).")
-    native.add_argument("--ssp", type=built_file, default=SSP, help="the SSP file (default: %(default)s)")
-    native.add_argument("--out", type=Path, default=Path("results/native_host"),
+    native.add_argument("--ssp", type=built_ssp, default=SSP, help="the SSP file (default: %(default)s)")
+    native.add_argument("--out", type=output_folder, default=Path("results/native_host"),
                         help="output folder (default: %(default)s)")
 
     run = commands.add_parser("run", help="one manoeuvre through the plant and estimator FMUs",
@@ -135,7 +169,7 @@ def parser() -> CommandLine:
                                           "and plots in OUT/<scenario>/<vehicle>/.")
     _add_fmus(run)
     _add_manoeuvre_options(run, one_scenario=True)
-    run.add_argument("--out", type=Path, default=Path("results/run"), help="output folder (default: %(default)s)")
+    run.add_argument("--out", type=output_folder, default=Path("results/run"), help="output folder (default: %(default)s)")
 
     report = commands.add_parser("report", help="all manoeuvres, trucks and observers, with floors",
                                  description="Every manoeuvre with every truck through the two FMUs, every "
@@ -143,9 +177,10 @@ def parser() -> CommandLine:
                                              "of each configuration's floors.")
     _add_fmus(report)
     _add_manoeuvre_options(report, one_scenario=False)
-    report.add_argument("--out", type=Path, default=Path("results/report"), help="output folder (default: %(default)s)")
+    report.add_argument("--out", type=output_folder, default=Path("results/report"), help="output folder (default: %(default)s)")
     report.add_argument("--check", action="store_true",
-                        help="exit status 1 if a floor is missed (for CI; default: exit status 0 with the verdict)")
+                        help="exit status 1 if a floor is missed or was not checked (for CI; default: exit status 0 "
+                             "with the verdict)")
     report.add_argument("--no-plots", dest="plots", action="store_false", help="skip the plots (default: plots)")
 
     signals = commands.add_parser("signals", help="which signal limits the estimate (core, no FMU)",
@@ -154,13 +189,13 @@ def parser() -> CommandLine:
     signals.add_argument("--observer", choices=list(load_observers()), default="super_twisting_tuned", metavar="NAME",
                          help="observer configuration of harness/observers.toml: " + ", ".join(load_observers())
                               + " (default: %(default)s)")
-    signals.add_argument("--out", type=Path, default=Path("results/signal_study"),
+    signals.add_argument("--out", type=output_folder, default=Path("results/signal_study"),
                          help="output folder (default: %(default)s)")
 
     study = commands.add_parser("discretisation", help="discretisation errors at 1, 5, 10 ms (core, no FMU)",
                                 description="The paper's scenario through the core with each discretisation of "
                                             "the sign terms at 1, 5 and 10 ms.")
-    study.add_argument("--out", type=Path, default=Path("results/discretisation"),
+    study.add_argument("--out", type=output_folder, default=Path("results/discretisation"),
                        help="output folder (default: %(default)s)")
     return main
 
@@ -168,7 +203,8 @@ def parser() -> CommandLine:
 def _run(args: argparse.Namespace) -> int:
     if args.command == "paper":
         from .paper_validation import main as paper_main
-        return paper_main(args.fmu, args.out, args.step, args.observer, args.plant if args.plant.is_file() else None)
+        plant = args.plant if args.plant is not None else (Path(PLANT_FMU) if Path(PLANT_FMU).is_file() else None)
+        return paper_main(args.fmu, args.out, args.step, args.observer, plant)
     if args.command == "native":
         from .paper_validation import run_native
         return 0 if run_native(args.ssp, args.out)[1] else 1
@@ -180,7 +216,7 @@ def _run(args: argparse.Namespace) -> int:
         if args.command == "report":
             return report.main(args.plant, args.fmu, args.out, args.step, args.sensors, observers, args.scenario,
                                args.vehicle, args.plots, args.check)
-        return report.run_single(args.plant, args.fmu, args.scenario, args.vehicle or ["road_truck_18t"],
+        return report.run_single(args.plant, args.fmu, args.scenario, args.vehicle or [DEFAULT_VEHICLE],
                                  observers, args.step, args.sensors, args.out)
     if args.command == "signals":
         from .signal_study import main as signals_main

@@ -18,6 +18,8 @@ from pathlib import Path
 import pandas as pd
 
 from truck_contract.codes import PlantMode, SensorProfile
+from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
+from truck_plant.interface import COMMAND_NAMES
 from truck_plant.parameters import load_truck
 
 from .fmu_runner import FmuInstance, FmuLog, FmuRunError
@@ -36,19 +38,18 @@ class _Estimator:
     input_positions: list[int]  # index of each input among the plant outputs
 
 
-def _start_plant(path: Path, manoeuvre: Manoeuvre, log: FmuLog, sensors: SensorProfile, sensor_seed: int,
-                 road_seed: int, mode: PlantMode) -> FmuInstance:
-    plant = FmuInstance(path, "plant", log)
+def _start_plant(plant: FmuInstance, manoeuvre: Manoeuvre, sensors: SensorProfile, sensor_seed: int,
+                 road_seed: int, mode: PlantMode) -> None:
+    plant.require("a plant", COMMAND_NAMES, INPUT_NAMES + ("speed",))
     plant.initialise(0.0, manoeuvre.duration, {
         "vehicle": manoeuvre.vehicle, "mode": int(mode), "sensor_profile": int(sensors),
         "sensor_seed": sensor_seed, "road_class": manoeuvre.road_class, "road_seed": road_seed,
         "initial_speed": manoeuvre.speed})
-    return plant
 
 
-def _start_estimator(path: Path, label: str, start_values: dict, plant_outputs: list[str], duration: float,
-                     log: FmuLog) -> _Estimator:
-    fmu = FmuInstance(path, f"estimator-{label}", log)
+def _start_estimator(fmu: FmuInstance, label: str, start_values: dict, plant_outputs: list[str],
+                     duration: float) -> _Estimator:
+    fmu.require("an estimator", INPUT_NAMES, FORCE_NAMES)
     inputs, outputs = fmu.names("input"), fmu.names("output")
     unconnected = [name for name in inputs if name not in plant_outputs]
     if unconnected:
@@ -84,17 +85,20 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
     """
     log = log if log is not None else FmuLog()
     n_steps = int(round(manoeuvre.duration / step))
-    plant = _start_plant(plant_fmu, manoeuvre, log, sensors, sensor_seed, road_seed, plant_mode)
+    instances = [FmuInstance(plant_fmu, "plant", log)]  # every instance made, closed whatever happens
+    plant = instances[0]
     estimators: list[_Estimator] = []
     started = clock.perf_counter()
     try:
+        _start_plant(plant, manoeuvre, sensors, sensor_seed, road_seed, plant_mode)
         plant_outputs, commands = plant.names("output"), plant.names("input")
         read_plant, write_commands = plant.reader(plant_outputs), plant.writer(commands)
         truck = load_truck(manoeuvre.vehicle)
         vehicle_values = dataclasses.asdict(truck.vehicle)
         for label, start_values in observers.items():
-            estimators.append(_start_estimator(estimator_fmu, label, {**vehicle_values, **start_values},
-                                               plant_outputs, manoeuvre.duration, log))
+            instances.append(FmuInstance(estimator_fmu, f"estimator-{label}", log))
+            estimators.append(_start_estimator(instances[-1], label, {**vehicle_values, **start_values},
+                                               plant_outputs, manoeuvre.duration))
         driver = SpeedDriver(truck)
         speed = plant_outputs.index("speed")
         rows = []
@@ -112,7 +116,7 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
                 for fmu in [plant] + [e.fmu for e in estimators]:
                     fmu.do_step(t, step)
     finally:
-        for fmu in [plant] + [e.fmu for e in estimators]:
+        for fmu in instances:
             fmu.close()
     columns = ["time", *plant_outputs, *commands]
     for estimator in estimators:

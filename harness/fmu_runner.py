@@ -13,6 +13,7 @@ steps to the next sample time.
 
 from __future__ import annotations
 
+import shutil
 from ctypes import byref
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +26,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CoSimulation, fmi2False, fmi2True)
 from fmpy.logging import addLoggerProxy
 from fmpy.simulation import apply_start_values
+
+from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 
 STATUS_LABELS = ("ok", "warning", "discard", "error", "fatal", "pending")
 
@@ -69,6 +72,7 @@ class FmuInstance:
         if self.model_description.coSimulation is None:
             raise FmuRunError(f"{fmu_path.name} is not a Co-Simulation FMU")
         self.variables = {v.name: v for v in self.model_description.modelVariables}
+        self._extracted = unzip_directory is None  # this instance made the folder: close() removes it
         self.unzip_directory = unzip_directory or extract(str(fmu_path))
         self.log = log if log is not None else FmuLog()
         self._callbacks = fmi2CallbackFunctions()
@@ -164,11 +168,25 @@ class FmuInstance:
         self.call(self.slave.doStep, float(t), float(h))
 
     def close(self) -> None:
+        """fmi2Terminate (its failure ignored: the instance may be in the error state), fmi2FreeInstance,
+        and the extracted folder removed."""
         try:
             self.slave.terminate()
         except FMICallException:
             pass
-        self.slave.freeInstance()
+        try:
+            self.slave.freeInstance()
+        finally:
+            if self._extracted:
+                shutil.rmtree(self.unzip_directory, ignore_errors=True)
+
+    def require(self, kind: str, inputs=(), outputs=()) -> None:
+        """FmuRunError unless the FMU has these input and output names (it is a `kind` FMU)."""
+        missing = sorted(set(inputs) - set(self.names("input")) | set(outputs) - set(self.names("output")))
+        if missing:
+            name = self.model_description.coSimulation.modelIdentifier
+            shown = ", ".join(missing[:4]) + (f" and {len(missing) - 4} more" if len(missing) > 4 else "")
+            raise FmuRunError(f"{name} is not {kind} FMU: it has no variables {shown}")
 
 
 def run_estimator_fmu(fmu_path: str | Path, signals: pd.DataFrame, start_values: dict | None = None,
@@ -182,6 +200,7 @@ def run_estimator_fmu(fmu_path: str | Path, signals: pd.DataFrame, start_values:
     time = signals["time"].to_numpy(dtype=float)
     fmu = FmuInstance(fmu_path, "estimator", log)
     try:
+        fmu.require("an estimator", INPUT_NAMES, FORCE_NAMES)
         inputs, outputs = fmu.names("input"), fmu.names("output")
         missing = sorted(set(inputs) - set(signals.columns))
         if missing:

@@ -47,7 +47,10 @@ class NativeHostError(RuntimeError):
 # -- what the FMUs need -----------------------------------------------------------------------
 
 def fmu_requirements(path: Path) -> list[tuple[str, str, str]]:
-    """(FMU name, Python major.minor, [packages]) of the FMU, or of each FMU in an .ssp."""
+    """(FMU name, Python major.minor, [packages]) of each Python FMU: the FMU, or those in an .ssp.
+
+    An FMU without documentation/externalDependencies.txt (the native estimator) needs no Python
+    and is not listed."""
     path = Path(path)
     if not path.is_file():
         raise NativeHostError(f"{path}: no such file (build it with `python build_fmu.py`)")
@@ -56,8 +59,8 @@ def fmu_requirements(path: Path) -> list[tuple[str, str, str]]:
     def read_fmu(name: str, archive: zipfile.ZipFile) -> None:
         try:
             text = archive.read(DEPENDENCIES_FILE).decode("utf-8")
-        except KeyError:
-            raise NativeHostError(f"{name} has no {DEPENDENCIES_FILE}: not an FMU of this project") from None
+        except KeyError:  # a native FMU (ContactForceEstimatorNative): it needs nothing of Python
+            return
         version = re.search(r"CPython (\d+\.\d+)", text)
         packages = re.findall(r"^\s+- ([A-Za-z0-9_.-]+)==(\S+)$", text, flags=re.MULTILINE)
         found.append((name, version.group(1) if version else "", packages))
@@ -153,7 +156,8 @@ def simulate(path: Path, step_size: float, stop_time: float, output_dir: Path, p
              verbose: bool = False, extra: list[str] = ()) -> int:
     """Run `ecos simulate`; return 0, or 1 if ecos failed or an FMU logged an error."""
     path = Path(path).resolve()
-    environment = python_environment(fmu_requirements(path))
+    requirements = fmu_requirements(path)
+    environment = python_environment(requirements) if requirements else {}  # a native FMU alone needs none
     ecos = ecos_executable()
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)

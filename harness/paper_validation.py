@@ -4,9 +4,10 @@ For every observer configuration of `scenarios/paper_constant_steer.toml` and ev
 communication step, the closed-form signals of `truck_plant.prescribed_forces` are fed to the real
 `ContactForceEstimator.fmu` through FMPy (`fmu_runner`), and the errors against the injected
 forces are measured after the settling time. Writes `errors.csv`, `errors.md` and one PNG
-per configuration and step into the output folder, prints the table and checks the floors
-(super-twisting with the paper's gains below 10 N longitudinal and 15 N lateral; first-order
-raw chattering of at least a thousand newtons). Returns False if a floor is missed.
+per configuration and step into the output folder, prints the table and checks the floors that
+the scenario file gives its configurations (`floors`: the super-twisting configuration with the
+paper's gains against the paper's figure 13; `chattering_floor_N`: the raw first-order observer
+must chatter as in its figures 6-9). Returns False if a floor is missed.
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from truck_contract.codes import PlantMode, SensorProfile
 from truck_contract.signals import FORCE_NAMES
 from truck_contract.vehicle import load_vehicle_parameters
 from truck_plant.prescribed_forces import PaperScenario, generate
+
+from truck_contact_forces.settings import PAPER_PRESET
 
 from .configurations import resolve
 from .fmu_runner import run_estimator_fmu
@@ -129,7 +132,7 @@ def through_plant(plant_fmu: Path, fmu_path: Path, config: dict, step: float, ve
     return rows
 
 
-PAPER_PARAMETER_SET = "paper"   # the SSP's parameter set of the paper's set-up
+PAPER_PARAMETER_SET = PAPER_PRESET  # the SSP's parameter set of the paper's set-up takes the preset's name
 PAPER_OBSERVER = "super_twisting"  # the configuration of the paper scenario's file that it binds
 
 
@@ -160,7 +163,7 @@ def run_native(ssp_path: Path, output_dir: Path) -> tuple[pd.DataFrame, bool]:
 
 
 def check_floors(name: str, observer: dict, step: float, table: pd.DataFrame) -> list[tuple[bool, str]]:
-    """The floors of the estimator issue, at the paper's 1 kHz rate."""
+    """The paper's floors of the scenario file (`floors`, `chattering_floor_N`), at its 1 kHz rate."""
     if step > 0.001 + 1e-12:
         return []
     verdicts = []
@@ -192,7 +195,9 @@ def markdown_report(config: dict, errors: pd.DataFrame, verdicts) -> str:
             lines.append(f"| {r.step_s * 1e3:g} | {r.force} | {r.max_abs_error_N:.4g} | {r.rms_error_N:.4g} | "
                          f"{100 * r.rms_normalised:.3g} | {r.max_abs_error_paper_window_N:.4g} |")
         lines.append("")
-    lines += ["## Floors (1 kHz)", ""] + [f"- {'PASS' if ok else 'FAIL'}: {text}" for ok, text in verdicts]
+    lines += ["## Floors (1 kHz)", ""] + ([f"- {'PASS' if ok else 'FAIL'}: {text}" for ok, text in verdicts]
+                                          or ["- not checked: the floors are checked at 1 ms, which this run "
+                                              "does not include"])
     return "\n".join(lines) + "\n"
 
 

@@ -40,13 +40,14 @@ FLOOR_VEHICLE, FLOOR_SENSORS, FLOOR_STEP = "road_truck_18t", SensorProfile.REALI
 
 @dataclass(frozen=True)
 class Verdict:
-    """One floor checked on one run: whether it holds, and what was measured against what."""
+    """One floor on one run: whether it was checked and holds, and what was measured against what."""
 
     passed: bool
     text: str
+    checked: bool = True
 
     def line(self) -> str:
-        return f"{'PASS' if self.passed else 'FAIL'}: {self.text}"
+        return f"{'NOT CHECKED' if not self.checked else 'PASS' if self.passed else 'FAIL'}: {self.text}"
 
 
 def run_one(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicle: str, observers: dict, step: float,
@@ -126,6 +127,9 @@ def summarise(errors: pd.DataFrame, observers: dict) -> tuple[pd.DataFrame, list
         for scenario in FLOOR_SCENARIOS:
             key = (scenario, FLOOR_VEHICLE, FLOOR_SENSORS.name.lower(), name)
             if key not in summary.index or not (errors["step_s"] == FLOOR_STEP).all():
+                verdicts.append(Verdict(False, f"{name}, {scenario}: this run does not include it (the floors are "
+                                               f"for {FLOOR_VEHICLE}, {FLOOR_SENSORS.name.lower()} sensors, "
+                                               f"{FLOOR_STEP * 1e3:g} ms)", checked=False))
                 continue
             row = summary.loc[key]
             worst_plane, worst_vertical = row[list(IN_PLANE)].max(), row[list(VERTICAL)].max()
@@ -140,11 +144,15 @@ def summarise(errors: pd.DataFrame, observers: dict) -> tuple[pd.DataFrame, list
 def verdict_text(verdicts: list[Verdict]) -> str:
     """The floor lines and a one-line conclusion."""
     if not verdicts:
-        return ("No floor checked: the floors apply to the road truck with realistic sensors at 10 ms in "
-                f"{', '.join(FLOOR_SCENARIOS)}.")
-    failed = sum(not v.passed for v in verdicts)
-    conclusion = (f"PASS: all {len(verdicts)} floors met" if not failed
-                  else f"FAIL: {failed} of {len(verdicts)} floors missed")
+        return "No floor checked: none of the observer configurations run has floors."
+    failed = sum(v.checked and not v.passed for v in verdicts)
+    unchecked = sum(not v.checked for v in verdicts)
+    if failed:
+        conclusion = f"FAIL: {failed} of {len(verdicts)} floors missed"
+    elif unchecked:
+        conclusion = f"NOT CHECKED: {unchecked} of {len(verdicts)} floors not in this run"
+    else:
+        conclusion = f"PASS: all {len(verdicts)} floors met"
     return "\n".join([v.line() for v in verdicts] + ["", conclusion])
 
 
@@ -176,8 +184,8 @@ def main(plant_fmu: Path, estimator_fmu: Path, output_dir: Path, step: float, se
         print(summary.round(2).to_string())
     print("\n" + verdict_text(verdicts))
     print(f"\nReport in {output_dir} ({time.perf_counter() - started:.0f} s)")
-    failed = any(not v.passed for v in verdicts)
-    return 1 if check and failed else 0
+    complete = bool(verdicts) and all(v.checked and v.passed for v in verdicts)
+    return 1 if check and not complete else 0
 
 
 def _markdown_table(frame: pd.DataFrame) -> str:

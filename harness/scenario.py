@@ -130,7 +130,7 @@ class SpeedDriver:
         resistance = self.truck.tyre.rolling_resistance * v.m * GRAVITY + 0.5 * p.air_density * p.CdA * speed ** 2
         force = v.m * (a_ref + self.k_p * error + self.k_i * self.integral) + resistance  # N at the wheels
         torque = force * v.r_w_r
-        front_share = v.l_r / v.wheelbase
+        front_share = v.front_axle_share
         if torque >= 0.0:
             return {"steering_cmd": manoeuvre.steering_angle(t), "T_drive_f": 0.0, "T_drive_r": torque,
                     "T_brake_f": 0.0, "T_brake_r": 0.0}

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from fmu_build.archive import build
+from fmu_build.native_fmu import build_native
 from fmu_build.recipes import ESTIMATOR, PLANT
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -16,6 +17,12 @@ ROOT = Path(__file__).resolve().parents[1]
 def estimator_fmu(tmp_path_factory) -> Path:
     """ContactForceEstimator.fmu as the build writes it (units added, FMPy-validated)."""
     return build(ESTIMATOR, tmp_path_factory.mktemp("dist"))
+
+
+@pytest.fixture(scope="session")
+def native_fmu(tmp_path_factory) -> Path:
+    """ContactForceEstimatorNative.fmu (C, linux64 + win64 + sources) as the build writes it."""
+    return build_native(tmp_path_factory.mktemp("native"))
 
 
 @pytest.fixture(scope="session")

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
 import sys
+import zipfile
 
 import pandas as pd
 import pytest
@@ -27,7 +29,9 @@ MISTAKES = [
     (["run", "--scenario", "step_steer", "--observer", "bogus"],
      r"argument --observer: invalid choice: 'bogus' \(choose from .*super_twisting_tuned"),
     (["run", "--scenario", "step_steer", "--step", "0"], r"argument --step: 0 s is not a communication step: "
-                                                          r"it must be > 0 and <= 0.1 s"),
+                                                          r"it must be >= 0.0001 s and <= 0.1 s"),
+    (["run", "--scenario", "step_steer", "--step", "1e-9"], r"argument --step: 1e-9 s is not a communication step"),
+    (["report", "--step", "0.5"], r"argument --step: 0.5 s is not a communication step"),
     (["run", "--scenario", "step_steer", "--step", "-0.01"], r"argument --step: -0.01 s is not a communication step"),
     (["paper", "--step", "-1"], r"argument --step: -1 s is not a communication step"),
     (["paper", "--step", "fast"], r"argument --step: 'fast' is not a number of seconds"),
@@ -35,6 +39,12 @@ MISTAKES = [
     (["run", "--scenario", "step_steer", "--sensors", "bogus"],
      r"argument --sensors: invalid choice: 'bogus' \(choose from ideal, realistic\)"),
     (["native", "--ssp", "missing.ssp"], r"argument --ssp: missing.ssp not found: build it with `python build_fmu.py`"),
+    (["native", "--ssp", "corrupt.ssp"], r"argument --ssp: corrupt.ssp is not an SSP file \(no SystemStructure.ssd"),
+    (["native", "--ssp", "dist/TruckPlant.fmu"], r"argument --ssp: dist/TruckPlant.fmu is not an SSP file"),
+    (["run", "--scenario", "step_steer", "--fmu", "dist"], r"argument --fmu: dist is a folder, not an FMU file"),
+    (["paper", "--fmu", "corrupt.ssp"], r"argument --fmu: corrupt.ssp is not an FMU file \(no modelDescription.xml"),
+    (["paper", "--plant", "missing.fmu"], r"argument --plant: missing.fmu not found"),
+    (["run", "--scenario", "step_steer", "--out", "corrupt.ssp/x"], r"argument --out: cannot write into corrupt.ssp/x"),
     (["run"], r"the following arguments are required: --scenario"),
     (["bogus"], r"argument <command>: invalid choice: 'bogus'"),
 ]
@@ -44,7 +54,9 @@ MISTAKES = [
 def test_a_mistake_is_one_line_with_the_bad_value_and_exit_status_2(arguments, message, tmp_path):
     (tmp_path / "dist").mkdir()
     for name in ("ContactForceEstimator.fmu", "TruckPlant.fmu"):  # only the mistake under test is wrong
-        (tmp_path / "dist" / name).write_text("")
+        with zipfile.ZipFile(tmp_path / "dist" / name, "w") as archive:
+            archive.writestr("modelDescription.xml", "")
+    (tmp_path / "corrupt.ssp").write_text("not a zip archive")
     done = harness(*arguments, cwd=tmp_path)
     assert done.returncode == 2, done.stderr
     lines = done.stderr.strip().splitlines()
@@ -60,15 +72,29 @@ def test_run_before_the_build_says_to_build(tmp_path):
         "`python build_fmu.py` (see python -m harness run --help)"]
 
 
-def test_a_file_that_is_not_an_fmu_is_a_failed_run_in_one_line(tmp_path):
-    fake = tmp_path / "fake.fmu"
-    fake.write_text("not a zip archive")
-    done = harness("paper", "--fmu", str(fake), "--step", "0.01", "--observer", "super_twisting",
-                   "--out", str(tmp_path / "out"), cwd=tmp_path)
-    assert done.returncode == 1
-    assert "Traceback" not in done.stderr
-    error_lines = [line for line in done.stderr.splitlines() if "error" in line]
-    assert len(error_lines) == 1 and error_lines[0].startswith("python -m harness paper: error: "), done.stderr
+def test_an_fmu_of_the_wrong_kind_is_a_failed_run_in_one_line(tmp_path, estimator_fmu, plant_fmu):
+    for arguments, message in (
+            (["paper", "--fmu", str(plant_fmu)], "TruckPlant is not an estimator FMU: it has no variables "),
+            (["run", "--scenario", "step_steer", "--plant", str(estimator_fmu), "--fmu", str(estimator_fmu)],
+             "ContactForceEstimator is not a plant FMU: it has no variables ")):
+        done = harness(*arguments, "--step", "0.01", "--out", str(tmp_path / "out"), cwd=tmp_path)
+        assert done.returncode == 1 and "Traceback" not in done.stderr
+        errors = [line for line in done.stderr.splitlines() if "error" in line]
+        assert len(errors) == 1 and message in errors[0], done.stderr
+
+
+def test_report_check_fails_when_its_floors_were_not_checked(tmp_path, estimator_fmu, plant_fmu):
+    # the floors are for the road truck: a run of the mining truck alone checks none of them
+    done = harness("report", "--check", "--no-plots", "--plant", str(plant_fmu), "--fmu", str(estimator_fmu),
+                   "--scenario", "step_steer", "--vehicle", "mining_truck_76t", "--observer", "super_twisting_tuned",
+                   "--out", str(tmp_path / "report"), cwd=tmp_path)
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert "NOT CHECKED: 3 of 3 floors not in this run" in done.stdout
+    assert "RMS error / peak of the true force [%]" in done.stdout
+    without_check = harness("report", "--no-plots", "--plant", str(plant_fmu), "--fmu", str(estimator_fmu),
+                            "--scenario", "step_steer", "--vehicle", "mining_truck_76t", "--observer",
+                            "first_order_filtered", "--out", str(tmp_path / "report2"), cwd=tmp_path)
+    assert without_check.returncode == 0 and "No floor checked" in without_check.stdout
 
 
 @pytest.mark.parametrize("command", ["paper", "native", "run", "report", "signals", "discretisation"])

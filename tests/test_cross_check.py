@@ -15,6 +15,7 @@ from fmpy.util import read_ref_opt_file
 
 from fmu_build.cross_check import TOOL, write_cross_check
 from fmu_build.documentation import PLATFORM
+from fmu_build.reference_results import RELATIVE_TOLERANCE
 from truck_contract import __version__
 
 FILES = ("{m}.fmu", "{m}_in.csv", "{m}_ref.csv", "{m}_ref.opt", "ReadMe.md")
@@ -49,9 +50,9 @@ def test_plant_resimulation_matches_its_reference(folders):
     options, reference, result = resimulate(folders["TruckPlant"])
     assert validate_result(result, reference, options["StartTime"], options["StopTime"]) is None
     assert result.size == reference.size
-    for name in reference.dtype.names[1:]:  # the same computation: to double round-off
-        np.testing.assert_allclose(result[name], reference[name], rtol=1e-12,
-                                   atol=1e-12 * np.abs(reference[name]).max(), err_msg=name)
+    for name in reference.dtype.names[1:]:  # the same computation: to the references' tolerance
+        np.testing.assert_allclose(result[name], reference[name], rtol=0.0,
+                                   atol=RELATIVE_TOLERANCE * np.abs(reference[name]).max(), err_msg=name)
     assert reference["F_y_f_true"][-1] > 5000.0  # the truck does turn
 
 

@@ -265,13 +265,12 @@ def test_set_state_leaves_the_error_state(estimator_fmu, mining_truck, signals):
 # -- resource URIs ----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("form", ["file:/{path}", "file://localhost/{path}", "file:///{path}"])
-def test_resource_uri_forms_of_fmi_2_0_5(form, estimator_fmu, mining_truck, signals):
+def test_resource_uri_forms_of_fmi_2_0_5(form, estimator_fmu, mining_truck, signals, tmp_path):
     reference = fresh_run(estimator_fmu, dataclasses.asdict(mining_truck), signals, 40)
-    probe = FmuInstance(estimator_fmu, "probe")  # only for its unzipped folder
-    resources = Path(probe.unzip_directory, "resources").resolve()
-    probe.close()
-    uri = form.format(path=str(resources).lstrip("/"))
-    fmu = FmuInstance(estimator_fmu, "uri", unzip_directory=probe.unzip_directory, resource_location=uri)
+    with zipfile.ZipFile(estimator_fmu) as archive:
+        archive.extractall(tmp_path)
+    uri = form.format(path=str((tmp_path / "resources").resolve()).lstrip("/"))
+    fmu = FmuInstance(estimator_fmu, "uri", unzip_directory=str(tmp_path), resource_location=uri)
     try:
         start(fmu, dataclasses.asdict(mining_truck))
         forces = drive_estimator(fmu, signals, 0, 40)

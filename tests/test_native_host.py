@@ -33,9 +33,11 @@ CSV_ROUND_OFF = 0.5e-6  # N
 RELATIVE_ROUND_OFF = 1e-12
 
 
-@pytest.fixture(scope="module")
-def system(tmp_path_factory, estimator_fmu, plant_fmu) -> Path:
-    return write_ssp(tmp_path_factory.mktemp("ssp") / "TruckWithEstimator.ssp", plant_fmu, estimator_fmu)
+@pytest.fixture(scope="module", params=["TruckWithEstimator", "TruckWithNativeEstimator"])
+def system(request, tmp_path_factory, plant_fmu) -> Path:
+    """Both systems: with the Python estimator, and with the native one (same connections and set)."""
+    estimator = request.getfixturevalue("estimator_fmu" if request.param == "TruckWithEstimator" else "native_fmu")
+    return write_ssp(tmp_path_factory.mktemp("ssp") / f"{request.param}.ssp", plant_fmu, estimator)
 
 
 @pytest.fixture(scope="module")
@@ -54,8 +56,8 @@ def host(*arguments: str, cwd: Path) -> subprocess.CompletedProcess:
 
 def test_ssp_names_both_fmus_connections_and_parameters(system):
     with zipfile.ZipFile(system) as archive:
-        assert {"SystemStructure.ssd", "resources/TruckPlant.fmu", "resources/ContactForceEstimator.fmu"} \
-            <= set(archive.namelist())
+        estimator = "ContactForceEstimatorNative.fmu" if "Native" in system.name else "ContactForceEstimator.fmu"
+        assert {"SystemStructure.ssd", "resources/TruckPlant.fmu", f"resources/{estimator}"} <= set(archive.namelist())
         ssd = archive.read("SystemStructure.ssd").decode()
     for name in INPUT_NAMES:
         assert (f'startElement="plant" startConnector="{name}" endElement="estimator" '
@@ -79,7 +81,7 @@ def test_ssp_in_ecos_agrees_with_the_fmpy_harness(system, harness_run, tmp_path)
     done = host("simulate", str(system), "--step-size", str(STEP), "--stop-time", str(DURATION),
                 "--parameter-set", PARAMETER_SET, "--output-dir", str(tmp_path), cwd=tmp_path)
     assert done.returncode == 0, done.stdout + done.stderr
-    csv = pd.read_csv(tmp_path / "TruckWithEstimator.csv", skipinitialspace=True)
+    csv = pd.read_csv(tmp_path / f"{system.stem}.csv", skipinitialspace=True)
     csv.columns = [c.strip() for c in csv.columns]
     ecos = csv.set_index("time")
     assert len(ecos) == len(harness_run) == round(DURATION / STEP) + 1

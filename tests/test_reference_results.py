@@ -13,6 +13,7 @@ from harness.fmu_runner import FmuInstance, run_estimator_fmu
 from truck_plant.prescribed_forces import PaperScenario, generate
 
 ESTIMATOR_CASES = [case for case in CASES if case.model == "ContactForceEstimator"]
+PLANT_CASES = [case for case in CASES if case.model == "TruckPlant"]
 
 
 def worst(diffs: dict[str, float]) -> tuple[str, float]:
@@ -33,8 +34,8 @@ def test_the_estimator_fmu_reproduces_the_committed_references(case, estimator_f
     assert difference <= RELATIVE_TOLERANCE, f"{case.name}: {column} differs by {difference:.3g} of peak"
 
 
-def test_the_plant_fmu_reproduces_the_committed_reference(plant_fmu):
-    case = ReferenceCase("TruckPlant", "cross_check")
+@pytest.mark.parametrize("case", PLANT_CASES, ids=lambda c: c.name)
+def test_the_plant_fmu_reproduces_the_committed_references(plant_fmu, case):
     commands, reference = case.inputs(), case.reference()
     fmu = FmuInstance(plant_fmu, "plant")
     try:

@@ -23,6 +23,8 @@ from .settings import ObserverSettings
 DEFAULT_VEHICLE = "road_truck_18t"
 """Parameter set whose values are the FMU's parameter start values."""
 
+DEFAULT_EXPERIMENT = {"start_time": 0.0, "stop_time": 15.0, "step_size": 0.01}  # s, both estimator FMUs
+
 ROLL_CENTRE_AT_AXLE = -1.0
 """FMU value of h_rc_f / h_rc_r meaning "at the axle CG, h_rc = h_a" (the paper's assumption 1)."""
 _ROLL_CENTRE_OF = {"h_rc_f": "h_a_f", "h_rc_r": "h_a_r"}

@@ -17,6 +17,7 @@ from truck_contract.codes import Discretisation, LateralMode, Observer
 from truck_contract.parameter_fields import ParameterError, check_fields, choice, count, quantity, switch
 
 PRESET_FILE = Path(__file__).with_name("presets.toml")
+PAPER_PRESET = "paper"  # the paper's gains; also the name of the SSP's parameter set of the paper's set-up
 
 
 @dataclass(frozen=True)

@@ -91,7 +91,7 @@ class Status:
     OBSERVER_NOT_SLIDING = 16
     """At least one observer is not on its sliding surface (start-up, transient)."""
     PARAMETER_ERROR = 32
-    """A parameter is out of range: the estimator does not run, doStep returns discard."""
+    """A parameter is out of range: fmi2ExitInitializationMode returns fmi2Error, the estimator does not run."""
 
     INVALID = INPUT_NOT_FINITE | STEERING_OUT_OF_RANGE | OBSERVER_NOT_SLIDING | PARAMETER_ERROR
     """Bits that make `estimate_valid` false (a force is held, stale or not yet converged)."""

@@ -110,8 +110,7 @@ class TruckPlantModel:
         self.c_t = self.n_tyres * truck.tyre.vertical_damping
         # static loads (flat ground): tyres F_z0, springs F_s0 per corner
         L = v.wheelbase
-        axle_load = np.array([v.m * GRAVITY * v.l_r / L, v.m * GRAVITY * v.l_f / L])  # N
-        self.F_z0 = np.repeat(axle_load / 2.0, 2)
+        self.F_z0 = np.repeat(v.static_wheel_loads(), 2)  # N
         self.F_s0 = self.F_z0 - np.repeat([v.m_a_f * GRAVITY / 2.0, v.m_a_r * GRAVITY / 2.0], 2)
         # sprung-mass CG height and its lever arms above the roll / pitch axis
         h_s_cg = (v.m * p.h_cg - v.m_a_f * v.h_a_f - v.m_a_r * v.h_a_r) / m_s

@@ -1,0 +1,213 @@
+"""`ContactForceEstimatorNative.fmu`: the estimator in C, for hosts without Python (docs/method.md 6.3).
+
+The FMU holds `sources/` (the C files of `fmu_src/native_estimator/`, the FMI 2.0 headers and the
+two tables generated from the contract by `native_tables`), the binaries compiled from exactly
+those sources for linux64 (gcc) and win64 (Debian's mingw-w64, statically linked so that it
+imports only Windows system DLLs), `documentation/` with the build notes, and a model
+description written from the same variable table as the Python FMU's: same variables, value
+references, causalities, types, units, display units, descriptions and start values; only the
+model identifier, GUID, generation tool, capability flags and platforms differ.
+
+The C is compiled with `-ffp-contract=off` and without fast-math, so that on linux64 the
+outputs are bitwise equal to the Python core's (same libm); the tests check it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import html
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree
+
+from truck_contract import __version__
+
+from . import FMU_SRC, BuildError
+from .model_description import _model_structure, _unit_definitions
+from .native_tables import model_parameters_h, model_variables_h
+from .recipes import ESTIMATOR
+
+MODEL_IDENTIFIER = "ContactForceEstimatorNative"
+NATIVE_SOURCE = FMU_SRC / "native_estimator"
+C_FILES = ("estimator_core.c", "fmi2_estimator.c")
+HEADERS = ("estimator_core.h",)
+FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fno-fast-math")
+PLATFORMS = {  # platform: (compiler, library suffix, extra flags)
+    "linux64": ("gcc", ".so", ("-shared", "-fPIC", "-fvisibility=default", "-lm")),
+    "win64": ("x86_64-w64-mingw32-gcc", ".dll", ("-shared", "-static", "-static-libgcc", "-lm")),
+}
+LOG_CATEGORIES = (("logAll", "Log all messages."), ("logStatusWarning", "Log messages with fmi2Warning status."),
+                  ("logStatusDiscard", "Log messages with fmi2Discard status."),
+                  ("logStatusError", "Log messages with fmi2Error status."),
+                  ("logStatusFatal", "Log messages with fmi2Fatal status."))
+SUMMARY = ("Virtual sensor of the eight truck tyre contact forces (front/rear longitudinal and lateral, four "
+           "vertical) from CAN-bus signals, air-spring forces and axle accelerometers, by sliding-mode unknown-input "
+           "observers (Khemoudj, Imine, Djemai, IEEE CCA 2009); native C implementation, no Python needed")
+
+
+def fmi_header_folder() -> Path:
+    import fmpy
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def _start_text(variable) -> str:
+    if variable.type == "Boolean":
+        return "true" if variable.start else "false"
+    if variable.type == "Integer":
+        return str(int(variable.start))
+    return repr(float(variable.start))
+
+
+def model_guid() -> str:
+    """A GUID that changes with the variable table and the C sources, and only with them."""
+    digest = hashlib.sha256(model_parameters_h().encode())
+    for name in C_FILES + HEADERS:
+        digest.update((NATIVE_SOURCE / name).read_bytes())
+    digest.update(repr([(v.name, v.type, v.causality, v.unit, v.start) for v in ESTIMATOR.variables]).encode())
+    return "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
+
+
+def model_description(guid: str) -> bytes:
+    """modelDescription.xml of the native FMU, from the estimator's variable table."""
+    from truck_contact_forces.interface import DEFAULT_EXPERIMENT
+    root = ElementTree.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": "ContactForceEstimator", "guid": guid, "description": SUMMARY,
+        "author": "truck-contact-forces project", "version": __version__,
+        "generationTool": f"truck-contact-forces {__version__} build_fmu.py (native C)",
+        "variableNamingConvention": "structured"})
+    cs = ElementTree.SubElement(root, "CoSimulation", {
+        "modelIdentifier": MODEL_IDENTIFIER, "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
+    files = ElementTree.SubElement(cs, "SourceFiles")
+    for name in C_FILES:
+        ElementTree.SubElement(files, "File", name=name)
+    root.append(_unit_definitions(sorted({v.unit for v in ESTIMATOR.variables if v.unit})))
+    categories = ElementTree.SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES:
+        ElementTree.SubElement(categories, "Category", name=name, description=text)
+    ElementTree.SubElement(root, "DefaultExperiment", startTime=repr(DEFAULT_EXPERIMENT["start_time"]),
+                           stopTime=repr(DEFAULT_EXPERIMENT["stop_time"]), stepSize=repr(DEFAULT_EXPERIMENT["step_size"]))
+    variables = ElementTree.SubElement(root, "ModelVariables")
+    input_indices = []
+    for index, var in enumerate(ESTIMATOR.variables, start=1):
+        scalar = ElementTree.SubElement(variables, "ScalarVariable", name=var.name, valueReference=str(index - 1),
+                                        description=var.description, causality=var.causality,
+                                        variability=var.variability)
+        attributes = {} if var.start is None or var.causality == "output" else {"start": _start_text(var)}
+        if var.type == "Real" and var.unit:
+            attributes["unit"] = var.unit
+            if var.display_unit:
+                attributes["displayUnit"] = var.display_unit
+        ElementTree.SubElement(scalar, var.type, attributes)
+        if var.causality == "input":
+            input_indices.append(str(index))
+    structure = ElementTree.SubElement(root, "ModelStructure")
+    outputs = ElementTree.SubElement(structure, "Outputs")
+    for index, var in enumerate(ESTIMATOR.variables, start=1):
+        if var.causality == "output":
+            ElementTree.SubElement(outputs, "Unknown", index=str(index))
+    _model_structure(root, input_indices, direct_feedthrough=True)
+    ElementTree.indent(root)
+    return ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def write_sources(folder: Path, guid: str) -> Path:
+    """sources/: the C files, their header, the FMI 2.0 headers and the two generated tables."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in C_FILES + HEADERS:
+        shutil.copy2(NATIVE_SOURCE / name, folder / name)
+    for name in FMI_HEADERS:
+        shutil.copy2(fmi_header_folder() / name, folder / name)
+    (folder / "model_parameters.h").write_text(model_parameters_h())
+    (folder / "model_variables.h").write_text(model_variables_h(guid))
+    return folder
+
+
+def compile_binary(sources: Path, platform: str, output: Path) -> Path:
+    """Compile sources/ for `platform` into `output` (the FMU's shared library)."""
+    compiler, _, flags = PLATFORMS[platform]
+    if shutil.which(compiler) is None:
+        raise BuildError(f"{compiler} not found: the native FMU's {platform} binary needs it "
+                         "(tools/install-system-packages installs it)")
+    command = [compiler, *CFLAGS, f"-I{sources}", *(str(sources / name) for name in C_FILES), "-o", str(output),
+               *flags]
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise BuildError(f"compiling the native FMU for {platform} failed:\n{' '.join(command)}\n{done.stderr}")
+    return output
+
+
+BUILD_NOTES = """Building ContactForceEstimatorNative from sources/
+====================================================
+
+The binaries in binaries/ were compiled from exactly these files:
+
+    {c_files}
+    {headers} (model_parameters.h and model_variables.h are generated from the
+    project's variable table; the fmi2*.h files are the FMI 2.0 headers)
+
+C99, libm only, no allocation in fmi2DoStep, no global state. Compile with floating-point
+contraction off and without fast-math, so that results match the project's Python core bit
+for bit where the libm is the same:
+
+    linux64:  gcc {cflags} -shared -fPIC {c_files} -o ContactForceEstimatorNative.so -lm
+    win64:    x86_64-w64-mingw32-gcc {cflags} -shared -static -static-libgcc {c_files} -o ContactForceEstimatorNative.dll
+    other:    any C99 compiler, the same flags in its own syntax (MSVC: /fp:precise, no /fp:fast);
+              FMPy: `fmpy compile ContactForceEstimatorNative.fmu` compiles sources/ for this platform.
+
+The model identifier is ContactForceEstimatorNative; the FMU needs nothing at run time (no
+Python, no environment variable, no resource file).
+"""
+
+
+def documentation(folder: Path) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "build.txt").write_text(BUILD_NOTES.format(
+        c_files=" ".join(C_FILES), headers=" ".join(HEADERS + ("model_parameters.h", "model_variables.h") + FMI_HEADERS),
+        cflags=" ".join(CFLAGS)))
+    rows = "\n".join(f"<tr><td><code>{html.escape(v.name)}</code></td><td>{v.causality}</td><td>{v.type}</td>"
+                     f"<td>{html.escape(v.unit)}</td><td>{v.display_unit}</td>"
+                     f"<td>{'' if v.start is None else html.escape(str(v.start))}</td>"
+                     f"<td>{html.escape(v.description)}</td></tr>" for v in ESTIMATOR.variables)
+    (folder / "index.html").write_text(f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{MODEL_IDENTIFIER}</title></head>
+<body><h1>{MODEL_IDENTIFIER} {__version__}</h1><p>{html.escape(SUMMARY)}.</p>
+<p>FMI 2.0 Co-Simulation, linux64 and win64 binaries and C sources (<a href="build.txt">build notes</a>).
+The same variables, value references and units as ContactForceEstimator.fmu (the Python implementation):
+one can replace the other in an SSP or a model.</p>
+<table border="1" cellspacing="0" cellpadding="3">
+<tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>display unit</th><th>start</th><th>description</th></tr>
+{rows}
+</table></body></html>
+""")
+    return folder
+
+
+def build_native(dist: Path, platforms=tuple(PLATFORMS)) -> Path:
+    """dist/ContactForceEstimatorNative.fmu, validated with FMPy."""
+    from .archive import validate
+    guid = model_guid()
+    dist.mkdir(parents=True, exist_ok=True)
+    fmu = dist / f"{MODEL_IDENTIFIER}.fmu"
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        sources = write_sources(root / "sources", guid)
+        for platform in platforms:
+            suffix = PLATFORMS[platform][1]
+            (root / "binaries" / platform).mkdir(parents=True)
+            compile_binary(sources, platform, root / "binaries" / platform / f"{MODEL_IDENTIFIER}{suffix}")
+        documentation(root / "documentation")
+        (root / "modelDescription.xml").write_bytes(model_description(guid))
+        with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
+            for path in sorted(root.rglob("*")):
+                if path.is_file():
+                    archive.write(path, path.relative_to(root).as_posix())
+    validate(fmu)
+    return fmu

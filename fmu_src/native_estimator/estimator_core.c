@@ -1,0 +1,460 @@
+/*
+ * estimator_core.c: the contact-force estimator in C99 (docs/method.md sections 4 and 5).
+ *
+ * A line-by-line port of fmu_src/truck_contact_forces/observers.py, reconstruction.py and
+ * estimator.py (and truck_contract/vehicle_model.py::front_axle_lateral_force for floats).
+ * Every expression keeps the operations, their order and their association of the Python
+ * source (Python evaluates a + b + c as (a + b) + c), written with explicit parentheses, so
+ * that compiled with -ffp-contract=off and without fast-math each result is bitwise equal to
+ * the Python core's (tests/test_native_core.py). Do not "simplify" an expression here: 0.0 + z
+ * is not z for z = -0.0, and (a * b) * c is not a * (b * c).
+ *
+ * No allocation, no global state, no I/O.
+ */
+#include "estimator_core.h"
+
+#include <math.h>
+#include <string.h>
+
+/* observers.py::_sign: 1.0, -1.0 or 0.0 (0.0 for NaN too). */
+static double sign_of(double v)
+{
+    return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0);
+}
+
+/* vehicle_model.py::sin_cos for a float: math.sin and math.cos, i.e. the libm's sin and cos.
+ * The volatile copy gives the two calls two different arguments as far as the compiler can
+ * tell, so that it does not merge them into one sincos call: Python calls sin and cos, and the
+ * port must call the same two functions (a libm's sincos need not round as they do). */
+static void sin_cos(double angle, double *s, double *c)
+{
+    volatile double a = angle;
+    *s = sin(a);
+    *c = cos(a);
+}
+
+/* observers.py::_lerp for one channel: ai + s * (bi - ai). */
+static double lerp(double a, double b, double s)
+{
+    return a + s * (b - a);
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* Observers (observers.py)                                                                 */
+/* ---------------------------------------------------------------------------------------- */
+
+/* The observer's configuration, read from the settings as make_observer does. */
+typedef struct {
+    int first_order;   /* FirstOrderSlidingModeObserver, else SuperTwistingDifferentiator */
+    int known;         /* super-twisting: use_known_input */
+    int implicit;
+    int n_substeps;
+    int lead_compensation;
+    double tau_eq;
+    double K[CHANNEL_COUNT];
+    double alpha[CHANNEL_COUNT];
+    double lambda_[CHANNEL_COUNT];
+} ObserverConfig;
+
+static void observer_config(const ObserverSettings *s, ObserverConfig *c)
+{
+    c->first_order = s->observer == OBSERVER_FIRST_ORDER;
+    c->known = s->observer == OBSERVER_SUPER_TWISTING_KNOWN_INPUT;
+    c->implicit = s->discretisation == DISCRETISATION_IMPLICIT;
+    c->n_substeps = s->n_substeps;
+    c->lead_compensation = s->lead_compensation != 0;
+    c->tau_eq = s->tau_eq;
+    c->K[0] = s->K_r;
+    c->K[1] = s->K_wf;
+    c->K[2] = s->K_wr;
+    c->alpha[0] = s->alpha_r;
+    c->alpha[1] = s->alpha_wf;
+    c->alpha[2] = s->alpha_wr;
+    c->lambda_[0] = s->lambda_r;
+    c->lambda_[1] = s->lambda_wf;
+    c->lambda_[2] = s->lambda_wr;
+}
+
+/* _SlidingModeObserver.reset (with both subclasses' _reset_internal). */
+static void observer_reset(ObserverState *o)
+{
+    int i;
+    o->initialised = 0;
+    for (i = 0; i < CHANNEL_COUNT; ++i) {
+        o->x_last[i] = 0.0;
+        o->f_last[i] = 0.0;
+        o->x_hat[i] = 0.0;
+        o->derivative[i] = 0.0;
+        o->sliding[i] = 0;
+        o->unknown_part[i] = 0.0;
+        o->switching[i] = 0.0;
+        o->switching_filtered[i] = 0.0;
+        o->z[i] = 0.0;
+    }
+    o->h_last = 0.0;
+}
+
+/* FirstOrderSlidingModeObserver._substep */
+static void first_order_substep(const ObserverConfig *c, ObserverState *o, double h, const double x_a[],
+                                const double x_b[], const double f_a[], const double f_b[])
+{
+    int i;
+    for (i = 0; i < CHANNEL_COUNT; ++i) {
+        const double K = c->K[i];
+        double xh, sign_value;
+        int on_surface;
+        if (c->implicit) {
+            /* implicit_first_order_step(h, x_hat, x_b, 0.5 * (f_a + f_b), K) */
+            const double f_mean = 0.5 * (f_a[i] + f_b[i]);
+            const double w = (x_b[i] - o->x_hat[i]) - (h * f_mean);
+            const double threshold = h * K;
+            if (fabs(w) <= threshold) {
+                xh = x_b[i];
+                sign_value = w / threshold;
+                on_surface = 1;
+            } else {
+                const double sign_w = sign_of(w);
+                xh = x_b[i] - (w - (threshold * sign_w));
+                sign_value = sign_w;
+                on_surface = 0;
+            }
+        } else {
+            double e;
+            xh = o->x_hat[i] + (h * (f_a[i] + (K * sign_of(x_a[i] - o->x_hat[i]))));
+            e = x_b[i] - xh;
+            sign_value = sign_of(e);
+            on_surface = fabs(e) <= (h * K);
+        }
+        o->x_hat[i] = xh;
+        o->switching[i] = K * sign_value;
+        o->sliding[i] = on_surface;
+    }
+    if (c->tau_eq > 0.0) {
+        const double decay = exp((-h) / c->tau_eq);
+        for (i = 0; i < CHANNEL_COUNT; ++i)
+            o->switching_filtered[i] = (decay * o->switching_filtered[i]) + ((1.0 - decay) * o->switching[i]);
+    } else {
+        for (i = 0; i < CHANNEL_COUNT; ++i)
+            o->switching_filtered[i] = o->switching[i];
+    }
+    for (i = 0; i < CHANNEL_COUNT; ++i)
+        o->derivative[i] = f_b[i] + o->switching_filtered[i];
+}
+
+/* SuperTwistingDifferentiator._substep */
+static void super_twisting_substep(const ObserverConfig *c, ObserverState *o, double h, const double x_a[],
+                                   const double x_b[], const double f_a[], const double f_b[])
+{
+    int i;
+    for (i = 0; i < CHANNEL_COUNT; ++i) {
+        const double alpha = c->alpha[i];
+        const double lam = c->lambda_[i];
+        double xh, zi;
+        int on_surface;
+        if (c->implicit) {
+            /* implicit_super_twisting_step(h, x_hat, z, x_b, f_mean, alpha, lam) */
+            const double f_mean = c->known ? 0.5 * (f_a[i] + f_b[i]) : 0.0;
+            const double z = o->z[i];
+            const double w = (x_b[i] - o->x_hat[i]) - (h * (f_mean + z));
+            const double threshold = (h * h) * alpha;
+            if (fabs(w) <= threshold) {
+                xh = x_b[i];
+                zi = z + (w / h);
+                on_surface = 1;
+            } else {
+                const double sign_w = sign_of(w);
+                const double hl = h * lam;
+                const double root = 0.5 * (sqrt((hl * hl) + (4.0 * (fabs(w) - threshold))) - hl);
+                xh = x_b[i] - ((sign_w * root) * root);
+                zi = z + ((h * alpha) * sign_w);
+                on_surface = 0;
+            }
+        } else {
+            const double e = x_a[i] - o->x_hat[i];
+            const double sign_e = sign_of(e);
+            const double f_start = c->known ? f_a[i] : 0.0;
+            xh = o->x_hat[i] + (h * ((f_start + o->z[i]) + ((lam * sqrt(fabs(e))) * sign_e)));
+            zi = o->z[i] + ((h * alpha) * sign_e);
+            on_surface = fabs(x_b[i] - xh) <= ((h * h) * alpha);
+        }
+        o->x_hat[i] = xh;
+        o->z[i] = zi;
+        o->sliding[i] = on_surface;
+        o->derivative[i] = (c->known ? f_b[i] : 0.0) + zi;
+    }
+}
+
+static void observer_substep(const ObserverConfig *c, ObserverState *o, double h, const double x_a[],
+                             const double x_b[], const double f_a[], const double f_b[])
+{
+    if (c->first_order)
+        first_order_substep(c, o, h, x_a, x_b, f_a, f_b);
+    else
+        super_twisting_substep(c, o, h, x_a, x_b, f_a, f_b);
+}
+
+/* _SlidingModeObserver.step: the sample x taken h seconds after the previous one, known input f. */
+static void observer_step(const ObserverConfig *c, ObserverState *o, double h, const double x[CHANNEL_COUNT],
+                          const double f[CHANNEL_COUNT])
+{
+    int i;
+    if (!o->initialised) {
+        o->initialised = 1;
+        for (i = 0; i < CHANNEL_COUNT; ++i) {
+            o->x_hat[i] = x[i];
+            /* _initialise: first order f; super-twisting f if use_known_input else z */
+            o->derivative[i] = (c->first_order || c->known) ? f[i] : o->z[i];
+        }
+    } else if (h > 0.0) {
+        double unknown[CHANNEL_COUNT];
+        const int n = c->n_substeps;
+        if (n == 1) {
+            observer_substep(c, o, h, o->x_last, x, o->f_last, f);
+        } else {
+            double x0[CHANNEL_COUNT], f0[CHANNEL_COUNT];
+            double x_a[CHANNEL_COUNT], x_b[CHANNEL_COUNT], f_a[CHANNEL_COUNT], f_b[CHANNEL_COUNT];
+            const double h_sub = h / (double)n;
+            int j;
+            memcpy(x0, o->x_last, sizeof x0);
+            memcpy(f0, o->f_last, sizeof f0);
+            for (j = 0; j < n; ++j) {
+                const double a = (double)j / (double)n;
+                const double b = (double)(j + 1) / (double)n;
+                for (i = 0; i < CHANNEL_COUNT; ++i) {
+                    x_a[i] = lerp(x0[i], x[i], a);
+                    x_b[i] = lerp(x0[i], x[i], b);
+                    f_a[i] = lerp(f0[i], f[i], a);
+                    f_b[i] = lerp(f0[i], f[i], b);
+                }
+                observer_substep(c, o, h_sub, x_a, x_b, f_a, f_b);
+            }
+        }
+        for (i = 0; i < CHANNEL_COUNT; ++i)
+            unknown[i] = o->derivative[i] - f[i];
+        if (c->lead_compensation && c->implicit && o->h_last > 0.0) {
+            /* extrapolate the step's mean of the unknown part to the sample time */
+            const double gain = h / (h + o->h_last);
+            for (i = 0; i < CHANNEL_COUNT; ++i)
+                o->derivative[i] = (f[i] + unknown[i]) + ((unknown[i] - o->unknown_part[i]) * gain);
+        }
+        memcpy(o->unknown_part, unknown, sizeof unknown);
+        o->h_last = h;
+    }
+    memcpy(o->x_last, x, sizeof o->x_last);
+    memcpy(o->f_last, f, sizeof o->f_last);
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* Reconstruction (reconstruction.py, vehicle_model.py)                                     */
+/* ---------------------------------------------------------------------------------------- */
+
+/* axle_vertical_forces: wheel loads (F_z_l, F_z_r) of one axle, section 3.2. */
+static void axle_vertical_forces(double m_a, double I_a, double l_t, double l_s, double h_rc, double F_s_l,
+                                 double F_s_r, double a_z, double a_phi, double F_y, double roll_stiffness_ratio,
+                                 double a_y, double h_a, double *F_z_l, double *F_z_r)
+{
+    const double S = (F_s_l + F_s_r) + (m_a * (GRAVITY + a_z));
+    const double D = ((((I_a * a_phi) + ((l_s * (1.0 + roll_stiffness_ratio)) * (F_s_l - F_s_r))) - (h_rc * F_y))
+                      + (((h_rc - h_a) * m_a) * a_y)) / l_t;
+    *F_z_l = 0.5 * (S + D);
+    *F_z_r = 0.5 * (S - D);
+}
+
+/* ContactForceEstimator._reconstruct: sections 5 and 3.2 for one sample; returns the status bits. */
+static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], double yaw_acc, double omega_f_dot,
+                       double omega_r_dot, double forces[FORCE_COUNT])
+{
+    const VehicleParameters *p = &core->vehicle;
+    const ObserverSettings *st = &core->settings;
+    const double delta = u[INPUT_delta], T_f = u[INPUT_T_f], T_r = u[INPUT_T_r];
+    const double omega_f = u[INPUT_omega_f], omega_r = u[INPUT_omega_r];
+    const double a_x = u[INPUT_a_x], a_y = u[INPUT_a_y];
+    const double F_s_fl = u[INPUT_F_s_fl], F_s_fr = u[INPUT_F_s_fr];
+    const double F_s_rl = u[INPUT_F_s_rl], F_s_rr = u[INPUT_F_s_rr];
+    const double a_z_f = u[INPUT_a_z_f], a_z_r = u[INPUT_a_z_r];
+    const double a_phi_f = u[INPUT_a_phi_f], a_phi_r = u[INPUT_a_phi_r];
+    double F_z_front, F_z_rear, F_x_f, F_x_r, F_y_f, F_y_r, v_f, v_r, v_max, s, c;
+    int status = 0;
+
+    /* axle loads first: their sum does not depend on the lateral forces (section 3.2) */
+    F_z_front = (F_s_fl + F_s_fr) + (p->m_a_f * (GRAVITY + a_z_f));
+    F_z_rear = (F_s_rl + F_s_rr) + (p->m_a_r * (GRAVITY + a_z_r));
+    v_f = fabs(omega_f) * p->r_w_f;
+    v_r = fabs(omega_r) * p->r_w_r;
+    v_max = v_r > v_f ? v_r : v_f;  /* Python max(v_f, v_r) */
+    if (v_max < st->v_standstill) {
+        /* standstill: the body equation split by static axle load */
+        const double front_share = p->l_r / (p->l_f + p->l_r);  /* VehicleParameters.front_axle_share */
+        status |= STATUS_STANDSTILL;
+        F_x_f = (p->m * a_x) * front_share;
+        F_x_r = (p->m * a_x) * (1.0 - front_share);
+    } else {
+        /* longitudinal_forces, axle loads signed by the wheel speeds */
+        const double F_z_f = copysign(F_z_front, omega_f);
+        const double F_z_r = copysign(F_z_rear, omega_r);
+        F_x_f = ((T_f - (p->I_w_f * omega_f_dot)) / p->r_w_f) - (p->f_rr * F_z_f);
+        F_x_r = ((T_r - (p->I_w_r * omega_r_dot)) / p->r_w_r) - (p->f_rr * F_z_r);
+    }
+
+    if (fabs(delta) >= st->delta_max) {
+        /* lateral and vertical forces held from the previous forces */
+        int k;
+        status |= STATUS_STEERING_OUT_OF_RANGE;
+        forces[FORCE_F_x_f] = F_x_f;
+        forces[FORCE_F_x_r] = F_x_r;
+        for (k = 2; k < FORCE_COUNT; ++k)
+            forces[k] = core->now.forces[k];
+        return status;
+    }
+    if (st->lateral_mode == LATERAL_MODE_PAPER) {
+        if (fabs(delta) < st->delta_min) {
+            status |= STATUS_STRAIGHT_LINE_PAPER_MODE;
+            F_y_f = 0.0;
+            F_y_r = 0.0;
+        } else {
+            /* lateral_forces_paper_mode */
+            sin_cos(delta, &s, &c);
+            F_y_f = ((F_x_r + (F_x_f * c)) - (p->m * a_x)) / s;
+            F_y_r = ((p->l_f * ((F_x_f * s) + (F_y_f * c))) - (p->I_z * yaw_acc)) / p->l_r;
+        }
+    } else {
+        /* lateral_forces_lateral_mode */
+        double front_x_lateral, A, B, L;
+        sin_cos(delta, &s, &c);
+        front_x_lateral = F_x_f * s;
+        A = (p->m * a_y) - front_x_lateral;
+        B = (p->I_z * yaw_acc) - (p->l_f * front_x_lateral);
+        L = p->l_f + p->l_r;
+        F_y_f = ((p->l_r * A) + B) / (L * c);
+        F_y_r = ((p->l_f * A) - B) / L;
+    }
+
+    forces[FORCE_F_x_f] = F_x_f;
+    forces[FORCE_F_x_r] = F_x_r;
+    forces[FORCE_F_y_f] = F_y_f;
+    forces[FORCE_F_y_r] = F_y_r;
+    /* front_axle_lateral_force(delta, F_x_f, F_y_f) = F_x_f sin(delta) + F_y_f cos(delta) */
+    sin_cos(delta, &s, &c);
+    axle_vertical_forces(p->m_a_f, p->I_a_f, p->l_t_f, p->l_s_f, p->h_rc_f, F_s_fl, F_s_fr, a_z_f, a_phi_f,
+                         (F_x_f * s) + (F_y_f * c), p->roll_stiffness_ratio_f, a_y, p->h_a_f,
+                         &forces[FORCE_F_z_fl], &forces[FORCE_F_z_fr]);
+    axle_vertical_forces(p->m_a_r, p->I_a_r, p->l_t_r, p->l_s_r, p->h_rc_r, F_s_rl, F_s_rr, a_z_r, a_phi_r,
+                         F_y_r, p->roll_stiffness_ratio_r, a_y, p->h_a_r,
+                         &forces[FORCE_F_z_rl], &forces[FORCE_F_z_rr]);
+    return status;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* Estimator (estimator.py::ContactForceEstimator)                                          */
+/* ---------------------------------------------------------------------------------------- */
+
+void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const ObserverSettings *settings)
+{
+    memset(core, 0, sizeof *core);  /* padding too, so that cores compare byte for byte */
+    core->vehicle = *vehicle;
+    core->settings = *settings;
+    /* VehicleParameters: a NaN (FMU: negative) roll-centre height means the axle CG height */
+    if (!(core->vehicle.h_rc_f >= 0.0))
+        core->vehicle.h_rc_f = core->vehicle.h_a_f;
+    if (!(core->vehicle.h_rc_r >= 0.0))
+        core->vehicle.h_rc_r = core->vehicle.h_a_r;
+    estimator_reset(core);
+}
+
+void estimator_reset(EstimatorCore *core)
+{
+    int k;
+    memset(&core->now, 0, sizeof core->now);
+    observer_reset(&core->now.observer);
+    core->now.has_t_last = 0;
+    core->now.t_last = 0.0;
+    core->now.has_t_observed = 0;
+    core->now.t_observed = 0.0;
+    for (k = 0; k < FORCE_COUNT; ++k)
+        core->now.forces[k] = 0.0;
+    core->now.status = 0;
+    core->now.bad_inputs = 0u;
+    /* Python: _before_last_sample = None; it is never read before the first sample sets it */
+    memcpy(&core->before_last_sample, &core->now, sizeof core->now);
+}
+
+int estimator_has_sample_at(const EstimatorCore *core, double t)
+{
+    return core->now.has_t_last && fabs(t - core->now.t_last) <= (1e-9 + (1e-12 * fabs(t)));
+}
+
+int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_COUNT])
+{
+    EstimatorState *now = &core->now;
+    ObserverConfig config;
+    double u[INPUT_COUNT], x[CHANNEL_COUNT], f[CHANNEL_COUNT], forces[FORCE_COUNT];
+    double h;
+    unsigned bad = 0u;
+    int i, status, finite, sliding;
+
+    if (estimator_has_sample_at(core, t)) {
+        /* a sample at the time of the last one replaces it */
+        t = now->t_last;
+        memcpy(now, &core->before_last_sample, sizeof *now);
+    } else if (now->has_t_last && t < now->t_last) {
+        return -1;  /* before the last sample: nothing changed */
+    }
+    memcpy(&core->before_last_sample, now, sizeof *now);
+    now->has_t_last = 1;
+    now->t_last = t;
+
+    memcpy(u, inputs, sizeof u);
+    for (i = 0; i < INPUT_COUNT; ++i)
+        if (!(fabs(u[i]) <= INPUT_LIMITS[i]))  /* true for NaN too */
+            bad |= 1u << i;
+    if (bad) {
+        now->bad_inputs = bad;
+        now->status = STATUS_INPUT_NOT_FINITE;
+        return 0;  /* forces held, observers untouched */
+    }
+    now->bad_inputs = 0u;
+
+    h = now->has_t_observed ? t - now->t_observed : 0.0;
+    observer_config(&core->settings, &config);
+    x[0] = u[INPUT_yaw_rate];
+    x[1] = u[INPUT_omega_f];
+    x[2] = u[INPUT_omega_r];
+    if (core->settings.observer != OBSERVER_SUPER_TWISTING) {
+        f[0] = 0.0;
+        f[1] = u[INPUT_T_f] / core->vehicle.I_w_f;
+        f[2] = u[INPUT_T_r] / core->vehicle.I_w_r;
+    } else {
+        f[0] = 0.0;
+        f[1] = 0.0;
+        f[2] = 0.0;
+    }
+    observer_step(&config, &now->observer, h, x, f);
+
+    status = reconstruct(core, u, now->observer.derivative[0], now->observer.derivative[1],
+                         now->observer.derivative[2], forces);
+    finite = 1;
+    for (i = 0; i < FORCE_COUNT; ++i)
+        if (!isfinite(forces[i]))
+            finite = 0;
+    for (i = 0; i < CHANNEL_COUNT; ++i)
+        if (!isfinite(now->observer.derivative[i]))
+            finite = 0;
+    if (!finite) {
+        /* a last guard: never output a non-finite force, whatever the cause */
+        memcpy(&now->observer, &core->before_last_sample.observer, sizeof now->observer);
+        now->bad_inputs = (1u << INPUT_COUNT) - 1u;
+        now->status = STATUS_INPUT_NOT_FINITE;
+        return 0;
+    }
+    sliding = 1;
+    for (i = 0; i < CHANNEL_COUNT; ++i)
+        if (!now->observer.sliding[i])
+            sliding = 0;
+    if (!sliding)
+        status |= STATUS_OBSERVER_NOT_SLIDING;
+    now->has_t_observed = 1;
+    now->t_observed = t;
+    memcpy(now->forces, forces, sizeof forces);
+    now->status = status;
+    return 0;
+}

@@ -1,0 +1,70 @@
+/*
+ * estimator_core.h: the contact-force estimator in C99, no FMI (docs/method.md sections 4 and 5).
+ *
+ * A line-by-line port of the Python core (fmu_src/truck_contact_forces: observers.py,
+ * reconstruction.py, estimator.py) with the same operations in the same order, so that on
+ * the same platform, compiled with -ffp-contract=off and without fast-math, every output is
+ * bitwise equal to the Python core's. No allocation, no global state: an `EstimatorCore` is a
+ * plain struct that may be copied (a snapshot) and compared byte for byte.
+ *
+ * Sample semantics (estimator.py): a sample at a later time advances the observers by the
+ * elapsed time; a sample at the same time (within round-off) replaces the previous one; a
+ * sample with a non-finite or implausible input is skipped and the forces are held.
+ */
+#ifndef ESTIMATOR_CORE_H
+#define ESTIMATOR_CORE_H
+
+#include "model_parameters.h"
+
+#define CHANNEL_COUNT 3  /* the measured velocities [yaw_rate, omega_f, omega_r] */
+
+/* The observer state of observers.py (_SlidingModeObserver and both subclasses), per channel. */
+typedef struct {
+    int initialised;
+    double x_last[CHANNEL_COUNT];        /* last measurement */
+    double f_last[CHANNEL_COUNT];        /* known input at the last sample */
+    double x_hat[CHANNEL_COUNT];         /* estimate of x */
+    double derivative[CHANNEL_COUNT];    /* estimate of dx/dt */
+    int sliding[CHANNEL_COUNT];          /* on the sliding surface after the last step */
+    double unknown_part[CHANNEL_COUNT];  /* derivative - f_known, before the lead */
+    double h_last;                       /* length of the last step [s] */
+    double switching[CHANNEL_COUNT];           /* first order: K sign(e) */
+    double switching_filtered[CHANNEL_COUNT];  /* first order: after the tau_eq filter */
+    double z[CHANNEL_COUNT];             /* super-twisting: estimate of dx/dt or of its unknown part */
+} ObserverState;
+
+/* What estimator.py keeps between samples (its _snapshot). */
+typedef struct {
+    ObserverState observer;
+    int has_t_last;
+    double t_last;        /* time of the last sample [s] */
+    int has_t_observed;
+    double t_observed;    /* time of the last sample fed to the observers [s] */
+    double forces[FORCE_COUNT];  /* [N], order of the FORCE_ indices */
+    int status;           /* STATUS_ bits */
+    unsigned bad_inputs;  /* bit i set: input i was bad in the last sample */
+} EstimatorState;
+
+typedef struct {
+    VehicleParameters vehicle;   /* h_rc_f, h_rc_r resolved (not negative) */
+    ObserverSettings settings;
+    EstimatorState now;
+    EstimatorState before_last_sample;  /* rollback point of a same-time sample */
+} EstimatorCore;
+
+/* Set up `core` for the given (valid) parameters and reset it. */
+void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const ObserverSettings *settings);
+
+/* Back to the state before the first sample. */
+void estimator_reset(EstimatorCore *core);
+
+/* True if the last sample was taken at t [s], up to round-off of accumulated time. */
+int estimator_has_sample_at(const EstimatorCore *core, double t);
+
+/* Process one sample (INPUT_COUNT values, order of the INPUT_ indices) taken at t [s].
+ * Returns 0, or -1 (nothing changed) if t is before the last sample. The forces are in
+ * core->now.forces, the status in core->now.status, the derivative estimates in
+ * core->now.observer.derivative. */
+int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_COUNT]);
+
+#endif

@@ -1,0 +1,700 @@
+/*
+ * fmi2_estimator.c: the FMI 2.0 Co-Simulation layer of ContactForceEstimatorNative.
+ *
+ * Every line of FMI is here; the equations are in estimator_core.c (docs/method.md sections 4
+ * and 5) and the variable table in the generated model_variables.h, so this file knows no
+ * signal or parameter by name. It behaves as the Python FMU (fmu_src/contact_force_estimator_fmu.py):
+ *
+ *   - direct feedthrough: reading an output after new inputs evaluates the core for the current
+ *     communication point; fmi2DoStep(t, h) commits the sample at t and moves the clock to t + h;
+ *   - bad parameters make fmi2ExitInitializationMode return fmi2Error, the log naming every one
+ *     with its admissible range (the same text as the Python FMU's);
+ *   - status changes of the estimate (bad input, steering, standstill, paper straight line) are
+ *     logged as warnings when they start and as info when they end;
+ *   - the FMI 2.0 state machine (section 4.2.4 of the standard) is checked on every call: a call
+ *     in the wrong state, a wrong variable, type or causality, a setter on a fixed parameter after
+ *     initialisation or a bad step returns fmi2Error with a message and puts the instance in the
+ *     error state, where only getters, fmi2Terminate, fmi2Reset, fmi2SetFMUstate and
+ *     fmi2FreeInstance are accepted; fmi2Reset or fmi2SetFMUstate with a state saved earlier
+ *     leave it;
+ *   - warnings and errors are always logged; other messages only with loggingOn and when their
+ *     category is enabled by fmi2SetDebugLogging;
+ *   - fmi2GetFMUstate/fmi2SetFMUstate copy the whole instance state; its serialised form is a
+ *     checked byte layout (magic, format version, GUID, size, checksum), refused with a message
+ *     when any of them is wrong.
+ *
+ * C99, no allocation in fmi2DoStep, no global state (any number of instances per process).
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "estimator_core.h"
+#include "model_variables.h"
+
+#define MESSAGE_SIZE 2048
+
+/* FMI 2.0 Co-Simulation states, as bits so that each function states where it is allowed. */
+typedef enum {
+    STATE_INSTANTIATED = 1 << 0,
+    STATE_INITIALIZATION = 1 << 1,
+    STATE_STEP_COMPLETE = 1 << 2,
+    STATE_TERMINATED = 1 << 3,
+    STATE_ERROR = 1 << 4
+} ModelState;
+
+#define ANY_STATE (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR)
+#define GETTER_STATES (STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR)
+#define SETTER_STATES (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE)
+
+/* Everything fmi2GetFMUstate saves: the instance's state apart from what the host gave it. */
+typedef struct {
+    ModelState state;
+    double time;                   /* current communication point [s] */
+    double value[VARIABLE_COUNT];  /* every variable by value reference (Integer, Boolean as double) */
+    int dirty;                     /* inputs changed since the core was last evaluated */
+    int core_ready;                /* fmi2ExitInitializationMode built the core */
+    EstimatorCore core;
+    int committed_status;          /* status at the last fmi2DoStep (for the log of changes) */
+    unsigned committed_bad_inputs;
+} InstanceState;
+
+typedef struct {
+    fmi2CallbackLogger logger;
+    fmi2ComponentEnvironment environment;
+    char *name;
+    int logging_on;
+    int category_enabled[5];
+    InstanceState s;
+} Instance;
+
+enum { CATEGORY_ALL, CATEGORY_WARNING, CATEGORY_DISCARD, CATEGORY_ERROR, CATEGORY_FATAL };
+static const char *const CATEGORIES[5] = {"logAll", "logStatusWarning", "logStatusDiscard", "logStatusError",
+                                          "logStatusFatal"};
+
+/* -- logging ------------------------------------------------------------------------------------ */
+
+static int category_of(fmi2Status status) {
+    switch (status) {
+    case fmi2Warning: return CATEGORY_WARNING;
+    case fmi2Discard: return CATEGORY_DISCARD;
+    case fmi2Error: return CATEGORY_ERROR;
+    case fmi2Fatal: return CATEGORY_FATAL;
+    default: return CATEGORY_ALL;
+    }
+}
+
+static void log_message(Instance *in, fmi2Status status, const char *format, ...) {
+    char message[MESSAGE_SIZE];
+    va_list arguments;
+    int category = category_of(status);
+    if (in == NULL || in->logger == NULL) return;
+    if (status < fmi2Warning && !(in->logging_on && in->category_enabled[category])) return;
+    va_start(arguments, format);
+    vsnprintf(message, sizeof message, format, arguments);
+    va_end(arguments);
+    in->logger(in->environment, in->name, status, CATEGORIES[category], "%s", message);  /* text, not a format */
+}
+
+/* Log the error, enter the error state, return fmi2Error. */
+static fmi2Status fail(Instance *in, const char *format, ...) {
+    char message[MESSAGE_SIZE];
+    va_list arguments;
+    va_start(arguments, format);
+    vsnprintf(message, sizeof message, format, arguments);
+    va_end(arguments);
+    log_message(in, fmi2Error, "%s", message);
+    in->s.state = STATE_ERROR;
+    return fmi2Error;
+}
+
+static const char *state_name(ModelState state) {
+    switch (state) {
+    case STATE_INSTANTIATED: return "instantiated (before fmi2EnterInitializationMode)";
+    case STATE_INITIALIZATION: return "initialization mode";
+    case STATE_STEP_COMPLETE: return "stepping (after fmi2ExitInitializationMode)";
+    case STATE_TERMINATED: return "terminated";
+    default: return "the error state";
+    }
+}
+
+/* NULL instance, or the call not allowed in the instance's state: logged, fmi2Error. */
+static int refused(Instance *in, const char *function, int allowed) {
+    if (in == NULL) return 1;
+    if (in->s.state & allowed) return 0;
+    if (in->s.state == STATE_ERROR) {
+        log_message(in, fmi2Error, "%s refused: the instance is in the error state: call fmi2Reset, fmi2SetFMUstate "
+                    "with a state saved before, or fmi2FreeInstance", function);
+        return 1;
+    }
+    fail(in, "%s is not allowed while the instance is %s (FMI 2.0 state machine)", function, state_name(in->s.state));
+    return 1;
+}
+
+/* -- values --------------------------------------------------------------------------------------- */
+
+static void set_start_values(InstanceState *s) {
+    size_t i;
+    memset(s, 0, sizeof *s);
+    for (i = 0; i < VARIABLE_COUNT; i++) s->value[i] = VARIABLES[i].start;
+    s->state = STATE_INSTANTIATED;
+    s->dirty = 1;
+}
+
+static fmi2Status evaluate(Instance *in, double t, const char *function) {
+    double inputs[INPUT_COUNT];
+    int i, status;
+    for (i = 0; i < INPUT_COUNT; i++) inputs[i] = in->s.value[INPUT_VR[i]];
+    if (estimator_update(&in->s.core, t, inputs) != 0)
+        return fail(in, "%s: sample time %.17g s is before the previous sample at %.17g s", function, t,
+                    in->s.core.now.t_last);
+    for (i = 0; i < FORCE_COUNT; i++) in->s.value[FORCE_VR[i]] = in->s.core.now.forces[i];
+    for (i = 0; i < DERIVATIVE_COUNT; i++) in->s.value[DERIVATIVE_VR[i]] = in->s.core.now.observer.derivative[i];
+    status = in->s.core.now.status;
+    in->s.value[VR_estimator_status] = status;
+    in->s.value[VR_estimate_valid] = (status & STATUS_INVALID) == 0;
+    in->s.dirty = 0;
+    return fmi2OK;
+}
+
+/* Check the value references of a getter or setter: known and of the right type. */
+static int bad_references(Instance *in, const char *function, const fmi2ValueReference vr[], size_t nvr,
+                          VariableType type, const void *values) {
+    size_t i;
+    if (nvr > 0 && (vr == NULL || values == NULL))
+        return fail(in, "%s: NULL value reference or value array for %u variables", function, (unsigned)nvr), 1;
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] >= VARIABLE_COUNT)
+            return fail(in, "%s: no variable has the value reference %u", function, (unsigned)vr[i]), 1;
+        if (VARIABLES[vr[i]].type != type)
+            return fail(in, "%s: variable '%s' (value reference %u) is not of this type", function,
+                        VARIABLES[vr[i]].name, (unsigned)vr[i]), 1;
+    }
+    return 0;
+}
+
+static fmi2Status get_values(Instance *in, const char *function, const fmi2ValueReference vr[], size_t nvr,
+                             VariableType type, double out[]) {
+    size_t i;
+    int has_output = 0;
+    if (refused(in, function, GETTER_STATES)) return fmi2Error;
+    if (bad_references(in, function, vr, nvr, type, out)) return fmi2Error;
+    for (i = 0; i < nvr; i++) has_output |= VARIABLES[vr[i]].causality == CAUSALITY_OUTPUT;
+    if (has_output && in->s.dirty && in->s.core_ready && in->s.state == STATE_STEP_COMPLETE) {
+        fmi2Status status = evaluate(in, in->s.time, function);
+        if (status != fmi2OK) return status;
+    }
+    for (i = 0; i < nvr; i++) out[i] = in->s.value[vr[i]];
+    return fmi2OK;
+}
+
+static fmi2Status set_value(Instance *in, const char *function, fmi2ValueReference vr, double value) {
+    const Variable *variable = &VARIABLES[vr];
+    if (variable->causality == CAUSALITY_OUTPUT)
+        return fail(in, "%s: '%s' is an output: it cannot be set", function, variable->name);
+    if (variable->causality == CAUSALITY_PARAMETER && in->s.state == STATE_STEP_COMPLETE)
+        return fail(in, "%s: parameter '%s' is fixed: set it before fmi2ExitInitializationMode (or call fmi2Reset)",
+                    function, variable->name);
+    in->s.value[vr] = value;
+    if (variable->causality == CAUSALITY_INPUT) in->s.dirty = 1;
+    return fmi2OK;
+}
+
+/* -- parameters ----------------------------------------------------------------------------------- */
+
+static void format_value(char *text, size_t size, const ParameterRange *range, double value) {
+    if (isnan(value)) snprintf(text, size, "nan");
+    else if (range->kind == RANGE_QUANTITY) snprintf(text, size, "%g", value);
+    else snprintf(text, size, "%d", (int)value);
+}
+
+static int admissible(const ParameterRange *range, double value) {
+    switch (range->kind) {
+    case RANGE_SWITCH: return 1;
+    case RANGE_CHOICE: return value >= 0.0 && value < 32.0 && ((range->allowed >> (int)value) & 1u);
+    case RANGE_COUNT: return value >= range->minimum && value <= range->maximum;
+    default:
+        if (!isfinite(value)) return 0;
+        return (range->strict ? value > range->minimum : value >= range->minimum) && value <= range->maximum;
+    }
+}
+
+/* Every parameter outside its range, in one message as the Python FMU writes it; 0 if none. */
+static int parameter_errors(const InstanceState *s, char *message, size_t size) {
+    size_t used = 0;
+    int count = 0, i;
+    for (i = 0; i < PARAMETER_COUNT; i++) {
+        const ParameterRange *range = &PARAMETER_RANGES[i];
+        double value = parameter_value(s->value, range->vr);
+        char shown[64];
+        if (admissible(range, value)) continue;
+        format_value(shown, sizeof shown, range, value);
+        if (used < size)
+            used += (size_t)snprintf(message + used, size - used, "%sparameter '%s' = %s%s%s %s: %s must be %s",
+                                     count ? "; " : "", VARIABLES[range->vr].name, shown, range->unit[0] ? " " : "",
+                                     range->unit, range->kind == RANGE_QUANTITY && !isfinite(value) ?
+                                     "is not a finite number" : "is out of range", range->description,
+                                     range->admissible);
+        count++;
+    }
+    return count;
+}
+
+/* Levant (1998): the largest Lipschitz constant L of dx/dt that (alpha, lambda) cover (settings.py). */
+static double levant_bound(double alpha, double lambda) {
+    double b = 4.0 * alpha + pow(lambda, 2.0);
+    double root = (-b + sqrt(b * b + 16.0 * pow(lambda, 2.0) * alpha)) / 8.0;
+    return root < alpha ? root : alpha;
+}
+
+/* -- the log of status changes --------------------------------------------------------------------- */
+
+static void condition_detail(const Instance *in, int bit, char *text, size_t size) {
+    const double *value = in->s.value;
+    const ObserverSettings *settings = &in->s.core.settings;
+    size_t used = 0;
+    int i;
+    text[0] = '\0';
+    if (bit == STATUS_INPUT_NOT_FINITE) {
+        for (i = 0; i < INPUT_COUNT; i++)
+            if ((in->s.core.now.bad_inputs >> i) & 1u && used < size)
+                used += (size_t)snprintf(text + used, size - used, "%s%s = %g %s, limit %g", used ? ", " : "",
+                                         INPUT_NAMES[i], value[INPUT_VR[i]], INPUT_UNITS[i], INPUT_LIMITS[i]);
+    } else if (bit == STATUS_STEERING_OUT_OF_RANGE) {
+        snprintf(text, size, "delta = %.4g rad, delta_max = %.4g rad", value[INPUT_VR[INPUT_delta]], settings->delta_max);
+    } else if (bit == STATUS_STANDSTILL) {
+        snprintf(text, size, "omega_f = %.4g rad/s, omega_r = %.4g rad/s, v_standstill = %.4g m/s",
+                 value[INPUT_VR[INPUT_omega_f]], value[INPUT_VR[INPUT_omega_r]], settings->v_standstill);
+    } else {
+        snprintf(text, size, "delta = %.4g rad, delta_min = %.4g rad", value[INPUT_VR[INPUT_delta]], settings->delta_min);
+    }
+}
+
+static void log_status_changes(Instance *in, double t) {
+    static const int LOGGED_BITS[4] = {STATUS_INPUT_NOT_FINITE, STATUS_STEERING_OUT_OF_RANGE, STATUS_STANDSTILL,
+                                       STATUS_STRAIGHT_LINE_PAPER_MODE};
+    int previous = in->s.committed_status, current = in->s.core.now.status, k;
+    unsigned bad = in->s.core.now.bad_inputs;
+    for (k = 0; k < 4; k++) {
+        int bit = LOGGED_BITS[k], position = 0;
+        int started = (current & bit) && !(previous & bit), ended = (previous & bit) && !(current & bit);
+        while ((1 << position) != bit) position++;
+        if (bit == STATUS_INPUT_NOT_FINITE && (current & bit) && bad != in->s.committed_bad_inputs) started = 1;
+        if (started) {
+            char detail[MESSAGE_SIZE / 2];
+            condition_detail(in, bit, detail, sizeof detail);
+            log_message(in, fmi2Warning, "t = %g s: %s (%s)", t, STATUS_DESCRIPTIONS[position], detail);
+        } else if (ended) {
+            log_message(in, fmi2OK, "t = %g s: cleared: %s", t, STATUS_DESCRIPTIONS[position]);
+        }
+    }
+    in->s.committed_status = current;
+    in->s.committed_bad_inputs = bad;
+}
+
+/* -- FMI 2.0: common functions ---------------------------------------------------------------------- */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories, const fmi2String categories[]) {
+    Instance *in = (Instance *)c;
+    size_t i;
+    int k;
+    if (refused(in, "fmi2SetDebugLogging", ANY_STATE)) return fmi2Error;
+    if (nCategories > 0 && categories == NULL) return fail(in, "fmi2SetDebugLogging: NULL categories for %u names",
+                                                           (unsigned)nCategories);
+    in->logging_on = loggingOn != fmi2False;
+    for (k = 0; k < 5; k++) in->category_enabled[k] = nCategories == 0;
+    for (i = 0; i < nCategories; i++) {
+        for (k = 0; k < 5; k++)
+            if (categories[i] != NULL && strcmp(categories[i], CATEGORIES[k]) == 0) break;
+        if (k == 5) {
+            log_message(in, fmi2Warning, "fmi2SetDebugLogging: unknown log category '%s'; the categories are logAll, "
+                        "logStatusWarning, logStatusDiscard, logStatusError, logStatusFatal",
+                        categories[i] ? categories[i] : "(NULL)");
+            continue;
+        }
+        in->category_enabled[k] = 1;
+        if (k == CATEGORY_ALL) {
+            int j;
+            for (j = 0; j < 5; j++) in->category_enabled[j] = 1;
+        }
+    }
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+    Instance probe, *in;
+    int k;
+    (void)visible;
+    memset(&probe, 0, sizeof probe);
+    if (functions == NULL || functions->logger == NULL) return NULL;  /* nothing to report through */
+    probe.logger = functions->logger;
+    probe.environment = functions->componentEnvironment;
+    probe.name = (char *)(instanceName ? instanceName : "ContactForceEstimatorNative");
+    if (instanceName == NULL || instanceName[0] == '\0') {
+        log_message(&probe, fmi2Error, "fmi2Instantiate: the instance name is NULL or empty");
+        return NULL;
+    }
+    if (fmuType != fmi2CoSimulation) {
+        log_message(&probe, fmi2Error, "fmi2Instantiate: ContactForceEstimatorNative is a Co-Simulation FMU only "
+                    "(fmuType %d asked for)", (int)fmuType);
+        return NULL;
+    }
+    if (fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0) {
+        log_message(&probe, fmi2Error, "fmi2Instantiate: GUID %s does not match this FMU's %s (a model description "
+                    "of another FMU or build)", fmuGUID ? fmuGUID : "(NULL)", MODEL_GUID);
+        return NULL;
+    }
+    if (fmuResourceLocation == NULL || strncmp(fmuResourceLocation, "file:", 5) != 0) {
+        log_message(&probe, fmi2Error, "fmi2Instantiate: the resource location %s is not a file: URI",
+                    fmuResourceLocation ? fmuResourceLocation : "(NULL)");
+        return NULL;
+    }
+    in = (Instance *)calloc(1, sizeof *in);
+    if (in != NULL) in->name = (char *)malloc(strlen(instanceName) + 1);
+    if (in == NULL || in->name == NULL) {
+        free(in);
+        log_message(&probe, fmi2Error, "fmi2Instantiate: out of memory");
+        return NULL;
+    }
+    strcpy(in->name, instanceName);
+    in->logger = functions->logger;
+    in->environment = functions->componentEnvironment;
+    in->logging_on = loggingOn != fmi2False;
+    for (k = 0; k < 5; k++) in->category_enabled[k] = 1;
+    set_start_values(&in->s);
+    return in;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    Instance *in = (Instance *)c;
+    if (in == NULL) return;
+    free(in->name);
+    free(in);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    Instance *in = (Instance *)c;
+    (void)toleranceDefined, (void)tolerance;
+    if (refused(in, "fmi2SetupExperiment", STATE_INSTANTIATED)) return fmi2Error;
+    if (!isfinite(startTime)) return fail(in, "fmi2SetupExperiment: start time %g s is not finite", startTime);
+    if (stopTimeDefined && !(stopTime >= startTime))
+        return fail(in, "fmi2SetupExperiment: stop time %g s is before the start time %g s", stopTime, startTime);
+    in->s.time = startTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    Instance *in = (Instance *)c;
+    if (refused(in, "fmi2EnterInitializationMode", STATE_INSTANTIATED)) return fmi2Error;
+    in->s.state = STATE_INITIALIZATION;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    Instance *in = (Instance *)c;
+    VehicleParameters vehicle;
+    ObserverSettings settings;
+    char errors[MESSAGE_SIZE];
+    if (refused(in, "fmi2ExitInitializationMode", STATE_INITIALIZATION)) return fmi2Error;
+    if (parameter_errors(&in->s, errors, sizeof errors)) {
+        in->s.value[VR_estimator_status] = STATUS_PARAMETER_ERROR;
+        return fail(in, "ContactForceEstimator cannot run: %s. Correct the parameters, then call fmi2Reset or "
+                    "instantiate again.", errors);
+    }
+    parameters_from_values(in->s.value, &vehicle, &settings);
+    estimator_init(&in->s.core, &vehicle, &settings);
+    if (settings.observer != OBSERVER_FIRST_ORDER)
+        log_message(in, fmi2OK, "super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: yaw_rate %.3g "
+                    "rad/s3, omega_f %.3g rad/s3, omega_r %.3g rad/s3", levant_bound(settings.alpha_r, settings.lambda_r),
+                    levant_bound(settings.alpha_wf, settings.lambda_wf), levant_bound(settings.alpha_wr, settings.lambda_wr));
+    in->s.core_ready = 1;
+    in->s.dirty = 1;
+    in->s.state = STATE_STEP_COMPLETE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) {
+    Instance *in = (Instance *)c;
+    if (refused(in, "fmi2Terminate", STATE_STEP_COMPLETE | STATE_ERROR)) return fmi2Error;
+    in->s.state = STATE_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c) {
+    Instance *in = (Instance *)c;
+    if (refused(in, "fmi2Reset", ANY_STATE)) return fmi2Error;
+    set_start_values(&in->s);
+    return fmi2OK;
+}
+
+/* -- getters and setters ----------------------------------------------------------------------------- */
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    return get_values((Instance *)c, "fmi2GetReal", vr, nvr, TYPE_REAL, value);
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
+    double values[VARIABLE_COUNT];
+    size_t i;
+    fmi2Status status;
+    if (nvr > VARIABLE_COUNT) return fail((Instance *)c, "fmi2GetInteger: %u variables asked for, the FMU has %d",
+                                          (unsigned)nvr, VARIABLE_COUNT);
+    status = get_values((Instance *)c, "fmi2GetInteger", vr, nvr, TYPE_INTEGER, values);
+    if (status == fmi2OK && value == NULL && nvr > 0) return fail((Instance *)c, "fmi2GetInteger: NULL value array");
+    if (status == fmi2OK) for (i = 0; i < nvr; i++) value[i] = (fmi2Integer)values[i];
+    return status;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
+    double values[VARIABLE_COUNT];
+    size_t i;
+    fmi2Status status;
+    if (nvr > VARIABLE_COUNT) return fail((Instance *)c, "fmi2GetBoolean: %u variables asked for, the FMU has %d",
+                                          (unsigned)nvr, VARIABLE_COUNT);
+    status = get_values((Instance *)c, "fmi2GetBoolean", vr, nvr, TYPE_BOOLEAN, values);
+    if (status == fmi2OK && value == NULL && nvr > 0) return fail((Instance *)c, "fmi2GetBoolean: NULL value array");
+    if (status == fmi2OK) for (i = 0; i < nvr; i++) value[i] = values[i] != 0.0 ? fmi2True : fmi2False;
+    return status;
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
+    Instance *in = (Instance *)c;
+    (void)vr, (void)value;
+    if (refused(in, "fmi2GetString", GETTER_STATES)) return fmi2Error;
+    return nvr == 0 ? fmi2OK : fail(in, "fmi2GetString: the FMU has no String variables");
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+    Instance *in = (Instance *)c;
+    size_t i;
+    if (refused(in, "fmi2SetReal", SETTER_STATES)) return fmi2Error;
+    if (bad_references(in, "fmi2SetReal", vr, nvr, TYPE_REAL, value)) return fmi2Error;
+    for (i = 0; i < nvr; i++)
+        if (set_value(in, "fmi2SetReal", vr[i], value[i]) != fmi2OK) return fmi2Error;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
+    Instance *in = (Instance *)c;
+    size_t i;
+    if (refused(in, "fmi2SetInteger", SETTER_STATES)) return fmi2Error;
+    if (bad_references(in, "fmi2SetInteger", vr, nvr, TYPE_INTEGER, value)) return fmi2Error;
+    for (i = 0; i < nvr; i++)
+        if (set_value(in, "fmi2SetInteger", vr[i], (double)value[i]) != fmi2OK) return fmi2Error;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
+    Instance *in = (Instance *)c;
+    size_t i;
+    if (refused(in, "fmi2SetBoolean", SETTER_STATES)) return fmi2Error;
+    if (bad_references(in, "fmi2SetBoolean", vr, nvr, TYPE_BOOLEAN, value)) return fmi2Error;
+    for (i = 0; i < nvr; i++)
+        if (set_value(in, "fmi2SetBoolean", vr[i], value[i] != fmi2False ? 1.0 : 0.0) != fmi2OK) return fmi2Error;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
+    Instance *in = (Instance *)c;
+    (void)vr, (void)value;
+    if (refused(in, "fmi2SetString", SETTER_STATES)) return fmi2Error;
+    return nvr == 0 ? fmi2OK : fail(in, "fmi2SetString: the FMU has no String variables");
+}
+
+/* -- FMU state ----------------------------------------------------------------------------------------- */
+
+#define STATE_MAGIC "TCFESTAT"
+#define STATE_FORMAT_VERSION 1u
+#define GUID_SIZE 64
+
+typedef struct {
+    char magic[8];
+    uint32_t format_version;
+    uint32_t payload_size;
+    char guid[GUID_SIZE];
+    uint64_t checksum;  /* FNV-1a of the payload */
+} StateHeader;
+
+static uint64_t fnv1a(const unsigned char *bytes, size_t size) {
+    uint64_t hash = 14695981039346656037ull;
+    size_t i;
+    for (i = 0; i < size; i++) hash = (hash ^ bytes[i]) * 1099511628211ull;
+    return hash;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    Instance *in = (Instance *)c;
+    InstanceState *copy;
+    if (refused(in, "fmi2GetFMUstate", ANY_STATE)) return fmi2Error;
+    if (FMUstate == NULL) return fail(in, "fmi2GetFMUstate: NULL state pointer");
+    copy = *FMUstate != NULL ? (InstanceState *)*FMUstate : (InstanceState *)malloc(sizeof *copy);
+    if (copy == NULL) return fail(in, "fmi2GetFMUstate: out of memory");
+    *copy = in->s;
+    *FMUstate = copy;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
+    Instance *in = (Instance *)c;
+    if (refused(in, "fmi2SetFMUstate", ANY_STATE)) return fmi2Error;
+    if (FMUstate == NULL) return fail(in, "fmi2SetFMUstate: NULL state");
+    in->s = *(const InstanceState *)FMUstate;
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    Instance *in = (Instance *)c;
+    if (refused(in, "fmi2FreeFMUstate", ANY_STATE)) return fmi2Error;
+    if (FMUstate == NULL) return fmi2OK;
+    free(*FMUstate);
+    *FMUstate = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
+    Instance *in = (Instance *)c;
+    if (refused(in, "fmi2SerializedFMUstateSize", ANY_STATE)) return fmi2Error;
+    if (FMUstate == NULL || size == NULL) return fail(in, "fmi2SerializedFMUstateSize: NULL state or size");
+    *size = sizeof(StateHeader) + sizeof(InstanceState);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
+    Instance *in = (Instance *)c;
+    StateHeader header;
+    if (refused(in, "fmi2SerializeFMUstate", ANY_STATE)) return fmi2Error;
+    if (FMUstate == NULL || serializedState == NULL) return fail(in, "fmi2SerializeFMUstate: NULL state or buffer");
+    if (size < sizeof header + sizeof(InstanceState))
+        return fail(in, "fmi2SerializeFMUstate: buffer of %u bytes, %u needed (fmi2SerializedFMUstateSize)",
+                    (unsigned)size, (unsigned)(sizeof header + sizeof(InstanceState)));
+    memset(&header, 0, sizeof header);
+    memcpy(header.magic, STATE_MAGIC, sizeof header.magic);
+    header.format_version = STATE_FORMAT_VERSION;
+    header.payload_size = (uint32_t)sizeof(InstanceState);
+    strncpy(header.guid, MODEL_GUID, GUID_SIZE - 1);
+    header.checksum = fnv1a((const unsigned char *)FMUstate, sizeof(InstanceState));
+    memcpy(serializedState, &header, sizeof header);
+    memcpy(serializedState + sizeof header, FMUstate, sizeof(InstanceState));
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate) {
+    Instance *in = (Instance *)c;
+    StateHeader header;
+    InstanceState *copy;
+    if (refused(in, "fmi2DeSerializeFMUstate", ANY_STATE)) return fmi2Error;
+    if (serializedState == NULL || FMUstate == NULL) return fail(in, "fmi2DeSerializeFMUstate: NULL bytes or state");
+    if (size < sizeof header) return fail(in, "fmi2DeSerializeFMUstate: %u bytes are not a state of this FMU", (unsigned)size);
+    memcpy(&header, serializedState, sizeof header);
+    if (memcmp(header.magic, STATE_MAGIC, sizeof header.magic) != 0)
+        return fail(in, "fmi2DeSerializeFMUstate: the bytes are not a ContactForceEstimatorNative state");
+    if (header.format_version != STATE_FORMAT_VERSION)
+        return fail(in, "fmi2DeSerializeFMUstate: state format %u, this FMU reads format %u", header.format_version,
+                    STATE_FORMAT_VERSION);
+    header.guid[GUID_SIZE - 1] = '\0';
+    if (strcmp(header.guid, MODEL_GUID) != 0)
+        return fail(in, "fmi2DeSerializeFMUstate: the state is of the FMU %s, this is %s", header.guid, MODEL_GUID);
+    if (header.payload_size != sizeof(InstanceState) || size != sizeof header + sizeof(InstanceState))
+        return fail(in, "fmi2DeSerializeFMUstate: %u bytes, a state of this FMU has %u", (unsigned)size,
+                    (unsigned)(sizeof header + sizeof(InstanceState)));
+    if (fnv1a((const unsigned char *)serializedState + sizeof header, sizeof(InstanceState)) != header.checksum)
+        return fail(in, "fmi2DeSerializeFMUstate: the state's checksum is wrong (the bytes were changed)");
+    copy = *FMUstate != NULL ? (InstanceState *)*FMUstate : (InstanceState *)malloc(sizeof *copy);
+    if (copy == NULL) return fail(in, "fmi2DeSerializeFMUstate: out of memory");
+    memcpy(copy, serializedState + sizeof header, sizeof *copy);
+    *FMUstate = copy;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
+                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+    Instance *in = (Instance *)c;
+    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
+    if (refused(in, "fmi2GetDirectionalDerivative", ANY_STATE)) return fmi2Error;
+    return fail(in, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative is false)");
+}
+
+/* -- Co-Simulation ---------------------------------------------------------------------------------------- */
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    Instance *in = (Instance *)c;
+    (void)vr, (void)nvr, (void)order, (void)value;
+    if (refused(in, "fmi2SetRealInputDerivatives", ANY_STATE)) return fmi2Error;
+    return fail(in, "fmi2SetRealInputDerivatives: not provided (canInterpolateInputs is false)");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[]) {
+    Instance *in = (Instance *)c;
+    (void)vr, (void)nvr, (void)order, (void)value;
+    if (refused(in, "fmi2GetRealOutputDerivatives", ANY_STATE)) return fmi2Error;
+    return fail(in, "fmi2GetRealOutputDerivatives: not provided (maxOutputDerivativeOrder is 0)");
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    Instance *in = (Instance *)c;
+    double t = currentCommunicationPoint, h = communicationStepSize;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (refused(in, "fmi2DoStep", STATE_STEP_COMPLETE)) return fmi2Error;
+    if (!isfinite(t) || !isfinite(h) || !(h > 0.0) || !isfinite(t + h))
+        return fail(in, "fmi2DoStep: communication point %g s and step %g s: both must be finite and the step > 0", t, h);
+    if (in->s.dirty || !estimator_has_sample_at(&in->s.core, t)) {
+        fmi2Status status = evaluate(in, t, "fmi2DoStep");
+        if (status != fmi2OK) return status;
+    }
+    log_status_changes(in, t);
+    in->s.time = t + h;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) {
+    Instance *in = (Instance *)c;
+    if (refused(in, "fmi2CancelStep", ANY_STATE)) return fmi2Error;
+    return fail(in, "fmi2CancelStep: fmi2DoStep always completes (canRunAsynchronuously is false)");
+}
+
+static fmi2Status no_status(fmi2Component c, const char *function) {
+    Instance *in = (Instance *)c;
+    if (refused(in, function, ANY_STATE)) return fmi2Error;
+    log_message(in, fmi2Warning, "%s: no asynchronous step to report on (canRunAsynchronuously is false)", function);
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    (void)s, (void)value;
+    return no_status(c, "fmi2GetStatus");
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    (void)s, (void)value;
+    return no_status(c, "fmi2GetRealStatus");
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    (void)s, (void)value;
+    return no_status(c, "fmi2GetIntegerStatus");
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    (void)s, (void)value;
+    return no_status(c, "fmi2GetBooleanStatus");
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    (void)s, (void)value;
+    return no_status(c, "fmi2GetStringStatus");
+}

@@ -1,0 +1,845 @@
+/*
+ * fmu_test_host.c: the project's own small FMI 2.0 Co-Simulation host (a tiny fmusim), C99.
+ *
+ *   fmu_test_host <unzipped FMU folder> <input.csv> <output.csv>
+ *                 [--start NAME=VALUE ...] [--step-size H] [--benchmark N]
+ *
+ * It reads modelDescription.xml (model identifier, GUID, every ScalarVariable's name, value
+ * reference, causality and type) with a minimal string search, loads the FMU's binary for this
+ * platform (binaries/linux64/<id>.so with dlopen, binaries/win64/<id>.dll with LoadLibrary),
+ * instantiates it (resource location: the file:/// URI of the FMU's resources folder; a logger
+ * that prints "[status] instance: message" to stderr), sets the --start values (Real, Integer or
+ * Boolean by the variable's type), calls fmi2SetupExperiment, fmi2EnterInitializationMode and
+ * fmi2ExitInitializationMode, and then, at each communication point:
+ *
+ *   - sets the inputs named in the CSV header (the first column is `time` [s]) to that row's values;
+ *   - reads every output (Real, Integer, Boolean) and writes `time` and them as one CSV row
+ *     (Reals with %.17g, so that the text reads back to the same float64);
+ *   - calls fmi2DoStep from this point to the next.
+ *
+ * The communication points are the rows' times; with --step-size H they are t0, t0 + H, ... up
+ * to the last row's time, each with the inputs of the last row at or before it (sample and hold).
+ * Then fmi2Terminate and fmi2FreeInstance.
+ *
+ * --start NAME=VALUE may be repeated, and takes further NAME=VALUE arguments that follow it.
+ * --benchmark N runs the communication points N times over, time going on from the end of one
+ * pass into the next (a pass takes the time of its rows plus one step), reading every output at
+ * each step but writing only the last step's outputs to the CSV, and prints the wall-clock steps
+ * per second to stdout.
+ *
+ * Any FMI call that returns fmi2Discard, fmi2Error, fmi2Fatal or fmi2Pending, a missing file,
+ * symbol or variable, or a malformed CSV ends the host with a one-line message on stderr
+ * ("fmu_test_host: ...") and exit code 1 (2 for a wrong command line).
+ *
+ * Build: gcc -std=c99 -O2 -Wall -Wextra -Werror -I<FMI headers> fmu_test_host.c -o fmu_test_host -ldl
+ *        x86_64-w64-mingw32-gcc -std=c99 -O2 -Wall -Wextra -Werror -I<FMI headers> -static
+ *            fmu_test_host.c -o fmu_test_host.exe
+ * (fmu_build/test_host.py does both.)
+ */
+#if defined(_WIN32)
+#define __USE_MINGW_ANSI_STDIO 1 /* C99 printf/strtod of mingw-w64, not msvcrt's */
+#define WIN32_LEAN_AND_MEAN
+#include <windows.h>
+#define PLATFORM_FOLDER "win64"
+#define LIBRARY_SUFFIX ".dll"
+#else
+#define _XOPEN_SOURCE 700 /* realpath, clock_gettime */
+#include <dlfcn.h>
+#include <time.h>
+#define PLATFORM_FOLDER "linux64"
+#define LIBRARY_SUFFIX ".so"
+#endif
+
+#include <ctype.h>
+#include <errno.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2FunctionTypes.h"
+
+/* -- failing ------------------------------------------------------------------------------------ */
+
+static fmi2Component g_instance = NULL;
+static fmi2FreeInstanceTYPE *g_free_instance = NULL;
+
+/* The one-line message, the instance freed (allowed in every state), exit code 1. */
+static void fail(const char *format, ...) {
+    va_list arguments;
+    fflush(stdout);
+    fputs("fmu_test_host: ", stderr);
+    va_start(arguments, format);
+    vfprintf(stderr, format, arguments);
+    va_end(arguments);
+    fputc('\n', stderr);
+    if (g_instance != NULL && g_free_instance != NULL) {
+        fmi2Component instance = g_instance;
+        g_instance = NULL;
+        g_free_instance(instance);
+    }
+    exit(1);
+}
+
+static void *checked_malloc(size_t size) {
+    void *memory = malloc(size > 0 ? size : 1);
+    if (memory == NULL) fail("out of memory (%lu bytes)", (unsigned long)size);
+    return memory;
+}
+
+static char *copy_text(const char *text, size_t length) {
+    char *copy = (char *)checked_malloc(length + 1);
+    memcpy(copy, text, length);
+    copy[length] = '\0';
+    return copy;
+}
+
+/* The whole file, NUL-terminated. */
+static char *read_file(const char *path) {
+    FILE *file = fopen(path, "rb");
+    char *text;
+    size_t size = 0, capacity = 1 << 16, got;
+    if (file == NULL) fail("cannot open %s: %s", path, strerror(errno));
+    text = (char *)checked_malloc(capacity);
+    while ((got = fread(text + size, 1, capacity - size - 1, file)) > 0) {
+        size += got;
+        if (capacity - size - 1 == 0) {
+            char *bigger = (char *)realloc(text, capacity *= 2);
+            if (bigger == NULL) fail("out of memory reading %s", path);
+            text = bigger;
+        }
+    }
+    if (ferror(file)) fail("cannot read %s", path);
+    fclose(file);
+    text[size] = '\0';
+    return text;
+}
+
+/* -- the model description, by string search ------------------------------------------------------ */
+
+typedef enum { TYPE_REAL, TYPE_INTEGER, TYPE_BOOLEAN, TYPE_OTHER } VariableType;
+
+typedef struct {
+    char *name;
+    fmi2ValueReference vr;
+    char causality[16];
+    VariableType type;
+} Variable;
+
+typedef struct {
+    char *model_identifier;
+    char *guid;
+    Variable *variables;
+    size_t count;
+} Model;
+
+/* The next element start tag `<name` (not inside a comment) at or after `from`, or NULL. */
+static const char *find_tag(const char *from, const char *name, const char *end) {
+    size_t length = strlen(name);
+    const char *p = from;
+    while ((p = strchr(p, '<')) != NULL && (end == NULL || p < end)) {
+        if (strncmp(p, "<!--", 4) == 0) {
+            p = strstr(p + 4, "-->");
+            if (p == NULL) return NULL;
+            continue;
+        }
+        if (strncmp(p + 1, name, length) == 0 &&
+            (isspace((unsigned char)p[1 + length]) || p[1 + length] == '/' || p[1 + length] == '>'))
+            return p;
+        p++;
+    }
+    return NULL;
+}
+
+/* The '>' that ends the tag starting at `tag`, quotes respected. */
+static const char *tag_end(const char *tag) {
+    char quote = 0;
+    for (; *tag; tag++) {
+        if (quote) {
+            if (*tag == quote) quote = 0;
+        } else if (*tag == '"' || *tag == '\'') {
+            quote = *tag;
+        } else if (*tag == '>') {
+            return tag;
+        }
+    }
+    return NULL;
+}
+
+/* Decode the five predefined entities and &#N; / &#xN; (ASCII) of an attribute value. */
+static char *xml_text(const char *text, size_t length) {
+    char *out = (char *)checked_malloc(length + 1), *o = out;
+    size_t i = 0;
+    static const char *const ENTITIES[][2] = {{"&amp;", "&"}, {"&lt;", "<"}, {"&gt;", ">"}, {"&quot;", "\""},
+                                              {"&apos;", "'"}};
+    while (i < length) {
+        size_t k, matched = 0;
+        if (text[i] == '&') {
+            for (k = 0; k < 5; k++) {
+                size_t n = strlen(ENTITIES[k][0]);
+                if (i + n <= length && strncmp(text + i, ENTITIES[k][0], n) == 0) {
+                    *o++ = ENTITIES[k][1][0];
+                    i += n;
+                    matched = 1;
+                    break;
+                }
+            }
+            if (!matched && i + 2 < length && text[i + 1] == '#') {
+                char *stop;
+                long code = text[i + 2] == 'x' ? strtol(text + i + 3, &stop, 16) : strtol(text + i + 2, &stop, 10);
+                if (*stop == ';' && code > 0 && code < 128) {
+                    *o++ = (char)code;
+                    i = (size_t)(stop - text) + 1;
+                    matched = 1;
+                }
+            }
+        }
+        if (!matched) *o++ = text[i++];
+    }
+    *o = '\0';
+    return out;
+}
+
+/* The value of attribute `name` of the tag at `tag` (malloc'd, decoded), or NULL. */
+static char *attribute(const char *tag, const char *name) {
+    const char *end = tag_end(tag), *p = tag + 1;
+    size_t length = strlen(name);
+    if (end == NULL) return NULL;
+    while (p < end && !isspace((unsigned char)*p)) p++; /* the element name */
+    while (p < end) {
+        const char *key, *value;
+        char quote;
+        size_t key_length;
+        while (p < end && isspace((unsigned char)*p)) p++;
+        key = p;
+        while (p < end && *p != '=' && !isspace((unsigned char)*p) && *p != '/' && *p != '>') p++;
+        key_length = (size_t)(p - key);
+        while (p < end && isspace((unsigned char)*p)) p++;
+        if (p >= end || *p != '=') {
+            if (key_length == 0) p++;
+            continue;
+        }
+        p++;
+        while (p < end && isspace((unsigned char)*p)) p++;
+        if (p >= end || (*p != '"' && *p != '\'')) return NULL;
+        quote = *p++;
+        value = p;
+        while (p < end && *p != quote) p++;
+        if (key_length == length && strncmp(key, name, length) == 0) return xml_text(value, (size_t)(p - value));
+        p++;
+    }
+    return NULL;
+}
+
+static void read_model(const char *folder, Model *model) {
+    char path[4096];
+    char *xml;
+    const char *root, *cs, *variables, *variables_end, *p;
+    size_t capacity = 64;
+    snprintf(path, sizeof path, "%s/modelDescription.xml", folder);
+    xml = read_file(path);
+    root = find_tag(xml, "fmiModelDescription", NULL);
+    if (root == NULL) fail("%s: no <fmiModelDescription> element", path);
+    model->guid = attribute(root, "guid");
+    if (model->guid == NULL) fail("%s: no guid attribute", path);
+    cs = find_tag(root, "CoSimulation", NULL);
+    if (cs == NULL) fail("%s: not a Co-Simulation FMU (no <CoSimulation> element)", path);
+    model->model_identifier = attribute(cs, "modelIdentifier");
+    if (model->model_identifier == NULL) fail("%s: <CoSimulation> has no modelIdentifier", path);
+    variables = find_tag(root, "ModelVariables", NULL);
+    if (variables == NULL) fail("%s: no <ModelVariables> element", path);
+    variables_end = strstr(variables, "</ModelVariables>");
+    model->variables = (Variable *)checked_malloc(capacity * sizeof *model->variables);
+    model->count = 0;
+    for (p = find_tag(variables, "ScalarVariable", variables_end); p != NULL;
+         p = find_tag(p + 1, "ScalarVariable", variables_end)) {
+        Variable *v;
+        char *vr, *causality, *stop;
+        const char *end = tag_end(p), *type;
+        if (end == NULL) fail("%s: unterminated <ScalarVariable>", path);
+        if (model->count == capacity) {
+            Variable *bigger = (Variable *)realloc(model->variables, (capacity *= 2) * sizeof *bigger);
+            if (bigger == NULL) fail("out of memory");
+            model->variables = bigger;
+        }
+        v = &model->variables[model->count];
+        v->name = attribute(p, "name");
+        vr = attribute(p, "valueReference");
+        if (v->name == NULL || vr == NULL) fail("%s: a <ScalarVariable> without name or valueReference", path);
+        v->vr = (fmi2ValueReference)strtoul(vr, &stop, 10);
+        if (*vr == '\0' || *stop != '\0') fail("%s: variable %s: bad valueReference \"%s\"", path, v->name, vr);
+        free(vr);
+        causality = attribute(p, "causality");
+        snprintf(v->causality, sizeof v->causality, "%s", causality ? causality : "local");
+        free(causality);
+        v->type = TYPE_OTHER;
+        if (end[-1] != '/') { /* the type element is the first child */
+            type = end + 1;
+            while ((type = strchr(type, '<')) != NULL && strncmp(type, "<!--", 4) == 0) {
+                type = strstr(type, "-->");
+                if (type == NULL) break;
+            }
+            if (type != NULL) {
+                if (find_tag(type, "Real", type + 1) == type) v->type = TYPE_REAL;
+                else if (find_tag(type, "Integer", type + 1) == type) v->type = TYPE_INTEGER;
+                else if (find_tag(type, "Enumeration", type + 1) == type) v->type = TYPE_INTEGER;
+                else if (find_tag(type, "Boolean", type + 1) == type) v->type = TYPE_BOOLEAN;
+            }
+        }
+        model->count++;
+    }
+    if (model->count == 0) fail("%s: no <ScalarVariable> in <ModelVariables>", path);
+    free(xml);
+}
+
+static void free_model(Model *model) {
+    size_t i;
+    for (i = 0; i < model->count; i++) free(model->variables[i].name);
+    free(model->variables);
+    free(model->model_identifier);
+    free(model->guid);
+}
+
+static const Variable *variable_named(const Model *model, const char *name) {
+    size_t i;
+    for (i = 0; i < model->count; i++)
+        if (strcmp(model->variables[i].name, name) == 0) return &model->variables[i];
+    return NULL;
+}
+
+/* -- the FMU's binary ----------------------------------------------------------------------------- */
+
+typedef struct {
+    fmi2InstantiateTYPE *instantiate;
+    fmi2FreeInstanceTYPE *free_instance;
+    fmi2SetupExperimentTYPE *setup_experiment;
+    fmi2EnterInitializationModeTYPE *enter_initialization_mode;
+    fmi2ExitInitializationModeTYPE *exit_initialization_mode;
+    fmi2TerminateTYPE *terminate;
+    fmi2SetRealTYPE *set_real;
+    fmi2SetIntegerTYPE *set_integer;
+    fmi2SetBooleanTYPE *set_boolean;
+    fmi2GetRealTYPE *get_real;
+    fmi2GetIntegerTYPE *get_integer;
+    fmi2GetBooleanTYPE *get_boolean;
+    fmi2DoStepTYPE *do_step;
+} Functions;
+
+typedef void (*AnyFunction)(void);
+
+#if defined(_WIN32)
+typedef HMODULE Library;
+
+static char *absolute_path(const char *path) {
+    char buffer[4096];
+    DWORD length = GetFullPathNameA(path, sizeof buffer, buffer, NULL);
+    if (length == 0 || length >= sizeof buffer) fail("cannot resolve the path %s", path);
+    return copy_text(buffer, length);
+}
+
+static Library open_library(const char *path) {
+    char windows_path[4096];
+    size_t i;
+    Library library;
+    snprintf(windows_path, sizeof windows_path, "%s", path);
+    for (i = 0; windows_path[i]; i++)
+        if (windows_path[i] == '/') windows_path[i] = '\\';
+    library = LoadLibraryExA(windows_path, NULL, LOAD_WITH_ALTERED_SEARCH_PATH);
+    if (library == NULL) fail("cannot load %s (Windows error %lu)", windows_path, (unsigned long)GetLastError());
+    return library;
+}
+
+static AnyFunction symbol(Library library, const char *name) {
+    /* void (*)(void) is the function type every other converts to and from without a warning */
+    return (AnyFunction)GetProcAddress(library, name);
+}
+
+static void close_library(Library library) { FreeLibrary(library); }
+
+static double wall_clock(void) {
+    LARGE_INTEGER count, frequency;
+    QueryPerformanceCounter(&count);
+    QueryPerformanceFrequency(&frequency);
+    return (double)count.QuadPart / (double)frequency.QuadPart;
+}
+#else
+typedef void *Library;
+
+static char *absolute_path(const char *path) {
+    char *resolved = realpath(path, NULL);
+    if (resolved == NULL) fail("cannot resolve the path %s: %s", path, strerror(errno));
+    return resolved;
+}
+
+static Library open_library(const char *path) {
+    Library library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (library == NULL) fail("cannot load %s: %s", path, dlerror());
+    return library;
+}
+
+static AnyFunction symbol(Library library, const char *name) {
+    AnyFunction function;
+    void *address = dlsym(library, name);
+    memcpy(&function, &address, sizeof function); /* POSIX: object and function pointers convert */
+    return function;
+}
+
+static void close_library(Library library) { dlclose(library); }
+
+static double wall_clock(void) {
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
+}
+#endif
+
+static AnyFunction required(Library library, const char *name, const char *path) {
+    AnyFunction function = symbol(library, name);
+    if (function == NULL) fail("%s does not export %s", path, name);
+    return function;
+}
+
+static void load_functions(Library library, const char *path, Functions *f) {
+#define LOAD(field, name) f->field = (name##TYPE *)required(library, #name, path)
+    LOAD(instantiate, fmi2Instantiate);
+    LOAD(free_instance, fmi2FreeInstance);
+    LOAD(setup_experiment, fmi2SetupExperiment);
+    LOAD(enter_initialization_mode, fmi2EnterInitializationMode);
+    LOAD(exit_initialization_mode, fmi2ExitInitializationMode);
+    LOAD(terminate, fmi2Terminate);
+    LOAD(set_real, fmi2SetReal);
+    LOAD(set_integer, fmi2SetInteger);
+    LOAD(set_boolean, fmi2SetBoolean);
+    LOAD(get_real, fmi2GetReal);
+    LOAD(get_integer, fmi2GetInteger);
+    LOAD(get_boolean, fmi2GetBoolean);
+    LOAD(do_step, fmi2DoStep);
+#undef LOAD
+}
+
+/* file:///<absolute path>/resources, percent-encoded. */
+static char *resource_uri(const char *folder) {
+    char *absolute = absolute_path(folder), *uri, *o;
+    const char *p;
+    size_t length = strlen(absolute);
+    uri = (char *)checked_malloc(3 * length + 32);
+    o = uri + sprintf(uri, "file://");
+    if (absolute[0] != '/') *o++ = '/'; /* C:/... */
+    for (p = absolute; *p; p++) {
+        unsigned char c = (unsigned char)*p;
+        if (c == '\\') c = '/';
+        if (isalnum(c) || strchr("-._~/:", c) != NULL) *o++ = (char)c;
+        else o += sprintf(o, "%%%02X", c);
+    }
+    if (o[-1] == '/') o--;
+    strcpy(o, "/resources");
+    free(absolute);
+    return uri;
+}
+
+/* -- FMI calls ------------------------------------------------------------------------------------ */
+
+static const char *status_name(fmi2Status status) {
+    switch (status) {
+    case fmi2OK: return "ok";
+    case fmi2Warning: return "warning";
+    case fmi2Discard: return "discard";
+    case fmi2Error: return "error";
+    case fmi2Fatal: return "fatal";
+    case fmi2Pending: return "pending";
+    default: return "unknown status";
+    }
+}
+
+static void logger(fmi2ComponentEnvironment environment, fmi2String instance, fmi2Status status,
+                   fmi2String category, fmi2String message, ...) {
+    va_list arguments;
+    (void)environment, (void)category;
+    fprintf(stderr, "[%s] %s: ", status_name(status), instance ? instance : "(NULL)");
+    va_start(arguments, message);
+    if (message != NULL) vfprintf(stderr, message, arguments);
+    va_end(arguments);
+    fputc('\n', stderr);
+}
+
+static void check(fmi2Status status, const char *function, double t) {
+    if (status == fmi2OK || status == fmi2Warning) return;
+    fail("%s returned fmi2%c%s at t = %.17g s", function, toupper((unsigned char)status_name(status)[0]),
+         status_name(status) + 1, t);
+}
+
+/* The value references of one type, and where their values go in a row. */
+typedef struct {
+    fmi2ValueReference *vr[3];
+    size_t *column[3];
+    size_t count[3];
+} Selection;
+
+static void select_variable(Selection *s, VariableType type, fmi2ValueReference vr, size_t column) {
+    s->vr[type][s->count[type]] = vr;
+    s->column[type][s->count[type]++] = column;
+}
+
+static void init_selection(Selection *s, size_t capacity) {
+    int k;
+    for (k = 0; k < 3; k++) {
+        s->vr[k] = (fmi2ValueReference *)checked_malloc(capacity * sizeof(fmi2ValueReference));
+        s->column[k] = (size_t *)checked_malloc(capacity * sizeof(size_t));
+        s->count[k] = 0;
+    }
+}
+
+static void free_selection(Selection *s) {
+    int k;
+    for (k = 0; k < 3; k++) {
+        free(s->vr[k]);
+        free(s->column[k]);
+    }
+}
+
+/* -- the input CSV -------------------------------------------------------------------------------- */
+
+typedef struct {
+    size_t columns;  /* including time */
+    char **names;
+    size_t rows;
+    double *values;  /* rows x columns */
+} Table;
+
+static void free_table(Table *table) {
+    size_t i;
+    for (i = 0; i < table->columns; i++) free(table->names[i]);
+    free(table->names);
+    free(table->values);
+}
+
+/* Split one line at commas in place; trims blanks and double quotes. */
+static size_t split(char *line, char **fields, size_t max) {
+    size_t n = 0;
+    char *p = line;
+    for (;;) {
+        char *start = p, *end;
+        while (*p && *p != ',') p++;
+        end = p;
+        while (start < end && isspace((unsigned char)*start)) start++;
+        while (end > start && isspace((unsigned char)end[-1])) end--;
+        if (end - start >= 2 && *start == '"' && end[-1] == '"') start++, end--;
+        if (n < max) fields[n] = start;
+        n++;
+        if (*p == '\0') {
+            *end = '\0';
+            break;
+        }
+        *end = '\0';
+        p++;
+    }
+    return n;
+}
+
+static void read_table(const char *path, Table *table) {
+    char *text = read_file(path), *line, *next;
+    size_t capacity = 1024, line_number = 1, n, i, max_fields;
+    char **fields;
+    for (i = 0; text[i]; i++) /* CRLF and CR line ends */
+        if (text[i] == '\r') text[i] = text[i + 1] == '\n' ? ' ' : '\n';
+    line = text;
+    next = strchr(line, '\n');
+    if (next) *next++ = '\0';
+    max_fields = 1;
+    for (i = 0; line[i]; i++) max_fields += line[i] == ',';
+    fields = (char **)checked_malloc((max_fields + 1) * sizeof *fields);
+    n = split(line, fields, max_fields + 1);
+    if (n < 1 || strcmp(fields[0], "time") != 0) fail("%s: the first column must be `time`", path);
+    table->columns = n;
+    table->names = (char **)checked_malloc(n * sizeof *table->names);
+    for (i = 0; i < n; i++) table->names[i] = copy_text(fields[i], strlen(fields[i]));
+    table->values = (double *)checked_malloc(capacity * n * sizeof(double));
+    table->rows = 0;
+    for (line = next; line != NULL && *line; line = next) {
+        double *row;
+        line_number++;
+        next = strchr(line, '\n');
+        if (next) *next++ = '\0';
+        if (strspn(line, " \t") == strlen(line)) continue; /* blank line */
+        if (split(line, fields, max_fields + 1) != table->columns)
+            fail("%s line %lu: %lu columns expected", path, (unsigned long)line_number, (unsigned long)table->columns);
+        if (table->rows == capacity) {
+            double *bigger = (double *)realloc(table->values, (capacity *= 2) * n * sizeof(double));
+            if (bigger == NULL) fail("out of memory reading %s", path);
+            table->values = bigger;
+        }
+        row = table->values + table->rows * n;
+        for (i = 0; i < n; i++) {
+            char *stop;
+            if (*fields[i] == '\0') fail("%s line %lu: empty field for %s", path, (unsigned long)line_number,
+                                         table->names[i]);
+            row[i] = strtod(fields[i], &stop);
+            if (*stop != '\0')
+                fail("%s line %lu: \"%s\" is not a number (column %s)", path, (unsigned long)line_number, fields[i],
+                     table->names[i]);
+        }
+        if (table->rows > 0 && !(row[0] > row[-(long)n]))
+            fail("%s line %lu: time %.17g s is not after the previous row's", path, (unsigned long)line_number, row[0]);
+        table->rows++;
+        while (next != NULL && *next == '\n') next++;
+    }
+    if (table->rows == 0) fail("%s: no data rows", path);
+    free(fields);
+    free(text);
+}
+
+/* -- main ----------------------------------------------------------------------------------------- */
+
+typedef struct {
+    const char *name;
+    const char *value;
+} Start;
+
+static void usage(void) {
+    fputs("usage: fmu_test_host <unzipped FMU folder> <input.csv> <output.csv> [--start NAME=VALUE ...] "
+          "[--step-size H] [--benchmark N]\n", stderr);
+    exit(2);
+}
+
+static void set_start(const Functions *f, fmi2Component c, const Model *model, const Start *start) {
+    const Variable *v = variable_named(model, start->name);
+    char *stop;
+    if (v == NULL) fail("--start %s: the FMU has no variable %s", start->name, start->name);
+    if (v->type == TYPE_REAL) {
+        fmi2Real value = strtod(start->value, &stop);
+        if (*start->value == '\0' || *stop != '\0') fail("--start %s=%s: not a number", start->name, start->value);
+        check(f->set_real(c, &v->vr, 1, &value), "fmi2SetReal (start value)", 0.0);
+    } else if (v->type == TYPE_INTEGER) {
+        long value = strtol(start->value, &stop, 10);
+        fmi2Integer integer = (fmi2Integer)value;
+        if (*start->value == '\0' || *stop != '\0') fail("--start %s=%s: not an integer", start->name, start->value);
+        check(f->set_integer(c, &v->vr, 1, &integer), "fmi2SetInteger (start value)", 0.0);
+    } else if (v->type == TYPE_BOOLEAN) {
+        fmi2Boolean value;
+        if (strcmp(start->value, "true") == 0 || strcmp(start->value, "1") == 0) value = fmi2True;
+        else if (strcmp(start->value, "false") == 0 || strcmp(start->value, "0") == 0) value = fmi2False;
+        else fail("--start %s=%s: not a Boolean (true, false, 1, 0)", start->name, start->value);
+        check(f->set_boolean(c, &v->vr, 1, &value), "fmi2SetBoolean (start value)", 0.0);
+    } else {
+        fail("--start %s: variables of this type (String) are not supported", start->name);
+    }
+}
+
+/* Set the inputs from row `row` of the table. */
+static void set_inputs(const Functions *f, fmi2Component c, const Selection *in, const double *row,
+                       fmi2Real *reals, fmi2Integer *integers, fmi2Boolean *booleans, double t) {
+    size_t i;
+    for (i = 0; i < in->count[TYPE_REAL]; i++) reals[i] = row[in->column[TYPE_REAL][i]];
+    for (i = 0; i < in->count[TYPE_INTEGER]; i++) integers[i] = (fmi2Integer)row[in->column[TYPE_INTEGER][i]];
+    for (i = 0; i < in->count[TYPE_BOOLEAN]; i++)
+        booleans[i] = row[in->column[TYPE_BOOLEAN][i]] != 0.0 ? fmi2True : fmi2False;
+    if (in->count[TYPE_REAL]) check(f->set_real(c, in->vr[TYPE_REAL], in->count[TYPE_REAL], reals), "fmi2SetReal", t);
+    if (in->count[TYPE_INTEGER])
+        check(f->set_integer(c, in->vr[TYPE_INTEGER], in->count[TYPE_INTEGER], integers), "fmi2SetInteger", t);
+    if (in->count[TYPE_BOOLEAN])
+        check(f->set_boolean(c, in->vr[TYPE_BOOLEAN], in->count[TYPE_BOOLEAN], booleans), "fmi2SetBoolean", t);
+}
+
+static void get_outputs(const Functions *f, fmi2Component c, const Selection *out, fmi2Real *reals,
+                        fmi2Integer *integers, fmi2Boolean *booleans, double t) {
+    if (out->count[TYPE_REAL]) check(f->get_real(c, out->vr[TYPE_REAL], out->count[TYPE_REAL], reals), "fmi2GetReal", t);
+    if (out->count[TYPE_INTEGER])
+        check(f->get_integer(c, out->vr[TYPE_INTEGER], out->count[TYPE_INTEGER], integers), "fmi2GetInteger", t);
+    if (out->count[TYPE_BOOLEAN])
+        check(f->get_boolean(c, out->vr[TYPE_BOOLEAN], out->count[TYPE_BOOLEAN], booleans), "fmi2GetBoolean", t);
+}
+
+static void write_outputs(FILE *file, const Model *model, const fmi2Real *reals,
+                          const fmi2Integer *integers, const fmi2Boolean *booleans, double t) {
+    size_t i, k[3] = {0, 0, 0};
+    fprintf(file, "%.17g", t);
+    for (i = 0; i < model->count; i++) {
+        const Variable *v = &model->variables[i];
+        if (strcmp(v->causality, "output") != 0 || v->type == TYPE_OTHER) continue;
+        if (v->type == TYPE_REAL) fprintf(file, ",%.17g", reals[k[TYPE_REAL]++]);
+        else if (v->type == TYPE_INTEGER) fprintf(file, ",%d", (int)integers[k[TYPE_INTEGER]++]);
+        else fprintf(file, ",%d", booleans[k[TYPE_BOOLEAN]++] != fmi2False);
+    }
+    fputc('\n', file);
+}
+
+int main(int argc, char **argv) {
+    const char *positional[3] = {NULL, NULL, NULL};
+    Start *starts = (Start *)checked_malloc((size_t)argc * sizeof *starts);
+    size_t start_count = 0, positional_count = 0, i, points, k, max_values;
+    double step_size = 0.0, *times, first_time, period;
+    long passes = 0, pass;
+    Model model;
+    Table table;
+    Functions f;
+    Library library;
+    char binary[4096], *binary_path, *uri;
+    fmi2CallbackFunctions callbacks;
+    fmi2Component c;
+    Selection in, out;
+    size_t *rows;  /* the table row of each communication point */
+    fmi2Real *in_reals, *out_reals;
+    fmi2Integer *in_integers, *out_integers;
+    fmi2Boolean *in_booleans, *out_booleans;
+    FILE *output;
+    int a;
+
+    for (a = 1; a < argc; a++) {
+        if (strcmp(argv[a], "--start") == 0) {
+            if (a + 1 >= argc) usage();
+            while (a + 1 < argc && strncmp(argv[a + 1], "--", 2) != 0 && strchr(argv[a + 1], '=') != NULL) {
+                char *equals = strchr(argv[++a], '=');
+                *equals = '\0';
+                starts[start_count].name = argv[a];
+                starts[start_count++].value = equals + 1;
+            }
+        } else if (strcmp(argv[a], "--step-size") == 0) {
+            char *stop;
+            if (a + 1 >= argc) usage();
+            step_size = strtod(argv[++a], &stop);
+            if (*stop != '\0' || !(step_size > 0.0)) fail("--step-size %s: not a positive number", argv[a]);
+        } else if (strcmp(argv[a], "--benchmark") == 0) {
+            char *stop;
+            if (a + 1 >= argc) usage();
+            passes = strtol(argv[++a], &stop, 10);
+            if (*stop != '\0' || passes < 1) fail("--benchmark %s: not a positive integer", argv[a]);
+        } else if (strncmp(argv[a], "--", 2) == 0 || positional_count == 3) {
+            usage();
+        } else {
+            positional[positional_count++] = argv[a];
+        }
+    }
+    if (positional_count != 3) usage();
+
+    read_model(positional[0], &model);
+    read_table(positional[1], &table);
+
+    /* the selections: inputs from the CSV header, every output */
+    init_selection(&in, table.columns);
+    init_selection(&out, model.count);
+    for (i = 1; i < table.columns; i++) {
+        const Variable *v = variable_named(&model, table.names[i]);
+        if (v == NULL) fail("%s: column %s: the FMU has no such variable", positional[1], table.names[i]);
+        if (strcmp(v->causality, "input") != 0)
+            fail("%s: column %s: the variable is not an input (causality %s)", positional[1], v->name, v->causality);
+        if (v->type == TYPE_OTHER) fail("%s: column %s: String inputs are not supported", positional[1], v->name);
+        select_variable(&in, v->type, v->vr, i);
+    }
+    for (i = 0; i < model.count; i++)
+        if (strcmp(model.variables[i].causality, "output") == 0 && model.variables[i].type != TYPE_OTHER)
+            select_variable(&out, model.variables[i].type, model.variables[i].vr, i);
+    max_values = table.columns > model.count ? table.columns : model.count;
+    in_reals = (fmi2Real *)checked_malloc(max_values * sizeof(fmi2Real));
+    out_reals = (fmi2Real *)checked_malloc(max_values * sizeof(fmi2Real));
+    in_integers = (fmi2Integer *)checked_malloc(max_values * sizeof(fmi2Integer));
+    out_integers = (fmi2Integer *)checked_malloc(max_values * sizeof(fmi2Integer));
+    in_booleans = (fmi2Boolean *)checked_malloc(max_values * sizeof(fmi2Boolean));
+    out_booleans = (fmi2Boolean *)checked_malloc(max_values * sizeof(fmi2Boolean));
+
+    /* the communication points and the row that holds at each */
+    first_time = table.values[0];
+    if (step_size > 0.0) {
+        double last = table.values[(table.rows - 1) * table.columns];
+        size_t row = 0;
+        points = (size_t)((last - first_time) / step_size * (1.0 + 1e-12) + 1e-9) + 1;
+        times = (double *)checked_malloc(points * sizeof(double));
+        rows = (size_t *)checked_malloc(points * sizeof(size_t));
+        for (k = 0; k < points; k++) {
+            times[k] = first_time + (double)k * step_size;
+            while (row + 1 < table.rows && table.values[(row + 1) * table.columns] <= times[k] + 1e-9 * step_size)
+                row++;
+            rows[k] = row;
+        }
+    } else {
+        points = table.rows;
+        times = (double *)checked_malloc(points * sizeof(double));
+        rows = (size_t *)checked_malloc(points * sizeof(size_t));
+        for (k = 0; k < points; k++) {
+            times[k] = table.values[k * table.columns];
+            rows[k] = k;
+        }
+    }
+    /* one pass of the benchmark: the points' time span and one more step */
+    period = times[points - 1] - first_time + (points > 1 ? times[points - 1] - times[points - 2]
+                                               : (step_size > 0.0 ? step_size : 1e-3));
+
+    /* load and instantiate */
+    snprintf(binary, sizeof binary, "%s/binaries/" PLATFORM_FOLDER "/%s" LIBRARY_SUFFIX, positional[0],
+             model.model_identifier);
+    {
+        FILE *probe = fopen(binary, "rb");
+        if (probe == NULL) fail("the FMU has no binary for this platform: %s: %s", binary, strerror(errno));
+        fclose(probe);
+    }
+    binary_path = absolute_path(binary);
+    library = open_library(binary_path);
+    load_functions(library, binary_path, &f);
+    g_free_instance = f.free_instance;
+    uri = resource_uri(positional[0]);
+    memset(&callbacks, 0, sizeof callbacks);
+    callbacks.logger = logger;
+    callbacks.allocateMemory = calloc;
+    callbacks.freeMemory = free;
+    c = f.instantiate("instance", fmi2CoSimulation, model.guid, uri, &callbacks, fmi2False, fmi2False);
+    if (c == NULL) fail("fmi2Instantiate returned NULL (%s, GUID %s, resources %s)", binary_path, model.guid, uri);
+    g_instance = c;
+    for (i = 0; i < start_count; i++) set_start(&f, c, &model, &starts[i]);
+    check(f.setup_experiment(c, fmi2False, 0.0, first_time, passes ? fmi2False : fmi2True,
+                             passes ? 0.0 : times[points - 1]), "fmi2SetupExperiment", first_time);
+    check(f.enter_initialization_mode(c), "fmi2EnterInitializationMode", first_time);
+    check(f.exit_initialization_mode(c), "fmi2ExitInitializationMode", first_time);
+
+    output = fopen(positional[2], "wb");
+    if (output == NULL) fail("cannot write %s: %s", positional[2], strerror(errno));
+    fputs("time", output);
+    for (i = 0; i < model.count; i++)
+        if (strcmp(model.variables[i].causality, "output") == 0 && model.variables[i].type != TYPE_OTHER)
+            fprintf(output, ",%s", model.variables[i].name);
+    fputc('\n', output);
+
+    if (passes == 0) {
+        for (k = 0; k < points; k++) {
+            set_inputs(&f, c, &in, table.values + rows[k] * table.columns, in_reals, in_integers, in_booleans,
+                       times[k]);
+            get_outputs(&f, c, &out, out_reals, out_integers, out_booleans, times[k]);
+            write_outputs(output, &model, out_reals, out_integers, out_booleans, times[k]);
+            if (k + 1 < points) check(f.do_step(c, times[k], times[k + 1] - times[k], fmi2True), "fmi2DoStep", times[k]);
+        }
+    } else {
+        double started, seconds, t = first_time;
+        unsigned long long steps = 0;
+        started = wall_clock();
+        for (pass = 0; pass < passes; pass++) {
+            double offset = (double)pass * period;
+            for (k = 0; k < points; k++) {
+                double next = k + 1 < points ? offset + times[k + 1] : offset + period + first_time;
+                t = offset + times[k];
+                set_inputs(&f, c, &in, table.values + rows[k] * table.columns, in_reals, in_integers, in_booleans, t);
+                get_outputs(&f, c, &out, out_reals, out_integers, out_booleans, t);
+                check(f.do_step(c, t, next - t, fmi2True), "fmi2DoStep", t);
+                steps++;
+            }
+        }
+        seconds = wall_clock() - started;
+        write_outputs(output, &model, out_reals, out_integers, out_booleans, t);
+        printf("benchmark: %ld passes x %lu steps = %llu steps in %.6f s (wall clock): %.6g steps/s\n", passes,
+               (unsigned long)points, steps, seconds, seconds > 0.0 ? (double)steps / seconds : 0.0);
+    }
+    if (fclose(output) != 0) fail("cannot write %s", positional[2]);
+
+    check(f.terminate(c), "fmi2Terminate", times[points - 1]);
+    g_instance = NULL;
+    f.free_instance(c);
+    close_library(library);
+    free(binary_path);
+    free(uri);
+    free(times);
+    free(rows);
+    free(starts);
+    free(in_reals), free(out_reals), free(in_integers), free(out_integers), free(in_booleans), free(out_booleans);
+    free_selection(&in);
+    free_selection(&out);
+    free_table(&table);
+    free_model(&model);
+    return 0;
+}

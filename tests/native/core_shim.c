@@ -1,0 +1,114 @@
+/*
+ * core_shim.c: a test-only wrapper of estimator_core.c for ctypes (tests/test_native_core.py).
+ *
+ * core_run builds the parameter structs from arrays of doubles in the dataclass field order
+ * (VehicleParameters, ObserverSettings; ints and bools as doubles), runs estimator_init and
+ * then estimator_update on each of the n rows, and writes per row: the forces (FORCE_COUNT),
+ * the derivative estimates (CHANNEL_COUNT), the status, the bad-input mask and the return code
+ * of estimator_update (0, -1; -2 if a refused sample changed the core, byte for byte).
+ */
+#include <string.h>
+
+#include "estimator_core.h"
+
+#define SHIM_EXPORT __attribute__((visibility("default")))
+
+SHIM_EXPORT int core_sizeof(void) { return (int)sizeof(EstimatorCore); }
+SHIM_EXPORT int core_input_count(void) { return INPUT_COUNT; }
+SHIM_EXPORT int core_force_count(void) { return FORCE_COUNT; }
+
+static void vehicle_from(const double *v, VehicleParameters *p)
+{
+    p->m = v[0];
+    p->I_z = v[1];
+    p->l_f = v[2];
+    p->l_r = v[3];
+    p->I_w_f = v[4];
+    p->I_w_r = v[5];
+    p->r_w_f = v[6];
+    p->r_w_r = v[7];
+    p->m_a_f = v[8];
+    p->m_a_r = v[9];
+    p->I_a_f = v[10];
+    p->I_a_r = v[11];
+    p->l_t_f = v[12];
+    p->l_t_r = v[13];
+    p->l_s_f = v[14];
+    p->l_s_r = v[15];
+    p->h_a_f = v[16];
+    p->h_a_r = v[17];
+    p->h_rc_f = v[18];
+    p->h_rc_r = v[19];
+    p->f_rr = v[20];
+    p->roll_stiffness_ratio_f = v[21];
+    p->roll_stiffness_ratio_r = v[22];
+}
+
+static void settings_from(const double *v, ObserverSettings *s)
+{
+    s->observer = (int)v[0];
+    s->lateral_mode = (int)v[1];
+    s->discretisation = (int)v[2];
+    s->lead_compensation = (int)v[3];
+    s->n_substeps = (int)v[4];
+    s->K_r = v[5];
+    s->K_wf = v[6];
+    s->K_wr = v[7];
+    s->tau_eq = v[8];
+    s->alpha_r = v[9];
+    s->alpha_wf = v[10];
+    s->alpha_wr = v[11];
+    s->lambda_r = v[12];
+    s->lambda_wf = v[13];
+    s->lambda_wr = v[14];
+    s->delta_min = v[15];
+    s->delta_max = v[16];
+    s->v_standstill = v[17];
+}
+
+SHIM_EXPORT int core_run(const double *vehicle_values, const double *settings_values, int n, const double *times,
+                         const double *inputs, double *forces, double *derivatives, int *status,
+                         unsigned *bad_inputs, int *codes)
+{
+    VehicleParameters vehicle;
+    ObserverSettings settings;
+    EstimatorCore core, before;
+    int k, i;
+
+    memset(&vehicle, 0, sizeof vehicle);
+    memset(&settings, 0, sizeof settings);
+    vehicle_from(vehicle_values, &vehicle);
+    settings_from(settings_values, &settings);
+    estimator_init(&core, &vehicle, &settings);
+    for (k = 0; k < n; ++k) {
+        memcpy(&before, &core, sizeof core);
+        codes[k] = estimator_update(&core, times[k], inputs + (size_t)k * INPUT_COUNT);
+        if (codes[k] == -1 && memcmp(&before, &core, sizeof core) != 0)
+            codes[k] = -2;
+        for (i = 0; i < FORCE_COUNT; ++i)
+            forces[(size_t)k * FORCE_COUNT + i] = core.now.forces[i];
+        for (i = 0; i < CHANNEL_COUNT; ++i)
+            derivatives[(size_t)k * CHANNEL_COUNT + i] = core.now.observer.derivative[i];
+        status[k] = core.now.status;
+        bad_inputs[k] = core.now.bad_inputs;
+    }
+    return 0;
+}
+
+/* 1 if estimator_has_sample_at(t) after one sample at t_sample, for the tolerance's own test. */
+SHIM_EXPORT int core_has_sample_at(const double *vehicle_values, const double *settings_values, double t_sample,
+                                   const double *sample, double t)
+{
+    VehicleParameters vehicle;
+    ObserverSettings settings;
+    EstimatorCore core;
+    memset(&vehicle, 0, sizeof vehicle);
+    memset(&settings, 0, sizeof settings);
+    vehicle_from(vehicle_values, &vehicle);
+    settings_from(settings_values, &settings);
+    estimator_init(&core, &vehicle, &settings);
+    if (estimator_has_sample_at(&core, t))
+        return -1;  /* no sample yet: never */
+    estimator_update(&core, t_sample, sample);
+    return estimator_has_sample_at(&core, t);
+}

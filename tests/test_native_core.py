@@ -1,0 +1,379 @@
+"""The C99 estimator core (fmu_src/native_estimator/estimator_core.c) is bitwise identical to the Python core.
+
+`estimator_core.c` and the test-only wrapper `tests/native/core_shim.c` are compiled with gcc
+(the flags of the native FMU: -std=c99 -O2 -Wall -Wextra -Werror -ffp-contract=off
+-fno-fast-math) into a shared library in a temporary folder, against a `model_parameters.h`
+generated there by `fmu_build.native_tables`, and loaded with ctypes. `core_run` runs
+`estimator_init` and then `estimator_update` row by row; `ContactForceEstimator.update` gets
+the same rows. Compared per row, on the raw bits of the float64 values (so -0.0 against 0.0
+and NaN payloads count): the eight forces, the three derivative estimates, the status, the
+bad-input mask (bit i: input i) and whether the sample was refused (Python ValueError, C -1).
+
+Cases: the paper scenario at 1, 5 and 10 ms with every observer configuration of
+`harness/scenarios/paper_constant_steer.toml` and its sub-step, tau_eq and paper-lateral-mode
+variants; the committed reference inputs of the estimator; a stream of bad samples (NaN, +-inf,
+out of range, steering beyond delta_max, standstill, reversing, repeated and backward times,
+a non-finite reconstruction); random settings on a noisy paper signal. Plus: the win64 compiler
+builds the core.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import functools
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from truck_contact_forces.estimator import ContactForceEstimator
+from truck_contact_forces.settings import ObserverSettings
+from truck_contract.signals import INPUT_LIMITS, INPUT_NAMES, FORCE_NAMES
+from truck_contract.vehicle import VehicleParameters, load_vehicle_parameters
+
+ROOT = Path(__file__).resolve().parents[1]
+NATIVE = ROOT / "fmu_src" / "native_estimator"
+CORE_C = NATIVE / "estimator_core.c"
+SHIM_C = ROOT / "tests" / "native" / "core_shim.c"
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fno-fast-math"]
+N_INPUTS, N_FORCES, N_DERIVATIVES = len(INPUT_NAMES), len(FORCE_NAMES), 3
+
+# The field order core_shim.c reads its arrays in (that of the dataclasses and so of model_parameters.h).
+SHIM_VEHICLE_FIELDS = ("m", "I_z", "l_f", "l_r", "I_w_f", "I_w_r", "r_w_f", "r_w_r", "m_a_f", "m_a_r", "I_a_f",
+                       "I_a_r", "l_t_f", "l_t_r", "l_s_f", "l_s_r", "h_a_f", "h_a_r", "h_rc_f", "h_rc_r", "f_rr",
+                       "roll_stiffness_ratio_f", "roll_stiffness_ratio_r")
+SHIM_SETTINGS_FIELDS = ("observer", "lateral_mode", "discretisation", "lead_compensation", "n_substeps", "K_r",
+                        "K_wf", "K_wr", "tau_eq", "alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf",
+                        "lambda_wr", "delta_min", "delta_max", "v_standstill")
+
+
+# -- build and call the C core ------------------------------------------------------------------
+
+def write_model_parameters_h(folder: Path) -> Path:
+    from fmu_build.native_tables import model_parameters_h
+    (folder / "model_parameters.h").write_text(model_parameters_h())
+    return folder
+
+
+@pytest.fixture(scope="session")
+def core_lib(tmp_path_factory):
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not found: the C core cannot be built")
+    build = write_model_parameters_h(tmp_path_factory.mktemp("native_core"))
+    library = build / "core_shim.so"
+    command = ["gcc", *CFLAGS, "-shared", "-fPIC", f"-I{build}", f"-I{NATIVE}", str(CORE_C), str(SHIM_C),
+               "-o", str(library), "-lm"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    assert result.returncode == 0, f"{' '.join(command)}\n{result.stdout}{result.stderr}"
+    lib = ctypes.CDLL(str(library))
+    doubles = np.ctypeslib.ndpointer(np.float64, flags="C_CONTIGUOUS")
+    ints = np.ctypeslib.ndpointer(np.intc, flags="C_CONTIGUOUS")
+    unsigneds = np.ctypeslib.ndpointer(np.uintc, flags="C_CONTIGUOUS")
+    lib.core_run.restype = ctypes.c_int
+    lib.core_run.argtypes = [doubles, doubles, ctypes.c_int, doubles, doubles, doubles, doubles, ints, unsigneds,
+                             ints]
+    lib.core_has_sample_at.restype = ctypes.c_int
+    lib.core_has_sample_at.argtypes = [doubles, doubles, ctypes.c_double, doubles, ctypes.c_double]
+    assert lib.core_input_count() == N_INPUTS and lib.core_force_count() == N_FORCES
+    return lib
+
+
+def vehicle_values(vehicle: VehicleParameters, **override) -> np.ndarray:
+    values = {**dataclasses.asdict(vehicle), **override}  # h_rc already resolved by VehicleParameters
+    return np.array([float(values[name]) for name in SHIM_VEHICLE_FIELDS])
+
+
+def settings_values(settings: ObserverSettings) -> np.ndarray:
+    return np.array([float(getattr(settings, name)) for name in SHIM_SETTINGS_FIELDS])
+
+
+def run_c(lib, vehicle, settings, times, inputs, vehicle_array=None) -> dict:
+    times = np.ascontiguousarray(times, dtype=np.float64)
+    inputs = np.ascontiguousarray(inputs, dtype=np.float64)
+    n = times.size
+    assert inputs.shape == (n, N_INPUTS)
+    out = dict(forces=np.zeros((n, N_FORCES)), derivatives=np.zeros((n, N_DERIVATIVES)),
+               status=np.zeros(n, np.intc), bad_inputs=np.zeros(n, np.uintc), refused=np.zeros(n, np.intc))
+    vehicle_array = vehicle_values(vehicle) if vehicle_array is None else vehicle_array
+    assert lib.core_run(vehicle_array, settings_values(settings), n, times, inputs, out["forces"],
+                        out["derivatives"], out["status"], out["bad_inputs"], out["refused"]) == 0
+    assert not np.any(out["refused"] == -2), "a refused sample changed the C core"
+    out["refused"] = (out["refused"] == -1).astype(np.intc)
+    return out
+
+
+def run_python(vehicle, settings, times, inputs) -> dict:
+    estimator = ContactForceEstimator(vehicle, settings)
+    update = estimator.update
+    bit = {name: 1 << i for i, name in enumerate(INPUT_NAMES)}
+    forces, derivatives, status, bad_inputs, refused = [], [], [], [], []
+    for t, row in zip(np.asarray(times, float).tolist(), np.asarray(inputs, float).tolist()):
+        try:
+            update(t, row)
+            refused.append(0)
+        except ValueError:
+            refused.append(1)
+        forces.append(estimator.forces)
+        derivatives.append(estimator.derivatives)
+        status.append(estimator.status)
+        bad_inputs.append(sum(bit[name] for name in estimator.bad_inputs) if estimator.bad_inputs else 0)
+    n = len(refused)
+    return dict(forces=np.array(forces, dtype=np.float64).reshape(n, N_FORCES),
+                derivatives=np.array(derivatives, dtype=np.float64).reshape(n, N_DERIVATIVES),
+                status=np.array(status, dtype=np.intc), bad_inputs=np.array(bad_inputs, dtype=np.uintc),
+                refused=np.array(refused, dtype=np.intc))
+
+
+def assert_identical(python: dict, c: dict, times, label: str) -> None:
+    """Every output of every row bitwise equal; on failure, the first differing row in hex."""
+    for key in ("forces", "derivatives", "status", "bad_inputs", "refused"):
+        a, b = python[key], c[key]
+        bits_a = a.view(np.uint64) if a.dtype == np.float64 else a
+        bits_b = b.view(np.uint64) if b.dtype == np.float64 else b
+        if not np.array_equal(bits_a, bits_b):
+            rows = np.flatnonzero((bits_a != bits_b).reshape(len(times), -1).any(axis=1))
+            k = rows[0]
+            hexed = lambda v: [float(x).hex() for x in np.atleast_1d(v)] if a.dtype == np.float64 else v
+            pytest.fail(f"{label}: {key} differs in {rows.size} rows, first row {k} (t = {times[k]!r}):\n"
+                        f"  Python {hexed(a[k])}\n  C      {hexed(b[k])}")
+    assert not np.any(~np.isfinite(python["forces"])), f"{label}: a non-finite force"
+
+
+def check(lib, vehicle, settings, times, inputs, label: str) -> dict:
+    python = run_python(vehicle, settings, times, inputs)
+    assert_identical(python, run_c(lib, vehicle, settings, times, inputs), times, label)
+    return python
+
+
+# -- 1. the paper scenario with the validation's observer configurations -------------------------
+
+@functools.lru_cache(maxsize=None)
+def paper_signals(step: float) -> tuple[np.ndarray, np.ndarray]:
+    from truck_plant.prescribed_forces import PaperScenario, generate
+    frame = generate(PaperScenario(), step)
+    return frame["time"].to_numpy(), frame[list(INPUT_NAMES)].to_numpy()
+
+
+@functools.lru_cache(maxsize=None)
+def paper_configurations() -> dict:
+    from harness.paper_validation import load_configuration
+    return {name: o["parameters"] for name, o in load_configuration()["observers"].items()}
+
+
+def _paper_cases():
+    names = list(paper_configurations())
+    variants = {"base": {}, "n_substeps=4": {"n_substeps": 4}, "lateral_mode=1": {"lateral_mode": 1},
+                "tau_eq=0.02": {"tau_eq": 0.02}}
+    for step in (0.001, 0.005, 0.01):
+        for name in names:
+            for variant, override in variants.items():
+                first_order = paper_configurations()[name].get("observer") == 1
+                if variant == "tau_eq=0.02" and not first_order:
+                    continue  # the super-twisting observers have no filter
+                yield pytest.param(step, name, override, id=f"{step * 1e3:g}ms-{name}-{variant}")
+
+
+@pytest.mark.parametrize("step, name, override", list(_paper_cases()))
+def test_paper_scenario(core_lib, mining_truck, step, name, override):
+    settings = ObserverSettings(**{**paper_configurations()[name], **override})
+    times, inputs = paper_signals(step)
+    python = check(core_lib, mining_truck, settings, times, inputs, f"paper {step} s {name} {override}")
+    assert python["forces"][-1, 2] != 0.0  # the run went through the lateral reconstruction
+
+
+# -- 2. the committed reference inputs of the estimator ------------------------------------------
+
+@pytest.mark.parametrize("case_name", ["cross_check", "paper_scenario"])
+def test_reference_inputs(core_lib, case_name):
+    from fmu_build.reference_results import ReferenceCase
+    from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values
+    case = ReferenceCase("ContactForceEstimator", case_name)
+    values = {v.name: v.start for v in estimator_variables() if v.causality == "parameter"}
+    values.update(case.start_values)
+    vehicle, settings = parameters_from_fmu_values(values)
+    frame = case.inputs()
+    times, inputs = frame["time"].to_numpy(), frame[list(INPUT_NAMES)].to_numpy()
+    python = check(core_lib, vehicle, settings, times, inputs, f"reference {case_name}")
+    # estimator_init resolves a negative (FMU: "at the axle CG") roll-centre height itself
+    raw_h_rc = {name: float(values[name]) for name in ("h_rc_f", "h_rc_r") if float(values[name]) < 0.0}
+    if not raw_h_rc:
+        return
+    raw = vehicle_values(vehicle, **raw_h_rc)
+    assert_identical(python, run_c(core_lib, vehicle, settings, times, inputs, vehicle_array=raw), times,
+                     f"reference {case_name}, h_rc = -1")
+
+
+# -- 3. bad samples, standstill, steering beyond delta_max, repeated and backward times ----------
+
+def bad_stream(seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """The paper signals at 5 ms (first 6 s) with every kind of bad sample and sample time."""
+    rng = np.random.default_rng(seed)
+    times, inputs = paper_signals(0.005)
+    times, inputs = times[:1200].copy(), inputs[:1200].copy()
+    limits = np.array(INPUT_LIMITS)
+    i_delta, i_omega_f, i_omega_r = (INPUT_NAMES.index(n) for n in ("delta", "omega_f", "omega_r"))
+
+    # non-finite and implausible values in random inputs at random rows; values at the limit are fine
+    for k in rng.choice(np.arange(5, 1100), size=80, replace=False):
+        for i in rng.choice(N_INPUTS, size=rng.integers(1, 4), replace=False):
+            limit = limits[i]
+            inputs[k, i] = rng.choice([math.nan, math.inf, -math.inf, limit * (1.0 + rng.random()), -2.0 * limit,
+                                       np.nextafter(limit, math.inf), limit, -limit, -math.nan])
+    inputs[3, i_omega_f] = math.nan  # a bad sample before the observers have seen three samples
+    # steering beyond delta_max (1.0 by default, the input limit is 3.2) and exactly at it
+    inputs[300:340, i_delta] = 1.2
+    inputs[340:343, i_delta] = -1.0
+    # standstill: wheel speeds about 0 (signed, exact zeros), then reversing (negative wheel speeds)
+    inputs[500:560, i_omega_f] = rng.normal(0.0, 0.05, 60)
+    inputs[500:560, i_omega_r] = rng.normal(0.0, 0.05, 60)
+    inputs[520:523, [i_omega_f, i_omega_r]] = [[0.0, -0.0], [-0.0, 0.0], [-0.0, -0.0]]
+    inputs[560:600, [i_omega_f, i_omega_r]] = -np.abs(inputs[560:600, [i_omega_f, i_omega_r]])
+    # straight line (paper mode: below delta_min) and a subnormal steering angle (paper mode with a
+    # subnormal delta_min: F_y_f = .../sin(delta) overflows, the non-finite guard)
+    inputs[700:740, i_delta] = rng.choice([0.0, -0.0, 1e-4, -5e-4], 40)
+    inputs[740:745, i_delta] = 5e-318
+
+    rows_t, rows_u = [], []
+    for k in range(times.size):
+        t, u = times[k], inputs[k]
+        if 1000 <= k < 1050:
+            continue  # a gap: one long step
+        rows_t.append(t)
+        rows_u.append(u)
+        if k % 37 == 11:   # the same time again, new values
+            rows_t.append(t)
+            rows_u.append(u * (1.0 + 1e-3 * rng.standard_normal(N_INPUTS)))
+        if k % 53 == 7:    # the same time up to round-off, twice
+            rows_t += [t + 1e-13, t - 5e-10]
+            rows_u += [u * (1.0 + 1e-4 * rng.standard_normal(N_INPUTS)), u]
+        if k % 61 == 5:    # before the last sample: refused, both cores unchanged
+            rows_t += [t - 0.003, t - 2e-9]
+            rows_u += [u * 1.1, u]
+        if k % 71 == 3:    # just after the last sample (a tiny step), then the same time with a bad value
+            bad = u.copy()
+            bad[rng.integers(N_INPUTS)] = math.nan
+            rows_t += [t + 3e-9, t + 3e-9]
+            rows_u += [u, bad]
+        if k % 89 == 17:   # a bad sample replaced by a good one at the same time
+            bad = u.copy()
+            bad[rng.integers(N_INPUTS)] = math.inf
+            rows_t[-1:-1] = [t]
+            rows_u[-1:-1] = [bad]
+    # far later samples: huge steps (overflowing thresholds and gains), then refused and repeated
+    last = rows_u[-1]
+    rows_t += [1e6, 1e6 + 0.01, 1e300, 1e300, 5e299, 1.0000000000001e300]
+    rows_u += [last, last, last, last * 0.9, last, last]
+    return np.array(rows_t), np.array(rows_u)
+
+
+BAD_STREAM_SETTINGS = {
+    "st_implicit": dict(),
+    "st_explicit": dict(discretisation=2),
+    "st_known_implicit": dict(observer=3),
+    "st_known_explicit": dict(observer=3, discretisation=2, n_substeps=2),
+    "fo_implicit": dict(observer=1, K_r=0.1, K_wf=4.0, K_wr=12.0),
+    "fo_explicit": dict(observer=1, discretisation=2, K_r=0.1, K_wf=4.0, K_wr=12.0),
+    "fo_filter_substeps": dict(observer=1, K_r=0.5, K_wf=20.0, K_wr=20.0, tau_eq=0.05, n_substeps=3),
+    "paper_mode": dict(lateral_mode=1, delta_min=1e-3),
+    "paper_mode_subnormal_delta_min": dict(lateral_mode=1, delta_min=1e-320, n_substeps=5),
+    "no_lead_no_standstill": dict(lead_compensation=False, v_standstill=0.0, delta_max=0.5),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD_STREAM_SETTINGS))
+def test_bad_samples(core_lib, mining_truck, name):
+    settings = ObserverSettings(**BAD_STREAM_SETTINGS[name])
+    times, inputs = bad_stream()
+    python = check(core_lib, mining_truck, settings, times, inputs, f"bad stream {name}")
+    # the stream exercised what it is for
+    status = python["status"]
+    assert python["refused"].sum() >= 30
+    assert np.any(status & 1) and np.any(status & 2) and np.any(status & 16)
+    if name == "paper_mode_subnormal_delta_min":  # sin(delta) subnormal: the non-finite guard flags every input
+        rows = inputs[:, INPUT_NAMES.index("delta")] == 5e-318
+        assert np.all(python["bad_inputs"][rows] == (1 << N_INPUTS) - 1) and np.all(python["status"][rows] == 1)
+    if settings.v_standstill > 0.0:
+        assert np.any(status & 4)
+    if settings.lateral_mode == 1:
+        assert np.any(status & 8)
+
+
+def test_has_sample_at(core_lib, mining_truck):
+    """The same-time tolerance 1e-9 + 1e-12 |t|, at its edges."""
+    settings = ObserverSettings()
+    sample = np.ascontiguousarray(paper_signals(0.01)[1][5])
+    for t_sample in (0.0, 1.0, 123.456, 1e6, 1e9):
+        tolerance = 1e-9 + 1e-12 * abs(t_sample)
+        candidates = [t_sample, t_sample + 1e-13, t_sample - 1e-13, t_sample + tolerance, t_sample - tolerance,
+                      np.nextafter(t_sample + tolerance, math.inf), np.nextafter(t_sample - tolerance, -math.inf),
+                      t_sample + 2 * tolerance, math.nan, math.inf]
+        for t in candidates:
+            estimator = ContactForceEstimator(mining_truck, settings)
+            estimator.update(t_sample, sample.tolist())
+            expected = estimator.has_sample_at(float(t))
+            assert core_lib.core_has_sample_at(vehicle_values(mining_truck), settings_values(settings), t_sample,
+                                               sample, float(t)) == int(expected), (t_sample, t)
+
+
+def test_non_finite_times(core_lib, mining_truck):
+    """A NaN or infinite sample time is accepted by both cores alike (see estimator.py: no check)."""
+    times, inputs = paper_signals(0.01)
+    times, inputs = times[:60].copy(), inputs[:60].copy()
+    times[20] = math.nan
+    times[40] = math.inf
+    check(core_lib, mining_truck, ObserverSettings(), times, inputs, "non-finite times")
+
+
+# -- 4. random settings on a noisy signal --------------------------------------------------------
+
+def random_settings(rng) -> ObserverSettings:
+    log_uniform = lambda lo, hi: float(10.0 ** rng.uniform(math.log10(lo), math.log10(hi)))
+    values = dict(
+        observer=int(rng.integers(1, 4)), lateral_mode=int(rng.integers(1, 3)), discretisation=int(rng.integers(1, 3)),
+        lead_compensation=bool(rng.integers(0, 2)), n_substeps=int(rng.choice([1, 1, 1, 2, 3, 4, 7])),
+        K_r=log_uniform(1e-3, 1e3), K_wf=log_uniform(1e-2, 1e5), K_wr=log_uniform(1e-2, 1e5),
+        tau_eq=0.0 if rng.random() < 0.4 else log_uniform(1e-4, 10.0),
+        alpha_r=log_uniform(1e-2, 1e6), alpha_wf=log_uniform(1e-1, 1e8), alpha_wr=log_uniform(1e-1, 1e8),
+        lambda_r=log_uniform(1e-2, 1e4), lambda_wf=log_uniform(1e-1, 1e4), lambda_wr=log_uniform(1e-1, 1e4),
+        delta_min=float(rng.uniform(1e-6, 0.03)), delta_max=float(rng.uniform(0.015, 1.4)),
+        v_standstill=float(rng.choice([0.0, rng.uniform(0.0, 10.0)])))
+    return ObserverSettings(**values)  # checks every range
+
+
+@functools.lru_cache(maxsize=None)
+def noisy_signal(seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """2000 rows of the paper signals at 5 ms with seeded sensor noise (report-like)."""
+    rng = np.random.default_rng(seed)
+    times, inputs = paper_signals(0.005)
+    times, inputs = times[:2000], inputs[:2000].copy()
+    scale = np.array([1e-4, 50.0, 50.0, 2e-4, 2e-3, 2e-3, 0.05, 0.05, 300.0, 300.0, 300.0, 300.0, 0.3, 0.3,
+                      0.2, 0.2])
+    inputs += scale * rng.standard_normal(inputs.shape)
+    return times, inputs
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_random_settings(core_lib, mining_truck, road_truck, seed):
+    rng = np.random.default_rng(1000 + seed)
+    settings = random_settings(rng)
+    vehicle = mining_truck if seed % 2 == 0 else road_truck
+    times, inputs = noisy_signal(seed % 3)
+    check(core_lib, vehicle, settings, times, inputs, f"random settings {seed}: {settings}")
+
+
+# -- the win64 build -----------------------------------------------------------------------------
+
+def test_core_compiles_for_win64(tmp_path):
+    compiler = shutil.which("x86_64-w64-mingw32-gcc")
+    if compiler is None:
+        pytest.skip("x86_64-w64-mingw32-gcc not installed: the win64 build of the core is not checked")
+    write_model_parameters_h(tmp_path)
+    command = [compiler, *CFLAGS, f"-I{tmp_path}", f"-I{NATIVE}", "-c", str(CORE_C), "-o",
+               str(tmp_path / "estimator_core.obj")]
+    result = subprocess.run(command, capture_output=True, text=True)
+    assert result.returncode == 0, f"{' '.join(command)}\n{result.stdout}{result.stderr}"
+    assert (tmp_path / "estimator_core.obj").stat().st_size > 0
