@@ -2,8 +2,9 @@
 
   paper            the paper's scenario through the estimator FMU (docs/method.md section 7.1):
                    error tables, plots and floors; exit status 1 if a floor is missed
-  native           the paper's floors through dist/TruckWithEstimator.ssp in the native host
-                   ecos (truck-fmu-host); exit status 1 if a floor is missed
+  native           the paper's floors through dist/TruckWithEstimator.ssp and
+                   dist/TruckWithNativeEstimator.ssp in the native host ecos (truck-fmu-host);
+                   exit status 1 if a floor is missed
   run              one manoeuvre through the plant and estimator FMUs: results and plots
   report           every manoeuvre, truck and observer: tables, plots, floors (--check: exit
                    status 1 if a floor is missed)
@@ -36,7 +37,8 @@ from .scenario import ScenarioError, available_scenarios
 
 PROG = "python -m harness"
 DEFAULT_VEHICLE = PlantSettings().vehicle
-ESTIMATOR_FMU, PLANT_FMU, SSP = "dist/ContactForceEstimator.fmu", "dist/TruckPlant.fmu", "dist/TruckWithEstimator.ssp"
+ESTIMATOR_FMU, PLANT_FMU = "dist/ContactForceEstimator.fmu", "dist/TruckPlant.fmu"
+SYSTEMS = ("dist/TruckWithEstimator.ssp", "dist/TruckWithNativeEstimator.ssp")
 MIN_STEP, MAX_STEP = 1e-4, 0.1  # s: 10 kHz, ten times the paper's rate; the slowest CAN message period (section 8)
 STEP_RANGE = f"> 0, >= {MIN_STEP:g} and <= {MAX_STEP:g}"
 
@@ -156,10 +158,11 @@ def parser() -> CommandLine:
                             "exists)")
 
     native = commands.add_parser("native", help="the paper's floors through the .ssp in ecos",
-                                 description="The SSP's `paper` parameter set at 1 ms in the native host ecos "
+                                 description="Each SSP's `paper` parameter set at 1 ms in the native host ecos "
                                              "(truck-fmu-host); checks the paper's floors on ecos's CSV (exit "
                                              "status 1 if one is missed).")
-    native.add_argument("--ssp", type=built_ssp, default=SSP, help="the SSP file (default: %(default)s)")
+    native.add_argument("--ssp", type=built_ssp, action="append",
+                        help=f"an SSP file (repeatable; default: {' and '.join(SYSTEMS)})")
     native.add_argument("--out", type=output_folder, default=Path("results/native_host"),
                         help="output folder (default: %(default)s)")
 
@@ -207,7 +210,9 @@ def _run(args: argparse.Namespace) -> int:
         return paper_main(args.fmu, args.out, args.step, args.observer, plant)
     if args.command == "native":
         from .paper_validation import run_native
-        return 0 if run_native(args.ssp, args.out)[1] else 1
+        systems = args.ssp or [built_ssp(path) for path in SYSTEMS]
+        passed = [run_native(ssp, args.out / ssp.stem)[1] for ssp in systems]
+        return 0 if all(passed) else 1
     if args.command in ("run", "report"):
         from . import report
         observers = load_observers()
@@ -230,6 +235,9 @@ def main(argv=None) -> int:
     command = f"{PROG} {args.command}"
     try:
         return _run(args)
+    except argparse.ArgumentTypeError as exc:  # a default file checked when the command runs
+        print(f"{command}: error: {exc} (see {command} --help)", file=sys.stderr)
+        return 2
     except (FmuRunError, ScenarioError, ParameterError, NativeHostError, OSError) as exc:
         first, *rest = str(exc).splitlines() or [type(exc).__name__]
         print(f"{command}: error: {first}", file=sys.stderr)

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import importlib.metadata
 import importlib.util
+import math
 import os
 import re
 import shlex
@@ -184,21 +185,72 @@ def simulate(path: Path, step_size: float, stop_time: float, output_dir: Path, p
     return 0
 
 
+class _CommandLine(argparse.ArgumentParser):
+    """One-line usage errors: `truck-fmu-host ...: error: <what> (see --help)`, exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"{text} s must be a finite time > 0 s")
+    return value
+
+
+def _model_file(text: str) -> Path:
+    """An .fmu or .ssp archive (checked before ecos sees it)."""
+    path = Path(text)
+    member = "SystemStructure.ssd" if path.suffix == ".ssp" else "modelDescription.xml"
+    if path.suffix not in (".fmu", ".ssp"):
+        raise argparse.ArgumentTypeError(f"{path} is not an .fmu or .ssp file")
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"{path}: no such file (build it with `python build_fmu.py`)")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            archive.getinfo(member)
+    except (zipfile.BadZipFile, KeyError, OSError):
+        raise argparse.ArgumentTypeError(f"{path} is not a valid {path.suffix} archive (no {member})") from None
+    return path
+
+
+def parameter_sets(path: Path) -> list[str]:
+    """The names of the parameter sets an .ssp binds (none for an .fmu)."""
+    if path.suffix != ".ssp":
+        return []
+    with zipfile.ZipFile(path) as archive:
+        text = archive.read("SystemStructure.ssd").decode("utf-8")
+    return sorted(set(re.findall(r'<ssv:ParameterSet[^>]*\bname="([^"]+)"', text)))
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="truck-fmu-host", description=__doc__.splitlines()[0])
-    commands = parser.add_subparsers(dest="command", required=True)
-    run = commands.add_parser("simulate", help="run an .fmu or .ssp in ecos")
-    run.add_argument("path", type=Path, help="the .fmu or .ssp file")
-    run.add_argument("--step-size", type=float, default=1e-3, help="communication step [s] (default 0.001)")
-    run.add_argument("--stop-time", type=float, default=15.0, help="end time [s] (default 15)")
-    run.add_argument("--output-dir", type=Path, default=Path("."), help="where ecos writes its CSV (default .)")
-    run.add_argument("--parameter-set", default=None, help="SSP parameter set (TruckWithEstimator.ssp: paper)")
-    run.add_argument("--verbose", action="store_true", help="also show ecos's debug lines")
+    parser = _CommandLine(prog="truck-fmu-host", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True, metavar="<command>")
+    run = commands.add_parser("simulate", help="run an .fmu or .ssp in ecos",
+                              description="Run an .fmu or .ssp in ecos with the Python environment its FMUs need.")
+    run.add_argument("path", type=_model_file, help="the .fmu or .ssp file")
+    run.add_argument("--step-size", type=_positive_seconds, default=1e-3, help="communication step [s] (default: 0.001)")
+    run.add_argument("--stop-time", type=_positive_seconds, default=15.0, help="end time [s] (default: 15)")
+    run.add_argument("--output-dir", type=Path, default=Path("."), help="where ecos writes its CSV (default: .)")
+    run.add_argument("--parameter-set", default=None,
+                     help="SSP parameter set (TruckWithEstimator.ssp: paper; default: none, the FMUs' defaults)")
+    run.add_argument("--verbose", action="store_true", help="also show ecos's debug lines (default: off)")
     run.add_argument("--ecos-arg", action="append", default=[], metavar="ARG",
-                     help="an argument passed on to ecos simulate (repeatable), e.g. --ecos-arg=--noParallel")
-    env = commands.add_parser("env", help="print LD_PRELOAD, PYTHONHOME, PYTHONPATH as shell exports")
-    env.add_argument("path", type=Path, nargs="?", help="check against this .fmu or .ssp")
+                     help="an argument passed on to ecos simulate (repeatable, e.g. --ecos-arg=--noParallel; "
+                          "default: none)")
+    env = commands.add_parser("env", help="print LD_PRELOAD, PYTHONHOME, PYTHONPATH as shell exports",
+                              description="Print the environment a native host needs for the project's Python FMUs.")
+    env.add_argument("path", type=_model_file, nargs="?", help="check against this .fmu or .ssp (default: none)")
     args = parser.parse_args(argv)
+    if args.command == "simulate" and args.parameter_set is not None:
+        known = parameter_sets(args.path)
+        if args.parameter_set not in known:
+            parser.error(f"argument --parameter-set: {args.parameter_set!r} is not a parameter set of "
+                         f"{args.path.name} (it has {', '.join(known) or 'none'})")
     try:
         if args.command == "env":
             requirements = fmu_requirements(args.path) if args.path else ()
@@ -210,6 +262,9 @@ def main(argv=None) -> int:
     except NativeHostError as exc:
         print(f"truck-fmu-host: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"truck-fmu-host: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

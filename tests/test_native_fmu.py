@@ -399,3 +399,15 @@ def test_log_categories_filter_info_but_never_warnings_or_errors(native_fmu, min
     assert any("cleared" in m for s, m in everything if s == "ok")
     warnings_only = messages(True, ["logStatusWarning"])
     assert [s for s, _ in warnings_only] == ["warning"]
+
+
+def test_with_the_plant_in_the_fmpy_master_it_equals_the_python_fmu(plant_fmu, estimator_fmu, native_fmu):
+    from harness.cosim import run_cosimulation
+    manoeuvre = dataclasses.replace(load_manoeuvre("double_lane_change", "road_truck_18t"), duration=5.0)
+    observers = {name: o["parameters"] for name, o in load_observers().items()}
+    python = run_cosimulation(plant_fmu, estimator_fmu, manoeuvre, observers, 0.01, SensorProfile.REALISTIC)
+    native = run_cosimulation(plant_fmu, native_fmu, manoeuvre, observers, 0.01, SensorProfile.REALISTIC)
+    assert list(python.columns) == list(native.columns)
+    estimates = [c for c in python.columns if "." in c]
+    assert len(estimates) == 13 * len(observers)
+    np.testing.assert_array_equal(native[estimates].to_numpy(), python[estimates].to_numpy())
