@@ -315,16 +315,19 @@ def test_fmpy_compiled_binary_is_bitwise_the_prebuilt(fmpy_compiled):
         assert differing(out[name].to_numpy(float), expected[name].to_numpy(float)) == 0, name
 
 
-@pytest.mark.xfail(reason="FMPy's CMakeLists.txt does not link libm: the compiled .so leaves sin, cos, exp, sqrt "
-                          "to the host process (Python has libm loaded; a C host without -lm does not)",
-                   strict=False)
-def test_fmpy_compiled_binary_loads_in_a_c_host_without_libm(fmpy_compiled, linux_host, paper, tmp_path):
+def test_fmpy_compiled_binary_needs_the_host_to_provide_libm(fmpy_compiled, linux_host, paper, tmp_path):
+    # A known limit of FMPy's CMake template (README, "The native FMU, measured here"): it does
+    # not link libm, so sin, cos, exp and sqrt come from the host process. Python has libm
+    # loaded (the test above); a C host that does not link it cannot load the FMU. If FMPy
+    # starts linking libm, this fails: then drop the limit from the README.
     compiled, _, _ = fmpy_compiled
-    times, rows, start, reference = paper
+    times, rows, start, _ = paper
     with zipfile.ZipFile(compiled) as archive:
         archive.extractall(tmp_path / "fmu")
+    binary = next((tmp_path / "fmu" / "binaries" / "linux64").glob("*.so"))
+    needed = subprocess.run(["readelf", "-d", str(binary)], capture_output=True, text=True).stdout
+    assert "libm.so" not in needed
     inputs = write_inputs(tmp_path / "paper_10ms.csv", times, rows)
     done = run_host([linux_host, tmp_path / "fmu", inputs, tmp_path / "out.csv", *start_arguments(start)],
                     cwd=tmp_path, env={})
-    assert done.returncode == 0, done.stderr
-    assert_bitwise(read_outputs(tmp_path / "out.csv"), reference, times)
+    assert done.returncode != 0 and "undefined symbol" in done.stderr, done.stderr
