@@ -96,6 +96,16 @@ def _reporting_errors(method: Callable, fallback: Any) -> Callable:
     return call
 
 
+def _fixing_parameters(method: Callable) -> Callable:
+    """exit_initialization_mode, after which the parameters (variability fixed) cannot be set."""
+    @functools.wraps(method)
+    def call(self, *args, **kwargs):
+        result = method(self, *args, **kwargs)
+        self._parameters_fixed = True
+        return result
+    return call
+
+
 class TableSlave(Fmi2Slave):
     """Abstract: a pythonfmu slave whose variables come from a table and whose state is complete."""
 
@@ -106,10 +116,14 @@ class TableSlave(Fmi2Slave):
         super().__init_subclass__(**kwargs)
         for name, fallback in _SUBCLASS_ENTRY_POINTS.items():
             if name in cls.__dict__:
-                setattr(cls, name, _reporting_errors(cls.__dict__[name], fallback))
+                method = cls.__dict__[name]
+                if name == "exit_initialization_mode":
+                    method = _fixing_parameters(method)
+                setattr(cls, name, _reporting_errors(method, fallback))
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        self._parameters_fixed = False  # after fmi2ExitInitializationMode (fmi2Reset makes a new instance)
         # pythonfmu takes the class from the cached slave module: forgetting the module makes
         # the next instance import it anew, from its own resources/ folder (first on sys.path).
         sys.modules.pop(type(self).__module__, None)
@@ -151,17 +165,32 @@ class TableSlave(Fmi2Slave):
     def get_string(self, vrs):
         return self._get("fmi2GetString", super().get_string, vrs, "")
 
+    def _settable(self, function: str, setter: Callable) -> Callable:
+        """`setter`, refusing outputs, unknown references and, after initialisation, the (fixed) parameters."""
+        def checked(vrs, values):
+            for vr in vrs:
+                variable = self.vars.get(vr)
+                if variable is None:
+                    raise ValueError(f"{function}: no variable has the value reference {vr}")
+                if variable.causality == Fmi2Causality.output:
+                    raise ValueError(f"{function}: '{variable.name}' is an output: it cannot be set")
+                if variable.causality == Fmi2Causality.parameter and self._parameters_fixed:
+                    raise ValueError(f"{function}: parameter '{variable.name}' is fixed: set it before "
+                                     "fmi2ExitInitializationMode (or call fmi2Reset)")
+            setter(vrs, values)
+        return checked
+
     def set_real(self, vrs, values):
-        self._set("fmi2SetReal", super().set_real, vrs, values)
+        self._set("fmi2SetReal", self._settable("fmi2SetReal", super().set_real), vrs, values)
 
     def set_integer(self, vrs, values):
-        self._set("fmi2SetInteger", super().set_integer, vrs, values)
+        self._set("fmi2SetInteger", self._settable("fmi2SetInteger", super().set_integer), vrs, values)
 
     def set_boolean(self, vrs, values):
-        self._set("fmi2SetBoolean", super().set_boolean, vrs, values)
+        self._set("fmi2SetBoolean", self._settable("fmi2SetBoolean", super().set_boolean), vrs, values)
 
     def set_string(self, vrs, values):
-        self._set("fmi2SetString", super().set_string, vrs, values)
+        self._set("fmi2SetString", self._settable("fmi2SetString", super().set_string), vrs, values)
 
     # FMU state -----------------------------------------------------------------------------
 

@@ -23,7 +23,7 @@ _MODULES = ModuleScope()
 with _MODULES.active():  # this FMU's own copy of the project's packages
     from truck_contract import __version__
     from truck_contract.parameter_fields import ParameterError
-    from truck_plant.interface import COMMAND_NAMES, plant_variables
+    from truck_plant.interface import COMMAND_NAMES, command_errors, plant_variables
     from truck_plant.plant import ReferencePlant
     from truck_plant.settings import PlantSettings
 
@@ -67,10 +67,17 @@ class TruckPlant(TableSlave):
         if self._plant is None:
             raise RuntimeError("fmi2DoStep before fmi2ExitInitializationMode")
         commands = self._commands()
+        errors = command_errors(commands)
+        if errors:
+            self.log(f"t = {current_time:g} s: plant step not taken: {'; '.join(errors)}", Fmi2Status.error)
+            return False
         try:
             self._plant.step(current_time, step_size, commands)
         except FloatingPointError as exc:
             self.log(f"t = {current_time:g} s: plant step not taken: {exc}", Fmi2Status.discard)
+            return False
+        except ValueError as exc:  # a step too long for max_substep
+            self.log(f"t = {current_time:g} s: plant step not taken: {exc}", Fmi2Status.error)
             return False
         self._values.update(self._plant.outputs(commands))
         return True

@@ -232,8 +232,8 @@ def bad_stream(seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
     inputs[500:560, i_omega_r] = rng.normal(0.0, 0.05, 60)
     inputs[520:523, [i_omega_f, i_omega_r]] = [[0.0, -0.0], [-0.0, 0.0], [-0.0, -0.0]]
     inputs[560:600, [i_omega_f, i_omega_r]] = -np.abs(inputs[560:600, [i_omega_f, i_omega_r]])
-    # straight line (paper mode: below delta_min) and a subnormal steering angle (paper mode with a
-    # subnormal delta_min: F_y_f = .../sin(delta) overflows, the non-finite guard)
+    # straight line (paper mode: below delta_min) and a subnormal steering angle (below the
+    # smallest delta_min admitted, 1e-6 rad: the paper mode never divides by a subnormal sin)
     inputs[700:740, i_delta] = rng.choice([0.0, -0.0, 1e-4, -5e-4], 40)
     inputs[740:745, i_delta] = 5e-318
 
@@ -279,7 +279,7 @@ BAD_STREAM_SETTINGS = {
     "fo_explicit": dict(observer=1, discretisation=2, K_r=0.1, K_wf=4.0, K_wr=12.0),
     "fo_filter_substeps": dict(observer=1, K_r=0.5, K_wf=20.0, K_wr=20.0, tau_eq=0.05, n_substeps=3),
     "paper_mode": dict(lateral_mode=1, delta_min=1e-3),
-    "paper_mode_subnormal_delta_min": dict(lateral_mode=1, delta_min=1e-320, n_substeps=5),
+    "paper_mode_smallest_delta_min": dict(lateral_mode=1, delta_min=1e-6, n_substeps=5),
     "no_lead_no_standstill": dict(lead_compensation=False, v_standstill=0.0, delta_max=0.5),
 }
 
@@ -293,9 +293,9 @@ def test_bad_samples(core_lib, mining_truck, name):
     status = python["status"]
     assert python["refused"].sum() >= 30
     assert np.any(status & 1) and np.any(status & 2) and np.any(status & 16)
-    if name == "paper_mode_subnormal_delta_min":  # sin(delta) subnormal: the non-finite guard flags every input
+    if name == "paper_mode_smallest_delta_min":  # a subnormal steering angle is a straight line
         rows = inputs[:, INPUT_NAMES.index("delta")] == 5e-318
-        assert np.all(python["bad_inputs"][rows] == (1 << N_INPUTS) - 1) and np.all(python["status"][rows] == 1)
+        assert np.all(python["status"][rows] & 8)
     if settings.v_standstill > 0.0:
         assert np.any(status & 4)
     if settings.lateral_mode == 1:

@@ -214,7 +214,7 @@ def test_bad_parameters_are_named_with_their_range_as_the_python_fmu_does(estima
     bad = {"m": -1.0, "I_z": float("nan"), "observer": 7, "n_substeps": 0, "lambda_wr": 1e300, "r_w_f": 10.0}
     native = fmu_error(native_fmu, bad)
     assert native.startswith("ContactForceEstimator cannot run: parameter 'm' = -1 kg is out of range: total mass "
-                             "must be > 0 kg and <= 1e+06 kg; parameter 'I_z' = nan kg.m2 is not a finite number")
+                             "must be >= 500 kg and <= 1e+06 kg; parameter 'I_z' = nan kg.m2 is not a finite number")
     python = fmu_error(estimator_fmu, bad)
     assert native == python.split("; this instance is in the error state")[0]
 

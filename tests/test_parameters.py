@@ -47,8 +47,18 @@ def test_every_entry_has_unit_and_source():
 
 
 def test_negative_mass_is_refused_by_name(road_truck):
-    with pytest.raises(ParameterError, match=r"parameter 'm' = -1 kg is out of range: total mass must be > 0"):
+    with pytest.raises(ParameterError, match=r"parameter 'm' = -1 kg is out of range: total mass must be >= 500 kg and <= 1e\+06 kg"):
         dataclasses.replace(road_truck, m=-1.0)
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(r_w_f=1e-300), r"'r_w_f' = 1e-300 m is out of range: effective rolling radius, front must be >= 0.1 m"),
+    (dict(h_rc_r=math.nan), r"'h_rc_r' = nan m is not a finite number"),
+    (dict(I_w_r=1e9), r"'I_w_r' = 1e\+09 kg.m2 is out of range"),
+])
+def test_vehicle_parameters_are_bounded_on_both_sides(road_truck, change, message):
+    with pytest.raises(ParameterError, match=message):
+        dataclasses.replace(road_truck, **change)
 
 
 def test_zero_wheelbase_is_refused(road_truck):
@@ -57,7 +67,7 @@ def test_zero_wheelbase_is_refused(road_truck):
 
 
 def test_all_bad_parameters_are_listed(road_truck):
-    with pytest.raises(ParameterError, match=r"'I_z' = nan kg.m2 is not a finite number: yaw inertia about the CG must be > 0 kg.m2 and <= 1e\+08 "
+    with pytest.raises(ParameterError, match=r"'I_z' = nan kg.m2 is not a finite number: yaw inertia about the CG must be >= 100 kg.m2 and <= 1e\+08 "
                        r"kg.m2; parameter 'r_w_f' = -0.5 m is out of range"):
         dataclasses.replace(road_truck, I_z=math.nan, r_w_f=-0.5)
 
@@ -72,6 +82,8 @@ def test_all_bad_parameters_are_listed(road_truck):
     (dict(n_substeps=0), r"'n_substeps' = 0 is out of range: .* must be an integer from 1 to 1000"),
     (dict(n_substeps=2147483647), r"'n_substeps' = 2147483647 is out of range"),
     (dict(lambda_wr=1e300), r"'lambda_wr' = 1e\+300 is out of range"),
+    (dict(K_r=5e-324), r"'K_r' = 4.94066e-324 rad/s2 is out of range: .* must be >= 0.001 rad/s2"),
+    (dict(delta_min=0.0), r"'delta_min' = 0 rad is out of range"),
     (dict(delta_max=1.6), r"'delta_max' = 1.6 rad is out of range"),
 ])
 def test_impossible_observer_settings_are_refused(change, message):
@@ -113,7 +125,7 @@ def test_presets_are_valid_settings_and_the_paper_preset_has_the_papers_gains():
     (dict(mode=3), r"'mode' = 3 is out of range: plant mode must be 1 dynamics"),
     (dict(sensor_seed=-1), r"'sensor_seed' = -1 is out of range: seed of the sensor noise must be an integer from 0"),
     (dict(road_class=9), r"'road_class' = 9 is out of range: road \(ISO 8608 class\) must be 0 flat, 1 A"),
-    (dict(max_substep=0.01), r"'max_substep' = 0.01 s is out of range: largest internal RK4 sub-step must be > 0 s and <= 0.005 s"),
+    (dict(max_substep=0.01), r"'max_substep' = 0.01 s is out of range: largest internal RK4 sub-step must be >= 1e-05 s and <= 0.005 s"),
 ])
 def test_impossible_plant_settings_are_refused_by_name(change, message):
     with pytest.raises(ParameterError, match=message):

@@ -20,8 +20,23 @@
  *   - logging: pythonfmu drops every message when loggingOn is false. The guard runs it with
  *     logging on and forwards warnings and errors always, the rest only when the host asked
  *     (by status; log categories are not filtered). Messages are passed on as text.
- *   - resource URI: "file:/path" and "file://localhost/path" (FMI 2.0.5, RFC 8089) are given to
- *     pythonfmu as "file:///path", the only form it reads.
+ *   - fmi2Instantiate: pythonfmu crashes the host (a segfault, or an abort on a NULL resource
+ *     location) when the instance cannot start, and accepts any GUID and Model Exchange. The
+ *     guard refuses, with a message and NULL, a NULL or empty instance name, fmuType Model
+ *     Exchange, a resource location that is not the file: URI of this FMU's resources folder
+ *     (the folder must exist and hold pythonfmu's slavemodule.txt), and a GUID other than the
+ *     guid attribute of <resources>/../modelDescription.xml (unchecked if the host did not
+ *     extract that file, as FMPy's simulate_fmu does not). "file:/path",
+ *     "file://localhost/path" and "file:///path" (FMI 2.0.5, RFC 8089) are accepted, percent
+ *     escapes decoded, and pythonfmu is given "file:///path" with the path decoded.
+ *   - state machine (FMI 2.0 section 4.2.4): the guard tracks each instance's state
+ *     (instantiated, initialization mode, step complete, terminated, error) and refuses with
+ *     fmi2Error and a message, before pythonfmu sees it, every call the standard does not allow
+ *     in that state (the instance then enters the error state, as after any fmi2Error), and
+ *     fmi2DoStep with a step that is not finite and > 0 or a communication point that is not
+ *     finite. fmi2Reset returns to instantiated; a saved FMU state is pythonfmu's wrapped with
+ *     the state machine's state at fmi2GetFMUstate, which fmi2SetFMUstate restores (its
+ *     serialised form is pythonfmu's bytes behind an 8-byte header that carries it).
  *
  * Built by build_fmu.py with -DPYTHON_SONAME=... -DPYTHON_LIBDIR=... -I<Python include>
  * -I<FMI 2.0 headers>; the Python headers give the PyConfig layout, but no Python symbol is
@@ -31,11 +46,14 @@
 #define _GNU_SOURCE
 #include <Python.h>
 #include <dlfcn.h>
+#include <errno.h>
+#include <math.h>
 #include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include "fmi2Functions.h"
 
@@ -60,6 +78,20 @@ static struct {
 #undef DECLARE
 } inner;
 
+/* FMI 2.0 Co-Simulation states, as bits so that each function says where it is allowed. */
+typedef enum {
+    STATE_INSTANTIATED = 1 << 0,
+    STATE_INITIALIZATION = 1 << 1,
+    STATE_STEP_COMPLETE = 1 << 2,
+    STATE_TERMINATED = 1 << 3,
+    STATE_ERROR = 1 << 4               /* until fmi2Reset or fmi2SetFMUstate */
+} MachineState;
+
+#define ANY_STATE (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR)
+#define GETTER_STATES (STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR)
+#define SETTER_STATES (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE)
+#define SAVE_STATES (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED)
+
 typedef struct {
     fmi2Component inner;                 /* pythonfmu's instance */
     fmi2CallbackFunctions host;          /* the host's callbacks */
@@ -67,8 +99,20 @@ typedef struct {
     char *instance_name;
     fmi2Boolean logging_on;              /* what the host asked for */
     int error_logged;                    /* an error message arrived during the current call */
-    int failed;                          /* error state until fmi2Reset or fmi2SetFMUstate */
+    MachineState state;
 } Guard;
+
+/* An FMU state as the host sees it: pythonfmu's, with the state machine's state at the time. */
+#define SAVED_MAGIC "fmi2gsv"
+typedef struct {
+    char magic[8];
+    fmi2FMUstate inner;
+    MachineState state;
+} SavedState;
+
+/* The serialised form: this header (magic, then the state machine's state), then pythonfmu's bytes. */
+#define SERIAL_MAGIC "TGSTATE"
+#define SERIAL_HEADER 8
 
 /* Log through the host's logger; without one (some hosts pass NULL), to stderr. */
 static void host_log(const fmi2CallbackFunctions *host, fmi2ComponentEnvironment env, const char *instance,
@@ -210,16 +254,212 @@ static int load_inner(const fmi2CallbackFunctions *host, const char *instance) {
     return 1;
 }
 
-/* "file:/p", "file://localhost/p" and "file:///p" -> "file:///p" (malloc'd), else a copy. */
-static char *normalised_uri(const char *uri) {
-    if (uri == NULL) return NULL;
-    const char *path = NULL;
-    if (strncmp(uri, "file://localhost/", 17) == 0) path = uri + 16;
-    else if (strncmp(uri, "file:///", 8) == 0) path = uri + 7;
-    else if (strncmp(uri, "file:/", 6) == 0 && uri[6] != '/') path = uri + 5;
-    if (path == NULL) return strdup(uri);
-    char *result = malloc(strlen(path) + 8);
-    if (result != NULL) sprintf(result, "file://%s", path);
+/* This library's name without ".so" (the model identifier), for messages. */
+static const char *model_name(void) {
+    static char name[256];
+    if (name[0] == '\0') {
+        Dl_info info;
+        const char *base = "this FMU";
+        if (dladdr((void *)&model_name, &info) != 0 && info.dli_fname != NULL) {
+            const char *slash = strrchr(info.dli_fname, '/');
+            base = slash != NULL ? slash + 1 : info.dli_fname;
+        }
+        snprintf(name, sizeof name, "%s", base);
+        char *dot = strstr(name, ".so");
+        if (dot != NULL && dot != name) *dot = '\0';
+    }
+    return name;
+}
+
+static int hex_digit(char c) {
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    return -1;
+}
+
+/* The local path of a file: URI ("file:/p", "file:///p", "file://localhost/p"), percent escapes
+ * decoded (malloc'd); NULL with the reason (after "the resource location ...") in `why`. */
+static char *uri_path(const char *uri, char *why, size_t size) {
+    if (uri == NULL) {
+        snprintf(why, size, "the resource location is NULL; it must be the file: URI of the FMU's resources folder");
+        return NULL;
+    }
+    if (uri[0] == '\0') {
+        snprintf(why, size, "the resource location is empty; it must be the file: URI of the FMU's resources folder");
+        return NULL;
+    }
+    if (strncasecmp(uri, "file:", 5) != 0) {
+        snprintf(why, size, "the resource location %s is not a file: URI (the FMU's resources folder, "
+                 "file:///path/to/resources)", uri);
+        return NULL;
+    }
+    const char *path = uri + 5;
+    if (strncmp(path, "//", 2) == 0) {
+        const char *authority = path + 2;
+        const char *slash = strchr(authority, '/');
+        size_t length = slash != NULL ? (size_t)(slash - authority) : strlen(authority);
+        if (length != 0 && !(length == 9 && strncasecmp(authority, "localhost", 9) == 0)) {
+            snprintf(why, size, "the resource location %s names the host '%.*s': only a folder of this machine "
+                     "can be read (file:///path or file://localhost/path)", uri, (int)length, authority);
+            return NULL;
+        }
+        path = slash;
+    } else if (path[0] != '/') {
+        snprintf(why, size, "the resource location %s is not an absolute file: URI (file:///path/to/resources)", uri);
+        return NULL;
+    }
+    if (path == NULL || path[0] == '\0') {
+        snprintf(why, size, "the resource location %s has no path (file:///path/to/resources)", uri);
+        return NULL;
+    }
+    char *decoded = malloc(strlen(path) + 1);
+    if (decoded == NULL) {
+        snprintf(why, size, "out of memory");
+        return NULL;
+    }
+    char *out = decoded;
+    for (const char *p = path; *p != '\0'; p++) {
+        if (*p != '%') {
+            *out++ = *p;
+            continue;
+        }
+        int high = hex_digit(p[1]), low = high < 0 ? -1 : hex_digit(p[2]);
+        if (low < 0 || (high == 0 && low == 0)) {
+            snprintf(why, size, "the resource location %s has an invalid percent escape at '%.3s' (%% must be "
+                     "followed by two hexadecimal digits, and %%00 is not allowed)", uri, p);
+            free(decoded);
+            return NULL;
+        }
+        *out++ = (char)(high * 16 + low);
+        p += 2;
+    }
+    *out = '\0';
+    return decoded;
+}
+
+/* The guid attribute of the fmiModelDescription element of `file` (malloc'd); NULL with the
+ * reason in `why`. A minimal reader: the element's attributes, no entity other than as written. */
+static char *model_guid(const char *file, char *why, size_t size) {
+    FILE *stream = fopen(file, "rb");
+    if (stream == NULL) {
+        snprintf(why, size, "cannot read %s: %s", file, strerror(errno));
+        return NULL;
+    }
+    size_t capacity = 1 << 16, length = 0;
+    char *text = malloc(capacity + 1);
+    while (text != NULL) {
+        length += fread(text + length, 1, capacity - length, stream);
+        if (length < capacity || capacity >= ((size_t)64 << 20)) break;
+        char *bigger = realloc(text, 2 * capacity + 1);
+        if (bigger == NULL) free(text);
+        text = bigger;
+        capacity *= 2;
+    }
+    fclose(stream);
+    if (text == NULL) {
+        snprintf(why, size, "out of memory reading %s", file);
+        return NULL;
+    }
+    text[length] = '\0';
+    char *guid = NULL;
+    const char *p = strstr(text, "<fmiModelDescription");
+    if (p != NULL) p += strlen("<fmiModelDescription");
+    while (p != NULL && guid == NULL) {
+        while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n') p++;
+        const char *name = p;
+        while (*p != '\0' && *p != '=' && *p != '>' && *p != '/' && *p != ' ' && *p != '\t' && *p != '\r'
+               && *p != '\n') p++;
+        size_t name_length = (size_t)(p - name);
+        while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n') p++;
+        if (name_length == 0 || *p != '=') break;  /* the end of the start tag, or not XML */
+        p++;
+        while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n') p++;
+        if (*p != '"' && *p != '\'') break;
+        const char *end = strchr(p + 1, *p);
+        if (end == NULL) break;
+        if (name_length == 4 && strncmp(name, "guid", 4) == 0) guid = strndup(p + 1, (size_t)(end - p - 1));
+        p = end + 1;
+    }
+    free(text);
+    if (guid == NULL) snprintf(why, size, "%s has no guid attribute in its fmiModelDescription element", file);
+    return guid;
+}
+
+/* Refuse an fmi2Instantiate: log `format` through the host's logger, return NULL. */
+static fmi2Component refuse_instance(const fmi2CallbackFunctions *host, const char *instance, const char *format, ...) {
+    char message[MESSAGE_SIZE];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(message, sizeof message, format, args);
+    va_end(args);
+    host_log(host, host != NULL ? host->componentEnvironment : NULL, instance, fmi2Error, "fmi2Instantiate: %s", message);
+    return NULL;
+}
+
+/* The resource URI for pythonfmu ("file://" and the decoded path, malloc'd) if the location is
+ * this FMU's resources folder and the GUID its model description's (when the host extracted
+ * it: <resources>/../modelDescription.xml); else logged, NULL. */
+static char *checked_resources(const fmi2CallbackFunctions *host, const char *instance, fmi2String guid,
+                               fmi2String location, fmi2Boolean logging_on) {
+    char why[MESSAGE_SIZE];
+    char *folder = uri_path(location, why, sizeof why);
+    if (folder == NULL) return refuse_instance(host, instance, "%s", why);
+    struct stat info;
+    char *real = NULL, *file = NULL, *expected = NULL, *result = NULL;
+    if (stat(folder, &info) != 0) {
+        refuse_instance(host, instance, "the resource location %s is not this FMU's resources folder (%s %s)",
+                        location, folder, errno == ENOENT ? "does not exist" : strerror(errno));
+        goto done;
+    }
+    if (!S_ISDIR(info.st_mode)) {
+        refuse_instance(host, instance, "the resource location %s is not this FMU's resources folder (%s is not a "
+                        "folder)", location, folder);
+        goto done;
+    }
+    real = realpath(folder, NULL);
+    file = real != NULL ? malloc(strlen(real) + sizeof "/modelDescription.xml") : NULL;
+    if (file == NULL) {
+        refuse_instance(host, instance, "the resource location %s: %s", location,
+                        real == NULL ? strerror(errno) : "out of memory");
+        goto done;
+    }
+    sprintf(file, "%s/slavemodule.txt", strcmp(real, "/") == 0 ? "" : real);
+    if (stat(file, &info) != 0 || !S_ISREG(info.st_mode)) {
+        refuse_instance(host, instance, "the resource location %s is not this FMU's resources folder (no "
+                        "slavemodule.txt in %s)", location, folder);
+        goto done;
+    }
+    char *slash = strrchr(real, '/');           /* real is absolute: the parent is before the last '/' */
+    if (slash != NULL) *slash = '\0';
+    sprintf(file, "%s/modelDescription.xml", real);
+    if (stat(file, &info) != 0 && errno == ENOENT) {
+        /* FMPy's simulate_fmu, for one, extracts only resources/ and binaries/: no GUID to check */
+        if (logging_on)
+            host_log(host, host != NULL ? host->componentEnvironment : NULL, instance, fmi2OK, "fmi2Instantiate: "
+                     "GUID %s not checked: there is no %s (the host extracted only part of the FMU)",
+                     guid != NULL ? guid : "(NULL)", file);
+        goto accepted;
+    }
+    expected = model_guid(file, why, sizeof why);
+    if (expected == NULL) {
+        refuse_instance(host, instance, "the resource location %s is not this FMU's resources folder (%s)", location, why);
+        goto done;
+    }
+    if (guid == NULL || strcmp(guid, expected) != 0) {
+        refuse_instance(host, instance, "GUID %s does not match this FMU's %s (a model description of another FMU "
+                        "or build)", guid != NULL ? guid : "(NULL)", expected);
+        goto done;
+    }
+accepted:
+    result = malloc(strlen(folder) + sizeof "file://");
+    if (result == NULL) refuse_instance(host, instance, "out of memory");
+    else sprintf(result, "file://%s", folder);
+done:
+    free(expected);
+    free(file);
+    free(real);
+    free(folder);
     return result;
 }
 
@@ -234,19 +474,29 @@ static pthread_mutex_t start_lock = PTHREAD_MUTEX_INITIALIZER;
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
+    /* Checked before pythonfmu (or Python) sees any of it: pythonfmu crashes the host on a bad one. */
+    if (instanceName == NULL || instanceName[0] == '\0')
+        return refuse_instance(functions, model_name(), "the instance name is NULL or empty");
+    if (fmuType != fmi2CoSimulation)
+        return refuse_instance(functions, instanceName, "%s is a Co-Simulation FMU only (fmuType %d asked for)",
+                               model_name(), (int)fmuType);
+    char *resources = checked_resources(functions, instanceName, fmuGUID, fmuResourceLocation, loggingOn);
+    if (resources == NULL) return NULL;
     pthread_mutex_lock(&start_lock);
     int ready = start_python(functions, instanceName) && load_inner(functions, instanceName);
     pthread_mutex_unlock(&start_lock);
-    if (!ready) return NULL;
-    Guard *g = calloc(1, sizeof *g);
-    if (g == NULL) return NULL;
+    Guard *g = ready ? calloc(1, sizeof *g) : NULL;
+    if (g == NULL) {
+        free(resources);
+        return NULL;
+    }
     if (functions != NULL) g->host = *functions;
     g->for_inner = g->host;
     g->for_inner.logger = inner_logger;
     g->for_inner.componentEnvironment = g;
-    g->instance_name = strdup(instanceName != NULL ? instanceName : "");
+    g->instance_name = strdup(instanceName);
     g->logging_on = loggingOn;
-    char *resources = normalised_uri(fmuResourceLocation);
+    g->state = STATE_INSTANTIATED;
     g->inner = inner.fmi2Instantiate(instanceName, fmuType, fmuGUID, resources, &g->for_inner, visible, fmi2True);
     free(resources);
     if (g->inner == NULL) {
@@ -273,139 +523,293 @@ static void begin_call(Guard *g) { g->error_logged = 0; }
 
 static fmi2Status checked(Guard *g, fmi2Status status, const char *function) {
     if (status != fmi2Fatal && status != fmi2Error && !g->error_logged) return status;
-    g->failed = 1;
+    g->state = STATE_ERROR;
     GUARD_LOG(g, fmi2Error, "%s failed (message above); this instance is in the error state: call "
               "fmi2Reset, fmi2SetFMUstate with a state saved before, or fmi2FreeInstance", function);
     return fmi2Error;
 }
 
-/* Calls that change the instance are refused in the error state. */
-#define REFUSE_IF_FAILED(g, function) \
-    if ((g)->failed) { \
-        GUARD_LOG(g, fmi2Error, "%s refused: the instance is in the error state; call fmi2Reset, " \
-                  "fmi2SetFMUstate or fmi2FreeInstance", function); \
-        return fmi2Error; \
+/* Log the error, enter the error state, return fmi2Error. */
+static fmi2Status fail(Guard *g, const char *format, ...) {
+    char message[MESSAGE_SIZE];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(message, sizeof message, format, args);
+    va_end(args);
+    GUARD_LOG(g, fmi2Error, "%s", message);
+    g->state = STATE_ERROR;
+    return fmi2Error;
+}
+
+static const char *state_name(MachineState state) {
+    switch (state) {
+    case STATE_INSTANTIATED: return "instantiated (before fmi2EnterInitializationMode)";
+    case STATE_INITIALIZATION: return "initialization mode";
+    case STATE_STEP_COMPLETE: return "stepping (after fmi2ExitInitializationMode)";
+    case STATE_TERMINATED: return "terminated";
+    default: return "the error state";
     }
+}
+
+/* The call not allowed in the instance's state: logged, the error state entered, 1. */
+static int refused(Guard *g, const char *function, int allowed) {
+    if (g->state & allowed) return 0;
+    if (g->state == STATE_ERROR) {
+        GUARD_LOG(g, fmi2Error, "%s refused: the instance is in the error state; call fmi2Reset, "
+                  "fmi2SetFMUstate or fmi2FreeInstance", function);
+        return 1;
+    }
+    fail(g, "%s is not allowed while the instance is %s (FMI 2.0 state machine)", function, state_name(g->state));
+    return 1;
+}
+
+/* After a call that moves the state machine: `next` unless it failed (checked() set the error state). */
+static fmi2Status moved(Guard *g, fmi2Status status, MachineState next) {
+    if (status != fmi2Error) g->state = next;
+    return status;
+}
 
 #define CALL_INNER(g, function, ...) \
     (begin_call(g), checked(g, inner.function((g)->inner, ##__VA_ARGS__), #function))
 
-#define FORWARD(function, ...) \
-    Guard *g = (Guard *)c; \
-    if (g == NULL) return fmi2Error; \
+#define GUARD_OF(c) \
+    Guard *g = (Guard *)(c); \
+    if (g == NULL) return fmi2Error
+
+/* Forwarded to pythonfmu if the instance's state allows it. */
+#define FORWARD_IN(allowed, function, ...) \
+    GUARD_OF(c); \
+    if (refused(g, #function, allowed)) return fmi2Error; \
     return CALL_INNER(g, function, ##__VA_ARGS__)
 
-#define FORWARD_UNLESS_FAILED(function, ...) \
-    Guard *g = (Guard *)c; \
-    if (g == NULL) return fmi2Error; \
-    REFUSE_IF_FAILED(g, #function) \
-    return CALL_INNER(g, function, ##__VA_ARGS__)
+/* Getters and setters: also NULL arrays, which pythonfmu would read or write through. */
+#define FORWARD_VALUES(allowed, function, vr, nvr, value) \
+    GUARD_OF(c); \
+    if (refused(g, #function, allowed)) return fmi2Error; \
+    if ((nvr) > 0 && ((vr) == NULL || (value) == NULL)) \
+        return fail(g, #function ": NULL value reference or value array for %zu variables", (size_t)(nvr)); \
+    return CALL_INNER(g, function, vr, nvr, value)
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
-    Guard *g = (Guard *)c;
-    if (g == NULL) return fmi2Error;
+    GUARD_OF(c);
     /* pythonfmu keeps logging every category (it would drop warnings and errors otherwise);
      * inner_logger filters by status: warnings and errors always, the rest when asked for. */
     g->logging_on = loggingOn;
     return CALL_INNER(g, fmi2SetDebugLogging, fmi2True, 0, NULL);
 }
 
+/* Only before fmi2EnterInitializationMode: later, pythonfmu would move the slave's clock. */
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    FORWARD_UNLESS_FAILED(fmi2SetupExperiment, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime);
+    FORWARD_IN(STATE_INSTANTIATED, fmi2SetupExperiment, toleranceDefined, tolerance, startTime, stopTimeDefined,
+               stopTime);
 }
 
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) { FORWARD_UNLESS_FAILED(fmi2EnterInitializationMode); }
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) { FORWARD_UNLESS_FAILED(fmi2ExitInitializationMode); }
-fmi2Status fmi2Terminate(fmi2Component c) { FORWARD(fmi2Terminate); }
-fmi2Status fmi2CancelStep(fmi2Component c) { FORWARD(fmi2CancelStep); }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    GUARD_OF(c);
+    if (refused(g, "fmi2EnterInitializationMode", STATE_INSTANTIATED)) return fmi2Error;
+    return moved(g, CALL_INNER(g, fmi2EnterInitializationMode), STATE_INITIALIZATION);
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    GUARD_OF(c);
+    if (refused(g, "fmi2ExitInitializationMode", STATE_INITIALIZATION)) return fmi2Error;
+    return moved(g, CALL_INNER(g, fmi2ExitInitializationMode), STATE_STEP_COMPLETE);
+}
+
+/* In the error state the instance stays there (only fmi2Reset or fmi2SetFMUstate leave it). */
+fmi2Status fmi2Terminate(fmi2Component c) {
+    GUARD_OF(c);
+    if (refused(g, "fmi2Terminate", STATE_STEP_COMPLETE | STATE_ERROR)) return fmi2Error;
+    MachineState next = g->state == STATE_ERROR ? STATE_ERROR : STATE_TERMINATED;
+    return moved(g, CALL_INNER(g, fmi2Terminate), next);
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) { FORWARD_IN(ANY_STATE, fmi2CancelStep); }
 
 /* pythonfmu makes a new Python instance; a success leaves the error state. */
 fmi2Status fmi2Reset(fmi2Component c) {
-    Guard *g = (Guard *)c;
-    if (g == NULL) return fmi2Error;
-    g->failed = 0;
+    GUARD_OF(c);
+    g->state = STATE_INSTANTIATED;
     return CALL_INNER(g, fmi2Reset);
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    FORWARD(fmi2GetReal, vr, nvr, value);
+    FORWARD_VALUES(GETTER_STATES, fmi2GetReal, vr, nvr, value);
 }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    FORWARD(fmi2GetInteger, vr, nvr, value);
+    FORWARD_VALUES(GETTER_STATES, fmi2GetInteger, vr, nvr, value);
 }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    FORWARD(fmi2GetBoolean, vr, nvr, value);
+    FORWARD_VALUES(GETTER_STATES, fmi2GetBoolean, vr, nvr, value);
 }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    FORWARD(fmi2GetString, vr, nvr, value);
+    FORWARD_VALUES(GETTER_STATES, fmi2GetString, vr, nvr, value);
 }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    FORWARD_UNLESS_FAILED(fmi2SetReal, vr, nvr, value);
+    FORWARD_VALUES(SETTER_STATES, fmi2SetReal, vr, nvr, value);
 }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    FORWARD_UNLESS_FAILED(fmi2SetInteger, vr, nvr, value);
+    FORWARD_VALUES(SETTER_STATES, fmi2SetInteger, vr, nvr, value);
 }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    FORWARD_UNLESS_FAILED(fmi2SetBoolean, vr, nvr, value);
+    FORWARD_VALUES(SETTER_STATES, fmi2SetBoolean, vr, nvr, value);
 }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    FORWARD_UNLESS_FAILED(fmi2SetString, vr, nvr, value);
+    FORWARD_VALUES(SETTER_STATES, fmi2SetString, vr, nvr, value);
+}
+
+/* -- FMU state: pythonfmu's, wrapped in a SavedState with the state machine's state ------------ */
+
+/* `state` as a SavedState of this guard, else logged, the error state entered, NULL. */
+static SavedState *saved_state(Guard *g, const char *function, fmi2FMUstate state) {
+    SavedState *saved = (SavedState *)state;
+    if (saved != NULL && memcmp(saved->magic, SAVED_MAGIC, sizeof saved->magic) == 0) return saved;
+    fail(g, "%s: %s is not an FMU state of %s (one that fmi2GetFMUstate or fmi2DeSerializeFMUstate returned and "
+         "fmi2FreeFMUstate has not freed)", function, saved == NULL ? "NULL" : "the pointer", model_name());
+    return NULL;
+}
+
+/* Store pythonfmu's state `fresh` and `machine` in *state: the SavedState there, else a new one. */
+static fmi2Status store_state(Guard *g, const char *function, fmi2FMUstate *state, fmi2FMUstate fresh,
+                              MachineState machine) {
+    SavedState *saved = (SavedState *)*state;
+    if (saved != NULL) {
+        inner.fmi2FreeFMUstate(g->inner, &saved->inner);  /* FMI 2.0: a state given back is overwritten */
+    } else if ((saved = calloc(1, sizeof *saved)) == NULL) {
+        inner.fmi2FreeFMUstate(g->inner, &fresh);
+        return fail(g, "%s: out of memory", function);
+    }
+    memcpy(saved->magic, SAVED_MAGIC, sizeof saved->magic);
+    saved->inner = fresh;
+    saved->state = machine;
+    *state = saved;
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    FORWARD_UNLESS_FAILED(fmi2GetFMUstate, state);
+    GUARD_OF(c);
+    if (refused(g, "fmi2GetFMUstate", SAVE_STATES)) return fmi2Error;
+    if (state == NULL) return fail(g, "fmi2GetFMUstate: NULL state pointer");
+    if (*state != NULL && saved_state(g, "fmi2GetFMUstate", *state) == NULL) return fmi2Error;
+    MachineState machine = g->state;
+    fmi2FMUstate fresh = NULL;
+    fmi2Status status = CALL_INNER(g, fmi2GetFMUstate, &fresh);
+    if (status == fmi2Error) return status;
+    fmi2Status stored = store_state(g, "fmi2GetFMUstate", state, fresh, machine);
+    return stored == fmi2OK ? status : stored;
 }
-/* Restoring a state saved before the failure is a way out of the error state. */
+
+/* Restoring a state saved before the failure is a way out of the error state; the state
+ * machine goes back to where it was when the state was saved. */
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
-    Guard *g = (Guard *)c;
-    if (g == NULL) return fmi2Error;
-    g->failed = 0;
-    return CALL_INNER(g, fmi2SetFMUstate, state);
+    GUARD_OF(c);
+    SavedState *saved = saved_state(g, "fmi2SetFMUstate", state);
+    if (saved == NULL) return fmi2Error;
+    return moved(g, CALL_INNER(g, fmi2SetFMUstate, saved->inner), saved->state);
 }
+
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    FORWARD(fmi2FreeFMUstate, state);
+    GUARD_OF(c);
+    if (state == NULL || *state == NULL) return fmi2OK;
+    SavedState *saved = saved_state(g, "fmi2FreeFMUstate", *state);
+    if (saved == NULL) return fmi2Error;
+    fmi2Status status = CALL_INNER(g, fmi2FreeFMUstate, &saved->inner);
+    memset(saved, 0, sizeof *saved);
+    free(saved);
+    *state = NULL;
+    return status;
 }
+
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
-    FORWARD(fmi2SerializedFMUstateSize, state, size);
+    GUARD_OF(c);
+    SavedState *saved = saved_state(g, "fmi2SerializedFMUstateSize", state);
+    if (saved == NULL) return fmi2Error;
+    if (size == NULL) return fail(g, "fmi2SerializedFMUstateSize: NULL size pointer");
+    size_t inner_size = 0;
+    fmi2Status status = CALL_INNER(g, fmi2SerializedFMUstateSize, saved->inner, &inner_size);
+    if (status != fmi2Error) *size = SERIAL_HEADER + inner_size;
+    return status;
 }
+
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
-    FORWARD(fmi2SerializeFMUstate, state, bytes, size);
+    GUARD_OF(c);
+    SavedState *saved = saved_state(g, "fmi2SerializeFMUstate", state);
+    if (saved == NULL) return fmi2Error;
+    if (bytes == NULL) return fail(g, "fmi2SerializeFMUstate: NULL buffer");
+    size_t inner_size = 0;
+    fmi2Status status = CALL_INNER(g, fmi2SerializedFMUstateSize, saved->inner, &inner_size);
+    if (status == fmi2Error) return status;
+    if (size < SERIAL_HEADER + inner_size)  /* pythonfmu would write only part of it */
+        return fail(g, "fmi2SerializeFMUstate: a buffer of %zu bytes, %zu needed (fmi2SerializedFMUstateSize)",
+                    size, SERIAL_HEADER + inner_size);
+    memcpy(bytes, SERIAL_MAGIC, SERIAL_HEADER - 1);
+    bytes[SERIAL_HEADER - 1] = (fmi2Byte)saved->state;
+    return CALL_INNER(g, fmi2SerializeFMUstate, saved->inner, bytes + SERIAL_HEADER, inner_size);
 }
+
+/* Bytes without the header (serialised by an earlier build of the guard) are taken as saved
+ * while stepping; pythonfmu's part is checked by the Python side at fmi2SetFMUstate. */
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
-    FORWARD(fmi2DeSerializeFMUstate, bytes, size, state);
+    GUARD_OF(c);
+    if (state == NULL || (bytes == NULL && size > 0))
+        return fail(g, "fmi2DeSerializeFMUstate: NULL bytes or state pointer");
+    if (*state != NULL && saved_state(g, "fmi2DeSerializeFMUstate", *state) == NULL) return fmi2Error;
+    MachineState machine = STATE_STEP_COMPLETE;
+    if (size >= SERIAL_HEADER && memcmp(bytes, SERIAL_MAGIC, SERIAL_HEADER - 1) == 0) {
+        machine = (MachineState)(unsigned char)bytes[SERIAL_HEADER - 1];
+        if (!(machine & SAVE_STATES) || (machine & (machine - 1)) != 0)
+            return fail(g, "fmi2DeSerializeFMUstate: the bytes are not a state of %s (state machine code %d)",
+                        model_name(), (int)machine);
+        bytes += SERIAL_HEADER;
+        size -= SERIAL_HEADER;
+    }
+    fmi2FMUstate fresh = NULL;
+    fmi2Status status = CALL_INNER(g, fmi2DeSerializeFMUstate, bytes, size, &fresh);
+    if (status == fmi2Error) return status;
+    fmi2Status stored = store_state(g, "fmi2DeSerializeFMUstate", state, fresh, machine);
+    return stored == fmi2OK ? status : stored;
 }
+
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference unknowns[], size_t nUnknown,
                                         const fmi2ValueReference knowns[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
-    FORWARD(fmi2GetDirectionalDerivative, unknowns, nUnknown, knowns, nKnown, dvKnown, dvUnknown);
+    FORWARD_IN(GETTER_STATES, fmi2GetDirectionalDerivative, unknowns, nUnknown, knowns, nKnown, dvKnown, dvUnknown);
 }
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
-    FORWARD_UNLESS_FAILED(fmi2SetRealInputDerivatives, vr, nvr, order, value);
+    FORWARD_IN(SETTER_STATES, fmi2SetRealInputDerivatives, vr, nvr, order, value);
 }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
-    FORWARD(fmi2GetRealOutputDerivatives, vr, nvr, order, value);
+    FORWARD_IN(STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR, fmi2GetRealOutputDerivatives, vr, nvr, order,
+               value);
 }
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    FORWARD_UNLESS_FAILED(fmi2DoStep, currentCommunicationPoint, communicationStepSize,
-                          noSetFMUStatePriorToCurrentPoint);
+    GUARD_OF(c);
+    double t = currentCommunicationPoint, h = communicationStepSize;
+    if (refused(g, "fmi2DoStep", STATE_STEP_COMPLETE)) return fmi2Error;
+    if (!isfinite(t) || !isfinite(h) || !(h > 0.0) || !isfinite(t + h))
+        return fail(g, "fmi2DoStep: communication point %g s and step %g s: both must be finite and the step > 0", t, h);
+    return CALL_INNER(g, fmi2DoStep, t, h, noSetFMUStatePriorToCurrentPoint);
 }
+
+/* No asynchronous step: pythonfmu answers these (with an error) in any state, as before. */
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    FORWARD(fmi2GetStatus, s, value);
+    FORWARD_IN(ANY_STATE, fmi2GetStatus, s, value);
 }
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    FORWARD(fmi2GetRealStatus, s, value);
+    FORWARD_IN(ANY_STATE, fmi2GetRealStatus, s, value);
 }
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    FORWARD(fmi2GetIntegerStatus, s, value);
+    FORWARD_IN(ANY_STATE, fmi2GetIntegerStatus, s, value);
 }
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    FORWARD(fmi2GetBooleanStatus, s, value);
+    FORWARD_IN(ANY_STATE, fmi2GetBooleanStatus, s, value);
 }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    FORWARD(fmi2GetStringStatus, s, value);
+    FORWARD_IN(ANY_STATE, fmi2GetStringStatus, s, value);
 }

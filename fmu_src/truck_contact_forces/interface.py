@@ -11,7 +11,6 @@ settings' defaults. No FMI library is imported here.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 from truck_contract.fmi import FmuVariable, parameter_variables
 from truck_contract.parameter_fields import ParameterError
@@ -72,7 +71,7 @@ def parameters_from_fmu_values(values: dict) -> tuple[VehicleParameters, Observe
     for f in dataclasses.fields(VehicleParameters):
         value = float(values[f.name])
         if f.name in _ROLL_CENTRE_OF and value < 0.0:
-            value = math.nan  # VehicleParameters: roll centre at the axle CG
+            value = None  # VehicleParameters: roll centre at the axle CG (a NaN stays NaN: refused)
         vehicle_values[f.name] = value
     settings_values = {}
     for f in dataclasses.fields(ObserverSettings):

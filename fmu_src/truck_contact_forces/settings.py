@@ -20,6 +20,13 @@ PRESET_FILE = Path(__file__).with_name("presets.toml")
 PAPER_PRESET = "paper"  # the paper's gains; also the name of the SSP's parameter set of the paper's set-up
 
 
+# The admissible gains, each bounded on both sides: the implicit step divides by h K or
+# h^2 alpha, and gains far beyond a signal's bounds only amplify its noise (section 4.2).
+GAIN_K = dict(minimum=1e-3, strict=False, maximum=1e6)       # rad/s2
+GAIN_ALPHA = dict(minimum=1e-3, strict=False, maximum=1e8)   # rad/s3
+GAIN_LAMBDA = dict(minimum=1e-3, strict=False, maximum=1e4)  # (rad/s)^(1/2)/s
+
+
 @dataclass(frozen=True)
 class ObserverSettings:
     """Observer type, gains and reconstruction options (sections 4, 5; names of section 6.1)."""
@@ -32,23 +39,23 @@ class ObserverSettings:
         "Implicit scheme: extrapolate the estimate by half a step (removes its h/2 lag)", True)
     n_substeps: int = count("Internal sub-steps per communication step", 1, 1000, 1)
     # First-order gains: must exceed the bound of the unknown part (paper (14)).
-    K_r: float = quantity("rad/s2", "First-order gain, yaw rate", maximum=1e6, default=2.0)
-    K_wf: float = quantity("rad/s2", "First-order gain, front wheel speed", maximum=1e6, default=100.0)
-    K_wr: float = quantity("rad/s2", "First-order gain, rear wheel speed", maximum=1e6, default=100.0)
+    K_r: float = quantity("rad/s2", "First-order gain, yaw rate", **GAIN_K, default=2.0)
+    K_wf: float = quantity("rad/s2", "First-order gain, front wheel speed", **GAIN_K, default=100.0)
+    K_wr: float = quantity("rad/s2", "First-order gain, rear wheel speed", **GAIN_K, default=100.0)
     tau_eq: float = quantity("s", "Equivalent-injection filter time constant (0: raw)", strict=False,
                              maximum=10.0, default=0.0)
     # Super-twisting gains: the paper's alpha = 600, lambda = 40 (section III.B).
-    alpha_r: float = quantity("rad/s3", "Super-twisting alpha, yaw rate", maximum=1e8, default=600.0)
-    alpha_wf: float = quantity("rad/s3", "Super-twisting alpha, front wheel speed", maximum=1e8, default=600.0)
-    alpha_wr: float = quantity("rad/s3", "Super-twisting alpha, rear wheel speed", maximum=1e8, default=600.0)
-    lambda_r: float = quantity("", "Super-twisting lambda, yaw rate [(rad/s)^(1/2)/s]", maximum=1e4, default=40.0)
-    lambda_wf: float = quantity("", "Super-twisting lambda, front wheel [(rad/s)^(1/2)/s]", maximum=1e4,
+    alpha_r: float = quantity("rad/s3", "Super-twisting alpha, yaw rate", **GAIN_ALPHA, default=600.0)
+    alpha_wf: float = quantity("rad/s3", "Super-twisting alpha, front wheel speed", **GAIN_ALPHA, default=600.0)
+    alpha_wr: float = quantity("rad/s3", "Super-twisting alpha, rear wheel speed", **GAIN_ALPHA, default=600.0)
+    lambda_r: float = quantity("", "Super-twisting lambda, yaw rate [(rad/s)^(1/2)/s]", **GAIN_LAMBDA, default=40.0)
+    lambda_wf: float = quantity("", "Super-twisting lambda, front wheel [(rad/s)^(1/2)/s]", **GAIN_LAMBDA,
                                 default=40.0)
-    lambda_wr: float = quantity("", "Super-twisting lambda, rear wheel [(rad/s)^(1/2)/s]", maximum=1e4,
+    lambda_wr: float = quantity("", "Super-twisting lambda, rear wheel [(rad/s)^(1/2)/s]", **GAIN_LAMBDA,
                                 default=40.0)
     # Reconstruction limits (section 5, and the bad-input rules of truck_contract.signals.Status).
-    delta_min: float = quantity("rad", "Paper mode straight-line threshold", strict=False,
-                                maximum=0.5, default=1e-3)
+    delta_min: float = quantity("rad", "Paper mode straight-line threshold", 1e-6, strict=False,
+                                maximum=0.5, default=1e-3)  # > 0: the paper mode divides by sin(delta)
     delta_max: float = quantity("rad", "Largest steering angle accepted", maximum=1.4, default=1.0)
     v_standstill: float = quantity("m/s", "Standstill wheel-speed threshold", strict=False,
                                    maximum=10.0, default=0.3)

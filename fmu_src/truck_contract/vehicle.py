@@ -10,7 +10,6 @@ parameter and its admissible range.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,29 +27,29 @@ class VehicleParameters:
     The reference plant reads the same set for the parameters both models share."""
 
     # In-plane model, section 3.1
-    m: float = quantity("kg", "Total mass", maximum=1e6)
-    I_z: float = quantity("kg.m2", "Yaw inertia about the CG", maximum=1e8)
-    l_f: float = quantity("m", "Distance CG to front axle", maximum=50.0)
-    l_r: float = quantity("m", "Distance CG to rear axle", maximum=50.0)
-    I_w_f: float = quantity("kg.m2", "Spin inertia of the front axle's wheels", maximum=1e5)
-    I_w_r: float = quantity("kg.m2", "Spin inertia of the rear axle's wheels", maximum=1e5)
-    r_w_f: float = quantity("m", "Effective rolling radius, front", maximum=5.0)
-    r_w_r: float = quantity("m", "Effective rolling radius, rear", maximum=5.0)
+    m: float = quantity("kg", "Total mass", 500.0, strict=False, maximum=1e6)
+    I_z: float = quantity("kg.m2", "Yaw inertia about the CG", 100.0, strict=False, maximum=1e8)
+    l_f: float = quantity("m", "Distance CG to front axle", 0.2, strict=False, maximum=20.0)
+    l_r: float = quantity("m", "Distance CG to rear axle", 0.2, strict=False, maximum=20.0)
+    I_w_f: float = quantity("kg.m2", "Spin inertia of the front axle's wheels", 0.5, strict=False, maximum=1e5)
+    I_w_r: float = quantity("kg.m2", "Spin inertia of the rear axle's wheels", 0.5, strict=False, maximum=1e5)
+    r_w_f: float = quantity("m", "Effective rolling radius, front", 0.1, strict=False, maximum=3.0)
+    r_w_r: float = quantity("m", "Effective rolling radius, rear", 0.1, strict=False, maximum=3.0)
     # Axle model, section 3.2
-    m_a_f: float = quantity("kg", "Front axle (unsprung) mass", maximum=1e5)
-    m_a_r: float = quantity("kg", "Rear axle (unsprung) mass", maximum=1e5)
-    I_a_f: float = quantity("kg.m2", "Front axle roll inertia about its CG", maximum=1e6)
-    I_a_r: float = quantity("kg.m2", "Rear axle roll inertia about its CG", maximum=1e6)
-    l_t_f: float = quantity("m", "Front half track (axle CG to tyre contact, laterally)", maximum=10.0)
-    l_t_r: float = quantity("m", "Rear half track (axle CG to tyre contact, laterally)", maximum=10.0)
-    l_s_f: float = quantity("m", "Front half spring track (axle CG to spring line)", maximum=10.0)
-    l_s_r: float = quantity("m", "Rear half spring track (axle CG to spring line)", maximum=10.0)
-    h_a_f: float = quantity("m", "Front axle CG height above ground", maximum=5.0)
-    h_a_r: float = quantity("m", "Rear axle CG height above ground", maximum=5.0)
-    h_rc_f: float = quantity("m", "Front roll-centre height above ground", strict=False, maximum=5.0,
-                             default=math.nan)
-    h_rc_r: float = quantity("m", "Rear roll-centre height above ground", strict=False, maximum=5.0,
-                             default=math.nan)
+    m_a_f: float = quantity("kg", "Front axle (unsprung) mass", 10.0, strict=False, maximum=1e5)
+    m_a_r: float = quantity("kg", "Rear axle (unsprung) mass", 10.0, strict=False, maximum=1e5)
+    I_a_f: float = quantity("kg.m2", "Front axle roll inertia about its CG", 1.0, strict=False, maximum=1e6)
+    I_a_r: float = quantity("kg.m2", "Rear axle roll inertia about its CG", 1.0, strict=False, maximum=1e6)
+    l_t_f: float = quantity("m", "Front half track (axle CG to tyre contact, laterally)", 0.2, strict=False, maximum=5.0)
+    l_t_r: float = quantity("m", "Rear half track (axle CG to tyre contact, laterally)", 0.2, strict=False, maximum=5.0)
+    l_s_f: float = quantity("m", "Front half spring track (axle CG to spring line)", 0.05, strict=False, maximum=5.0)
+    l_s_r: float = quantity("m", "Rear half spring track (axle CG to spring line)", 0.05, strict=False, maximum=5.0)
+    h_a_f: float = quantity("m", "Front axle CG height above ground", 0.05, strict=False, maximum=3.0)
+    h_a_r: float = quantity("m", "Rear axle CG height above ground", 0.05, strict=False, maximum=3.0)
+    h_rc_f: float | None = quantity("m", "Front roll-centre height above ground", strict=False, maximum=5.0,
+                                    default=None)  # None: at the axle CG (h_a_f), the paper's assumption 1
+    h_rc_r: float | None = quantity("m", "Rear roll-centre height above ground", strict=False, maximum=5.0,
+                                    default=None)
     f_rr: float = quantity("", "Rolling-resistance coefficient of the tyres (0: the paper's wheel equation)",
                            strict=False, maximum=0.1, default=0.0)
     roll_stiffness_ratio_f: float = quantity(
@@ -62,9 +61,9 @@ class VehicleParameters:
 
     def __post_init__(self) -> None:
         # The paper's assumption 1: roll centre at the axle CG, unless the set says otherwise.
-        if isinstance(self.h_rc_f, float) and math.isnan(self.h_rc_f):
+        if self.h_rc_f is None:
             object.__setattr__(self, "h_rc_f", self.h_a_f)
-        if isinstance(self.h_rc_r, float) and math.isnan(self.h_rc_r):
+        if self.h_rc_r is None:
             object.__setattr__(self, "h_rc_r", self.h_a_r)
         check_fields(self)
 

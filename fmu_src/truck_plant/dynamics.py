@@ -72,6 +72,7 @@ BODY = _slice("z_s", "q")            # sprung heave z_s [m], w_s [m/s], roll phi
 FRONT_AXLE = _slice("z_af", "p_af")  # front axle heave z_a [m], w_a [m/s], roll phi_a [rad], p_a [rad/s]
 REAR_AXLE = _slice("z_ar", "p_ar")   # rear axle, the same four
 BRAKE_SPEED = 0.5  # rad/s, wheel speed over which a brake torque reaches its full value (tanh)
+MAX_SUBSTEPS = 100_000  # RK4 sub-steps in one call of step(): beyond, the step is refused (a host's mistake)
 
 
 @dataclass
@@ -269,6 +270,9 @@ class TruckPlantModel:
         if h <= 0.0:
             return
         n = max(1, math.ceil(h / self.max_substep - 1e-9))
+        if n > MAX_SUBSTEPS:
+            raise ValueError(f"a step of {h:g} s needs {n:g} RK4 sub-steps of at most max_substep = "
+                             f"{self.max_substep:g} s, more than {MAX_SUBSTEPS}: take shorter communication steps")
         dt = h / n
         y = self.state
         f = self.derivative

@@ -14,14 +14,23 @@ from truck_contract.signals import FORCES, INPUTS
 
 from .settings import PlantSettings
 
-COMMANDS = (
-    ("steering_cmd", "rad", "Road-wheel steering angle command of the front axle, positive to the left"),
-    ("T_drive_f", "N.m", "Drive torque on the front axle (0 for a 4x2 truck)"),
-    ("T_drive_r", "N.m", "Drive torque on the rear axle"),
-    ("T_brake_f", "N.m", "Brake torque capacity on the front axle, >= 0 (opposes wheel rotation)"),
-    ("T_brake_r", "N.m", "Brake torque capacity on the rear axle, >= 0"),
+COMMANDS = (  # name, unit, meaning, largest magnitude accepted [unit]
+    ("steering_cmd", "rad", "Road-wheel steering angle command of the front axle, positive to the left", 1.2),
+    ("T_drive_f", "N.m", "Drive torque on the front axle (0 for a 4x2 truck)", 1e6),
+    ("T_drive_r", "N.m", "Drive torque on the rear axle", 1e6),
+    ("T_brake_f", "N.m", "Brake torque capacity on the front axle, >= 0 (opposes wheel rotation)", 1e6),
+    ("T_brake_r", "N.m", "Brake torque capacity on the rear axle, >= 0", 1e6),
 )
-COMMAND_NAMES = tuple(name for name, _, _ in COMMANDS)
+COMMAND_NAMES = tuple(name for name, _, _, _ in COMMANDS)
+COMMAND_LIMITS = {name: limit for name, _, _, limit in COMMANDS}
+
+
+def command_errors(commands: dict[str, float]) -> list[str]:
+    """One message per command that is not finite or beyond its limit (empty if all are usable)."""
+    units = {name: unit for name, unit, _, _ in COMMANDS}
+    return [f"input '{name}' = {value!r} {units[name]} is not finite or beyond its limit "
+            f"{COMMAND_LIMITS[name]:g} {units[name]}"
+            for name, value in commands.items() if not abs(value) <= COMMAND_LIMITS[name]]
 
 STATES = (
     ("speed", "m/s", "Speed of the CG"),
@@ -37,7 +46,8 @@ STATES = (
 def plant_variables(settings: PlantSettings | None = None) -> tuple[FmuVariable, ...]:
     """Every variable of the plant FMU, parameters starting at `settings`."""
     settings = settings if settings is not None else PlantSettings()
-    inputs = [FmuVariable(n, "Real", "input", "continuous", u, d, 0.0) for n, u, d in COMMANDS]
+    inputs = [FmuVariable(n, "Real", "input", "continuous", u, f"{d}; |value| <= {limit:g} {u}", 0.0)
+              for n, u, d, limit in COMMANDS]
     outputs = [FmuVariable(s.name, "Real", "output", "continuous", s.unit, f"Measured: {s.description}",
                            None, s.display_unit) for s in INPUTS]
     outputs += [FmuVariable(f"{s.name}_true", "Real", "output", "continuous", s.unit, f"True: {s.description}")

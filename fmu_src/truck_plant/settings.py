@@ -29,7 +29,8 @@ class PlantSettings:
     road_seed: int = count("Seed of the road profile phases", 0, SEED_MAX, 1)
     initial_speed: float = quantity("m/s", "Speed at the start, driving straight", strict=False, maximum=60.0,
                                     default=20.0)
-    max_substep: float = quantity("s", "Largest internal RK4 sub-step", maximum=5e-3, default=2.5e-3)
+    max_substep: float = quantity("s", "Largest internal RK4 sub-step", 1e-5, strict=False, maximum=5e-3,
+                                  default=2.5e-3)
 
     def __post_init__(self) -> None:
         check_fields(self)
