@@ -131,3 +131,22 @@ def test_status_description():
     assert Status.describe(0) == "ok"
     assert Status.describe(Status.INPUT_NOT_FINITE | Status.STANDSTILL) == \
         "input not finite or beyond its physical limit, all forces held; standstill, longitudinal forces from m*a_x split by static load"
+
+
+def test_a_force_beyond_what_the_vehicle_can_carry_is_not_valid(converged, mining_truck):
+    # an air-spring spike inside the input's plausibility limit (1e7 N): the wheel load it gives
+    # is far beyond LOAD_FACTOR times the static load, so the estimate is flagged, not valid
+    estimator, rows = converged
+    spike = rows[2000].copy()
+    spike[INPUT_NAMES.index("F_s_rl")] = 9.9e6
+    forces = estimator.update(2.0, spike)
+    static_rear_wheel = mining_truck.static_wheel_loads()[1]
+    assert forces[FORCE_NAMES.index("F_z_rl")] > 10 * static_rear_wheel
+    assert estimator.status & Status.FORCE_IMPLAUSIBLE and estimator.status & Status.INVALID
+    estimator.update(2.001, rows[2001])  # the next good sample is plausible again
+    assert not estimator.status & Status.FORCE_IMPLAUSIBLE
+
+
+def test_the_papers_own_scenario_is_plausible_throughout(mining_truck, scenario_1khz):
+    result = ContactForceEstimator(mining_truck).run(scenario_1khz.time, scenario_1khz[list(INPUT_NAMES)].to_numpy())
+    assert not np.any(result["estimator_status"] & Status.FORCE_IMPLAUSIBLE)

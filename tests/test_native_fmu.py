@@ -29,7 +29,7 @@ from harness.scenario import SpeedDriver, available_scenarios, load_manoeuvre
 from truck_contact_forces import ContactForceEstimator
 from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values
 from truck_contract.codes import SensorProfile
-from truck_contract.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES
+from truck_contract.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
 from truck_contract.vehicle import load_vehicle_parameters
 from truck_plant.parameters import available_trucks, load_truck
 from truck_plant.prescribed_forces import PaperScenario, generate
@@ -50,7 +50,7 @@ def assert_bitwise(native: pd.DataFrame, core: dict[str, np.ndarray]) -> None:
         assert differing.size == 0, (f"{name}: {differing.size} samples differ, first at row {differing[0]}: "
                                      f"{got[differing[0]]!r} against {expected[differing[0]]!r}")
     np.testing.assert_array_equal(native["estimator_status"].to_numpy(), core["estimator_status"])
-    np.testing.assert_array_equal(native["estimate_valid"].to_numpy(), (core["estimator_status"] & 51) == 0)
+    np.testing.assert_array_equal(native["estimate_valid"].to_numpy(), (core["estimator_status"] & Status.INVALID) == 0)
 
 
 # -- the artefact ---------------------------------------------------------------------------------

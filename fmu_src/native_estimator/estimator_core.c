@@ -348,6 +348,21 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
 /* Estimator (estimator.py::ContactForceEstimator)                                          */
 /* ---------------------------------------------------------------------------------------- */
 
+/* Section 5.4 (estimator.py _plausible): every force within what the vehicle can carry. */
+static int plausible(const EstimatorCore *core, const double forces[FORCE_COUNT])
+{
+    const VehicleParameters *p = &core->vehicle;
+    const double front_share = p->l_r / (p->l_f + p->l_r);
+    const double weight = p->m * GRAVITY;
+    const double front = weight * front_share, rear = weight * (1.0 - front_share);  /* static axle loads [N] */
+    const double plane_f = (FRICTION_LIMIT * LOAD_FACTOR) * front, plane_r = (FRICTION_LIMIT * LOAD_FACTOR) * rear;
+    const double wheel_f = (LOAD_FACTOR * front) / 2.0, wheel_r = (LOAD_FACTOR * rear) / 2.0;
+    return fabs(forces[FORCE_F_x_f]) <= plane_f && fabs(forces[FORCE_F_y_f]) <= plane_f
+        && fabs(forces[FORCE_F_x_r]) <= plane_r && fabs(forces[FORCE_F_y_r]) <= plane_r
+        && fabs(forces[FORCE_F_z_fl]) <= wheel_f && fabs(forces[FORCE_F_z_fr]) <= wheel_f
+        && fabs(forces[FORCE_F_z_rl]) <= wheel_r && fabs(forces[FORCE_F_z_rr]) <= wheel_r;
+}
+
 void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const ObserverSettings *settings)
 {
     memset(core, 0, sizeof *core);  /* padding too, so that cores compare byte for byte */
@@ -452,6 +467,8 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
             sliding = 0;
     if (!sliding)
         status |= STATUS_OBSERVER_NOT_SLIDING;
+    if (!plausible(core, forces))
+        status |= STATUS_FORCE_IMPLAUSIBLE;
     now->has_t_observed = 1;
     now->t_observed = t;
     memcpy(now->forces, forces, sizeof forces);

@@ -23,7 +23,8 @@ import numpy as np
 
 from truck_contract.codes import Discretisation, LateralMode, Observer
 from truck_contract.constants import GRAVITY
-from truck_contract.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_LIMITS, INPUT_NAMES, Status
+from truck_contract.signals import (DERIVATIVE_NAMES, FORCE_NAMES, FRICTION_LIMIT, INPUT_LIMITS, INPUT_NAMES,
+                                    LOAD_FACTOR, Status)
 from truck_contract.vehicle import VehicleParameters
 from truck_contract.vehicle_model import front_axle_lateral_force
 
@@ -63,6 +64,11 @@ class ContactForceEstimator:
         self._uses_known_input = self.settings.observer != Observer.SUPER_TWISTING
         self._front_share = p.front_axle_share  # static front axle load share [-]
         self._paper_lateral_mode = self.settings.lateral_mode == LateralMode.PAPER
+        # plausibility limits of section 5.4 [N]: per axle in-plane, per wheel vertical
+        weight = p.m * GRAVITY
+        front, rear = weight * self._front_share, weight * (1.0 - self._front_share)  # static axle loads
+        self._in_plane_limit = (FRICTION_LIMIT * LOAD_FACTOR * front, FRICTION_LIMIT * LOAD_FACTOR * rear)
+        self._wheel_limit = (LOAD_FACTOR * front / 2.0, LOAD_FACTOR * rear / 2.0)
         self.reset()
 
     def reset(self) -> None:
@@ -143,10 +149,21 @@ class ContactForceEstimator:
             return self.forces
         if not all(self.observer.sliding):
             status |= Status.OBSERVER_NOT_SLIDING
+        if not self._plausible(forces):
+            status |= Status.FORCE_IMPLAUSIBLE
         self.t_observed = t
         self.forces = forces
         self.status = status
         return forces
+
+    def _plausible(self, forces: tuple[float, ...]) -> bool:
+        """Section 5.4: every force within what the vehicle can carry."""
+        F_x_f, F_x_r, F_y_f, F_y_r, F_z_fl, F_z_fr, F_z_rl, F_z_rr = forces
+        front, rear = self._in_plane_limit
+        wheel_f, wheel_r = self._wheel_limit
+        return (abs(F_x_f) <= front and abs(F_y_f) <= front and abs(F_x_r) <= rear and abs(F_y_r) <= rear
+                and abs(F_z_fl) <= wheel_f and abs(F_z_fr) <= wheel_f and abs(F_z_rl) <= wheel_r
+                and abs(F_z_rr) <= wheel_r)
 
     def _reconstruct(self, delta, T_f, T_r, omega_f, omega_r, a_x, a_y, F_s_fl, F_s_fr, F_s_rl, F_s_rr,
                      a_z_f, a_z_r, a_phi_f, a_phi_r, yaw_acc, omega_f_dot, omega_r_dot):

@@ -70,6 +70,13 @@ DERIVATIVE_NAMES: tuple[str, ...] = tuple(s.name for s in DERIVATIVES)
 
 INPUT_LIMITS: tuple[float, ...] = tuple(s.limit for s in INPUTS)
 
+# Plausibility of the estimates (docs/method.md section 5.4): no axle can push harder than a
+# friction coefficient of FRICTION_LIMIT times LOAD_FACTOR times its static load, no wheel carry
+# more than LOAD_FACTOR times its static load (either sign). Both generous: a limit is a
+# failure detector, not a model.
+FRICTION_LIMIT = 1.5  # -, above any tyre-road peak friction coefficient
+LOAD_FACTOR = 3.0     # -, dynamic over static load
+
 
 class Status:
     """Bits of the integer diagnostic output `estimator_status` (0: all estimates valid).
@@ -92,8 +99,10 @@ class Status:
     """At least one observer is not on its sliding surface (start-up, transient)."""
     PARAMETER_ERROR = 32
     """A parameter is out of range: fmi2ExitInitializationMode returns fmi2Error, the estimator does not run."""
+    FORCE_IMPLAUSIBLE = 64
+    """A force is beyond what the vehicle can carry (FRICTION_LIMIT, LOAD_FACTOR): output, not valid."""
 
-    INVALID = INPUT_NOT_FINITE | STEERING_OUT_OF_RANGE | OBSERVER_NOT_SLIDING | PARAMETER_ERROR
+    INVALID = INPUT_NOT_FINITE | STEERING_OUT_OF_RANGE | OBSERVER_NOT_SLIDING | PARAMETER_ERROR | FORCE_IMPLAUSIBLE
     """Bits that make `estimate_valid` false (a force is held, stale or not yet converged)."""
 
     DESCRIPTIONS: dict[int, str] = {
@@ -103,6 +112,7 @@ class Status:
         STRAIGHT_LINE_PAPER_MODE: "paper mode below delta_min, lateral forces set to zero",
         OBSERVER_NOT_SLIDING: "observer not sliding (converging)",
         PARAMETER_ERROR: "parameter out of range, estimator disabled",
+        FORCE_IMPLAUSIBLE: "a force beyond the vehicle's physical limits (friction, load), not valid",
     }
 
     @classmethod
