@@ -7,7 +7,7 @@ do_step does nothing. Used by step_cost.py only.
 
 from fmu_slave_base import ModuleScope, TableSlave
 
-_MODULES = ModuleScope()
+_MODULES = ModuleScope.of(__file__)
 with _MODULES.active():
     from truck_contact_forces.interface import estimator_variables
 

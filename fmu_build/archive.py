@@ -20,7 +20,7 @@ from . import BuildError
 from .documentation import PLATFORM, write_documentation
 from .model_description import complete_model_description
 from .native_guard import compile_guard
-from .recipes import SLAVE_BASE, FmuRecipe
+from .recipes import SHARED_MODULES, FmuRecipe
 
 INNER_BINARY = "pythonfmu-export.so"
 
@@ -61,7 +61,7 @@ def build(recipe: FmuRecipe, dist: Path) -> Path:
     dist.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         documentation = write_documentation(recipe, Path(tmp) / "documentation")
-        fmu = Path(FmuBuilder.build_FMU(recipe.script, dest=dist, project_files=[*recipe.packages, SLAVE_BASE],
+        fmu = Path(FmuBuilder.build_FMU(recipe.script, dest=dist, project_files=[*recipe.packages, *SHARED_MODULES],
                                         documentation_folder=documentation, canGetAndSetFMUstate=True,
                                         canSerializeFMUstate=True, needsExecutionTool=False))
         repackage(fmu, recipe, compile_guard(Path(tmp) / f"{recipe.model_identifier}.so"))

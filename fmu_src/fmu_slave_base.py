@@ -15,7 +15,11 @@ Shipped inside both FMUs (a resource module beside the slave script). No physics
   pythonfmu's default saves only the registered variables, not what lives behind them (the
   observers' states, the plant's integrator state). A subclass names its state-carrying
   attributes in `STATE_ATTRIBUTES`; fmi2GetFMUstate deep-copies them, fmi2SetFMUstate restores
-  a copy (so one saved state can be restored many times), and serialisation pickles them.
+  a copy (so one saved state can be restored many times). fmi2SerializeFMUstate writes them in
+  `fmu_state_format` (shipped beside this module): a versioned header with the FMU class name,
+  the size and a SHA-256, then the values as JSON, numbers and names only; classes come back
+  only from an allow-list (the project's own), so bytes from a host can carry no code.
+  fmi2DeSerializeFMUstate refuses, with the reason, bytes that are not such a state.
 """
 
 from __future__ import annotations
@@ -24,18 +28,22 @@ import copy
 import functools
 import importlib
 import math
-import pickle
+import os
 import sys
 import threading
 import traceback
+import weakref
 from contextlib import contextmanager
 from typing import Any, Callable, ClassVar
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
+import fmu_state_format
+
 _VARIABLE_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
-_STATE_FORMAT = "truck-contact-forces FMU state 2"  # 2: the estimator keeps its Real outputs in _outputs
+_STATE_FORMAT = "truck-contact-forces FMU state 3"  # 2: the estimator keeps its Real outputs in _outputs;
+# 3: serialised as fmu_state_format (no pickle)
 
 
 PROJECT_PACKAGES = ("truck_contract", "truck_contact_forces", "truck_plant")
@@ -53,12 +61,28 @@ class ModuleScope:
     imports `truck_contact_forces`, and another FMU (or an earlier instance, unzipped into a
     folder since deleted) leaves its copy in `sys.modules`. Inside `active()` the FMU's copies
     replace them in `sys.modules`; on leaving, the host's come back. The slave script imports
-    the packages inside `active()`; pickling an FMU state (which finds classes by module name)
+    the packages inside `active()`; serialising an FMU state (which finds classes by module name)
     runs inside it too. The packages import nothing lazily, so nothing else needs it.
     """
 
     def __init__(self) -> None:
         self.modules: dict[str, object] = {}
+
+    _OF_FOLDER: ClassVar[dict[str, "ModuleScope"]] = {}
+
+    @classmethod
+    def of(cls, script: str) -> "ModuleScope":
+        """The scope of the slave script `script` (its `__file__`): one per resources/ folder.
+
+        pythonfmu 0.7 runs the slave script again in each fmi2Instantiate (to find its class)
+        and never frees the class of that run: with a new scope per run, each instance would
+        import, and keep, a new copy of the project's packages (about 0.6 MB a cycle).
+        """
+        folder = os.path.realpath(os.path.dirname(script))
+        with _SCOPE_LOCK:
+            for gone in [name for name in cls._OF_FOLDER if not os.path.isdir(name)]:
+                del cls._OF_FOLDER[gone]  # unzipped into a folder since deleted
+            return cls._OF_FOLDER.setdefault(folder, cls())
 
     @contextmanager
     def active(self):
@@ -124,6 +148,10 @@ class TableSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._parameters_fixed = False  # after fmi2ExitInitializationMode (fmi2Reset makes a new instance)
+        # The instance the class methods below report through (see `_report`): each FMU instance
+        # has its own class object (its own import of the slave module, below); fmi2Reset makes a
+        # new Python instance of the same class, which takes over.
+        type(self)._reporting_instance = weakref.ref(self)
         # pythonfmu takes the class from the cached slave module: forgetting the module makes
         # the next instance import it anew, from its own resources/ folder (first on sys.path).
         sys.modules.pop(type(self).__module__, None)
@@ -201,28 +229,66 @@ class TableSlave(Fmi2Slave):
 
     @functools.partial(_reporting_errors, fallback=None)
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        if isinstance(state, fmu_state_format.RefusedState):  # bytes fmi2DeSerializeFMUstate refused
+            raise ValueError(f"fmi2SetFMUstate: the state from fmi2DeSerializeFMUstate was refused: {state.reason}")
         if not isinstance(state, dict) or state.get("format") != _STATE_FORMAT \
                 or state.get("class") != type(self).__name__:
             raise ValueError(f"fmi2SetFMUstate: not a state of a {type(self).__name__} FMU of this version")
         for name, value in copy.deepcopy(state["attributes"]).items():
             setattr(self, name, value)
 
-    # pythonfmu calls these two on the class, not on the instance: they cannot log. A failure
-    # gives bytes that do not deserialise, or a state that fmi2SetFMUstate refuses with an error.
+    # pythonfmu calls these two on the class, not on the instance. They report a failure through
+    # the class's current instance (`_report`: logged with status error, so the native guard
+    # returns fmi2Error for that fmi2SerializedFMUstateSize, fmi2SerializeFMUstate or
+    # fmi2DeSerializeFMUstate). Nothing raises: an exception would reach pythonfmu's C++ layer.
+    # Refused bytes also give a `RefusedState` with the reason, which fmi2SetFMUstate refuses
+    # with that reason should it ever get it.
+
+    @classmethod
+    def _report(cls, message: str) -> None:
+        reference = cls.__dict__.get("_reporting_instance")
+        instance = reference() if reference is not None else None
+        if instance is not None:
+            instance.log(message, Fmi2Status.error)
 
     @classmethod
     def _fmu_state_to_bytes(cls, state: dict[str, Any]) -> bytes:
         try:
+            if not isinstance(state, dict) or state.get("format") != _STATE_FORMAT \
+                    or state.get("class") != cls.__name__:
+                raise fmu_state_format.StateFormatError(f"not a state of a {cls.__name__} FMU of this version")
             with cls.MODULE_SCOPE.active():
-                return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
-        except Exception:
+                return fmu_state_format.encode_state(state, cls.__name__, PROJECT_PACKAGES)
+        except Exception as exc:
+            cls._report(f"fmi2SerializeFMUstate: the state cannot be serialised: {exc}")
             return b""
 
     @classmethod
-    def _fmu_state_from_bytes(cls, data: bytes) -> dict[str, Any] | None:
+    def _fmu_state_from_bytes(cls, data: bytes) -> dict[str, Any] | fmu_state_format.RefusedState:
         # Only bytes this FMU serialised belong here (FMI 2.0 fmi2DeSerializeFMUstate).
         try:
             with cls.MODULE_SCOPE.active():
-                return pickle.loads(data)
-        except Exception:
-            return None
+                state = fmu_state_format.decode_state(data, cls.__name__, PROJECT_PACKAGES)
+            cls._check_state_shape(state)
+            return state
+        except Exception as exc:
+            reason = str(exc) if isinstance(exc, fmu_state_format.StateFormatError) else \
+                f"the bytes do not decode: {type(exc).__name__}: {exc}"
+            cls._report(f"fmi2DeSerializeFMUstate: refused: {reason}")
+            return fmu_state_format.RefusedState(reason)
+
+    @classmethod
+    def _check_state_shape(cls, state: Any) -> None:
+        """What `_get_fmu_state` gives: format, class and exactly the class's STATE_ATTRIBUTES."""
+        def wrong(what: str):
+            raise fmu_state_format.StateFormatError(f"not the expected structure: {what}")
+        if type(state) is not dict or set(state) != {"format", "class", "attributes"}:
+            wrong("not a dict of format, class and attributes")
+        if state["format"] != _STATE_FORMAT:
+            wrong(f"format {state['format']!r}, this FMU reads {_STATE_FORMAT!r}")
+        if state["class"] != cls.__name__:
+            wrong(f"a state of {state['class']!r}, not of {cls.__name__!r}")
+        attributes = state["attributes"]
+        if type(attributes) is not dict or set(attributes) != set(cls.STATE_ATTRIBUTES):
+            names = sorted(map(str, attributes)) if type(attributes) is dict else type(attributes).__name__
+            wrong(f"attributes {names}, expected {sorted(cls.STATE_ATTRIBUTES)}")

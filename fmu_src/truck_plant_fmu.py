@@ -19,7 +19,7 @@ from pythonfmu.enums import Fmi2Status
 
 from fmu_slave_base import ModuleScope, TableSlave
 
-_MODULES = ModuleScope()
+_MODULES = ModuleScope.of(__file__)
 with _MODULES.active():  # this FMU's own copy of the project's packages
     from truck_contract import __version__
     from truck_contract.parameter_fields import ParameterError

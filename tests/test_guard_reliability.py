@@ -334,4 +334,4 @@ def test_state_machine_and_step_arguments_are_checked(fmu, tmp_path):
     assert results["replay equals the first run"][0] and results["replay from bytes equals the first run"][0]
     for name in [n for n in results if n.startswith("after ")]:  # fmi2Reset, then a normal run
         expect_ok(results, name)
-    assert len([n for n in results if n.startswith("after ")]) == 10
+    assert len([n for n in results if n.startswith("after ")]) == 9

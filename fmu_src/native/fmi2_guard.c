@@ -767,7 +767,10 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
     }
     fmi2FMUstate fresh = NULL;
     fmi2Status status = CALL_INNER(g, fmi2DeSerializeFMUstate, bytes, size, &fresh);
-    if (status == fmi2Error) return status;
+    if (status == fmi2Error) {
+        if (fresh != NULL) inner.fmi2FreeFMUstate(g->inner, &fresh);  /* the refused state's marker */
+        return status;
+    }
     fmi2Status stored = store_state(g, "fmi2DeSerializeFMUstate", state, fresh, machine);
     return stored == fmi2OK ? status : stored;
 }
