@@ -15,6 +15,7 @@ import shutil
 import tempfile
 import zipfile
 from pathlib import Path
+from xml.etree import ElementTree
 
 from . import BuildError
 from .documentation import PLATFORM, write_documentation
@@ -64,6 +65,8 @@ def build(recipe: FmuRecipe, dist: Path) -> Path:
         fmu = Path(FmuBuilder.build_FMU(recipe.script, dest=dist, project_files=[*recipe.packages, *SHARED_MODULES],
                                         documentation_folder=documentation, canGetAndSetFMUstate=True,
                                         canSerializeFMUstate=True, needsExecutionTool=False))
-        repackage(fmu, recipe, compile_guard(Path(tmp) / f"{recipe.model_identifier}.so"))
+        with zipfile.ZipFile(fmu) as archive:  # pythonfmu's GUID, compiled into the guard
+            guid = ElementTree.fromstring(archive.read("modelDescription.xml")).get("guid")
+        repackage(fmu, recipe, compile_guard(Path(tmp) / f"{recipe.model_identifier}.so", guid=guid))
     validate(fmu)
     return fmu

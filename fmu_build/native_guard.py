@@ -19,10 +19,13 @@ from .documentation import python_soname
 GUARD_SOURCE = FMU_SRC / "native" / "fmi2_guard.c"
 
 
-def compile_guard(output: Path, soname: str | None = None, libdir: str | None = None) -> Path:
+def compile_guard(output: Path, soname: str | None = None, libdir: str | None = None,
+                  guid: str | None = None) -> Path:
     """Compile fmu_src/native/fmi2_guard.c for this Python into `output` (a .so).
 
-    `soname` and `libdir` (default: this Python's) say where the guard looks for libpython.
+    `soname` and `libdir` (default: this Python's) say where the guard looks for libpython;
+    `guid`, the FMU's, is compiled in so that fmi2Instantiate checks it even where the host did
+    not extract modelDescription.xml (without it, the guard reads it from that file).
     """
     import fmpy
     compiler = shutil.which(sysconfig.get_config_var("CC").split()[0] if sysconfig.get_config_var("CC") else "cc") \
@@ -38,6 +41,7 @@ def compile_guard(output: Path, soname: str | None = None, libdir: str | None = 
     command = [compiler, "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Wno-unused-parameter", "-Werror",
                f"-I{include}", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
                f'-DPYTHON_SONAME="{soname}"', f'-DPYTHON_LIBDIR="{libdir}"',
+               *([f'-DMODEL_GUID="{guid}"'] if guid else []),
                str(GUARD_SOURCE), "-o", str(output), "-pthread", "-ldl"]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:

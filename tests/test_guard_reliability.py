@@ -120,6 +120,8 @@ CHILD = textwrap.dedent(r'''
         shutil.copytree(resources, partial / "resources")
         instantiate("resources without a model description", (partial / "resources").as_uri().encode(),
                     then_run=True)
+        instantiate("wrong GUID, resources without a model description", (partial / "resources").as_uri().encode(),
+                    guid=b"{00000000-0000-0000-0000-000000000000}")
 
     elif mode == "cycles":
         bad = [None, b"", b"http://example.org/x", ("file://otherhost" + str(resources)).encode(), b"file:///tmp",
@@ -274,6 +276,9 @@ def test_bad_instantiation_is_null_with_a_message(fmu, tmp_path):
         "a bad percent escape": ["invalid percent escape", "%zz"],
         "wrong GUID": ["GUID {00000000-0000-0000-0000-000000000000} does not match this FMU's"],
         "NULL GUID": ["GUID (NULL) does not match this FMU's"],
+        # the GUID is compiled into the guard: checked even where the host extracted no model description
+        "wrong GUID, resources without a model description": ["GUID {00000000-0000-0000-0000-000000000000} does not "
+                                                               "match this FMU's"],
         "model exchange": ["is a Co-Simulation FMU only"],
         "NULL instance name": ["the instance name is NULL or empty"],
     }

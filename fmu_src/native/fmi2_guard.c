@@ -25,8 +25,9 @@
  *     guard refuses, with a message and NULL, a NULL or empty instance name, fmuType Model
  *     Exchange, a resource location that is not the file: URI of this FMU's resources folder
  *     (the folder must exist and hold pythonfmu's slavemodule.txt), and a GUID other than the
- *     guid attribute of <resources>/../modelDescription.xml (unchecked if the host did not
- *     extract that file, as FMPy's simulate_fmu does not). "file:/path",
+ *     FMU's (MODEL_GUID, which the build compiles in; without it, the guid attribute of
+ *     <resources>/../modelDescription.xml, unchecked where the host did not extract that file,
+ *     as FMPy's simulate_fmu does not). "file:/path",
  *     "file://localhost/path" and "file:///path" (FMI 2.0.5, RFC 8089) are accepted, percent
  *     escapes decoded, and pythonfmu is given "file:///path" with the path decoded.
  *   - state machine (FMI 2.0 section 4.2.4): the guard tracks each instance's state
@@ -430,15 +431,24 @@ static char *checked_resources(const fmi2CallbackFunctions *host, const char *in
                         "slavemodule.txt in %s)", location, folder);
         goto done;
     }
+#ifdef MODEL_GUID  /* the build compiles the FMU's GUID in: checked whatever the host extracted */
+    if (guid == NULL || strcmp(guid, MODEL_GUID) != 0) {
+        refuse_instance(host, instance, "GUID %s does not match this FMU's %s (a model description of another FMU "
+                        "or build)", guid != NULL ? guid : "(NULL)", MODEL_GUID);
+        goto done;
+    }
+#endif
     char *slash = strrchr(real, '/');           /* real is absolute: the parent is before the last '/' */
     if (slash != NULL) *slash = '\0';
     sprintf(file, "%s/modelDescription.xml", real);
     if (stat(file, &info) != 0 && errno == ENOENT) {
-        /* FMPy's simulate_fmu, for one, extracts only resources/ and binaries/: no GUID to check */
+        /* FMPy's simulate_fmu, for one, extracts only resources/ and binaries/: no file to check */
+#ifndef MODEL_GUID
         if (logging_on)
             host_log(host, host != NULL ? host->componentEnvironment : NULL, instance, fmi2OK, "fmi2Instantiate: "
                      "GUID %s not checked: there is no %s (the host extracted only part of the FMU)",
                      guid != NULL ? guid : "(NULL)", file);
+#endif
         goto accepted;
     }
     expected = model_guid(file, why, sizeof why);
