@@ -41,15 +41,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import re
-import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-import uuid
 import zipfile
 from pathlib import Path
 
@@ -164,33 +161,13 @@ def measure(fmus: dict, steps: int, rounds: int) -> dict:
 # -- native section -------------------------------------------------------------------------------
 
 def build_empty_native(dist: Path) -> Path:
-    """The empty native FMU (linux64): `build_native`'s steps with empty_estimator_core.c as estimator_core.c.
+    """The empty native FMU (linux64): built as the native FMU, with empty_estimator_core.c as its core.
 
-    Same model description, FMI layer (fmi2_estimator.c), generated tables, compiler and flags
-    (`native_fmu.write_sources`, `compile_binary`, `model_description`); only the core and so
-    the GUID differ. The model identifier stays ContactForceEstimatorNative (the model
-    description is written with it); the two FMUs load from different folders.
+    Same model description, FMI layer (fmi2_estimator.c), generated tables, compiler and flags;
+    only the core and so the GUID differ.
     """
-    from fmu_build import native_fmu
-    from fmu_build.archive import validate
-    digest = hashlib.sha256(native_fmu.model_guid().encode() + EMPTY_CORE.read_bytes()).hexdigest()
-    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
-    dist.mkdir(parents=True, exist_ok=True)
-    fmu = dist / f"{native_fmu.MODEL_IDENTIFIER}.fmu"
-    with tempfile.TemporaryDirectory() as tmp:
-        root = Path(tmp)
-        sources = native_fmu.write_sources(root / "sources", guid)
-        shutil.copy2(EMPTY_CORE, sources / "estimator_core.c")  # the C file swapped, under the name C_FILES gives
-        binaries = root / "binaries" / "linux64"
-        binaries.mkdir(parents=True)
-        native_fmu.compile_binary(sources, "linux64", binaries / f"{native_fmu.MODEL_IDENTIFIER}.so")
-        (root / "modelDescription.xml").write_bytes(native_fmu.model_description(guid))
-        with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
-            for path in sorted(root.rglob("*")):
-                if path.is_file():
-                    archive.write(path, path.relative_to(root).as_posix())
-    validate(fmu)
-    return fmu
+    from fmu_build.native_fmu import build_native
+    return build_native(dist, platforms=("linux64",), core=EMPTY_CORE)
 
 
 def host_steps_per_second(fmu: Path, vehicle, folder: Path, passes: int, runs: int) -> list[float]:

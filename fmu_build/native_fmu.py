@@ -63,11 +63,13 @@ def _start_text(variable) -> str:
     return repr(float(variable.start))
 
 
-def model_guid() -> str:
-    """A GUID that changes with the variable table and the C sources, and only with them."""
+def model_guid(core: Path | None = None) -> str:
+    """A GUID that changes with the variable table and the C sources (`core` in place of
+    estimator_core.c, if given), and only with them."""
     digest = hashlib.sha256(model_parameters_h().encode())
     for name in C_FILES + HEADERS:
-        digest.update((NATIVE_SOURCE / name).read_bytes())
+        path = core if core is not None and name == "estimator_core.c" else NATIVE_SOURCE / name
+        digest.update(path.read_bytes())
     digest.update(repr([(v.name, v.type, v.causality, v.unit, v.start) for v in ESTIMATOR.variables]).encode())
     return "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
 
@@ -190,15 +192,21 @@ one can replace the other in an SSP or a model.</p>
     return folder
 
 
-def build_native(dist: Path, platforms=tuple(PLATFORMS)) -> Path:
-    """dist/ContactForceEstimatorNative.fmu, validated with FMPy."""
+def build_native(dist: Path, platforms=tuple(PLATFORMS), core: Path | None = None) -> Path:
+    """dist/ContactForceEstimatorNative.fmu, validated with FMPy.
+
+    `core`: another C file in place of estimator_core.c (the benchmark's empty core), which
+    gives the FMU another GUID; everything else is built the same way.
+    """
     from .archive import validate
-    guid = model_guid()
+    guid = model_guid(core)
     dist.mkdir(parents=True, exist_ok=True)
     fmu = dist / f"{MODEL_IDENTIFIER}.fmu"
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         sources = write_sources(root / "sources", guid)
+        if core is not None:
+            shutil.copy2(core, sources / "estimator_core.c")
         for platform in platforms:
             suffix = PLATFORMS[platform][1]
             (root / "binaries" / platform).mkdir(parents=True)

@@ -27,12 +27,12 @@ import numpy as np
 import pytest
 
 from harness.fmu_runner import FmuInstance, FmuLog, FmuRunError
+from test_fmu_in_host import STEP, drive_estimator, drive_plant, start  # the same host drivers
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 from truck_plant.interface import COMMAND_NAMES
 from truck_plant.prescribed_forces import PaperScenario, generate
 
 ROOT = Path(__file__).resolve().parents[1]
-STEP = 0.01  # s
 GUARD_HEADER = 8  # the native guard's b"TGSTATE" + state machine code, before the Python side's bytes
 MAGIC = b"TCFSTATE"
 PLANT_START = {"vehicle": "road_truck_18t", "sensor_profile": 2, "sensor_seed": 11, "road_class": 4,
@@ -42,36 +42,6 @@ PLANT_START = {"vehicle": "road_truck_18t", "sensor_profile": 2, "sensor_seed": 
 @pytest.fixture(scope="module")
 def signals(mining_truck):
     return generate(PaperScenario(duration=2.5), STEP, mining_truck)
-
-
-def start(fmu: FmuInstance, start_values: dict) -> None:
-    fmu.call(fmu.slave.setupExperiment, None, 0.0, None)
-    fmu.call(fmu.slave.enterInitializationMode)
-    fmu.set_values(start_values)
-    fmu.call(fmu.slave.exitInitializationMode)
-
-
-def drive_estimator(fmu: FmuInstance, signals, k_from: int, k_to: int) -> np.ndarray:
-    inputs, forces = fmu.value_references(INPUT_NAMES), fmu.value_references(FORCE_NAMES)
-    rows, time = signals[list(INPUT_NAMES)].to_numpy(), signals["time"].to_numpy()
-    recorded = []
-    for k in range(k_from, k_to):
-        fmu.call(fmu.slave.setReal, inputs, rows[k].tolist())
-        recorded.append(fmu.call(fmu.slave.getReal, forces))
-        fmu.call(fmu.slave.doStep, float(time[k]), STEP)
-    return np.array(recorded)
-
-
-def drive_plant(fmu: FmuInstance, k_from: int, k_to: int) -> np.ndarray:
-    commands = fmu.value_references(COMMAND_NAMES)
-    outputs = [v.valueReference for v in fmu.model_description.modelVariables
-               if v.causality == "output" and v.type == "Real"]
-    recorded = []
-    for k in range(k_from, k_to):
-        fmu.call(fmu.slave.setReal, commands, [0.02 * np.sin(k * STEP), 0.0, 4000.0, 0.0, 0.0])
-        fmu.call(fmu.slave.doStep, k * STEP, STEP)
-        recorded.append(fmu.call(fmu.slave.getReal, outputs))
-    return np.array(recorded)
 
 
 # -- the layout, written out here independently of fmu_state_format ------------------------------
