@@ -43,6 +43,8 @@ def _struct(name: str, cls: type) -> list[str]:
     lines = ["typedef struct {"]
     for f in dataclasses.fields(cls):
         kind = f.metadata["kind"]
+        if kind not in ("quantity", "choice", "count", "switch"):
+            raise ValueError(f"{cls.__name__}.{f.name}: a {kind} parameter has no C type in the native FMU")
         c_type = "double" if kind == "quantity" else "int"
         unit = f" [{f.metadata['unit']}]" if f.metadata["unit"] else ""
         lines.append(f"    {c_type} {f.name};  /* {f.metadata['description']}{unit} */")
@@ -78,10 +80,16 @@ def model_parameters_h() -> str:
     for name in ("INPUT_NOT_FINITE", "STEERING_OUT_OF_RANGE", "STANDSTILL", "STRAIGHT_LINE_PAPER_MODE",
                  "OBSERVER_NOT_SLIDING", "PARAMETER_ERROR", "FORCE_IMPLAUSIBLE", "INVALID"):
         lines.append(f"#define STATUS_{name} {getattr(Status, name)}")
+    bits = sorted(Status.DESCRIPTIONS)
+    if bits != [1 << k for k in range(len(bits))]:
+        raise ValueError("the status bits must be 1, 2, 4, ...: STATUS_DESCRIPTIONS is indexed by position")
     lines.append("/* what each status bit means, indexed by the bit's position (bit 1 << k) */")
     lines.append(f"#define STATUS_BIT_COUNT {len(Status.DESCRIPTIONS)}")
     lines.append("static const char *const STATUS_DESCRIPTIONS[STATUS_BIT_COUNT] = {"
                  + ", ".join(c_string(Status.DESCRIPTIONS[1 << k]) for k in range(len(Status.DESCRIPTIONS))) + "};")
+    lines.append(f"#define STATUS_LOGGED_COUNT {len(Status.LOGGED)}  /* bits whose start and end are logged */")
+    lines.append("static const int STATUS_LOGGED[STATUS_LOGGED_COUNT] = {"
+                 + ", ".join(str(bit) for bit in Status.LOGGED) + "};")
     lines.append("")
     for codes, prefix in ((Observer, "OBSERVER"), (LateralMode, "LATERAL_MODE"), (Discretisation, "DISCRETISATION")):
         lines += [f"#define {prefix}_{member.name} {member.value}  /* {member.description} */" for member in codes]
@@ -119,6 +127,9 @@ def _range_row(variable) -> str:
 def model_variables_h(guid: str) -> str:
     """model_variables.h: value references, the variable table, parameter ranges and the struct mapping."""
     variables = estimator_variables()
+    parameters = [v for v in variables if v.causality == "parameter"]
+    if [v.name for v in parameters] != list(_FIELDS):
+        raise ValueError("the estimator's FMU parameters are not the fields of VehicleParameters and ObserverSettings")
     lines = [HEADER, "#ifndef MODEL_VARIABLES_H", "#define MODEL_VARIABLES_H", "", '#include "model_parameters.h"', "",
              f"#define MODEL_GUID {c_string(guid)}", f"#define VARIABLE_COUNT {len(variables)}", ""]
     lines += _enum("VR", [v.name for v in variables]) + [""]
@@ -141,8 +152,9 @@ def model_variables_h(guid: str) -> str:
               "    unsigned allowed;       /* choice: bit k set if k is a valid code */",
               "    const char *unit;", "    const char *description;  /* first letter lower case, as in messages */",
               "    const char *admissible; /* e.g. \"> 0 kg and <= 1e+06 kg\" */", "} ParameterRange;", "",
-              f"#define PARAMETER_COUNT {len(_FIELDS)}", "static const ParameterRange PARAMETER_RANGES[PARAMETER_COUNT] = {"]
-    lines += [_range_row(v) for v in variables if v.causality == "parameter"]
+              f"#define PARAMETER_COUNT {len(parameters)}",
+              "static const ParameterRange PARAMETER_RANGES[PARAMETER_COUNT] = {"]
+    lines += [_range_row(v) for v in parameters]
     lines += ["};", "", "/* The value a parameter takes in the core: a negative roll-centre height means at the axle CG",
               "   (the paper's assumption 1), as in truck_contact_forces.interface. */",
               "static double parameter_value(const double *value, int vr) {"]

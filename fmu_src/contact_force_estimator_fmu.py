@@ -48,8 +48,6 @@ with _MODULES.active():  # this FMU's own copy of the project's packages
 
 _INITIAL_OUTPUT = {"Real": 0.0, "Integer": 0, "Boolean": False}
 _REAL_OUTPUT_NAMES = FORCE_NAMES + DERIVATIVE_NAMES
-_LOGGED_BITS = (Status.INPUT_NOT_FINITE, Status.STEERING_OUT_OF_RANGE, Status.STANDSTILL,
-                Status.STRAIGHT_LINE_PAPER_MODE)
 
 
 class ContactForceEstimator(TableSlave):
@@ -205,7 +203,7 @@ class ContactForceEstimator(TableSlave):
         previous, current = self._committed_status, core.status
         if current == previous and core.bad_inputs == self._committed_bad_inputs:
             return  # nothing started or ended: the usual step
-        for bit in _LOGGED_BITS:
+        for bit in Status.LOGGED:
             started, ended = (current & bit) and not (previous & bit), (previous & bit) and not (current & bit)
             if bit == Status.INPUT_NOT_FINITE and current & bit and core.bad_inputs != self._committed_bad_inputs:
                 started = True

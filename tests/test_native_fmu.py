@@ -411,3 +411,95 @@ def test_with_the_plant_in_the_fmpy_master_it_equals_the_python_fmu(plant_fmu, e
     estimates = [c for c in python.columns if "." in c]
     assert len(estimates) == 13 * len(observers)
     np.testing.assert_array_equal(native[estimates].to_numpy(), python[estimates].to_numpy())
+
+
+def test_null_components_large_requests_and_foreign_state_pointers_never_crash(native_fmu, tmp_path):
+    done = run_child(f"""
+        import ctypes, json
+        from ctypes import byref, c_void_p
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+        path = {str(native_fmu)!r}
+        md = read_model_description(path)
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier="ContactForceEstimatorNative",
+                        instanceName="child")
+        lib = fmu.dll
+        results = {{}}
+        vr1000 = (ctypes.c_uint * 1000)()
+        for name in ("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2SetReal", "fmi2SetInteger",
+                     "fmi2SetBoolean"):
+            function = getattr(lib, name)
+            function.argtypes = [c_void_p, c_void_p, ctypes.c_size_t, c_void_p]
+            results[name + " NULL component"] = function(None, None, 1000, None)
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode(); fmu.exitInitializationMode()
+        status = fmu.getInteger([27])[0]
+        results["71 reads of one Integer"] = fmu.getInteger([27] * 71) == [status] * 71
+        garbage = ctypes.create_string_buffer(b"x" * 4096)
+        lib.fmi2SetFMUstate.argtypes = [c_void_p, c_void_p]
+        results["set a foreign state"] = lib.fmi2SetFMUstate(fmu.component, ctypes.addressof(garbage))
+        fmu.reset(); fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode(); fmu.exitInitializationMode()
+        state = fmu.getFMUstate()
+        address = state.value
+        fmu.freeFMUstate(state)  # FMPy: the FMU sets its pointer to NULL
+        lib.fmi2FreeFMUstate.argtypes = [c_void_p, c_void_p]
+        again = c_void_p(address)   # the same state, freed, given again
+        results["free a state twice"] = lib.fmi2FreeFMUstate(fmu.component, byref(again))
+        fmu.freeInstance()
+        print(json.dumps(results))
+    """, tmp_path)
+    assert done.returncode == 0, done.stderr
+    results = json.loads(done.stdout.strip().splitlines()[-1])
+    for name, status in results.items():
+        if name.endswith("NULL component") or name in ("set a foreign state", "free a state twice"):
+            assert status == 3, (name, status)  # fmi2Error
+    assert results["71 reads of one Integer"] is True
+
+
+def _fnv1a(data: bytes) -> int:
+    value = 14695981039346656037
+    for byte in data:
+        value = ((value ^ byte) * 1099511628211) % 2 ** 64
+    return value
+
+
+def test_a_crafted_state_with_a_valid_checksum_is_refused(native_fmu, mining_truck):
+    # the checksum guards against accidents only (anyone can recompute it): the contents are checked too
+    import platform
+    if platform.machine() not in ("x86_64", "AMD64"):
+        pytest.skip("the offsets below are those of x86-64")
+    header, checksum_at, value_at = 88, 80, 16  # StateHeader size; InstanceState: state, pad, time, value[]
+    fmu = FmuInstance(native_fmu, "crafted")
+    try:
+        fmu.initialise(0.0, 1.0, dataclasses.asdict(mining_truck))
+        state = fmu.call(fmu.slave.getFMUstate)
+        good = bytes(fmu.call(fmu.slave.serializeFMUstate, state))
+
+        def crafted(offset: int, raw: bytes) -> bytes:
+            data = bytearray(good)
+            data[header + offset:header + offset + len(raw)] = raw
+            data[checksum_at:checksum_at + 8] = _fnv1a(bytes(data[header:])).to_bytes(8, "little")
+            return bytes(data)
+
+        n_substeps = fmu.variables["n_substeps"].valueReference
+        cases = {"an unknown FMI state": crafted(0, (99).to_bytes(4, "little")),
+                 "parameters out of their ranges": crafted(value_at + 8 * n_substeps, np.float64(2e9).tobytes()),
+                 "a Boolean that is not 0 or 1": crafted(value_at + 8 * fmu.variables["estimate_valid"].valueReference,
+                                                          np.float64(7.0).tobytes())}
+        for reason, data in cases.items():
+            with pytest.raises(FmuRunError, match=re.escape(f"not a state this FMU can be in ({reason})")):
+                fmu.call(fmu.slave.deSerializeFMUstate, data)
+            fmu.call(fmu.slave.setFMUstate, state)  # a good state leaves the error state
+        fmu.call(fmu.slave.setFMUstate, fmu.call(fmu.slave.deSerializeFMUstate, good))
+        fmu.call(fmu.slave.freeFMUstate, state)
+    finally:
+        fmu.close()
+
+
+def test_every_parameter_out_of_range_is_named_in_one_whole_message(estimator_fmu, native_fmu):
+    bad = {v.name: -1e9 for v in estimator_variables() if v.causality == "parameter" and v.type == "Real"
+           and not v.name.startswith("h_rc")}
+    # through FMPy, whose logger passes on at most 2047 characters (the whole message: test_native_hosts.py)
+    native = fmu_error(native_fmu, bad)
+    assert native.startswith("ContactForceEstimator cannot run: parameter 'm' = -1e+09 kg is out of range")
+    assert native == fmu_error(estimator_fmu, bad)

@@ -331,3 +331,17 @@ def test_fmpy_compiled_binary_needs_the_host_to_provide_libm(fmpy_compiled, linu
     done = run_host([linux_host, tmp_path / "fmu", inputs, tmp_path / "out.csv", *start_arguments(start)],
                     cwd=tmp_path, env={})
     assert done.returncode != 0 and "undefined symbol" in done.stderr, done.stderr
+
+
+def test_every_parameter_out_of_range_arrives_whole_in_a_c_host(linux_host, unzipped, paper, tmp_path):
+    # FMPy's logger passes at most 2047 characters on; the C host prints what the FMU sends
+    from truck_contact_forces.interface import estimator_variables
+    times, rows, _, _ = paper
+    bad = {v.name: -1e9 for v in estimator_variables() if v.causality == "parameter" and v.type == "Real"
+           and not v.name.startswith("h_rc")}
+    inputs = write_inputs(tmp_path / "in.csv", times[:3], rows[:3])
+    done = run_host([linux_host, unzipped, inputs, tmp_path / "out.csv", *start_arguments(bad)], cwd=tmp_path, env={})
+    assert done.returncode != 0
+    message = next(line for line in done.stderr.splitlines() if "cannot run" in line)
+    assert len(message) > 4000 and all(f"parameter '{name}' = -1e+09" in message for name in bad)
+    assert message.endswith("Correct the parameters, then call fmi2Reset or instantiate again.")

@@ -36,7 +36,7 @@
 #include "estimator_core.h"
 #include "model_variables.h"
 
-#define MESSAGE_SIZE 2048
+#define MESSAGE_SIZE 16384  /* the longest message, every parameter out of range, is about 9 kB */
 
 /* FMI 2.0 Co-Simulation states, as bits so that each function states where it is allowed. */
 typedef enum {
@@ -104,6 +104,7 @@ static void log_message(Instance *in, fmi2Status status, const char *format, ...
 static fmi2Status fail(Instance *in, const char *format, ...) {
     char message[MESSAGE_SIZE];
     va_list arguments;
+    if (in == NULL) return fmi2Error;  /* no instance: no logger, no state */
     va_start(arguments, format);
     vsnprintf(message, sizeof message, format, arguments);
     va_end(arguments);
@@ -166,7 +167,7 @@ static int bad_references(Instance *in, const char *function, const fmi2ValueRef
                           VariableType type, const void *values) {
     size_t i;
     if (nvr > 0 && (vr == NULL || values == NULL))
-        return fail(in, "%s: NULL value reference or value array for %u variables", function, (unsigned)nvr), 1;
+        return fail(in, "%s: NULL value reference or value array for %zu variables", function, nvr), 1;
     for (i = 0; i < nvr; i++) {
         if (vr[i] >= VARIABLE_COUNT)
             return fail(in, "%s: no variable has the value reference %u", function, (unsigned)vr[i]), 1;
@@ -177,18 +178,16 @@ static int bad_references(Instance *in, const char *function, const fmi2ValueRef
     return 0;
 }
 
-static fmi2Status get_values(Instance *in, const char *function, const fmi2ValueReference vr[], size_t nvr,
-                             VariableType type, double out[]) {
+/* The checks of a getter (state, references, types); outputs read after new inputs evaluate the core. */
+static fmi2Status prepare_read(Instance *in, const char *function, const fmi2ValueReference vr[], size_t nvr,
+                               VariableType type, const void *out) {
     size_t i;
     int has_output = 0;
     if (refused(in, function, GETTER_STATES)) return fmi2Error;
     if (bad_references(in, function, vr, nvr, type, out)) return fmi2Error;
     for (i = 0; i < nvr; i++) has_output |= VARIABLES[vr[i]].causality == CAUSALITY_OUTPUT;
-    if (has_output && in->s.dirty && in->s.core_ready && in->s.state == STATE_STEP_COMPLETE) {
-        fmi2Status status = evaluate(in, in->s.time, function);
-        if (status != fmi2OK) return status;
-    }
-    for (i = 0; i < nvr; i++) out[i] = in->s.value[vr[i]];
+    if (has_output && in->s.dirty && in->s.core_ready && in->s.state == STATE_STEP_COMPLETE)
+        return evaluate(in, in->s.time, function);
     return fmi2OK;
 }
 
@@ -275,12 +274,10 @@ static void condition_detail(const Instance *in, int bit, char *text, size_t siz
 }
 
 static void log_status_changes(Instance *in, double t) {
-    static const int LOGGED_BITS[4] = {STATUS_INPUT_NOT_FINITE, STATUS_STEERING_OUT_OF_RANGE, STATUS_STANDSTILL,
-                                       STATUS_STRAIGHT_LINE_PAPER_MODE};
     int previous = in->s.committed_status, current = in->s.core.now.status, k;
     unsigned bad = in->s.core.now.bad_inputs;
-    for (k = 0; k < 4; k++) {
-        int bit = LOGGED_BITS[k], position = 0;
+    for (k = 0; k < STATUS_LOGGED_COUNT; k++) {
+        int bit = STATUS_LOGGED[k], position = 0;
         int started = (current & bit) && !(previous & bit), ended = (previous & bit) && !(current & bit);
         while ((1 << position) != bit) position++;
         if (bit == STATUS_INPUT_NOT_FINITE && (current & bit) && bad != in->s.committed_bad_inputs) started = 1;
@@ -411,6 +408,8 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         return fail(in, "ContactForceEstimator cannot run: %s. Correct the parameters, then call fmi2Reset or "
                     "instantiate again.", errors);
     }
+    memset(&vehicle, 0, sizeof vehicle);  /* padding too: a restored state's core is compared byte for byte */
+    memset(&settings, 0, sizeof settings);
     parameters_from_values(in->s.value, &vehicle, &settings);
     estimator_init(&in->s.core, &vehicle, &settings);
     if (settings.observer != OBSERVER_FIRST_ORDER)
@@ -440,30 +439,26 @@ fmi2Status fmi2Reset(fmi2Component c) {
 /* -- getters and setters ----------------------------------------------------------------------------- */
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    return get_values((Instance *)c, "fmi2GetReal", vr, nvr, TYPE_REAL, value);
+    Instance *in = (Instance *)c;
+    size_t i;
+    fmi2Status status = prepare_read(in, "fmi2GetReal", vr, nvr, TYPE_REAL, value);
+    if (status == fmi2OK) for (i = 0; i < nvr; i++) value[i] = in->s.value[vr[i]];
+    return status;
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    double values[VARIABLE_COUNT];
+    Instance *in = (Instance *)c;
     size_t i;
-    fmi2Status status;
-    if (nvr > VARIABLE_COUNT) return fail((Instance *)c, "fmi2GetInteger: %u variables asked for, the FMU has %d",
-                                          (unsigned)nvr, VARIABLE_COUNT);
-    status = get_values((Instance *)c, "fmi2GetInteger", vr, nvr, TYPE_INTEGER, values);
-    if (status == fmi2OK && value == NULL && nvr > 0) return fail((Instance *)c, "fmi2GetInteger: NULL value array");
-    if (status == fmi2OK) for (i = 0; i < nvr; i++) value[i] = (fmi2Integer)values[i];
+    fmi2Status status = prepare_read(in, "fmi2GetInteger", vr, nvr, TYPE_INTEGER, value);
+    if (status == fmi2OK) for (i = 0; i < nvr; i++) value[i] = (fmi2Integer)in->s.value[vr[i]];  /* integral */
     return status;
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    double values[VARIABLE_COUNT];
+    Instance *in = (Instance *)c;
     size_t i;
-    fmi2Status status;
-    if (nvr > VARIABLE_COUNT) return fail((Instance *)c, "fmi2GetBoolean: %u variables asked for, the FMU has %d",
-                                          (unsigned)nvr, VARIABLE_COUNT);
-    status = get_values((Instance *)c, "fmi2GetBoolean", vr, nvr, TYPE_BOOLEAN, values);
-    if (status == fmi2OK && value == NULL && nvr > 0) return fail((Instance *)c, "fmi2GetBoolean: NULL value array");
-    if (status == fmi2OK) for (i = 0; i < nvr; i++) value[i] = values[i] != 0.0 ? fmi2True : fmi2False;
+    fmi2Status status = prepare_read(in, "fmi2GetBoolean", vr, nvr, TYPE_BOOLEAN, value);
+    if (status == fmi2OK) for (i = 0; i < nvr; i++) value[i] = in->s.value[vr[i]] != 0.0 ? fmi2True : fmi2False;
     return status;
 }
 
@@ -532,31 +527,88 @@ static uint64_t fnv1a(const unsigned char *bytes, size_t size) {
     return hash;
 }
 
+/* What fmi2GetFMUstate hands out: the instance state behind a tag, so that a pointer the FMU did
+   not make (or has freed) is refused instead of read. */
+#define SAVED_TAG 0x54434645535441ull  /* "TCFESTA" */
+typedef struct {
+    uint64_t tag;
+    InstanceState s;
+} SavedState;
+
+static SavedState *saved_state(Instance *in, const char *function, fmi2FMUstate state) {
+    SavedState *saved = (SavedState *)state;
+    if (saved == NULL || saved->tag != SAVED_TAG) {
+        fail(in, "%s: this is not an FMU state that fmi2GetFMUstate or fmi2DeSerializeFMUstate gave (or it was freed)",
+             function);
+        return NULL;
+    }
+    return saved;
+}
+
+/* NULL if `s` is a state this FMU can be in, else what is wrong with it (checked after the checksum,
+   which anyone can recompute: a crafted state must not make a step hang or the FMU misbehave). */
+static const char *invalid_state(const InstanceState *s) {
+    static const int STATES[5] = {STATE_INSTANTIATED, STATE_INITIALIZATION, STATE_STEP_COMPLETE, STATE_TERMINATED,
+                                  STATE_ERROR};
+    VehicleParameters vehicle;
+    ObserverSettings settings;
+    char errors[64];
+    int i, known = 0;
+    for (i = 0; i < 5; i++) known |= (int)s->state == STATES[i];
+    if (!known) return "an unknown FMI state";
+    if ((s->dirty != 0 && s->dirty != 1) || (s->core_ready != 0 && s->core_ready != 1)) return "a flag that is not 0 or 1";
+    if (!isfinite(s->time)) return "a time that is not finite";
+    for (i = 0; i < VARIABLE_COUNT; i++) {
+        double v = s->value[i];
+        if (VARIABLES[i].type == TYPE_BOOLEAN && v != 0.0 && v != 1.0) return "a Boolean that is not 0 or 1";
+        if (VARIABLES[i].type == TYPE_INTEGER && !(v == floor(v) && fabs(v) <= 2147483647.0))
+            return "an Integer that is not a 32-bit integer";
+    }
+    if (s->committed_bad_inputs >= 1u << INPUT_COUNT || s->core.now.bad_inputs >= 1u << INPUT_COUNT
+        || s->core.before_last_sample.bad_inputs >= 1u << INPUT_COUNT) return "an input mask beyond the inputs";
+    if (!s->core_ready) return NULL;
+    if (parameter_errors(s, errors, sizeof errors)) return "parameters out of their ranges";
+    memset(&vehicle, 0, sizeof vehicle);  /* padding too: the structs are compared byte for byte */
+    memset(&settings, 0, sizeof settings);
+    parameters_from_values(s->value, &vehicle, &settings);
+    if (memcmp(&vehicle, &s->core.vehicle, sizeof vehicle) != 0 || memcmp(&settings, &s->core.settings, sizeof settings))
+        return "an estimator whose parameters are not the parameter values";
+    return NULL;
+}
+
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Instance *in = (Instance *)c;
-    InstanceState *copy;
+    SavedState *saved;
     if (refused(in, "fmi2GetFMUstate", ANY_STATE)) return fmi2Error;
     if (FMUstate == NULL) return fail(in, "fmi2GetFMUstate: NULL state pointer");
-    copy = *FMUstate != NULL ? (InstanceState *)*FMUstate : (InstanceState *)malloc(sizeof *copy);
-    if (copy == NULL) return fail(in, "fmi2GetFMUstate: out of memory");
-    *copy = in->s;
-    *FMUstate = copy;
+    if (*FMUstate != NULL) {  /* FMI 2.0: a state given back is overwritten */
+        if ((saved = saved_state(in, "fmi2GetFMUstate", *FMUstate)) == NULL) return fmi2Error;
+    } else if ((saved = (SavedState *)malloc(sizeof *saved)) == NULL) {
+        return fail(in, "fmi2GetFMUstate: out of memory");
+    }
+    saved->tag = SAVED_TAG;
+    saved->s = in->s;
+    *FMUstate = saved;
     return fmi2OK;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     Instance *in = (Instance *)c;
+    SavedState *saved;
     if (refused(in, "fmi2SetFMUstate", ANY_STATE)) return fmi2Error;
-    if (FMUstate == NULL) return fail(in, "fmi2SetFMUstate: NULL state");
-    in->s = *(const InstanceState *)FMUstate;
+    if ((saved = saved_state(in, "fmi2SetFMUstate", FMUstate)) == NULL) return fmi2Error;
+    in->s = saved->s;
     return fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Instance *in = (Instance *)c;
+    SavedState *saved;
     if (refused(in, "fmi2FreeFMUstate", ANY_STATE)) return fmi2Error;
-    if (FMUstate == NULL) return fmi2OK;
-    free(*FMUstate);
+    if (FMUstate == NULL || *FMUstate == NULL) return fmi2OK;
+    if ((saved = saved_state(in, "fmi2FreeFMUstate", *FMUstate)) == NULL) return fmi2Error;
+    saved->tag = 0;  /* a second free is refused, not a double free */
+    free(saved);
     *FMUstate = NULL;
     return fmi2OK;
 }
@@ -564,7 +616,8 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     Instance *in = (Instance *)c;
     if (refused(in, "fmi2SerializedFMUstateSize", ANY_STATE)) return fmi2Error;
-    if (FMUstate == NULL || size == NULL) return fail(in, "fmi2SerializedFMUstateSize: NULL state or size");
+    if (size == NULL) return fail(in, "fmi2SerializedFMUstateSize: NULL size");
+    if (saved_state(in, "fmi2SerializedFMUstateSize", FMUstate) == NULL) return fmi2Error;
     *size = sizeof(StateHeader) + sizeof(InstanceState);
     return fmi2OK;
 }
@@ -572,19 +625,21 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
     Instance *in = (Instance *)c;
     StateHeader header;
+    SavedState *saved;
     if (refused(in, "fmi2SerializeFMUstate", ANY_STATE)) return fmi2Error;
-    if (FMUstate == NULL || serializedState == NULL) return fail(in, "fmi2SerializeFMUstate: NULL state or buffer");
+    if ((saved = saved_state(in, "fmi2SerializeFMUstate", FMUstate)) == NULL) return fmi2Error;
+    if (serializedState == NULL) return fail(in, "fmi2SerializeFMUstate: NULL buffer");
     if (size < sizeof header + sizeof(InstanceState))
-        return fail(in, "fmi2SerializeFMUstate: buffer of %u bytes, %u needed (fmi2SerializedFMUstateSize)",
-                    (unsigned)size, (unsigned)(sizeof header + sizeof(InstanceState)));
+        return fail(in, "fmi2SerializeFMUstate: buffer of %zu bytes, %zu needed (fmi2SerializedFMUstateSize)", size,
+                    sizeof header + sizeof(InstanceState));
     memset(&header, 0, sizeof header);
     memcpy(header.magic, STATE_MAGIC, sizeof header.magic);
     header.format_version = STATE_FORMAT_VERSION;
     header.payload_size = (uint32_t)sizeof(InstanceState);
     strncpy(header.guid, MODEL_GUID, GUID_SIZE - 1);
-    header.checksum = fnv1a((const unsigned char *)FMUstate, sizeof(InstanceState));
+    header.checksum = fnv1a((const unsigned char *)&saved->s, sizeof(InstanceState));
     memcpy(serializedState, &header, sizeof header);
-    memcpy(serializedState + sizeof header, FMUstate, sizeof(InstanceState));
+    memcpy(serializedState + sizeof header, &saved->s, sizeof(InstanceState));
     return fmi2OK;
 }
 
@@ -592,10 +647,13 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                                    fmi2FMUstate *FMUstate) {
     Instance *in = (Instance *)c;
     StateHeader header;
-    InstanceState *copy;
+    SavedState *saved;
+    InstanceState candidate;
+    const char *wrong;
     if (refused(in, "fmi2DeSerializeFMUstate", ANY_STATE)) return fmi2Error;
     if (serializedState == NULL || FMUstate == NULL) return fail(in, "fmi2DeSerializeFMUstate: NULL bytes or state");
-    if (size < sizeof header) return fail(in, "fmi2DeSerializeFMUstate: %u bytes are not a state of this FMU", (unsigned)size);
+    if (*FMUstate != NULL && saved_state(in, "fmi2DeSerializeFMUstate", *FMUstate) == NULL) return fmi2Error;
+    if (size < sizeof header) return fail(in, "fmi2DeSerializeFMUstate: %zu bytes are not a state of this FMU", size);
     memcpy(&header, serializedState, sizeof header);
     if (memcmp(header.magic, STATE_MAGIC, sizeof header.magic) != 0)
         return fail(in, "fmi2DeSerializeFMUstate: the bytes are not a ContactForceEstimatorNative state");
@@ -606,14 +664,18 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     if (strcmp(header.guid, MODEL_GUID) != 0)
         return fail(in, "fmi2DeSerializeFMUstate: the state is of the FMU %s, this is %s", header.guid, MODEL_GUID);
     if (header.payload_size != sizeof(InstanceState) || size != sizeof header + sizeof(InstanceState))
-        return fail(in, "fmi2DeSerializeFMUstate: %u bytes, a state of this FMU has %u", (unsigned)size,
-                    (unsigned)(sizeof header + sizeof(InstanceState)));
+        return fail(in, "fmi2DeSerializeFMUstate: %zu bytes, a state of this FMU has %zu", size,
+                    sizeof header + sizeof(InstanceState));
     if (fnv1a((const unsigned char *)serializedState + sizeof header, sizeof(InstanceState)) != header.checksum)
         return fail(in, "fmi2DeSerializeFMUstate: the state's checksum is wrong (the bytes were changed)");
-    copy = *FMUstate != NULL ? (InstanceState *)*FMUstate : (InstanceState *)malloc(sizeof *copy);
-    if (copy == NULL) return fail(in, "fmi2DeSerializeFMUstate: out of memory");
-    memcpy(copy, serializedState + sizeof header, sizeof *copy);
-    *FMUstate = copy;
+    memcpy(&candidate, serializedState + sizeof header, sizeof candidate);
+    if ((wrong = invalid_state(&candidate)) != NULL)
+        return fail(in, "fmi2DeSerializeFMUstate: the bytes are not a state this FMU can be in (%s)", wrong);
+    saved = *FMUstate != NULL ? (SavedState *)*FMUstate : (SavedState *)malloc(sizeof *saved);
+    if (saved == NULL) return fail(in, "fmi2DeSerializeFMUstate: out of memory");
+    saved->tag = SAVED_TAG;
+    saved->s = candidate;
+    *FMUstate = saved;
     return fmi2OK;
 }
 

@@ -400,6 +400,7 @@ static AnyFunction required(Library library, const char *name, const char *path)
 }
 
 static void load_functions(Library library, const char *path, Functions *f) {
+#define MAX_POINTS 1e9  /* communication points a run may have (the memory of its schedule) */
 #define LOAD(field, name) f->field = (name##TYPE *)required(library, #name, path)
     LOAD(instantiate, fmi2Instantiate);
     LOAD(free_instance, fmi2FreeInstance);
@@ -741,7 +742,11 @@ int main(int argc, char **argv) {
     if (step_size > 0.0) {
         double last = table.values[(table.rows - 1) * table.columns];
         size_t row = 0;
-        points = (size_t)((last - first_time) / step_size * (1.0 + 1e-12) + 1e-9) + 1;
+        double count = (last - first_time) / step_size * (1.0 + 1e-12) + 1e-9;
+        if (!(count >= 0.0 && count < MAX_POINTS))
+            fail("--step-size %g s gives %g communication points over the table's time; at most %g", step_size,
+                count + 1.0, MAX_POINTS);
+        points = (size_t)count + 1;
         times = (double *)checked_malloc(points * sizeof(double));
         rows = (size_t *)checked_malloc(points * sizeof(size_t));
         for (k = 0; k < points; k++) {

@@ -103,7 +103,9 @@ class Status:
     """A force is beyond what the vehicle can carry (FRICTION_LIMIT, LOAD_FACTOR): output, not valid."""
 
     INVALID = INPUT_NOT_FINITE | STEERING_OUT_OF_RANGE | OBSERVER_NOT_SLIDING | PARAMETER_ERROR | FORCE_IMPLAUSIBLE
-    """Bits that make `estimate_valid` false (a force is held, stale or not yet converged)."""
+    """Bits that make `estimate_valid` false (a force is held, stale, not yet converged or implausible)."""
+    LOGGED = (INPUT_NOT_FINITE, STEERING_OUT_OF_RANGE, STANDSTILL, STRAIGHT_LINE_PAPER_MODE)
+    """Bits whose start the FMUs log as a warning naming the signal, and whose end as info."""
 
     DESCRIPTIONS: dict[int, str] = {
         INPUT_NOT_FINITE: "input not finite or beyond its physical limit, all forces held",
