@@ -44,7 +44,7 @@ def test_a_fixed_parameter_cannot_change_after_initialisation(fmu):
     fmu.call(fmu.slave.setupExperiment, None, 0.0, 1.0)
     fmu.call(fmu.slave.enterInitializationMode)
     fmu.writer([name])([before[0] * 1.01])
-    fmu.call(fmu.slave.exitInitializationMode)
+    assert fmu.reader([name])() == [before[0] * 1.01]
 
 
 @pytest.mark.parametrize("value", [math.inf, math.nan, 1e300])
