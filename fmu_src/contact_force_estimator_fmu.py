@@ -35,6 +35,7 @@ from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 
 from fmu_slave_base import ModuleScope, TableSlave
+from fmu_state_format import StateFormatError
 
 _MODULES = ModuleScope.of(__file__)
 with _MODULES.active():  # this FMU's own copy of the project's packages
@@ -84,6 +85,26 @@ class ContactForceEstimator(TableSlave):
         self._input_position = {vr_of[name]: i for i, name in enumerate(INPUT_NAMES)}
         self._output_position = {vr_of[name]: i for i, name in enumerate(_REAL_OUTPUT_NAMES)}
         self._input_vrs, self._output_vrs = frozenset(self._input_position), frozenset(self._output_position)
+
+    @classmethod
+    def check_restored_attributes(cls, attributes):
+        """A decoded state's core must be the one its parameter values build (TableSlave)."""
+        core = attributes["_core"]
+        if core is None:
+            return
+        try:
+            fresh = EstimatorCore(*parameters_from_fmu_values(attributes["_values"]))
+        except (ParameterError, KeyError, TypeError, ValueError) as exc:
+            raise StateFormatError(f"the state's parameter values do not build an estimator: {exc}") from None
+        observer, expected = getattr(core, "observer", None), fresh.observer
+        configuration = ("n_channels", "implicit", "n_substeps", "lead_compensation", "K", "tau_eq", "alpha",
+                         "lambda_", "use_known_input")
+        if type(core) is not type(fresh) or (core.vehicle, core.settings) != (fresh.vehicle, fresh.settings) \
+                or type(observer) is not type(expected) \
+                or any(getattr(observer, n, None) != getattr(expected, n, None) for n in configuration):
+            raise StateFormatError("the state's estimator is not the one its parameter values configure")
+        if len(attributes["_inputs"]) != len(INPUT_NAMES) or len(attributes["_outputs"]) != len(_REAL_OUTPUT_NAMES):
+            raise StateFormatError("the state's inputs or outputs are not those of this FMU")
 
     def _getter(self, var):
         if var.causality == "input":

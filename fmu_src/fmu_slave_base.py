@@ -269,13 +269,23 @@ class TableSlave(Fmi2Slave):
         try:
             with cls.MODULE_SCOPE.active():
                 state = fmu_state_format.decode_state(data, cls.__name__, PROJECT_PACKAGES)
-            cls._check_state_shape(state)
+                cls._check_state_shape(state)
+                cls.check_restored_attributes(state["attributes"])
             return state
         except Exception as exc:
             reason = str(exc) if isinstance(exc, fmu_state_format.StateFormatError) else \
                 f"the bytes do not decode: {type(exc).__name__}: {exc}"
             cls._report(f"fmi2DeSerializeFMUstate: refused: {reason}")
             return fmu_state_format.RefusedState(reason)
+
+    @classmethod
+    def check_restored_attributes(cls, attributes: dict[str, Any]) -> None:
+        """Raise (StateFormatError) unless decoded state attributes are a state this FMU can be in.
+
+        The checksum of the bytes guards against accidents only: a subclass checks here that the
+        objects rebuilt from them agree with the parameter values (e.g. that the observer's
+        sub-step count is the settings'), so that a crafted state cannot make a step hang.
+        """
 
     @classmethod
     def _check_state_shape(cls, state: Any) -> None:

@@ -18,6 +18,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from fmu_slave_base import ModuleScope, TableSlave
+from fmu_state_format import StateFormatError
 
 _MODULES = ModuleScope.of(__file__)
 with _MODULES.active():  # this FMU's own copy of the project's packages
@@ -48,6 +49,31 @@ class TruckPlant(TableSlave):
         self.register_table(variables, getter=lambda var: (lambda: self._values[var.name]),
                             setter=lambda var: None if var.causality == "output" else
                             (lambda value: self._values.__setitem__(var.name, value)))
+
+    @classmethod
+    def check_restored_attributes(cls, attributes):
+        """A decoded state's plant must be the one its parameter values configure (TableSlave)."""
+        plant = attributes["_plant"]
+        if plant is None:
+            return
+        values = attributes["_values"]
+        try:
+            settings = PlantSettings(**{f.name: values[f.name] for f in dataclasses.fields(PlantSettings)})
+            fresh = ReferencePlant(settings)
+        except (ParameterError, KeyError, TypeError, ValueError) as exc:
+            raise StateFormatError(f"the state's parameter values do not build a plant: {exc}") from None
+        same = (type(plant) is ReferencePlant and plant.settings == settings and plant.mode == fresh.mode
+                and plant.truck == fresh.truck and plant.sensors.profile == fresh.sensors.profile
+                and plant.sensors.table == fresh.sensors.table)
+        if same and hasattr(fresh, "model"):
+            model, expected = getattr(plant, "model", None), fresh.model
+            same = (type(model) is type(expected) and model.max_substep == expected.max_substep
+                    and type(model.road) is type(expected.road)
+                    and (model.road.road_class, model.road.seed, model.road.n_components)
+                    == (expected.road.road_class, expected.road.seed, expected.road.n_components)
+                    and getattr(model.state, "shape", None) == expected.state.shape)
+        if not same:
+            raise StateFormatError("the state's plant is not the one its parameter values configure")
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._start_time = float(start_time)

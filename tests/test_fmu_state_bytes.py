@@ -198,7 +198,7 @@ def _find(node, predicate):
 # -- 2. pickles, in a child process ---------------------------------------------------------------
 
 CHILD = textwrap.dedent("""
-    import json, os, pickle, sys
+    import json, os, pickle, resource, sys, time
     sys.path[:0] = [{root!r}, {fmu_src!r}]
     from harness.fmu_runner import FmuInstance, FmuLog, FmuRunError
 
@@ -222,6 +222,10 @@ CHILD = textwrap.dedent("""
         for name, case in cases.items():
             if "pickle_command" in case:
                 body = pickle.dumps(Command(case["pickle_command"]), protocol=case.get("protocol", 4))
+            elif "nest_key" in case:  # a long key repeated at each level of nested dicts
+                key, depth = "k" * case["nest_key"], case["depth"]
+                body = "".join(['{{"$":"dict","id":%d,"items":{{"%s":' % (i, key) for i in range(depth)]
+                               + ["1"] + ["}}}}"] * depth).encode()
             else:
                 body = bytes.fromhex(case["hex"])
             if case["form"] == "raw":
@@ -235,15 +239,24 @@ CHILD = textwrap.dedent("""
                 data = good[:8] + head + hashlib.sha256(head + body).digest() + body
             mark = len(fmu.log.messages)
             outcome = {{"deserialize": "ok", "set": None}}
+            peak_before = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                              int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE") // 1024)
+            began = time.perf_counter()
             try:
                 state = fmu.call(fmu.slave.deSerializeFMUstate, data)
+            except FmuRunError:
+                outcome["deserialize"] = "error"
+            outcome["seconds"] = time.perf_counter() - began
+            outcome["peak_growth_mb"] = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - peak_before) / 1024
+            del data
+            if outcome["deserialize"] == "ok":
                 try:
                     fmu.call(fmu.slave.setFMUstate, state)
                     outcome["set"] = "ok"
+                    fmu.call(fmu.slave.doStep, 0.0, 0.01)  # a state that hangs a step: the child's timeout
+                    outcome["step"] = "ok"
                 except FmuRunError:
-                    outcome["set"] = "error"
-            except FmuRunError:
-                outcome["deserialize"] = "error"
+                    outcome["set"] = outcome["set"] or "error"
             outcome["log"] = [m for _, s, _, m in fmu.log.messages[mark:] if s in ("error", "fatal")]
             # usable again: a good state, then a step
             fmu.call(fmu.slave.setFMUstate, fmu.call(fmu.slave.deSerializeFMUstate, good))
@@ -256,13 +269,13 @@ CHILD = textwrap.dedent("""
 """)
 
 
-def run_child(fmu_path: Path, cases: dict, tmp_path: Path) -> dict:
+def run_child(fmu_path: Path, cases: dict, tmp_path: Path, timeout: float = 300) -> dict:
     cases_path = tmp_path / "cases.json"
     cases_path.write_text(json.dumps(cases))
     script = tmp_path / "child.py"
     script.write_text(CHILD.format(root=str(ROOT), fmu_src=str(ROOT / "fmu_src")))
     done = subprocess.run([sys.executable, str(script), str(fmu_path), str(cases_path)], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=timeout)
     assert done.returncode == 0, done.stdout + done.stderr
     line = next(line for line in done.stdout.splitlines() if line.startswith("RESULTS "))
     return dict(json.loads(line[len("RESULTS "):]))
@@ -495,6 +508,184 @@ def test_json_naming_a_class_outside_the_allow_list_is_refused(which, estimator_
             assert "field name '__class__'" in log, log
         else:
             assert "unknown kind 'pickle'" in log, log
+
+
+# -- 5. crafted states with a correct checksum: every value checked after it -------------------------
+# The checksum is no secret: these bytes carry a correct SHA-256 and are refused for what they say.
+
+NAN_BITS = {"$": "float", "bits": "7ff8000000000000"}
+
+
+def _object_node(tree, class_name: str) -> dict:
+    node = _find(tree, lambda n: n.get("$") == "object" and n.get("class") == class_name)
+    assert node is not None, class_name
+    return node
+
+
+def _crafted(guard: bytes, model: str, payload: bytes, change) -> dict:
+    tree = json.loads(payload)
+    replaced = change(tree)
+    body = json.dumps(tree if replaced is None else replaced)
+    for depth in (100, 1000):  # nested text written out here: json.dumps would recurse as deep
+        body = body.replace(f'"@deep {depth}"', _deep_tuple(depth))
+    body = body.encode()
+    return {"hex": pack(guard, model, body)[GUARD_HEADER:].hex(), "form": "guard"}
+
+
+def _deep_tuple(depth: int) -> str:
+    """The JSON text of a tuple nested `depth` deep."""
+    return '{"$": "tuple", "items": [' * depth + "1" + "]}" * depth
+
+
+def _set_field(class_name: str, name: str, value):
+    def change(tree):
+        _object_node(tree, class_name)["fields"][name] = value
+    return change
+
+
+def _attribute(name: str, value):
+    def change(tree):
+        tree["items"]["attributes"]["items"][name] = value
+    return change
+
+
+SETTINGS = "truck_contact_forces.settings.ObserverSettings"
+CORE = "truck_contact_forces.estimator.ContactForceEstimator"
+
+# case: (change of the payload, what the refusal says)
+ESTIMATOR_CASES = {
+    "n_substeps 10**12": (_set_field(SETTINGS, "n_substeps", 10 ** 12),
+                          "parameter 'n_substeps' = 1000000000000 is out of range"),
+    "the observer's own n_substeps 10**12": (
+        _set_field("truck_contact_forces.observers.SuperTwistingDifferentiator", "n_substeps", 10 ** 12),
+        "the state's estimator is not the one its parameter values configure"),
+    "a parameter value the core does not run with": (
+        lambda tree: tree["items"]["attributes"]["items"]["_values"]["items"].__setitem__("m", 20000.0),
+        "the state's estimator is not the one its parameter values configure"),
+    "observer 'x'": (_set_field(SETTINGS, "observer", "x"),
+                     "state['attributes']['_core'].settings.observer: a str where the field of "
+                     "truck_contact_forces.settings.ObserverSettings is a int"),
+    "observer 7": (_set_field(SETTINGS, "observer", 7), "parameter 'observer' = 7 is out of range"),
+    "NaN gain": (_set_field(SETTINGS, "K_r", NAN_BITS), "parameter 'K_r' = nan rad/s2 is not a finite number"),
+    "bool gain": (_set_field(SETTINGS, "alpha_r", True), "a bool where the field"),
+    "unknown field": (_set_field(SETTINGS, "zzz", 1), "field(s) ['zzz']: not fields of the dataclass"),
+    "method name as field": (_set_field(CORE, "update", 1),
+                             "field 'update' is an attribute of the class "
+                             "truck_contact_forces.estimator.ContactForceEstimator"),
+    "property name as field": (_set_field(SETTINGS, "K", 1), "field(s) ['K']: not fields of the dataclass"),
+    "missing field": (lambda tree: _object_node(tree, SETTINGS)["fields"].pop("K_wf") and None,
+                      "ObserverSettings without its field(s) ['K_wf']"),
+    "depth 1000": (_attribute("_time", "@deep 1000"), "nested too deeply"),
+    "depth 100": (_attribute("_time", "@deep 100"), "nested too deeply: values more than 64 deep"),
+    "huge array shape": (_attribute("_time", {"$": "ndarray", "id": 10 ** 6, "dtype": "<f8", "shape": [0, 2 ** 62],
+                                              "data": "", "fortran": False, "writeable": True}),
+                         "shape [0, 4611686018427387904]"),
+    "project object as a dict key": (lambda tree: _attribute("_time", {"$": "dict", "id": 10 ** 6, "pairs": [
+        [{**_object_node(tree, SETTINGS), "id": 10 ** 6 + 1}, 1]]})(tree),
+        "a ObserverSettings as a dict key or set member"),
+    "project object as a set member": (lambda tree: _attribute("_time", {"$": "frozenset", "items": [
+        {"$": "object", "class": "truck_contract.signals.Status", "id": 10 ** 6, "fields": {}}]})(tree),
+        "a Status as a dict key or set member"),
+}
+
+PLANT_CASES = {
+    "max_substep 1e-12": (_set_field("truck_plant.settings.PlantSettings", "max_substep", 1e-12),
+                          "parameter 'max_substep' = 1e-12 s is out of range"),
+    "method name on a dataclass with __post_init__": (
+        _set_field("truck_plant.road.RoadProfile", "height_and_slope", 1),
+        "field 'height_and_slope' is an attribute of the class truck_plant.road.RoadProfile"),
+    "a str for a project class": (_set_field("truck_plant.parameters.TruckDescription", "tyre", "x"),
+                                  "a str where the field of truck_plant.parameters.TruckDescription is a "
+                                  "MagicFormulaTyre"),
+    "a max_substep of the model that is not the setting's": (
+        _set_field("truck_plant.dynamics.TruckPlantModel", "max_substep", 1e-300),
+        "the state's plant is not the one its parameter values configure"),
+    "huge array dimension": (lambda tree: _find(tree, lambda n: n.get("$") == "ndarray").update(
+        shape=[2 ** 40, 2 ** 40, 0], data=""), "shape [1099511627776, 1099511627776, 0]"),
+}
+
+
+@pytest.mark.parametrize("which", ["estimator", "plant"])
+def test_crafted_states_with_a_correct_checksum_are_refused(which, estimator_fmu, plant_fmu, mining_truck,
+                                                             estimator_mid_run, plant_mid_run, tmp_path):
+    """Out-of-range settings, unknown, method and missing fields, deep nesting, huge shapes, project
+    objects as keys: each refused at fmi2DeSerializeFMUstate with its reason; the FMU usable after;
+    a child process with a timeout, should a state be accepted and hang a step."""
+    fmu_path, serialized, start_values, crafted = {
+        "estimator": (estimator_fmu, estimator_mid_run[0], dataclasses.asdict(mining_truck), ESTIMATOR_CASES),
+        "plant": (plant_fmu, plant_mid_run[0], PLANT_START, PLANT_CASES)}[which]
+    guard, model, _, payload = split(serialized)
+    cases = {"start": start_values}
+    for name, (change, _) in crafted.items():
+        cases[name] = _crafted(guard, model, payload, change)
+    results = run_child(fmu_path, cases, tmp_path, timeout=180)
+    assert results.keys() == crafted.keys()
+    for name, outcome in results.items():
+        log = "\n".join(outcome["log"])
+        assert outcome["deserialize"] == "error", (name, outcome)
+        assert "fmi2DeSerializeFMUstate: refused:" in log and crafted[name][1] in log, (name, log)
+        assert outcome["usable_after"]
+
+
+def test_a_long_key_repeated_at_depth_is_refused_fast(estimator_fmu, mining_truck, tmp_path):
+    """A 200 000-character key at each of 70 levels (14 MB, within the size cap): refused by the
+    depth cap without a path string per level (which took L * depth^2 / 2 bytes: 490 MB);
+    a 100 000-character key at 300 levels (30 MB): refused by the size cap before it is parsed."""
+    cases = {"start": dataclasses.asdict(mining_truck),
+             "within the size cap": {"nest_key": 200_000, "depth": 70, "form": "header",
+                                     "model": "ContactForceEstimator"},
+             "beyond the size cap": {"nest_key": 100_000, "depth": 300, "form": "header",
+                                     "model": "ContactForceEstimator"}}
+    results = run_child(estimator_fmu, cases, tmp_path, timeout=180)
+    reasons = {"within the size cap": "nested too deeply: values more than 64 deep",
+               "beyond the size cap": "the state is 30010391 bytes, more than this FMU reads (16777216 bytes"}
+    for name, outcome in results.items():
+        log = "\n".join(outcome["log"])
+        assert outcome["deserialize"] == "error" and reasons[name] in log, (name, log)
+        assert len(log) < 2000, log  # the path in the message: short items, long ones elided
+        assert outcome["seconds"] < 1.0, (name, outcome["seconds"])
+        assert outcome["peak_growth_mb"] < 150, (name, outcome["peak_growth_mb"])
+        assert outcome["usable_after"]
+
+
+def test_decoding_checks_keys_shapes_and_generators_in_process():
+    """fmu_state_format alone: what the FMU tests above do not reach."""
+    sys.path.insert(0, str(ROOT / "fmu_src"))
+    try:
+        import fmu_state_format as F
+    finally:
+        sys.path.remove(str(ROOT / "fmu_src"))
+    import truck_contact_forces.settings  # noqa: F401  (the allow-list looks in sys.modules only)
+    packages = ("truck_contract", "truck_contact_forces", "truck_plant")
+
+    def refused(tree, reason: str) -> None:
+        with pytest.raises(F.StateFormatError) as info:
+            F.decode_state(F.pack("M", json.dumps(tree).encode()), "M", packages)
+        assert reason in str(info.value), str(info.value)
+
+    refused({"$": "ndarray", "id": 0, "dtype": "<f8", "shape": [0] * 33, "data": "", "fortran": False,
+             "writeable": True}, "at most 32 dimensions")
+    refused({"$": "ndarray", "id": 0, "dtype": "|b1", "shape": [1], "data": "Ag==", "fortran": False,
+             "writeable": True}, "bool data other than bytes 0 and 1")
+    refused({"$": "numpy", "dtype": "|b1", "hex": "02"}, "a numpy bool of byte 2")
+    refused({"$": "generator", "id": 0, "bit_generator": "PCG64", "state": {"$": "dict", "id": 1, "items": {
+        "bit_generator": "PCG64", "has_uint32": 0, "uinteger": 0, "state": {"$": "dict", "id": 2, "items": {
+            "state": {"$": "object", "class": "truck_contract.signals.Status", "id": 3, "fields": {}},
+            "inc": 1}}}}}, "not a state of a PCG64 bit generator")
+    refused({"$": "dict", "id": 0, "pairs": [[{"$": "list", "id": 1, "items": []}, 1]]},
+            "a list as a dict key or set member")
+    refused({"$": "object", "class": SETTINGS, "id": 0, "fields": {"__dict__": {}}}, "field name '__dict__'")
+    with pytest.raises(F.StateFormatError, match="more than this FMU reads"):
+        F.unpack(F.pack("M", b" " * (F.MAX_PAYLOAD + 1)), "M")
+    # plain keys still come back: enum members, tuples, frozensets, floats
+    from truck_contract.codes import Observer
+    value = {(Observer.FIRST_ORDER, 1.5): frozenset({("a", None, b"x")}), Observer.SUPER_TWISTING: {1, -2}}
+    assert F.decode_state(F.encode_state(value, "M", packages), "M", packages) == value
+    # the path in a message: short items, a long key cut
+    long_key = {"$": "dict", "id": 0, "items": {"k" * 10_000: {"$": "pickle"}}}
+    with pytest.raises(F.StateFormatError) as info:
+        F.decode_state(F.pack("M", json.dumps(long_key).encode()), "M", packages)
+    assert len(str(info.value)) < 200 and "unknown kind 'pickle'" in str(info.value)
 
 
 # -- what cannot be written ---------------------------------------------------------------------------
