@@ -28,8 +28,6 @@ import pytest
 
 from harness.fmu_runner import FmuInstance, FmuLog, FmuRunError
 from test_fmu_in_host import STEP, drive_estimator, drive_plant, start  # the same host drivers
-from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
-from truck_plant.interface import COMMAND_NAMES
 from truck_plant.prescribed_forces import PaperScenario, generate
 
 ROOT = Path(__file__).resolve().parents[1]

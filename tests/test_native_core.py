@@ -33,7 +33,7 @@ import pytest
 from truck_contact_forces.estimator import ContactForceEstimator
 from truck_contact_forces.settings import ObserverSettings
 from truck_contract.signals import INPUT_LIMITS, INPUT_NAMES, FORCE_NAMES
-from truck_contract.vehicle import VehicleParameters, load_vehicle_parameters
+from truck_contract.vehicle import VehicleParameters
 
 ROOT = Path(__file__).resolve().parents[1]
 NATIVE = ROOT / "fmu_src" / "native_estimator"

@@ -30,7 +30,6 @@ from truck_contact_forces import ContactForceEstimator
 from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values
 from truck_contract.codes import SensorProfile
 from truck_contract.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
-from truck_contract.vehicle import load_vehicle_parameters
 from truck_plant.parameters import available_trucks, load_truck
 from truck_plant.prescribed_forces import PaperScenario, generate
 

@@ -138,7 +138,6 @@ class TruckPlantModel:
 
     def derivative(self, y: np.ndarray, c: Commands, outputs: bool = False):
         """dy/dt for state y under commands c; with `outputs`, also the measured quantities."""
-        v = self.truck.vehicle
         v_x, v_y, r = y[_I["v_x"]], y[_I["v_y"]], y[_I["r"]]
         z_s, w_s, phi, p_rate, theta, q = y[BODY]
         front, rear = y[FRONT_AXLE], y[REAR_AXLE]
