@@ -19,7 +19,6 @@ exit status 1.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import tempfile
 import zipfile
@@ -30,6 +29,7 @@ from truck_contract.parameter_fields import ParameterError
 from truck_plant.parameters import available_trucks
 from truck_plant.settings import PlantSettings
 
+from .command_line import CommandLine, seconds
 from .configurations import load_observers
 from .fmu_runner import FmuRunError
 from .native_host import NativeHostError
@@ -40,23 +40,12 @@ DEFAULT_VEHICLE = PlantSettings().vehicle
 ESTIMATOR_FMU, PLANT_FMU = "dist/ContactForceEstimator.fmu", "dist/TruckPlant.fmu"
 SYSTEMS = ("dist/TruckWithEstimator.ssp", "dist/TruckWithNativeEstimator.ssp")
 MIN_STEP, MAX_STEP = 1e-4, 0.1  # s: 10 kHz, ten times the paper's rate; the slowest CAN message period (section 8)
-STEP_RANGE = f"> 0, >= {MIN_STEP:g} and <= {MAX_STEP:g}"
-
-
-class CommandLine(argparse.ArgumentParser):
-    """argparse with one-line errors: `<prog>: error: <what is wrong> (see --help)`, exit status 2."""
-
-    def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def communication_step(text: str) -> float:
-    """A communication step [s]: a number > 0 and <= MAX_STEP."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
-    if not (math.isfinite(value) and MIN_STEP <= value <= MAX_STEP):
+    """A communication step [s]: a number >= MIN_STEP and <= MAX_STEP."""
+    value = seconds(text)
+    if not MIN_STEP <= value <= MAX_STEP:
         raise argparse.ArgumentTypeError(f"{text} s is not a communication step: it must be >= {MIN_STEP:g} s and "
                                          f"<= {MAX_STEP:g} s")
     return value

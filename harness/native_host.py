@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import importlib.metadata
 import importlib.util
-import math
 import os
 import re
 import shlex
@@ -37,6 +36,8 @@ import sysconfig
 import tempfile
 import zipfile
 from pathlib import Path
+
+from .command_line import CommandLine, seconds
 
 DEPENDENCIES_FILE = "documentation/externalDependencies.txt"
 
@@ -185,19 +186,9 @@ def simulate(path: Path, step_size: float, stop_time: float, output_dir: Path, p
     return 0
 
 
-class _CommandLine(argparse.ArgumentParser):
-    """One-line usage errors: `truck-fmu-host ...: error: <what> (see --help)`, exit status 2."""
-
-    def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
 def _positive_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
-    if not (math.isfinite(value) and value > 0.0):
+    value = seconds(text)
+    if not value > 0.0:
         raise argparse.ArgumentTypeError(f"{text} s must be a finite time > 0 s")
     return value
 
@@ -228,7 +219,7 @@ def parameter_sets(path: Path) -> list[str]:
 
 
 def main(argv=None) -> int:
-    parser = _CommandLine(prog="truck-fmu-host", description=__doc__.splitlines()[0])
+    parser = CommandLine(prog="truck-fmu-host", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True, metavar="<command>")
     run = commands.add_parser("simulate", help="run an .fmu or .ssp in ecos",
                               description="Run an .fmu or .ssp in ecos with the Python environment its FMUs need.")

@@ -34,7 +34,7 @@ MISTAKES = [
     (["run", "--scenario", "step_steer", "--step", "-0.01"], r"argument --step: -0.01 s is not a communication step"),
     (["paper", "--step", "-1"], r"argument --step: -1 s is not a communication step"),
     (["paper", "--step", "fast"], r"argument --step: 'fast' is not a number of seconds"),
-    (["report", "--step", "nan"], r"argument --step: nan s is not a communication step"),
+    (["report", "--step", "nan"], r"argument --step: nan s is not a finite time"),
     (["run", "--scenario", "step_steer", "--sensors", "bogus"],
      r"argument --sensors: invalid choice: 'bogus' \(choose from ideal, realistic\)"),
     (["native", "--ssp", "missing.ssp"], r"argument --ssp: missing.ssp not found: build it with `python build_fmu.py`"),
