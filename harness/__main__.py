@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
-import zipfile
 from pathlib import Path
 
 from truck_contract.codes import SensorProfile
@@ -29,7 +28,7 @@ from truck_contract.parameter_fields import ParameterError
 from truck_plant.parameters import available_trucks
 from truck_plant.settings import PlantSettings
 
-from .command_line import CommandLine, seconds
+from .command_line import CommandLine, holds, seconds
 from .configurations import load_observers
 from .fmu_runner import FmuRunError
 from .native_host import NativeHostError
@@ -58,11 +57,8 @@ def _archive(text: str, member: str, kind: str) -> Path:
         raise argparse.ArgumentTypeError(f"{path} is a folder, not {kind} file")
     if not path.is_file():
         raise argparse.ArgumentTypeError(f"{path} not found: build it with `python build_fmu.py`")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            archive.getinfo(member)
-    except (zipfile.BadZipFile, KeyError, OSError):
-        raise argparse.ArgumentTypeError(f"{path} is not {kind} file (no {member} in it)") from None
+    if not holds(path, member):
+        raise argparse.ArgumentTypeError(f"{path} is not {kind} file (no {member} in it)")
     return path
 
 

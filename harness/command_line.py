@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import zipfile
+from pathlib import Path
 
 
 class CommandLine(argparse.ArgumentParser):
@@ -22,3 +24,13 @@ def seconds(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"{text} s is not a finite time")
     return value
+
+
+def holds(path: Path, member: str) -> bool:
+    """True if `path` is a zip archive (an .fmu, an .ssp) with the file `member` in it."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            archive.getinfo(member)
+    except (zipfile.BadZipFile, KeyError, OSError):
+        return False
+    return True

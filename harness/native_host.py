@@ -37,7 +37,7 @@ import tempfile
 import zipfile
 from pathlib import Path
 
-from .command_line import CommandLine, seconds
+from .command_line import CommandLine, holds, seconds
 
 DEPENDENCIES_FILE = "documentation/externalDependencies.txt"
 
@@ -201,11 +201,8 @@ def _model_file(text: str) -> Path:
         raise argparse.ArgumentTypeError(f"{path} is not an .fmu or .ssp file")
     if not path.is_file():
         raise argparse.ArgumentTypeError(f"{path}: no such file (build it with `python build_fmu.py`)")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            archive.getinfo(member)
-    except (zipfile.BadZipFile, KeyError, OSError):
-        raise argparse.ArgumentTypeError(f"{path} is not a valid {path.suffix} archive (no {member})") from None
+    if not holds(path, member):
+        raise argparse.ArgumentTypeError(f"{path} is not a valid {path.suffix} archive (no {member})")
     return path
 
 
