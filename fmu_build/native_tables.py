@@ -16,7 +16,8 @@ import dataclasses
 import math
 
 from truck_contact_forces.interface import estimator_variables
-from truck_contact_forces.settings import ObserverSettings
+from truck_contact_forces.payload import INERTIA_FLOOR, MASS_RANGE, OFFSET_LIMIT
+from truck_contact_forces.settings import LEVANT_ALPHA, LEVANT_LAMBDA, ObserverSettings
 from truck_contract.codes import Discretisation, LateralMode, Observer
 from truck_contract.constants import GRAVITY
 from truck_contract.parameter_fields import admissible_values
@@ -62,7 +63,13 @@ def model_parameters_h() -> str:
     lines = [HEADER, "#ifndef MODEL_PARAMETERS_H", "#define MODEL_PARAMETERS_H", "", "#include <math.h>", ""]
     lines += [f"#define GRAVITY {c_double(GRAVITY)}  /* m/s2 */",
               f"#define FRICTION_LIMIT {c_double(FRICTION_LIMIT)}  /* -, plausibility of the forces */",
-              f"#define LOAD_FACTOR {c_double(LOAD_FACTOR)}  /* -, plausibility of the forces */", ""]
+              f"#define LOAD_FACTOR {c_double(LOAD_FACTOR)}  /* -, plausibility of the forces */",
+              f"#define LEVANT_ALPHA {c_double(LEVANT_ALPHA)}  /* -, alpha = LEVANT_ALPHA L */",
+              f"#define LEVANT_LAMBDA {c_double(LEVANT_LAMBDA)}  /* -, lambda = LEVANT_LAMBDA sqrt(L) */",
+              f"#define PAYLOAD_MASS_MIN {c_double(MASS_RANGE[0])}  /* -, admissible m_est / m */",
+              f"#define PAYLOAD_MASS_MAX {c_double(MASS_RANGE[1])}",
+              f"#define PAYLOAD_OFFSET_LIMIT {c_double(OFFSET_LIMIT)}  /* -, share of the wheelbase */",
+              f"#define PAYLOAD_INERTIA_FLOOR {c_double(INERTIA_FLOOR)}  /* -, share of I_z */", ""]
     lines += _struct("VehicleParameters", VehicleParameters) + [""]
     lines += _struct("ObserverSettings", ObserverSettings) + [""]
     lines += [f"#define INPUT_COUNT {len(INPUTS)}", f"#define FORCE_COUNT {len(FORCES)}",
@@ -120,7 +127,8 @@ def _range_row(variable) -> str:
     maximum = meta.get("maximum", 0.0)
     allowed = sum(1 << member.value for member in meta["codes"]) if meta["kind"] == "choice" else 0
     return (f"    {{VR_{variable.name}, {_KIND_CODE[meta['kind']]}, {c_double(float(minimum))}, "
-            f"{c_double(float(maximum))}, {1 if meta.get('strict') else 0}, {allowed}u, {c_string(meta['unit'])}, "
+            f"{c_double(float(maximum))}, {1 if meta.get('strict') else 0}, {1 if meta.get('zero_means') else 0}, "
+            f"{allowed}u, {c_string(meta['unit'])}, "
             f"{c_string(description[0].lower() + description[1:])}, {c_string(admissible_values(f))}}},")
 
 
@@ -149,6 +157,7 @@ def model_variables_h(guid: str) -> str:
               "typedef enum { RANGE_QUANTITY, RANGE_CHOICE, RANGE_COUNT, RANGE_SWITCH } RangeKind;",
               "typedef struct {", "    int vr;", "    RangeKind kind;", "    double minimum, maximum;",
               "    int strict;             /* quantity: > minimum (else >=) */",
+              "    int zero_allowed;       /* quantity: 0 is admissible too (the core derives the value) */",
               "    unsigned allowed;       /* choice: bit k set if k is a valid code */",
               "    const char *unit;", "    const char *description;  /* first letter lower case, as in messages */",
               "    const char *admissible; /* e.g. \"> 0 kg and <= 1e+06 kg\" */", "} ParameterRange;", "",

@@ -13,7 +13,7 @@ Cases: `TruckPlant/cross_check` (the cross-check manoeuvre, default parameters: 
 every output after each step) and `TruckPlant/realistic_road_C` (the same with realistic
 sensors on an ISO 8608 class C road); `ContactForceEstimator/cross_check` and
 `ContactForceEstimator/realistic_road_C` (those runs' measured signals in, the eight forces out;
-default parameters, and the observer preset `can_signals`) and
+default parameters, the FMU's set-up for CAN signals) and
 `ContactForceEstimator/paper_scenario` (the paper's scenario at 10 ms for 5 s, mining truck,
 observer preset `paper`).
 """
@@ -167,9 +167,8 @@ def write_all() -> None:
            "each row's forces are the estimate for that row's inputs", times, signals,
            estimator_core(signals, {}), {})
     realistic = plant_core(commands, REALISTIC_ROAD, step, INPUT_NAMES)
-    can_signals = dict(observer_preset("can_signals")["parameters"])
-    _write(CASES[3], "The measured signals of the TruckPlant realistic_road_C run; observer preset can_signals",
-           times, realistic, estimator_core(realistic, can_signals), can_signals)
+    _write(CASES[3], "The measured signals of the TruckPlant realistic_road_C run; default parameters (the FMU's "
+           "set-up for CAN signals)", times, realistic, estimator_core(realistic, {}), {})
     scenario = PaperScenario(duration=5.0)
     paper = generate(scenario, step)
     start_values = {v.name: v.start for v in estimator_variables(load_vehicle_parameters(scenario.vehicle))

@@ -42,13 +42,13 @@ with _MODULES.active():  # this FMU's own copy of the project's packages
     from truck_contract import __version__
     from truck_contract.codes import Observer
     from truck_contract.parameter_fields import ParameterError
-    from truck_contract.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
+    from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
     from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore
     from truck_contact_forces.interface import DEFAULT_EXPERIMENT, estimator_variables, parameters_from_fmu_values
     from truck_contact_forces.settings import levant_bound
 
 _INITIAL_OUTPUT = {"Real": 0.0, "Integer": 0, "Boolean": False}
-_REAL_OUTPUT_NAMES = FORCE_NAMES + DERIVATIVE_NAMES
+_REAL_OUTPUT_NAMES = FORCE_NAMES + DERIVATIVE_NAMES + ADAPTED_NAMES
 
 
 class ContactForceEstimator(TableSlave):
@@ -214,7 +214,7 @@ class ContactForceEstimator(TableSlave):
 
     def _evaluate(self, t):
         core = self._core
-        self._outputs = core.update(t, self._inputs) + core.derivatives
+        self._outputs = core.update(t, self._inputs) + core.derivatives + core.adapted
         self._values["estimator_status"] = core.status
         self._values["estimate_valid"] = (core.status & Status.INVALID) == 0
         self._dirty = False

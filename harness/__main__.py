@@ -174,7 +174,7 @@ def parser() -> CommandLine:
     signals = commands.add_parser("signals", help="which signal limits the estimate (core, no FMU)",
                                   description="Road truck, the floors' manoeuvres, realistic sensors: the error "
                                               "again with one group of signals exact, for each group.")
-    signals.add_argument("--observer", choices=list(load_observers()), default="super_twisting_tuned", metavar="NAME",
+    signals.add_argument("--observer", choices=list(load_observers()), default="fmu_defaults", metavar="NAME",
                          help="observer configuration of harness/observers.toml: " + ", ".join(load_observers())
                               + " (default: %(default)s)")
     signals.add_argument("--out", type=output_folder, default=Path("results/signal_study"),

@@ -5,7 +5,7 @@ For the road truck's manoeuvres of the floors, runs the plant and estimator core
 group of signals delivered exactly while the others stay realistic. The drop of the worst
 normalised RMS error when a group is made exact shows how much that group limits it.
 
-    python -m harness signals [--observer super_twisting_tuned]
+    python -m harness signals [--observer fmu_defaults]
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ def run_core(scenario: str, vehicle: str, settings: ObserverSettings, exact: fro
     return error_table(estimate, truth, FORCE_NAMES, t_from=manoeuvre.settle_time)
 
 
-def run(observer: str = "super_twisting_tuned", vehicle: str = "road_truck_18t") -> pd.DataFrame:
+def run(observer: str = "fmu_defaults", vehicle: str = "road_truck_18t") -> pd.DataFrame:
     parameters = load_observers()[observer]["parameters"]
     settings = ObserverSettings(**parameters)
     rows = []
@@ -84,7 +84,7 @@ def run(observer: str = "super_twisting_tuned", vehicle: str = "road_truck_18t")
     return pd.DataFrame(rows)
 
 
-def main(output_dir: Path, observer: str = "super_twisting_tuned") -> int:
+def main(output_dir: Path, observer: str = "fmu_defaults") -> int:
     print(f"Signal study, road truck, observer {observer}, realistic sensors except the exact group:")
     table = run(observer)
     output_dir.mkdir(parents=True, exist_ok=True)

@@ -235,6 +235,7 @@ def test_wrong_calls_and_arguments_are_errors_with_a_message_never_a_crash(nativ
         from fmpy.logging import addLoggerProxy
         path = {str(native_fmu)!r}
         md = read_model_description(path)
+        vr = {{v.name: v.valueReference for v in md.modelVariables}}
         folder = extract(path)
         messages = []
         def logger(component, instance, status, category, message):
@@ -270,13 +271,13 @@ def test_wrong_calls_and_arguments_are_errors_with_a_message_never_a_crash(nativ
         attempt("exit before enter", a.exitInitializationMode)
         a.reset()
         a.setupExperiment(startTime=0.0); a.enterInitializationMode(); a.exitInitializationMode()
-        attempt("set an output", a.setReal, [16], [1.0])
+        attempt("set an output", a.setReal, [vr["F_x_f"]], [1.0])
         a.reset(); a.setupExperiment(startTime=0.0); a.enterInitializationMode(); a.exitInitializationMode()
-        attempt("set a fixed parameter after initialisation", a.setReal, [29], [20000.0])
+        attempt("set a fixed parameter after initialisation", a.setReal, [vr["m"]], [20000.0])
         a.reset(); a.setupExperiment(startTime=0.0); a.enterInitializationMode(); a.exitInitializationMode()
         attempt("an unknown value reference", a.getReal, [9999])
         a.reset(); a.setupExperiment(startTime=0.0); a.enterInitializationMode(); a.exitInitializationMode()
-        attempt("an Integer read as Real", a.getReal, [27])
+        attempt("an Integer read as Real", a.getReal, [vr["estimator_status"]])
         for label, t, h in [("h = 0", 0.0, 0.0), ("h < 0", 0.0, -0.01), ("h = nan", 0.0, math.nan),
                             ("h = inf", 0.0, math.inf), ("t = nan", math.nan, 0.01), ("t + h = inf", 1e308, 1e308)]:
             a.reset(); a.setupExperiment(startTime=0.0); a.enterInitializationMode(); a.exitInitializationMode()
@@ -292,6 +293,8 @@ def test_wrong_calls_and_arguments_are_errors_with_a_message_never_a_crash(nativ
     """, tmp_path)
     assert done.returncode == 0, done.stderr
     results = json.loads(done.stdout.strip().splitlines()[-1])
+    status_vr = next(v.valueReference for v in read_model_description(native_fmu).modelVariables
+                     if v.name == "estimator_status")
     for name in ("wrong GUID", "model exchange", "NULL resources", "http resources"):
         created, messages = results[f"instantiate, {name}"]
         assert not created and messages, name
@@ -303,7 +306,7 @@ def test_wrong_calls_and_arguments_are_errors_with_a_message_never_a_crash(nativ
         "set an output": "'F_x_f' is an output: it cannot be set",
         "set a fixed parameter after initialisation": "parameter 'm' is fixed",
         "an unknown value reference": "no variable has the value reference 9999",
-        "an Integer read as Real": "variable 'estimator_status' (value reference 27) is not of this type",
+        "an Integer read as Real": f"variable 'estimator_status' (value reference {status_vr}) is not of this type",
         "doStep h = 0": "both must be finite and the step > 0",
         "doStep h < 0": "both must be finite and the step > 0",
         "doStep h = nan": "both must be finite and the step > 0",
@@ -420,6 +423,7 @@ def test_null_components_large_requests_and_foreign_state_pointers_never_crash(n
         from fmpy.fmi2 import FMU2Slave
         path = {str(native_fmu)!r}
         md = read_model_description(path)
+        STATUS_VR = next(v.valueReference for v in md.modelVariables if v.name == 'estimator_status')
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier="ContactForceEstimatorNative",
                         instanceName="child")
         lib = fmu.dll
@@ -432,8 +436,8 @@ def test_null_components_large_requests_and_foreign_state_pointers_never_crash(n
             results[name + " NULL component"] = function(None, None, 1000, None)
         fmu.instantiate()
         fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode(); fmu.exitInitializationMode()
-        status = fmu.getInteger([27])[0]
-        results["71 reads of one Integer"] = fmu.getInteger([27] * 71) == [status] * 71
+        status = fmu.getInteger([STATUS_VR])[0]
+        results["71 reads of one Integer"] = fmu.getInteger([STATUS_VR] * 71) == [status] * 71
         garbage = ctypes.create_string_buffer(b"x" * 4096)
         lib.fmi2SetFMUstate.argtypes = [c_void_p, c_void_p]
         results["set a foreign state"] = lib.fmi2SetFMUstate(fmu.component, ctypes.addressof(garbage))

@@ -67,12 +67,13 @@ static void observer_config(const ObserverSettings *s, ObserverConfig *c)
     c->K[0] = s->K_r;
     c->K[1] = s->K_wf;
     c->K[2] = s->K_wr;
-    c->alpha[0] = s->alpha_r;
-    c->alpha[1] = s->alpha_wf;
-    c->alpha[2] = s->alpha_wr;
-    c->lambda_[0] = s->lambda_r;
-    c->lambda_[1] = s->lambda_wf;
-    c->lambda_[2] = s->lambda_wr;
+    /* ObserverSettings.alpha, .lambda_: a gain of 0 is derived from L by Levant's rule (section 4.4) */
+    c->alpha[0] = s->alpha_r > 0.0 ? s->alpha_r : LEVANT_ALPHA * s->L_r;
+    c->alpha[1] = s->alpha_wf > 0.0 ? s->alpha_wf : LEVANT_ALPHA * s->L_wf;
+    c->alpha[2] = s->alpha_wr > 0.0 ? s->alpha_wr : LEVANT_ALPHA * s->L_wr;
+    c->lambda_[0] = s->lambda_r > 0.0 ? s->lambda_r : LEVANT_LAMBDA * sqrt(s->L_r);
+    c->lambda_[1] = s->lambda_wf > 0.0 ? s->lambda_wf : LEVANT_LAMBDA * sqrt(s->L_wf);
+    c->lambda_[2] = s->lambda_wr > 0.0 ? s->lambda_wr : LEVANT_LAMBDA * sqrt(s->L_wr);
 }
 
 /* _SlidingModeObserver.reset (with both subclasses' _reset_internal). */
@@ -273,6 +274,7 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     const double F_s_rl = u[INPUT_F_s_rl], F_s_rr = u[INPUT_F_s_rr];
     const double a_z_f = u[INPUT_a_z_f], a_z_r = u[INPUT_a_z_r];
     const double a_phi_f = u[INPUT_a_phi_f], a_phi_r = u[INPUT_a_phi_r];
+    const PayloadState *body = &core->now.payload;  /* m, l_f, l_r, I_z (section 5.5) */
     double F_z_front, F_z_rear, F_x_f, F_x_r, F_y_f, F_y_r, v_f, v_r, v_max, s, c;
     int status = 0;
 
@@ -284,10 +286,10 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     v_max = v_r > v_f ? v_r : v_f;  /* Python max(v_f, v_r) */
     if (v_max < st->v_standstill) {
         /* standstill: the body equation split by static axle load */
-        const double front_share = p->l_r / (p->l_f + p->l_r);  /* VehicleParameters.front_axle_share */
+        const double front_share = body->l_r / (body->l_f + body->l_r);
         status |= STATUS_STANDSTILL;
-        F_x_f = (p->m * a_x) * front_share;
-        F_x_r = (p->m * a_x) * (1.0 - front_share);
+        F_x_f = (body->m * a_x) * front_share;
+        F_x_r = (body->m * a_x) * (1.0 - front_share);
     } else {
         /* longitudinal_forces, axle loads signed by the wheel speeds */
         const double F_z_f = copysign(F_z_front, omega_f);
@@ -314,19 +316,19 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
         } else {
             /* lateral_forces_paper_mode */
             sin_cos(delta, &s, &c);
-            F_y_f = ((F_x_r + (F_x_f * c)) - (p->m * a_x)) / s;
-            F_y_r = ((p->l_f * ((F_x_f * s) + (F_y_f * c))) - (p->I_z * yaw_acc)) / p->l_r;
+            F_y_f = ((F_x_r + (F_x_f * c)) - (body->m * a_x)) / s;
+            F_y_r = ((body->l_f * ((F_x_f * s) + (F_y_f * c))) - (body->I_z * yaw_acc)) / body->l_r;
         }
     } else {
         /* lateral_forces_lateral_mode */
         double front_x_lateral, A, B, L;
         sin_cos(delta, &s, &c);
         front_x_lateral = F_x_f * s;
-        A = (p->m * a_y) - front_x_lateral;
-        B = (p->I_z * yaw_acc) - (p->l_f * front_x_lateral);
-        L = p->l_f + p->l_r;
-        F_y_f = ((p->l_r * A) + B) / (L * c);
-        F_y_r = ((p->l_f * A) - B) / L;
+        A = (body->m * a_y) - front_x_lateral;
+        B = (body->I_z * yaw_acc) - (body->l_f * front_x_lateral);
+        L = body->l_f + body->l_r;
+        F_y_f = ((body->l_r * A) + B) / (L * c);
+        F_y_r = ((body->l_f * A) - B) / L;
     }
 
     forces[FORCE_F_x_f] = F_x_f;
@@ -342,6 +344,58 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
                          F_y_r, p->roll_stiffness_ratio_r, a_y, p->h_a_r,
                          &forces[FORCE_F_z_rl], &forces[FORCE_F_z_rr]);
     return status;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* Payload adaptation (payload.py::PayloadAdaptation, section 5.5)                          */
+/* ---------------------------------------------------------------------------------------- */
+
+static void payload_reset(const VehicleParameters *v, PayloadState *b)
+{
+    const double weight = v->m * GRAVITY;
+    const double front_load = weight * (v->l_r / (v->l_f + v->l_r));  /* front_axle_share */
+    b->m = v->m;
+    b->l_f = v->l_f;
+    b->l_r = v->l_r;
+    b->I_z = v->I_z;
+    b->spring_front = front_load - (v->m_a_f * GRAVITY);
+    b->spring_rear = (weight - front_load) - (v->m_a_r * GRAVITY);
+    b->averaged_time = 0.0;
+}
+
+static void payload_update(const VehicleParameters *v, const ObserverSettings *st, PayloadState *b, double h,
+                           double a_x, double spring_front, double spring_rear)
+{
+    double mass, sum_time, weight, rear_load, total, wheelbase, mass_change, offset, limit, m_new, off, inertia,
+        floor;
+    if (!(h > 0.0 && fabs(a_x) <= st->payload_a_x_max && spring_front > 0.0 && spring_rear > 0.0))
+        return;
+    mass = (((spring_front + spring_rear) / GRAVITY) + v->m_a_f) + v->m_a_r;
+    if (!((PAYLOAD_MASS_MIN * v->m) <= mass && mass <= (PAYLOAD_MASS_MAX * v->m)))
+        return;
+    sum_time = b->averaged_time + h;
+    b->averaged_time = st->payload_time_constant < sum_time ? st->payload_time_constant : sum_time;  /* min */
+    weight = h / b->averaged_time;
+    b->spring_front += weight * (spring_front - b->spring_front);
+    b->spring_rear += weight * (spring_rear - b->spring_rear);
+    rear_load = b->spring_rear + (v->m_a_r * GRAVITY);
+    total = (b->spring_front + (v->m_a_f * GRAVITY)) + rear_load;
+    wheelbase = v->l_f + v->l_r;
+    b->m = total / GRAVITY;
+    b->l_f = (wheelbase * rear_load) / total;
+    b->l_r = wheelbase - b->l_f;
+    mass_change = b->m - v->m;
+    offset = mass_change != 0.0 ? (b->m * (b->l_f - v->l_f)) / mass_change : 0.0;
+    limit = PAYLOAD_OFFSET_LIMIT * wheelbase;
+    offset = limit < offset ? limit : offset;      /* min(limit, offset) */
+    offset = offset > -limit ? offset : -limit;    /* max(-limit, offset) */
+    /* truck_contract.vehicle_model.payload_changed_body(v.m, v.l_f, v.I_z, mass_change, v.l_f + offset, k) */
+    m_new = v->m + mass_change;
+    off = (v->l_f + offset) - v->l_f;
+    inertia = v->I_z + (mass_change * ((v->payload_gyration_radius * v->payload_gyration_radius)
+                                       + (((v->m * off) * off) / m_new)));
+    floor = PAYLOAD_INERTIA_FLOOR * v->I_z;
+    b->I_z = floor > inertia ? floor : inertia;    /* max(inertia, floor) */
 }
 
 /* ---------------------------------------------------------------------------------------- */
@@ -381,6 +435,7 @@ void estimator_reset(EstimatorCore *core)
     int k;
     memset(&core->now, 0, sizeof core->now);
     observer_reset(&core->now.observer);
+    payload_reset(&core->vehicle, &core->now.payload);
     core->now.has_t_last = 0;
     core->now.t_last = 0.0;
     core->now.has_t_observed = 0;
@@ -444,6 +499,9 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
         f[2] = 0.0;
     }
     observer_step(&config, &now->observer, h, x, f);
+    if (core->settings.payload_adaptation)
+        payload_update(&core->vehicle, &core->settings, &now->payload, h, u[INPUT_a_x],
+                       u[INPUT_F_s_fl] + u[INPUT_F_s_fr], u[INPUT_F_s_rl] + u[INPUT_F_s_rr]);
 
     status = reconstruct(core, u, now->observer.derivative[0], now->observer.derivative[1],
                          now->observer.derivative[2], forces);
@@ -457,6 +515,7 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     if (!finite) {
         /* a last guard: never output a non-finite force, whatever the cause */
         memcpy(&now->observer, &core->before_last_sample.observer, sizeof now->observer);
+        memcpy(&now->payload, &core->before_last_sample.payload, sizeof now->payload);
         now->bad_inputs = (1u << INPUT_COUNT) - 1u;
         now->status = STATUS_INPUT_NOT_FINITE;
         return 0;

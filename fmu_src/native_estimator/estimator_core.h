@@ -33,9 +33,18 @@ typedef struct {
     double z[CHANNEL_COUNT];             /* super-twisting: estimate of dx/dt or of its unknown part */
 } ObserverState;
 
+/* payload.py PayloadAdaptation: the body parameters the reconstruction uses (section 5.5). */
+typedef struct {
+    double m, l_f, l_r, I_z;   /* kg, m, m, kg.m2 */
+    double spring_front;       /* N, averaged front spring forces */
+    double spring_rear;        /* N, rear */
+    double averaged_time;      /* s, steady driving averaged so far */
+} PayloadState;
+
 /* What estimator.py keeps between samples (its _snapshot). */
 typedef struct {
     ObserverState observer;
+    PayloadState payload;
     int has_t_last;
     double t_last;        /* time of the last sample [s] */
     int has_t_observed;
@@ -64,7 +73,7 @@ int estimator_has_sample_at(const EstimatorCore *core, double t);
 /* Process one sample (INPUT_COUNT values, order of the INPUT_ indices) taken at t [s].
  * Returns 0, or -1 (nothing changed) if t is before the last sample. The forces are in
  * core->now.forces, the status in core->now.status, the derivative estimates in
- * core->now.observer.derivative. */
+ * core->now.observer.derivative, the adapted body parameters in core->now.payload. */
 int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_COUNT]);
 
 #endif

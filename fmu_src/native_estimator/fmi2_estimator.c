@@ -155,6 +155,9 @@ static fmi2Status evaluate(Instance *in, double t, const char *function) {
                     in->s.core.now.t_last);
     for (i = 0; i < FORCE_COUNT; i++) in->s.value[FORCE_VR[i]] = in->s.core.now.forces[i];
     for (i = 0; i < DERIVATIVE_COUNT; i++) in->s.value[DERIVATIVE_VR[i]] = in->s.core.now.observer.derivative[i];
+    in->s.value[VR_m_est] = in->s.core.now.payload.m;
+    in->s.value[VR_l_f_est] = in->s.core.now.payload.l_f;
+    in->s.value[VR_I_z_est] = in->s.core.now.payload.I_z;
     status = in->s.core.now.status;
     in->s.value[VR_estimator_status] = status;
     in->s.value[VR_estimate_valid] = (status & STATUS_INVALID) == 0;
@@ -218,6 +221,7 @@ static int admissible(const ParameterRange *range, double value) {
     case RANGE_COUNT: return value >= range->minimum && value <= range->maximum;
     default:
         if (!isfinite(value)) return 0;
+        if (value == 0.0 && range->zero_allowed) return 1;  /* 0: derived by the core (zero_means) */
         return (range->strict ? value > range->minimum : value >= range->minimum) && value <= range->maximum;
     }
 }

@@ -23,12 +23,13 @@ import numpy as np
 
 from truck_contract.codes import Discretisation, LateralMode, Observer
 from truck_contract.constants import GRAVITY
-from truck_contract.signals import (DERIVATIVE_NAMES, FORCE_NAMES, FRICTION_LIMIT, INPUT_LIMITS, INPUT_NAMES,
+from truck_contract.signals import (ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, FRICTION_LIMIT, INPUT_LIMITS, INPUT_NAMES,
                                     LOAD_FACTOR, Status)
 from truck_contract.vehicle import VehicleParameters
 from truck_contract.vehicle_model import front_axle_lateral_force
 
 from .observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiator
+from .payload import PayloadAdaptation
 from .reconstruction import (axle_vertical_forces, lateral_forces_lateral_mode, lateral_forces_paper_mode,
                              longitudinal_forces)
 from .settings import ObserverSettings
@@ -60,13 +61,14 @@ class ContactForceEstimator:
         self.vehicle = vehicle
         self.settings = settings if settings is not None else ObserverSettings()
         self.observer = make_observer(self.settings)
+        self.payload = PayloadAdaptation(vehicle, self.settings.payload_time_constant, self.settings.payload_a_x_max)
+        self._adapts_payload = self.settings.payload_adaptation
         p = vehicle
         self._uses_known_input = self.settings.observer != Observer.SUPER_TWISTING
-        self._front_share = p.front_axle_share  # static front axle load share [-]
         self._paper_lateral_mode = self.settings.lateral_mode == LateralMode.PAPER
         # plausibility limits of section 5.4 [N]: per axle in-plane, per wheel vertical
         weight = p.m * GRAVITY
-        front, rear = weight * self._front_share, weight * (1.0 - self._front_share)  # static axle loads
+        front, rear = weight * p.front_axle_share, weight * (1.0 - p.front_axle_share)  # static axle loads
         self._in_plane_limit = (FRICTION_LIMIT * LOAD_FACTOR * front, FRICTION_LIMIT * LOAD_FACTOR * rear)
         self._wheel_limit = (LOAD_FACTOR * front / 2.0, LOAD_FACTOR * rear / 2.0)
         self.reset()
@@ -74,6 +76,7 @@ class ContactForceEstimator:
     def reset(self) -> None:
         """Back to the state before the first sample."""
         self.observer.reset()
+        self.payload.reset()
         self.t_last = None                    # time of the last sample [s]
         self.t_observed = None                # time of the last sample fed to the observers [s]
         self.forces = (0.0,) * len(FORCE_NAMES)  # [N], order of signals.FORCES
@@ -86,13 +89,20 @@ class ContactForceEstimator:
         """Estimates of d/dt [yaw_rate, omega_f, omega_r] [rad/s2] at the last sample."""
         return self.observer.derivative
 
+    @property
+    def adapted(self) -> tuple[float, float, float]:
+        """m [kg], l_f [m], I_z [kg.m2] used at the last sample (the parameters' without adaptation)."""
+        return (self.payload.m, self.payload.l_f, self.payload.I_z)
+
     def _snapshot(self) -> tuple:
-        return (self.observer.get_state(), self.t_last, self.t_observed, self.forces, self.status,
-                self.bad_inputs)
+        return (self.observer.get_state(), self.payload.get_state(), self.t_last, self.t_observed, self.forces,
+                self.status, self.bad_inputs)
 
     def _restore(self, snapshot: tuple) -> None:
-        observer_state, self.t_last, self.t_observed, self.forces, self.status, self.bad_inputs = snapshot
+        observer_state, payload_state, self.t_last, self.t_observed, self.forces, self.status, self.bad_inputs = \
+            snapshot
         self.observer.set_state(observer_state)
+        self.payload.set_state(payload_state)
 
     def get_state(self) -> tuple:
         """Snapshot of the complete estimator state (for FMU get/set state and rollback)."""
@@ -137,6 +147,8 @@ class ContactForceEstimator:
             a_z_f, a_z_r, a_phi_f, a_phi_r = u
         f_known = (0.0, T_f / self.vehicle.I_w_f, T_r / self.vehicle.I_w_r) if self._uses_known_input else None
         yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known)
+        if self._adapts_payload:
+            self.payload.update(h, a_x, F_s_fl + F_s_fr, F_s_rl + F_s_rr)
 
         forces, status = self._reconstruct(delta, T_f, T_r, omega_f, omega_r, a_x, a_y,
                                            F_s_fl, F_s_fr, F_s_rl, F_s_rr, a_z_f, a_z_r, a_phi_f, a_phi_r,
@@ -144,6 +156,7 @@ class ContactForceEstimator:
         if not all(map(math.isfinite, forces + self.observer.derivative)):
             # a last guard: never output a non-finite force, whatever the cause
             self.observer.set_state(self._before_last_sample[0])
+            self.payload.set_state(self._before_last_sample[1])
             self.bad_inputs = INPUT_NAMES
             self.status = Status.INPUT_NOT_FINITE
             return self.forces
@@ -168,7 +181,7 @@ class ContactForceEstimator:
     def _reconstruct(self, delta, T_f, T_r, omega_f, omega_r, a_x, a_y, F_s_fl, F_s_fr, F_s_rl, F_s_rr,
                      a_z_f, a_z_r, a_phi_f, a_phi_r, yaw_acc, omega_f_dot, omega_r_dot):
         """Sections 5 and 3.2 for one sample, with the bad-input rules of section 5.4."""
-        p, s = self.vehicle, self.settings
+        p, s, body = self.vehicle, self.settings, self.payload  # body: m, l_f, l_r, I_z (section 5.5)
         status = 0
         # axle loads first: their sum does not depend on the lateral forces (section 3.2)
         F_z_front = F_s_fl + F_s_fr + p.m_a_f * (GRAVITY + a_z_f)
@@ -177,7 +190,8 @@ class ContactForceEstimator:
             # A held brake makes T a capacity, not the torque the tyre reacts: the wheel
             # equation does not apply. Take the body equation, split by static axle load.
             status |= Status.STANDSTILL
-            F_x_f, F_x_r = p.m * a_x * self._front_share, p.m * a_x * (1.0 - self._front_share)
+            front_share = body.l_r / (body.l_f + body.l_r)
+            F_x_f, F_x_r = body.m * a_x * front_share, body.m * a_x * (1.0 - front_share)
         else:
             F_x_f, F_x_r = longitudinal_forces(p, T_f, T_r, omega_f_dot, omega_r_dot,
                                                math.copysign(F_z_front, omega_f), math.copysign(F_z_rear, omega_r))
@@ -190,9 +204,9 @@ class ContactForceEstimator:
                 status |= Status.STRAIGHT_LINE_PAPER_MODE
                 F_y_f = F_y_r = 0.0
             else:
-                F_y_f, F_y_r = lateral_forces_paper_mode(p, delta, F_x_f, F_x_r, a_x, yaw_acc)
+                F_y_f, F_y_r = lateral_forces_paper_mode(body, delta, F_x_f, F_x_r, a_x, yaw_acc)
         else:
-            F_y_f, F_y_r = lateral_forces_lateral_mode(p, delta, F_x_f, a_y, yaw_acc)
+            F_y_f, F_y_r = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc)
 
         F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
                                               a_z_f, a_phi_f, front_axle_lateral_force(delta, F_x_f, F_y_f),
@@ -204,20 +218,24 @@ class ContactForceEstimator:
     def run(self, times, inputs) -> dict[str, np.ndarray]:
         """Process a whole record: `times` [s] (n,), `inputs` (n, 16). Returns arrays by name.
 
-        Keys: the force names [N], the derivative-estimate names [rad/s2] and
-        `estimator_status`. Resets the estimator first.
+        Keys: the force names [N], the derivative-estimate names [rad/s2], the adapted body
+        parameters (`m_est` [kg], `l_f_est` [m], `I_z_est` [kg.m2]) and `estimator_status`.
+        Resets the estimator first.
         """
         self.reset()
         times = np.asarray(times, dtype=float)
         inputs = np.asarray(inputs, dtype=float)
         forces = np.empty((times.size, len(FORCE_NAMES)))
         derivatives = np.empty((times.size, 3))
+        adapted = np.empty((times.size, 3))
         status = np.empty(times.size, dtype=int)
         for k, (t, u) in enumerate(zip(times, inputs)):
             forces[k] = self.update(float(t), u)
             derivatives[k] = self.derivatives
+            adapted[k] = self.adapted
             status[k] = self.status
         result = {name: forces[:, i] for i, name in enumerate(FORCE_NAMES)}
         result.update({name: derivatives[:, i] for i, name in enumerate(DERIVATIVE_NAMES)})
+        result.update({name: adapted[:, i] for i, name in enumerate(ADAPTED_NAMES)})
         result["estimator_status"] = status
         return result

@@ -14,7 +14,7 @@ import dataclasses
 
 from truck_contract.fmi import FmuVariable, parameter_variables
 from truck_contract.parameter_fields import ParameterError
-from truck_contract.signals import DERIVATIVES, FORCES, INPUTS, Status
+from truck_contract.signals import ADAPTED, DERIVATIVES, FORCES, INPUTS, Status
 from truck_contract.vehicle import VehicleParameters, load_vehicle_parameters
 
 from .settings import ObserverSettings
@@ -47,7 +47,7 @@ def estimator_variables(vehicle: VehicleParameters | None = None,
                           s.display_unit)
               for s in INPUTS]
     outputs = [FmuVariable(s.name, "Real", "output", "continuous", s.unit, s.description, None, s.display_unit)
-               for s in FORCES + DERIVATIVES]
+               for s in FORCES + DERIVATIVES + ADAPTED]
     outputs += [
         FmuVariable("estimator_status", "Integer", "output", "discrete", "",
                     "Bit mask of the estimate's condition (0: ok): " + ", ".join(

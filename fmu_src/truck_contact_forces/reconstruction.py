@@ -26,7 +26,10 @@ def longitudinal_forces(p: VehicleParameters, T_f, T_r, omega_f_dot, omega_r_dot
 
 
 def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acceleration):
-    """Section 5.2 `lateral` mode: (F_y_f, F_y_r) [N] from the a_y [m/s2] and yaw [rad/s2] equations."""
+    """Section 5.2 `lateral` mode: (F_y_f, F_y_r) [N] from the a_y [m/s2] and yaw [rad/s2] equations.
+
+    `p` gives m, I_z, l_f, l_r: the vehicle parameters, or the payload adaptation's values (section 5.5).
+    """
     s, c = sin_cos(delta)
     front_x_lateral = F_x_f * s                  # body-y part of the front longitudinal force [N]
     A = p.m * a_y - front_x_lateral              # = F_y_r + F_y_f cos(delta) [N]
@@ -36,7 +39,10 @@ def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acc
 
 
 def lateral_forces_paper_mode(p: VehicleParameters, delta, F_x_f, F_x_r, a_x, yaw_acceleration):
-    """Section 5.2 `paper` mode (paper (19), corrected signs): (F_y_f, F_y_r) [N]; needs delta != 0."""
+    """Section 5.2 `paper` mode (paper (19), corrected signs): (F_y_f, F_y_r) [N]; needs delta != 0.
+
+    `p` gives m, I_z, l_f, l_r, as in `lateral_forces_lateral_mode`.
+    """
     s, c = sin_cos(delta)
     F_y_f = (F_x_r + F_x_f * c - p.m * a_x) / s
     F_y_r = (p.l_f * (F_x_f * s + F_y_f * c) - p.I_z * yaw_acceleration) / p.l_r

@@ -25,6 +25,9 @@ PAPER_PRESET = "paper"  # the paper's gains; also the name of the SSP's paramete
 GAIN_K = dict(minimum=1e-3, strict=False, maximum=1e6)       # rad/s2
 GAIN_ALPHA = dict(minimum=1e-3, strict=False, maximum=1e8)   # rad/s3
 GAIN_LAMBDA = dict(minimum=1e-3, strict=False, maximum=1e4)  # (rad/s)^(1/2)/s
+GAIN_BOUND = dict(minimum=1e-3, strict=False, maximum=1e7)   # rad/s3, alpha = 1.1 L stays within GAIN_ALPHA
+LEVANT_ALPHA = 1.1   # -, alpha = LEVANT_ALPHA L (Levant 1998, 2003)
+LEVANT_LAMBDA = 1.5  # -, lambda = LEVANT_LAMBDA sqrt(L)
 
 
 @dataclass(frozen=True)
@@ -44,15 +47,36 @@ class ObserverSettings:
     K_wr: float = quantity("rad/s2", "First-order gain, rear wheel speed", **GAIN_K, default=100.0)
     tau_eq: float = quantity("s", "Equivalent-injection filter time constant (0: raw)", strict=False,
                              maximum=10.0, default=0.0)
-    # Super-twisting gains: the paper's alpha = 600, lambda = 40 (section III.B).
-    alpha_r: float = quantity("rad/s3", "Super-twisting alpha, yaw rate", **GAIN_ALPHA, default=600.0)
-    alpha_wf: float = quantity("rad/s3", "Super-twisting alpha, front wheel speed", **GAIN_ALPHA, default=600.0)
-    alpha_wr: float = quantity("rad/s3", "Super-twisting alpha, rear wheel speed", **GAIN_ALPHA, default=600.0)
-    lambda_r: float = quantity("", "Super-twisting lambda, yaw rate [(rad/s)^(1/2)/s]", **GAIN_LAMBDA, default=40.0)
+    # Super-twisting gains (section 4.4): 0, the default, derives them from the bound L of the
+    # channel's second derivative by Levant's rule, alpha = 1.1 L and lambda = 1.5 sqrt(L); a
+    # value > 0 is taken as it is (the paper's alpha = 600, lambda = 40: preset `paper`).
+    alpha_r: float = quantity("rad/s3", "Super-twisting alpha, yaw rate", **GAIN_ALPHA, default=0.0,
+                              zero_means="1.1 L_r, Levant's rule")
+    alpha_wf: float = quantity("rad/s3", "Super-twisting alpha, front wheel speed", **GAIN_ALPHA, default=0.0,
+                               zero_means="1.1 L_wf, Levant's rule")
+    alpha_wr: float = quantity("rad/s3", "Super-twisting alpha, rear wheel speed", **GAIN_ALPHA, default=0.0,
+                               zero_means="1.1 L_wr, Levant's rule")
+    lambda_r: float = quantity("", "Super-twisting lambda, yaw rate [(rad/s)^(1/2)/s]", **GAIN_LAMBDA, default=0.0,
+                               zero_means="1.5 sqrt(L_r), Levant's rule")
     lambda_wf: float = quantity("", "Super-twisting lambda, front wheel [(rad/s)^(1/2)/s]", **GAIN_LAMBDA,
-                                default=40.0)
+                                default=0.0, zero_means="1.5 sqrt(L_wf), Levant's rule")
     lambda_wr: float = quantity("", "Super-twisting lambda, rear wheel [(rad/s)^(1/2)/s]", **GAIN_LAMBDA,
-                                default=40.0)
+                                default=0.0, zero_means="1.5 sqrt(L_wr), Levant's rule")
+    # The bounds the gains are derived from (section 4.4): measured on the project's plant, the
+    # best trade between lag and the CAN signals' noise over every manoeuvre and both trucks.
+    L_r: float = quantity("rad/s3", "Bound of |d2 yaw_rate/dt2| the super-twisting gains are derived from",
+                          **GAIN_BOUND, default=2.0)
+    L_wf: float = quantity("rad/s3", "Bound of |d2 omega_f/dt2| the super-twisting gains are derived from",
+                           **GAIN_BOUND, default=30.0)
+    L_wr: float = quantity("rad/s3", "Bound of |d2 omega_r/dt2| the super-twisting gains are derived from",
+                           **GAIN_BOUND, default=30.0)
+    # Payload adaptation (section 5.5)
+    payload_adaptation: bool = switch(
+        "Adapt m, l_f, l_r and I_z to the sprung weight the air springs measure", True)
+    payload_time_constant: float = quantity("s", "Payload adaptation: averaging time of the spring forces",
+                                            0.01, strict=False, maximum=1e4, default=5.0)
+    payload_a_x_max: float = quantity("m/s2", "Payload adaptation: largest |a_x| at which the springs are read",
+                                      maximum=10.0, default=0.5)
     # Reconstruction limits (section 5, and the bad-input rules of truck_contract.signals.Status).
     delta_min: float = quantity("rad", "Paper mode straight-line threshold", 1e-6, strict=False,
                                 maximum=0.5, default=1e-3)  # > 0: the paper mode divides by sin(delta)
@@ -68,12 +92,21 @@ class ObserverSettings:
         return (self.K_r, self.K_wf, self.K_wr)
 
     @property
+    def L(self) -> tuple[float, float, float]:
+        """Bounds of the channels' second derivatives [rad/s3], order yaw rate, omega_f, omega_r."""
+        return (self.L_r, self.L_wf, self.L_wr)
+
+    @property
     def alpha(self) -> tuple[float, float, float]:
-        return (self.alpha_r, self.alpha_wf, self.alpha_wr)
+        """The super-twisting alpha per channel [rad/s3]: the parameter, or 1.1 L where it is 0."""
+        return tuple(a if a > 0.0 else LEVANT_ALPHA * L
+                     for a, L in zip((self.alpha_r, self.alpha_wf, self.alpha_wr), self.L))
 
     @property
     def lambda_(self) -> tuple[float, float, float]:
-        return (self.lambda_r, self.lambda_wf, self.lambda_wr)
+        """The super-twisting lambda per channel [(rad/s)^(1/2)/s]: the parameter, or 1.5 sqrt(L) where it is 0."""
+        return tuple(lam if lam > 0.0 else LEVANT_LAMBDA * math.sqrt(L)
+                     for lam, L in zip((self.lambda_r, self.lambda_wf, self.lambda_wr), self.L))
 
 
 def levant_bound(alpha: float, lambda_: float) -> float:

@@ -21,10 +21,15 @@ class ParameterError(ValueError):
 
 
 def quantity(unit: str, description: str, minimum: float = 0.0, *, strict: bool = True,
-             maximum: float = math.inf, default: Any = dataclasses.MISSING) -> Any:
-    """A real parameter [unit]: > minimum (>= if not `strict`) and <= maximum."""
+             maximum: float = math.inf, default: Any = dataclasses.MISSING, zero_means: str = "") -> Any:
+    """A real parameter [unit]: > minimum (>= if not `strict`) and <= maximum.
+
+    `zero_means`: 0 is admissible too and means what the text says (e.g. "from L_r by Levant's
+    rule"): a value the core derives when the user leaves the parameter at 0.
+    """
     return dataclasses.field(default=default, metadata=dict(
-        kind="quantity", unit=unit, description=description, minimum=minimum, strict=strict, maximum=maximum))
+        kind="quantity", unit=unit, description=description, minimum=minimum, strict=strict, maximum=maximum,
+        zero_means=zero_means))
 
 
 def choice(description: str, codes: type[Code], default: Code) -> Any:
@@ -66,6 +71,8 @@ def admissible_values(f: dataclasses.Field) -> str:
     text = f"{'>' if meta['strict'] else '>='} {meta['minimum']:g}{unit}"
     if math.isfinite(meta["maximum"]):
         text += f" and <= {meta['maximum']:g}{unit}"
+    if meta["zero_means"]:
+        text = f"0 ({meta['zero_means']}) or {text}"
     return text
 
 
@@ -84,6 +91,8 @@ def _is_admissible(f: dataclasses.Field, value: Any) -> bool:
         return isinstance(value, int) and meta["minimum"] <= value <= meta["maximum"]
     if not isinstance(value, (int, float)) or not math.isfinite(value):
         return False
+    if value == 0 and meta["zero_means"]:
+        return True
     too_low = value <= meta["minimum"] if meta["strict"] else value < meta["minimum"]
     return not too_low and value <= meta["maximum"]
 

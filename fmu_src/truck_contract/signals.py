@@ -64,9 +64,17 @@ DERIVATIVES: tuple[Signal, ...] = (
     Signal("omega_r_dot_est", "rad/s2", "Observer estimate of d(omega_r)/dt"),
 )
 
+# Real-valued diagnostics: the body parameters the payload adaptation uses (section 5.5).
+ADAPTED: tuple[Signal, ...] = (
+    Signal("m_est", "kg", "Total mass the estimator uses (payload adaptation; the parameter m when off)"),
+    Signal("l_f_est", "m", "Distance CG to front axle the estimator uses (payload adaptation; l_f when off)"),
+    Signal("I_z_est", "kg.m2", "Yaw inertia the estimator uses (payload adaptation; I_z when off)"),
+)
+
 INPUT_NAMES: tuple[str, ...] = tuple(s.name for s in INPUTS)
 FORCE_NAMES: tuple[str, ...] = tuple(s.name for s in FORCES)
 DERIVATIVE_NAMES: tuple[str, ...] = tuple(s.name for s in DERIVATIVES)
+ADAPTED_NAMES: tuple[str, ...] = tuple(s.name for s in ADAPTED)
 
 INPUT_LIMITS: tuple[float, ...] = tuple(s.limit for s in INPUTS)
 

@@ -58,6 +58,10 @@ class VehicleParameters:
     roll_stiffness_ratio_r: float = quantity(
         "", "Rear anti-roll bar roll stiffness over the springs' (0: none, paper assumption 4)", strict=False,
         maximum=50.0, default=0.0)
+    # Payload adaptation, section 5.5
+    payload_gyration_radius: float = quantity(
+        "m", "Yaw radius of gyration of a payload about its own CG (payload adaptation; 0: a point mass)",
+        strict=False, maximum=10.0, default=0.0)
 
     def __post_init__(self) -> None:
         # The paper's assumption 1: roll centre at the axle CG, unless the set says otherwise.

@@ -66,3 +66,16 @@ def axle_accelerations(m_a, I_a, l_t, l_s, h_rc, h_a, F_z_l, F_z_r, F_s_l, F_s_r
     a_phi = (l_t * (F_z_l - F_z_r) + h_rc * F_y - (h_rc - h_a) * m_a * a_y
              - l_s * (1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r)) / I_a
     return a_z, a_phi
+
+
+def payload_changed_body(m, l_f, I_z, mass_change, x, gyration_radius):
+    """Section 5.5: (m, l_f, I_z) of the body after adding `mass_change` [kg] (< 0: removing it)
+    with its CG `x` [m] behind the front axle and its own yaw radius of gyration [m].
+
+    m' = m + dm, l_f' = l_f + dm (x - l_f) / m', I_z' = I_z + dm (k^2 + m (x - l_f)^2 / m')
+    (parallel-axis theorem; removing is the exact inverse of adding). Lengths m, inertia kg.m2.
+    """
+    m_new = m + mass_change
+    offset = x - l_f  # m, the payload's CG ahead (< 0) or behind the body's
+    return (m_new, l_f + mass_change * offset / m_new,
+            I_z + mass_change * (gyration_radius * gyration_radius + m * offset * offset / m_new))

@@ -14,8 +14,10 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from truck_contract.constants import GRAVITY
 from truck_contract.parameter_fields import ParameterError
 from truck_contract.vehicle import VehicleParameters, load_vehicle_parameters
+from truck_contract.vehicle_model import payload_changed_body
 
 from .tyre import MagicFormulaTyre
 
@@ -44,6 +46,9 @@ class PlantParameters:
     T_ref_r: float       # N.m, rear
     A_s_f: float         # m2, air-spring effective area, front (pressure = force / area)
     A_s_r: float         # m2, rear
+    payload: float       # kg, the payload the set carries (part of the vehicle set's m, I_z, l_f)
+    payload_x: float     # m, its CG behind the front axle
+    payload_height: float  # m, its CG above ground
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -73,6 +78,36 @@ class TruckDescription:
         v, p = self.vehicle, self.plant
         return (v.roll_stiffness_ratio_f * 2.0 * p.k_s_f * v.l_s_f ** 2,
                 v.roll_stiffness_ratio_r * 2.0 * p.k_s_r * v.l_s_r ** 2)
+
+
+def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0) -> TruckDescription:
+    """The truck carrying `share` times its set's payload [-], moved `shift` [m] backwards.
+
+    docs/method.md section 9.1: the set's payload is taken off and the new one put on with
+    `payload_changed_body` (mass, CG, yaw inertia; the payload's yaw radius of gyration is the
+    vehicle set's `payload_gyration_radius`); the CG height follows, the pitch inertia changes as
+    the yaw inertia does, the roll inertia with the sprung mass; the air springs, levelled to the
+    new load, keep their bounce frequency (stiffness in proportion to the static spring load,
+    damping to its square root). share 1 and shift 0 is the set itself.
+    """
+    if share == 1.0 and shift == 0.0:
+        return truck
+    v, p = truck.vehicle, truck.plant
+    k = v.payload_gyration_radius
+    m_empty, l_f_empty, I_z_empty = payload_changed_body(v.m, v.l_f, v.I_z, -p.payload, p.payload_x, k)
+    payload = share * p.payload
+    m, l_f, I_z = payload_changed_body(m_empty, l_f_empty, I_z_empty, payload, p.payload_x + shift, k)
+    vehicle = dataclasses.replace(v, m=m, l_f=l_f, l_r=v.wheelbase - l_f, I_z=I_z)
+    h_cg = (v.m * p.h_cg + (payload - p.payload) * p.payload_height) / m
+    sprung, sprung_new = v.m - v.m_a_f - v.m_a_r, m - v.m_a_f - v.m_a_r
+    spring = [(v.static_wheel_loads()[i] * 2.0 - (v.m_a_f, v.m_a_r)[i] * GRAVITY) for i in (0, 1)]
+    spring_new = [(vehicle.static_wheel_loads()[i] * 2.0 - (v.m_a_f, v.m_a_r)[i] * GRAVITY) for i in (0, 1)]
+    ratio_f, ratio_r = spring_new[0] / spring[0], spring_new[1] / spring[1]
+    plant = dataclasses.replace(p, h_cg=h_cg, I_yy_s=p.I_yy_s + (I_z - v.I_z), I_xx_s=p.I_xx_s * sprung_new / sprung,
+                                k_s_f=p.k_s_f * ratio_f, k_s_r=p.k_s_r * ratio_r, c_s_f=p.c_s_f * ratio_f ** 0.5,
+                                c_s_r=p.c_s_r * ratio_r ** 0.5, payload=max(payload, 1e-9),
+                                payload_x=p.payload_x + shift)
+    return TruckDescription(truck.name, vehicle, plant, truck.tyre)
 
 
 def available_trucks() -> list[str]:

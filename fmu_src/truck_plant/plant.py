@@ -16,7 +16,7 @@ from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 
 from .dynamics import Commands, TruckPlantModel
 from .interface import COMMAND_NAMES
-from .parameters import load_truck
+from .parameters import load_truck, with_payload
 from .prescribed_forces import PaperScenario, evaluate
 from .road import RoadProfile
 from .sensors import SensorModel
@@ -28,7 +28,7 @@ class ReferencePlant:
 
     def __init__(self, settings: PlantSettings = PlantSettings(), start_time: float = 0.0) -> None:
         self.settings = settings
-        self.truck = load_truck(settings.vehicle)
+        self.truck = with_payload(load_truck(settings.vehicle), settings.payload_share, settings.payload_shift)
         self.mode = PlantMode(settings.mode)
         self.sensors = SensorModel(self.truck, settings.sensor_profile, settings.sensor_seed)
         self.time = start_time

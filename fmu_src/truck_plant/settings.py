@@ -29,6 +29,10 @@ class PlantSettings:
     road_seed: int = count("Seed of the road profile phases", 0, SEED_MAX, 1)
     initial_speed: float = quantity("m/s", "Speed at the start, driving straight", strict=False, maximum=60.0,
                                     default=20.0)
+    payload_share: float = quantity("", "Payload carried, as a share of the truck set's payload (1: the set, laden; "
+                                    "0: empty)", strict=False, maximum=1.5, default=1.0)
+    payload_shift: float = quantity("m", "Payload CG moved backwards from the set's position (< 0: forwards)", -3.0,
+                                    strict=False, maximum=3.0, default=0.0)
     max_substep: float = quantity("s", "Largest internal RK4 sub-step", 1e-5, strict=False, maximum=5e-3,
                                   default=2.5e-3)
 

@@ -42,6 +42,7 @@ static void vehicle_from(const double *v, VehicleParameters *p)
     p->f_rr = v[20];
     p->roll_stiffness_ratio_f = v[21];
     p->roll_stiffness_ratio_r = v[22];
+    p->payload_gyration_radius = v[23];
 }
 
 static void settings_from(const double *v, ObserverSettings *s)
@@ -64,6 +65,12 @@ static void settings_from(const double *v, ObserverSettings *s)
     s->delta_min = v[15];
     s->delta_max = v[16];
     s->v_standstill = v[17];
+    s->L_r = v[18];
+    s->L_wf = v[19];
+    s->L_wr = v[20];
+    s->payload_adaptation = (int)v[21];
+    s->payload_time_constant = v[22];
+    s->payload_a_x_max = v[23];
 }
 
 SHIM_EXPORT int core_run(const double *vehicle_values, const double *settings_values, int n, const double *times,
