@@ -20,7 +20,7 @@ import pandas as pd
 from truck_contract.codes import PlantMode, SensorProfile
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 from truck_plant.interface import COMMAND_NAMES
-from truck_plant.parameters import load_truck
+from truck_plant.parameters import load_truck, with_payload
 
 from .fmu_runner import FmuInstance, FmuLog, FmuRunError
 from .scenario import Manoeuvre, SpeedDriver
@@ -39,12 +39,12 @@ class _Estimator:
 
 
 def _start_plant(plant: FmuInstance, manoeuvre: Manoeuvre, sensors: SensorProfile, sensor_seed: int,
-                 road_seed: int, mode: PlantMode) -> None:
+                 road_seed: int, mode: PlantMode, plant_parameters: dict) -> None:
     plant.require("a plant", COMMAND_NAMES, INPUT_NAMES + ("speed",))
     plant.initialise(0.0, manoeuvre.duration, {
         "vehicle": manoeuvre.vehicle, "mode": int(mode), "sensor_profile": int(sensors),
         "sensor_seed": sensor_seed, "road_class": manoeuvre.road_class, "road_seed": road_seed,
-        "initial_speed": manoeuvre.speed})
+        "initial_speed": manoeuvre.speed, **plant_parameters})
 
 
 def _start_estimator(fmu: FmuInstance, label: str, start_values: dict, plant_outputs: list[str],
@@ -71,9 +71,12 @@ def _units(plant: FmuInstance, estimators: list[_Estimator], columns: list[str])
 def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre, observers: dict[str, dict],
                      step: float = 0.01, sensors: SensorProfile = SensorProfile.REALISTIC, sensor_seed: int = 1,
                      road_seed: int = 1, log: FmuLog | None = None,
-                     plant_mode: PlantMode = PlantMode.DYNAMICS) -> pd.DataFrame:
+                     plant_mode: PlantMode = PlantMode.DYNAMICS, payload_share: float = 1.0) -> pd.DataFrame:
     """Run one manoeuvre; `observers` maps a label to estimator parameter values, which come on
-    top of the truck's vehicle parameters (its vehicle set).
+    top of the truck's vehicle parameters (its vehicle set, laden).
+
+    `payload_share`: the plant's payload as a share of its set's (1 laden, 0 empty; the
+    estimators keep the set's parameters unless their values say otherwise).
 
     `plant_mode` PRESCRIBED_FORCES runs the paper's set-up (the manoeuvre then only gives the
     truck and the duration).
@@ -90,7 +93,7 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
     estimators: list[_Estimator] = []
     started = clock.perf_counter()
     try:
-        _start_plant(plant, manoeuvre, sensors, sensor_seed, road_seed, plant_mode)
+        _start_plant(plant, manoeuvre, sensors, sensor_seed, road_seed, plant_mode, {"payload_share": payload_share})
         plant_outputs, commands = plant.names("output"), plant.names("input")
         read_plant, write_commands = plant.reader(plant_outputs), plant.writer(commands)
         truck = load_truck(manoeuvre.vehicle)
@@ -99,7 +102,7 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
             instances.append(FmuInstance(estimator_fmu, f"estimator-{label}", log))
             estimators.append(_start_estimator(instances[-1], label, {**vehicle_values, **start_values},
                                                plant_outputs, manoeuvre.duration))
-        driver = SpeedDriver(truck)
+        driver = SpeedDriver(with_payload(truck, payload_share))
         speed = plant_outputs.index("speed")
         rows = []
         for k in range(n_steps + 1):

@@ -6,18 +6,24 @@ configurations of `observers.toml` on one plant run, and writes into the output 
 
 - `<scenario>/<vehicle>/results.csv` (time series) and `units.csv` (unit of every column);
 - `<scenario>/<vehicle>/errors.csv` and `.md`: per observer and force, maximum absolute error,
-  RMS error and RMS normalised by the peak force, after the settling time;
+  RMS error, and RMS normalised by the peak force, by the static axle load, and by the peak
+  taken as at least 10 % of the static axle load (`metrics`), after the settling time;
+- `<scenario>/<vehicle>_empty/`: the same truck empty (payload 0), for the payload table: the
+  FMU defaults with the empty truck's parameters (matched) and with the laden set's (mismatched;
+  the laden run has the reverse, `fmu_defaults_empty_parameters`);
 - `<scenario>/<vehicle>/<observer>.png`: estimate against true, a zoom, the error;
-- `summary.csv` / `summary.md`: the normalised RMS errors of all runs [%], and the verdict of
-  each floor: a configuration of `observers.toml` with `floors` is held to them on the road
-  truck in steady-state circular driving, step steer and double lane change, with the realistic
-  sensors at 10 ms; the others are shown for comparison.
+- `summary.csv` / `summary.md`: the RMS errors of all runs [%] (over the floored peak, and over
+  the static axle load), the payload table, and the verdict of each floor: a configuration of
+  `observers.toml` with `floors` is held to them in every manoeuvre with both trucks, laden and
+  empty, realistic sensors at 10 ms; with the payload mismatched its worst error may be at most
+  PAYLOAD_RATIO times the matched one. The others are shown for comparison.
 
 Progress is printed one line per run; the verdict is printed last.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,8 +31,9 @@ from pathlib import Path
 import pandas as pd
 
 from truck_contract.codes import SensorProfile
+from truck_contract.constants import GRAVITY
 from truck_contract.signals import FORCE_NAMES
-from truck_plant.parameters import available_trucks
+from truck_plant.parameters import available_trucks, load_truck, with_payload
 
 from .cosim import estimates_of, run_cosimulation
 from .metrics import error_table
@@ -34,8 +41,11 @@ from .plots import plot_forces
 from .scenario import available_scenarios, load_manoeuvre
 
 IN_PLANE, VERTICAL = ("F_x_f", "F_x_r", "F_y_f", "F_y_r"), ("F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr")
-FLOOR_SCENARIOS = ("steady_state_circular", "step_steer", "double_lane_change")
-FLOOR_VEHICLE, FLOOR_SENSORS, FLOOR_STEP = "road_truck_18t", SensorProfile.REALISTIC, 0.01  # s
+FLOOR_SENSORS, FLOOR_STEP = SensorProfile.REALISTIC, 0.01  # s
+FLOOR_MEASURE = "rms_over_floor_peak"  # metrics: RMS over the peak, the peak at least 10 % of the axle load
+PAYLOAD_OBSERVER = "fmu_defaults"      # the configuration the payload table runs
+PAYLOAD_RATIO = 1.5                    # -, mismatched payload: worst error at most this times the matched
+EMPTY_PARAMETERS, LADEN_PARAMETERS = f"{PAYLOAD_OBSERVER}_empty_parameters", f"{PAYLOAD_OBSERVER}_laden_parameters"
 
 
 @dataclass(frozen=True)
@@ -50,12 +60,30 @@ class Verdict:
         return f"{'NOT CHECKED' if not self.checked else 'PASS' if self.passed else 'FAIL'}: {self.text}"
 
 
+def payload_observers(observers: dict, vehicle: str, laden: bool) -> dict:
+    """The payload table's configurations for a run of the laden (or empty) truck: the FMU
+    defaults with the other payload state's parameters (and, empty, with its own)."""
+    if PAYLOAD_OBSERVER not in observers:
+        return {}
+    base = observers[PAYLOAD_OBSERVER]
+    empty = {**dataclasses.asdict(with_payload(load_truck(vehicle), 0.0).vehicle), **base["parameters"]}
+    if laden:
+        return {EMPTY_PARAMETERS: {"label": f"{base['label']}; the empty truck's parameters", "parameters": empty}}
+    return {PAYLOAD_OBSERVER: {**base, "parameters": empty},
+            LADEN_PARAMETERS: {"label": f"{base['label']}; the laden set's parameters",
+                               "parameters": dict(base["parameters"])}}
+
+
 def run_one(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicle: str, observers: dict, step: float,
-            sensors: SensorProfile, output_dir: Path, plots: bool = True) -> pd.DataFrame:
-    """One manoeuvre and truck; writes `output_dir` and returns its error table (long format)."""
+            sensors: SensorProfile, output_dir: Path, plots: bool = True, laden: bool = True) -> pd.DataFrame:
+    """One manoeuvre and truck (laden, or empty); writes `output_dir` and returns its error table (long format)."""
     manoeuvre = load_manoeuvre(scenario, vehicle)
+    plant_truck = with_payload(load_truck(vehicle), 1.0 if laden else 0.0)
+    weight, front_share = plant_truck.vehicle.m * GRAVITY, plant_truck.vehicle.front_axle_share
+    static_axle_loads = (weight * front_share, weight * (1.0 - front_share))  # N
     frame = run_cosimulation(plant_fmu, estimator_fmu, manoeuvre,
-                             {name: o["parameters"] for name, o in observers.items()}, step, sensors)
+                             {name: o["parameters"] for name, o in observers.items()}, step, sensors,
+                             payload_share=1.0 if laden else 0.0)
     folder = output_dir
     folder.mkdir(parents=True, exist_ok=True)
     frame.to_csv(folder / "results.csv", index=False)
@@ -64,7 +92,8 @@ def run_one(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicle: str, o
     tables = []
     for name, observer in observers.items():
         estimate = estimates_of(frame, name)
-        table = error_table(estimate, truth, FORCE_NAMES, t_from=manoeuvre.settle_time)
+        table = error_table(estimate, truth, FORCE_NAMES, t_from=manoeuvre.settle_time,
+                            static_axle_loads=static_axle_loads)
         table.insert(0, "force", table.index)
         table.insert(0, "observer", name)
         tables.append(table.reset_index(drop=True))
@@ -75,6 +104,7 @@ def run_one(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicle: str, o
     errors = pd.concat(tables, ignore_index=True)
     errors.insert(0, "sensors", sensors.name.lower())
     errors.insert(0, "step_s", step)
+    errors.insert(0, "payload", "laden" if laden else "empty")
     errors.insert(0, "vehicle", vehicle)
     errors.insert(0, "scenario", scenario)
     errors.to_csv(folder / "errors.csv", index=False)
@@ -88,9 +118,12 @@ def run_single(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicles: li
     for vehicle in vehicles:
         folder = output_dir / scenario / vehicle
         errors = run_one(plant_fmu, estimator_fmu, scenario, vehicle, observers, step, sensors, folder)
-        table = errors.assign(rms_percent=100.0 * errors["rms_normalised"])[
-            ["observer", "force", "max_abs_error_N", "rms_error_N", "rms_percent"]]
-        table.columns = ["observer", "force", "max abs error [N]", "RMS error [N]", "RMS / peak [%]"]
+        table = errors.assign(rms_percent=100.0 * errors["rms_normalised"],
+                              floor_percent=100.0 * errors[FLOOR_MEASURE],
+                              load_percent=100.0 * errors["rms_over_axle_load"])[
+            ["observer", "force", "max_abs_error_N", "rms_error_N", "rms_percent", "floor_percent", "load_percent"]]
+        table.columns = ["observer", "force", "max abs error [N]", "RMS error [N]", "RMS / peak [%]",
+                         "RMS / peak >= 10 % load [%]", "RMS / axle load [%]"]
         print(f"\n{scenario}, {vehicle}, {sensors.name.lower()} sensors, {step * 1e3:g} ms: errors after "
               f"{load_manoeuvre(scenario, vehicle).settle_time:g} s\n")
         print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
@@ -107,38 +140,70 @@ def _errors_markdown(manoeuvre, errors: pd.DataFrame, observers: dict) -> str:
     lines = [f"# {manoeuvre.name}, {manoeuvre.vehicle}", "", manoeuvre.description, "",
              f"Errors after t = {manoeuvre.settle_time} s.", ""]
     for name, group in errors.groupby("observer", sort=False):
-        lines += [f"## {observers[name]['label']}", "", "| force | max abs [N] | RMS [N] | RMS / peak [%] |",
-                  "| --- | --- | --- | --- |"]
-        lines += [f"| {r.force} | {r.max_abs_error_N:.4g} | {r.rms_error_N:.4g} | {100 * r.rms_normalised:.3g} |"
+        lines += [f"## {observers[name]['label']}", "",
+                  "| force | max abs [N] | RMS [N] | RMS / peak [%] | RMS / peak >= 10 % load [%] | RMS / axle load [%] |",
+                  "| --- | --- | --- | --- | --- | --- |"]
+        lines += [f"| {r.force} | {r.max_abs_error_N:.4g} | {r.rms_error_N:.4g} | {100 * r.rms_normalised:.3g} | "
+                  f"{100 * r.rms_over_floor_peak:.3g} | {100 * r.rms_over_axle_load:.3g} |"
                   for r in group.itertuples()]
         lines.append("")
     return "\n".join(lines)
 
 
-def summarise(errors: pd.DataFrame, observers: dict) -> tuple[pd.DataFrame, list[Verdict]]:
-    """Normalised RMS [%] per run and force; the floors of each configuration that has them."""
-    summary = errors.pivot_table(index=["scenario", "vehicle", "sensors", "observer"], columns="force",
-                                 values="rms_normalised", sort=False)[list(FORCE_NAMES)] * 100.0
+def summarise(errors: pd.DataFrame, observers: dict) -> tuple[pd.DataFrame, pd.DataFrame, list[Verdict]]:
+    """RMS errors [%] per run and force (over the floored peak, and over the static axle load), the
+    payload table, and the floors of each configuration that has them."""
+    index = ["scenario", "vehicle", "payload", "sensors", "observer"]
+    summary = errors.pivot_table(index=index, columns="force", values=FLOOR_MEASURE, sort=False)[list(FORCE_NAMES)]
+    by_load = errors.pivot_table(index=index, columns="force", values="rms_over_axle_load",
+                                 sort=False)[list(FORCE_NAMES)]
+    summary, by_load = summary * 100.0, by_load * 100.0
     verdicts = []
+    right_setting = (errors["step_s"] == FLOOR_STEP).all() and (errors["sensors"] == FLOOR_SENSORS.name.lower()).all()
     for name, observer in observers.items():
         floors = observer.get("floors")
         if not floors:
             continue
-        for scenario in FLOOR_SCENARIOS:
-            key = (scenario, FLOOR_VEHICLE, FLOOR_SENSORS.name.lower(), name)
-            if key not in summary.index or not (errors["step_s"] == FLOOR_STEP).all():
-                verdicts.append(Verdict(False, f"{name}, {scenario}: this run does not include it (the floors are "
-                                               f"for {FLOOR_VEHICLE}, {FLOOR_SENSORS.name.lower()} sensors, "
-                                               f"{FLOOR_STEP * 1e3:g} ms)", checked=False))
+        if not right_setting:
+            verdicts.append(Verdict(False, f"{name}: the floors are for {FLOOR_SENSORS.name.lower()} sensors at "
+                                           f"{FLOOR_STEP * 1e3:g} ms, not this run's", checked=False))
+            continue
+        for key, row in summary.iterrows():
+            if key[-1] != name:
                 continue
-            row = summary.loc[key]
             worst_plane, worst_vertical = row[list(IN_PLANE)].max(), row[list(VERTICAL)].max()
             verdicts.append(Verdict(
                 worst_plane <= floors["in_plane_percent"] and worst_vertical <= floors["vertical_percent"],
-                f"{name}, {scenario}, {FLOOR_VEHICLE}: in-plane worst {worst_plane:.2f} % "
+                f"{name}, {key[0]}, {key[1]}, {key[2]}: in-plane worst {worst_plane:.2f} % "
                 f"(floor {floors['in_plane_percent']:g} %), vertical worst {worst_vertical:.2f} % "
                 f"(floor {floors['vertical_percent']:g} %)"))
-    return summary, verdicts
+    payload = payload_table(summary)
+    for row in payload.itertuples():
+        if right_setting and PAYLOAD_OBSERVER in observers:
+            ratio = max(row.mismatched_in_plane / row.matched_in_plane, row.mismatched_vertical / row.matched_vertical)
+            verdicts.append(Verdict(ratio <= PAYLOAD_RATIO, f"{PAYLOAD_OBSERVER}, {row.scenario}, {row.vehicle}, "
+                                    f"{row.case}: worst error {ratio:.2f} times the matched (floor {PAYLOAD_RATIO:g})"))
+    return summary, by_load, verdicts
+
+
+def payload_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """Per scenario and truck, worst in-plane and vertical error [%] with the payload matched and
+    mismatched (laden parameters on the empty truck, empty parameters on the laden truck)."""
+    rows = []
+    worst = lambda key, forces: float(summary.loc[key, list(forces)].max())
+    for (scenario, vehicle, payload, sensors, observer) in summary.index:
+        if observer not in (EMPTY_PARAMETERS, LADEN_PARAMETERS):
+            continue
+        matched = (scenario, vehicle, payload, sensors, PAYLOAD_OBSERVER)
+        mismatched = (scenario, vehicle, payload, sensors, observer)
+        if matched not in summary.index:
+            continue
+        rows.append({"scenario": scenario, "vehicle": vehicle,
+                     "case": f"{'empty' if observer == EMPTY_PARAMETERS else 'laden'} parameters, {payload} truck",
+                     "matched_in_plane": worst(matched, IN_PLANE), "mismatched_in_plane": worst(mismatched, IN_PLANE),
+                     "matched_vertical": worst(matched, VERTICAL), "mismatched_vertical": worst(mismatched, VERTICAL)})
+    return pd.DataFrame(rows, columns=["scenario", "vehicle", "case", "matched_in_plane", "mismatched_in_plane",
+                                       "matched_vertical", "mismatched_vertical"])
 
 
 def verdict_text(verdicts: list[Verdict]) -> str:
@@ -161,27 +226,43 @@ def main(plant_fmu: Path, estimator_fmu: Path, output_dir: Path, step: float, se
     """Run the report; returns the exit status (with `check`, 1 if a floor is missed)."""
     scenarios = scenarios or available_scenarios()
     vehicles = vehicles or available_trucks()
-    runs = [(s, v) for s in scenarios for v in vehicles]
+    runs = [(s, v, laden) for s in scenarios for v in vehicles for laden in (True, False)]
     all_errors, started = [], time.perf_counter()
-    for k, (scenario, vehicle) in enumerate(runs, 1):
+    for k, (scenario, vehicle, laden) in enumerate(runs, 1):
         t0 = time.perf_counter()
-        all_errors.append(run_one(plant_fmu, estimator_fmu, scenario, vehicle, observers, step, sensors,
-                                  output_dir / scenario / vehicle, plots))
-        print(f"[{k}/{len(runs)}] {scenario} / {vehicle}: {time.perf_counter() - t0:.1f} s", flush=True)
+        configurations = {**observers, **payload_observers(observers, vehicle, laden)} if laden else \
+            payload_observers(observers, vehicle, laden)
+        if not configurations:
+            continue
+        folder = output_dir / scenario / (vehicle if laden else f"{vehicle}_empty")
+        all_errors.append(run_one(plant_fmu, estimator_fmu, scenario, vehicle, configurations, step, sensors,
+                                  folder, plots, laden))
+        print(f"[{k}/{len(runs)}] {scenario} / {vehicle}, {'laden' if laden else 'empty'}: "
+              f"{time.perf_counter() - t0:.1f} s", flush=True)
     errors = pd.concat(all_errors, ignore_index=True)
-    summary, verdicts = summarise(errors, observers)
+    summary, by_load, verdicts = summarise(errors, observers)
+    payload = payload_table(summary)
     output_dir.mkdir(parents=True, exist_ok=True)
     errors.to_csv(output_dir / "errors.csv", index=False)
     summary.to_csv(output_dir / "summary.csv")
-    title = (f"RMS error / peak of the true force [%], after each scenario's settling time; "
-             f"{sensors.name.lower()} sensors, communication step {step * 1e3:g} ms")
+    setting = f"{sensors.name.lower()} sensors, communication step {step * 1e3:g} ms, after each scenario's settling time"
+    title = f"RMS error / peak of the true force, the peak taken as at least 10 % of the static axle load [%]; {setting}"
+    title_load = f"RMS error / static axle load [%]; {setting}"
+    title_payload = (f"Payload: worst error [%] of {PAYLOAD_OBSERVER} (payload adaptation on) with the truck's own "
+                     "parameters (matched) and with the other payload state's (mismatched)")
     text = ["# Validation summary", "", title + ".", "", _markdown_table(summary.round(2)), "",
-            "## Floors", "", "Configurations with floors in harness/observers.toml, road truck, realistic "
-            "sensors, 10 ms.", "", verdict_text(verdicts)]
+            title_load + ".", "", _markdown_table(by_load.round(2)), "", title_payload + ".", "",
+            _markdown_table(payload.set_index(["scenario", "vehicle", "case"]).round(2)), "",
+            "## Floors", "", "Configurations with floors in harness/observers.toml, realistic sensors, 10 ms.", "",
+            verdict_text(verdicts)]
     (output_dir / "summary.md").write_text("\n".join(text) + "\n")
-    print(f"\n{title}:\n")
-    with pd.option_context("display.width", 220, "display.max_columns", 20):
+    with pd.option_context("display.width", 250, "display.max_columns", 20, "display.max_rows", 500):
+        print(f"\n{title}:\n")
         print(summary.round(2).to_string())
+        print(f"\n{title_load}:\n")
+        print(by_load.round(2).to_string())
+        print(f"\n{title_payload}:\n")
+        print(payload.round(2).to_string(index=False))
     print("\n" + verdict_text(verdicts))
     print(f"\nReport in {output_dir} ({time.perf_counter() - started:.0f} s)")
     complete = bool(verdicts) and all(v.checked and v.passed for v in verdicts)
@@ -190,7 +271,7 @@ def main(plant_fmu: Path, estimator_fmu: Path, output_dir: Path, step: float, se
 
 def _markdown_table(frame: pd.DataFrame) -> str:
     index_names = list(frame.index.names)
-    lines = ["| " + " | ".join(index_names + [f"{c} [%]" for c in frame.columns]) + " |",
+    lines = ["| " + " | ".join(index_names + [f"{c}" for c in frame.columns]) + " |",
              "| " + " | ".join(["---"] * (len(index_names) + len(frame.columns))) + " |"]
     for key, row in frame.iterrows():
         key = key if isinstance(key, tuple) else (key,)

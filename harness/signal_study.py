@@ -24,9 +24,10 @@ from truck_plant.sensors import SensorModel
 
 from .metrics import error_table
 from .configurations import load_observers
-from .report import FLOOR_SCENARIOS, IN_PLANE, VERTICAL
+from .report import IN_PLANE, VERTICAL
 from .scenario import SpeedDriver, load_manoeuvre
 
+STUDY_SCENARIOS = ("steady_state_circular", "step_steer", "double_lane_change")
 GROUPS = {
     "none (all realistic)": (),
     "yaw_rate": ("yaw_rate",),
@@ -72,7 +73,7 @@ def run(observer: str = "fmu_defaults", vehicle: str = "road_truck_18t") -> pd.D
     parameters = load_observers()[observer]["parameters"]
     settings = ObserverSettings(**parameters)
     rows = []
-    for scenario in FLOOR_SCENARIOS:
+    for scenario in STUDY_SCENARIOS:
         for group, names in GROUPS.items():
             table = run_core(scenario, vehicle, settings, frozenset(names))
             rows.append({"scenario": scenario, "exact signals": group,

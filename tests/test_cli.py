@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from harness.configurations import load_observers
-from harness.report import FLOOR_SCENARIOS, summarise, verdict_text
+from harness.report import LADEN_PARAMETERS, summarise, verdict_text
 from harness.scenario import available_scenarios
 
 
@@ -26,7 +26,7 @@ MISTAKES = [
      r"argument --vehicle: invalid choice: 'bogus' \(choose from .*mining_truck_76t.*road_truck_18t"),
     (["paper", "--observer", "bogus"], r"argument --observer: invalid choice: 'bogus' \(choose from .*super_twisting"),
     (["run", "--scenario", "step_steer", "--observer", "bogus"],
-     r"argument --observer: invalid choice: 'bogus' \(choose from .*super_twisting_tuned"),
+     r"argument --observer: invalid choice: 'bogus' \(choose from .*fmu_defaults"),
     (["run", "--scenario", "step_steer", "--step", "0"], r"argument --step: 0 s is not a communication step: "
                                                           r"it must be >= 0.0001 s and <= 0.1 s"),
     (["run", "--scenario", "step_steer", "--step", "1e-9"], r"argument --step: 1e-9 s is not a communication step"),
@@ -83,13 +83,13 @@ def test_an_fmu_of_the_wrong_kind_is_a_failed_run_in_one_line(tmp_path, estimato
 
 
 def test_report_check_fails_when_its_floors_were_not_checked(tmp_path, estimator_fmu, plant_fmu):
-    # the floors are for the road truck: a run of the mining truck alone checks none of them
+    # the floors are for a 10 ms step: a run at 20 ms checks none of them
     done = harness("report", "--check", "--no-plots", "--plant", str(plant_fmu), "--fmu", str(estimator_fmu),
-                   "--scenario", "step_steer", "--vehicle", "mining_truck_76t", "--observer", "super_twisting_tuned",
-                   "--out", str(tmp_path / "report"), cwd=tmp_path)
+                   "--scenario", "step_steer", "--vehicle", "mining_truck_76t", "--observer", "fmu_defaults",
+                   "--step", "0.02", "--out", str(tmp_path / "report"), cwd=tmp_path)
     assert done.returncode == 1, done.stdout + done.stderr
-    assert "NOT CHECKED: 3 of 3 floors not in this run" in done.stdout
-    assert "RMS error / peak of the true force [%]" in done.stdout
+    assert "NOT CHECKED: 1 of 1 floors not in this run" in done.stdout
+    assert "RMS error / static axle load [%]" in done.stdout
     without_check = harness("report", "--no-plots", "--plant", str(plant_fmu), "--fmu", str(estimator_fmu),
                             "--scenario", "step_steer", "--vehicle", "mining_truck_76t", "--observer",
                             "first_order_filtered", "--out", str(tmp_path / "report2"), cwd=tmp_path)
@@ -115,23 +115,35 @@ def test_run_lists_the_valid_scenarios_in_its_help():
     assert all(name in text for name in available_scenarios())
 
 
-def _errors(worst_in_plane_percent: float) -> pd.DataFrame:
+SCENARIOS = ("step_steer", "double_lane_change")
+
+
+def _errors(worst_in_plane_percent: float, mismatched_factor: float = 1.0) -> pd.DataFrame:
+    """An error table as the report makes: the FMU defaults on the laden and the empty truck, and
+    the laden parameters on the empty truck, worst in-plane error `worst_in_plane_percent`."""
     rows = []
-    for scenario in FLOOR_SCENARIOS:
-        for force in ("F_x_f", "F_x_r", "F_y_f", "F_y_r", "F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr"):
-            value = worst_in_plane_percent if force == "F_y_f" else 1.0
-            rows.append({"scenario": scenario, "vehicle": "road_truck_18t", "step_s": 0.01, "sensors": "realistic",
-                         "observer": "super_twisting_tuned", "force": force, "rms_normalised": value / 100.0})
+    for scenario in SCENARIOS:
+        for payload, observer, factor in (("laden", "fmu_defaults", 1.0), ("empty", "fmu_defaults", 1.0),
+                                          ("empty", LADEN_PARAMETERS, mismatched_factor)):
+            for force in ("F_x_f", "F_x_r", "F_y_f", "F_y_r", "F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr"):
+                value = factor * (worst_in_plane_percent if force == "F_y_f" else 1.0)
+                rows.append({"scenario": scenario, "vehicle": "road_truck_18t", "payload": payload, "step_s": 0.01,
+                             "sensors": "realistic", "observer": observer, "force": force,
+                             "rms_over_floor_peak": value / 100.0, "rms_over_axle_load": value / 1000.0})
     return pd.DataFrame(rows)
 
 
 def test_the_report_verdict_follows_the_floors_of_the_configurations_that_have_them():
     observers = load_observers()
-    assert "floors" in observers["super_twisting_tuned"] and "floors" not in observers["super_twisting_paper"]
-    _, verdicts = summarise(_errors(4.0), observers)
-    assert len(verdicts) == len(FLOOR_SCENARIOS) and all(v.passed for v in verdicts)
-    assert verdict_text(verdicts).endswith("PASS: all 3 floors met")
-    _, verdicts = summarise(_errors(6.0), observers)
-    assert not any(v.passed for v in verdicts)
-    assert verdict_text(verdicts).endswith("FAIL: 3 of 3 floors missed")
-    assert "in-plane worst 6.00 % (floor 5 %)" in verdicts[0].text
+    assert "floors" in observers["fmu_defaults"] and "floors" not in observers["super_twisting_paper"]
+    _, _, verdicts = summarise(_errors(3.5), observers)
+    # per scenario: the laden and the empty truck, and the payload ratio of the empty one
+    assert len(verdicts) == 3 * len(SCENARIOS) and all(v.passed for v in verdicts)
+    assert verdict_text(verdicts).endswith("PASS: all 6 floors met")
+    _, _, verdicts = summarise(_errors(6.0), observers)
+    assert sum(not v.passed for v in verdicts) == 4  # the accuracy floors; the payload ratio is 1
+    assert verdict_text(verdicts).endswith("FAIL: 4 of 6 floors missed")
+    assert "in-plane worst 6.00 % (floor 4 %)" in verdicts[0].text
+    _, _, verdicts = summarise(_errors(3.5, mismatched_factor=1.6), observers)
+    failed = [v.text for v in verdicts if not v.passed]
+    assert len(failed) == 2 and all("1.60 times the matched (floor 1.5)" in text for text in failed)

@@ -18,14 +18,15 @@ from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 from truck_plant.parameters import load_truck
 from fmpy.validation import validate_fmu
 
-TUNED = observer_preset("can_signals")["parameters"]
+PAPER = observer_preset("paper")["parameters"]
+DEFAULTS = {}  # the FMU's defaults: the set-up for CAN signals
 
 
 @pytest.fixture(scope="module")
 def step_steer(plant_fmu, estimator_fmu):
     manoeuvre = dataclasses.replace(load_manoeuvre("step_steer", "road_truck_18t"), duration=4.0)
     log = FmuLog()
-    frame = run_cosimulation(plant_fmu, estimator_fmu, manoeuvre, {"paper": {"observer": 2}, "tuned": TUNED},
+    frame = run_cosimulation(plant_fmu, estimator_fmu, manoeuvre, {"paper": PAPER, "tuned": DEFAULTS},
                              step=0.01, sensors=SensorProfile.REALISTIC, log=log)
     return manoeuvre, frame, log
 
@@ -49,7 +50,7 @@ def test_two_fmus_co_simulate_a_step_steer(step_steer):
 def test_estimator_in_the_cosimulation_equals_its_core_on_the_recorded_signals(step_steer):
     manoeuvre, frame, _ = step_steer
     vehicle = load_truck(manoeuvre.vehicle).vehicle
-    for label, parameters in (("paper", {"observer": 2}), ("tuned", TUNED)):
+    for label, parameters in (("paper", PAPER), ("tuned", DEFAULTS)):
         settings = ObserverSettings(**{k: v for k, v in parameters.items()})
         core = ContactForceEstimator(vehicle, settings).run(frame.time, frame[list(INPUT_NAMES)].to_numpy())
         # to round-off: the FMU's clock is t + h, the master's k h; the difference (1e-17 s)
@@ -60,8 +61,9 @@ def test_estimator_in_the_cosimulation_equals_its_core_on_the_recorded_signals(s
 
 def test_paper_scenario_through_the_two_fmus(plant_fmu, estimator_fmu):
     # the plant's prescribed_forces mode is the paper's set-up: the estimator issue's floors hold
-    observers = {"st": {"observer": 2},
-                 "fo_raw": {"observer": 1, "discretisation": 2, "K_r": 0.1, "K_wf": 4.0, "K_wr": 12.0}}
+    observers = {"st": PAPER,
+                 "fo_raw": {"observer": 1, "discretisation": 2, "K_r": 0.1, "K_wf": 4.0, "K_wr": 12.0,
+                            "payload_adaptation": False}}
     frame = run_cosimulation(plant_fmu, estimator_fmu, paper_manoeuvre(), observers, step=0.001, sensors=SensorProfile.IDEAL,
                              plant_mode=PlantMode.PRESCRIBED_FORCES)
     truth = frame[["time"] + [f"{n}_true" for n in FORCE_NAMES]]

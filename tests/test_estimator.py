@@ -8,6 +8,7 @@ import pytest
 from harness.metrics import error_table
 from truck_plant.prescribed_forces import PaperScenario, generate
 from truck_contact_forces import ContactForceEstimator, ObserverSettings
+from truck_contact_forces.settings import observer_preset
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES, Status
 
 SETTLE = 1.0  # s
@@ -18,13 +19,16 @@ def scenario_1khz(mining_truck):
     return generate(PaperScenario(), 1e-3, mining_truck)
 
 
+PAPER = observer_preset("paper")["parameters"]  # the paper's set-up: its gains, fixed parameters
+
+
 def run_core(vehicle, signals, **settings):
     estimator = ContactForceEstimator(vehicle, ObserverSettings(**settings))
     return estimator.run(signals["time"], signals[list(INPUT_NAMES)].to_numpy())
 
 
 def test_super_twisting_meets_the_papers_floors_at_1khz(mining_truck, scenario_1khz):
-    table = error_table(run_core(mining_truck, scenario_1khz), scenario_1khz, FORCE_NAMES, t_from=SETTLE)
+    table = error_table(run_core(mining_truck, scenario_1khz, **PAPER), scenario_1khz, FORCE_NAMES, t_from=SETTLE)
     assert table.loc[["F_x_f", "F_x_r"], "max_abs_error_N"].max() < 10.0
     assert table.loc[["F_y_f", "F_y_r"], "max_abs_error_N"].max() < 15.0
     assert table.loc[["F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr"], "rms_normalised"].max() < 1e-4
@@ -33,7 +37,8 @@ def test_super_twisting_meets_the_papers_floors_at_1khz(mining_truck, scenario_1
 @pytest.mark.parametrize("observer", [1, 2, 3])
 def test_every_observer_is_accurate_at_10ms_with_the_implicit_scheme(mining_truck, observer):
     signals = generate(PaperScenario(), 1e-2, mining_truck)
-    table = error_table(run_core(mining_truck, signals, observer=observer, K_r=0.1, K_wf=6.0, K_wr=11.0),
+    table = error_table(run_core(mining_truck, signals, **{**PAPER, "observer": observer}, K_r=0.1, K_wf=6.0,
+                                         K_wr=11.0),
                         signals, FORCE_NAMES, t_from=SETTLE)
     assert table["rms_normalised"].max() < 1e-3  # 0.1 % of the peak force
 

@@ -18,6 +18,7 @@ from harness.metrics import error_table
 from truck_plant.prescribed_forces import PaperScenario, generate
 from truck_contact_forces import ContactForceEstimator, ObserverSettings
 from truck_contact_forces.interface import ROLL_CENTRE_AT_AXLE, estimator_variables
+from truck_contact_forces.settings import levant_bound, observer_preset
 from truck_contract.fmi import UNITS
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES, Status
 
@@ -112,7 +113,8 @@ def test_fmpy_simulate_fmu_records_the_estimate_one_step_later(estimator_fmu, mi
 
 def test_paper_floors_through_the_fmu(estimator_fmu, mining_truck, paper_signals):
     vehicle = dataclasses.asdict(mining_truck)
-    st = error_table(run_estimator_fmu(estimator_fmu, paper_signals, vehicle), paper_signals, FORCE_NAMES, t_from=1.0)
+    paper = {**vehicle, **observer_preset("paper")["parameters"]}
+    st = error_table(run_estimator_fmu(estimator_fmu, paper_signals, paper), paper_signals, FORCE_NAMES, t_from=1.0)
     assert st.loc[["F_x_f", "F_x_r"], "max_abs_error_N"].max() < 10.0
     assert st.loc[["F_y_f", "F_y_r"], "max_abs_error_N"].max() < 15.0
     raw = run_estimator_fmu(estimator_fmu, paper_signals,
@@ -144,14 +146,18 @@ def test_bad_inputs_hold_the_forces_flag_and_log_the_signal(estimator_fmu, minin
     assert "delta = 1.553 rad, delta_max = 1 rad" in text
     assert "standstill" in text and "cleared: input not finite" in text
     # at initialisation the FMU states the range its super-twisting gains cover (section 4.2)
-    assert "Levant's condition for |d2x/dt2| up to: yaw_rate 200 rad/s3" in text
+    # (the defaults: gains from the signal bounds L, section 4.4)
+    defaults = ObserverSettings()
+    covered = ", ".join(f"{name} {levant_bound(a, lam):.3g} rad/s3" for name, a, lam in
+                        zip(("yaw_rate", "omega_f", "omega_r"), defaults.alpha, defaults.lambda_))
+    assert f"Levant's condition for |d2x/dt2| up to: {covered}" in text
 
 
 def test_parameter_out_of_range_is_an_fmi_error_naming_the_parameter(estimator_fmu, mining_truck, paper_signals):
     with pytest.raises(FmuRunError, match="(?s)fmi2ExitInitializationMode failed with status 3 .error.*"
-                                          "parameter 'm' = -1 kg is out of range.*'alpha_r' = 0 rad/s3"):
+                                          "parameter 'm' = -1 kg is out of range.*'alpha_r' = -1 rad/s3"):
         run_estimator_fmu(estimator_fmu, paper_signals.iloc[:10],
-                          {**dataclasses.asdict(mining_truck), "m": -1.0, "alpha_r": 0.0})
+                          {**dataclasses.asdict(mining_truck), "m": -1.0, "alpha_r": -1.0})
 
 
 def test_fmu_runs_on_its_own_copy_of_the_core(estimator_fmu, tmp_path):

@@ -15,7 +15,7 @@ import pytest
 from fmpy import read_model_description
 
 from harness.fmu_runner import FmuInstance, FmuRunError
-from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
+from truck_contract.signals import ADAPTED, DERIVATIVES, FORCE_NAMES, FORCES, INPUT_NAMES
 from truck_plant.interface import COMMAND_NAMES
 from truck_plant.prescribed_forces import PaperScenario, generate
 
@@ -97,7 +97,7 @@ def test_output_dependencies_state_the_feedthrough(estimator_fmu, plant_fmu):
     estimator = read_model_description(str(estimator_fmu))
     inputs = {v for v in estimator.modelVariables if v.causality == "input"}
     assert len(inputs) == 16
-    assert len(estimator.outputs) == 13
+    assert len(estimator.outputs) == len(FORCES + DERIVATIVES + ADAPTED) + 2  # + estimator_status, estimate_valid
     for unknown in estimator.outputs:  # direct feedthrough from every input (bad-input hold)
         assert set(unknown.dependencies) == inputs, unknown.variable.name
     assert [u.variable.name for u in estimator.initialUnknowns] == [u.variable.name for u in estimator.outputs]

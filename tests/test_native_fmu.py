@@ -29,7 +29,7 @@ from harness.scenario import SpeedDriver, available_scenarios, load_manoeuvre
 from truck_contact_forces import ContactForceEstimator
 from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values
 from truck_contract.codes import SensorProfile
-from truck_contract.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
+from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
 from truck_plant.parameters import available_trucks, load_truck
 from truck_plant.prescribed_forces import PaperScenario, generate
 
@@ -411,7 +411,8 @@ def test_with_the_plant_in_the_fmpy_master_it_equals_the_python_fmu(plant_fmu, e
     native = run_cosimulation(plant_fmu, native_fmu, manoeuvre, observers, 0.01, SensorProfile.REALISTIC)
     assert list(python.columns) == list(native.columns)
     estimates = [c for c in python.columns if "." in c]
-    assert len(estimates) == 13 * len(observers)
+    outputs = len(FORCE_NAMES + DERIVATIVE_NAMES + ADAPTED_NAMES) + 2  # + estimator_status, estimate_valid
+    assert len(estimates) == outputs * len(observers)
     np.testing.assert_array_equal(native[estimates].to_numpy(), python[estimates].to_numpy())
 
 

@@ -41,13 +41,13 @@ import pytest
 from fmu_build.test_host import build_test_host
 from harness import native_host
 from truck_contact_forces import ContactForceEstimator
-from truck_contract.signals import DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
+from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
 from truck_contract.vehicle import load_vehicle_parameters
 from truck_plant.prescribed_forces import PaperScenario, generate
 
 ROOT = Path(__file__).resolve().parents[1]
 STEP = 0.01  # s
-OUTPUT_NAMES = ("time", *FORCE_NAMES, *DERIVATIVE_NAMES, "estimator_status", "estimate_valid")
+OUTPUT_NAMES = ("time", *FORCE_NAMES, *DERIVATIVE_NAMES, *ADAPTED_NAMES, "estimator_status", "estimate_valid")
 WIN64_BOUND = 1e-12  # of the peak |force|, the bound where the libm differs
 HOST_TIMEOUT = 60    # s, a host run of the 15 s scenario takes well under a second
 WINE_TIMEOUT = 180   # s, wine's first start in a new prefix takes several seconds
@@ -122,7 +122,7 @@ def paper():
 def assert_bitwise(out: dict, reference: dict, times) -> None:
     assert tuple(out) == OUTPUT_NAMES
     assert differing(out["time"], times) == 0
-    mismatches = {name: differing(out[name], reference[name]) for name in FORCE_NAMES + DERIVATIVE_NAMES}
+    mismatches = {name: differing(out[name], reference[name]) for name in FORCE_NAMES + DERIVATIVE_NAMES + ADAPTED_NAMES}
     assert not any(mismatches.values()), f"samples not bitwise equal to the Python core's: {mismatches}"
     assert np.array_equal(out["estimator_status"], reference["estimator_status"])
     assert np.array_equal(out["estimate_valid"], (reference["estimator_status"] & Status.INVALID) == 0)

@@ -73,7 +73,8 @@ def test_all_bad_parameters_are_listed(road_truck):
 
 
 @pytest.mark.parametrize("change, message", [
-    (dict(alpha_wf=0.0), r"'alpha_wf' = 0 rad/s3 is out of range"),
+    (dict(alpha_wf=-1.0), r"'alpha_wf' = -1 rad/s3 is out of range"),
+    (dict(alpha_wf=1e-4), r"'alpha_wf' = 0.0001 rad/s3 is out of range.*must be 0 \(1.1 L_wf, Levant's rule\) or >= 0.001"),
     (dict(lambda_r=-40.0), r"'lambda_r' = -40 is out of range"),
     (dict(K_wr=math.inf), r"'K_wr' = inf rad/s2 is not a finite number"),
     (dict(tau_eq=-0.1), r"'tau_eq' = -0.1 s is out of range"),
@@ -110,13 +111,13 @@ def test_missing_parameter_and_missing_file(tmp_path):
 
 
 def test_presets_are_valid_settings_and_the_paper_preset_has_the_papers_gains():
-    assert {"paper", "can_signals"} <= set(available_presets())
+    assert {"paper"} <= set(available_presets())
     for name in available_presets():
         ObserverSettings(**observer_preset(name)["parameters"])
     paper = observer_preset("paper")["parameters"]
     assert [paper[f"alpha_{c}"] for c in ("r", "wf", "wr")] == [600.0] * 3
     assert [paper[f"lambda_{c}"] for c in ("r", "wf", "wr")] == [40.0] * 3
-    with pytest.raises(ParameterError, match="observer preset 'bogus' not found; presets: can_signals, paper"):
+    with pytest.raises(ParameterError, match="observer preset 'bogus' not found; presets: paper"):
         observer_preset("bogus")
 
 
