@@ -16,6 +16,7 @@ import dataclasses
 import math
 
 from truck_contact_forces.interface import estimator_variables
+from truck_contact_forces.observers import KalmanDifferentiator
 from truck_contact_forces.payload import INERTIA_FLOOR, MASS_RANGE, OFFSET_LIMIT
 from truck_contact_forces.settings import LEVANT_ALPHA, LEVANT_LAMBDA, ObserverSettings
 from truck_contract.codes import Discretisation, LateralMode, Observer
@@ -69,7 +70,9 @@ def model_parameters_h() -> str:
               f"#define PAYLOAD_MASS_MIN {c_double(MASS_RANGE[0])}  /* -, admissible m_est / m */",
               f"#define PAYLOAD_MASS_MAX {c_double(MASS_RANGE[1])}",
               f"#define PAYLOAD_OFFSET_LIMIT {c_double(OFFSET_LIMIT)}  /* -, share of the wheelbase */",
-              f"#define PAYLOAD_INERTIA_FLOOR {c_double(INERTIA_FLOOR)}  /* -, share of I_z */", ""]
+              f"#define PAYLOAD_INERTIA_FLOOR {c_double(INERTIA_FLOOR)}  /* -, share of I_z */",
+              f"#define KALMAN_INITIAL_DERIVATIVE_VARIANCE {c_double(KalmanDifferentiator.INITIAL_DERIVATIVE_VARIANCE)}",
+              f"#define KALMAN_INITIAL_RATE_VARIANCE {c_double(KalmanDifferentiator.INITIAL_RATE_VARIANCE)}", ""]
     lines += _struct("VehicleParameters", VehicleParameters) + [""]
     lines += _struct("ObserverSettings", ObserverSettings) + [""]
     lines += [f"#define INPUT_COUNT {len(INPUTS)}", f"#define FORCE_COUNT {len(FORCES)}",

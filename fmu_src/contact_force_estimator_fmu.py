@@ -164,10 +164,14 @@ class ContactForceEstimator(TableSlave):
             return
         settings = self._core.settings
         if settings.observer != Observer.FIRST_ORDER:
+            kalman = settings.observer == Observer.KALMAN_YAW  # the yaw rate has its Kalman differentiator
             bounds = ", ".join(f"{name} {levant_bound(a, l):.3g} rad/s3" for name, a, l in
-                               zip(("yaw_rate", "omega_f", "omega_r"), settings.alpha, settings.lambda_))
-            self.log(f"super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: {bounds}",
-                     Fmi2Status.ok)
+                               list(zip(("yaw_rate", "omega_f", "omega_r"), settings.alpha, settings.lambda_))[kalman:])
+            text = f"super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: {bounds}"
+            if kalman:
+                text = (f"yaw rate: Kalman differentiator (q_r {settings.q_r:g} rad2/s7, noise_r {settings.noise_r:g} "
+                        f"rad/s); wheel speeds: {text}")
+            self.log(text, Fmi2Status.ok)
         self._dirty = True
 
     def do_step(self, current_time, step_size):

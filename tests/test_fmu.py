@@ -149,8 +149,9 @@ def test_bad_inputs_hold_the_forces_flag_and_log_the_signal(estimator_fmu, minin
     # (the defaults: gains from the signal bounds L, section 4.4)
     defaults = ObserverSettings()
     covered = ", ".join(f"{name} {levant_bound(a, lam):.3g} rad/s3" for name, a, lam in
-                        zip(("yaw_rate", "omega_f", "omega_r"), defaults.alpha, defaults.lambda_))
-    assert f"Levant's condition for |d2x/dt2| up to: {covered}" in text
+                        zip(("omega_f", "omega_r"), defaults.alpha[1:], defaults.lambda_[1:]))
+    assert (f"yaw rate: Kalman differentiator (q_r 1 rad2/s7, noise_r 0.002 rad/s); wheel speeds: super-twisting "
+            f"gains satisfy Levant's condition for |d2x/dt2| up to: {covered}") in text
 
 
 def test_parameter_out_of_range_is_an_fmi_error_naming_the_parameter(estimator_fmu, mining_truck, paper_signals):

@@ -49,7 +49,8 @@ SHIM_VEHICLE_FIELDS = ("m", "I_z", "l_f", "l_r", "I_w_f", "I_w_r", "r_w_f", "r_w
 SHIM_SETTINGS_FIELDS = ("observer", "lateral_mode", "discretisation", "lead_compensation", "n_substeps", "K_r",
                         "K_wf", "K_wr", "tau_eq", "alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf",
                         "lambda_wr", "delta_min", "delta_max", "v_standstill", "L_r", "L_wf", "L_wr",
-                        "payload_adaptation", "payload_time_constant", "payload_a_x_max")
+                        "payload_adaptation", "payload_time_constant", "payload_a_x_max", "q_r", "noise_r",
+                        "hold_max")
 
 
 # -- build and call the C core ------------------------------------------------------------------
@@ -272,8 +273,10 @@ def bad_stream(seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
 
 
 BAD_STREAM_SETTINGS = {
-    "st_implicit": dict(),
-    "st_explicit": dict(discretisation=2),
+    "defaults": dict(),  # observer 4: Kalman differentiator on the yaw rate, payload adaptation
+    "kalman_no_hold_fixed_payload": dict(hold_max=0.0, payload_adaptation=False, q_r=1e3, noise_r=1e-5),
+    "st_implicit": dict(observer=2),
+    "st_explicit": dict(observer=2, discretisation=2),
     "st_known_implicit": dict(observer=3),
     "st_known_explicit": dict(observer=3, discretisation=2, n_substeps=2),
     "fo_implicit": dict(observer=1, K_r=0.1, K_wf=4.0, K_wr=12.0),
@@ -334,14 +337,21 @@ def test_non_finite_times(core_lib, mining_truck):
 def random_settings(rng) -> ObserverSettings:
     log_uniform = lambda lo, hi: float(10.0 ** rng.uniform(math.log10(lo), math.log10(hi)))
     values = dict(
-        observer=int(rng.integers(1, 4)), lateral_mode=int(rng.integers(1, 3)), discretisation=int(rng.integers(1, 3)),
+        observer=int(rng.integers(1, 5)), lateral_mode=int(rng.integers(1, 3)), discretisation=int(rng.integers(1, 3)),
         lead_compensation=bool(rng.integers(0, 2)), n_substeps=int(rng.choice([1, 1, 1, 2, 3, 4, 7])),
         K_r=log_uniform(1e-3, 1e3), K_wf=log_uniform(1e-2, 1e5), K_wr=log_uniform(1e-2, 1e5),
         tau_eq=0.0 if rng.random() < 0.4 else log_uniform(1e-4, 10.0),
         alpha_r=log_uniform(1e-2, 1e6), alpha_wf=log_uniform(1e-1, 1e8), alpha_wr=log_uniform(1e-1, 1e8),
         lambda_r=log_uniform(1e-2, 1e4), lambda_wf=log_uniform(1e-1, 1e4), lambda_wr=log_uniform(1e-1, 1e4),
         delta_min=float(rng.uniform(1e-6, 0.03)), delta_max=float(rng.uniform(0.015, 1.4)),
-        v_standstill=float(rng.choice([0.0, rng.uniform(0.0, 10.0)])))
+        v_standstill=float(rng.choice([0.0, rng.uniform(0.0, 10.0)])),
+        L_r=log_uniform(1e-3, 1e4), L_wf=log_uniform(1e-3, 1e6), L_wr=log_uniform(1e-3, 1e6),
+        q_r=log_uniform(1e-6, 1e6), noise_r=log_uniform(1e-6, 1.0), hold_max=float(rng.choice([0.0, 0.02, 0.1, 10.0])),
+        payload_adaptation=bool(rng.integers(0, 2)), payload_time_constant=log_uniform(0.01, 100.0),
+        payload_a_x_max=log_uniform(1e-3, 10.0))
+    for gain in ("alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf", "lambda_wr"):
+        if rng.random() < 0.3:
+            values[gain] = 0.0  # derived from L by Levant's rule
     return ObserverSettings(**values)  # checks every range
 
 

@@ -76,6 +76,15 @@ static void observer_config(const ObserverSettings *s, ObserverConfig *c)
     c->lambda_[2] = s->lambda_wr > 0.0 ? s->lambda_wr : LEVANT_LAMBDA * sqrt(s->L_wr);
 }
 
+void estimator_super_twisting_gains(const ObserverSettings *settings, double alpha[CHANNEL_COUNT],
+                                    double lambda_[CHANNEL_COUNT])
+{
+    ObserverConfig config;
+    observer_config(settings, &config);
+    memcpy(alpha, config.alpha, sizeof config.alpha);
+    memcpy(lambda_, config.lambda_, sizeof config.lambda_);
+}
+
 /* _SlidingModeObserver.reset (with both subclasses' _reset_internal). */
 static void observer_reset(ObserverState *o)
 {
@@ -93,6 +102,14 @@ static void observer_reset(ObserverState *o)
         o->z[i] = 0.0;
     }
     o->h_last = 0.0;
+    /* KalmanDifferentiator.reset */
+    o->kf_initialised = 0;
+    for (i = 0; i < 3; ++i)
+        o->kf_x[i] = 0.0;
+    for (i = 0; i < 6; ++i)
+        o->kf_p[i] = 0.0;
+    o->kf_last = 0.0;
+    o->kf_held_time = 0.0;
 }
 
 /* FirstOrderSlidingModeObserver._substep */
@@ -192,6 +209,88 @@ static void observer_substep(const ObserverConfig *c, ObserverState *o, double h
         first_order_substep(c, o, h, x_a, x_b, f_a, f_b);
     else
         super_twisting_substep(c, o, h, x_a, x_b, f_a, f_b);
+}
+
+/* KalmanDifferentiator.step (section 4.5): the yaw-rate sample z taken h seconds after the previous one;
+ * returns the estimate of its derivative. */
+static double kalman_step(const ObserverSettings *st, ObserverState *o, double h, double z)
+{
+    const double r = st->noise_r * st->noise_r;
+    const double q = st->q_r;
+    double *x = o->kf_x, *p = o->kf_p;
+    double x0, x1, x2, p00, p01, p02, p11, p12, p22, a, b, m00, m01, m02, m11, m12, h2, h3;
+    if (!o->kf_initialised) {
+        o->kf_initialised = 1;
+        x[0] = z;
+        x[1] = 0.0;
+        x[2] = 0.0;
+        p[0] = r;
+        p[1] = 0.0;
+        p[2] = 0.0;
+        p[3] = KALMAN_INITIAL_DERIVATIVE_VARIANCE;
+        p[4] = 0.0;
+        p[5] = KALMAN_INITIAL_RATE_VARIANCE;
+        o->kf_last = z;
+        o->kf_held_time = 0.0;
+        return x[1];
+    }
+    if (!(h > 0.0))
+        return x[1];
+    x0 = x[0];
+    x1 = x[1];
+    x2 = x[2];
+    p00 = p[0];
+    p01 = p[1];
+    p02 = p[2];
+    p11 = p[3];
+    p12 = p[4];
+    p22 = p[5];
+    a = h;
+    b = (0.5 * h) * h;
+    /* predict: x = F x, P = F P F^T + q Q(h), with M = F P */
+    x0 = (x0 + (a * x1)) + (b * x2);
+    x1 = x1 + (a * x2);
+    m00 = (p00 + (a * p01)) + (b * p02);
+    m01 = (p01 + (a * p11)) + (b * p12);
+    m02 = (p02 + (a * p12)) + (b * p22);
+    m11 = p11 + (a * p12);
+    m12 = p12 + (a * p22);
+    h2 = h * h;
+    h3 = h2 * h;
+    p00 = ((m00 + (a * m01)) + (b * m02)) + (q * ((h3 * h2) / 20.0));
+    p01 = (m01 + (a * m02)) + (q * ((h2 * h2) / 8.0));
+    p02 = m02 + (q * (h3 / 6.0));
+    p11 = (m11 + (a * m12)) + (q * (h3 / 3.0));
+    p12 = m12 + (q * (h2 / 2.0));
+    p22 = p22 + (q * h);
+    o->kf_held_time += h;
+    if (!(z == o->kf_last && o->kf_held_time <= st->hold_max)) {
+        /* update with the scalar measurement z of the yaw rate */
+        const double s = p00 + r;
+        const double k0 = p00 / s, k1 = p01 / s, k2 = p02 / s;
+        const double innovation = z - x0;
+        x0 = x0 + (k0 * innovation);
+        x1 = x1 + (k1 * innovation);
+        x2 = x2 + (k2 * innovation);
+        p11 = p11 - (k1 * p01);
+        p12 = p12 - (k1 * p02);
+        p22 = p22 - (k2 * p02);
+        p00 = p00 - (k0 * p00);
+        p01 = p01 - (k0 * p01);
+        p02 = p02 - (k0 * p02);
+        o->kf_last = z;
+        o->kf_held_time = 0.0;
+    }
+    x[0] = x0;
+    x[1] = x1;
+    x[2] = x2;
+    p[0] = p00;
+    p[1] = p01;
+    p[2] = p02;
+    p[3] = p11;
+    p[4] = p12;
+    p[5] = p22;
+    return x1;
 }
 
 /* _SlidingModeObserver.step: the sample x taken h seconds after the previous one, known input f. */
@@ -489,7 +588,8 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     x[0] = u[INPUT_yaw_rate];
     x[1] = u[INPUT_omega_f];
     x[2] = u[INPUT_omega_r];
-    if (core->settings.observer != OBSERVER_SUPER_TWISTING) {
+    if (core->settings.observer == OBSERVER_FIRST_ORDER
+        || core->settings.observer == OBSERVER_SUPER_TWISTING_KNOWN_INPUT) {
         f[0] = 0.0;
         f[1] = u[INPUT_T_f] / core->vehicle.I_w_f;
         f[2] = u[INPUT_T_r] / core->vehicle.I_w_r;
@@ -499,6 +599,12 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
         f[2] = 0.0;
     }
     observer_step(&config, &now->observer, h, x, f);
+    if (core->settings.observer == OBSERVER_KALMAN_YAW) {
+        /* observers.py KalmanYawObserver: the yaw channel from the Kalman differentiator */
+        const int first = !now->observer.kf_initialised;
+        now->observer.derivative[0] = kalman_step(&core->settings, &now->observer, h, x[0]);
+        now->observer.sliding[0] = !first;
+    }
     if (core->settings.payload_adaptation)
         payload_update(&core->vehicle, &core->settings, &now->payload, h, u[INPUT_a_x],
                        u[INPUT_F_s_fl] + u[INPUT_F_s_fr], u[INPUT_F_s_rl] + u[INPUT_F_s_rr]);

@@ -31,6 +31,12 @@ typedef struct {
     double switching[CHANNEL_COUNT];           /* first order: K sign(e) */
     double switching_filtered[CHANNEL_COUNT];  /* first order: after the tau_eq filter */
     double z[CHANNEL_COUNT];             /* super-twisting: estimate of dx/dt or of its unknown part */
+    /* observer 4: the Kalman differentiator of the yaw rate (observers.py KalmanDifferentiator) */
+    int kf_initialised;
+    double kf_x[3];          /* yaw rate [rad/s], its first and second derivative */
+    double kf_p[6];          /* covariance, upper entries p00, p01, p02, p11, p12, p22 */
+    double kf_last;          /* last new value [rad/s] */
+    double kf_held_time;     /* s since the last new value */
 } ObserverState;
 
 /* payload.py PayloadAdaptation: the body parameters the reconstruction uses (section 5.5). */
@@ -63,6 +69,11 @@ typedef struct {
 
 /* Set up `core` for the given (valid) parameters and reset it. */
 void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const ObserverSettings *settings);
+
+/* The super-twisting gains in use per channel (ObserverSettings.alpha, .lambda_): a gain of 0 is
+ * derived from its bound L by Levant's rule (section 4.4). */
+void estimator_super_twisting_gains(const ObserverSettings *settings, double alpha[CHANNEL_COUNT],
+                                    double lambda_[CHANNEL_COUNT]);
 
 /* Back to the state before the first sample. */
 void estimator_reset(EstimatorCore *core);

@@ -416,10 +416,20 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     memset(&settings, 0, sizeof settings);
     parameters_from_values(in->s.value, &vehicle, &settings);
     estimator_init(&in->s.core, &vehicle, &settings);
-    if (settings.observer != OBSERVER_FIRST_ORDER)
+    if (settings.observer == OBSERVER_KALMAN_YAW) {
+        double alpha[CHANNEL_COUNT], lambda_[CHANNEL_COUNT];
+        estimator_super_twisting_gains(&settings, alpha, lambda_);
+        log_message(in, fmi2OK, "yaw rate: Kalman differentiator (q_r %g rad2/s7, noise_r %g rad/s); wheel speeds: "
+                    "super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: omega_f %.3g rad/s3, "
+                    "omega_r %.3g rad/s3", settings.q_r, settings.noise_r, levant_bound(alpha[1], lambda_[1]),
+                    levant_bound(alpha[2], lambda_[2]));
+    } else if (settings.observer != OBSERVER_FIRST_ORDER) {
+        double alpha[CHANNEL_COUNT], lambda_[CHANNEL_COUNT];
+        estimator_super_twisting_gains(&settings, alpha, lambda_);
         log_message(in, fmi2OK, "super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: yaw_rate %.3g "
-                    "rad/s3, omega_f %.3g rad/s3, omega_r %.3g rad/s3", levant_bound(settings.alpha_r, settings.lambda_r),
-                    levant_bound(settings.alpha_wf, settings.lambda_wf), levant_bound(settings.alpha_wr, settings.lambda_wr));
+                    "rad/s3, omega_f %.3g rad/s3, omega_r %.3g rad/s3", levant_bound(alpha[0], lambda_[0]),
+                    levant_bound(alpha[1], lambda_[1]), levant_bound(alpha[2], lambda_[2]));
+    }
     in->s.core_ready = 1;
     in->s.dirty = 1;
     in->s.state = STATE_STEP_COMPLETE;
@@ -513,7 +523,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 /* -- FMU state ----------------------------------------------------------------------------------------- */
 
 #define STATE_MAGIC "TCFESTAT"
-#define STATE_FORMAT_VERSION 1u
+#define STATE_FORMAT_VERSION 2u  /* 2: payload adaptation and Kalman differentiator states */
 #define GUID_SIZE 64
 
 typedef struct {

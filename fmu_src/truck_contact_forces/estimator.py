@@ -28,7 +28,8 @@ from truck_contract.signals import (ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES
 from truck_contract.vehicle import VehicleParameters
 from truck_contract.vehicle_model import front_axle_lateral_force
 
-from .observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiator
+from .observers import (FirstOrderSlidingModeObserver, KalmanDifferentiator, KalmanYawObserver,
+                        SuperTwistingDifferentiator)
 from .payload import PayloadAdaptation
 from .reconstruction import (axle_vertical_forces, lateral_forces_lateral_mode, lateral_forces_paper_mode,
                              longitudinal_forces)
@@ -49,9 +50,13 @@ def make_observer(settings: ObserverSettings):
                    lead_compensation=settings.lead_compensation)
     if settings.observer == Observer.FIRST_ORDER:
         return FirstOrderSlidingModeObserver(settings.K, settings.tau_eq, **options)
-    return SuperTwistingDifferentiator(settings.alpha, settings.lambda_,
-                                       use_known_input=settings.observer == Observer.SUPER_TWISTING_KNOWN_INPUT,
-                                       **options)
+    super_twisting = SuperTwistingDifferentiator(
+        settings.alpha, settings.lambda_, use_known_input=settings.observer == Observer.SUPER_TWISTING_KNOWN_INPUT,
+        **options)
+    if settings.observer == Observer.KALMAN_YAW:
+        return KalmanYawObserver(super_twisting, KalmanDifferentiator(settings.q_r, settings.noise_r,
+                                                                      settings.hold_max))
+    return super_twisting
 
 
 class ContactForceEstimator:
@@ -64,7 +69,8 @@ class ContactForceEstimator:
         self.payload = PayloadAdaptation(vehicle, self.settings.payload_time_constant, self.settings.payload_a_x_max)
         self._adapts_payload = self.settings.payload_adaptation
         p = vehicle
-        self._uses_known_input = self.settings.observer != Observer.SUPER_TWISTING
+        self._uses_known_input = self.settings.observer in (Observer.FIRST_ORDER,
+                                                            Observer.SUPER_TWISTING_KNOWN_INPUT)
         self._paper_lateral_mode = self.settings.lateral_mode == LateralMode.PAPER
         # plausibility limits of section 5.4 [N]: per axle in-plane, per wheel vertical
         weight = p.m * GRAVITY

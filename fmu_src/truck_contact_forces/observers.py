@@ -11,6 +11,11 @@ with diagonal gains, from samples taken at the communication points. Two observe
   [f_known +] z. Without the known input it is Levant's robust exact differentiator as in the
   paper; with it (`use_known_input=True`) it is the super-twisting observer of section 4.2.
 
+Beside them, section 4.5: `KalmanDifferentiator`, a linear Kalman filter on one channel with a
+constant-jerk model, whose gains follow from the noise level, the model's intensity and the
+actual step; and `KalmanYawObserver` (observer 4), the super-twisting differentiator on the
+wheel speeds with the Kalman differentiator on the yaw rate.
+
 Discretisation (section 4.3). Between two samples the measurement is interpolated linearly and
 the interval may be split into `n_substeps`. Two schemes per sub-step of length h:
 
@@ -280,3 +285,121 @@ class SuperTwistingDifferentiator(_SlidingModeObserver):
             sliding.append(on_surface)
             derivative.append((f_b[i] if known else 0.0) + zi)
         self.x_hat, self.z, self.sliding, self.derivative = tuple(x_hat), tuple(z), tuple(sliding), tuple(derivative)
+
+
+class KalmanDifferentiator:
+    """Kalman differentiator of one measured velocity x, section 4.5.
+
+    Model: d3x/dt3 white with intensity `q` [(unit of x)^2 / s^5]; states (x, dx/dt, d2x/dt2),
+    measurement x with noise of standard deviation `noise` [unit of x]. Predict over the step h
+    with F = [[1, h, h^2/2], [0, 1, h], [0, 0, 1]] and the exact discrete process noise
+    q [[h^5/20, h^4/8, h^3/6], [h^4/8, h^3/3, h^2/2], [h^3/6, h^2/2, h]]; then update with the
+    sample, unless it repeats the last measured value within `hold_max` [s] of the last new one
+    (a held CAN frame is not a new sample). The estimate of dx/dt is the second state after the
+    update: the gains follow from q, the noise and each step's h through the Riccati recursion.
+    P is held as its six upper entries (p00, p01, p02, p11, p12, p22). Scalar arithmetic, in the
+    order the C port repeats.
+    """
+
+    INITIAL_DERIVATIVE_VARIANCE = 1.0  # (unit of x / s)^2, p11 at the first sample
+    INITIAL_RATE_VARIANCE = 10.0       # (unit of x / s^2)^2, p22 at the first sample
+
+    def __init__(self, q: float, noise: float, hold_max: float) -> None:
+        if not (math.isfinite(q) and q > 0.0 and math.isfinite(noise) and noise > 0.0 and hold_max >= 0.0):
+            raise ValueError(f"Kalman differentiator: q = {q} and noise = {noise} must be > 0, "
+                             f"hold_max = {hold_max} s >= 0")
+        self.q, self.noise, self.hold_max = float(q), float(noise), float(hold_max)
+        self.reset()
+
+    def reset(self) -> None:
+        self.initialised = False
+        self.x = (0.0, 0.0, 0.0)     # x, dx/dt, d2x/dt2 [unit of x, / s, / s^2]
+        self.P = (0.0,) * 6          # covariance, upper entries
+        self.last_measurement = 0.0  # last new value [unit of x]
+        self.held_time = 0.0         # s since the last new value
+
+    _STATE = ("initialised", "x", "P", "last_measurement", "held_time")
+
+    def get_state(self) -> tuple:
+        return tuple(getattr(self, name) for name in self._STATE)
+
+    def set_state(self, state: tuple) -> None:
+        for name, value in zip(self._STATE, state):
+            setattr(self, name, value)
+
+    def step(self, h: float, z: float) -> float:
+        """Take the sample z measured h [s] after the previous one; return the estimate of dx/dt."""
+        r = self.noise * self.noise
+        if not self.initialised:
+            self.initialised = True
+            self.x = (z, 0.0, 0.0)
+            self.P = (r, 0.0, 0.0, self.INITIAL_DERIVATIVE_VARIANCE, 0.0, self.INITIAL_RATE_VARIANCE)
+            self.last_measurement, self.held_time = z, 0.0
+            return self.x[1]
+        if not h > 0.0:
+            return self.x[1]
+        x0, x1, x2 = self.x
+        p00, p01, p02, p11, p12, p22 = self.P
+        a, b = h, 0.5 * h * h
+        # predict: x = F x, P = F P F^T + q Q(h), with M = F P
+        x0, x1 = x0 + a * x1 + b * x2, x1 + a * x2
+        m00, m01, m02 = p00 + a * p01 + b * p02, p01 + a * p11 + b * p12, p02 + a * p12 + b * p22
+        m11, m12 = p11 + a * p12, p12 + a * p22
+        h2 = h * h
+        h3 = h2 * h
+        q = self.q
+        p00 = m00 + a * m01 + b * m02 + q * (h3 * h2 / 20.0)
+        p01 = m01 + a * m02 + q * (h2 * h2 / 8.0)
+        p02 = m02 + q * (h3 / 6.0)
+        p11 = m11 + a * m12 + q * (h3 / 3.0)
+        p12 = m12 + q * (h2 / 2.0)
+        p22 = p22 + q * h
+        self.held_time += h
+        if not (z == self.last_measurement and self.held_time <= self.hold_max):
+            # update with the scalar measurement z of x
+            s = p00 + r
+            k0, k1, k2 = p00 / s, p01 / s, p02 / s
+            innovation = z - x0
+            x0, x1, x2 = x0 + k0 * innovation, x1 + k1 * innovation, x2 + k2 * innovation
+            p11, p12, p22 = p11 - k1 * p01, p12 - k1 * p02, p22 - k2 * p02
+            p00, p01, p02 = p00 - k0 * p00, p01 - k0 * p01, p02 - k0 * p02
+            self.last_measurement, self.held_time = z, 0.0
+        self.x = (x0, x1, x2)
+        self.P = (p00, p01, p02, p11, p12, p22)
+        return x1
+
+
+class KalmanYawObserver:
+    """Observer 4, section 4.5: the super-twisting differentiator on the wheel speeds (channels 1
+    and 2, as observer 2) and the Kalman differentiator on the yaw rate (channel 0).
+
+    The super-twisting differentiator runs on all three channels, so that on the wheels it is
+    observer 2 unchanged; its yaw estimate is replaced by the Kalman filter's, and the yaw
+    channel counts as converged once the filter has taken a step.
+    """
+
+    def __init__(self, super_twisting: SuperTwistingDifferentiator, yaw: KalmanDifferentiator) -> None:
+        self.super_twisting, self.yaw = super_twisting, yaw
+        self.reset()
+
+    def reset(self) -> None:
+        self.super_twisting.reset()
+        self.yaw.reset()
+        self.derivative = (0.0,) * self.super_twisting.n_channels
+        self.sliding = (False,) * self.super_twisting.n_channels
+
+    def get_state(self) -> tuple:
+        return self.super_twisting.get_state(), self.yaw.get_state(), self.derivative, self.sliding
+
+    def set_state(self, state: tuple) -> None:
+        super_twisting, yaw, self.derivative, self.sliding = state
+        self.super_twisting.set_state(super_twisting)
+        self.yaw.set_state(yaw)
+
+    def step(self, h: float, x: Sequence[float], f_known: Sequence[float] | None = None) -> tuple:
+        first = not self.yaw.initialised
+        wheels = self.super_twisting.step(h, x, f_known)
+        yaw_acceleration = self.yaw.step(h, float(x[0]))
+        self.derivative = (yaw_acceleration,) + wheels[1:]
+        self.sliding = (not first,) + self.super_twisting.sliding[1:]
+        return self.derivative

@@ -34,7 +34,7 @@ LEVANT_LAMBDA = 1.5  # -, lambda = LEVANT_LAMBDA sqrt(L)
 class ObserverSettings:
     """Observer type, gains and reconstruction options (sections 4, 5; names of section 6.1)."""
 
-    observer: int = choice("Observer type", Observer, Observer.SUPER_TWISTING)
+    observer: int = choice("Observer type", Observer, Observer.KALMAN_YAW)
     lateral_mode: int = choice("Lateral reconstruction", LateralMode, LateralMode.LATERAL)
     discretisation: int = choice("Discretisation of the sign terms (section 4.3)", Discretisation,
                                  Discretisation.IMPLICIT)
@@ -70,6 +70,13 @@ class ObserverSettings:
                            **GAIN_BOUND, default=30.0)
     L_wr: float = quantity("rad/s3", "Bound of |d2 omega_r/dt2| the super-twisting gains are derived from",
                            **GAIN_BOUND, default=30.0)
+    # Kalman differentiator of the yaw rate, observer 4 (section 4.5)
+    q_r: float = quantity("", "Kalman differentiator: intensity of the white d3 yaw_rate/dt3 [rad2/s7]", 1e-6,
+                          strict=False, maximum=1e6, default=1.0)
+    noise_r: float = quantity("rad/s", "Kalman differentiator: noise of yaw_rate, 1 sigma", 1e-6, strict=False,
+                              maximum=1.0, default=0.002)
+    hold_max: float = quantity("s", "Kalman differentiator: a value repeated within this time is a held frame",
+                               strict=False, maximum=10.0, default=0.1)
     # Payload adaptation (section 5.5)
     payload_adaptation: bool = switch(
         "Adapt m, l_f, l_r and I_z to the sprung weight the air springs measure", True)

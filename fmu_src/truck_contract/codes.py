@@ -27,11 +27,12 @@ class Code(IntEnum):
 
 
 class Observer(Code):
-    """Estimator parameter `observer`: which sliding-mode observer differentiates the velocities."""
+    """Estimator parameter `observer`: which observer differentiates the measured velocities."""
 
     FIRST_ORDER = 1, "first-order sliding mode"
     SUPER_TWISTING = 2, "super-twisting differentiator"
     SUPER_TWISTING_KNOWN_INPUT = 3, "super-twisting observer with known torque input"
+    KALMAN_YAW = 4, "super-twisting differentiator, Kalman differentiator on the yaw rate"
 
 
 class LateralMode(Code):

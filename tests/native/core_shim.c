@@ -71,6 +71,9 @@ static void settings_from(const double *v, ObserverSettings *s)
     s->payload_adaptation = (int)v[21];
     s->payload_time_constant = v[22];
     s->payload_a_x_max = v[23];
+    s->q_r = v[24];
+    s->noise_r = v[25];
+    s->hold_max = v[26];
 }
 
 SHIM_EXPORT int core_run(const double *vehicle_values, const double *settings_values, int n, const double *times,

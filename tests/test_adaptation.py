@@ -1,0 +1,169 @@
+"""Closed-form checks of the gain rule (method section 4.4), the Kalman differentiator (4.5),
+the payload adaptation (5.5) and the plant's payload (9.1)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from truck_contact_forces import ContactForceEstimator, ObserverSettings
+from truck_contact_forces.observers import KalmanDifferentiator
+from truck_contact_forces.payload import PayloadAdaptation
+from truck_contract.constants import GRAVITY
+from truck_contract.parameter_fields import ParameterError
+from truck_contract.signals import INPUT_NAMES
+from truck_contract.vehicle import load_vehicle_parameters
+from truck_contract.vehicle_model import payload_changed_body
+from truck_plant.parameters import load_truck, with_payload
+
+ROAD = load_vehicle_parameters("road_truck_18t")
+
+
+# -- 4.4 gains from the signal bounds ------------------------------------------------------------
+
+def test_a_gain_left_at_zero_follows_levants_rule_and_a_set_gain_is_kept():
+    settings = ObserverSettings(L_r=4.0, L_wf=25.0, L_wr=100.0, alpha_wr=7.0)
+    assert settings.alpha == (1.1 * 4.0, 1.1 * 25.0, 7.0)
+    assert settings.lambda_ == (1.5 * 2.0, 1.5 * 5.0, 1.5 * 10.0)
+    defaults = ObserverSettings()
+    assert (defaults.L_r, defaults.L_wf, defaults.L_wr) == (2.0, 30.0, 30.0)
+
+
+@pytest.mark.parametrize("value", [1e-4, -1.0])
+def test_a_gain_between_zero_and_its_minimum_is_refused_with_the_rule_named(value):
+    with pytest.raises(ParameterError, match=r"'alpha_r' = .* must be 0 \(1.1 L_r, Levant's rule\) or >= 0.001"):
+        ObserverSettings(alpha_r=value)
+
+
+# -- 4.5 the Kalman differentiator ---------------------------------------------------------------
+
+def test_kalman_differentiator_is_exact_on_a_quadratic_without_noise():
+    # x = 0.3 + 0.2 t + 0.5 t^2: its model (constant second derivative) holds, so the filter's
+    # estimate of dx/dt converges to 0.2 + t whatever the small noise level it assumes
+    kf = KalmanDifferentiator(q=1.0, noise=1e-4, hold_max=0.1)
+    h = 0.01
+    for k in range(1001):
+        t = k * h
+        estimate = kf.step(h, 0.3 + 0.2 * t + 0.5 * t * t)
+    assert estimate == pytest.approx(0.2 + 10.0, abs=1e-6)
+    assert kf.x[2] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_kalman_differentiator_filters_white_noise_by_its_noise_level():
+    rng = np.random.default_rng(3)
+    h, n, sigma = 0.01, 4000, 0.002
+    t = np.arange(n) * h
+    truth = 0.1 * np.sin(2 * math.pi * 0.5 * t)
+    derivative = 0.1 * 2 * math.pi * 0.5 * np.cos(2 * math.pi * 0.5 * t)
+    measured = truth + sigma * rng.standard_normal(n)
+    kf = KalmanDifferentiator(q=1.0, noise=sigma, hold_max=0.1)
+    estimates = np.array([kf.step(h, z) for z in measured])
+    raw = np.diff(measured) / h  # a backward difference: noise sqrt(2) sigma / h = 0.28 rad/s2
+    rms = lambda e: float(np.sqrt(np.mean(e[500:] ** 2)))
+    assert rms(estimates - derivative) < 0.03 < 0.2 < rms(raw - derivative[1:])
+
+
+def test_a_held_frame_is_predicted_not_measured_until_hold_max():
+    kf = KalmanDifferentiator(q=1.0, noise=0.002, hold_max=0.025)
+    h = 0.01
+    for k in range(200):  # a ramp of slope 0.5: the filter has learnt it
+        kf.step(h, 0.5 * k * h)
+    value = kf.last_measurement
+    before = kf.step(h, value)  # the frame is held: prediction only, the slope estimate stays
+    assert before == pytest.approx(0.5, rel=1e-3)
+    kf.step(h, value)
+    after_hold_max = kf.step(h, value)  # 0.03 s > hold_max: the constant value is measured
+    assert after_hold_max < 0.45
+
+
+def test_observer_4_takes_the_yaw_channel_from_the_kalman_filter_and_the_wheels_from_super_twisting():
+    rng = np.random.default_rng(0)
+    times = np.arange(300) * 0.01
+    inputs = np.zeros((times.size, len(INPUT_NAMES)))
+    inputs[:, INPUT_NAMES.index("yaw_rate")] = 0.05 * times + 0.002 * rng.standard_normal(times.size)
+    inputs[:, INPUT_NAMES.index("omega_f")] = 40.0 + 2.0 * times
+    inputs[:, INPUT_NAMES.index("omega_r")] = 40.0 + 2.0 * times
+    for name in ("F_s_fl", "F_s_fr", "F_s_rl", "F_s_rr"):
+        inputs[:, INPUT_NAMES.index(name)] = 3e4
+    four = ContactForceEstimator(ROAD, ObserverSettings(observer=4)).run(times, inputs)
+    two = ContactForceEstimator(ROAD, ObserverSettings(observer=2)).run(times, inputs)
+    np.testing.assert_array_equal(four["omega_f_dot_est"], two["omega_f_dot_est"])
+    kf = KalmanDifferentiator(1.0, 0.002, 0.1)
+    steps = np.diff(times, prepend=times[0])  # the estimator's h: the time since the previous sample
+    np.testing.assert_array_equal(four["yaw_acceleration_est"],
+                                  [kf.step(h, z) for h, z in zip(steps, inputs[:, INPUT_NAMES.index("yaw_rate")])])
+
+
+# -- 5.5 payload adaptation, 9.1 the plant's payload ---------------------------------------------
+
+def test_removing_a_payload_is_the_exact_inverse_of_adding_it():
+    m, l_f, I_z = payload_changed_body(10000.0, 2.1, 6.0e4, 8000.0, 4.25, 1.9)
+    assert m == 18000.0 and l_f == pytest.approx((10000 * 2.1 + 8000 * 4.25) / 18000)
+    # parallel axis: about the new CG, the empty body at 2.1 m and the payload at 4.25 m
+    expected = 6.0e4 + 10000 * (2.1 - l_f) ** 2 + 8000 * (1.9 ** 2 + (4.25 - l_f) ** 2)
+    assert I_z == pytest.approx(expected, rel=1e-12)
+    back = payload_changed_body(m, l_f, I_z, -8000.0, 4.25, 1.9)
+    assert back == pytest.approx((10000.0, 2.1, 6.0e4), rel=1e-12)
+
+
+def test_the_plant_empty_and_laden_are_one_payload_apart():
+    laden = load_truck("road_truck_18t")
+    empty = with_payload(laden, 0.0)
+    assert with_payload(laden, 1.0) is laden
+    assert empty.vehicle.m == pytest.approx(laden.vehicle.m - laden.plant.payload)
+    # the CG moves forward: the payload sat behind it
+    assert empty.vehicle.l_f < laden.vehicle.l_f and empty.vehicle.wheelbase == pytest.approx(laden.vehicle.wheelbase)
+    shifted = with_payload(laden, 1.0, 0.5)
+    assert shifted.vehicle.m == pytest.approx(laden.vehicle.m)
+    assert shifted.vehicle.l_f == pytest.approx(laden.vehicle.l_f + laden.plant.payload * 0.5 / laden.vehicle.m)
+
+
+def _static_springs(vehicle):
+    front, rear = (2.0 * load for load in vehicle.static_wheel_loads())
+    return front - vehicle.m_a_f * GRAVITY, rear - vehicle.m_a_r * GRAVITY
+
+
+def test_the_adaptation_recovers_the_empty_truck_from_its_static_spring_forces():
+    empty = with_payload(load_truck("road_truck_18t"), 0.0).vehicle
+    front, rear = _static_springs(empty)
+    adaptation = PayloadAdaptation(ROAD, time_constant=5.0, a_x_max=0.5)
+    assert (adaptation.m, adaptation.l_f, adaptation.I_z) == (ROAD.m, ROAD.l_f, ROAD.I_z)  # the parameters first
+    adaptation.update(0.01, 0.0, front, rear)  # the first steady sample is taken whole
+    assert adaptation.m == pytest.approx(empty.m, rel=1e-12)
+    assert adaptation.l_f == pytest.approx(empty.l_f, rel=1e-12)
+    assert adaptation.l_r == pytest.approx(empty.l_r, rel=1e-12)
+    # the payload's position and gyration radius are those the plant used: I_z exactly
+    assert adaptation.I_z == pytest.approx(empty.I_z, rel=1e-9)
+
+
+def test_the_adaptation_averages_only_while_the_truck_drives_steadily():
+    adaptation = PayloadAdaptation(ROAD, time_constant=1.0, a_x_max=0.5)
+    front, rear = _static_springs(ROAD)
+    adaptation.update(0.01, 2.0, 0.5 * front, 0.5 * rear)  # braking: not read
+    assert adaptation.m == ROAD.m
+    adaptation.update(0.01, 0.0, -1.0, rear)  # a spring pulling: not a truck's
+    adaptation.update(0.01, 0.0, 100.0 * front, 100.0 * rear)  # 100 times the weight: not used
+    assert adaptation.m == ROAD.m and adaptation.averaged_time == 0.0
+    for _ in range(300):  # 3 s of the laden truck's springs, then one sample 10 % lighter
+        adaptation.update(0.01, 0.1, front, rear)
+    adaptation.update(0.01, 0.1, 0.9 * front, 0.9 * rear)
+    sprung_weight = front + rear
+    expected = ROAD.m - 0.1 * sprung_weight * 0.01 / 1.0 / GRAVITY  # weight h / T with T = the time constant
+    assert adaptation.m == pytest.approx(expected, rel=1e-9)
+
+
+def test_the_adaptation_is_off_when_asked_and_its_outputs_are_then_the_parameters():
+    times = np.arange(50) * 0.01
+    inputs = np.zeros((times.size, len(INPUT_NAMES)))
+    inputs[:, INPUT_NAMES.index("omega_f")] = inputs[:, INPUT_NAMES.index("omega_r")] = 40.0
+    for name in ("F_s_fl", "F_s_fr", "F_s_rl", "F_s_rr"):
+        inputs[:, INPUT_NAMES.index(name)] = 2e4
+    on = ContactForceEstimator(ROAD, ObserverSettings()).run(times, inputs)
+    off = ContactForceEstimator(ROAD, ObserverSettings(payload_adaptation=False)).run(times, inputs)
+    assert (off["m_est"] == ROAD.m).all() and (off["I_z_est"] == ROAD.I_z).all() and (off["l_f_est"] == ROAD.l_f).all()
+    assert on["m_est"][-1] == pytest.approx(4 * 2e4 / GRAVITY + ROAD.m_a_f + ROAD.m_a_r)
+    assert on["l_f_est"][-1] == pytest.approx(ROAD.wheelbase * (4e4 + ROAD.m_a_r * GRAVITY)
+                                              / (8e4 + (ROAD.m_a_f + ROAD.m_a_r) * GRAVITY))
