@@ -36,6 +36,7 @@ from truck_contract.signals import FORCE_NAMES
 from truck_plant.parameters import available_trucks, load_truck, with_payload
 
 from .cosim import estimates_of, run_cosimulation
+from .kalman_baseline import baseline_estimates
 from .metrics import error_table
 from .plots import plot_forces
 from .scenario import available_scenarios, load_manoeuvre
@@ -45,6 +46,7 @@ FLOOR_SENSORS, FLOOR_STEP = SensorProfile.REALISTIC, 0.01  # s
 FLOOR_MEASURE = "rms_over_floor_peak"  # metrics: RMS over the peak, the peak at least 10 % of the axle load
 PAYLOAD_OBSERVER = "fmu_defaults"      # the configuration the payload table runs
 PAYLOAD_RATIO = 1.5                    # -, mismatched payload: worst error at most this times the matched
+KALMAN_BASELINE = "kalman_baseline"   # the harness's Kalman filter, beside the FMU's observers
 EMPTY_PARAMETERS, LADEN_PARAMETERS = f"{PAYLOAD_OBSERVER}_empty_parameters", f"{PAYLOAD_OBSERVER}_laden_parameters"
 
 
@@ -75,8 +77,11 @@ def payload_observers(observers: dict, vehicle: str, laden: bool) -> dict:
 
 
 def run_one(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicle: str, observers: dict, step: float,
-            sensors: SensorProfile, output_dir: Path, plots: bool = True, laden: bool = True) -> pd.DataFrame:
-    """One manoeuvre and truck (laden, or empty); writes `output_dir` and returns its error table (long format)."""
+            sensors: SensorProfile, output_dir: Path, plots: bool = True, laden: bool = True,
+            baseline: bool = False) -> pd.DataFrame:
+    """One manoeuvre and truck (laden, or empty); writes `output_dir` and returns its error table (long format).
+
+    `baseline`: also the Kalman-filter baseline (`kalman_baseline`), laden only."""
     manoeuvre = load_manoeuvre(scenario, vehicle)
     plant_truck = with_payload(load_truck(vehicle), 1.0 if laden else 0.0)
     weight, front_share = plant_truck.vehicle.m * GRAVITY, plant_truck.vehicle.front_axle_share
@@ -90,8 +95,14 @@ def run_one(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicle: str, o
     pd.Series(frame.attrs["units"], name="unit").rename_axis("column").to_csv(folder / "units.csv")
     truth = frame[["time"] + [f"{n}_true" for n in FORCE_NAMES]]
     tables = []
+    estimates = {name: estimates_of(frame, name) for name in observers}
+    if laden and baseline:
+        # the Kalman-filter baseline (method section 7.5) on the same recorded signals, the set's parameters
+        observers = {**observers, KALMAN_BASELINE: {"label": "Kalman-filter baseline, forces as random walks "
+                                                             "(harness, not an FMU)"}}
+        estimates[KALMAN_BASELINE] = baseline_estimates(frame, load_truck(vehicle).vehicle)
     for name, observer in observers.items():
-        estimate = estimates_of(frame, name)
+        estimate = estimates[name]
         table = error_table(estimate, truth, FORCE_NAMES, t_from=manoeuvre.settle_time,
                             static_axle_loads=static_axle_loads)
         table.insert(0, "force", table.index)
@@ -236,7 +247,7 @@ def main(plant_fmu: Path, estimator_fmu: Path, output_dir: Path, step: float, se
             continue
         folder = output_dir / scenario / (vehicle if laden else f"{vehicle}_empty")
         all_errors.append(run_one(plant_fmu, estimator_fmu, scenario, vehicle, configurations, step, sensors,
-                                  folder, plots, laden))
+                                  folder, plots, laden, baseline=True))
         print(f"[{k}/{len(runs)}] {scenario} / {vehicle}, {'laden' if laden else 'empty'}: "
               f"{time.perf_counter() - t0:.1f} s", flush=True)
     errors = pd.concat(all_errors, ignore_index=True)
