@@ -7,7 +7,9 @@
 - `dist/TruckWithEstimator.ssp` and `dist/TruckWithNativeEstimator.ssp`: the plant and the
   Python or the native estimator connected by name (SSP 1.0);
 - `dist/cross-check/fmus/2.0/cs/linux64/truck-contact-forces/<version>/<Model>/`: the
-  fmi-cross-check folders of both FMUs.
+  fmi-cross-check folders of both FMUs;
+- `dist/truck_j1939.dbc`: the CAN database of the estimator's inputs (J1939), from the plant's
+  J1939 table, checked in cantools.
 
 Each FMU is validated with FMPy; any problem fails the build. The jobs are in `fmu_build/`.
 """
@@ -20,6 +22,7 @@ from pathlib import Path
 
 from fmu_build import DIST, BuildError
 from fmu_build.archive import build
+from fmu_build.can_database import write_can_database
 from fmu_build.cross_check import write_cross_check
 from fmu_build.native_fmu import build_native
 from fmu_build.recipes import ESTIMATOR, PLANT
@@ -33,6 +36,7 @@ def build_all(dist: Path = DIST) -> list[Path]:
         print(f"built and validated {fmu}")
     for folder in write_cross_check(dist / "cross-check", estimator, plant):
         print(f"wrote {folder}")
+    print(f"wrote and checked {write_can_database(dist)}")
     return [write_ssp(dist / f"{SYSTEM_NAME}.ssp", plant, estimator),
             write_ssp(dist / f"{NATIVE_SYSTEM_NAME}.ssp", plant, native)]
 

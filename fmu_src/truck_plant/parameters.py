@@ -1,10 +1,12 @@
 """Parameters of the reference truck plant: the shared vehicle set plus plant-only data.
 
 A plant set is `data/<vehicle>.toml` (suspension, inertias of the sprung body, tyres per wheel,
-aerodynamics, sensor scales), each field with unit and source; the vehicle parameters that the
-estimator also uses (masses, geometry, wheel inertias and radii, roll centres) come from the
-contract's vehicle set of the same name (`truck_contract/vehicles/`), so that each fact is
-written once (docs/method.md section 9).
+aerodynamics), each field with unit and source; the vehicle parameters that the estimator also
+uses (masses, geometry, wheel inertias and radii, roll centres) come from the contract's vehicle
+set of the same name (`truck_contract/vehicles/`), and the sensor scales (steering ratio,
+reference torques, bellow areas) from the truck's CAN mapping (`data/can/<vehicle>.toml`, read
+by `can_mapping.py`, which a replay of a recorded log uses too), so that each fact is written
+once (docs/method.md section 9).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from pathlib import Path
 from truck_contract.parameter_fields import ParameterError
 from truck_contract.vehicle import VehicleParameters, load_vehicle_parameters
 
+from .can_mapping import CanMapping, load_can_mapping
 from .tyre import MagicFormulaTyre
 
 DATA_DIR = Path(__file__).with_name("data")
@@ -39,11 +42,6 @@ class PlantParameters:
     tyre_radius_scale: float  # scale of the tyre set's radius and relaxation lengths
     CdA: float           # m2, drag coefficient x frontal area
     air_density: float   # kg/m3
-    steering_ratio: float     # steering-wheel angle / road-wheel angle, -
-    T_ref_f: float       # N.m, reference torque of the front axle signal (1 % resolution)
-    T_ref_r: float       # N.m, rear
-    A_s_f: float         # m2, air-spring effective area, front (pressure = force / area)
-    A_s_r: float         # m2, rear
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -60,6 +58,7 @@ class TruckDescription:
     vehicle: VehicleParameters
     plant: PlantParameters
     tyre: MagicFormulaTyre
+    can: CanMapping   # what its CAN signals mean: the realistic sensors' scales
 
     @property
     def sprung_mass(self) -> float:
@@ -94,4 +93,5 @@ def load_truck(name: str) -> TruckDescription:
     values = {k: v["value"] for k, v in data.items() if k != "meta"}
     plant = PlantParameters(**values)
     tyre = MagicFormulaTyre.load(load_scale=plant.tyre_load_scale, radius_scale=plant.tyre_radius_scale)
-    return TruckDescription(name, load_vehicle_parameters(data["meta"]["vehicle"]), plant, tyre)
+    return TruckDescription(name, load_vehicle_parameters(data["meta"]["vehicle"]), plant, tyre,
+                            load_can_mapping(name))
