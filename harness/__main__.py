@@ -10,6 +10,10 @@
                    status 1 if a floor is missed)
   discretisation   errors of each discretisation at 1, 5 and 10 ms (core, no FMU)
   signals          which sensor signal limits the estimate (core co-simulation, no FMU)
+  can-log          a manoeuvre through the plant FMU written as a CAN log (BLF, ASC, MF4, candump)
+                   with the true forces beside it; optional faults
+  replay           the contact forces from a recorded CAN log (BLF, ASC, MF4, candump) through the
+                   estimator FMU: forces as CSV, Parquet and MF4, plots and a summary of the log
 
 A mistake in the command line gets one line naming the bad value and the valid choices, and
 exit status 2; a run that fails gets one line saying why (and the FMU's error messages), and
@@ -31,12 +35,15 @@ from truck_plant.settings import PlantSettings
 from .command_line import CommandLine, holds, seconds
 from .configurations import load_observers
 from .fmu_runner import FmuRunError
+from .can_frames import LOG_FORMATS, CanLogError
 from .native_host import NativeHostError
 from .scenario import ScenarioError, available_scenarios
 
 PROG = "python -m harness"
 DEFAULT_VEHICLE = PlantSettings().vehicle
 ESTIMATOR_FMU, PLANT_FMU = "dist/ContactForceEstimator.fmu", "dist/TruckPlant.fmu"
+CAN_DATABASE = "dist/truck_j1939.dbc"
+REPLAY_OBSERVER = "super_twisting_tuned"  # gains from the CAN signals' bounds (README, "For real CAN signals")
 SYSTEMS = ("dist/TruckWithEstimator.ssp", "dist/TruckWithNativeEstimator.ssp")
 MIN_STEP, MAX_STEP = 1e-4, 0.1  # s: 10 kHz, ten times the paper's rate; the slowest CAN message period (section 8)
 
@@ -80,6 +87,64 @@ def output_folder(text: str) -> Path:
     except OSError as exc:
         raise argparse.ArgumentTypeError(f"cannot write into {path}: {exc.strerror}") from None
     return path
+
+
+def log_file(text: str) -> Path:
+    """A CAN log path with one of the extensions of LOG_FORMATS."""
+    path = Path(text)
+    if path.suffix.lower() not in LOG_FORMATS:
+        raise argparse.ArgumentTypeError(f"{path}: not a CAN log extension ('{path.suffix}'); use "
+                                         + ", ".join(f"{ext} ({name})" for ext, name in LOG_FORMATS.items()))
+    return path
+
+
+def new_log_file(text: str) -> Path:
+    """A CAN log the command may write (its folder created if missing)."""
+    return new_file(str(log_file(text)), tuple(LOG_FORMATS))
+
+
+def new_file(text: str, suffixes: tuple[str, ...]) -> Path:
+    """A file the command may write (its folder created if missing), with one of `suffixes`."""
+    path = Path(text)
+    if path.suffix.lower() not in suffixes:
+        raise argparse.ArgumentTypeError(f"{path}: use one of the extensions {', '.join(suffixes)}")
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{path} is a folder, not a file")
+    output_folder(str(path.parent))
+    return path
+
+
+def fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"{text} is not a fraction >= 0 and < 1")
+    return value
+
+
+def positive_seconds(text: str) -> float:
+    value = seconds(text)
+    if not value > 0.0:
+        raise argparse.ArgumentTypeError(f"{text} s is not a time > 0")
+    return value
+
+
+def message_stop(text: str) -> tuple[str, float]:
+    """MESSAGE@TIME, e.g. EBC1@3.5."""
+    name, at, time = text.partition("@")
+    if not at or not name:
+        raise argparse.ArgumentTypeError(f"'{text}' is not MESSAGE@SECONDS (e.g. EBC1@3.5)")
+    return name, seconds(time)
+
+
+def bus_off(text: str) -> tuple[float, float]:
+    """START+DURATION in seconds, e.g. 2.0+0.3."""
+    start, plus, duration = text.partition("+")
+    if not plus:
+        raise argparse.ArgumentTypeError(f"'{text}' is not START+DURATION in seconds (e.g. 2.0+0.3)")
+    return seconds(start), positive_seconds(duration)
 
 
 def sensor_profile(text: str) -> SensorProfile:
@@ -180,6 +245,68 @@ def parser() -> CommandLine:
     signals.add_argument("--out", type=output_folder, default=Path("results/signal_study"),
                          help="output folder (default: %(default)s)")
 
+    can_log = commands.add_parser("can-log", help="a manoeuvre written as a CAN log, truth beside it",
+                                  description="One manoeuvre through TruckPlant.fmu with realistic sensors, each "
+                                              "message of the DBC encoded at its own period into a CAN log (format "
+                                              "by the extension of OUT: .blf, .asc, .mf4, .log for candump), and "
+                                              "the true forces beside it. Optional faults.")
+    can_log.add_argument("--plant", type=built_fmu, default=PLANT_FMU, metavar="FMU",
+                         help="the plant FMU (default: %(default)s)")
+    can_log.add_argument("--dbc", type=Path, default=Path(CAN_DATABASE), metavar="FILE",
+                         help="the CAN database (default: %(default)s)")
+    can_log.add_argument("--scenario", choices=available_scenarios(), required=True, metavar="NAME",
+                         help="the manoeuvre (required): " + ", ".join(available_scenarios()))
+    can_log.add_argument("--vehicle", choices=available_trucks(), default=DEFAULT_VEHICLE, metavar="NAME",
+                         help="the truck: " + ", ".join(available_trucks()) + " (default: %(default)s)")
+    can_log.add_argument("--out", type=new_log_file, required=True, metavar="FILE",
+                         help="the log to write (required): " + ", ".join(LOG_FORMATS))
+    can_log.add_argument("--truth", type=lambda t: new_file(t, (".csv", ".parquet")), metavar="FILE",
+                         help="the true forces, .csv or .parquet (default: OUT's name with _truth.csv)")
+    can_log.add_argument("--step", type=communication_step, default=0.01,
+                         help=f"communication step of the plant [s], >= {MIN_STEP:g} and <= {MAX_STEP:g} "
+                              "(default: %(default)s)")
+    can_log.add_argument("--duration", type=positive_seconds, metavar="S",
+                         help="only the first S seconds of the manoeuvre (default: all of it)")
+    can_log.add_argument("--sensor-seed", type=int, default=1, help="seed of the sensor noise (default: %(default)s)")
+    faults = can_log.add_argument_group("faults")
+    faults.add_argument("--drop-rate", type=fraction, default=0.0, metavar="P",
+                        help="probability that a frame is lost, 0 <= P < 1 (default: 0)")
+    faults.add_argument("--jitter", type=positive_seconds, metavar="S",
+                        help="delay each frame's timestamp by a uniform 0..S s (the log stays in time order)")
+    faults.add_argument("--stop", type=message_stop, metavar="MESSAGE@S",
+                        help="no frame of MESSAGE from S seconds on (e.g. EBC1@3.5)")
+    faults.add_argument("--bus-off", type=bus_off, metavar="START+DURATION",
+                        help="no frame at all from START for DURATION seconds (e.g. 2.0+0.3)")
+    faults.add_argument("--fault-seed", type=int, default=0, help="seed of the dropped frames and the jitter "
+                                                                   "(default: %(default)s)")
+
+    replay = commands.add_parser("replay", help="contact forces from a recorded CAN log",
+                                 description="Stream a CAN log (BLF, ASC, MF4, candump .log), decode it with the "
+                                             "DBC, hold the signals onto a fixed step, run the estimator FMU: "
+                                             "OUT/forces.csv, .parquet and .mf4, forces.png, summary.md and "
+                                             "summary.json. Gaps longer than --max-gap are flagged (column `gap`, "
+                                             "forces left empty) and give exit status 1.")
+    replay.add_argument("log", type=log_file, metavar="LOG", help="the CAN log: " + ", ".join(LOG_FORMATS))
+    replay.add_argument("--dbc", type=Path, default=Path(CAN_DATABASE), metavar="FILE",
+                        help="the CAN database (default: %(default)s)")
+    replay.add_argument("--vehicle", required=True, metavar="NAME",
+                        help="the truck: the name of a bundled CAN mapping (" + ", ".join(available_trucks())
+                             + ") or a mapping file *.toml (README, \"Forces from a recorded drive\")")
+    replay.add_argument("--out", type=output_folder, required=True, metavar="DIR", help="output folder (required)")
+    replay.add_argument("--step", type=communication_step, default=0.01,
+                        help=f"step of the estimator [s], >= {MIN_STEP:g} and <= {MAX_STEP:g} (default: %(default)s)")
+    replay.add_argument("--fmu", type=built_fmu, default=ESTIMATOR_FMU,
+                        help="the estimator FMU (default: %(default)s; dist/ContactForceEstimatorNative.fmu works "
+                             "too)")
+    replay.add_argument("--max-gap", type=positive_seconds, default=0.5, metavar="S",
+                        help="longest silence of a message [s] before its inputs count as missing (default: "
+                             "%(default)s)")
+    replay.add_argument("--observer", choices=list(load_observers()), default=REPLAY_OBSERVER, metavar="NAME",
+                        help="observer configuration of harness/observers.toml: " + ", ".join(load_observers())
+                             + " (default: %(default)s)")
+    replay.add_argument("--quiet", action="store_true", help="no progress bar (it is off anyway when stderr is "
+                                                             "not a terminal)")
+
     study = commands.add_parser("discretisation", help="discretisation errors at 1, 5, 10 ms (core, no FMU)",
                                 description="The paper's scenario through the core with each discretisation of "
                                             "the sign terms at 1, 5 and 10 ms.")
@@ -208,6 +335,16 @@ def _run(args: argparse.Namespace) -> int:
                                args.vehicle, args.plots, args.check)
         return report.run_single(args.plant, args.fmu, args.scenario, args.vehicle or [DEFAULT_VEHICLE],
                                  observers, args.step, args.sensors, args.out)
+    if args.command == "can-log":
+        from .can_log import LogFaults, main as can_log_main
+        faults = LogFaults(drop_rate=args.drop_rate, jitter=args.jitter or 0.0, stop=args.stop, bus_off=args.bus_off,
+                           seed=args.fault_seed)
+        return can_log_main(args.plant, args.dbc, args.scenario, args.vehicle, args.out, args.truth, args.step,
+                            args.duration, args.sensor_seed, faults)
+    if args.command == "replay":
+        from .can_replay import main as replay_main
+        return replay_main(args.log, args.dbc, args.vehicle, args.fmu, args.out, args.step, args.max_gap,
+                           load_observers()[args.observer]["parameters"], args.quiet)
     if args.command == "signals":
         from .signal_study import main as signals_main
         return signals_main(args.out, args.observer)
@@ -223,7 +360,7 @@ def main(argv=None) -> int:
     except argparse.ArgumentTypeError as exc:  # a default file checked when the command runs
         print(f"{command}: error: {exc} (see {command} --help)", file=sys.stderr)
         return 2
-    except (FmuRunError, ScenarioError, ParameterError, NativeHostError, OSError) as exc:
+    except (FmuRunError, ScenarioError, ParameterError, NativeHostError, CanLogError, OSError) as exc:
         first, *rest = str(exc).splitlines() or [type(exc).__name__]
         print(f"{command}: error: {first}", file=sys.stderr)
         for line in rest:

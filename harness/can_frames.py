@@ -1,0 +1,171 @@
+"""What writing and replaying CAN logs share: the log formats, the DBC and the truck's messages in it.
+
+Formats, by file extension: `.blf` (Vector binary logging format), `.asc` (Vector ASCII),
+`.log` (Linux `candump -l`), all through python-can; `.mf4` (ASAM MDF 4.10, bus logging
+layout `CAN_DataFrame`), through python-can's MF4 classes over asammdf. Every reader
+iterates lazily (python-can's BLF, ASC and candump readers read the file as they go; its MF4
+reader asks asammdf for 1000 records at a time), so memory does not grow with the log.
+
+`TruckMessages` pairs the DBC's messages with a truck's CAN mapping: which (PGN, source
+address) is which message, and the signals each estimator input needs. A DBC that lacks a
+message or a signal the mapping needs is a `CanLogError` naming it.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import can
+import numpy as np
+
+from truck_plant.can_mapping import INPUT_SIGNALS, CanMapping
+from truck_plant.j1939_profile import frame_id, pgn_of
+
+LOG_FORMATS = {".blf": "BLF", ".asc": "ASC", ".log": "candump", ".mf4": "MF4"}
+READERS = {".blf": can.BLFReader, ".asc": can.ASCReader, ".log": can.CanutilsLogReader, ".mf4": can.MF4Reader}
+
+
+class CanLogError(ValueError):
+    """A log, a DBC or a mapping that cannot be used; the message says which and why, in one line."""
+
+
+def log_format(path: Path) -> str:
+    """The format name of a log path from its extension; CanLogError for another extension."""
+    try:
+        return LOG_FORMATS[path.suffix.lower()]
+    except KeyError:
+        raise CanLogError(f"{path}: not a CAN log extension ('{path.suffix}'); use "
+                          + ", ".join(f"{ext} ({name})" for ext, name in LOG_FORMATS.items())) from None
+
+
+def load_dbc(path: Path):
+    """The cantools database of `path`; CanLogError if it is missing or not a DBC."""
+    import cantools
+    if not path.is_file():
+        raise CanLogError(f"{path} not found" + (": build it with `python build_fmu.py`"
+                                                 if path.name == "truck_j1939.dbc" else ""))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return cantools.database.load_file(str(path), database_format="dbc", strict=False)
+    except Exception as exc:  # cantools' parse errors, a binary file, bad encoding
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise CanLogError(f"{path} is not a DBC file cantools can read: {first}") from None
+
+
+@dataclass(frozen=True)
+class TruckMessage:
+    """A message of the DBC as this truck sends it."""
+
+    name: str
+    dbc: object            # cantools Message
+    pgn: int
+    priority: int
+    source_address: int
+    period: float          # s, the DBC's GenMsgCycleTime (0 if it states none)
+    signals: tuple[str, ...]
+
+    @property
+    def identifier(self) -> int:
+        return frame_id(self.priority, self.pgn, self.source_address)
+
+
+class TruckMessages:
+    """The messages a truck's mapping needs, found in a DBC."""
+
+    def __init__(self, database, mapping: CanMapping, dbc_path: Path) -> None:
+        needed: dict[str, list[str]] = {}
+        for pairs in INPUT_SIGNALS.values():
+            for message, signal in pairs:
+                needed.setdefault(message, [])
+                if signal not in needed[message]:
+                    needed[message].append(signal)
+        by_name = {m.name: m for m in database.messages}
+        self.messages: dict[str, TruckMessage] = {}
+        for name, signals in needed.items():
+            users = ", ".join(n for n, pairs in INPUT_SIGNALS.items() if any(m == name for m, _ in pairs))
+            message = by_name.get(name)
+            if message is None:
+                raise CanLogError(f"the DBC {dbc_path} has no message {name}, which the estimator inputs {users} need")
+            missing = [s for s in signals if s not in {sig.name for sig in message.signals}]
+            if missing:
+                raise CanLogError(f"the DBC's message {name} has no signal {', '.join(missing)} "
+                                  f"(needed for {users})")
+            if not message.is_extended_frame:
+                raise CanLogError(f"the DBC's message {name} has an 11-bit identifier, not a J1939 one")
+            self.messages[name] = TruckMessage(
+                name, message, pgn_of(message.frame_id), (message.frame_id >> 26) & 0x7,
+                mapping.source_addresses[name], (message.cycle_time or 0) / 1000.0, tuple(signals))
+        self.by_key = {(m.pgn, m.source_address): m for m in self.messages.values()}
+        # message -> the estimator inputs computed from it (EBC1: T_f and, with EEC1, T_r)
+        self.inputs_of = {name: tuple(n for n, pairs in INPUT_SIGNALS.items() if any(m == name for m, _ in pairs))
+                          for name in self.messages}
+
+
+def open_reader(path: Path):
+    """A lazy iterator over the frames of `path` (python-can `Message`s); CanLogError if it cannot be opened."""
+    kind = log_format(path)
+    if not path.is_file():
+        raise CanLogError(f"{path} not found")
+    try:
+        return READERS[path.suffix.lower()](str(path))
+    except Exception as exc:  # each reader raises its own error on a file that is not its format
+        raise CanLogError(f"{path} is not a {kind} log: {type(exc).__name__}: {exc}") from None
+
+
+class BatchedMF4Writer(can.MF4Writer):
+    """python-can's MF4 writer (ASAM bus logging, `CAN_DataFrame`) with records appended in batches
+    (asammdf's `extend` once per 10,000 frames instead of per frame) and a stated start time."""
+
+    BATCH = 10_000
+
+    def __init__(self, path: Path, start_timestamp: float) -> None:
+        super().__init__(str(path), compression_level=0)
+        self._start_time = self.last_timestamp = start_timestamp
+        self._mdf.header.start_time = datetime.fromtimestamp(start_timestamp, timezone.utc)
+        self._records = np.zeros(self.BATCH, dtype=self._std_buffer.dtype)
+        self._times = np.zeros(self.BATCH)
+        self._count = 0
+
+    def on_message_received(self, msg: can.Message) -> None:
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_fd:
+            super().on_message_received(msg)
+            return
+        record = self._records[self._count]
+        record["CAN_DataFrame.BusChannel"] = 1
+        record["CAN_DataFrame.ID"] = msg.arbitration_id
+        record["CAN_DataFrame.IDE"] = int(msg.is_extended_id)
+        record["CAN_DataFrame.Dir"] = 0
+        record["CAN_DataFrame.DLC"] = msg.dlc
+        record["CAN_DataFrame.DataLength"] = len(msg.data)
+        record["CAN_DataFrame.DataBytes"][:len(msg.data)] = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+        self._times[self._count] = msg.timestamp - self._start_time
+        self._count += 1
+        if self._count == self.BATCH:
+            self._flush()
+
+    def _flush(self) -> None:
+        if self._count:
+            self._mdf.extend(0, [(self._times[:self._count].copy(), None), (self._records[:self._count].copy(), None)])
+            self._records[:] = 0
+            self._count = 0
+
+    def stop(self) -> None:
+        self._flush()
+        super().stop()
+
+
+def open_writer(path: Path, start_timestamp: float):
+    """A python-can writer for `path` by its extension (`.blf`, `.asc`, `.log`, `.mf4`)."""
+    suffix = path.suffix.lower()
+    log_format(path)
+    if suffix == ".mf4":
+        return BatchedMF4Writer(path, start_timestamp)
+    if suffix == ".blf":
+        return can.BLFWriter(str(path))
+    if suffix == ".asc":
+        return can.ASCWriter(str(path))
+    return can.CanutilsLogWriter(str(path), channel="can0")
