@@ -45,6 +45,7 @@ BATCH_ROWS = 5000       # output rows per write
 PLOT_POINTS = 20_000    # most rows kept for the plot
 FORCE_UNIT = "N"
 OUTPUT_COLUMNS = ("time", *FORCE_NAMES, "estimator_status", "estimate_valid", "gap")
+OUTPUT_FILES = ("forces.csv", "forces.parquet", "forces.mf4")
 UNITS = {"time": "s", **{name: FORCE_UNIT for name in FORCE_NAMES}, "estimator_status": "", "estimate_valid": "",
          "gap": ""}
 
@@ -268,6 +269,7 @@ def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Pat
     messages = TruckMessages(load_dbc(dbc_path), mapping, dbc_path)
     start_values = {**dataclasses.asdict(load_vehicle_parameters(mapping.vehicle)), **(observer or {})}
     reader = open_reader(log)
+    out.mkdir(parents=True, exist_ok=True)
     writer = OutputWriter(out)
     plot = PlotBuffer()
     replay = Replay(messages, mapping, fmu_path, start_values, step, max_gap, writer, plot)
@@ -326,14 +328,22 @@ def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Pat
             raise CanLogError(f"{log}: the messages {', '.join(never)} never appear (from the mapping's source "
                               f"addresses); the estimator needs them" + ("; " + "; ".join(hints) if hints else ""))
         replay.finish(end)
+    except BaseException:
+        failed = True
+        raise
+    else:
+        failed = False
     finally:
         progress.close()
         replay.close()
         try:
             reader.stop()
-        except Exception:  # a reader that failed to open its file has nothing to close
+        except Exception:  # a reader that failed part-way may have nothing left to close
             pass
         writer.close()
+        if failed:  # no half-written outputs of a log that could not be used
+            for name in OUTPUT_FILES:
+                (out / name).unlink(missing_ok=True)
     summary = _summary(log, kind, vehicle, step, max_gap, frames, unknown, unknown_ids, end, replay,
                        writer.rows, clock.perf_counter() - started)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
