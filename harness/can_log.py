@@ -67,6 +67,14 @@ class LogFaults:
         return ", ".join(parts) or "none"
 
 
+def _grid(signal) -> J1939Signal:
+    """The DBC's signal as a grid (raw x factor + offset within its range; the whole raw range if it states none)."""
+    lowest, highest = signal.offset, signal.offset + signal.scale * (2 ** signal.length - 1)
+    return J1939Signal(signal.name, 0, signal.start, signal.length, signal.scale, signal.offset,
+                       lowest if signal.minimum is None else signal.minimum,
+                       highest if signal.maximum is None else signal.maximum, signal.unit or "", "")
+
+
 def drive_frames(drive: pd.DataFrame, messages: TruckMessages, mapping, step: float, faults: LogFaults):
     """(time [s], identifier, data) of every frame of `drive` (cosim rows), in time order."""
     if faults.stop and faults.stop[0] not in messages.messages:
@@ -76,11 +84,7 @@ def drive_frames(drive: pd.DataFrame, messages: TruckMessages, mapping, step: fl
     inputs = drive[list(INPUT_NAMES)].to_numpy(dtype=float)
     end = float(drive["time"].iloc[-1])
     order = list(messages.messages.values())
-    raw_signals = {m.name: [m.dbc.get_signal_by_name(s) for s in m.signals] for m in order}
-    grids = {m.name: {s.name: J1939Signal(s.name, 0, s.start, s.length, s.scale, s.offset,
-                                          s.minimum if s.minimum is not None else -math.inf,
-                                          s.maximum if s.maximum is not None else math.inf, s.unit or "", "")
-                      for s in raw_signals[m.name]} for m in order}
+    grids = {m.name: {name: _grid(m.dbc.get_signal_by_name(name)) for name in m.signals} for m in order}
     for m in order:
         if m.period <= 0.0:
             raise CanLogError(f"the DBC's message {m.name} states no GenMsgCycleTime: its period is needed")
@@ -125,8 +129,7 @@ def write_frames(frames, out: Path) -> int:
     try:
         for t, identifier, data in frames:
             writer.on_message_received(can.Message(timestamp=LOG_START + t, arbitration_id=identifier,
-                                                   is_extended_id=True, data=data, channel=0 if out.suffix.lower()
-                                                   != ".log" else "can0"))
+                                                   is_extended_id=True, data=data))
             count += 1
     finally:
         writer.stop()

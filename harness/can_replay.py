@@ -24,6 +24,7 @@ their rates, the longest silence of each, gaps, unknown identifiers).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import sys
@@ -35,6 +36,7 @@ import numpy as np
 import pandas as pd
 
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
+from truck_contract.vehicle import load_vehicle_parameters
 from truck_plant.can_mapping import estimator_inputs, load_can_mapping
 
 from .can_frames import CanLogError, TruckMessages, load_dbc, log_format, open_reader
@@ -261,8 +263,6 @@ def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Pat
     Raises CanLogError (one line) for a log, DBC or mapping that cannot be used, ReplayGapError
     after writing everything when the log had gaps longer than `max_gap`.
     """
-    from truck_contract.vehicle import load_vehicle_parameters
-    import dataclasses
     started = clock.perf_counter()
     kind = log_format(log)
     mapping = load_can_mapping(vehicle)

@@ -187,7 +187,6 @@ def test_bad_logs_and_databases_are_one_line_errors(drive, messages, dbc, estima
 
 
 def test_unknown_identifiers_and_other_source_addresses_are_ignored(drive, messages, dbc, estimator_fmu, tmp_path):
-    import can
     log = tmp_path / "drive.blf"
     frames = list(drive_frames(drive, messages, load_can_mapping(VEHICLE), STEP, LogFaults()))
     foreign = [(t, 0x18FEF100 | 0x17, bytes(8)) for t, _, _ in frames[::50]]  # CCVS from another ECU
@@ -199,7 +198,6 @@ def test_unknown_identifiers_and_other_source_addresses_are_ignored(drive, messa
     reference = estimates_of(drive, "st")
     for name in FORCE_NAMES:
         np.testing.assert_array_equal(forces[name], reference[name], err_msg=name)
-    assert can  # python-can wrote the foreign frames like the others
 
 
 def test_the_commands_end_to_end(plant_fmu, estimator_fmu, dbc, tmp_path):
