@@ -289,8 +289,8 @@ def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Pat
                                       f"after {last_stamp - origin:.6f} s")
                 last_stamp = stamp
                 frames += 1
-                if number % 4096 == 0:
-                    progress.update(4096)
+                if frames % 4096 == 0:
+                    progress.update(frames - progress.n)
                 if frame.is_error_frame or frame.is_remote_frame or not frame.is_extended_id:
                     unknown += 1
                     continue
@@ -334,6 +334,7 @@ def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Pat
     else:
         failed = False
     finally:
+        progress.update(frames - progress.n)
         progress.close()
         replay.close()
         try:
