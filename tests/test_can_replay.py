@@ -223,3 +223,18 @@ def test_the_commands_end_to_end(plant_fmu, estimator_fmu, dbc, tmp_path):
     assert pd.read_csv(tmp_path / "out" / "forces.csv").columns[1] == "F_x_f [N]"
     done = run("replay", str(tmp_path / "t.parquet"), "--vehicle", VEHICLE, "--out", str(tmp_path / "out"))
     assert done.returncode == 2 and "not a CAN log extension ('.parquet')" in done.stderr
+
+
+def test_braking_mining_truck_round_trip(plant_fmu, estimator_fmu, dbc, tmp_path):
+    """Braking: T_r is the engine's torque (EEC1) minus the pedal's rear brake torque (EBC1), both exact."""
+    vehicle = "mining_truck_76t"
+    manoeuvre = dataclasses.replace(load_manoeuvre("accelerate_brake_in_curve", vehicle), duration=8.0)
+    drive = run_cosimulation(plant_fmu, estimator_fmu, manoeuvre, {"st": OBSERVER}, step=STEP)
+    assert drive["T_r"].min() < -1e4 and drive["T_f"].min() < -1e4  # the brakes are on after 7 s
+    mapping = load_can_mapping(vehicle)
+    log = tmp_path / "braking.log"
+    write_frames(drive_frames(drive, TruckMessages(load_dbc(dbc), mapping, dbc), mapping, STEP, LogFaults()), log)
+    replay_log(log, dbc, vehicle, estimator_fmu, tmp_path / "out", STEP, observer=OBSERVER, quiet=True)
+    forces, reference = pd.read_parquet(tmp_path / "out" / "forces.parquet"), estimates_of(drive, "st")
+    for name in FORCE_NAMES:
+        np.testing.assert_array_equal(forces[name], reference[name], err_msg=name)
