@@ -155,9 +155,12 @@ class PlotBuffer:
         return pd.DataFrame(self.rows, columns=list(OUTPUT_COLUMNS))
 
 
-def _progress(quiet: bool, path: Path):
+def _progress(quiet: bool, path: Path, reader):
+    """A progress bar on stderr (off with `quiet` or when stderr is not a terminal): frames read, of the
+    BLF header's object count where there is one (the other formats do not state theirs)."""
     from tqdm import tqdm
-    return tqdm(desc=f"replaying {path.name}", unit=" frames", unit_scale=True, mininterval=0.5,
+    total = getattr(reader, "object_count", None) or None
+    return tqdm(desc=f"replaying {path.name}", total=total, unit=" frames", unit_scale=True, mininterval=0.5,
                 disable=quiet or not sys.stderr.isatty(), file=sys.stderr)
 
 
@@ -275,7 +278,7 @@ def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Pat
     replay = Replay(messages, mapping, fmu_path, start_values, step, max_gap, writer, plot)
     frames, unknown, unknown_ids, other_sources = 0, 0, {}, {}
     origin = last_stamp = None
-    progress = _progress(quiet, log)
+    progress = _progress(quiet, log, reader)
     by_key = messages.by_key
     pgns = {m.pgn: m.name for m in messages.messages.values()}
     try:
