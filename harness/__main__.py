@@ -304,6 +304,9 @@ def parser() -> CommandLine:
     replay.add_argument("--observer", choices=list(load_observers()), default=REPLAY_OBSERVER, metavar="NAME",
                         help="observer configuration of harness/observers.toml: " + ", ".join(load_observers())
                              + " (default: %(default)s)")
+    replay.add_argument("--truth", type=Path, metavar="FILE",
+                        help="a truth table as can-log writes it (.csv or .parquet): also plot the forces against "
+                             "it (forces_vs_truth.png)")
     replay.add_argument("--quiet", action="store_true", help="no progress bar (it is off anyway when stderr is "
                                                              "not a terminal)")
 
@@ -344,7 +347,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "replay":
         from .can_replay import main as replay_main
         return replay_main(args.log, args.dbc, args.vehicle, args.fmu, args.out, args.step, args.max_gap,
-                           load_observers()[args.observer]["parameters"], args.quiet)
+                           load_observers()[args.observer]["parameters"], args.quiet, args.truth)
     if args.command == "signals":
         from .signal_study import main as signals_main
         return signals_main(args.out, args.observer)

@@ -17,7 +17,8 @@ Outputs in OUT: `forces.csv`, `forces.parquet`, `forces.mf4` (time [s], the eigh
 `estimator_status`, `estimate_valid`, `gap`; units in the CSV header, the Parquet field
 metadata and the MF4 channels), written in batches as the log is read, so that memory stays
 flat in the log's length; `forces.png` (the report's style, from a thinned copy that stays
-under `PLOT_POINTS` rows); `summary.md` and `summary.json` (duration, frames, messages seen and
+under `PLOT_POINTS` rows; with a truth table, as `can-log` writes beside its logs, also
+`forces_vs_truth.png`: estimate against truth, a zoom and the error, as the report plots); `summary.md` and `summary.json` (duration, frames, messages seen and
 their rates, the longest silence of each, gaps, unknown identifiers).
 """
 
@@ -259,8 +260,22 @@ def _identifier_text(identifier: int) -> str:
     return f"0x{identifier:08X}"
 
 
+def read_truth(path: Path) -> pd.DataFrame:
+    """A truth table as can-log writes it (CSV with `name [unit]` headers, or Parquet): `time` and `<force>_true`."""
+    try:
+        table = pd.read_parquet(path) if path.suffix.lower() == ".parquet" else pd.read_csv(path)
+    except Exception as exc:  # a missing, foreign or damaged file
+        raise CanLogError(f"cannot read the truth {path}: {type(exc).__name__}: {exc}") from None
+    table = table.rename(columns=lambda c: c.split(" [")[0])
+    missing = [c for c in ["time", *(f"{n}_true" for n in FORCE_NAMES)] if c not in table.columns]
+    if missing:
+        raise CanLogError(f"the truth {path} has no columns {', '.join(missing)}")
+    return table
+
+
 def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Path, step: float = 0.01,
-               max_gap: float = 0.5, observer: dict | None = None, quiet: bool = False) -> dict:
+               max_gap: float = 0.5, observer: dict | None = None, quiet: bool = False,
+               truth: Path | None = None) -> dict:
     """Replay `log` through the estimator FMU; write OUT's files; return the summary (a dict).
 
     Raises CanLogError (one line) for a log, DBC or mapping that cannot be used, ReplayGapError
@@ -268,6 +283,7 @@ def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Pat
     """
     started = clock.perf_counter()
     kind = log_format(log)
+    truth_table = read_truth(truth) if truth is not None else None
     mapping = load_can_mapping(vehicle)
     messages = TruckMessages(load_dbc(dbc_path), mapping, dbc_path)
     start_values = {**dataclasses.asdict(load_vehicle_parameters(mapping.vehicle)), **(observer or {})}
@@ -352,7 +368,16 @@ def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Pat
                        writer.rows, clock.perf_counter() - started)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "summary.md").write_text(_summary_markdown(summary))
-    _plot(plot.frame(), out / "forces.png", f"{log.name}: forces replayed ({vehicle}, step {step:g} s)")
+    title = f"{log.name}: forces replayed ({vehicle}, step {step:g} s)"
+    _plot(plot.frame(), out / "forces.png", title)
+    if truth is not None:  # against the truth beside a can-log, as the report plots its runs
+        from .plots import plot_forces
+        estimate = plot.frame()
+        aligned = pd.merge_asof(estimate[["time"]], truth_table.sort_values("time"), on="time",
+                                direction="nearest", tolerance=step / 2)
+        end = float(estimate["time"].iloc[-1])
+        plot_forces(aligned, estimate, title, out / "forces_vs_truth.png",
+                    zoom=(max(0.0, end / 2 - 0.5), end / 2 + 0.5))
     gaps = [(name, a, b) for name, s in replay.stats.items() for a, b in s.gaps]
     if gaps:
         shown = "; ".join(f"{name} {a:.2f}-{b:.2f} s" for name, a, b in gaps[:4])
@@ -425,8 +450,8 @@ def _plot(frame: pd.DataFrame, path: Path, title: str) -> None:
 
 
 def main(log: Path, dbc: Path, vehicle: str, fmu: Path, out: Path, step: float, max_gap: float, observer: dict,
-         quiet: bool) -> int:
-    summary = replay_log(log, dbc, vehicle, fmu, out, step, max_gap, observer, quiet)
+         quiet: bool, truth: Path | None = None) -> int:
+    summary = replay_log(log, dbc, vehicle, fmu, out, step, max_gap, observer, quiet, truth)
     print(f"replayed {log}: {summary['duration_s']:.2f} s, {summary['frames']} frames "
           f"({summary['frames_per_s']:.0f} frames/s), {summary['steps']} steps; wrote {out}/forces.csv, "
           f"forces.parquet, forces.mf4, forces.png, summary.md")

@@ -212,10 +212,11 @@ def test_the_commands_end_to_end(plant_fmu, estimator_fmu, dbc, tmp_path):
     truth = pd.read_parquet(tmp_path / "t.parquet")
     assert {f"{n}_true" for n in FORCE_NAMES} <= set(truth.columns) and truth["time"].iloc[-1] == pytest.approx(1.0)
     done = run("replay", str(log), "--dbc", str(dbc), "--vehicle", VEHICLE, "--out", str(tmp_path / "out"),
-               "--fmu", str(estimator_fmu), "--max-gap", "0.45")
+               "--fmu", str(estimator_fmu), "--max-gap", "0.45", "--truth", str(tmp_path / "t.parquet"))
     assert done.returncode == 1 and done.stderr.count("\n") == 1, done.stderr
     assert "gap(s) longer than --max-gap 0.45 s (ASC4 0.20-1.00 s)" in done.stderr
-    for name in ("forces.csv", "forces.parquet", "forces.mf4", "forces.png", "summary.md", "summary.json"):
+    for name in ("forces.csv", "forces.parquet", "forces.mf4", "forces.png", "forces_vs_truth.png", "summary.md",
+                 "summary.json"):
         assert (tmp_path / "out" / name).is_file(), name
     from asammdf import MDF
     with MDF(tmp_path / "out" / "forces.mf4") as mdf:
@@ -223,6 +224,9 @@ def test_the_commands_end_to_end(plant_fmu, estimator_fmu, dbc, tmp_path):
     assert pd.read_csv(tmp_path / "out" / "forces.csv").columns[1] == "F_x_f [N]"
     done = run("replay", str(tmp_path / "t.parquet"), "--vehicle", VEHICLE, "--out", str(tmp_path / "out"))
     assert done.returncode == 2 and "not a CAN log extension ('.parquet')" in done.stderr
+    done = run("replay", str(log), "--dbc", str(dbc), "--vehicle", VEHICLE, "--out", str(tmp_path / "out"),
+               "--fmu", str(estimator_fmu), "--truth", str(log))
+    assert done.returncode == 1 and done.stderr.startswith("python -m harness replay: error: cannot read the truth")
 
 
 def test_braking_mining_truck_round_trip(plant_fmu, estimator_fmu, dbc, tmp_path):
