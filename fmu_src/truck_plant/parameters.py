@@ -1,10 +1,12 @@
 """Parameters of the reference truck plant: the shared vehicle set plus plant-only data.
 
 A plant set is `data/<vehicle>.toml` (suspension, inertias of the sprung body, tyres per wheel,
-aerodynamics, sensor scales), each field with unit and source; the vehicle parameters that the
-estimator also uses (masses, geometry, wheel inertias and radii, roll centres) come from the
-contract's vehicle set of the same name (`truck_contract/vehicles/`), so that each fact is
-written once (docs/method.md section 9).
+aerodynamics), each field with unit and source; the vehicle parameters that the estimator also
+uses (masses, geometry, wheel inertias and radii, roll centres) come from the contract's vehicle
+set of the same name (`truck_contract/vehicles/`), and the sensor scales (steering ratio,
+reference torques, bellow areas) from the truck's CAN mapping (`data/can/<vehicle>.toml`, read
+by `can_mapping.py`, which a replay of a recorded log uses too), so that each fact is written
+once (docs/method.md section 9).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from truck_contract.parameter_fields import ParameterError
 from truck_contract.vehicle import VehicleParameters, load_vehicle_parameters
 from truck_contract.vehicle_model import payload_changed_body
 
+from .can_mapping import CanMapping, load_can_mapping
 from .tyre import MagicFormulaTyre
 
 DATA_DIR = Path(__file__).with_name("data")
@@ -41,11 +44,6 @@ class PlantParameters:
     tyre_radius_scale: float  # scale of the tyre set's radius and relaxation lengths
     CdA: float           # m2, drag coefficient x frontal area
     air_density: float   # kg/m3
-    steering_ratio: float     # steering-wheel angle / road-wheel angle, -
-    T_ref_f: float       # N.m, reference torque of the front axle signal (1 % resolution)
-    T_ref_r: float       # N.m, rear
-    A_s_f: float         # m2, air-spring effective area, front (pressure = force / area)
-    A_s_r: float         # m2, rear
     payload: float       # kg, the payload the set carries (part of the vehicle set's m, I_z, l_f)
     payload_x: float     # m, its CG behind the front axle
     payload_height: float  # m, its CG above ground
@@ -65,6 +63,7 @@ class TruckDescription:
     vehicle: VehicleParameters
     plant: PlantParameters
     tyre: MagicFormulaTyre
+    can: CanMapping   # what its CAN signals mean: the realistic sensors' scales
 
     @property
     def sprung_mass(self) -> float:
@@ -107,7 +106,7 @@ def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0
                                 k_s_f=p.k_s_f * ratio_f, k_s_r=p.k_s_r * ratio_r, c_s_f=p.c_s_f * ratio_f ** 0.5,
                                 c_s_r=p.c_s_r * ratio_r ** 0.5, payload=max(payload, 1e-9),
                                 payload_x=p.payload_x + shift)
-    return TruckDescription(truck.name, vehicle, plant, truck.tyre)
+    return dataclasses.replace(truck, vehicle=vehicle, plant=plant)
 
 
 def available_trucks() -> list[str]:
@@ -129,4 +128,5 @@ def load_truck(name: str) -> TruckDescription:
     values = {k: v["value"] for k, v in data.items() if k != "meta"}
     plant = PlantParameters(**values)
     tyre = MagicFormulaTyre.load(load_scale=plant.tyre_load_scale, radius_scale=plant.tyre_radius_scale)
-    return TruckDescription(name, load_vehicle_parameters(data["meta"]["vehicle"]), plant, tyre)
+    return TruckDescription(name, load_vehicle_parameters(data["meta"]["vehicle"]), plant, tyre,
+                            load_can_mapping(name))
