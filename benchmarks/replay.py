@@ -53,7 +53,7 @@ def sample():
 threading.Thread(target=sample, daemon=True).start()
 started = time.perf_counter()
 summary = replay_log(Path({log!r}), Path({dbc!r}), {vehicle!r}, Path({fmu!r}), Path({out!r}), {step!r},
-                     observer=load_observers()["super_twisting_tuned"]["parameters"], quiet=True)
+                     observer=load_observers()["fmu_defaults"]["parameters"], quiet=True)
 wall = time.perf_counter() - started
 print(json.dumps({{"frames": summary["frames"], "duration_s": summary["duration_s"], "wall_s": wall,
                   "steps": summary["steps"], "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3,

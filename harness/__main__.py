@@ -10,6 +10,7 @@
                    status 1 if a floor is missed)
   discretisation   errors of each discretisation at 1, 5 and 10 ms (core, no FMU)
   signals          which sensor signal limits the estimate (core co-simulation, no FMU)
+  seeds            the errors' spread over seeds of the sensor noise (core co-simulation, no FMU)
   can-log          a manoeuvre through the plant FMU written as a CAN log (BLF, ASC, MF4, candump)
                    with the true forces beside it; optional faults
   replay           the contact forces from a recorded CAN log (BLF, ASC, MF4, candump) through the
@@ -43,7 +44,7 @@ PROG = "python -m harness"
 DEFAULT_VEHICLE = PlantSettings().vehicle
 ESTIMATOR_FMU, PLANT_FMU = "dist/ContactForceEstimator.fmu", "dist/TruckPlant.fmu"
 CAN_DATABASE = "dist/truck_j1939.dbc"
-REPLAY_OBSERVER = "super_twisting_tuned"  # gains from the CAN signals' bounds (README, "For real CAN signals")
+REPLAY_OBSERVER = "fmu_defaults"  # the FMU's defaults, its set-up for CAN signals (method sections 4.4, 4.5, 5.5)
 SYSTEMS = ("dist/TruckWithEstimator.ssp", "dist/TruckWithNativeEstimator.ssp")
 MIN_STEP, MAX_STEP = 1e-4, 0.1  # s: 10 kHz, ten times the paper's rate; the slowest CAN message period (section 8)
 
@@ -147,6 +148,17 @@ def bus_off(text: str) -> tuple[float, float]:
     return seconds(start), positive_seconds(duration)
 
 
+def seed_count(text: str) -> int:
+    """A number of seeds from 1 to 100."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if not 1 <= value <= 100:
+        raise argparse.ArgumentTypeError(f"{value} seeds: give 1 to 100")
+    return value
+
+
 def sensor_profile(text: str) -> SensorProfile:
     try:
         return SensorProfile[text.upper()]
@@ -244,6 +256,17 @@ def parser() -> CommandLine:
                               + " (default: %(default)s)")
     signals.add_argument("--out", type=output_folder, default=Path("results/signal_study"),
                          help="output folder (default: %(default)s)")
+
+    seeds = commands.add_parser("seeds", help="the errors' spread over seeds of the sensor noise (core, no FMU)",
+                                description="Every manoeuvre, both trucks laden, realistic sensors at 10 ms, once "
+                                            "per seed of the sensor noise: the worst errors' minimum, mean and "
+                                            "maximum over the seeds.")
+    seeds.add_argument("--observer", choices=list(load_observers()), default="fmu_defaults", metavar="NAME",
+                       help="observer configuration of harness/observers.toml: " + ", ".join(load_observers())
+                            + " (default: %(default)s)")
+    seeds.add_argument("--seeds", type=seed_count, default=5, help="seeds 1 to N, N from 1 to 100 (default: %(default)s)")
+    seeds.add_argument("--out", type=output_folder, default=Path("results/seed_study"),
+                       help="output folder (default: %(default)s)")
 
     can_log = commands.add_parser("can-log", help="a manoeuvre written as a CAN log, truth beside it",
                                   description="One manoeuvre through TruckPlant.fmu with realistic sensors, each "
@@ -348,6 +371,9 @@ def _run(args: argparse.Namespace) -> int:
         from .can_replay import main as replay_main
         return replay_main(args.log, args.dbc, args.vehicle, args.fmu, args.out, args.step, args.max_gap,
                            load_observers()[args.observer]["parameters"], args.quiet, args.truth)
+    if args.command == "seeds":
+        from . import seed_study
+        return seed_study.main(args.out, args.observer, args.seeds)
     if args.command == "signals":
         from .signal_study import main as signals_main
         return signals_main(args.out, args.observer)

@@ -16,6 +16,7 @@ import pandas as pd
 
 from truck_contact_forces import ContactForceEstimator, ObserverSettings
 from truck_contract.codes import SensorProfile
+from truck_contract.constants import GRAVITY
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 from truck_plant.dynamics import Commands, TruckPlantModel
 from truck_plant.parameters import load_truck
@@ -66,7 +67,9 @@ def run_core(scenario: str, vehicle: str, settings: ObserverSettings, exact: fro
             plant.step(step, commands)
     truth = pd.DataFrame(truths, columns=["time"] + [f"{name}_true" for name in FORCE_NAMES])
     estimate = pd.DataFrame(rows, columns=list(FORCE_NAMES))
-    return error_table(estimate, truth, FORCE_NAMES, t_from=manoeuvre.settle_time)
+    weight, front_share = truck.vehicle.m * GRAVITY, truck.vehicle.front_axle_share
+    return error_table(estimate, truth, FORCE_NAMES, t_from=manoeuvre.settle_time,
+                       static_axle_loads=(weight * front_share, weight * (1.0 - front_share)))
 
 
 def run(observer: str = "fmu_defaults", vehicle: str = "road_truck_18t") -> pd.DataFrame:

@@ -34,7 +34,7 @@ from truck_plant.can_mapping import load_can_mapping
 ROOT = Path(__file__).resolve().parents[1]
 
 VEHICLE, STEP, DURATION = "road_truck_18t", 0.01, 3.0
-OBSERVER = load_observers()["super_twisting_tuned"]["parameters"]
+OBSERVER = load_observers()["fmu_defaults"]["parameters"]
 
 
 @pytest.fixture(scope="module")

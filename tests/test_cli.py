@@ -96,7 +96,7 @@ def test_report_check_fails_when_its_floors_were_not_checked(tmp_path, estimator
     assert without_check.returncode == 0 and "No floor checked" in without_check.stdout
 
 
-@pytest.mark.parametrize("command", ["paper", "native", "run", "report", "signals", "discretisation"])
+@pytest.mark.parametrize("command", ["paper", "native", "run", "report", "signals", "seeds", "discretisation"])
 def test_every_command_has_a_description_and_every_option_help_with_its_default(command):
     done = harness(command, "--help")
     assert done.returncode == 0

@@ -1,0 +1,65 @@
+"""The spread of the errors over seeds of the sensor noise (core co-simulation, no FMU).
+
+For every manoeuvre and both trucks, laden, runs the plant and estimator cores together (the
+same equations as the FMUs, faster; `signal_study.run_core`) with the realistic sensors at
+10 ms, once per seed of the sensor noise, and tabulates the worst in-plane and vertical error
+(RMS over the peak floored at 10 % of the axle load, docs/method.md section 7.3) as minimum,
+mean and maximum over the seeds. Gains and methods were tuned on seeds 1 to 5: more seeds show
+whether they hold beyond them.
+
+    python -m harness seeds [--seeds 5] [--observer fmu_defaults]
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import pandas as pd
+
+from truck_contact_forces import ObserverSettings
+from truck_plant.parameters import available_trucks
+
+from .configurations import load_observers
+from .report import FLOOR_MEASURE, IN_PLANE, VERTICAL
+from .scenario import available_scenarios
+from .signal_study import run_core
+
+
+def _one(task: tuple) -> dict:
+    scenario, vehicle, seed, parameters = task
+    table = run_core(scenario, vehicle, ObserverSettings(**parameters), frozenset(), seed=seed)
+    return {"scenario": scenario, "vehicle": vehicle, "seed": seed,
+            "in_plane": 100.0 * table.loc[list(IN_PLANE), FLOOR_MEASURE].max(),
+            "vertical": 100.0 * table.loc[list(VERTICAL), FLOOR_MEASURE].max()}
+
+
+def run(observer: str, seeds: int, workers: int | None = None) -> pd.DataFrame:
+    parameters = load_observers()[observer]["parameters"]
+    tasks = [(s, v, seed, parameters) for s in available_scenarios() for v in available_trucks()
+             for seed in range(1, seeds + 1)]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        rows = list(pool.map(_one, tasks))
+    return pd.DataFrame(rows)
+
+
+def spread(runs: pd.DataFrame) -> pd.DataFrame:
+    """Worst in-plane and vertical error [%] per manoeuvre and truck: min, mean, max over the seeds."""
+    table = runs.groupby(["scenario", "vehicle"])[["in_plane", "vertical"]].agg(["min", "mean", "max"])
+    table.columns = [f"{quantity} {statistic} [%]" for quantity, statistic in table.columns]
+    return table
+
+
+def main(output_dir: Path, observer: str = "fmu_defaults", seeds: int = 5) -> int:
+    print(f"Seed study: {observer}, realistic sensors at 10 ms, seeds 1-{seeds} of the sensor noise, laden trucks:")
+    runs = run(observer, seeds)
+    table = spread(runs)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    runs.to_csv(output_dir / "seed_runs.csv", index=False)
+    table.to_csv(output_dir / "seed_spread.csv")
+    with pd.option_context("display.width", 200):
+        print(table.round(2).to_string())
+    print(f"\nover all runs: worst in-plane {runs.in_plane.max():.2f} %, mean {runs.in_plane.mean():.2f} %; "
+          f"worst vertical {runs.vertical.max():.2f} %")
+    print(f"Written: {output_dir / 'seed_spread.csv'}")
+    return 0
