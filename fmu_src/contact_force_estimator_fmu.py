@@ -51,6 +51,17 @@ _INITIAL_OUTPUT = {"Real": 0.0, "Integer": 0, "Boolean": False}
 _REAL_OUTPUT_NAMES = FORCE_NAMES + DERIVATIVE_NAMES + ADAPTED_NAMES
 
 
+_CONFIGURATION = ("n_channels", "implicit", "n_substeps", "lead_compensation", "K", "tau_eq", "alpha", "lambda_",
+                  "use_known_input", "q", "noise", "hold_max", "time_constant", "a_x_max", "vehicle")
+
+
+def _configuration(part) -> tuple:
+    """What configures an observer (and the observers inside it) or the payload adaptation: its
+    class and settings, not its state."""
+    inner = tuple(_configuration(getattr(part, name)) for name in ("super_twisting", "yaw") if hasattr(part, name))
+    return (type(part), tuple(getattr(part, name, None) for name in _CONFIGURATION), inner)
+
+
 class ContactForceEstimator(TableSlave):
     author = "truck-contact-forces project"
     version = __version__
@@ -96,12 +107,9 @@ class ContactForceEstimator(TableSlave):
             fresh = EstimatorCore(*parameters_from_fmu_values(attributes["_values"]))
         except (ParameterError, KeyError, TypeError, ValueError) as exc:
             raise StateFormatError(f"the state's parameter values do not build an estimator: {exc}") from None
-        observer, expected = getattr(core, "observer", None), fresh.observer
-        configuration = ("n_channels", "implicit", "n_substeps", "lead_compensation", "K", "tau_eq", "alpha",
-                         "lambda_", "use_known_input")
         if type(core) is not type(fresh) or (core.vehicle, core.settings) != (fresh.vehicle, fresh.settings) \
-                or type(observer) is not type(expected) \
-                or any(getattr(observer, n, None) != getattr(expected, n, None) for n in configuration):
+                or _configuration(getattr(core, "observer", None)) != _configuration(fresh.observer) \
+                or _configuration(getattr(core, "payload", None)) != _configuration(fresh.payload):
             raise StateFormatError("the state's estimator is not the one its parameter values configure")
         if len(attributes["_inputs"]) != len(INPUT_NAMES) or len(attributes["_outputs"]) != len(_REAL_OUTPUT_NAMES):
             raise StateFormatError("the state's inputs or outputs are not those of this FMU")
