@@ -24,6 +24,7 @@ exit status 1.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -148,6 +149,17 @@ def bus_off(text: str) -> tuple[float, float]:
     return seconds(start), positive_seconds(duration)
 
 
+def worker_count(text: str) -> int:
+    """A number of worker processes from 1 to 64."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if not 1 <= value <= 64:
+        raise argparse.ArgumentTypeError(f"{value} workers: give 1 to 64")
+    return value
+
+
 def seed_count(text: str) -> int:
     """A number of seeds from 1 to 100."""
     try:
@@ -247,6 +259,9 @@ def parser() -> CommandLine:
                         help="exit status 1 if a floor is missed or was not checked (for CI; default: exit status 0 "
                              "with the verdict)")
     report.add_argument("--no-plots", dest="plots", action="store_false", help="skip the plots (default: plots)")
+    report.add_argument("--workers", type=worker_count, default=os.cpu_count() or 1,
+                        help="co-simulations run at once, each in a process of its own (default: the number of "
+                             "cores, %(default)s)")
 
     signals = commands.add_parser("signals", help="which signal limits the estimate (core, no FMU)",
                                   description="Road truck, the floors' manoeuvres, realistic sensors: the error "
@@ -358,7 +373,7 @@ def _run(args: argparse.Namespace) -> int:
             observers = {name: observers[name] for name in args.observer}
         if args.command == "report":
             return report.main(args.plant, args.fmu, args.out, args.step, args.sensors, observers, args.scenario,
-                               args.vehicle, args.plots, args.check)
+                               args.vehicle, args.plots, args.check, args.workers)
         return report.run_single(args.plant, args.fmu, args.scenario, args.vehicle or [DEFAULT_VEHICLE],
                                  observers, args.step, args.sensors, args.out)
     if args.command == "can-log":

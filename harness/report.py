@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -232,25 +233,41 @@ def verdict_text(verdicts: list[Verdict]) -> str:
     return "\n".join([v.line() for v in verdicts] + ["", conclusion])
 
 
+def _run_task(task: tuple) -> tuple[pd.DataFrame, float]:
+    """One co-simulation of the report, in a worker process: its error table and wall time [s]."""
+    started = time.perf_counter()
+    return run_one(*task), time.perf_counter() - started
+
+
 def main(plant_fmu: Path, estimator_fmu: Path, output_dir: Path, step: float, sensors: SensorProfile,
-         observers: dict, scenarios=None, vehicles=None, plots: bool = True, check: bool = False) -> int:
-    """Run the report; returns the exit status (with `check`, 1 if a floor is missed)."""
+         observers: dict, scenarios=None, vehicles=None, plots: bool = True, check: bool = False,
+         workers: int = 1) -> int:
+    """Run the report, `workers` co-simulations at once; returns the exit status (with `check`, 1 if a
+    floor is missed)."""
     scenarios = scenarios or available_scenarios()
     vehicles = vehicles or available_trucks()
-    runs = [(s, v, laden) for s in scenarios for v in vehicles for laden in (True, False)]
+    tasks, labels = [], []
+    for scenario in scenarios:
+        for vehicle in vehicles:
+            for laden in (True, False):
+                configurations = {**observers, **payload_observers(observers, vehicle, laden)} if laden else \
+                    payload_observers(observers, vehicle, laden)
+                if not configurations:
+                    continue
+                folder = output_dir / scenario / (vehicle if laden else f"{vehicle}_empty")
+                tasks.append((plant_fmu, estimator_fmu, scenario, vehicle, configurations, step, sensors, folder,
+                              plots, laden, True))
+                labels.append(f"{scenario} / {vehicle}, {'laden' if laden else 'empty'}")
     all_errors, started = [], time.perf_counter()
-    for k, (scenario, vehicle, laden) in enumerate(runs, 1):
-        t0 = time.perf_counter()
-        configurations = {**observers, **payload_observers(observers, vehicle, laden)} if laden else \
-            payload_observers(observers, vehicle, laden)
-        if not configurations:
-            continue
-        folder = output_dir / scenario / (vehicle if laden else f"{vehicle}_empty")
-        all_errors.append(run_one(plant_fmu, estimator_fmu, scenario, vehicle, configurations, step, sensors,
-                                  folder, plots, laden, baseline=True))
-        print(f"[{k}/{len(runs)}] {scenario} / {vehicle}, {'laden' if laden else 'empty'}: "
-              f"{time.perf_counter() - t0:.1f} s", flush=True)
-    errors = pd.concat(all_errors, ignore_index=True)
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
+        futures = {pool.submit(_run_task, task): label for task, label in zip(tasks, labels)}
+        for k, future in enumerate(as_completed(futures), 1):
+            errors_of_run, seconds = future.result()
+            all_errors.append(errors_of_run)
+            print(f"[{k}/{len(tasks)}] {futures[future]}: {seconds:.1f} s", flush=True)
+    laden_first = lambda column: column.map({"laden": 0, "empty": 1}) if column.name == "payload" else column
+    errors = pd.concat(all_errors, ignore_index=True).sort_values(["scenario", "vehicle", "payload"], kind="stable",
+                                                                  key=laden_first)
     summary, by_load, verdicts = summarise(errors, observers)
     payload = payload_table(summary)
     output_dir.mkdir(parents=True, exist_ok=True)
