@@ -2,9 +2,10 @@
 
 Formats, by file extension: `.blf` (Vector binary logging format), `.asc` (Vector ASCII),
 `.log` (Linux `candump -l`), all through python-can; `.mf4` (ASAM MDF 4.10, bus logging
-layout `CAN_DataFrame`), through python-can's MF4 classes over asammdf. Every reader
-iterates lazily (python-can's BLF, ASC and candump readers read the file as they go; its MF4
-reader asks asammdf for 1000 records at a time), so memory does not grow with the log.
+layout `CAN_DataFrame`), through python-can's MF4 classes over asammdf (`mf4_logs.py`). Every
+reader iterates lazily (python-can's BLF, ASC and candump readers read the file as they go;
+the MF4 reader asks asammdf for 1000 records at a time from an open file), so memory does not
+grow with the log.
 
 `TruckMessages` pairs the DBC's messages with a truck's CAN mapping: which (PGN, source
 address) is which message, and the signals each estimator input needs. A DBC that lacks a
@@ -15,17 +16,13 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from datetime import datetime, timezone
 from pathlib import Path
-
-import can
-import numpy as np
 
 from truck_plant.can_mapping import INPUT_SIGNALS, CanMapping
 from truck_plant.j1939_profile import frame_id, pgn_of
 
 LOG_FORMATS = {".blf": "BLF", ".asc": "ASC", ".log": "candump", ".mf4": "MF4"}
-READERS = {".blf": can.BLFReader, ".asc": can.ASCReader, ".log": can.CanutilsLogReader, ".mf4": can.MF4Reader}
+READERS = {".blf": "BLFReader", ".asc": "ASCReader", ".log": "CanutilsLogReader", ".mf4": "MF4Reader"}  # python-can
 
 
 class CanLogError(ValueError):
@@ -110,59 +107,23 @@ def open_reader(path: Path):
     kind = log_format(path)
     if not path.is_file():
         raise CanLogError(f"{path} not found")
+    import can  # here, not at the top: python-can (with asammdf) takes seconds to import, --help should not
     try:
-        return READERS[path.suffix.lower()](str(path))
+        if path.suffix.lower() == ".mf4":
+            from .mf4_logs import StreamingMF4Reader
+            return StreamingMF4Reader(path)
+        return getattr(can, READERS[path.suffix.lower()])(str(path))
     except Exception as exc:  # each reader raises its own error on a file that is not its format
         raise CanLogError(f"{path} is not a {kind} log: {type(exc).__name__}: {exc}") from None
 
 
-class BatchedMF4Writer(can.MF4Writer):
-    """python-can's MF4 writer (ASAM bus logging, `CAN_DataFrame`) with records appended in batches
-    (asammdf's `extend` once per 10,000 frames instead of per frame) and a stated start time."""
-
-    BATCH = 10_000
-
-    def __init__(self, path: Path, start_timestamp: float) -> None:
-        super().__init__(str(path), compression_level=0)
-        self._start_time = self.last_timestamp = start_timestamp
-        self._mdf.header.start_time = datetime.fromtimestamp(start_timestamp, timezone.utc)
-        self._records = np.zeros(self.BATCH, dtype=self._std_buffer.dtype)
-        self._times = np.zeros(self.BATCH)
-        self._count = 0
-
-    def on_message_received(self, msg: can.Message) -> None:
-        if msg.is_error_frame or msg.is_remote_frame or msg.is_fd:
-            super().on_message_received(msg)
-            return
-        record = self._records[self._count]
-        record["CAN_DataFrame.BusChannel"] = 1
-        record["CAN_DataFrame.ID"] = msg.arbitration_id
-        record["CAN_DataFrame.IDE"] = int(msg.is_extended_id)
-        record["CAN_DataFrame.Dir"] = 0
-        record["CAN_DataFrame.DLC"] = msg.dlc
-        record["CAN_DataFrame.DataLength"] = len(msg.data)
-        record["CAN_DataFrame.DataBytes"][:len(msg.data)] = np.frombuffer(bytes(msg.data), dtype=np.uint8)
-        self._times[self._count] = msg.timestamp - self._start_time
-        self._count += 1
-        if self._count == self.BATCH:
-            self._flush()
-
-    def _flush(self) -> None:
-        if self._count:
-            self._mdf.extend(0, [(self._times[:self._count].copy(), None), (self._records[:self._count].copy(), None)])
-            self._records[:] = 0
-            self._count = 0
-
-    def stop(self) -> None:
-        self._flush()
-        super().stop()
-
-
 def open_writer(path: Path, start_timestamp: float):
     """A python-can writer for `path` by its extension (`.blf`, `.asc`, `.log`, `.mf4`)."""
+    import can
     suffix = path.suffix.lower()
     log_format(path)
     if suffix == ".mf4":
+        from .mf4_logs import BatchedMF4Writer
         return BatchedMF4Writer(path, start_timestamp)
     if suffix == ".blf":
         return can.BLFWriter(str(path))

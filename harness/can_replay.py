@@ -39,6 +39,7 @@ import pandas as pd
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 from truck_contract.vehicle import load_vehicle_parameters
 from truck_plant.can_mapping import estimator_inputs, load_can_mapping
+from truck_plant.j1939_profile import pgn_of
 
 from .can_frames import CanLogError, TruckMessages, load_dbc, log_format, open_reader
 from .fmu_runner import FmuInstance, FmuLog, FmuRunError
@@ -314,7 +315,7 @@ def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Pat
                     unknown += 1
                     continue
                 identifier = frame.arbitration_id
-                pgn, source = (identifier >> 8) & 0x3FFFF, identifier & 0xFF
+                pgn, source = pgn_of(identifier), identifier & 0xFF
                 message = by_key.get((pgn, source))
                 if message is None:
                     unknown += 1
