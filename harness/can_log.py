@@ -67,6 +67,13 @@ class LogFaults:
         return ", ".join(parts) or "none"
 
 
+def check_faults(faults: LogFaults, messages: TruckMessages) -> None:
+    """CanLogError if `--stop` names a message the log does not carry."""
+    if faults.stop and faults.stop[0] not in messages.messages:
+        raise CanLogError(f"--stop names the message {faults.stop[0]}, which the log does not carry; it carries "
+                          + ", ".join(messages.messages))
+
+
 def _grid(signal) -> J1939Signal:
     """The DBC's signal as a grid (raw x factor + offset within its range; the whole raw range if it states none)."""
     lowest, highest = signal.offset, signal.offset + signal.scale * (2 ** signal.length - 1)
@@ -77,9 +84,7 @@ def _grid(signal) -> J1939Signal:
 
 def drive_frames(drive: pd.DataFrame, messages: TruckMessages, mapping, step: float, faults: LogFaults):
     """(time [s], identifier, data) of every frame of `drive` (cosim rows), in time order."""
-    if faults.stop and faults.stop[0] not in messages.messages:
-        raise CanLogError(f"--stop names the message {faults.stop[0]}, which the log does not carry; it carries "
-                          + ", ".join(messages.messages))
+    check_faults(faults, messages)
     rng = np.random.default_rng(faults.seed)
     inputs = drive[list(INPUT_NAMES)].to_numpy(dtype=float)
     end = float(drive["time"].iloc[-1])
@@ -167,6 +172,7 @@ def main(plant_fmu: Path, dbc_path: Path, scenario: str, vehicle: str, out: Path
         manoeuvre = dataclasses.replace(manoeuvre, duration=min(duration, manoeuvre.duration))
     mapping = load_can_mapping(vehicle)
     messages = TruckMessages(load_dbc(dbc_path), mapping, dbc_path)
+    check_faults(faults, messages)  # before the plant runs
     drive = run_cosimulation(plant_fmu, None, manoeuvre, {}, step=step, sensor_seed=sensor_seed)
     count = write_frames(drive_frames(drive, messages, mapping, step, faults), out)
     truth_file = write_truth(drive, truth_path(out, truth))

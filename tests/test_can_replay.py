@@ -242,3 +242,13 @@ def test_braking_mining_truck_round_trip(plant_fmu, estimator_fmu, dbc, tmp_path
     forces, reference = pd.read_parquet(tmp_path / "out" / "forces.parquet"), estimates_of(drive, "st")
     for name in FORCE_NAMES:
         np.testing.assert_array_equal(forces[name], reference[name], err_msg=name)
+
+
+def test_can_log_refuses_a_stop_of_a_message_it_does_not_send(plant_fmu, dbc, tmp_path, capsys):
+    from harness.__main__ import main
+    log = tmp_path / "never_written.blf"
+    code = main(["can-log", "--scenario", "step_steer", "--out", str(log), "--plant", str(plant_fmu), "--dbc",
+                 str(dbc), "--stop", "CCVS@1"])
+    error = capsys.readouterr().err
+    assert code == 1 and error.count("\n") == 1 and "--stop names the message CCVS" in error
+    assert not log.exists()  # refused before the plant ran
