@@ -252,3 +252,20 @@ def test_can_log_refuses_a_stop_of_a_message_it_does_not_send(plant_fmu, dbc, tm
     error = capsys.readouterr().err
     assert code == 1 and error.count("\n") == 1 and "--stop names the message CCVS" in error
     assert not log.exists()  # refused before the plant ran
+
+
+def test_a_users_mapping_file_and_its_source_addresses(drive, messages, dbc, estimator_fmu, tmp_path):
+    """--vehicle takes a mapping file; a source address the bus does not use is named with the one it does."""
+    from truck_plant.can_mapping import CAN_MAPPING_DIR
+    log = tmp_path / "drive.blf"
+    write_log(drive, messages, log)
+    text = (CAN_MAPPING_DIR / f"{VEHICLE}.toml").read_text()
+    mine = tmp_path / "my_truck.toml"
+    mine.write_text(text)
+    summary = replay_log(log, dbc, str(mine), estimator_fmu, tmp_path / "out", STEP, observer=OBSERVER, quiet=True)
+    forces, reference = pd.read_parquet(tmp_path / "out" / "forces.parquet"), estimates_of(drive, "st")
+    np.testing.assert_array_equal(forces["F_y_f"], reference["F_y_f"])
+    assert summary["vehicle"] == str(mine)
+    mine.write_text(text.replace("EEC1  = 0x00", "EEC1  = 0x01"))
+    with pytest.raises(CanLogError, match="EEC1 never appear.*EEC1 came only from source address\\(es\\) 0x00"):
+        replay_log(log, dbc, str(mine), estimator_fmu, tmp_path / "out", STEP, quiet=True)
