@@ -104,3 +104,18 @@ def test_bad_mapping_files_are_named(tmp_path):
     bad.write_text("steering_ratio = ")
     with pytest.raises(ParameterError, match="is not TOML"):
         load_can_mapping(bad)
+
+
+@pytest.mark.parametrize("truck", available_trucks())
+def test_twice_the_static_bellow_pressure_fits_in_asc4(truck):
+    # a clipped pressure is a wrong spring force, hence a wrong wheel load (the mining truck's
+    # struts at 0.03 m2 reached 7.4 MPa in a step steer, beyond ASC4's 6.4 MPa)
+    from truck_contract.constants import GRAVITY
+    from truck_plant.parameters import load_truck
+    described = load_truck(truck)
+    v, can = described.vehicle, described.can
+    front_wheel, rear_wheel = v.static_wheel_loads()
+    pressures_kpa = ((front_wheel - v.m_a_f * GRAVITY / 2) / can.bellow_area_front / 1e3,
+                     (rear_wheel - v.m_a_r * GRAVITY / 2) / can.bellow_area_rear / 1e3)
+    highest = MESSAGE_BY_NAME["ASC4"].signal("BellowPressFrontAxleLeft").maximum
+    assert 2.0 * max(pressures_kpa) <= highest, pressures_kpa
