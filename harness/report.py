@@ -24,6 +24,7 @@ Progress is printed one line per run; the verdict is printed last.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -49,6 +50,7 @@ PAYLOAD_OBSERVER = "fmu_defaults"      # the configuration the payload table run
 PAYLOAD_RATIO = 1.5                    # -, mismatched payload: worst error at most this times the matched
 KALMAN_BASELINE = "kalman_baseline"   # the harness's Kalman filter, beside the FMU's observers
 EMPTY_PARAMETERS, LADEN_PARAMETERS = f"{PAYLOAD_OBSERVER}_empty_parameters", f"{PAYLOAD_OBSERVER}_laden_parameters"
+WITHOUT_ADAPTATION = "_without_adaptation"  # suffix: the same mismatch with payload_adaptation off
 
 
 @dataclass(frozen=True)
@@ -70,11 +72,15 @@ def payload_observers(observers: dict, vehicle: str, laden: bool) -> dict:
         return {}
     base = observers[PAYLOAD_OBSERVER]
     empty = {**dataclasses.asdict(with_payload(load_truck(vehicle), 0.0).vehicle), **base["parameters"]}
+    off = {"payload_adaptation": False}
     if laden:
-        return {EMPTY_PARAMETERS: {"label": f"{base['label']}; the empty truck's parameters", "parameters": empty}}
-    return {PAYLOAD_OBSERVER: {**base, "parameters": empty},
-            LADEN_PARAMETERS: {"label": f"{base['label']}; the laden set's parameters",
-                               "parameters": dict(base["parameters"])}}
+        mismatched = {EMPTY_PARAMETERS: {"label": f"{base['label']}; the empty truck's parameters", "parameters": empty}}
+    else:
+        mismatched = {LADEN_PARAMETERS: {"label": f"{base['label']}; the laden set's parameters",
+                                         "parameters": dict(base["parameters"])}}
+    without = {name + WITHOUT_ADAPTATION: {"label": f"{c['label']}, payload adaptation off",
+                                           "parameters": {**c["parameters"], **off}} for name, c in mismatched.items()}
+    return {**({} if laden else {PAYLOAD_OBSERVER: {**base, "parameters": empty}}), **mismatched, **without}
 
 
 def run_one(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicle: str, observers: dict, step: float,
@@ -210,12 +216,14 @@ def payload_table(summary: pd.DataFrame) -> pd.DataFrame:
         mismatched = (scenario, vehicle, payload, sensors, observer)
         if matched not in summary.index:
             continue
+        without = (scenario, vehicle, payload, sensors, observer + WITHOUT_ADAPTATION)
         rows.append({"scenario": scenario, "vehicle": vehicle,
                      "case": f"{'empty' if observer == EMPTY_PARAMETERS else 'laden'} parameters, {payload} truck",
                      "matched_in_plane": worst(matched, IN_PLANE), "mismatched_in_plane": worst(mismatched, IN_PLANE),
-                     "matched_vertical": worst(matched, VERTICAL), "mismatched_vertical": worst(mismatched, VERTICAL)})
+                     "matched_vertical": worst(matched, VERTICAL), "mismatched_vertical": worst(mismatched, VERTICAL),
+                     "without_adaptation_in_plane": worst(without, IN_PLANE) if without in summary.index else math.nan})
     return pd.DataFrame(rows, columns=["scenario", "vehicle", "case", "matched_in_plane", "mismatched_in_plane",
-                                       "matched_vertical", "mismatched_vertical"])
+                                       "matched_vertical", "mismatched_vertical", "without_adaptation_in_plane"])
 
 
 def verdict_text(verdicts: list[Verdict]) -> str:
