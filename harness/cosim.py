@@ -6,6 +6,10 @@ on the plant, set each estimator input from the plant output of the same name (a
 connects them), read the estimates, record, then step every FMU from t_k to t_k+1. One plant
 can feed several estimator instances (one per observer configuration), which run
 independently. Names, types and units come from the FMUs' model descriptions.
+
+`input_offsets` adds a constant to estimator inputs between the plant and the estimators (a
+sensor bias: a steering-angle offset on `delta` [rad], a gyro bias on `yaw_rate` [rad/s]); the
+recorded plant outputs stay unbiased. `plant_parameters` sets further plant parameters by name.
 """
 
 from __future__ import annotations
@@ -36,27 +40,31 @@ class _Estimator:
     read_outputs: object
     outputs: list[str]
     input_positions: list[int]  # index of each input among the plant outputs
+    offsets: list[float]        # added to each input (a sensor bias), in the input's unit
 
 
 def _start_plant(plant: FmuInstance, manoeuvre: Manoeuvre, sensors: SensorProfile, sensor_seed: int,
-                 road_seed: int, mode: PlantMode) -> None:
+                 road_seed: int, mode: PlantMode, parameters: dict) -> None:
     plant.require("a plant", COMMAND_NAMES, INPUT_NAMES + ("speed",))
     plant.initialise(0.0, manoeuvre.duration, {
         "vehicle": manoeuvre.vehicle, "mode": int(mode), "sensor_profile": int(sensors),
         "sensor_seed": sensor_seed, "road_class": manoeuvre.road_class, "road_seed": road_seed,
-        "initial_speed": manoeuvre.speed})
+        "initial_speed": manoeuvre.speed, **parameters})
 
 
 def _start_estimator(fmu: FmuInstance, label: str, start_values: dict, plant_outputs: list[str],
-                     duration: float) -> _Estimator:
+                     duration: float, input_offsets: dict[str, float]) -> _Estimator:
     fmu.require("an estimator", INPUT_NAMES, FORCE_NAMES)
     inputs, outputs = fmu.names("input"), fmu.names("output")
     unconnected = [name for name in inputs if name not in plant_outputs]
     if unconnected:
         raise FmuRunError(f"the plant has no outputs for the estimator inputs {unconnected}")
+    unknown = sorted(set(input_offsets) - set(inputs))
+    if unknown:
+        raise FmuRunError(f"offsets for {unknown}, which are not estimator inputs; its inputs: {', '.join(inputs)}")
     fmu.initialise(0.0, duration, start_values)
     return _Estimator(label, fmu, fmu.writer(inputs), fmu.reader(outputs), outputs,
-                      [plant_outputs.index(name) for name in inputs])
+                      [plant_outputs.index(name) for name in inputs], [input_offsets.get(name, 0.0) for name in inputs])
 
 
 def _units(plant: FmuInstance, estimators: list[_Estimator], columns: list[str]) -> dict[str, str]:
@@ -71,12 +79,15 @@ def _units(plant: FmuInstance, estimators: list[_Estimator], columns: list[str])
 def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre, observers: dict[str, dict],
                      step: float = 0.01, sensors: SensorProfile = SensorProfile.REALISTIC, sensor_seed: int = 1,
                      road_seed: int = 1, log: FmuLog | None = None,
-                     plant_mode: PlantMode = PlantMode.DYNAMICS) -> pd.DataFrame:
+                     plant_mode: PlantMode = PlantMode.DYNAMICS, input_offsets: dict[str, float] | None = None,
+                     plant_parameters: dict | None = None) -> pd.DataFrame:
     """Run one manoeuvre; `observers` maps a label to estimator parameter values, which come on
     top of the truck's vehicle parameters (its vehicle set).
 
     `plant_mode` PRESCRIBED_FORCES runs the paper's set-up (the manoeuvre then only gives the
-    truck and the duration).
+    truck and the duration). `input_offsets` (estimator input name: offset in its unit) biases
+    what every estimator receives; `plant_parameters` (name: value) comes on top of the plant's
+    start values.
 
     Returns a DataFrame: `time` [s], the plant outputs (measured estimator inputs, `*_true`
     forces, states), the commands, and per observer `<label>.<output>` for every estimator
@@ -90,7 +101,7 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
     estimators: list[_Estimator] = []
     started = clock.perf_counter()
     try:
-        _start_plant(plant, manoeuvre, sensors, sensor_seed, road_seed, plant_mode)
+        _start_plant(plant, manoeuvre, sensors, sensor_seed, road_seed, plant_mode, plant_parameters or {})
         plant_outputs, commands = plant.names("output"), plant.names("input")
         read_plant, write_commands = plant.reader(plant_outputs), plant.writer(commands)
         truck = load_truck(manoeuvre.vehicle)
@@ -98,7 +109,7 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
         for label, start_values in observers.items():
             instances.append(FmuInstance(estimator_fmu, f"estimator-{label}", log))
             estimators.append(_start_estimator(instances[-1], label, {**vehicle_values, **start_values},
-                                               plant_outputs, manoeuvre.duration))
+                                               plant_outputs, manoeuvre.duration, input_offsets or {}))
         driver = SpeedDriver(truck)
         speed = plant_outputs.index("speed")
         rows = []
@@ -109,7 +120,8 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
             write_commands([command[name] for name in commands])
             row = [t, *measured, *(command[name] for name in commands)]
             for estimator in estimators:
-                estimator.write_inputs([measured[i] for i in estimator.input_positions])
+                estimator.write_inputs([measured[i] + offset
+                                        for i, offset in zip(estimator.input_positions, estimator.offsets)])
                 row += estimator.read_outputs()
             rows.append(row)
             if k < n_steps:
