@@ -10,6 +10,8 @@
                    status 1 if a floor is missed)
   discretisation   errors of each discretisation at 1, 5 and 10 ms (core, no FMU)
   signals          which sensor signal limits the estimate (core co-simulation, no FMU)
+  campaign         a validation campaign of a file (scenarios x trucks x observers x seeds x
+                   parameter errors) on a Dask cluster: a Parquet table, summary.md, plots
 
 A mistake in the command line gets one line naming the bad value and the valid choices, and
 exit status 2; a run that fails gets one line saying why (and the FMU's error messages), and
@@ -19,6 +21,7 @@ exit status 1.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -28,6 +31,7 @@ from truck_contract.parameter_fields import ParameterError
 from truck_plant.parameters import available_trucks
 from truck_plant.settings import PlantSettings
 
+from .campaign.spec import CampaignError
 from .command_line import CommandLine, holds, seconds
 from .configurations import load_observers
 from .fmu_runner import FmuRunError
@@ -185,7 +189,42 @@ def parser() -> CommandLine:
                                             "the sign terms at 1, 5 and 10 ms.")
     study.add_argument("--out", type=output_folder, default=Path("results/discretisation"),
                        help="output folder (default: %(default)s)")
+    campaign = commands.add_parser("campaign", help="a campaign of many runs on a Dask cluster",
+                                   description="The runs of a campaign file (harness/campaigns/*.toml) as Dask "
+                                               "tasks, each in a worker process: OUT/runs.parquet (one row of error "
+                                               "figures per run), OUT/summary.md (sensitivities), plots. Runs "
+                                               "already done in OUT are skipped; a failed run is retried once.")
+    campaign.add_argument("file", type=campaign_file, metavar="FILE.toml", help="the campaign file")
+    _add_fmus(campaign)
+    campaign.add_argument("--workers", type=worker_count, default=os.cpu_count() or 1, metavar="N",
+                          help="worker processes of the local cluster, one thread each (default: the number of "
+                               "cores, %(default)s)")
+    campaign.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                          help="run on the Dask cluster at this scheduler address (e.g. tcp://10.0.0.5:8786; its "
+                               "workers need this project installed and the FMUs at the same paths) instead of a "
+                               "local cluster (default: a local cluster)")
+    campaign.add_argument("--out", type=output_folder, default=None,
+                          help="output folder (default: results/campaign/<file name>)")
+    campaign.add_argument("--keep-series", action="store_true",
+                          help="also write each run's time series to OUT/series/<key>.parquet (default: off)")
     return main
+
+
+def campaign_file(text: str) -> Path:
+    path = Path(text)
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"{path} not found (campaign files: harness/campaigns/*.toml)")
+    return path
+
+
+def worker_count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of workers") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} workers: give at least 1")
+    return value
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -208,6 +247,10 @@ def _run(args: argparse.Namespace) -> int:
                                args.vehicle, args.plots, args.check)
         return report.run_single(args.plant, args.fmu, args.scenario, args.vehicle or [DEFAULT_VEHICLE],
                                  observers, args.step, args.sensors, args.out)
+    if args.command == "campaign":
+        from .campaign.command import main as campaign_main
+        return campaign_main(args.file, args.plant, args.fmu, args.out, args.workers, args.scheduler,
+                             args.keep_series)
     if args.command == "signals":
         from .signal_study import main as signals_main
         return signals_main(args.out, args.observer)
@@ -222,6 +265,9 @@ def main(argv=None) -> int:
         return _run(args)
     except argparse.ArgumentTypeError as exc:  # a default file checked when the command runs
         print(f"{command}: error: {exc} (see {command} --help)", file=sys.stderr)
+        return 2
+    except CampaignError as exc:  # a mistake in a campaign file, found before anything runs
+        print(f"{command}: error: {exc}", file=sys.stderr)
         return 2
     except (FmuRunError, ScenarioError, ParameterError, NativeHostError, OSError) as exc:
         first, *rest = str(exc).splitlines() or [type(exc).__name__]

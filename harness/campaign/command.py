@@ -1,0 +1,50 @@
+"""`python -m harness campaign FILE.toml`: check the file, run what is not done yet, merge, summarise.
+
+Exit status 0 when every run of the campaign has finished ok, 1 when some failed (each is in the
+table with its message), 130 when interrupted (every finished run is kept: start the same command
+again to resume). A campaign file with a mistake is refused before anything runs (exit status 2,
+by the caller, from `CampaignError`).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from .execute import run_campaign
+from .progress import Progress, duration_text
+from .results import ResultStore
+from .spec import load_campaign
+from .summary import write_summary
+
+
+def main(file: Path, plant_fmu: Path, estimator_fmu: Path, out: Path | None, workers: int,
+         scheduler: str | None, keep_series: bool) -> int:
+    campaign = load_campaign(file, plant_fmu, estimator_fmu)
+    out = out if out is not None else Path("results/campaign") / Path(file).stem
+    store = ResultStore(out)
+    where = f"--scheduler {scheduler}" if scheduler else f"{workers} local worker processes"
+    print(f"campaign {campaign.path.stem}: {len(campaign.runs)} runs on {where}; results in {out}", flush=True)
+    started = time.perf_counter()
+    done = store.done_keys()
+    progress = Progress(len(campaign.runs), skipped=sum(run.key in done for run in campaign.runs))
+    interrupted = False
+    try:
+        run_campaign(campaign, store, workers, scheduler, keep_series, progress)
+    except KeyboardInterrupt:
+        interrupted = True
+    elapsed = time.perf_counter() - started
+    table, path = store.merge(campaign)
+    summary, sensitivities = write_summary(table, campaign, out, elapsed)
+    ok = int((table["status"] == "ok").sum()) if not table.empty else 0
+    failed = len(table) - ok
+    print(f"\n{ok} of {len(campaign.runs)} runs ok, {failed} failed, {len(campaign.runs) - len(table)} not run; "
+          f"{duration_text(elapsed)}", flush=True)
+    if not sensitivities.empty:
+        print("\n" + sensitivities.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    print(f"\ntable: {path}\nsummary: {summary}")
+    if interrupted:
+        print("campaign interrupted: the finished runs are kept; run the same command again to resume", file=sys.stderr)
+        return 130
+    return 0 if failed == 0 and len(table) == len(campaign.runs) else 1

@@ -1,0 +1,153 @@
+"""Running a campaign on Dask: one task per run, results as they finish, a failed run retried once.
+
+Each run is a task (`run_task`) that loads the two FMUs by path in its worker process (FMPy
+extracts each instance into its own folder and removes it), co-simulates the manoeuvre
+(`harness.cosim.run_cosimulation`) and returns one row: the run's axis values, its
+perturbations, every column of `harness.metrics.error_table` for every force (as
+`<force>.<column>`), its status and wall time, and the GUIDs of the FMUs it ran. A run that
+fails (an FMU error, an exception in the task, a worker lost) comes back as a row with status
+`failed` and the message; it is submitted once more, and recorded with the second attempt's
+outcome. Finished rows go to the `ResultStore` at once, so an interrupted campaign keeps them.
+
+The cluster: `--scheduler ADDRESS` connects to a running one (its workers must have this project
+installed and read the FMUs at the same paths); otherwise a `LocalCluster` of `workers` worker
+processes with one thread each starts here and stops at the end. Workers inherit this process's
+environment (PYTHONPATH, the FMUs' Python).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import socket
+import time
+from pathlib import Path
+
+from truck_contract.codes import SensorProfile
+from truck_contract.signals import FORCE_NAMES
+
+from ..fmu_runner import FmuLog
+from .progress import Progress
+from .results import ResultStore, series_path
+from .spec import Campaign, Run
+
+RETRIES = 1  # a failed run is submitted once more
+
+
+def _message(exc: BaseException, log: FmuLog) -> str:
+    """One line: the exception's first line and the FMU's own error messages."""
+    first = (str(exc).splitlines() or [type(exc).__name__])[0]
+    errors = [m for m in log.errors() if m not in first]
+    return " | ".join([f"{type(exc).__name__}: {first}"] + errors)
+
+
+def error_columns(frame, run: Run) -> dict:
+    """Every column of `error_table` for every force, as `<force>.<column>`, after the settling time."""
+    from ..cosim import estimates_of
+    from ..metrics import error_table
+    truth = frame[["time"] + [f"{n}_true" for n in FORCE_NAMES]]
+    table = error_table(estimates_of(frame, run.observer), truth, FORCE_NAMES, t_from=run.settle_time_s)
+    return {f"{force}.{column}": float(value) for force, row in table.iterrows() for column, value in row.items()}
+
+
+def simulate(run: Run, plant_fmu: Path, estimator_fmu: Path, log: FmuLog | None = None):
+    """The co-simulation of one run, exactly as a single run with `harness.cosim` would do it."""
+    from ..cosim import run_cosimulation
+    from ..scenario import load_manoeuvre
+    manoeuvre = dataclasses.replace(load_manoeuvre(run.scenario, run.vehicle), duration=run.duration_s)
+    return run_cosimulation(plant_fmu, estimator_fmu, manoeuvre, {run.observer: run.estimator_values},
+                            step=run.step_s, sensors=SensorProfile[run.sensors.upper()], sensor_seed=run.sensor_seed,
+                            road_seed=run.road_seed, log=log, input_offsets=run.sensor_bias,
+                            plant_parameters=run.plant_values)
+
+
+def run_task(run: Run, plant_fmu: str, estimator_fmu: str, guids: tuple[str, str], series_dir: str | None) -> dict:
+    """One run in a worker process; never raises for a run that fails (the row says why)."""
+    from fmpy import read_model_description
+    started = time.perf_counter()
+    row = {"key": run.key, **run.axis_values(), **run.perturbation, "status": "ok", "message": "",
+           "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    log = FmuLog()
+    try:
+        found = tuple(read_model_description(path).guid for path in (plant_fmu, estimator_fmu))
+        if found != tuple(guids):
+            raise RuntimeError(f"the FMUs at {plant_fmu}, {estimator_fmu} on this worker have GUIDs {found}, "
+                               f"not the campaign's {tuple(guids)}")
+        frame = simulate(run, Path(plant_fmu), Path(estimator_fmu), log)
+        row.update(error_columns(frame, run))
+        if series_dir is not None:
+            frame.to_parquet(series_path(Path(series_dir), run.key), index=False)
+    except Exception as exc:  # an FMU error or any other: recorded, the campaign goes on
+        row.update(status="failed", message=_message(exc, log))
+    row["plant_guid"], row["estimator_guid"] = guids
+    row["wall_time_s"] = time.perf_counter() - started
+    return row
+
+
+def _failed_row(run: Run, exc: BaseException, guids) -> dict:
+    """The row of a run whose task did not return (a worker lost, the task cancelled)."""
+    return {"key": run.key, **run.axis_values(), **run.perturbation, "status": "failed",
+            "message": f"{type(exc).__name__}: {(str(exc).splitlines() or [''])[0]}", "worker": "",
+            "plant_guid": guids[0], "estimator_guid": guids[1], "wall_time_s": float("nan")}
+
+
+def _client(workers: int, scheduler: str | None):
+    """A Dask client on the cluster at `scheduler`, or on a new local cluster of worker processes."""
+    import logging
+
+    import dask
+    from distributed import Client, LocalCluster
+    if scheduler is not None:
+        return Client(scheduler, timeout="20s"), None
+    # a lost worker fails its task at once; run_campaign's own retry submits it again (no third try)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def run_campaign(campaign: Campaign, store: ResultStore, workers: int, scheduler: str | None = None,
+                 keep_series: bool = False, progress: Progress | None = None) -> dict[str, int]:
+    """Run the runs of `campaign` that `store` has not got yet; returns counts (done, failed, skipped)."""
+    from distributed import as_completed
+    done = store.done_keys()
+    todo = [run for run in campaign.runs if run.key not in done]
+    progress = progress or Progress(len(campaign.runs), skipped=len(campaign.runs) - len(todo))
+    counts = {"ok": 0, "failed": 0, "skipped": len(campaign.runs) - len(todo)}
+    if not todo:
+        progress.close()
+        return counts
+    guids = (campaign.plant.guid, campaign.estimator.guid)
+    series = str(store.series_dir(create=True)) if keep_series else None
+    arguments = (str(campaign.plant.path), str(campaign.estimator.path), guids, series)
+    client, cluster = _client(workers, scheduler)
+    try:
+        pending = {}
+
+        def submit(run: Run, attempt: int):
+            future = client.submit(run_task, run, *arguments, key=f"run-{run.key}-{attempt}", pure=False)
+            pending[future.key] = (run, attempt)
+            return future
+
+        stream = as_completed([submit(run, 1) for run in todo])
+        for future in stream:
+            run, attempt = pending.pop(future.key)
+            try:
+                row = future.result()
+            except Exception as exc:  # the task did not return: a worker lost, a task killed
+                row = _failed_row(run, exc, guids)
+            future.release()
+            if row["status"] != "ok" and attempt <= RETRIES:
+                progress.retry(run, row["message"])
+                stream.add(submit(run, attempt + 1))
+                continue
+            row["attempts"] = attempt
+            store.write(row)
+            counts[row["status"]] += 1
+            progress.finished(row)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+        progress.close()
+    return counts
