@@ -1,0 +1,208 @@
+"""Campaigns (`python -m harness campaign`): a small campaign on a local Dask cluster of two worker
+processes, with the real FMUs; its Parquet table against single runs of harness.cosim and
+harness.metrics, resume, a run that fails in the FMU, and campaign files with mistakes."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from harness.campaign.spec import CampaignError, load_campaign
+from harness.configurations import load_observers
+from harness.cosim import estimates_of, run_cosimulation
+from harness.metrics import error_table
+from harness.scenario import load_manoeuvre
+from truck_contract.codes import SensorProfile
+from truck_contract.signals import FORCE_NAMES
+from truck_plant.parameters import load_truck
+
+DURATION = 2.0  # s: very short runs (step steer from 1 s, errors after 1 s)
+CAMPAIGN = f"""
+description = "test campaign"
+duration = {DURATION}
+[axes]
+scenarios = ["step_steer"]
+vehicles = ["road_truck_18t"]
+observers = ["super_twisting_tuned"]
+sensor_seeds = [1, 2]
+[[variants]]
+name = "nominal"
+[[variants]]
+name = "mass x1.2"
+estimator = {{ m = {{ factor = 1.2 }}, l_f = {{ offset = 0.1 }} }}
+[[variants]]
+name = "steering offset"
+sensor_bias = {{ delta = 0.01 }}
+[[variants]]
+name = "plant sub-step"
+plant = {{ max_substep = 0.001 }}
+[[variants]]
+name = "mass out of range"
+estimator = {{ m = {{ factor = 1e4 }} }}
+"""
+
+
+def harness(*arguments: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "harness", *arguments], capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory, plant_fmu, estimator_fmu):
+    folder = tmp_path_factory.mktemp("campaign")
+    file = folder / "small.toml"
+    file.write_text(CAMPAIGN)
+    out = folder / "out"
+    arguments = [str(file), "--plant", str(plant_fmu), "--fmu", str(estimator_fmu), "--out", str(out)]
+    first = harness("campaign", *arguments, "--workers", "2", "--keep-series")
+    return file, out, arguments, first
+
+
+def single_run(plant_fmu, estimator_fmu, seed: int, estimator_changes=None, input_offsets=None, plant_parameters=None):
+    """The error table of one run made directly with harness.cosim and harness.metrics."""
+    manoeuvre = dataclasses.replace(load_manoeuvre("step_steer", "road_truck_18t"), duration=DURATION)
+    values = dict(load_observers()["super_twisting_tuned"]["parameters"])
+    vehicle = dataclasses.asdict(load_truck("road_truck_18t").vehicle)
+    for name, change in (estimator_changes or {}).items():
+        values[name] = change(vehicle[name])
+    frame = run_cosimulation(plant_fmu, estimator_fmu, manoeuvre, {"o": values}, step=0.01,
+                             sensors=SensorProfile.REALISTIC, sensor_seed=seed, input_offsets=input_offsets,
+                             plant_parameters=plant_parameters)
+    truth = frame[["time"] + [f"{n}_true" for n in FORCE_NAMES]]
+    return error_table(estimates_of(frame, "o"), truth, FORCE_NAMES, t_from=manoeuvre.settle_time)
+
+
+def test_campaign_runs_every_run_and_records_the_failing_one(campaign):
+    file, out, _, result = campaign
+    assert result.returncode == 1, result.stderr  # 1: some runs failed, the campaign completed
+    assert "Traceback" not in result.stderr
+    table = pd.read_parquet(out / "runs.parquet")
+    assert len(table) == 10 and table["key"].is_unique
+    assert set(table.columns) >= {"scenario", "vehicle", "observer", "sensors", "sensor_seed", "road_seed", "step_s",
+                                  "variant", "estimator.m.factor", "estimator.l_f.offset", "bias.delta",
+                                  "plant.max_substep", "status", "message", "attempts", "wall_time_s",
+                                  "plant_guid", "estimator_guid"}
+    ok, failed = table[table.status == "ok"], table[table.status == "failed"]
+    assert len(ok) == 8 and (ok.attempts == 1).all() and ok.worker.nunique() == 2  # both workers ran runs
+    assert list(failed.variant) == ["mass out of range"] * 2 and (failed.attempts == 2).all()  # retried once
+    for message in failed.message:
+        assert "fmi2ExitInitializationMode failed" in message
+        assert "parameter 'm' = 1.8e+08 kg is out of range: total mass must be >= 500 kg and <= 1e+06 kg" in message
+    assert failed[[f"{f}.rms_error_N" for f in FORCE_NAMES]].isna().all().all()
+    assert re.search(r"run \w+ \(step_steer, road_truck_18t, mass out of range\) failed, retrying", result.stderr)
+    assert re.search(r"10/10 runs, 2 failed, 2 retried", result.stderr)
+    summary = (out / "summary.md").read_text()
+    assert "| mass x1.2 | road_truck_18t |" in summary and "## Failed runs" in summary
+    assert (out / "error_vs_variant.png").stat().st_size > 10_000
+    assert sorted(p.stem for p in (out / "series").glob("*.parquet")) == sorted(ok.key)
+    series = pd.read_parquet(out / "series" / f"{ok.key.iloc[0]}.parquet")
+    assert len(series) == 201 and series.time.iloc[-1] == pytest.approx(DURATION)
+
+
+@pytest.mark.parametrize("variant, seed, changes", [
+    ("nominal", 1, {}),
+    ("mass x1.2", 2, {"estimator_changes": {"m": lambda v: 1.2 * v, "l_f": lambda v: v + 0.1}}),
+    ("steering offset", 1, {"input_offsets": {"delta": 0.01}}),
+    ("plant sub-step", 2, {"plant_parameters": {"max_substep": 0.001}}),
+])
+def test_campaign_table_equals_single_runs(campaign, plant_fmu, estimator_fmu, variant, seed, changes):
+    _, out, _, _ = campaign
+    table = pd.read_parquet(out / "runs.parquet")
+    row = table[(table.variant == variant) & (table.sensor_seed == seed)].iloc[0]
+    expected = single_run(plant_fmu, estimator_fmu, seed, **changes)
+    for force, errors in expected.iterrows():
+        for column, value in errors.items():  # every column error_table returns, whatever they are
+            assert row[f"{force}.{column}"] == pytest.approx(value, rel=1e-12, abs=1e-12), f"{force}.{column}"
+
+
+def test_a_perturbation_changes_the_errors(campaign):
+    table = pd.read_parquet(campaign[1] / "runs.parquet").set_index(["variant", "sensor_seed"])
+    nominal, heavier = table.loc[("nominal", 1)], table.loc[("mass x1.2", 1)]
+    assert heavier["F_y_f.rms_error_N"] > 1.2 * nominal["F_y_f.rms_error_N"]
+    assert table.loc[("nominal", 1), "F_y_f.rms_error_N"] != table.loc[("nominal", 2), "F_y_f.rms_error_N"]
+
+
+def test_resume_skips_the_runs_already_done(campaign):
+    file, out, arguments, _ = campaign
+    parts = {p.stem: p.stat().st_mtime_ns for p in (out / "parts").glob("*.parquet")}
+    table = pd.read_parquet(out / "runs.parquet")
+    stopped = table[table.status == "ok"].key.iloc[0]
+    (out / "parts" / f"{stopped}.parquet").unlink()  # as if the campaign had stopped before this run
+    again = harness("campaign", *arguments, "--workers", "1")
+    assert again.returncode == 1, again.stderr
+    assert "campaign: 7 of 10 runs already done, skipped" in again.stderr
+    after = {p.stem: p.stat().st_mtime_ns for p in (out / "parts").glob("*.parquet")}
+    failed = set(table[table.status == "failed"].key)
+    assert set(after) == set(parts)
+    assert {k for k in after if after[k] != parts.get(k)} == failed | {stopped}  # only these ran again
+    resumed = pd.read_parquet(out / "runs.parquet")
+    assert len(resumed) == 10
+    pd.testing.assert_frame_equal(resumed.drop(columns=["wall_time_s", "worker"]),
+                                  table.drop(columns=["wall_time_s", "worker"]))
+
+
+MISTAKES = [
+    ("bogus = 1", r"small.toml: unknown key 'bogus'; valid keys: description, duration, axes, variants, runs"),
+    ("[axes]\nscenarios = ['bogus']", r"axes.scenarios: unknown scenario 'bogus'; choose from .*step_steer"),
+    ("[axes]\nvehicles = ['bus']", r"axes.vehicles: unknown vehicle 'bus'; choose from mining_truck_76t, road_truck_18t"),
+    ("[axes]\nobservers = ['kalman']", r"unknown observer 'kalman'; choose from .*super_twisting_tuned"),
+    ("[axes]\nsensors = ['perfect']", r"unknown sensors 'perfect'; choose from ideal, realistic"),
+    ("[axes]\nsteps = [0.5]", r"axes.steps: 0.5 s is not a communication step: it must be >= 0.0001 s and <= 0.1 s"),
+    ("[axes]\nsensor_seeds = [-1]", r"axes.sensor_seeds: seed -1 is not an integer from 0"),
+    ("[axes]\nseeds = [1]", r"\[axes\]: unknown key 'seeds'; valid keys: scenarios, vehicles, observers"),
+    ("[[variants]]\nname = 'x'\nestimator = { mass = { factor = 1.2 } }",
+     r"variant 1 \('x'\), estimator \(real parameters of .*\): unknown key 'mass'; valid keys: m, I_z, l_f"),
+    ("[[variants]]\nname = 'x'\nestimator = { m = { scale = 1.2 } }",
+     r"estimator.m: unknown key 'scale'; valid keys: factor, offset"),
+    ("[[variants]]\nname = 'x'\nsensor_bias = { gyro = 0.1 }", r"sensor_bias \(inputs of .*\): unknown key 'gyro'; "
+                                                                r"valid keys: delta, T_f, T_r, yaw_rate"),
+    ("[[variants]]\nname = 'x'\nplant = { payload = 1000.0 }",
+     r"plant \(parameters of .*\): unknown key 'payload'; valid keys: max_substep"),
+    ("[[variants]]\nname = 'x'\nplant = { sensor_seed = 3 }", r"'sensor_seed' is set by the campaign's axes"),
+    ("[[variants]]\nname = 'x'\n[[variants]]\nname = 'x'", r"variant 2: the name 'x' is used twice"),
+    ("[[runs]]\nvariant = 'bogus'", r"runs 1, variant: unknown variant 'bogus'; choose from nominal"),
+    ("duration = 0.5\n[axes]\nscenarios = ['step_steer']",
+     r"duration 0.5 s is not longer than the settling time of step_steer \(1 s\)"),
+    ("[axes]\nscenarios = [", r"small.toml is not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("text, message", MISTAKES)
+def test_a_campaign_file_with_a_mistake_is_refused_in_one_line(tmp_path, plant_fmu, estimator_fmu, text, message):
+    file = tmp_path / "small.toml"
+    file.write_text(text + "\n")
+    with pytest.raises(CampaignError, match=message) as caught:
+        load_campaign(file, plant_fmu, estimator_fmu)
+    assert "\n" not in str(caught.value)
+
+
+def test_the_command_refuses_a_bad_file_with_exit_status_2_and_no_traceback(tmp_path, plant_fmu, estimator_fmu):
+    file = tmp_path / "small.toml"
+    file.write_text("[axes]\nvehicles = ['bus']\n")
+    result = harness("campaign", str(file), "--plant", str(plant_fmu), "--fmu", str(estimator_fmu),
+                     "--out", str(tmp_path / "out"))
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.splitlines() == ["python -m harness campaign: error: small.toml: axes.vehicles: unknown "
+                                          "vehicle 'bus'; choose from mining_truck_76t, road_truck_18t"]
+    missing = harness("campaign", str(tmp_path / "none.toml"), "--workers", "0")
+    assert missing.returncode == 2 and len(missing.stderr.splitlines()) == 1
+
+
+def test_the_product_of_the_axes_or_a_listed_subset(tmp_path, plant_fmu, estimator_fmu):
+    file = tmp_path / "small.toml"
+    file.write_text("[axes]\nscenarios = ['step_steer', 'double_lane_change']\nsensor_seeds = [1, 2, 3]\n")
+    product = load_campaign(file, plant_fmu, estimator_fmu)
+    assert len(product.runs) == 2 * 2 * 3 and {r.variant for r in product.runs} == {"nominal"}
+    file.write_text("[axes]\nsensor_seeds = [1, 2]\n[[variants]]\nname = 'nominal'\n[[variants]]\nname = 'heavy'\n"
+                    "estimator = { m = { factor = 1.1 } }\n[[runs]]\nscenario = 'step_steer'\nvariant = 'heavy'\n"
+                    "[[runs]]\nscenario = 'step_steer'\nvehicle = 'mining_truck_76t'\nsensor_seed = 2\n")
+    listed = load_campaign(file, plant_fmu, estimator_fmu)
+    assert [(r.scenario, r.vehicle, r.variant, r.sensor_seed) for r in listed.runs] == [
+        ("step_steer", "mining_truck_76t", "heavy", 1), ("step_steer", "mining_truck_76t", "nominal", 2)]
+    heavy = listed.runs[0]
+    assert heavy.estimator_values["m"] == pytest.approx(1.1 * load_truck("mining_truck_76t").vehicle.m)
+    assert len({r.key for r in product.runs}) == len(product.runs)
