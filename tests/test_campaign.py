@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import signal
 import subprocess
 import sys
+import time
 
 import pandas as pd
 import pytest
@@ -206,3 +208,25 @@ def test_the_product_of_the_axes_or_a_listed_subset(tmp_path, plant_fmu, estimat
     heavy = listed.runs[0]
     assert heavy.estimator_values["m"] == pytest.approx(1.1 * load_truck("mining_truck_76t").vehicle.m)
     assert len({r.key for r in product.runs}) == len(product.runs)
+
+
+def test_ctrl_c_keeps_the_finished_runs(tmp_path, plant_fmu, estimator_fmu):
+    file = tmp_path / "long.toml"
+    file.write_text(f"duration = {DURATION}\n[axes]\nscenarios = ['step_steer']\nvehicles = ['road_truck_18t']\n"
+                    "sensor_seeds = [1, 2, 3, 4, 5, 6, 7, 8]\n")
+    out = tmp_path / "out"
+    process = subprocess.Popen([sys.executable, "-m", "harness", "campaign", str(file), "--plant", str(plant_fmu),
+                                "--fmu", str(estimator_fmu), "--out", str(out), "--workers", "1"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list((out / "parts").glob("*.parquet")) and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert stderr.splitlines()[-1] == "campaign interrupted: the finished runs are kept; run the same command again " \
+                                      "to resume"
+    table = pd.read_parquet(out / "runs.parquet")
+    assert 1 <= len(table) < 8 and (table.status == "ok").all()
+    assert sorted(table.key) == sorted(p.stem for p in (out / "parts").glob("*.parquet"))

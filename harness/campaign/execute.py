@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import signal
 import socket
+import threading
 import time
 from pathlib import Path
 
@@ -91,7 +93,7 @@ def _failed_row(run: Run, exc: BaseException, guids) -> dict:
             "plant_guid": guids[0], "estimator_guid": guids[1], "wall_time_s": float("nan")}
 
 
-def _client(workers: int, scheduler: str | None):
+def make_client(workers: int, scheduler: str | None):
     """A Dask client on the cluster at `scheduler`, or on a new local cluster of worker processes."""
     import logging
 
@@ -99,16 +101,26 @@ def _client(workers: int, scheduler: str | None):
     from distributed import Client, LocalCluster
     if scheduler is not None:
         return Client(scheduler, timeout="20s"), None
-    # a lost worker fails its task at once; run_campaign's own retry submits it again (no third try)
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
+    # a lost worker fails its task at once; run_campaign's own retry submits it again (no third try).
+    # The worker processes start with SIGINT ignored, so Ctrl-C stops this process alone, which
+    # keeps what has finished and closes the cluster (no traceback from every worker).
+    main_thread = threading.current_thread() is threading.main_thread()  # signal handlers live there
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+    try:
+        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                   silence_logs=logging.ERROR)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
 
 
 def run_campaign(campaign: Campaign, store: ResultStore, workers: int, scheduler: str | None = None,
-                 keep_series: bool = False, progress: Progress | None = None) -> dict[str, int]:
-    """Run the runs of `campaign` that `store` has not got yet; returns counts (done, failed, skipped)."""
+                 keep_series: bool = False, progress: Progress | None = None, client=None) -> dict[str, int]:
+    """Run the runs of `campaign` that `store` has not got yet; returns counts (ok, failed, skipped).
+
+    `client`: a Dask client to use (and leave open) instead of one made from `workers` / `scheduler`."""
     from distributed import as_completed
     done = store.done_keys()
     todo = [run for run in campaign.runs if run.key not in done]
@@ -120,7 +132,8 @@ def run_campaign(campaign: Campaign, store: ResultStore, workers: int, scheduler
     guids = (campaign.plant.guid, campaign.estimator.guid)
     series = str(store.series_dir(create=True)) if keep_series else None
     arguments = (str(campaign.plant.path), str(campaign.estimator.path), guids, series)
-    client, cluster = _client(workers, scheduler)
+    own = client is None
+    client, cluster = make_client(workers, scheduler) if own else (client, None)
     try:
         pending = {}
 
@@ -146,7 +159,8 @@ def run_campaign(campaign: Campaign, store: ResultStore, workers: int, scheduler
             counts[row["status"]] += 1
             progress.finished(row)
     finally:
-        client.close()
+        if own:
+            client.close()
         if cluster is not None:
             cluster.close()
         progress.close()

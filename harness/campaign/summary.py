@@ -24,8 +24,11 @@ PLOTTED_AXES = ("scenario", "vehicle", "observer", "sensors", "sensor_seed", "ro
 
 def worst_errors(table: pd.DataFrame) -> pd.DataFrame:
     """The finished runs with `in_plane_percent`, `vertical_percent` and the force of each."""
-    ok = table[table["status"] == "ok"].copy()
+    ok = table[table["status"] == "ok"].copy() if "status" in table else table.iloc[:0].copy()
     for name, forces in (("in_plane", IN_PLANE), ("vertical", VERTICAL)):
+        if ok.empty:
+            ok[f"{name}_percent"], ok[f"{name}_force"] = pd.Series(dtype=float), pd.Series(dtype=str)
+            continue
         values = ok[[f"{force}.{MEASURE}" for force in forces]].astype(float) * 100.0
         ok[f"{name}_percent"] = values.max(axis=1)
         ok[f"{name}_force"] = [forces[k] for k in np.nanargmax(values.to_numpy(), axis=1)] if len(ok) else []

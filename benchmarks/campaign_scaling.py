@@ -1,0 +1,140 @@
+"""Scaling of a campaign on Dask: the same small campaign on 1 and on 2 worker processes.
+
+    python benchmarks/campaign_scaling.py [--rounds 2] [--runs 12] [--duration 3] [--check]
+
+The campaign: step steer, road truck, super-twisting (tuned), realistic sensors, 10 ms,
+`--duration` s per run, `--runs` runs (seeds of the sensor noise and two variants). Both
+clusters are started first (their start-up is printed apart) and warmed up (each worker imports
+the harness and runs one short run), then rounds alternate 1 worker, 2 workers and a plain loop
+in this process (`run_task` and the same part file per run, no Dask), so that a change of the
+machine's load hits them alike. Printed: the wall time of each configuration (the median of the
+rounds), the speed-up of 2 workers over 1 (floor 1.7 on 2 cores: `--check` exits 1 below it),
+and the overhead per run of a Dask task over the plain loop, (1 worker - plain) / runs. The load
+average before and after is printed: other processes on the machine lower the speed-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "fmu_src")]
+
+from harness.campaign.execute import make_client, run_campaign, run_task  # noqa: E402
+from harness.campaign.progress import Progress  # noqa: E402
+from harness.campaign.results import ResultStore  # noqa: E402
+from harness.campaign.spec import load_campaign  # noqa: E402
+
+FLOOR = 1.7  # speed-up of 2 workers over 1, on 2 cores
+
+
+class Quiet:
+    """A progress stream that swallows the lines (the benchmark prints its own)."""
+
+    def write(self, text):
+        pass
+
+    def flush(self):
+        pass
+
+
+def campaign_file(folder: Path, name: str, runs: int, duration: float) -> Path:
+    seeds = list(range(1, runs // 2 + 1))
+    path = folder / f"{name}.toml"
+    path.write_text(f"""description = "scaling benchmark"
+duration = {duration}
+[axes]
+scenarios = ["step_steer"]
+vehicles = ["road_truck_18t"]
+observers = ["super_twisting_tuned"]
+sensor_seeds = {seeds}
+[[variants]]
+name = "nominal"
+[[variants]]
+name = "mass x1.2"
+estimator = {{ m = {{ factor = 1.2 }} }}
+""")
+    return path
+
+
+def timed_dask(campaign, client, folder: Path) -> float:
+    store = ResultStore(folder)
+    started = time.perf_counter()
+    counts = run_campaign(campaign, store, 0, client=client, progress=Progress(len(campaign.runs), stream=Quiet()))
+    elapsed = time.perf_counter() - started
+    assert counts["ok"] == len(campaign.runs), counts
+    return elapsed
+
+
+def timed_loop(campaign, folder: Path) -> float:
+    store = ResultStore(folder)
+    guids = (campaign.plant.guid, campaign.estimator.guid)
+    started = time.perf_counter()
+    for run in campaign.runs:
+        row = run_task(run, str(campaign.plant.path), str(campaign.estimator.path), guids, None)
+        assert row["status"] == "ok", row["message"]
+        row["attempts"] = 1
+        store.write(row)
+    return time.perf_counter() - started
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rounds", type=int, default=2, help="rounds of each configuration (default: %(default)s)")
+    parser.add_argument("--runs", type=int, default=12, help="runs in the campaign, even (default: %(default)s)")
+    parser.add_argument("--duration", type=float, default=3.0, help="simulated time per run [s] (default: %(default)s)")
+    parser.add_argument("--plant", default=str(ROOT / "dist/TruckPlant.fmu"), help="default: %(default)s")
+    parser.add_argument("--fmu", default=str(ROOT / "dist/ContactForceEstimator.fmu"), help="default: %(default)s")
+    parser.add_argument("--check", action="store_true", help=f"exit status 1 if the speed-up is below {FLOOR}")
+    args = parser.parse_args()
+    load_before = os.getloadavg()
+    with tempfile.TemporaryDirectory() as scratch:
+        scratch = Path(scratch)
+        campaign = load_campaign(campaign_file(scratch, "scaling", args.runs, args.duration), Path(args.plant),
+                                 Path(args.fmu))
+        warm_up = load_campaign(campaign_file(scratch, "warm_up", 2, 1.5), Path(args.plant), Path(args.fmu))
+        clients, startup = {}, {}
+        for workers in (1, 2):
+            started = time.perf_counter()
+            clients[workers] = make_client(workers, None)
+            startup[workers] = time.perf_counter() - started
+            timed_dask(warm_up, clients[workers][0], scratch / f"warm{workers}")  # each worker runs one
+        timed_loop(warm_up, scratch / "warm0")
+        times = {1: [], 2: [], 0: []}
+        try:
+            for k in range(args.rounds):
+                for workers in (1, 2, 0):  # 0: the plain loop
+                    folder = scratch / f"round{k}-{workers}"
+                    times[workers].append(timed_loop(campaign, folder) if workers == 0
+                                          else timed_dask(campaign, clients[workers][0], folder))
+                    print(f"round {k + 1}, {workers or 'plain loop'}{' worker(s)' if workers else ''}: "
+                          f"{times[workers][-1]:.2f} s", flush=True)
+        finally:
+            for client, cluster in reversed(clients.values()):  # the last made first: each restores the
+                client.close()                                 # logging level it found
+                cluster.close()
+    load_after = os.getloadavg()
+    one, two, plain = (statistics.median(times[w]) for w in (1, 2, 0))
+    speed_up = one / two
+    n = len(campaign.runs)
+    print(f"\n{n} runs of {args.duration:g} s simulated (step steer, road truck, 10 ms), median of {args.rounds} "
+          f"rounds, {os.cpu_count()} cores")
+    print(f"load average (1 min) before {load_before[0]:.2f}, after {load_after[0]:.2f}")
+    print(f"cluster start-up: 1 worker {startup[1]:.1f} s, 2 workers {startup[2]:.1f} s (not in the times below)")
+    print(f"plain loop, this process: {plain:.2f} s ({plain / n:.3f} s per run)")
+    print(f"Dask, 1 worker:           {one:.2f} s ({one / n:.3f} s per run)")
+    print(f"Dask, 2 workers:          {two:.2f} s")
+    print(f"speed-up 2 over 1 worker: {speed_up:.2f} (floor {FLOOR}) {'PASS' if speed_up >= FLOOR else 'FAIL'}")
+    print(f"overhead of a Dask task over the plain loop: {(one - plain) / n * 1e3:.0f} ms per run "
+          f"({100 * (one - plain) / plain:.1f} %)")
+    return 1 if args.check and speed_up < FLOOR else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
