@@ -230,3 +230,25 @@ def test_ctrl_c_keeps_the_finished_runs(tmp_path, plant_fmu, estimator_fmu):
     table = pd.read_parquet(out / "runs.parquet")
     assert 1 <= len(table) < 8 and (table.status == "ok").all()
     assert sorted(table.key) == sorted(p.stem for p in (out / "parts").glob("*.parquet"))
+
+
+def test_a_lost_worker_fails_its_run_which_is_retried(tmp_path, plant_fmu, estimator_fmu):
+    import psutil
+    file = tmp_path / "lost.toml"
+    file.write_text(f"duration = {DURATION}\n[axes]\nscenarios = ['step_steer']\nvehicles = ['road_truck_18t']\n"
+                    "sensor_seeds = [1, 2, 3, 4, 5, 6]\n")
+    out = tmp_path / "out"
+    process = subprocess.Popen([sys.executable, "-m", "harness", "campaign", str(file), "--plant", str(plant_fmu),
+                                "--fmu", str(estimator_fmu), "--out", str(out), "--workers", "2"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list((out / "parts").glob("*.parquet")) and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.1)
+    workers = [p for p in psutil.Process(process.pid).children(recursive=True) if "spawn_main" in " ".join(p.cmdline())]
+    assert len(workers) == 2
+    workers[0].kill()  # a worker lost in the middle of a run (it had just finished one, the next one started)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 0, stderr
+    assert re.search(r"failed, retrying: KilledWorker: ", stderr)
+    table = pd.read_parquet(out / "runs.parquet")
+    assert len(table) == 6 and (table.status == "ok").all() and table.attempts.max() == 2
