@@ -134,8 +134,11 @@ def test_resume_skips_the_runs_already_done(campaign):
     table = pd.read_parquet(out / "runs.parquet")
     stopped = table[table.status == "ok"].key.iloc[0]
     (out / "parts" / f"{stopped}.parquet").unlink()  # as if the campaign had stopped before this run
-    again = harness("campaign", *arguments, "--workers", "1")
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
+        again = harness("campaign", *arguments, "--scheduler", cluster.scheduler_address)  # an existing cluster
     assert again.returncode == 1, again.stderr
+    assert f"10 runs on --scheduler {cluster.scheduler_address}" in again.stdout
     assert "campaign: 7 of 10 runs already done, skipped" in again.stderr
     after = {p.stem: p.stat().st_mtime_ns for p in (out / "parts").glob("*.parquet")}
     failed = set(table[table.status == "failed"].key)
@@ -143,8 +146,8 @@ def test_resume_skips_the_runs_already_done(campaign):
     assert {k for k in after if after[k] != parts.get(k)} == failed | {stopped}  # only these ran again
     resumed = pd.read_parquet(out / "runs.parquet")
     assert len(resumed) == 10
-    pd.testing.assert_frame_equal(resumed.drop(columns=["wall_time_s", "worker"]),
-                                  table.drop(columns=["wall_time_s", "worker"]))
+    pd.testing.assert_frame_equal(resumed.drop(columns=["wall_time_s", "worker", "worker_rss_MB"]),
+                                  table.drop(columns=["wall_time_s", "worker", "worker_rss_MB"]))
 
 
 MISTAKES = [

@@ -25,6 +25,8 @@ import threading
 import time
 from pathlib import Path
 
+import psutil
+
 from truck_contract.codes import SensorProfile
 from truck_contract.signals import FORCE_NAMES
 
@@ -83,6 +85,7 @@ def run_task(run: Run, plant_fmu: str, estimator_fmu: str, guids: tuple[str, str
         row.update(status="failed", message=_message(exc, log))
     row["plant_guid"], row["estimator_guid"] = guids
     row["wall_time_s"] = time.perf_counter() - started
+    row["worker_rss_MB"] = psutil.Process().memory_info().rss / 1e6  # the worker's memory after the run
     return row
 
 
@@ -90,7 +93,8 @@ def _failed_row(run: Run, exc: BaseException, guids) -> dict:
     """The row of a run whose task did not return (a worker lost, the task cancelled)."""
     return {"key": run.key, **run.axis_values(), **run.perturbation, "status": "failed",
             "message": f"{type(exc).__name__}: {(str(exc).splitlines() or [''])[0]}", "worker": "",
-            "plant_guid": guids[0], "estimator_guid": guids[1], "wall_time_s": float("nan")}
+            "plant_guid": guids[0], "estimator_guid": guids[1], "wall_time_s": float("nan"),
+            "worker_rss_MB": float("nan")}
 
 
 def make_client(workers: int, scheduler: str | None):
@@ -101,13 +105,18 @@ def make_client(workers: int, scheduler: str | None):
     from distributed import Client, LocalCluster
     if scheduler is not None:
         return Client(scheduler, timeout="20s"), None
-    # a lost worker fails its task at once; run_campaign's own retry submits it again (no third try).
+    # A lost worker fails its task at once; run_campaign's own retry submits it again (no third try).
+    # A worker's memory grows with every run (each run extracts the Python FMUs into new folders, and
+    # pythonfmu keeps a little of each for the life of the process: README, Known limits); a paused
+    # worker would wait for ever, so it is not paused but restarted by its nanny at 95 % of its
+    # limit (its run fails and is retried once).
     # The worker processes start with SIGINT ignored, so Ctrl-C stops this process alone, which
     # keeps what has finished and closes the cluster (no traceback from every worker).
     main_thread = threading.current_thread() is threading.main_thread()  # signal handlers live there
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
     try:
-        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.worker.memory.pause": False,
+                              "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False}):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                                    silence_logs=logging.ERROR)
     finally:

@@ -29,7 +29,8 @@ from .spec import Campaign
 
 RUN_COLUMNS = ("key", "scenario", "vehicle", "observer", "sensors", "sensor_seed", "road_seed", "step_s",
                "duration_s", "variant")
-STATUS_COLUMNS = ("status", "message", "attempts", "wall_time_s", "worker", "plant_guid", "estimator_guid")
+STATUS_COLUMNS = ("status", "message", "attempts", "wall_time_s", "worker", "worker_rss_MB", "plant_guid",
+                  "estimator_guid")
 
 
 def series_path(folder: Path, key: str) -> Path:
@@ -90,7 +91,7 @@ class ResultStore:
     def merge(self, campaign: Campaign) -> tuple[pd.DataFrame, Path]:
         """Write `runs.parquet` and `units.csv`; returns the table and the file."""
         table = self.table(campaign)
-        units = {**campaign.units, "wall_time_s": "s"}
+        units = {**campaign.units, "wall_time_s": "s", "worker_rss_MB": "MB"}
         for column in table:
             if column.split(".")[0] in FORCE_NAMES:
                 measure = column.split(".", 1)[1]
