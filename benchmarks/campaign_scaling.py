@@ -58,7 +58,7 @@ sensor_seeds = {seeds}
 name = "nominal"
 [[variants]]
 name = "mass x1.2"
-estimator = {{ m = {{ factor = 1.2 }} }}
+estimator_parameters = {{ m = {{ factor = 1.2 }} }}
 """)
     return path
 
@@ -70,6 +70,15 @@ def timed_dask(campaign, client, folder: Path) -> float:
     elapsed = time.perf_counter() - started
     assert counts["ok"] == len(campaign.runs), counts
     return elapsed
+
+
+def memory_growth(folders: list[Path]) -> float:
+    """Growth of a worker's memory per run [MB]: (largest - smallest) / (runs - 1) of each worker, averaged."""
+    import pandas as pd
+    rows = pd.concat([pd.read_parquet(p) for folder in folders for p in (folder / "parts").glob("*.parquet")])
+    growth = [(g.worker_rss_MB.max() - g.worker_rss_MB.min()) / (len(g) - 1) for _, g in rows.groupby("worker")
+              if len(g) > 1]
+    return statistics.mean(growth)
 
 
 def timed_loop(campaign, folder: Path) -> float:
@@ -115,6 +124,7 @@ def main() -> int:
                                           else timed_dask(campaign, clients[workers][0], folder))
                     print(f"round {k + 1}, {workers or 'plain loop'}{' worker(s)' if workers else ''}: "
                           f"{times[workers][-1]:.2f} s", flush=True)
+            growth = memory_growth([scratch / f"round{k}-{w}" for k in range(args.rounds) for w in (1, 2)])
         finally:
             for client, cluster in reversed(clients.values()):  # the last made first: each restores the
                 client.close()                                 # logging level it found
@@ -133,6 +143,7 @@ def main() -> int:
     print(f"speed-up 2 over 1 worker: {speed_up:.2f} (floor {FLOOR}) {'PASS' if speed_up >= FLOOR else 'FAIL'}")
     print(f"overhead of a Dask task over the plain loop: {(one - plain) / n * 1e3:.0f} ms per run "
           f"({100 * (one - plain) / plain:.1f} %)")
+    print(f"a worker's memory grows by {growth:.1f} MB per run (each run extracts the Python FMUs anew)")
     return 1 if args.check and speed_up < FLOOR else 0
 
 

@@ -36,16 +36,16 @@ sensor_seeds = [1, 2]
 name = "nominal"
 [[variants]]
 name = "mass x1.2"
-estimator = {{ m = {{ factor = 1.2 }}, l_f = {{ offset = 0.1 }} }}
+estimator_parameters = {{ m = {{ factor = 1.2 }}, l_f = {{ offset = 0.1 }} }}
 [[variants]]
 name = "steering offset"
 sensor_bias = {{ delta = 0.01 }}
 [[variants]]
 name = "plant sub-step"
-plant = {{ max_substep = 0.001 }}
+plant_parameters = {{ max_substep = 0.001 }}
 [[variants]]
 name = "mass out of range"
-estimator = {{ m = {{ factor = 1e4 }} }}
+estimator_parameters = {{ m = {{ factor = 1e4 }} }}
 """
 
 
@@ -159,15 +159,15 @@ MISTAKES = [
     ("[axes]\nsteps = [0.5]", r"axes.steps: 0.5 s is not a communication step: it must be >= 0.0001 s and <= 0.1 s"),
     ("[axes]\nsensor_seeds = [-1]", r"axes.sensor_seeds: seed -1 is not an integer from 0"),
     ("[axes]\nseeds = [1]", r"\[axes\]: unknown key 'seeds'; valid keys: scenarios, vehicles, observers"),
-    ("[[variants]]\nname = 'x'\nestimator = { mass = { factor = 1.2 } }",
-     r"variant 1 \('x'\), estimator \(real parameters of .*\): unknown key 'mass'; valid keys: m, I_z, l_f"),
-    ("[[variants]]\nname = 'x'\nestimator = { m = { scale = 1.2 } }",
-     r"estimator.m: unknown key 'scale'; valid keys: factor, offset"),
+    ("[[variants]]\nname = 'x'\nestimator_parameters = { mass = { factor = 1.2 } }",
+     r"variant 1 \('x'\), estimator_parameters \(real parameters of .*\): unknown key 'mass'; valid keys: m, I_z, l_f"),
+    ("[[variants]]\nname = 'x'\nestimator_parameters = { m = { scale = 1.2 } }",
+     r"estimator_parameters.m: unknown key 'scale'; valid keys: factor, offset"),
     ("[[variants]]\nname = 'x'\nsensor_bias = { gyro = 0.1 }", r"sensor_bias \(inputs of .*\): unknown key 'gyro'; "
                                                                 r"valid keys: delta, T_f, T_r, yaw_rate"),
-    ("[[variants]]\nname = 'x'\nplant = { payload = 1000.0 }",
-     r"plant \(parameters of .*\): unknown key 'payload'; valid keys: max_substep"),
-    ("[[variants]]\nname = 'x'\nplant = { sensor_seed = 3 }", r"'sensor_seed' is set by the campaign's axes"),
+    ("[[variants]]\nname = 'x'\nplant_parameters = { payload = 1000.0 }",
+     r"plant_parameters \(parameters of .*\): unknown key 'payload'; valid keys: max_substep"),
+    ("[[variants]]\nname = 'x'\nplant_parameters = { sensor_seed = 3 }", r"'sensor_seed' is set by the campaign's axes"),
     ("[[variants]]\nname = 'x'\n[[variants]]\nname = 'x'", r"variant 2: the name 'x' is used twice"),
     ("[[runs]]\nvariant = 'bogus'", r"runs 1, variant: unknown variant 'bogus'; choose from nominal"),
     ("duration = 0.5\n[axes]\nscenarios = ['step_steer']",
@@ -203,7 +203,7 @@ def test_the_product_of_the_axes_or_a_listed_subset(tmp_path, plant_fmu, estimat
     product = load_campaign(file, plant_fmu, estimator_fmu)
     assert len(product.runs) == 2 * 2 * 3 and {r.variant for r in product.runs} == {"nominal"}
     file.write_text("[axes]\nsensor_seeds = [1, 2]\n[[variants]]\nname = 'nominal'\n[[variants]]\nname = 'heavy'\n"
-                    "estimator = { m = { factor = 1.1 } }\n[[runs]]\nscenario = 'step_steer'\nvariant = 'heavy'\n"
+                    "estimator_parameters = { m = { factor = 1.1 } }\n[[runs]]\nscenario = 'step_steer'\nvariant = 'heavy'\n"
                     "[[runs]]\nscenario = 'step_steer'\nvehicle = 'mining_truck_76t'\nsensor_seed = 2\n")
     listed = load_campaign(file, plant_fmu, estimator_fmu)
     assert [(r.scenario, r.vehicle, r.variant, r.sensor_seed) for r in listed.runs] == [

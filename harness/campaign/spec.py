@@ -14,9 +14,9 @@ A campaign file (TOML; `harness/campaigns/sensitivity.toml` is one):
     steps = [0.01]                 # s, communication step (default: [0.01])
     [[variants]]                   # one more axis: named sets of deliberate errors
     name = "m x1.2"                # (default: one variant, "nominal", without errors)
-    estimator = { m = { factor = 1.2 }, l_f = { offset = 0.1 } }  # estimator parameters
+    estimator_parameters = { m = { factor = 1.2 }, l_f = { offset = 0.1 } }
     sensor_bias = { yaw_rate = 0.002 }   # added to estimator inputs, in the input's unit
-    plant = { max_substep = 0.001 }      # plant parameters by name
+    plant_parameters = { max_substep = 0.001 }   # plant parameters by name
     [[runs]]                       # optional: a listed subset instead of the product
     scenario = "step_steer"        # keys: scenario, vehicle, observer, sensors, sensor_seed,
     variant = "m x1.2"             # road_seed, step, variant; a missing one: the axis's first value
@@ -54,7 +54,7 @@ AXES = {  # axis in [axes]: (key in [[runs]], default values)
     "scenarios": ("scenario", None), "vehicles": ("vehicle", None), "observers": ("observer", ["super_twisting_tuned"]),
     "sensors": ("sensors", ["realistic"]), "sensor_seeds": ("sensor_seed", [1]), "road_seeds": ("road_seed", [1]),
     "steps": ("step", [0.01]), "variants": ("variant", None)}
-VARIANT_KEYS = ("name", "estimator", "sensor_bias", "plant")
+VARIANT_KEYS = ("name", "estimator_parameters", "sensor_bias", "plant_parameters")
 NOMINAL = "nominal"
 # plant parameters the campaign sets itself (axes, the scenario, the co-simulation's mode)
 PLANT_SET_BY_CAMPAIGN = ("vehicle", "mode", "sensor_profile", "sensor_seed", "road_class", "road_seed",
@@ -181,31 +181,31 @@ def _variant(entry, where: str, estimator: FmuFacts, plant: FmuFacts) -> Variant
     if not isinstance(name, str) or not name:
         raise CampaignError(f"{where}: every variant needs a name (a string)")
     where = f"{where} ('{name}')"
-    perturbed = entry.get("estimator", {})
-    _check_keys(perturbed, estimator.names("parameter", ("Real",)), f"{where}, estimator (real parameters of "
-                                                                   f"{estimator.path.name})")
+    perturbed = entry.get("estimator_parameters", {})
+    _check_keys(perturbed, estimator.names("parameter", ("Real",)),
+                f"{where}, estimator_parameters (real parameters of {estimator.path.name})")
     for parameter, change in perturbed.items():
-        _check_keys(change, ("factor", "offset"), f"{where}, estimator.{parameter}")
+        _check_keys(change, ("factor", "offset"), f"{where}, estimator_parameters.{parameter}")
         if len(change) != 1:
-            raise CampaignError(f"{where}, estimator.{parameter}: give one of factor or offset")
-        _number(next(iter(change.values())), f"{where}, estimator.{parameter}")
+            raise CampaignError(f"{where}, estimator_parameters.{parameter}: give one of factor or offset")
+        _number(next(iter(change.values())), f"{where}, estimator_parameters.{parameter}")
     biases = entry.get("sensor_bias", {})
     _check_keys(biases, estimator.names("input", ("Real",)), f"{where}, sensor_bias (inputs of {estimator.path.name})")
     for name_, offset in biases.items():
         _number(offset, f"{where}, sensor_bias.{name_}")
-    plant_values = entry.get("plant", {})
+    plant_values = entry.get("plant_parameters", {})
     settable = [n for n in plant.names("parameter") if n not in PLANT_SET_BY_CAMPAIGN]
     for parameter in plant_values:
         if parameter in PLANT_SET_BY_CAMPAIGN:
-            raise CampaignError(f"{where}, plant: '{parameter}' is set by the campaign's axes or the scenario; "
+            raise CampaignError(f"{where}, plant_parameters: '{parameter}' is set by the campaign's axes or the scenario; "
                                 f"parameters a variant may set: {', '.join(settable)}")
-    _check_keys(plant_values, settable, f"{where}, plant (parameters of {plant.path.name})")
+    _check_keys(plant_values, settable, f"{where}, plant_parameters (parameters of {plant.path.name})")
     for parameter, value in plant_values.items():
         kind = plant.variables[parameter].type
         if kind == "String" and not isinstance(value, str) or kind == "Boolean" and not isinstance(value, bool):
-            raise CampaignError(f"{where}, plant.{parameter}: {value!r} is not a {kind.lower()}")
+            raise CampaignError(f"{where}, plant_parameters.{parameter}: {value!r} is not a {kind.lower()}")
         if kind in ("Real", "Integer"):
-            _number(value, f"{where}, plant.{parameter}", integer=kind == "Integer")
+            _number(value, f"{where}, plant_parameters.{parameter}", integer=kind == "Integer")
     return Variant(name, dict(perturbed), dict(biases), dict(plant_values))
 
 
@@ -284,6 +284,8 @@ def load_campaign(path: Path, plant_fmu: Path, estimator_fmu: Path) -> Campaign:
     plant, estimator = FmuFacts.read(plant_fmu), FmuFacts.read(estimator_fmu)
     _check_keys(data, TOP_KEYS, path.name)
     description = data.get("description", "")
+    if not isinstance(description, str):
+        raise CampaignError(_where(path, "description must be a string"))
     duration = data.get("duration")
     if duration is not None and _number(duration, _where(path, "duration")) <= 0:
         raise CampaignError(_where(path, f"duration {duration} s is not > 0"))
