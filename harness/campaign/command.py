@@ -42,7 +42,7 @@ def main(file: Path, plant_fmu: Path, estimator_fmu: Path, out: Path | None, wor
     print(f"\n{ok} of {len(campaign.runs)} runs ok, {failed} failed, {len(campaign.runs) - len(table)} not run; "
           f"{duration_text(elapsed)}", flush=True)
     if not sensitivities.empty:
-        print("\n" + sensitivities.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+        print("\n" + sensitivities.to_string(index=False, float_format=lambda v: f"{round(v, 2) + 0.0:.2f}"))
     print(f"\ntable: {path}\nsummary: {summary}")
     if interrupted:
         print("campaign interrupted: the finished runs are kept; run the same command again to resume", file=sys.stderr)

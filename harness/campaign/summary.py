@@ -50,29 +50,33 @@ def sensitivity_table(table: pd.DataFrame, campaign: Campaign) -> pd.DataFrame:
     rows = []
     for (variant, vehicle), group in mean.groupby(level=["variant", "vehicle"], sort=False):
         row = {"variant": variant, "vehicle": vehicle}
-        for name in ("in_plane", "vertical"):
+        for name, label in (("in_plane", "in-plane"), ("vertical", "vertical")):
             column = f"{name}_percent"
             by_scenario = group[column].droplevel(["variant", "vehicle"])
-            row[f"worst {name} [%]"] = by_scenario.max()
-            row[f"{name} scenario"] = by_scenario.idxmax()
+            row[f"worst {label} [%]"] = by_scenario.max()
+            row[f"{label} scenario"] = by_scenario.idxmax()
             if reference is not None:
                 base = reference[column].xs(vehicle, level="vehicle").reindex(by_scenario.index)
-                row[f"{name} change [pp]"] = (by_scenario - base).max()
+                row[f"{label} change [pp]"] = (by_scenario - base).max()
         row["runs"] = int(runs[(runs["variant"] == variant) & (runs["vehicle"] == vehicle)].shape[0])
         rows.append(row)
     result = pd.DataFrame(rows)
     if reference is not None:
-        order = result[["in_plane change [pp]", "vertical change [pp]"]].max(axis=1)
+        order = result[["in-plane change [pp]", "vertical change [pp]"]].max(axis=1)
     else:
-        order = result[["worst in_plane [%]", "worst vertical [%]"]].max(axis=1)
+        order = result[["worst in-plane [%]", "worst vertical [%]"]].max(axis=1)
     return result.iloc[(-order).argsort(kind="stable")].reset_index(drop=True)
 
 
 def markdown(frame: pd.DataFrame) -> str:
-    def cell(value):
-        return f"{value:.3g}" if isinstance(value, float) else str(value)
+    """A Markdown table; errors [%] with two decimals, changes [pp] with their sign."""
+    def cell(column: str, value) -> str:
+        if isinstance(value, float):
+            return f"{round(value, 2) + 0.0:+.2f}" if "[pp]" in column else f"{value:.2f}"
+        return str(value)
     lines = ["| " + " | ".join(frame.columns) + " |", "| " + " | ".join(["---"] * len(frame.columns)) + " |"]
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in frame.itertuples(index=False)]
+    lines += ["| " + " | ".join(cell(c, v) for c, v in zip(frame.columns, row)) + " |"
+              for row in frame.itertuples(index=False)]
     return "\n".join(lines)
 
 
