@@ -2,10 +2,11 @@
 
 Per run, the worst in-plane error (largest RMS error over peak force [%] of F_x_f, F_x_r,
 F_y_f, F_y_r) and the worst vertical error (of the four F_z). The sensitivity of a variant on a
-truck: those worst errors, averaged over the seeds (and any other axis but the scenario), in
-the scenario where they are largest, and their increase over the nominal variant (the one
-without deliberate errors) in the same scenario, in percentage points. Plots: the worst errors
-of every run against each axis that takes more than one value (`error_vs_<axis>.png`).
+truck: the worst errors (averaged over the seeds and any other axis, in the scenario where they
+are largest), and the largest increase of one force's error over the nominal variant (the one
+without deliberate errors), in percentage points, with that force and scenario: the worst
+error can stay where it was while another force's error grows. Plots: the worst errors of
+every run against each axis that takes more than one value (`error_vs_<axis>.png`).
 """
 
 from __future__ import annotations
@@ -40,29 +41,39 @@ def nominal_variants(campaign: Campaign) -> list[str]:
 
 
 def sensitivity_table(table: pd.DataFrame, campaign: Campaign) -> pd.DataFrame:
-    """One row per variant and truck: worst errors [%] and their increase over the nominal [pp]."""
+    """One row per variant and truck: worst errors [%] and the largest increase of a force's error [pp].
+
+    Each force's RMS error over peak [%] is averaged over the seeds (and every axis but the
+    variant, truck and scenario); the increase is that of the variant over the nominal variant,
+    force by force and scenario by scenario, and the largest is given with its force and scenario.
+    """
     runs = worst_errors(table)
     if runs.empty:
         return pd.DataFrame()
-    mean = runs.groupby(["variant", "vehicle", "scenario"], sort=False)[["in_plane_percent", "vertical_percent"]].mean()
+    columns = {force: f"{force}.{MEASURE}" for force in IN_PLANE + VERTICAL}
+    keys = ["variant", "vehicle", "scenario"]
+    per_force = (runs.set_index(keys)[list(columns.values())].astype(float) * 100.0).rename(
+        columns={c: f for f, c in columns.items()}).groupby(level=keys, sort=False).mean()
+    worst = runs.groupby(keys, sort=False)[["in_plane_percent", "vertical_percent"]].mean()
     nominal = nominal_variants(campaign)
-    reference = mean.xs(nominal[0], level="variant") if nominal and nominal[0] in mean.index.levels[0] else None
+    reference = per_force.xs(nominal[0], level="variant") if nominal and nominal[0] in set(runs["variant"]) else None
     rows = []
-    for (variant, vehicle), group in mean.groupby(level=["variant", "vehicle"], sort=False):
+    for (variant, vehicle), group in per_force.groupby(level=["variant", "vehicle"], sort=False):
         row = {"variant": variant, "vehicle": vehicle}
-        for name, label in (("in_plane", "in-plane"), ("vertical", "vertical")):
-            column = f"{name}_percent"
-            by_scenario = group[column].droplevel(["variant", "vehicle"])
+        for name, label, forces in (("in_plane", "in-plane", IN_PLANE), ("vertical", "vertical", VERTICAL)):
+            by_scenario = worst.loc[(variant, vehicle), f"{name}_percent"]
             row[f"worst {label} [%]"] = by_scenario.max()
-            row[f"{label} scenario"] = by_scenario.idxmax()
             if reference is not None:
-                base = reference[column].xs(vehicle, level="vehicle").reindex(by_scenario.index)
-                row[f"{label} change [pp]"] = (by_scenario - base).max()
-        row["runs"] = int(runs[(runs["variant"] == variant) & (runs["vehicle"] == vehicle)].shape[0])
+                mine = group.droplevel(["variant", "vehicle"])[list(forces)]
+                increase = (mine - reference.xs(vehicle, level="vehicle").reindex(mine.index)[list(forces)]).stack()
+                scenario, force = increase.idxmax()
+                row[f"{label} increase [pp]"] = increase.max()
+                row[f"{label}: force, scenario"] = f"{force}, {scenario}" if increase.max() >= 0.005 else "-"
+        row["runs"] = int(((runs["variant"] == variant) & (runs["vehicle"] == vehicle)).sum())
         rows.append(row)
     result = pd.DataFrame(rows)
     if reference is not None:
-        order = result[["in-plane change [pp]", "vertical change [pp]"]].max(axis=1)
+        order = result[["in-plane increase [pp]", "vertical increase [pp]"]].max(axis=1)
     else:
         order = result[["worst in-plane [%]", "worst vertical [%]"]].max(axis=1)
     return result.iloc[(-order).argsort(kind="stable")].reset_index(drop=True)
@@ -122,11 +133,11 @@ def write_summary(table: pd.DataFrame, campaign: Campaign, folder: Path, wall_ti
              f"{len(table)} of {len(campaign.runs)} runs finished ({len(failed)} failed); this invocation "
              f"{wall_time_s:.0f} s. FMUs: {campaign.plant.path.name} {campaign.plant.guid}, "
              f"{campaign.estimator.path.name} {campaign.estimator.guid}.", "", "## Sensitivities", "",
-             "RMS error over the peak of the true force [%], after each scenario's settling time; worst of the "
-             "in-plane forces (F_x, F_y) and of the vertical forces (F_z), mean over the seeds, in the scenario where "
-             "it is largest" + (f"; change: increase over the variant `{nominal[0]}` in the same scenario, the "
-                                "largest over the scenarios [percentage points]" if nominal else "")
-             + ". Worst cases first.", ""]
+             "RMS error over the peak of the true force [%], after each scenario's settling time, mean over the "
+             "seeds; worst: of the in-plane forces (F_x, F_y) or of the vertical forces (F_z), in the scenario where "
+             "it is largest" + (f"; increase: the largest increase of one force's error over the variant "
+                                f"`{nominal[0]}` in the same scenario [percentage points], with that force and "
+                                "scenario" if nominal else "") + ". Worst cases first.", ""]
     lines += [markdown(sensitivities) if not sensitivities.empty else "No run finished.", ""]
     if not failed.empty:
         lines += ["## Failed runs", "", "| key | scenario | vehicle | variant | attempts | message |",
