@@ -54,7 +54,7 @@ def sensitivity_table(table: pd.DataFrame, campaign: Campaign) -> pd.DataFrame:
     keys = ["variant", "vehicle", "scenario"]
     per_force = (runs.set_index(keys)[list(columns.values())].astype(float) * 100.0).rename(
         columns={c: f for f, c in columns.items()}).groupby(level=keys, sort=False).mean()
-    worst = runs.groupby(keys, sort=False)[["in_plane_percent", "vertical_percent"]].mean()
+    worst = runs.groupby(keys)[["in_plane_percent", "vertical_percent"]].mean()  # sorted: looked up by key
     nominal = nominal_variants(campaign)
     reference = per_force.xs(nominal[0], level="variant") if nominal and nominal[0] in set(runs["variant"]) else None
     rows = []
