@@ -5,19 +5,24 @@
 The campaign: step steer, road truck, super-twisting (tuned), realistic sensors, 10 ms,
 `--duration` s per run, `--runs` runs (seeds of the sensor noise and two variants). Both
 clusters are started first (their start-up is printed apart) and warmed up (each worker imports
-the harness and runs one short run), then rounds alternate 1 worker, 2 workers and a plain loop
-in this process (`run_task` and the same part file per run, no Dask), so that a change of the
-machine's load hits them alike. Printed: the wall time of each configuration (the median of the
-rounds), the speed-up of 2 workers over 1 (floor 1.7 on 2 cores: `--check` exits 1 below it),
-and the overhead per run of a Dask task over the plain loop, (1 worker - plain) / runs. The load
+the harness and runs one short run). Then rounds alternate 1 worker, 2 workers and a plain loop
+(`run_task` and the same part file per run, no Dask) in a fresh process of its own after one
+warm-up run (this process holds the clusters' schedulers), once in the environment Dask's nanny
+gives its workers (one BLAS thread: `OPENBLAS_NUM_THREADS=1` and the like) and once in this one,
+so that a change of the machine's load hits them alike. Printed: the wall time of each
+configuration (the median of the rounds), the speed-up of 2 workers over 1 (floor 1.7 on 2
+cores: `--check` exits 1 below it), the overhead per run of a Dask task over the plain loop in
+the same environment, (1 worker - plain) / runs, and a worker's memory growth per run. The load
 average before and after is printed: other processes on the machine lower the speed-up.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -81,6 +86,21 @@ def memory_growth(folders: list[Path]) -> float:
     return statistics.mean(growth)
 
 
+def worker_environment() -> dict:
+    """What Dask's nanny sets in a worker's environment (one BLAS thread, malloc trimming)."""
+    import dask
+    return {k: str(v) for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()}
+
+
+def plain_loop(file: Path, folder: Path, plant: str, fmu: str, like_a_worker: bool) -> float:
+    """The campaign's runs one after the other in a fresh process (no scheduler threads in it),
+    in this environment or in a Dask worker's (`like_a_worker`)."""
+    environment = {**os.environ, **(worker_environment() if like_a_worker else {})}
+    result = subprocess.run([sys.executable, __file__, "--plain-loop", str(file), str(folder), "--plant", plant,
+                             "--fmu", fmu], capture_output=True, text=True, check=True, env=environment)
+    return float(result.stdout.split()[-1])
+
+
 def timed_loop(campaign, folder: Path) -> float:
     store = ResultStore(folder)
     guids = (campaign.plant.guid, campaign.estimator.guid)
@@ -101,7 +121,13 @@ def main() -> int:
     parser.add_argument("--plant", default=str(ROOT / "dist/TruckPlant.fmu"), help="default: %(default)s")
     parser.add_argument("--fmu", default=str(ROOT / "dist/ContactForceEstimator.fmu"), help="default: %(default)s")
     parser.add_argument("--check", action="store_true", help=f"exit status 1 if the speed-up is below {FLOOR}")
+    parser.add_argument("--plain-loop", nargs=2, metavar=("FILE", "OUT"), help=argparse.SUPPRESS)  # the child
     args = parser.parse_args()
+    if args.plain_loop:  # one warm-up run (imports, first extraction), then the campaign timed
+        campaign = load_campaign(Path(args.plain_loop[0]), Path(args.plant), Path(args.fmu))
+        timed_loop(dataclasses.replace(campaign, runs=campaign.runs[:1]), Path(args.plain_loop[1]) / "warm")
+        print(f"{timed_loop(campaign, Path(args.plain_loop[1]) / 'timed'):.6f}")
+        return 0
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as scratch:
         scratch = Path(scratch)
@@ -114,34 +140,36 @@ def main() -> int:
             clients[workers] = make_client(workers, None)
             startup[workers] = time.perf_counter() - started
             timed_dask(warm_up, clients[workers][0], scratch / f"warm{workers}")  # each worker runs one
-        timed_loop(warm_up, scratch / "warm0")
-        times = {1: [], 2: [], 0: []}
+        names = {1: "Dask, 1 worker", 2: "Dask, 2 workers", 0: "plain loop, Dask's worker environment",
+                 -1: "plain loop, this environment"}
+        times = {configuration: [] for configuration in names}
         try:
             for k in range(args.rounds):
-                for workers in (1, 2, 0):  # 0: the plain loop
-                    folder = scratch / f"round{k}-{workers}"
-                    times[workers].append(timed_loop(campaign, folder) if workers == 0
-                                          else timed_dask(campaign, clients[workers][0], folder))
-                    print(f"round {k + 1}, {workers or 'plain loop'}{' worker(s)' if workers else ''}: "
-                          f"{times[workers][-1]:.2f} s", flush=True)
+                for configuration in names:
+                    folder = scratch / f"round{k}-{configuration}"
+                    times[configuration].append(
+                        plain_loop(campaign.path, folder, args.plant, args.fmu, configuration == 0)
+                        if configuration <= 0 else timed_dask(campaign, clients[configuration][0], folder))
+                    print(f"round {k + 1}, {names[configuration]}: {times[configuration][-1]:.2f} s", flush=True)
             growth = memory_growth([scratch / f"round{k}-{w}" for k in range(args.rounds) for w in (1, 2)])
         finally:
             for client, cluster in reversed(clients.values()):  # the last made first: each restores the
                 client.close()                                 # logging level it found
                 cluster.close()
     load_after = os.getloadavg()
-    one, two, plain = (statistics.median(times[w]) for w in (1, 2, 0))
+    one, two, plain, own = (statistics.median(times[w]) for w in (1, 2, 0, -1))
     speed_up = one / two
     n = len(campaign.runs)
     print(f"\n{n} runs of {args.duration:g} s simulated (step steer, road truck, 10 ms), median of {args.rounds} "
           f"rounds, {os.cpu_count()} cores")
     print(f"load average (1 min) before {load_before[0]:.2f}, after {load_after[0]:.2f}")
     print(f"cluster start-up: 1 worker {startup[1]:.1f} s, 2 workers {startup[2]:.1f} s (not in the times below)")
-    print(f"plain loop, this process: {plain:.2f} s ({plain / n:.3f} s per run)")
+    print(f"plain loop, one process:  {plain:.2f} s ({plain / n:.3f} s per run) with Dask's worker environment "
+          f"{worker_environment()}; {own:.2f} s without")
     print(f"Dask, 1 worker:           {one:.2f} s ({one / n:.3f} s per run)")
     print(f"Dask, 2 workers:          {two:.2f} s")
     print(f"speed-up 2 over 1 worker: {speed_up:.2f} (floor {FLOOR}) {'PASS' if speed_up >= FLOOR else 'FAIL'}")
-    print(f"overhead of a Dask task over the plain loop: {(one - plain) / n * 1e3:.0f} ms per run "
+    print(f"overhead of a Dask task over the plain loop (same environment): {(one - plain) / n * 1e3:.0f} ms per run "
           f"({100 * (one - plain) / plain:.1f} %)")
     print(f"a worker's memory grows by {growth:.1f} MB per run (each run extracts the Python FMUs anew)")
     return 1 if args.check and speed_up < FLOOR else 0
