@@ -255,3 +255,11 @@ def test_a_lost_worker_fails_its_run_which_is_retried(tmp_path, plant_fmu, estim
     assert re.search(r"failed, retrying: KilledWorker: ", stderr)
     table = pd.read_parquet(out / "runs.parquet")
     assert len(table) == 6 and (table.status == "ok").all() and table.attempts.max() == 2
+
+
+def test_the_campaign_help_shows_every_default():
+    text = harness("campaign", "--help").stdout
+    body = text.split("options:")[1]
+    for option in ("--plant", "--fmu", "--workers", "--scheduler", "--out", "--keep-series"):
+        entry = body.split(f"  {option}", 1)[1].split("\n  --", 1)[0]
+        assert "default" in entry, f"{option} shows no default:\n{entry}"
