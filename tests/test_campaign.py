@@ -255,6 +255,8 @@ def test_a_lost_worker_fails_its_run_which_is_retried(tmp_path, plant_fmu, estim
     assert re.search(r"failed, retrying: KilledWorker: ", stderr)
     table = pd.read_parquet(out / "runs.parquet")
     assert len(table) == 6 and (table.status == "ok").all() and table.attempts.max() == 2
+    retried = table[table.attempts == 2]
+    assert all(m.startswith("attempt 1 failed: KilledWorker: ") for m in retried.message)
 
 
 def test_the_campaign_help_shows_every_default():

@@ -146,14 +146,14 @@ def run_campaign(campaign: Campaign, store: ResultStore, workers: int, scheduler
     try:
         pending = {}
 
-        def submit(run: Run, attempt: int):
+        def submit(run: Run, attempt: int, earlier: str = ""):
             future = client.submit(run_task, run, *arguments, key=f"run-{run.key}-{attempt}", pure=False)
-            pending[future.key] = (run, attempt)
+            pending[future.key] = (run, attempt, earlier)
             return future
 
         stream = as_completed([submit(run, 1) for run in todo])
         for future in stream:
-            run, attempt = pending.pop(future.key)
+            run, attempt, earlier = pending.pop(future.key)
             try:
                 row = future.result()
             except Exception as exc:  # the task did not return: a worker lost, a task killed
@@ -161,8 +161,10 @@ def run_campaign(campaign: Campaign, store: ResultStore, workers: int, scheduler
             future.release()
             if row["status"] != "ok" and attempt <= RETRIES:
                 progress.retry(run, row["message"])
-                stream.add(submit(run, attempt + 1))
+                stream.add(submit(run, attempt + 1, f"attempt {attempt} failed: {row['message']}"))
                 continue
+            if row["status"] == "ok" and earlier:
+                row["message"] = earlier  # why it took another attempt
             row["attempts"] = attempt
             store.write(row)
             counts[row["status"]] += 1
