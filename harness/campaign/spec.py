@@ -156,8 +156,9 @@ def _number(value, where: str, integer: bool = False) -> float:
 
 def _axis_value(axis: str, value, where: str, variants: dict):
     """One value of an axis, checked; returns it normalised."""
-    choices = {"scenarios": available_scenarios, "vehicles": available_trucks, "observers": lambda: list(load_observers()),
-               "sensors": lambda: [p.name.lower() for p in SensorProfile], "variants": lambda: list(variants)}
+    choices = {"scenarios": available_scenarios, "vehicles": available_trucks,
+               "observers": lambda: list(load_observers()), "sensors": lambda: [p.name.lower() for p in SensorProfile],
+               "variants": lambda: list(variants)}
     if axis in choices:
         valid = choices[axis]()
         if value not in valid:
@@ -197,8 +198,8 @@ def _variant(entry, where: str, estimator: FmuFacts, plant: FmuFacts) -> Variant
     settable = [n for n in plant.names("parameter") if n not in PLANT_SET_BY_CAMPAIGN]
     for parameter in plant_values:
         if parameter in PLANT_SET_BY_CAMPAIGN:
-            raise CampaignError(f"{where}, plant_parameters: '{parameter}' is set by the campaign's axes or the scenario; "
-                                f"parameters a variant may set: {', '.join(settable)}")
+            raise CampaignError(f"{where}, plant_parameters: '{parameter}' is set by the campaign's axes or the "
+                                f"scenario; parameters a variant may set: {', '.join(settable)}")
     _check_keys(plant_values, settable, f"{where}, plant_parameters (parameters of {plant.path.name})")
     for parameter, value in plant_values.items():
         kind = plant.variables[parameter].type
@@ -331,6 +332,7 @@ def _points(listed, axes: dict, path: Path, variants: dict) -> list[dict]:
         where = _where(path, f"runs {k}")
         _check_keys(entry, list(by_key), where)
         point = {key: values[0] for key, values in axes.items()}
-        point.update({key: _axis_value(by_key[key], value, f"{where}, {key}", variants) for key, value in entry.items()})
+        point.update({key: _axis_value(by_key[key], value, f"{where}, {key}", variants)
+                      for key, value in entry.items()})
         points.append(point)
     return points

@@ -124,7 +124,8 @@ def plot_axes(table: pd.DataFrame, folder: Path) -> list[Path]:
     return written
 
 
-def write_summary(table: pd.DataFrame, campaign: Campaign, folder: Path, wall_time_s: float) -> tuple[Path, pd.DataFrame]:
+def write_summary(table: pd.DataFrame, campaign: Campaign, folder: Path,
+                  wall_time_s: float) -> tuple[Path, pd.DataFrame]:
     """summary.md and the plots in `folder`; returns the file and the sensitivity table."""
     sensitivities = sensitivity_table(table, campaign)
     failed = table[table["status"] != "ok"]
