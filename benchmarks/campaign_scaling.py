@@ -12,8 +12,9 @@ gives its workers (one BLAS thread: `OPENBLAS_NUM_THREADS=1` and the like) and o
 so that a change of the machine's load hits them alike. Printed: the wall time of each
 configuration (the median of the rounds), the speed-up of 2 workers over 1 (floor 1.7 on 2
 cores: `--check` exits 1 below it), the overhead per run of a Dask task over the plain loop in
-the same environment, (1 worker - plain) / runs, and a worker's memory growth per run. The load
-average before and after is printed: other processes on the machine lower the speed-up.
+the same environment, (1 worker - plain) / runs, a worker's memory growth per run, and the cores
+the workers got (their CPU time over the wall time). The load average before and after is
+printed: other processes on the machine lower the speed-up.
 """
 
 from __future__ import annotations
@@ -68,12 +69,24 @@ estimator_parameters = {{ m = {{ factor = 1.2 }} }}
     return path
 
 
+CORES = {}  # configuration: cores its worker processes got, per round (their CPU time over the wall time)
+
+
+def worker_cpu_seconds(client) -> float:
+    """User and system CPU time of the client's worker processes so far [s]."""
+    import psutil
+    times = [psutil.Process(pid).cpu_times() for pid in client.run(os.getpid).values()]
+    return sum(t.user + t.system for t in times)
+
+
 def timed_dask(campaign, client, folder: Path) -> float:
     store = ResultStore(folder)
+    cpu = worker_cpu_seconds(client)
     started = time.perf_counter()
     counts = run_campaign(campaign, store, 0, client=client, progress=Progress(len(campaign.runs), stream=Quiet()))
     elapsed = time.perf_counter() - started
     assert counts["ok"] == len(campaign.runs), counts
+    CORES.setdefault(len(client.scheduler_info()["workers"]), []).append((worker_cpu_seconds(client) - cpu) / elapsed)
     return elapsed
 
 
@@ -169,6 +182,9 @@ def main() -> int:
     print(f"Dask, 1 worker:           {one:.2f} s ({one / n:.3f} s per run)")
     print(f"Dask, 2 workers:          {two:.2f} s")
     print(f"speed-up 2 over 1 worker: {speed_up:.2f} (floor {FLOOR}) {'PASS' if speed_up >= FLOOR else 'FAIL'}")
+    got = {workers: statistics.median(CORES[workers]) for workers in (1, 2)}
+    print(f"cores the workers got (their CPU time / wall time, median): 1 worker {got[1]:.2f}, 2 workers "
+          f"{got[2]:.2f}; ratio {got[2] / got[1]:.2f}")
     print(f"overhead of a Dask task over the plain loop (same environment): {(one - plain) / n * 1e3:.0f} ms per run "
           f"({100 * (one - plain) / plain:.1f} %)")
     print(f"a worker's memory grows by {growth:.1f} MB per run (each run extracts the Python FMUs anew)")
