@@ -70,6 +70,8 @@ estimator_parameters = {{ m = {{ factor = 1.2 }} }}
 
 
 CORES = {}  # configuration: cores its worker processes got, per round (their CPU time over the wall time)
+SCHEDULING = []  # 1 worker, per round: Dask's time per run beyond the run itself [s]
+INSIDE = []      # 1 worker, per round: the runs' own time in the worker [s]
 
 
 def worker_cpu_seconds(client) -> float:
@@ -86,6 +88,11 @@ def timed_dask(campaign, client, folder: Path) -> float:
     counts = run_campaign(campaign, store, 0, client=client, progress=Progress(len(campaign.runs), stream=Quiet()))
     elapsed = time.perf_counter() - started
     assert counts["ok"] == len(campaign.runs), counts
+    if len(client.scheduler_info()["workers"]) == 1:  # the runs' own time in the worker, without Dask's
+        import pandas as pd
+        inside = sum(pd.read_parquet(part).wall_time_s.iloc[0] for part in (folder / "parts").glob("*.parquet"))
+        SCHEDULING.append((elapsed - inside) / len(campaign.runs))
+        INSIDE.append(inside)
     CORES.setdefault(len(client.scheduler_info()["workers"]), []).append((worker_cpu_seconds(client) - cpu) / elapsed)
     return elapsed
 
@@ -187,6 +194,10 @@ def main() -> int:
           f"{got[2]:.2f}; ratio {got[2] / got[1]:.2f}")
     print(f"overhead of a Dask task over the plain loop (same environment): {(one - plain) / n * 1e3:.0f} ms per run "
           f"({100 * (one - plain) / plain:.1f} %)")
+    inside = statistics.median(INSIDE[1:])  # the first 1-worker call is the warm-up
+    print(f"of which Dask itself (submit to result, beyond the run): {statistics.median(SCHEDULING[1:]) * 1e3:.0f} ms "
+          f"per run; the runs themselves took {inside:.2f} s in the worker against {plain:.2f} s in a plain process "
+          f"({100 * (inside - plain) / plain:+.1f} %)")
     print(f"a worker's memory grows by {growth:.1f} MB per run (each run extracts the Python FMUs anew)")
     return 1 if args.check and speed_up < FLOOR else 0
 
