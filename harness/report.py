@@ -95,7 +95,7 @@ def run_one(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicle: str, o
     static_axle_loads = (weight * front_share, weight * (1.0 - front_share))  # N
     frame = run_cosimulation(plant_fmu, estimator_fmu, manoeuvre,
                              {name: o["parameters"] for name, o in observers.items()}, step, sensors,
-                             payload_share=1.0 if laden else 0.0)
+                             plant_parameters={"payload_share": 1.0 if laden else 0.0})
     folder = output_dir
     folder.mkdir(parents=True, exist_ok=True)
     frame.to_csv(folder / "results.csv", index=False)
