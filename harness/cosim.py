@@ -22,6 +22,7 @@ from pathlib import Path
 import pandas as pd
 
 from truck_contract.codes import PlantMode, SensorProfile
+from truck_contract.constants import GRAVITY
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 from truck_plant.interface import COMMAND_NAMES
 from truck_plant.parameters import load_truck, with_payload
@@ -141,6 +142,16 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
     frame.attrs["units"] = _units(plant, estimators, columns)
     frame.attrs["wall_time_s"] = clock.perf_counter() - started
     return frame
+
+
+def static_axle_loads(vehicle: str, plant_parameters: dict | None = None) -> tuple[float, float]:
+    """Front and rear static axle load [N] of the plant's truck `vehicle` with the payload that
+    `plant_parameters` gives it (`payload_share`, `payload_shift`; the set's by default), for the
+    error measures by axle load (`metrics`)."""
+    payload = plant_parameters or {}
+    truck = with_payload(load_truck(vehicle), payload.get("payload_share", 1.0), payload.get("payload_shift", 0.0))
+    weight, front_share = truck.vehicle.m * GRAVITY, truck.vehicle.front_axle_share
+    return weight * front_share, weight * (1.0 - front_share)
 
 
 def estimates_of(frame: pd.DataFrame, label: str) -> pd.DataFrame:

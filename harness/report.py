@@ -33,11 +33,10 @@ from pathlib import Path
 import pandas as pd
 
 from truck_contract.codes import SensorProfile
-from truck_contract.constants import GRAVITY
 from truck_contract.signals import FORCE_NAMES
 from truck_plant.parameters import available_trucks, load_truck, with_payload
 
-from .cosim import estimates_of, run_cosimulation
+from .cosim import estimates_of, run_cosimulation, static_axle_loads
 from .kalman_baseline import baseline_estimates
 from .metrics import error_table
 from .plots import plot_forces
@@ -90,12 +89,11 @@ def run_one(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicle: str, o
 
     `baseline`: also the Kalman-filter baseline (`kalman_baseline`), laden only."""
     manoeuvre = load_manoeuvre(scenario, vehicle)
-    plant_truck = with_payload(load_truck(vehicle), 1.0 if laden else 0.0)
-    weight, front_share = plant_truck.vehicle.m * GRAVITY, plant_truck.vehicle.front_axle_share
-    static_axle_loads = (weight * front_share, weight * (1.0 - front_share))  # N
+    plant_parameters = {"payload_share": 1.0 if laden else 0.0}
     frame = run_cosimulation(plant_fmu, estimator_fmu, manoeuvre,
                              {name: o["parameters"] for name, o in observers.items()}, step, sensors,
-                             plant_parameters={"payload_share": 1.0 if laden else 0.0})
+                             plant_parameters=plant_parameters)
+    axle_loads = static_axle_loads(vehicle, plant_parameters)  # N
     folder = output_dir
     folder.mkdir(parents=True, exist_ok=True)
     frame.to_csv(folder / "results.csv", index=False)
@@ -111,7 +109,7 @@ def run_one(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicle: str, o
     for name, observer in observers.items():
         estimate = estimates[name]
         table = error_table(estimate, truth, FORCE_NAMES, t_from=manoeuvre.settle_time,
-                            static_axle_loads=static_axle_loads)
+                            static_axle_loads=axle_loads)
         table.insert(0, "force", table.index)
         table.insert(0, "observer", name)
         tables.append(table.reset_index(drop=True))

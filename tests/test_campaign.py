@@ -16,7 +16,7 @@ import pytest
 
 from harness.campaign.spec import CampaignError, load_campaign
 from harness.configurations import load_observers
-from harness.cosim import estimates_of, run_cosimulation
+from harness.cosim import estimates_of, run_cosimulation, static_axle_loads
 from harness.metrics import error_table
 from harness.scenario import load_manoeuvre
 from truck_contract.codes import SensorProfile
@@ -75,7 +75,8 @@ def single_run(plant_fmu, estimator_fmu, seed: int, estimator_changes=None, inpu
                              sensors=SensorProfile.REALISTIC, sensor_seed=seed, input_offsets=input_offsets,
                              plant_parameters=plant_parameters)
     truth = frame[["time"] + [f"{n}_true" for n in FORCE_NAMES]]
-    return error_table(estimates_of(frame, "o"), truth, FORCE_NAMES, t_from=manoeuvre.settle_time)
+    return error_table(estimates_of(frame, "o"), truth, FORCE_NAMES, t_from=manoeuvre.settle_time,
+                       static_axle_loads=static_axle_loads("road_truck_18t", plant_parameters))
 
 
 def test_campaign_runs_every_run_and_records_the_failing_one(campaign):
@@ -124,7 +125,10 @@ def test_campaign_table_equals_single_runs(campaign, plant_fmu, estimator_fmu, v
 def test_a_perturbation_changes_the_errors(campaign):
     table = pd.read_parquet(campaign[1] / "runs.parquet").set_index(["variant", "sensor_seed"])
     nominal, heavier = table.loc[("nominal", 1)], table.loc[("mass x1.2", 1)]
-    assert heavier["F_y_f.rms_error_N"] > 1.2 * nominal["F_y_f.rms_error_N"]
+    # the perturbation reaches the FMU (the errors change), and the payload adaptation absorbs most
+    # of a mass 20 % off (method section 5.5): without it F_y_f's error grows several times
+    assert heavier["F_y_f.rms_error_N"] != nominal["F_y_f.rms_error_N"]
+    assert heavier["F_y_f.rms_error_N"] < 1.5 * nominal["F_y_f.rms_error_N"]
     assert table.loc[("nominal", 1), "F_y_f.rms_error_N"] != table.loc[("nominal", 2), "F_y_f.rms_error_N"]
 
 
@@ -166,7 +170,7 @@ MISTAKES = [
     ("[[variants]]\nname = 'x'\nsensor_bias = { gyro = 0.1 }", r"sensor_bias \(inputs of .*\): unknown key 'gyro'; "
                                                                 r"valid keys: delta, T_f, T_r, yaw_rate"),
     ("[[variants]]\nname = 'x'\nplant_parameters = { payload = 1000.0 }",
-     r"plant_parameters \(parameters of .*\): unknown key 'payload'; valid keys: max_substep"),
+     r"plant_parameters \(parameters of .*\): unknown key 'payload'; valid keys: payload_share, payload_shift, max_substep"),
     ("[[variants]]\nname = 'x'\nplant_parameters = { sensor_seed = 3 }", r"'sensor_seed' is set by the campaign's axes"),
     ("[[variants]]\nname = 'x'\n[[variants]]\nname = 'x'", r"variant 2: the name 'x' is used twice"),
     ("[[runs]]\nvariant = 'bogus'", r"runs 1, variant: unknown variant 'bogus'; choose from nominal"),

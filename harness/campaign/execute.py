@@ -47,10 +47,11 @@ def _message(exc: BaseException, log: FmuLog) -> str:
 
 def error_columns(frame, run: Run) -> dict:
     """Every column of `error_table` for every force, as `<force>.<column>`, after the settling time."""
-    from ..cosim import estimates_of
+    from ..cosim import estimates_of, static_axle_loads
     from ..metrics import error_table
     truth = frame[["time"] + [f"{n}_true" for n in FORCE_NAMES]]
-    table = error_table(estimates_of(frame, run.observer), truth, FORCE_NAMES, t_from=run.settle_time_s)
+    table = error_table(estimates_of(frame, run.observer), truth, FORCE_NAMES, t_from=run.settle_time_s,
+                        static_axle_loads=static_axle_loads(run.vehicle, run.plant_values))
     return {f"{force}.{column}": float(value) for force, row in table.iterrows() for column, value in row.items()}
 
 

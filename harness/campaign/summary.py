@@ -19,7 +19,7 @@ import pandas as pd
 from .spec import Campaign
 
 IN_PLANE, VERTICAL = ("F_x_f", "F_x_r", "F_y_f", "F_y_r"), ("F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr")
-MEASURE = "rms_normalised"
+MEASURE = "rms_over_floor_peak"  # as the report's floors: RMS over the peak, at least 10 % of the axle load
 PLOTTED_AXES = ("scenario", "vehicle", "observer", "sensors", "sensor_seed", "road_seed", "step_s", "variant")
 
 
