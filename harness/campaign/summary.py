@@ -134,8 +134,8 @@ def write_summary(table: pd.DataFrame, campaign: Campaign, folder: Path,
              f"{len(table)} of {len(campaign.runs)} runs finished ({len(failed)} failed); this invocation "
              f"{wall_time_s:.0f} s. FMUs: {campaign.plant.path.name} {campaign.plant.guid}, "
              f"{campaign.estimator.path.name} {campaign.estimator.guid}.", "", "## Sensitivities", "",
-             "RMS error over the peak of the true force [%], after each scenario's settling time, mean over the "
-             "seeds; worst: of the in-plane forces (F_x, F_y) or of the vertical forces (F_z), in the scenario where "
+             "RMS error over the peak of the true force, the peak taken as at least 10 % of the axle's static "
+             "load [%], after each scenario's settling time, mean over the seeds; worst: of the in-plane forces (F_x, F_y) or of the vertical forces (F_z), in the scenario where "
              "it is largest" + (f"; increase: the largest increase of one force's error over the variant "
                                 f"`{nominal[0]}` in the same scenario [percentage points], with that force and "
                                 "scenario" if nominal else "") + ". Worst cases first.", ""]
