@@ -31,6 +31,18 @@ void estimator_reset(EstimatorCore *core)
     memcpy(&core->before_last_sample, &core->now, sizeof core->now);
 }
 
+void estimator_super_twisting_gains(const ObserverSettings *settings, double alpha[CHANNEL_COUNT],
+                                    double lambda_[CHANNEL_COUNT])
+{
+    /* only the log at initialisation asks: the gains as given, no rule */
+    alpha[0] = settings->alpha_r;
+    alpha[1] = settings->alpha_wf;
+    alpha[2] = settings->alpha_wr;
+    lambda_[0] = settings->lambda_r;
+    lambda_[1] = settings->lambda_wf;
+    lambda_[2] = settings->lambda_wr;
+}
+
 int estimator_has_sample_at(const EstimatorCore *core, double t)
 {
     return core->now.has_t_last && fabs(t - core->now.t_last) <= (1e-9 + (1e-12 * fabs(t)));
