@@ -152,15 +152,21 @@ def bus_off(text: str) -> tuple[float, float]:
     return seconds(start), positive_seconds(duration)
 
 
-def seed_count(text: str) -> int:
-    """A number of seeds from 1 to 100."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if not 1 <= value <= 100:
-        raise argparse.ArgumentTypeError(f"{value} seeds: give 1 to 100")
-    return value
+def count_of(noun: str, minimum: int, maximum: int | None = None):
+    """An argparse type: a whole number of `noun` (seeds, workers) from `minimum` (to `maximum`)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not a number of {noun}") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            limits = f"at least {minimum}" if maximum is None else f"{minimum} to {maximum}"
+            raise argparse.ArgumentTypeError(f"{value} {noun}: give {limits}")
+        return value
+    return parse
+
+
+seed_count, worker_count = count_of("seeds", 1, 100), count_of("workers", 1)
 
 
 def sensor_profile(text: str) -> SensorProfile:
@@ -371,17 +377,6 @@ def campaign_file(text: str) -> Path:
     if not path.is_file():
         raise argparse.ArgumentTypeError(f"{path} not found (campaign files: harness/campaigns/*.toml)")
     return path
-
-
-def worker_count(text: str) -> int:
-    """A number of worker processes, at least 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number of workers") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} workers: give at least 1")
-    return value
 
 
 def _run(args: argparse.Namespace) -> int:
