@@ -6,8 +6,8 @@ import pytest
 
 from truck_contract.parameter_fields import ParameterError
 from truck_contract.signals import INPUT_NAMES
-from truck_plant.can_mapping import (INPUT_SIGNALS, MESSAGE_INPUTS, estimator_inputs, load_can_mapping,
-                                     signal_values)
+from truck_plant.can_mapping import (INPUT_SIGNALS, MESSAGE_INPUTS, estimator_inputs, input_resolution,
+                                     load_can_mapping, signal_values, split_percent_torque)
 from truck_plant.j1939_profile import MESSAGE_BY_NAME, MESSAGES, frame_id, pgn_of
 from truck_plant.parameters import available_trucks
 
@@ -56,16 +56,47 @@ def test_conversions_by_hand(road):
 
 def test_signal_values_invert_the_conversions(road):
     inputs = {"delta": 0.05, "yaw_rate": -0.2, "a_y": 1.5, "a_x": -0.7, "omega_f": 20.0, "omega_r": 19.0,
-              "T_f": -4000.0, "T_r": -1500.0, "F_s_fl": 3e4, "F_s_fr": 2.9e4, "F_s_rl": 5e4, "F_s_rr": 4.8e4,
+              "T_f": -4000.0, "T_r": 0.66625 * 7140.0 - 0.2 * 3.14e4, "F_s_fl": 3e4, "F_s_fr": 2.9e4, "F_s_rl": 5e4, "F_s_rr": 4.8e4,
               "a_z_f": 0.3, "a_z_r": -0.2, "a_phi_f": 0.1, "a_phi_r": -0.1}
     held = {}
     for message in MESSAGES:  # table order: EBC1 before EEC1, which uses the held pedal
         held.update({(message.name, s): v for s, v in signal_values(road, message.name, inputs, held).items()})
     assert held["EBC1", "BrakePedalPosition"] == pytest.approx(20.0)    # 4000 / 2e4
-    assert held["EEC1", "ActualEnginePercentTorque"] == pytest.approx((-1500.0 + 0.2 * 3.14e4) / 7140.0 * 100.0)
+    # 66.625 % of the rear reference torque: 66 % in SPN 513, 0.625 % in SPN 4154
+    assert held["EEC1", "ActualEnginePercentTorque"] == 66.0
+    assert held["EEC1", "ActualEnginePercentTorqueHighResolution"] == pytest.approx(0.625)
     back = estimator_inputs(road, held)
     for name, value in inputs.items():
         assert back[name] == pytest.approx(value, rel=1e-12, abs=1e-12), name
+
+
+def test_engine_torque_in_two_signals_by_hand(road):
+    assert split_percent_torque(1.56) == {"ActualEnginePercentTorque": 1.0,
+                                          "ActualEnginePercentTorqueHighResolution": 0.5}   # 1.56 -> 1.5 on 0.125 %
+    assert split_percent_torque(-3.3) == {"ActualEnginePercentTorque": -4.0,
+                                          "ActualEnginePercentTorqueHighResolution": 0.75}  # -3.25 = -4 + 0.75
+    assert split_percent_torque(130.0) == {"ActualEnginePercentTorque": 125.0,
+                                           "ActualEnginePercentTorqueHighResolution": 0.875}  # the top of both
+    assert split_percent_torque(-200.0) == {"ActualEnginePercentTorque": -125.0,
+                                            "ActualEnginePercentTorqueHighResolution": 0.0}
+    base = decoded(EEC1_ActualEnginePercentTorque=40.0)
+    for fraction, percent in ((0.375, 40.375), (0.875, 40.875), (1.875, 40.0), (1.0, 40.0)):
+        # raw 8-15 of the 4-bit SPN 4154 is not a fraction (15: not available): only SPN 513 counts
+        x = estimator_inputs(road, {**base, ("EEC1", "ActualEnginePercentTorqueHighResolution"): fraction})
+        assert x["T_r"] == pytest.approx(percent / 100.0 * 7140.0), fraction
+    without = {key: value for key, value in base.items() if key[1] != "ActualEnginePercentTorqueHighResolution"}
+    assert estimator_inputs(road, without)["T_r"] == pytest.approx(0.4 * 7140.0)  # a DBC without SPN 4154
+
+
+def test_resolutions_of_the_inputs(road):
+    assert input_resolution(road, "T_r") == pytest.approx(0.00125 * 7140.0)  # SPN 4154's 0.125 %, not SPN 513's 1 %
+    assert input_resolution(road, "T_f") == pytest.approx(0.004 * 2.0e4)
+    assert input_resolution(road, "a_phi_f") == pytest.approx(0.005)
+    axacc = MESSAGE_BY_NAME["AXACC"]
+    # the axle accelerations of the road truck on the class C road (36 m/s2, 88 rad/s2) fit with margin
+    assert axacc.signal("RearAxleHeaveAccel").quantise(36.4) == pytest.approx(36.4)
+    assert axacc.signal("FrontAxleRollAccel").quantise(-87.8) == pytest.approx(-87.8)
+    assert axacc.signal("FrontAxleRollAccel").raw_limits == (0, 64255)  # J1939's valid 2-byte raw values
 
 
 def test_frames_carry_values_on_the_j1939_grid():

@@ -14,6 +14,10 @@ The conversions, both ways, are the functions below; pure (no FMI, no I/O):
     T_f     = - brake pedal [%] / 100 * brake_torque_front                           [N.m]
     T_r     = engine torque [%] / 100 * engine_reference_torque * driveline_ratio
               - brake pedal [%] / 100 * brake_torque_rear                            [N.m]
+              engine torque [%] = SPN 513 (1 %/bit) + SPN 4154 (0.125 %/bit; 0 when
+              its frame says not available)
+              (engine torque = SPN 513 [1 %] + SPN 4154 [0.125 %], SPN 4154 taken
+              as 0 when a frame says it is not available)
     F_s_xy  = bellow pressure [kPa] * 1000 * bellow_area_x                           [N]
 
 yaw rate, accelerations and the axle accelerometers are taken as they are (SI already). The
@@ -23,6 +27,7 @@ decoded and converted gives back the plant's value to round-off.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,12 +41,14 @@ CAN_MAPPING_DIR = Path(__file__).with_name("data") / "can"
 KMH_PER_M_S = 3.6
 PA_PER_KPA = 1000.0
 PERCENT = 100.0
+TORQUE_FRACTION_MAX = 0.875  # %, SPN 4154's data range is 0-0.875 %; raw 8-15 (1.0-1.875 %) mean not available
 
 # estimator input -> the (message, signal) pairs it is computed from
 INPUT_SIGNALS: dict[str, tuple[tuple[str, str], ...]] = {
     "delta": (("VDC2", "SteerWheelAngle"),),
     "T_f": (("EBC1", "BrakePedalPosition"),),
-    "T_r": (("EEC1", "ActualEnginePercentTorque"), ("EBC1", "BrakePedalPosition")),
+    "T_r": (("EEC1", "ActualEnginePercentTorque"), ("EEC1", "ActualEnginePercentTorqueHighResolution"),
+            ("EBC1", "BrakePedalPosition")),
     "yaw_rate": (("VDC2", "YawRate"),),
     "omega_f": (("HRW", "FrontAxleLeftWheelSpeed"), ("HRW", "FrontAxleRightWheelSpeed")),
     "omega_r": (("HRW", "RearAxleLeftWheelSpeed"), ("HRW", "RearAxleRightWheelSpeed")),
@@ -140,7 +147,7 @@ def estimator_inputs(mapping: CanMapping, signals: dict[tuple[str, str], float])
     return {
         "delta": s["VDC2", "SteerWheelAngle"] / m.steering_ratio,
         "T_f": -pedal * m.brake_torque_front,
-        "T_r": s["EEC1", "ActualEnginePercentTorque"] / PERCENT * m.rear_reference_torque - pedal * m.brake_torque_rear,
+        "T_r": engine_percent_torque(s) / PERCENT * m.rear_reference_torque - pedal * m.brake_torque_rear,
         "yaw_rate": s["VDC2", "YawRate"],
         "omega_f": 0.5 * (s["HRW", "FrontAxleLeftWheelSpeed"] + s["HRW", "FrontAxleRightWheelSpeed"])
         / KMH_PER_M_S / m.rolling_radius_front,
@@ -159,11 +166,35 @@ def estimator_inputs(mapping: CanMapping, signals: dict[tuple[str, str], float])
     }
 
 
+def engine_percent_torque(signals: dict[tuple[str, str], float]) -> float:
+    """EEC1's actual engine torque [%]: SPN 513 plus its high-resolution fraction SPN 4154.
+
+    An engine that does not send SPN 4154 fills its bits with ones (raw 15, decoded 1.875 %),
+    and a DBC without the signal leaves it out: then the fraction is 0, the 1 % of SPN 513.
+    """
+    fraction = signals.get(("EEC1", "ActualEnginePercentTorqueHighResolution"), 0.0)
+    if not 0.0 <= fraction <= TORQUE_FRACTION_MAX:
+        fraction = 0.0
+    return signals["EEC1", "ActualEnginePercentTorque"] + fraction
+
+
+def split_percent_torque(percent: float) -> dict[str, float]:
+    """An engine torque [%] as EEC1 sends it: on SPN 4154's 0.125 % grid, the whole percent in
+    SPN 513 and the rest, 0 to 0.875 %, in SPN 4154 (within SPN 513's range of -125 to 125 %)."""
+    fine = MESSAGE_BY_NAME["EEC1"].signal("ActualEnginePercentTorqueHighResolution").factor
+    whole_signal = MESSAGE_BY_NAME["EEC1"].signal("ActualEnginePercentTorque")
+    total = min(max(round(percent / fine) * fine, whole_signal.minimum),
+                whole_signal.maximum + TORQUE_FRACTION_MAX)
+    whole = min(math.floor(total), whole_signal.maximum)
+    return {"ActualEnginePercentTorque": float(whole), "ActualEnginePercentTorqueHighResolution": total - whole}
+
+
 def signal_values(mapping: CanMapping, message: str, inputs: dict[str, float],
                   held: dict[tuple[str, str], float]) -> dict[str, float]:
     """The physical values [signal units] of `message`'s signals for estimator inputs [SI] (the inverse
-    of `estimator_inputs`; not yet on the frame's grid). EEC1 takes the brake pedal of `held`, the value
-    of the last EBC1 frame, because T_r is computed from both."""
+    of `estimator_inputs`; not yet on the frame's grid, but EEC1's torque, which two signals share, is
+    split on the finer one's). EEC1 takes the brake pedal of `held`, the value of the last EBC1 frame,
+    because T_r is computed from both."""
     m, x = mapping, inputs
     if message == "VDC2":
         return {"SteerWheelAngle": x["delta"] * m.steering_ratio, "YawRate": x["yaw_rate"],
@@ -177,7 +208,7 @@ def signal_values(mapping: CanMapping, message: str, inputs: dict[str, float],
         return {"BrakePedalPosition": -x["T_f"] / m.brake_torque_front * PERCENT}
     if message == "EEC1":
         rear_brake = held["EBC1", "BrakePedalPosition"] / PERCENT * m.brake_torque_rear
-        return {"ActualEnginePercentTorque": (x["T_r"] + rear_brake) / m.rear_reference_torque * PERCENT}
+        return split_percent_torque((x["T_r"] + rear_brake) / m.rear_reference_torque * PERCENT)
     if message == "ASC4":
         front, rear = PA_PER_KPA * m.bellow_area_front, PA_PER_KPA * m.bellow_area_rear
         return {"BellowPressFrontAxleLeft": x["F_s_fl"] / front, "BellowPressFrontAxleRight": x["F_s_fr"] / front,
@@ -189,13 +220,19 @@ def signal_values(mapping: CanMapping, message: str, inputs: dict[str, float],
 
 
 def input_resolution(mapping: CanMapping, name: str) -> float:
-    """The step [SI unit] of estimator input `name` that one bit of its (main) signal makes."""
-    message, signal = INPUT_SIGNALS[name][0]
-    factor = MESSAGE_BY_NAME[message].signal(signal).factor
+    """The step [SI unit] of estimator input `name` that one bit of its main message's finest signal
+    makes (T_r: EEC1's SPN 4154, not EBC1's pedal)."""
+    main = INPUT_SIGNALS[name][0][0]
     zero = {key: 0.0 for keys in INPUT_SIGNALS.values() for key in keys}
-    one = dict(zero)
-    one[message, signal] = factor
-    if name.startswith("omega"):  # both wheels of the axle move by one bit
-        one.update({key: factor for key in INPUT_SIGNALS[name]})
-    return abs(estimator_inputs(mapping, one)[name] - estimator_inputs(mapping, zero)[name])
+    steps = []
+    for message, signal in INPUT_SIGNALS[name]:
+        if message != main:
+            continue
+        factor = MESSAGE_BY_NAME[message].signal(signal).factor
+        one = dict(zero)
+        one[message, signal] = factor
+        if name.startswith("omega"):  # both wheels of the axle move by one bit
+            one.update({key: factor for key in INPUT_SIGNALS[name]})
+        steps.append(abs(estimator_inputs(mapping, one)[name] - estimator_inputs(mapping, zero)[name]))
+    return min(steps)
 

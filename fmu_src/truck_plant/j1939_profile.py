@@ -131,6 +131,9 @@ MESSAGES: tuple[J1939Message, ...] = (
         "J1939-71 sends EBC1 every 100 ms; this project's trucks every 10 ms, as SPEC 8 gives the axle torques."),
     J1939Message(
         "EEC1", 61444, 3, 0x00, "Engine", 0.010, (
+            _spn("ActualEnginePercentTorqueHighResolution", 4154, 4, 4, 0.125, 0.0, 0.0, 0.875, "%",
+                 "Actual engine - percent torque, high resolution: the fraction to add to SPN 513 "
+                 "(raw 8-15: not available, e.g. an engine that sends only SPN 513)"),
             _spn("ActualEnginePercentTorque", 513, 16, 8, 1.0, -125.0, -125.0, 125.0, "%",
                  "Actual engine - percent torque, of the engine reference torque (EC1 SPN 544)"),
         ), "Electronic Engine Controller 1 (J1939-71), sent by engine #1 (SA 0x00)",
@@ -150,18 +153,19 @@ MESSAGES: tuple[J1939Message, ...] = (
         ), "Air Suspension Control 4 (J1939-71), sent by the suspension controller (SA 0x2F)"),
     J1939Message(
         "AXACC", 0xFF10, 3, 0x90, "AxleAccelerometers", 0.001, (
-            _spn("FrontAxleHeaveAccel", 0, 0, 16, 0.001, -32.0, -32.0, 32.255, "m/s2",
+            _spn("FrontAxleHeaveAccel", 0, 0, 16, 0.002, -64.0, -64.0, 64.51, "m/s2",
                  "Front axle vertical acceleration: mean of its two accelerometers (a_z_f)"),
-            _spn("RearAxleHeaveAccel", 0, 16, 16, 0.001, -32.0, -32.0, 32.255, "m/s2",
+            _spn("RearAxleHeaveAccel", 0, 16, 16, 0.002, -64.0, -64.0, 64.51, "m/s2",
                  "Rear axle vertical acceleration (a_z_r)"),
-            _spn("FrontAxleRollAccel", 0, 32, 16, 0.001, -32.0, -32.0, 32.255, "rad/s2",
+            _spn("FrontAxleRollAccel", 0, 32, 16, 0.005, -160.0, -160.0, 161.275, "rad/s2",
                  "Front axle roll acceleration: difference of its accelerometers / their spacing (a_phi_f)"),
-            _spn("RearAxleRollAccel", 0, 48, 16, 0.001, -32.0, -32.0, 32.255, "rad/s2",
+            _spn("RearAxleRollAccel", 0, 48, 16, 0.005, -160.0, -160.0, 161.275, "rad/s2",
                  "Rear axle roll acceleration (a_phi_r)"),
         ), "Axle accelerometers of this project (not J1939): proprietary B (PDU2, PGN 0xFF10)",
         "Not a J1939 message: PGN 0xFF10 in the proprietary-B range, a source address the truck's network "
-        "leaves free (0x90 by default). Resolution 0.001 (below the accelerometers' 0.05 m/s2 noise), J1939-style "
-        "offset binary. At 1 ms one 8-byte frame (about 130 bits) loads a 500 kbit/s bus (J1939-14) by 26 %."),
+        "leaves free (0x90 by default). Resolutions 0.002 m/s2 and 0.005 rad/s2, below the accelerometers' "
+        "noise (0.035 m/s2 heave, 0.017-0.039 rad/s2 roll); ranges +-64 m/s2 and +-160 rad/s2, twice what the "
+        "road truck's axles reach on an ISO 8608 class C road (36 m/s2, 88 rad/s2). J1939-style offset binary. At 1 ms one 8-byte frame (about 130 bits) loads a 500 kbit/s bus (J1939-14) by 26 %."),
 )
 
 MESSAGE_BY_NAME = {message.name: message for message in MESSAGES}
