@@ -217,17 +217,24 @@ def test_the_product_of_the_axes_or_a_listed_subset(tmp_path, plant_fmu, estimat
     assert len({r.key for r in product.runs}) == len(product.runs)
 
 
+def _campaign_after_its_first_run(file, out, plant_fmu, estimator_fmu, workers: int) -> subprocess.Popen:
+    """The campaign command started on `file`, returned once its first run is written to OUT/parts
+    (or it ended, or 120 s passed)."""
+    process = subprocess.Popen([sys.executable, "-m", "harness", "campaign", str(file), "--plant", str(plant_fmu),
+                                "--fmu", str(estimator_fmu), "--out", str(out), "--workers", str(workers)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list((out / "parts").glob("*.parquet")) and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.1)
+    return process
+
+
 def test_ctrl_c_keeps_the_finished_runs(tmp_path, plant_fmu, estimator_fmu):
     file = tmp_path / "long.toml"
     file.write_text(f"duration = {DURATION}\n[axes]\nscenarios = ['step_steer']\nvehicles = ['road_truck_18t']\n"
                     "sensor_seeds = [1, 2, 3, 4, 5, 6, 7, 8]\n")
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "harness", "campaign", str(file), "--plant", str(plant_fmu),
-                                "--fmu", str(estimator_fmu), "--out", str(out), "--workers", "1"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while not list((out / "parts").glob("*.parquet")) and time.monotonic() < deadline and process.poll() is None:
-        time.sleep(0.2)
+    process = _campaign_after_its_first_run(file, out, plant_fmu, estimator_fmu, workers=1)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
@@ -245,12 +252,7 @@ def test_a_lost_worker_fails_its_run_which_is_retried(tmp_path, plant_fmu, estim
     file.write_text(f"duration = {DURATION}\n[axes]\nscenarios = ['step_steer']\nvehicles = ['road_truck_18t']\n"
                     "sensor_seeds = [1, 2, 3, 4, 5, 6]\n")
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "harness", "campaign", str(file), "--plant", str(plant_fmu),
-                                "--fmu", str(estimator_fmu), "--out", str(out), "--workers", "2"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while not list((out / "parts").glob("*.parquet")) and time.monotonic() < deadline and process.poll() is None:
-        time.sleep(0.1)
+    process = _campaign_after_its_first_run(file, out, plant_fmu, estimator_fmu, workers=2)
     workers = [p for p in psutil.Process(process.pid).children(recursive=True) if "spawn_main" in " ".join(p.cmdline())]
     assert len(workers) == 2
     workers[0].kill()  # a worker lost in the middle of a run (it had just finished one, the next one started)

@@ -41,7 +41,6 @@ CAN_MAPPING_DIR = Path(__file__).with_name("data") / "can"
 KMH_PER_M_S = 3.6
 PA_PER_KPA = 1000.0
 PERCENT = 100.0
-TORQUE_FRACTION_MAX = 0.875  # %, SPN 4154's data range is 0-0.875 %; raw 8-15 (1.0-1.875 %) mean not available
 
 # estimator input -> the (message, signal) pairs it is computed from
 INPUT_SIGNALS: dict[str, tuple[tuple[str, str], ...]] = {
@@ -166,6 +165,9 @@ def estimator_inputs(mapping: CanMapping, signals: dict[tuple[str, str], float])
     }
 
 
+_TORQUE_FRACTION = MESSAGE_BY_NAME["EEC1"].signal("ActualEnginePercentTorqueHighResolution")  # SPN 4154, %
+
+
 def engine_percent_torque(signals: dict[tuple[str, str], float]) -> float:
     """EEC1's actual engine torque [%]: SPN 513 plus its high-resolution fraction SPN 4154.
 
@@ -173,7 +175,7 @@ def engine_percent_torque(signals: dict[tuple[str, str], float]) -> float:
     and a DBC without the signal leaves it out: then the fraction is 0, the 1 % of SPN 513.
     """
     fraction = signals.get(("EEC1", "ActualEnginePercentTorqueHighResolution"), 0.0)
-    if not 0.0 <= fraction <= TORQUE_FRACTION_MAX:
+    if not 0.0 <= fraction <= _TORQUE_FRACTION.maximum:  # %; raw 8-15 (1.0-1.875 %): not available
         fraction = 0.0
     return signals["EEC1", "ActualEnginePercentTorque"] + fraction
 
@@ -181,10 +183,9 @@ def engine_percent_torque(signals: dict[tuple[str, str], float]) -> float:
 def split_percent_torque(percent: float) -> dict[str, float]:
     """An engine torque [%] as EEC1 sends it: on SPN 4154's 0.125 % grid, the whole percent in
     SPN 513 and the rest, 0 to 0.875 %, in SPN 4154 (within SPN 513's range of -125 to 125 %)."""
-    fine = MESSAGE_BY_NAME["EEC1"].signal("ActualEnginePercentTorqueHighResolution").factor
-    whole_signal = MESSAGE_BY_NAME["EEC1"].signal("ActualEnginePercentTorque")
+    fine, whole_signal = _TORQUE_FRACTION.factor, MESSAGE_BY_NAME["EEC1"].signal("ActualEnginePercentTorque")
     total = min(max(round(percent / fine) * fine, whole_signal.minimum),
-                whole_signal.maximum + TORQUE_FRACTION_MAX)
+                whole_signal.maximum + _TORQUE_FRACTION.maximum)
     whole = min(math.floor(total), whole_signal.maximum)
     return {"ActualEnginePercentTorque": float(whole), "ActualEnginePercentTorqueHighResolution": total - whole}
 
