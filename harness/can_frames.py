@@ -18,7 +18,7 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-from truck_plant.can_mapping import INPUT_SIGNALS, CanMapping
+from truck_plant.can_mapping import INPUT_SIGNALS, OPTIONAL_SIGNALS, CanMapping
 from truck_plant.j1939_profile import frame_id, pgn_of
 
 LOG_FORMATS = {".blf": "BLF", ".asc": "ASC", ".log": "candump", ".mf4": "MF4"}
@@ -87,7 +87,9 @@ class TruckMessages:
             message = by_name.get(name)
             if message is None:
                 raise CanLogError(f"the DBC {dbc_path} has no message {name}, which the estimator inputs {users} need")
-            missing = [s for s in signals if s not in {sig.name for sig in message.signals}]
+            present = {sig.name for sig in message.signals}
+            signals = [s for s in signals if s in present or (name, s) not in OPTIONAL_SIGNALS]
+            missing = [s for s in signals if s not in present]
             if missing:
                 raise CanLogError(f"the DBC's message {name} has no signal {', '.join(missing)} "
                                   f"(needed for {users})")

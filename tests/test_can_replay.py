@@ -89,6 +89,24 @@ def test_native_estimator_replays_the_same_forces(drive, messages, dbc, native_f
         np.testing.assert_array_equal(forces[name], reference[name], err_msg=name)
 
 
+def test_a_dbc_without_the_torque_fraction_replays_with_the_whole_percent(drive, messages, dbc, estimator_fmu,
+                                                                          tmp_path):
+    """An older engine's DBC has no SPN 4154: the replay takes SPN 513 alone, so only F_x_r moves,
+    by less than one percent of the rear reference torque over the rolling radius."""
+    log = tmp_path / "drive.blf"
+    write_log(drive, messages, log)
+    older = tmp_path / "older.dbc"
+    older.write_text("\n".join(line for line in dbc.read_text().splitlines()
+                               if "ActualEnginePercentTorqueHighResolution" not in line))
+    forces, _ = replayed(log, older, estimator_fmu, tmp_path / "out")
+    reference = estimates_of(drive, "st")
+    step = 0.01 * 2100.0 * 3.4 / 0.51  # N: 1 % of the road truck's 7140 N.m at r_w_r
+    difference = np.abs(forces["F_x_r"].to_numpy() - reference["F_x_r"].to_numpy())
+    assert 0.0 < difference.max() <= step * (1.0 + 1e-9)
+    for name in set(FORCE_NAMES) - {"F_x_r"}:
+        np.testing.assert_array_equal(forces[name], reference[name], err_msg=name)
+
+
 def first_difference(forces, reference) -> float:
     """Time [s] of the first step whose forces differ from the reference (inf if none)."""
     differs = np.zeros(len(reference), dtype=bool)

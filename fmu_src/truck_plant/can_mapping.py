@@ -15,9 +15,7 @@ The conversions, both ways, are the functions below; pure (no FMI, no I/O):
     T_r     = engine torque [%] / 100 * engine_reference_torque * driveline_ratio
               - brake pedal [%] / 100 * brake_torque_rear                            [N.m]
               engine torque [%] = SPN 513 (1 %/bit) + SPN 4154 (0.125 %/bit; 0 when
-              its frame says not available)
-              (engine torque = SPN 513 [1 %] + SPN 4154 [0.125 %], SPN 4154 taken
-              as 0 when a frame says it is not available)
+              its frame says not available, or a DBC has no such signal)
     F_s_xy  = bellow pressure [kPa] * 1000 * bellow_area_x                           [N]
 
 yaw rate, accelerations and the axle accelerometers are taken as they are (SI already). The
@@ -62,6 +60,8 @@ INPUT_SIGNALS: dict[str, tuple[tuple[str, str], ...]] = {
     "a_phi_f": (("AXACC", "FrontAxleRollAccel"),),
     "a_phi_r": (("AXACC", "RearAxleRollAccel"),),
 }
+# signals a DBC may lack (an older engine's): the conversion then does without them
+OPTIONAL_SIGNALS = frozenset({("EEC1", "ActualEnginePercentTorqueHighResolution")})
 # message -> the estimator inputs whose value its frame sets (EBC1 also enters T_r)
 MESSAGE_INPUTS: dict[str, tuple[str, ...]] = {
     "VDC2": ("delta", "yaw_rate", "a_y", "a_x"), "HRW": ("omega_f", "omega_r"), "EBC1": ("T_f",),
