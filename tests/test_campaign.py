@@ -219,10 +219,15 @@ def test_the_product_of_the_axes_or_a_listed_subset(tmp_path, plant_fmu, estimat
 
 def _campaign_after_its_first_run(file, out, plant_fmu, estimator_fmu, workers: int) -> subprocess.Popen:
     """The campaign command started on `file`, returned once its first run is written to OUT/parts
-    (or it ended, or 120 s passed)."""
+    (or it ended, or 120 s passed).
+
+    It starts with SIGINT at its default, as a command in a terminal does: a shell runs a background
+    job (a CI script's `&`, `nohup`) with SIGINT ignored, a child inherits that, and Python then
+    never raises KeyboardInterrupt."""
     process = subprocess.Popen([sys.executable, "-m", "harness", "campaign", str(file), "--plant", str(plant_fmu),
                                 "--fmu", str(estimator_fmu), "--out", str(out), "--workers", str(workers)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while not list((out / "parts").glob("*.parquet")) and time.monotonic() < deadline and process.poll() is None:
         time.sleep(0.1)
