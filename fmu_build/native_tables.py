@@ -19,6 +19,7 @@ from truck_contact_forces.interface import estimator_variables
 from truck_contact_forces.observers import KalmanDifferentiator
 from truck_contact_forces.payload import INERTIA_FLOOR, MASS_RANGE, OFFSET_LIMIT
 from truck_contact_forces.settings import LEVANT_ALPHA, LEVANT_LAMBDA, ObserverSettings
+from truck_contact_forces.springs import OUTLIER_LOAD_SHARE
 from truck_contract.codes import Discretisation, LateralMode, Observer
 from truck_contract.constants import GRAVITY
 from truck_contract.parameter_fields import admissible_values
@@ -72,7 +73,8 @@ def model_parameters_h() -> str:
               f"#define PAYLOAD_OFFSET_LIMIT {c_double(OFFSET_LIMIT)}  /* -, share of the wheelbase */",
               f"#define PAYLOAD_INERTIA_FLOOR {c_double(INERTIA_FLOOR)}  /* -, share of I_z */",
               f"#define KALMAN_INITIAL_DERIVATIVE_VARIANCE {c_double(KalmanDifferentiator.INITIAL_DERIVATIVE_VARIANCE)}",
-              f"#define KALMAN_INITIAL_RATE_VARIANCE {c_double(KalmanDifferentiator.INITIAL_RATE_VARIANCE)}", ""]
+              f"#define KALMAN_INITIAL_RATE_VARIANCE {c_double(KalmanDifferentiator.INITIAL_RATE_VARIANCE)}",
+              f"#define OUTLIER_LOAD_SHARE {c_double(OUTLIER_LOAD_SHARE)}  /* -, spring tracking (springs.py) */", ""]
     lines += _struct("VehicleParameters", VehicleParameters) + [""]
     lines += _struct("ObserverSettings", ObserverSettings) + [""]
     lines += [f"#define INPUT_COUNT {len(INPUTS)}", f"#define FORCE_COUNT {len(FORCES)}",

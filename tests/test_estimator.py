@@ -138,10 +138,13 @@ def test_status_description():
         "input not finite or beyond its physical limit, all forces held; standstill, longitudinal forces from m*a_x split by static load"
 
 
-def test_a_force_beyond_what_the_vehicle_can_carry_is_not_valid(converged, mining_truck):
-    # an air-spring spike inside the input's plausibility limit (1e7 N): the wheel load it gives
-    # is far beyond LOAD_FACTOR times the static load, so the estimate is flagged, not valid
-    estimator, rows = converged
+def test_a_force_beyond_what_the_vehicle_can_carry_is_not_valid(mining_truck, scenario_1khz):
+    # an air-spring spike inside the input's plausibility limit (1e7 N), read as it is: the wheel
+    # load it gives is far beyond LOAD_FACTOR times the static load, so the estimate is flagged
+    estimator = ContactForceEstimator(mining_truck, ObserverSettings(spring_tracking=False))
+    rows = scenario_1khz[list(INPUT_NAMES)].to_numpy()
+    for k in range(2000):
+        estimator.update(k * 1e-3, rows[k])
     spike = rows[2000].copy()
     spike[INPUT_NAMES.index("F_s_rl")] = 9.9e6
     forces = estimator.update(2.0, spike)
@@ -150,6 +153,22 @@ def test_a_force_beyond_what_the_vehicle_can_carry_is_not_valid(converged, minin
     assert estimator.status & Status.FORCE_IMPLAUSIBLE and estimator.status & Status.INVALID
     estimator.update(2.001, rows[2001])  # the next good sample is plausible again
     assert not estimator.status & Status.FORCE_IMPLAUSIBLE
+
+
+def test_a_single_spring_spike_is_an_outlier_of_the_tracking(converged, mining_truck, scenario_1khz):
+    # the same spike with the spring forces tracked (the default, method section 5.6): further from
+    # the prediction than the axle's static load, it is only predicted over, and the forces that
+    # follow are those of a run without it (two such readings in a row would be measured)
+    estimator, rows = converged
+    clean = ContactForceEstimator(mining_truck).run(scenario_1khz.time[:2100], rows[:2100])
+    spike = rows[2000].copy()
+    spike[INPUT_NAMES.index("F_s_rl")] = 9.9e6
+    forces = estimator.update(2.0, spike)
+    assert not estimator.status & Status.FORCE_IMPLAUSIBLE
+    assert abs(forces[FORCE_NAMES.index("F_z_rl")] - clean["F_z_rl"][2000]) < 0.01 * mining_truck.static_wheel_loads()[1]
+    for k in range(2001, 2100):
+        forces = estimator.update(k * 1e-3, rows[k])
+    assert max(abs(forces[i] - clean[name][2099]) for i, name in enumerate(FORCE_NAMES)) < 1.0  # N
 
 
 def test_the_papers_own_scenario_is_plausible_throughout(mining_truck, scenario_1khz):

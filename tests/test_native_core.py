@@ -50,7 +50,8 @@ SHIM_SETTINGS_FIELDS = ("observer", "lateral_mode", "discretisation", "lead_comp
                         "K_wf", "K_wr", "tau_eq", "alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf",
                         "lambda_wr", "delta_min", "delta_max", "v_standstill", "L_r", "L_wf", "L_wr",
                         "payload_adaptation", "payload_time_constant", "payload_a_x_max", "q_r", "noise_r",
-                        "hold_max")
+                        "hold_max", "spring_tracking", "noise_F_s", "q_F_s_sum", "q_F_s_gain", "q_F_s_level",
+                        "q_F_s_rate")
 
 
 # -- build and call the C core ------------------------------------------------------------------
@@ -238,6 +239,10 @@ def bad_stream(seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
     # smallest delta_min admitted, 1e-6 rad: the paper mode never divides by a subnormal sin)
     inputs[700:740, i_delta] = rng.choice([0.0, -0.0, 1e-4, -5e-4], 40)
     inputs[740:745, i_delta] = 5e-318
+    # spring-force spikes inside the plausibility limit: single (an outlier of section 5.6) and two in a row
+    i_spring = INPUT_NAMES.index("F_s_rl")
+    inputs[800, i_spring] = 5e6
+    inputs[850:852, i_spring] = -3e6
 
     rows_t, rows_u = [], []
     for k in range(times.size):
@@ -275,6 +280,8 @@ def bad_stream(seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
 BAD_STREAM_SETTINGS = {
     "defaults": dict(),  # observer 4: Kalman differentiator on the yaw rate, payload adaptation
     "kalman_no_hold_fixed_payload": dict(hold_max=0.0, payload_adaptation=False, q_r=1e3, noise_r=1e-5),
+    "raw_spring_forces": dict(spring_tracking=False),
+    "spring_tracking_extreme": dict(noise_F_s=1e-3, q_F_s_sum=1e6, q_F_s_gain=1e3, q_F_s_level=1e-15, q_F_s_rate=1e3),
     "st_implicit": dict(observer=2),
     "st_explicit": dict(observer=2, discretisation=2),
     "st_known_implicit": dict(observer=3),
@@ -348,7 +355,9 @@ def random_settings(rng) -> ObserverSettings:
         L_r=log_uniform(1e-3, 1e4), L_wf=log_uniform(1e-3, 1e6), L_wr=log_uniform(1e-3, 1e6),
         q_r=log_uniform(1e-6, 1e6), noise_r=log_uniform(1e-6, 1.0), hold_max=float(rng.choice([0.0, 0.02, 0.1, 10.0])),
         payload_adaptation=bool(rng.integers(0, 2)), payload_time_constant=log_uniform(0.01, 100.0),
-        payload_a_x_max=log_uniform(1e-3, 10.0))
+        payload_a_x_max=log_uniform(1e-3, 10.0), spring_tracking=bool(rng.random() < 0.8),
+        noise_F_s=log_uniform(1e-3, 1e6), q_F_s_sum=log_uniform(1e-12, 1e6), q_F_s_gain=log_uniform(1e-15, 1e3),
+        q_F_s_level=log_uniform(1e-15, 1e3), q_F_s_rate=log_uniform(1e-15, 1e3))
     for gain in ("alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf", "lambda_wr"):
         if rng.random() < 0.3:
             values[gain] = 0.0  # derived from L by Levant's rule

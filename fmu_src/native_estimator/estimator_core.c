@@ -1,8 +1,8 @@
 /*
  * estimator_core.c: the contact-force estimator in C99 (docs/method.md sections 4 and 5).
  *
- * A line-by-line port of fmu_src/truck_contact_forces/observers.py, reconstruction.py and
- * estimator.py (and truck_contract/vehicle_model.py::front_axle_lateral_force for floats).
+ * A line-by-line port of fmu_src/truck_contact_forces/observers.py, reconstruction.py,
+ * springs.py, payload.py and estimator.py (and truck_contract/vehicle_model.py::front_axle_lateral_force for floats).
  * Every expression keeps the operations, their order and their association of the Python
  * source (Python evaluates a + b + c as (a + b) + c), written with explicit parentheses, so
  * that compiled with -ffp-contract=off and without fast-math each result is bitwise equal to
@@ -85,6 +85,26 @@ void estimator_super_twisting_gains(const ObserverSettings *settings, double alp
     memcpy(lambda_, config.lambda_, sizeof config.lambda_);
 }
 
+/* KalmanDifferentiator.reset, RollRegressionFilter.reset */
+static void kalman_reset(KalmanState *k)
+{
+    int i;
+    k->initialised = 0;
+    for (i = 0; i < 3; ++i)
+        k->x[i] = 0.0;
+    for (i = 0; i < 6; ++i)
+        k->p[i] = 0.0;
+    k->last = 0.0;
+    k->held_time = 0.0;
+    k->after_outlier = 0;
+}
+
+/* observers.py::is_outlier: further than `limit` from the prediction, and the last new value was not one. */
+static int is_outlier(double innovation, double limit, int after_outlier)
+{
+    return !after_outlier && fabs(innovation) > limit;
+}
+
 /* _SlidingModeObserver.reset (with both subclasses' _reset_internal). */
 static void observer_reset(ObserverState *o)
 {
@@ -102,14 +122,7 @@ static void observer_reset(ObserverState *o)
         o->z[i] = 0.0;
     }
     o->h_last = 0.0;
-    /* KalmanDifferentiator.reset */
-    o->kf_initialised = 0;
-    for (i = 0; i < 3; ++i)
-        o->kf_x[i] = 0.0;
-    for (i = 0; i < 6; ++i)
-        o->kf_p[i] = 0.0;
-    o->kf_last = 0.0;
-    o->kf_held_time = 0.0;
+    kalman_reset(&o->kf);
 }
 
 /* FirstOrderSlidingModeObserver._substep */
@@ -211,27 +224,27 @@ static void observer_substep(const ObserverConfig *c, ObserverState *o, double h
         super_twisting_substep(c, o, h, x_a, x_b, f_a, f_b);
 }
 
-/* KalmanDifferentiator.step (section 4.5): the yaw-rate sample z taken h seconds after the previous one;
- * returns the estimate of its derivative. */
-static double kalman_step(const ObserverSettings *st, ObserverState *o, double h, double z)
+/* KalmanDifferentiator.step (section 4.5), intensity q, noise `noise`, outlier_limit, initial p11 and p22:
+ * the sample z taken h seconds after the previous one; returns the estimate of its derivative. */
+static double kalman_step(double q, double noise, double hold_max, double outlier_limit, double initial_p11,
+                          double initial_p22, KalmanState *k, double h, double z)
 {
-    const double r = st->noise_r * st->noise_r;
-    const double q = st->q_r;
-    double *x = o->kf_x, *p = o->kf_p;
+    const double r = noise * noise;
+    double *x = k->x, *p = k->p;
     double x0, x1, x2, p00, p01, p02, p11, p12, p22, a, b, m00, m01, m02, m11, m12, h2, h3;
-    if (!o->kf_initialised) {
-        o->kf_initialised = 1;
+    if (!k->initialised) {
+        k->initialised = 1;
         x[0] = z;
         x[1] = 0.0;
         x[2] = 0.0;
         p[0] = r;
         p[1] = 0.0;
         p[2] = 0.0;
-        p[3] = KALMAN_INITIAL_DERIVATIVE_VARIANCE;
+        p[3] = initial_p11;
         p[4] = 0.0;
-        p[5] = KALMAN_INITIAL_RATE_VARIANCE;
-        o->kf_last = z;
-        o->kf_held_time = 0.0;
+        p[5] = initial_p22;
+        k->last = z;
+        k->held_time = 0.0;
         return x[1];
     }
     if (!(h > 0.0))
@@ -263,23 +276,27 @@ static double kalman_step(const ObserverSettings *st, ObserverState *o, double h
     p11 = (m11 + (a * m12)) + (q * (h3 / 3.0));
     p12 = m12 + (q * (h2 / 2.0));
     p22 = p22 + (q * h);
-    o->kf_held_time += h;
-    if (!(z == o->kf_last && o->kf_held_time <= st->hold_max)) {
-        /* update with the scalar measurement z of the yaw rate */
+    k->held_time += h;
+    if (!(z == k->last && k->held_time <= hold_max)) {
+        /* update with the scalar measurement z, unless it is an outlier */
         const double s = p00 + r;
-        const double k0 = p00 / s, k1 = p01 / s, k2 = p02 / s;
         const double innovation = z - x0;
-        x0 = x0 + (k0 * innovation);
-        x1 = x1 + (k1 * innovation);
-        x2 = x2 + (k2 * innovation);
-        p11 = p11 - (k1 * p01);
-        p12 = p12 - (k1 * p02);
-        p22 = p22 - (k2 * p02);
-        p00 = p00 - (k0 * p00);
-        p01 = p01 - (k0 * p01);
-        p02 = p02 - (k0 * p02);
-        o->kf_last = z;
-        o->kf_held_time = 0.0;
+        const int outlier = is_outlier(innovation, outlier_limit, k->after_outlier);
+        if (!outlier) {
+            const double k0 = p00 / s, k1 = p01 / s, k2 = p02 / s;
+            x0 = x0 + (k0 * innovation);
+            x1 = x1 + (k1 * innovation);
+            x2 = x2 + (k2 * innovation);
+            p11 = p11 - (k1 * p01);
+            p12 = p12 - (k1 * p02);
+            p22 = p22 - (k2 * p02);
+            p00 = p00 - (k0 * p00);
+            p01 = p01 - (k0 * p01);
+            p02 = p02 - (k0 * p02);
+        }
+        k->last = z;
+        k->held_time = 0.0;
+        k->after_outlier = outlier;
     }
     x[0] = x0;
     x[1] = x1;
@@ -498,6 +515,124 @@ static void payload_update(const VehicleParameters *v, const ObserverSettings *s
 }
 
 /* ---------------------------------------------------------------------------------------- */
+/* Spring forces between their frames (springs.py, section 5.6)                             */
+/* ---------------------------------------------------------------------------------------- */
+
+/* RollRegressionFilter.step: the difference z [N] and a_y [m/s2] sampled h [s] after the previous
+ * sample; returns the tracked difference [N]. */
+static double regression_step(double q_gain, double q_level, double q_rate, double noise, double hold_max,
+                              double gain_variance, double rate_variance, double outlier_limit, KalmanState *k,
+                              double h, double z, double a_y)
+{
+    const double r = noise * noise;
+    double G, level, rate, p00, p01, p02, p11, p12, p22, h2;
+    if (!k->initialised) {
+        k->initialised = 1;
+        k->x[0] = 0.0;
+        k->x[1] = z;
+        k->x[2] = 0.0;
+        k->p[0] = gain_variance;
+        k->p[1] = 0.0;
+        k->p[2] = 0.0;
+        k->p[3] = r;
+        k->p[4] = 0.0;
+        k->p[5] = rate_variance;
+        k->last = z;
+        k->held_time = 0.0;
+        return z;
+    }
+    G = k->x[0];
+    level = k->x[1];
+    rate = k->x[2];
+    p00 = k->p[0];
+    p01 = k->p[1];
+    p02 = k->p[2];
+    p11 = k->p[3];
+    p12 = k->p[4];
+    p22 = k->p[5];
+    if (h > 0.0) {
+        /* predict: G unchanged, r += h dr/dt; P = F P F^T + Q */
+        level = level + (h * rate);
+        h2 = h * h;
+        p00 = p00 + (q_gain * h);
+        p01 = p01 + (h * p02);
+        p11 = (p11 + (h * ((2.0 * p12) + (h * p22)))) + ((q_level * h) + (q_rate * ((h2 * h) / 3.0)));
+        p12 = (p12 + (h * p22)) + (q_rate * (h2 / 2.0));
+        p22 = p22 + (q_rate * h);
+        k->held_time += h;
+        if (!(z == k->last && k->held_time <= hold_max)) {
+            /* update with z = G a_y + r: n = P H^T, s = H P H^T + noise^2 */
+            const double n0 = (a_y * p00) + p01;
+            const double n1 = (a_y * p01) + p11;
+            const double n2 = (a_y * p02) + p12;
+            const double s = ((a_y * n0) + n1) + r;
+            const double innovation = z - ((G * a_y) + level);
+            const int outlier = is_outlier(innovation, outlier_limit, k->after_outlier);
+            if (!outlier) {
+                G = G + ((n0 / s) * innovation);
+                level = level + ((n1 / s) * innovation);
+                rate = rate + ((n2 / s) * innovation);
+                p00 = p00 - ((n0 * n0) / s);
+                p01 = p01 - ((n0 * n1) / s);
+                p02 = p02 - ((n0 * n2) / s);
+                p11 = p11 - ((n1 * n1) / s);
+                p12 = p12 - ((n1 * n2) / s);
+                p22 = p22 - ((n2 * n2) / s);
+            }
+            k->last = z;
+            k->held_time = 0.0;
+            k->after_outlier = outlier;
+        }
+    }
+    k->x[0] = G;
+    k->x[1] = level;
+    k->x[2] = rate;
+    k->p[0] = p00;
+    k->p[1] = p01;
+    k->p[2] = p02;
+    k->p[3] = p11;
+    k->p[4] = p12;
+    k->p[5] = p22;
+    return (G * a_y) + level;
+}
+
+/* SpringForceTracker.step: u's four spring forces replaced by the tracked ones. */
+static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t, double h, double u[INPUT_COUNT])
+{
+    const VehicleParameters *v = &core->vehicle;
+    const ObserverSettings *st = &core->settings;
+    const double weight = v->m * GRAVITY;
+    const double share = v->l_r / (v->l_f + v->l_r);  /* front_axle_share */
+    const double loads[2] = {weight * share, weight * (1.0 - share)};
+    const double ratios[2] = {v->roll_stiffness_ratio_f, v->roll_stiffness_ratio_r};
+    const int left_index[2] = {INPUT_F_s_fl, INPUT_F_s_rl}, right_index[2] = {INPUT_F_s_fr, INPUT_F_s_rr};
+    const double pair_noise = sqrt(2.0) * st->noise_F_s;
+    const double a_y = u[INPUT_a_y];
+    double tracked[4];
+    int axle;
+    for (axle = 0; axle < 2; ++axle) {
+        const double load = loads[axle];
+        const double roll_load = load / (1.0 + ratios[axle]);
+        const double roll_square = roll_load * roll_load;
+        const double limit = OUTLIER_LOAD_SHARE * load;
+        const double left = u[left_index[axle]], right = u[right_index[axle]];
+        double total, difference;
+        kalman_step((st->q_F_s_sum * load) * load, pair_noise, st->hold_max, limit, load * load, load * load,
+                    &t->sum[axle], h, left + right);
+        total = t->sum[axle].x[0];
+        difference = regression_step((st->q_F_s_gain * roll_load) * roll_load, (st->q_F_s_level * roll_load) * roll_load,
+                                     (st->q_F_s_rate * roll_load) * roll_load, pair_noise, st->hold_max, roll_square,
+                                     roll_square, limit, &t->difference[axle], h, left - right, a_y);
+        tracked[2 * axle] = 0.5 * (total + difference);
+        tracked[2 * axle + 1] = 0.5 * (total - difference);
+    }
+    u[INPUT_F_s_fl] = tracked[0];
+    u[INPUT_F_s_fr] = tracked[1];
+    u[INPUT_F_s_rl] = tracked[2];
+    u[INPUT_F_s_rr] = tracked[3];
+}
+
+/* ---------------------------------------------------------------------------------------- */
 /* Estimator (estimator.py::ContactForceEstimator)                                          */
 /* ---------------------------------------------------------------------------------------- */
 
@@ -535,6 +670,10 @@ void estimator_reset(EstimatorCore *core)
     memset(&core->now, 0, sizeof core->now);
     observer_reset(&core->now.observer);
     payload_reset(&core->vehicle, &core->now.payload);
+    for (k = 0; k < 2; ++k) {
+        kalman_reset(&core->now.springs.sum[k]);
+        kalman_reset(&core->now.springs.difference[k]);
+    }
     core->now.has_t_last = 0;
     core->now.t_last = 0.0;
     core->now.has_t_observed = 0;
@@ -601,10 +740,14 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     observer_step(&config, &now->observer, h, x, f);
     if (core->settings.observer == OBSERVER_KALMAN_YAW) {
         /* observers.py KalmanYawObserver: the yaw channel from the Kalman differentiator */
-        const int first = !now->observer.kf_initialised;
-        now->observer.derivative[0] = kalman_step(&core->settings, &now->observer, h, x[0]);
+        const int first = !now->observer.kf.initialised;
+        now->observer.derivative[0] = kalman_step(core->settings.q_r, core->settings.noise_r,
+                                                  core->settings.hold_max, INFINITY, KALMAN_INITIAL_DERIVATIVE_VARIANCE,
+                                                  KALMAN_INITIAL_RATE_VARIANCE, &now->observer.kf, h, x[0]);
         now->observer.sliding[0] = !first;
     }
+    if (core->settings.spring_tracking)
+        spring_tracker_step(core, &now->springs, h, u);
     if (core->settings.payload_adaptation)
         payload_update(&core->vehicle, &core->settings, &now->payload, h, u[INPUT_a_x],
                        u[INPUT_F_s_fl] + u[INPUT_F_s_fr], u[INPUT_F_s_rl] + u[INPUT_F_s_rr]);
@@ -622,6 +765,7 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
         /* a last guard: never output a non-finite force, whatever the cause */
         memcpy(&now->observer, &core->before_last_sample.observer, sizeof now->observer);
         memcpy(&now->payload, &core->before_last_sample.payload, sizeof now->payload);
+        memcpy(&now->springs, &core->before_last_sample.springs, sizeof now->springs);
         now->bad_inputs = (1u << INPUT_COUNT) - 1u;
         now->status = STATUS_INPUT_NOT_FINITE;
         return 0;

@@ -2,7 +2,7 @@
  * estimator_core.h: the contact-force estimator in C99, no FMI (docs/method.md sections 4 and 5).
  *
  * A line-by-line port of the Python core (fmu_src/truck_contact_forces: observers.py,
- * reconstruction.py, estimator.py) with the same operations in the same order, so that on
+ * reconstruction.py, springs.py, payload.py, estimator.py) with the same operations in the same order, so that on
  * the same platform, compiled with -ffp-contract=off and without fast-math, every output is
  * bitwise equal to the Python core's. No allocation, no global state: an `EstimatorCore` is a
  * plain struct that may be copied (a snapshot) and compared byte for byte.
@@ -18,6 +18,18 @@
 
 #define CHANNEL_COUNT 3  /* the measured velocities [yaw_rate, omega_f, omega_r] */
 
+/* The state of one three-state Kalman filter with held-frame detection: observers.py
+ * KalmanDifferentiator (x = value, its first and second derivative) or springs.py
+ * RollRegressionFilter. */
+typedef struct {
+    int initialised;
+    double x[3];
+    double p[6];       /* covariance, upper entries p00, p01, p02, p11, p12, p22 */
+    double last;       /* last new measurement */
+    double held_time;  /* s since the last new measurement */
+    int after_outlier; /* the last new measurement was an outlier (section 5.6) */
+} KalmanState;
+
 /* The observer state of observers.py (_SlidingModeObserver and both subclasses), per channel. */
 typedef struct {
     int initialised;
@@ -31,13 +43,14 @@ typedef struct {
     double switching[CHANNEL_COUNT];           /* first order: K sign(e) */
     double switching_filtered[CHANNEL_COUNT];  /* first order: after the tau_eq filter */
     double z[CHANNEL_COUNT];             /* super-twisting: estimate of dx/dt or of its unknown part */
-    /* observer 4: the Kalman differentiator of the yaw rate (observers.py KalmanDifferentiator) */
-    int kf_initialised;
-    double kf_x[3];          /* yaw rate [rad/s], its first and second derivative */
-    double kf_p[6];          /* covariance, upper entries p00, p01, p02, p11, p12, p22 */
-    double kf_last;          /* last new value [rad/s] */
-    double kf_held_time;     /* s since the last new value */
+    KalmanState kf;  /* observer 4: the Kalman differentiator of the yaw rate [rad/s] */
 } ObserverState;
+
+/* springs.py SpringForceTracker (section 5.6): per axle, the sum and the difference of its spring forces. */
+typedef struct {
+    KalmanState sum[2];         /* F_s_l + F_s_r [N], front and rear */
+    KalmanState difference[2];  /* RollRegressionFilter: x = (G [N/(m/s2)], r [N], dr/dt [N/s]) */
+} SpringTrackerState;
 
 /* payload.py PayloadAdaptation: the body parameters the reconstruction uses (section 5.5). */
 typedef struct {
@@ -51,6 +64,7 @@ typedef struct {
 typedef struct {
     ObserverState observer;
     PayloadState payload;
+    SpringTrackerState springs;
     int has_t_last;
     double t_last;        /* time of the last sample [s] */
     int has_t_observed;

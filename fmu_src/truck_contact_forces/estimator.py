@@ -1,4 +1,5 @@
-"""The contact-force estimator: observers (docs/method.md section 4) + reconstruction (sections 5, 3.2), no FMI.
+"""The contact-force estimator: observers (docs/method.md section 4), spring forces between frames (5.6)
++ reconstruction (sections 5, 3.2), no FMI.
 
 `ContactForceEstimator.update(t, inputs)` takes one sample of the 16 inputs of section 6.1 (in
 the order of `signals.INPUTS`) measured at time t [s] and returns the eight forces of section 1
@@ -34,6 +35,7 @@ from .payload import PayloadAdaptation
 from .reconstruction import (axle_vertical_forces, lateral_forces_lateral_mode, lateral_forces_paper_mode,
                              longitudinal_forces)
 from .settings import ObserverSettings
+from .springs import SpringForceTracker
 
 
 def _within_limits(u) -> bool:
@@ -68,6 +70,10 @@ class ContactForceEstimator:
         self.observer = make_observer(self.settings)
         self.payload = PayloadAdaptation(vehicle, self.settings.payload_time_constant, self.settings.payload_a_x_max)
         self._adapts_payload = self.settings.payload_adaptation
+        s = self.settings
+        self.springs = SpringForceTracker(vehicle, s.noise_F_s, s.q_F_s_sum, s.q_F_s_gain, s.q_F_s_level,
+                                          s.q_F_s_rate, s.hold_max)
+        self._tracks_springs = s.spring_tracking
         p = vehicle
         self._uses_known_input = self.settings.observer in (Observer.FIRST_ORDER,
                                                             Observer.SUPER_TWISTING_KNOWN_INPUT)
@@ -83,6 +89,7 @@ class ContactForceEstimator:
         """Back to the state before the first sample."""
         self.observer.reset()
         self.payload.reset()
+        self.springs.reset()
         self.t_last = None                    # time of the last sample [s]
         self.t_observed = None                # time of the last sample fed to the observers [s]
         self.forces = (0.0,) * len(FORCE_NAMES)  # [N], order of signals.FORCES
@@ -101,14 +108,15 @@ class ContactForceEstimator:
         return (self.payload.m, self.payload.l_f, self.payload.I_z)
 
     def _snapshot(self) -> tuple:
-        return (self.observer.get_state(), self.payload.get_state(), self.t_last, self.t_observed, self.forces,
-                self.status, self.bad_inputs)
+        return (self.observer.get_state(), self.payload.get_state(), self.springs.get_state(), self.t_last,
+                self.t_observed, self.forces, self.status, self.bad_inputs)
 
     def _restore(self, snapshot: tuple) -> None:
-        observer_state, payload_state, self.t_last, self.t_observed, self.forces, self.status, self.bad_inputs = \
-            snapshot
+        (observer_state, payload_state, springs_state, self.t_last, self.t_observed, self.forces, self.status,
+         self.bad_inputs) = snapshot
         self.observer.set_state(observer_state)
         self.payload.set_state(payload_state)
+        self.springs.set_state(springs_state)
 
     def get_state(self) -> tuple:
         """Snapshot of the complete estimator state (for FMU get/set state and rollback)."""
@@ -153,6 +161,8 @@ class ContactForceEstimator:
             a_z_f, a_z_r, a_phi_f, a_phi_r = u
         f_known = (0.0, T_f / self.vehicle.I_w_f, T_r / self.vehicle.I_w_r) if self._uses_known_input else None
         yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known)
+        if self._tracks_springs:
+            F_s_fl, F_s_fr, F_s_rl, F_s_rr = self.springs.step(h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y)
         if self._adapts_payload:
             self.payload.update(h, a_x, F_s_fl + F_s_fr, F_s_rl + F_s_rr)
 
@@ -163,6 +173,7 @@ class ContactForceEstimator:
             # a last guard: never output a non-finite force, whatever the cause
             self.observer.set_state(self._before_last_sample[0])
             self.payload.set_state(self._before_last_sample[1])
+            self.springs.set_state(self._before_last_sample[2])
             self.bad_inputs = INPUT_NAMES
             self.status = Status.INPUT_NOT_FINITE
             return self.forces

@@ -287,38 +287,26 @@ class SuperTwistingDifferentiator(_SlidingModeObserver):
         self.x_hat, self.z, self.sliding, self.derivative = tuple(x_hat), tuple(z), tuple(sliding), tuple(derivative)
 
 
-class KalmanDifferentiator:
-    """Kalman differentiator of one measured velocity x, section 4.5.
+def is_outlier(innovation: float, limit: float, after_outlier: bool) -> bool:
+    """Section 5.6: a new value further than `limit` from its prediction is an outlier, unless the
+    previous new value was one too: two in a row are a real change."""
+    return not after_outlier and abs(innovation) > limit
 
-    Model: d3x/dt3 white with intensity `q` [(unit of x)^2 / s^5]; states (x, dx/dt, d2x/dt2),
-    measurement x with noise of standard deviation `noise` [unit of x]. Predict over the step h
-    with F = [[1, h, h^2/2], [0, 1, h], [0, 0, 1]] and the exact discrete process noise
-    q [[h^5/20, h^4/8, h^3/6], [h^4/8, h^3/3, h^2/2], [h^3/6, h^2/2, h]]; then update with the
-    sample, unless it repeats the last measured value within `hold_max` [s] of the last new one
-    (a held CAN frame is not a new sample). The estimate of dx/dt is the second state after the
-    update: the gains follow from q, the noise and each step's h through the Riccati recursion.
-    P is held as its six upper entries (p00, p01, p02, p11, p12, p22). Scalar arithmetic, in the
-    order the C port repeats.
-    """
 
-    INITIAL_DERIVATIVE_VARIANCE = 1.0  # (unit of x / s)^2, p11 at the first sample
-    INITIAL_RATE_VARIANCE = 10.0       # (unit of x / s^2)^2, p22 at the first sample
+class ThreeStateFilter:
+    """What a three-state Kalman filter with held-frame detection keeps (the C port's KalmanState):
+    its states `x`, the six upper entries of P, the last new measurement, the time since it and
+    whether it was an outlier. `KalmanDifferentiator` and `springs.RollRegressionFilter`."""
 
-    def __init__(self, q: float, noise: float, hold_max: float) -> None:
-        if not (math.isfinite(q) and q > 0.0 and math.isfinite(noise) and noise > 0.0 and hold_max >= 0.0):
-            raise ValueError(f"Kalman differentiator: q = {q} and noise = {noise} must be > 0, "
-                             f"hold_max = {hold_max} s >= 0")
-        self.q, self.noise, self.hold_max = float(q), float(noise), float(hold_max)
-        self.reset()
+    _STATE = ("initialised", "x", "P", "last_measurement", "held_time", "after_outlier")
 
     def reset(self) -> None:
         self.initialised = False
-        self.x = (0.0, 0.0, 0.0)     # x, dx/dt, d2x/dt2 [unit of x, / s, / s^2]
-        self.P = (0.0,) * 6          # covariance, upper entries
-        self.last_measurement = 0.0  # last new value [unit of x]
+        self.x = (0.0, 0.0, 0.0)     # the states, in the subclass's units
+        self.P = (0.0,) * 6          # covariance, upper entries p00, p01, p02, p11, p12, p22
+        self.last_measurement = 0.0  # last new value [unit of the measurement]
         self.held_time = 0.0         # s since the last new value
-
-    _STATE = ("initialised", "x", "P", "last_measurement", "held_time")
+        self.after_outlier = False   # the last new value was an outlier
 
     def get_state(self) -> tuple:
         return tuple(getattr(self, name) for name in self._STATE)
@@ -327,13 +315,46 @@ class KalmanDifferentiator:
         for name, value in zip(self._STATE, state):
             setattr(self, name, value)
 
+
+class KalmanDifferentiator(ThreeStateFilter):
+    """Kalman differentiator of one measured velocity x, section 4.5.
+
+    Model: d3x/dt3 white with intensity `q` [(unit of x)^2 / s^5]; states (x, dx/dt, d2x/dt2),
+    measurement x with noise of standard deviation `noise` [unit of x]. Predict over the step h
+    with F = [[1, h, h^2/2], [0, 1, h], [0, 0, 1]] and the exact discrete process noise
+    q [[h^5/20, h^4/8, h^3/6], [h^4/8, h^3/3, h^2/2], [h^3/6, h^2/2, h]]; then update with the
+    sample, unless it repeats the last measured value within `hold_max` [s] of the last new one
+    (a held CAN frame is not a new sample); with a finite `outlier_limit` [unit of x], a new value
+    further than that from its prediction is an outlier and only predicted over, unless the
+    previous new value was one too (`is_outlier`, section 5.6). The estimate of dx/dt is the second state after the
+    update: the gains follow from q, the noise and each step's h through the Riccati recursion.
+    P is held as its six upper entries (p00, p01, p02, p11, p12, p22). Scalar arithmetic, in the
+    order the C port repeats.
+    """
+
+    INITIAL_DERIVATIVE_VARIANCE = 1.0  # (unit of x / s)^2, p11 at the first sample
+    INITIAL_RATE_VARIANCE = 10.0       # (unit of x / s^2)^2, p22 at the first sample
+
+    def __init__(self, q: float, noise: float, hold_max: float, outlier_limit: float = math.inf,
+                 initial_variances: tuple[float, float] | None = None) -> None:
+        """`initial_variances`: p11 and p22 at the first sample [(unit/s)^2, (unit/s^2)^2]; by default
+        INITIAL_DERIVATIVE_VARIANCE and INITIAL_RATE_VARIANCE."""
+        if not (math.isfinite(q) and q > 0.0 and math.isfinite(noise) and noise > 0.0 and hold_max >= 0.0
+                and outlier_limit > 0.0):
+            raise ValueError(f"Kalman differentiator: q = {q}, noise = {noise} and outlier_limit = {outlier_limit} "
+                             f"must be > 0, hold_max = {hold_max} s >= 0")
+        self.q, self.noise, self.hold_max = float(q), float(noise), float(hold_max)
+        self.outlier_limit = float(outlier_limit)
+        self.initial_variances = initial_variances or (self.INITIAL_DERIVATIVE_VARIANCE, self.INITIAL_RATE_VARIANCE)
+        self.reset()
+
     def step(self, h: float, z: float) -> float:
         """Take the sample z measured h [s] after the previous one; return the estimate of dx/dt."""
         r = self.noise * self.noise
         if not self.initialised:
             self.initialised = True
             self.x = (z, 0.0, 0.0)
-            self.P = (r, 0.0, 0.0, self.INITIAL_DERIVATIVE_VARIANCE, 0.0, self.INITIAL_RATE_VARIANCE)
+            self.P = (r, 0.0, 0.0, self.initial_variances[0], 0.0, self.initial_variances[1])
             self.last_measurement, self.held_time = z, 0.0
             return self.x[1]
         if not h > 0.0:
@@ -358,12 +379,14 @@ class KalmanDifferentiator:
         if not (z == self.last_measurement and self.held_time <= self.hold_max):
             # update with the scalar measurement z of x
             s = p00 + r
-            k0, k1, k2 = p00 / s, p01 / s, p02 / s
             innovation = z - x0
-            x0, x1, x2 = x0 + k0 * innovation, x1 + k1 * innovation, x2 + k2 * innovation
-            p11, p12, p22 = p11 - k1 * p01, p12 - k1 * p02, p22 - k2 * p02
-            p00, p01, p02 = p00 - k0 * p00, p01 - k0 * p01, p02 - k0 * p02
-            self.last_measurement, self.held_time = z, 0.0
+            outlier = is_outlier(innovation, self.outlier_limit, self.after_outlier)
+            if not outlier:
+                k0, k1, k2 = p00 / s, p01 / s, p02 / s
+                x0, x1, x2 = x0 + k0 * innovation, x1 + k1 * innovation, x2 + k2 * innovation
+                p11, p12, p22 = p11 - k1 * p01, p12 - k1 * p02, p22 - k2 * p02
+                p00, p01, p02 = p00 - k0 * p00, p01 - k0 * p01, p02 - k0 * p02
+            self.last_measurement, self.held_time, self.after_outlier = z, 0.0, outlier
         self.x = (x0, x1, x2)
         self.P = (p00, p01, p02, p11, p12, p22)
         return x1

@@ -84,6 +84,19 @@ class ObserverSettings:
                                             0.01, strict=False, maximum=1e4, default=5.0)
     payload_a_x_max: float = quantity("m/s2", "Payload adaptation: largest |a_x| at which the springs are read",
                                       maximum=10.0, default=0.5)
+    # Spring forces between their CAN frames (section 5.6): intensities per squared static axle load
+    spring_tracking: bool = switch(
+        "Track the spring forces between their frames (sum: Kalman, difference: regression on a_y)", True)
+    noise_F_s: float = quantity("N", "Spring-force tracking: noise of one spring force, 1 sigma", 1e-3,
+                                strict=False, maximum=1e6, default=70.0)
+    q_F_s_sum: float = quantity("", "Spring-force tracking: white d3(F_s_l + F_s_r)/dt3 per squared axle load [1/s5]",
+                                1e-12, strict=False, maximum=1e6, default=2.25)
+    q_F_s_gain: float = quantity("", "Spring-force tracking: random walk of the gain G per squared roll load "
+                                 "[s3/m2]", 1e-15, strict=False, maximum=1e3, default=2.5e-7)
+    q_F_s_level: float = quantity("", "Spring-force tracking: random walk of the remainder r per squared roll "
+                                  "load [1/s]", 1e-15, strict=False, maximum=1e3, default=2.25e-6)
+    q_F_s_rate: float = quantity("", "Spring-force tracking: random walk of dr/dt per squared roll load [1/s3]",
+                                 1e-15, strict=False, maximum=1e3, default=0.0225)
     # Reconstruction limits (section 5, and the bad-input rules of truck_contract.signals.Status).
     delta_min: float = quantity("rad", "Paper mode straight-line threshold", 1e-6, strict=False,
                                 maximum=0.5, default=1e-3)  # > 0: the paper mode divides by sin(delta)

@@ -74,6 +74,12 @@ static void settings_from(const double *v, ObserverSettings *s)
     s->q_r = v[24];
     s->noise_r = v[25];
     s->hold_max = v[26];
+    s->spring_tracking = (int)v[27];
+    s->noise_F_s = v[28];
+    s->q_F_s_sum = v[29];
+    s->q_F_s_gain = v[30];
+    s->q_F_s_level = v[31];
+    s->q_F_s_rate = v[32];
 }
 
 SHIM_EXPORT int core_run(const double *vehicle_values, const double *settings_values, int n, const double *times,

@@ -1,0 +1,138 @@
+"""Spring forces between their CAN frames, docs/method.md section 5.6. No FMI.
+
+The bellow pressures come every 100 ms (ASC4) with about 1 kPa of noise; the estimator runs
+at the communication step (10 ms). A held frame is 100 ms old at its end, and the vertical
+forces take each axle's spring-force difference times (1 + q), q the anti-roll bar's share of
+the roll stiffness (7.7 on the road truck's front axle), so both its age and its noise reach
+the wheel loads amplified. Per axle, the sum and the difference of the two spring forces are
+tracked separately:
+
+- the sum S = F_s_l + F_s_r by a `KalmanDifferentiator` (section 4.5, constant jerk), whose
+  prediction carries S forward between frames; intensity q_F_s_sum W^2, W the axle's static
+  load from the parameters, noise sqrt(2) noise_F_s;
+- the difference D = F_s_l - F_s_r by `RollRegressionFilter`: D = G a_y + r, the roll moment
+  the springs carry follows the lateral acceleration (10 ms, little noise) with a gain G and a
+  remainder r that the filter learns from the frames; between frames D = G a_y(t) + r(t).
+
+Each filter measures only on a new frame (a value repeated within `hold_max` is a held frame),
+and a frame further from its prediction than the axle's static load (`OUTLIER_LOAD_SHARE`) is an
+outlier, only predicted over, unless the frame before was one too (two in a row are a real
+change): one corrupted reading does not spoil the forces that follow.
+The forces given back are (S + D) / 2 and (S - D) / 2.
+"""
+
+from __future__ import annotations
+
+import math
+
+from truck_contract.constants import GRAVITY
+from truck_contract.vehicle import VehicleParameters
+
+from .observers import KalmanDifferentiator, ThreeStateFilter, is_outlier
+
+OUTLIER_LOAD_SHARE = 1.0  # -, a frame this many static axle loads off its prediction is an outlier (5.6)
+
+
+class RollRegressionFilter(ThreeStateFilter):
+    """Kalman filter of one axle's spring-force difference D [N] on the lateral acceleration a_y.
+
+    Model (section 5.6): D = G a_y + r with the states x = (G [N/(m/s2)], r [N], dr/dt [N/s]);
+    G a random walk of intensity q_gain [N2/(m/s2)2/s], r a random walk of intensity q_level
+    [N2/s] plus the integral of dr/dt, itself a random walk of intensity q_rate [N2/s3].
+    Predict over h with F = [[1, 0, 0], [0, 1, h], [0, 0, 1]] and
+    Q = [[q_gain h, 0, 0], [0, q_level h + q_rate h^3/3, q_rate h^2/2], [0, q_rate h^2/2, q_rate h]];
+    update on a new frame with the row H = (a_y, 1, 0) and the noise `noise` [N] unless it is an
+    outlier, further than `outlier_limit` [N] from its prediction (`observers.is_outlier`). Start:
+    x = (0, D, 0), P = diag(gain_variance, noise^2, rate_variance). P is held as its six upper
+    entries (p00, p01, p02, p11, p12, p22); scalar arithmetic, in the order the C port repeats.
+    """
+
+    def __init__(self, q_gain: float, q_level: float, q_rate: float, noise: float, hold_max: float,
+                 gain_variance: float, rate_variance: float, outlier_limit: float = math.inf) -> None:
+        self.q_gain, self.q_level, self.q_rate = q_gain, q_level, q_rate
+        self.noise, self.hold_max, self.outlier_limit = noise, hold_max, outlier_limit
+        self.gain_variance, self.rate_variance = gain_variance, rate_variance
+        self.reset()
+
+    def step(self, h: float, z: float, a_y: float) -> float:
+        """The difference z [N] and a_y [m/s2] sampled h [s] after the previous sample; returns D [N]."""
+        r = self.noise * self.noise
+        if not self.initialised:
+            self.initialised = True
+            self.x = (0.0, z, 0.0)
+            self.P = (self.gain_variance, 0.0, 0.0, r, 0.0, self.rate_variance)
+            self.last_measurement, self.held_time = z, 0.0
+            return z
+        G, level, rate = self.x
+        p00, p01, p02, p11, p12, p22 = self.P
+        if h > 0.0:
+            # predict: G unchanged, r += h dr/dt; P = F P F^T + Q
+            level = level + h * rate
+            h2 = h * h
+            p00 = p00 + self.q_gain * h
+            p01 = p01 + h * p02
+            p11 = p11 + h * (2.0 * p12 + h * p22) + (self.q_level * h + self.q_rate * (h2 * h / 3.0))
+            p12 = p12 + h * p22 + self.q_rate * (h2 / 2.0)
+            p22 = p22 + self.q_rate * h
+            self.held_time += h
+            if not (z == self.last_measurement and self.held_time <= self.hold_max):
+                # update with z = G a_y + r: n = P H^T, s = H P H^T + noise^2, K = n / s
+                n0 = a_y * p00 + p01
+                n1 = a_y * p01 + p11
+                n2 = a_y * p02 + p12
+                s = a_y * n0 + n1 + r
+                innovation = z - (G * a_y + level)
+                outlier = is_outlier(innovation, self.outlier_limit, self.after_outlier)
+                if not outlier:
+                    G, level, rate = G + n0 / s * innovation, level + n1 / s * innovation, rate + n2 / s * innovation
+                    p00, p01, p02 = p00 - n0 * n0 / s, p01 - n0 * n1 / s, p02 - n0 * n2 / s
+                    p11, p12, p22 = p11 - n1 * n1 / s, p12 - n1 * n2 / s, p22 - n2 * n2 / s
+                self.last_measurement, self.held_time, self.after_outlier = z, 0.0, outlier
+        self.x = (G, level, rate)
+        self.P = (p00, p01, p02, p11, p12, p22)
+        return G * a_y + level
+
+
+class SpringForceTracker:
+    """The four spring forces [N] between their frames (section 5.6), per axle sum and difference."""
+
+    def __init__(self, vehicle: VehicleParameters, noise: float, q_sum: float, q_gain: float, q_level: float,
+                 q_rate: float, hold_max: float) -> None:
+        """noise [N]: of one spring force, 1 sigma; q_sum [1/s5], q_gain [s3/m2], q_level [1/s], q_rate [1/s3]:
+        the intensities per squared load of section 5.6."""
+        weight = vehicle.m * GRAVITY
+        loads = (weight * vehicle.front_axle_share, weight * (1.0 - vehicle.front_axle_share))  # N, static
+        ratios = (vehicle.roll_stiffness_ratio_f, vehicle.roll_stiffness_ratio_r)
+        pair_noise = math.sqrt(2.0) * noise  # N, of the sum and of the difference of two readings
+        self.sums = []
+        self.differences = []
+        for load, ratio in zip(loads, ratios):
+            roll_load = load / (1.0 + ratio)  # N, the springs' share of the axle's roll moment scale
+            limit = OUTLIER_LOAD_SHARE * load  # N
+            self.sums.append(KalmanDifferentiator(q_sum * load * load, pair_noise, hold_max, limit,
+                                                  (load * load, load * load)))
+            self.differences.append(RollRegressionFilter(
+                q_gain * roll_load * roll_load, q_level * roll_load * roll_load, q_rate * roll_load * roll_load,
+                pair_noise, hold_max, roll_load * roll_load, roll_load * roll_load, limit))
+
+    def reset(self) -> None:
+        for f in self.sums + self.differences:
+            f.reset()
+
+    def get_state(self) -> tuple:
+        return tuple(f.get_state() for f in self.sums + self.differences)
+
+    def set_state(self, state: tuple) -> None:
+        for f, s in zip(self.sums + self.differences, state):
+            f.set_state(s)
+
+    def step(self, h: float, springs, a_y: float) -> tuple[float, float, float, float]:
+        """The spring forces (fl, fr, rl, rr) [N] and a_y [m/s2] sampled h [s] after the previous sample."""
+        out = []
+        for axle in (0, 1):
+            left, right = springs[2 * axle], springs[2 * axle + 1]
+            self.sums[axle].step(h, left + right)
+            total = self.sums[axle].x[0]
+            difference = self.differences[axle].step(h, left - right, a_y)
+            out += [0.5 * (total + difference), 0.5 * (total - difference)]
+        return tuple(out)
