@@ -16,6 +16,8 @@ from truck_contract.vehicle import load_vehicle_parameters
 ROAD = load_vehicle_parameters("road_truck_18t")
 STEP, FRAME = 0.01, 0.1  # s: the communication step, the ASC4 period
 SPRINGS = [INPUT_NAMES.index(f"F_s_{corner}") for corner in ("fl", "fr", "rl", "rr")]
+WEIGHT = ROAD.m * GRAVITY
+LOADS = (WEIGHT * ROAD.front_axle_share, WEIGHT * (1.0 - ROAD.front_axle_share))  # N, static axle loads
 
 
 def frames(signal, times):
@@ -73,7 +75,7 @@ def test_constant_spring_forces_pass_through_bit_for_bit():
     tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
     springs = (61234.5, 58765.25, 43000.0, 44000.125)
     for k in range(200):
-        assert tracker.step(STEP if k else 0.0, springs, 0.0) == springs
+        assert tracker.step(STEP if k else 0.0, springs, 0.0, LOADS) == springs
 
 
 def test_the_sum_is_carried_forward_between_frames():
@@ -83,7 +85,7 @@ def test_the_sum_is_carried_forward_between_frames():
     times = np.arange(0.0, 5.0, STEP)
     ramp = lambda t: 60000.0 + 20000.0 * t
     held = frames(ramp, times)
-    out = np.array([tracker.step(STEP if k else 0.0, (0.5 * z, 0.5 * z, 44000.0, 44000.0), 0.0)
+    out = np.array([tracker.step(STEP if k else 0.0, (0.5 * z, 0.5 * z, 44000.0, 44000.0), 0.0, LOADS)
                     for k, z in enumerate(held)])
     late = times > 3.0
     tracked_sum = out[late, 0] + out[late, 1]
@@ -93,16 +95,18 @@ def test_the_sum_is_carried_forward_between_frames():
 
 def test_the_tracker_scales_with_the_axle_loads_and_the_anti_roll_bars():
     tracker = SpringForceTracker(ROAD, 70.0, 2.0, 3.0, 5.0, 7.0, 0.1)
-    weight = ROAD.m * GRAVITY
-    front = weight * ROAD.front_axle_share
-    roll_front = front / (1.0 + ROAD.roll_stiffness_ratio_f)
-    assert tracker.sums[0].q == pytest.approx(2.0 * front ** 2)
-    assert tracker.sums[0].noise == pytest.approx(math.sqrt(2.0) * 70.0)
-    d = tracker.differences[0]
-    assert (d.q_gain, d.q_level, d.q_rate) == pytest.approx((3.0 * roll_front ** 2, 5.0 * roll_front ** 2,
-                                                            7.0 * roll_front ** 2))
-    rear = weight - front
-    assert tracker.differences[1].q_level == pytest.approx(5.0 * (rear / (1.0 + ROAD.roll_stiffness_ratio_r)) ** 2)
+    springs = (0.45 * LOADS[0], 0.45 * LOADS[0], 0.45 * LOADS[1], 0.45 * LOADS[1])
+    for loads in (LOADS, (0.6 * LOADS[0], 2.0 * LOADS[1])):  # empty, laden: the payload adaptation's loads
+        tracker.step(STEP, springs, 0.0, loads)
+        front, rear = loads
+        roll_front = front / (1.0 + ROAD.roll_stiffness_ratio_f)
+        assert tracker.sums[0].q == pytest.approx(2.0 * front ** 2)
+        assert tracker.sums[0].noise == pytest.approx(math.sqrt(2.0) * 70.0)
+        assert tracker.sums[1].outlier_limit == pytest.approx(rear)
+        d = tracker.differences[0]
+        assert (d.q_gain, d.q_level, d.q_rate) == pytest.approx((3.0 * roll_front ** 2, 5.0 * roll_front ** 2,
+                                                                7.0 * roll_front ** 2))
+        assert tracker.differences[1].q_level == pytest.approx(5.0 * (rear / (1.0 + ROAD.roll_stiffness_ratio_r)) ** 2)
 
 
 def test_the_estimator_uses_the_tracked_springs_unless_switched_off():
@@ -135,15 +139,15 @@ def test_the_estimator_uses_the_tracked_springs_unless_switched_off():
 
 def test_one_reading_an_axle_load_off_is_an_outlier_two_in_a_row_are_a_real_change():
     tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
-    front_load = ROAD.m * GRAVITY * ROAD.front_axle_share
+    front_load = LOADS[0]
     springs = (0.45 * front_load, 0.45 * front_load, 43000.0, 44000.0)
     for k in range(50):
-        tracker.step(STEP if k else 0.0, springs, 0.0)
+        tracker.step(STEP if k else 0.0, springs, 0.0, LOADS)
     spike = (springs[0] + 1.2 * front_load,) + springs[1:]   # beyond one axle load from the prediction
-    assert tracker.step(STEP, spike, 0.0) == pytest.approx(springs, abs=1e-6)
+    assert tracker.step(STEP, spike, 0.0, LOADS) == pytest.approx(springs, abs=1e-6)
     assert tracker.sums[0].after_outlier and tracker.differences[0].after_outlier
-    back = tracker.step(STEP, springs, 0.0)                     # the next reading is measured again
+    back = tracker.step(STEP, springs, 0.0, LOADS)                   # the next reading is measured again
     assert back == pytest.approx(springs, abs=1e-6)
-    tracker.step(STEP, spike, 0.0)                              # a real change: an outlier once,
-    moved = tracker.step(STEP, (spike[0] + 1.0,) + spike[1:], 0.0)  # then measured
+    tracker.step(STEP, spike, 0.0, LOADS)                        # a real change: an outlier once,
+    moved = tracker.step(STEP, (spike[0] + 1.0,) + spike[1:], 0.0, LOADS)  # then measured
     assert moved[0] > springs[0] + 0.1 * front_load

@@ -596,14 +596,13 @@ static double regression_step(double q_gain, double q_level, double q_rate, doub
     return (G * a_y) + level;
 }
 
-/* SpringForceTracker.step: u's four spring forces replaced by the tracked ones. */
+/* SpringForceTracker.step (with _scale): u's four spring forces replaced by the tracked ones. */
 static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t, double h, double u[INPUT_COUNT])
 {
     const VehicleParameters *v = &core->vehicle;
     const ObserverSettings *st = &core->settings;
-    const double weight = v->m * GRAVITY;
-    const double share = v->l_r / (v->l_f + v->l_r);  /* front_axle_share */
-    const double loads[2] = {weight * share, weight * (1.0 - share)};
+    const PayloadState *body = &core->now.payload;  /* axle loads: the springs' averages and the axles (5.5) */
+    const double loads[2] = {body->spring_front + (v->m_a_f * GRAVITY), body->spring_rear + (v->m_a_r * GRAVITY)};
     const double ratios[2] = {v->roll_stiffness_ratio_f, v->roll_stiffness_ratio_r};
     const int left_index[2] = {INPUT_F_s_fl, INPUT_F_s_rl}, right_index[2] = {INPUT_F_s_fr, INPUT_F_s_rr};
     const double pair_noise = sqrt(2.0) * st->noise_F_s;
@@ -620,9 +619,9 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         kalman_step((st->q_F_s_sum * load) * load, pair_noise, st->hold_max, limit, load * load, load * load,
                     &t->sum[axle], h, left + right);
         total = t->sum[axle].x[0];
-        difference = regression_step((st->q_F_s_gain * roll_load) * roll_load, (st->q_F_s_level * roll_load) * roll_load,
-                                     (st->q_F_s_rate * roll_load) * roll_load, pair_noise, st->hold_max, roll_square,
-                                     roll_square, limit, &t->difference[axle], h, left - right, a_y);
+        difference = regression_step(st->q_F_s_gain * roll_square, st->q_F_s_level * roll_square,
+                                     st->q_F_s_rate * roll_square, pair_noise, st->hold_max, roll_square, roll_square,
+                                     limit, &t->difference[axle], h, left - right, a_y);
         tracked[2 * axle] = 0.5 * (total + difference);
         tracked[2 * axle + 1] = 0.5 * (total - difference);
     }

@@ -162,7 +162,9 @@ class ContactForceEstimator:
         f_known = (0.0, T_f / self.vehicle.I_w_f, T_r / self.vehicle.I_w_r) if self._uses_known_input else None
         yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known)
         if self._tracks_springs:
-            F_s_fl, F_s_fr, F_s_rl, F_s_rr = self.springs.step(h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y)
+            p, body = self.vehicle, self.payload  # axle loads: the springs' averages and the axles (5.5)
+            loads = (body.spring_front + p.m_a_f * GRAVITY, body.spring_rear + p.m_a_r * GRAVITY)
+            F_s_fl, F_s_fr, F_s_rl, F_s_rr = self.springs.step(h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y, loads)
         if self._adapts_payload:
             self.payload.update(h, a_x, F_s_fl + F_s_fr, F_s_rl + F_s_rr)
 

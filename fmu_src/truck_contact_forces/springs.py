@@ -8,8 +8,8 @@ the wheel loads amplified. Per axle, the sum and the difference of the two sprin
 tracked separately:
 
 - the sum S = F_s_l + F_s_r by a `KalmanDifferentiator` (section 4.5, constant jerk), whose
-  prediction carries S forward between frames; intensity q_F_s_sum W^2, W the axle's static
-  load from the parameters, noise sqrt(2) noise_F_s;
+  prediction carries S forward between frames; intensity q_F_s_sum W^2, W the axle's load as the
+  payload adaptation weighs it (section 5.5), noise sqrt(2) noise_F_s;
 - the difference D = F_s_l - F_s_r by `RollRegressionFilter`: D = G a_y + r, the roll moment
   the springs carry follows the lateral acceleration (10 ms, little noise) with a gain G and a
   remainder r that the filter learns from the frames; between frames D = G a_y(t) + r(t).
@@ -94,26 +94,23 @@ class RollRegressionFilter(ThreeStateFilter):
 
 
 class SpringForceTracker:
-    """The four spring forces [N] between their frames (section 5.6), per axle sum and difference."""
+    """The four spring forces [N] between their frames (section 5.6), per axle sum and difference.
+
+    The filters' intensities, start variances and outlier limits scale with the axle loads given
+    at each step (the payload adaptation's, section 5.5), so that one set of settings fits a truck
+    empty or laden.
+    """
 
     def __init__(self, vehicle: VehicleParameters, noise: float, q_sum: float, q_gain: float, q_level: float,
                  q_rate: float, hold_max: float) -> None:
         """noise [N]: of one spring force, 1 sigma; q_sum [1/s5], q_gain [s3/m2], q_level [1/s], q_rate [1/s3]:
         the intensities per squared load of section 5.6."""
-        weight = vehicle.m * GRAVITY
-        loads = (weight * vehicle.front_axle_share, weight * (1.0 - vehicle.front_axle_share))  # N, static
-        ratios = (vehicle.roll_stiffness_ratio_f, vehicle.roll_stiffness_ratio_r)
+        self.intensities = (q_sum, q_gain, q_level, q_rate)
+        self.ratios = (vehicle.roll_stiffness_ratio_f, vehicle.roll_stiffness_ratio_r)
         pair_noise = math.sqrt(2.0) * noise  # N, of the sum and of the difference of two readings
-        self.sums = []
-        self.differences = []
-        for load, ratio in zip(loads, ratios):
-            roll_load = load / (1.0 + ratio)  # N, the springs' share of the axle's roll moment scale
-            limit = OUTLIER_LOAD_SHARE * load  # N
-            self.sums.append(KalmanDifferentiator(q_sum * load * load, pair_noise, hold_max, limit,
-                                                  (load * load, load * load)))
-            self.differences.append(RollRegressionFilter(
-                q_gain * roll_load * roll_load, q_level * roll_load * roll_load, q_rate * roll_load * roll_load,
-                pair_noise, hold_max, roll_load * roll_load, roll_load * roll_load, limit))
+        # the load-dependent values are set by `_scale` before each step
+        self.sums = [KalmanDifferentiator(1.0, pair_noise, hold_max) for _ in range(2)]
+        self.differences = [RollRegressionFilter(0.0, 0.0, 0.0, pair_noise, hold_max, 0.0, 0.0) for _ in range(2)]
 
     def reset(self) -> None:
         for f in self.sums + self.differences:
@@ -126,10 +123,24 @@ class SpringForceTracker:
         for f, s in zip(self.sums + self.differences, state):
             f.set_state(s)
 
-    def step(self, h: float, springs, a_y: float) -> tuple[float, float, float, float]:
-        """The spring forces (fl, fr, rl, rr) [N] and a_y [m/s2] sampled h [s] after the previous sample."""
+    def _scale(self, axle: int, load: float) -> None:
+        """The axle's filters for the axle load `load` [N] (W of section 5.6)."""
+        q_sum, q_gain, q_level, q_rate = self.intensities
+        roll_load = load / (1.0 + self.ratios[axle])  # N, W_roll: the springs' share of the roll moment's scale
+        limit = OUTLIER_LOAD_SHARE * load             # N
+        total, difference = self.sums[axle], self.differences[axle]
+        total.q, total.outlier_limit, total.initial_variances = q_sum * load * load, limit, (load * load, load * load)
+        roll_square = roll_load * roll_load
+        difference.q_gain, difference.q_level, difference.q_rate = q_gain * roll_square, q_level * roll_square, \
+            q_rate * roll_square
+        difference.gain_variance, difference.rate_variance, difference.outlier_limit = roll_square, roll_square, limit
+
+    def step(self, h: float, springs, a_y: float, loads) -> tuple[float, float, float, float]:
+        """The spring forces (fl, fr, rl, rr) [N] and a_y [m/s2] sampled h [s] after the previous sample;
+        `loads` (front, rear) [N]: the axle loads the filters scale with."""
         out = []
         for axle in (0, 1):
+            self._scale(axle, loads[axle])
             left, right = springs[2 * axle], springs[2 * axle + 1]
             self.sums[axle].step(h, left + right)
             total = self.sums[axle].x[0]
