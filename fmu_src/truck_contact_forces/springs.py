@@ -15,7 +15,7 @@ tracked separately:
   remainder r that the filter learns from the frames; between frames D = G a_y(t) + r(t).
 
 Each filter measures only on a new frame (a value repeated within `hold_max` is a held frame),
-and a frame further from its prediction than the axle's static load (`OUTLIER_LOAD_SHARE`) is an
+and a frame further from its prediction than the axle's load (`OUTLIER_LOAD_SHARE` times) is an
 outlier, only predicted over, unless the frame before was one too (two in a row are a real
 change): one corrupted reading does not spoil the forces that follow.
 The forces given back are (S + D) / 2 and (S - D) / 2.
@@ -30,7 +30,7 @@ from truck_contract.vehicle import VehicleParameters
 
 from .observers import KalmanDifferentiator, ThreeStateFilter, is_outlier
 
-OUTLIER_LOAD_SHARE = 1.0  # -, a frame this many static axle loads off its prediction is an outlier (5.6)
+OUTLIER_LOAD_SHARE = 1.0  # -, a frame this many axle loads off its prediction is an outlier (5.6)
 
 
 class RollRegressionFilter(ThreeStateFilter):
