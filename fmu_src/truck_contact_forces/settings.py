@@ -75,8 +75,8 @@ class ObserverSettings:
                           strict=False, maximum=1e6, default=1.0)
     noise_r: float = quantity("rad/s", "Kalman differentiator: noise of yaw_rate, 1 sigma", 1e-6, strict=False,
                               maximum=1.0, default=0.002)
-    hold_max: float = quantity("s", "Kalman differentiator: a value repeated within this time is a held frame",
-                               strict=False, maximum=10.0, default=0.1)
+    hold_max: float = quantity("s", "Kalman filters (yaw rate, spring tracking): a value repeated within this "
+                               "time is a held frame", strict=False, maximum=10.0, default=0.1)
     # Payload adaptation (section 5.5)
     payload_adaptation: bool = switch(
         "Adapt m, l_f, l_r and I_z to the sprung weight the air springs measure", True)
