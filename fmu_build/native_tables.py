@@ -16,10 +16,10 @@ import dataclasses
 import math
 
 from truck_contact_forces.interface import estimator_variables
-from truck_contact_forces.observers import KalmanDifferentiator
 from truck_contact_forces.payload import INERTIA_FLOOR, MASS_RANGE, OFFSET_LIMIT
 from truck_contact_forces.settings import LEVANT_ALPHA, LEVANT_LAMBDA, ObserverSettings
 from truck_contact_forces.springs import OUTLIER_LOAD_SHARE
+from truck_contact_forces import yaw_model
 from truck_contract.codes import Discretisation, LateralMode, Observer
 from truck_contract.constants import GRAVITY
 from truck_contract.parameter_fields import admissible_values
@@ -72,9 +72,13 @@ def model_parameters_h() -> str:
               f"#define PAYLOAD_MASS_MAX {c_double(MASS_RANGE[1])}",
               f"#define PAYLOAD_OFFSET_LIMIT {c_double(OFFSET_LIMIT)}  /* -, share of the wheelbase */",
               f"#define PAYLOAD_INERTIA_FLOOR {c_double(INERTIA_FLOOR)}  /* -, share of I_z */",
-              f"#define KALMAN_INITIAL_DERIVATIVE_VARIANCE {c_double(KalmanDifferentiator.INITIAL_DERIVATIVE_VARIANCE)}",
-              f"#define KALMAN_INITIAL_RATE_VARIANCE {c_double(KalmanDifferentiator.INITIAL_RATE_VARIANCE)}",
-              f"#define OUTLIER_LOAD_SHARE {c_double(OUTLIER_LOAD_SHARE)}  /* -, spring tracking (springs.py) */", ""]
+              f"#define OUTLIER_LOAD_SHARE {c_double(OUTLIER_LOAD_SHARE)}  /* -, spring tracking (springs.py) */",
+              f"#define YAW_STATE_COUNT {yaw_model.STATE_COUNT}  /* single-track yaw filter (yaw_model.py) */",
+              f"#define YAW_RELAXATION_RADII {c_double(yaw_model.RELAXATION_RADII)}  /* -, wheel radii */",
+              f"#define YAW_MODEL_MIN_SPEED {c_double(yaw_model.MODEL_MIN_SPEED)}  /* m/s */",
+              "/* initial variances of dr/dt, d2r/dt2, w_kinematic, w_relaxed, w_a_y */",
+              "static const double YAW_INITIAL_VARIANCES[YAW_STATE_COUNT - 1] = {"
+              + ", ".join(c_double(v) for v in yaw_model.INITIAL_VARIANCES) + "};", ""]
     lines += _struct("VehicleParameters", VehicleParameters) + [""]
     lines += _struct("ObserverSettings", ObserverSettings) + [""]
     lines += [f"#define INPUT_COUNT {len(INPUTS)}", f"#define FORCE_COUNT {len(FORCES)}",

@@ -88,13 +88,15 @@ def test_observer_4_takes_the_yaw_channel_from_the_kalman_filter_and_the_wheels_
     inputs[:, INPUT_NAMES.index("omega_r")] = 40.0 + 2.0 * times
     for name in ("F_s_fl", "F_s_fr", "F_s_rl", "F_s_rr"):
         inputs[:, INPUT_NAMES.index(name)] = 3e4
-    four = ContactForceEstimator(ROAD, ObserverSettings(observer=4)).run(times, inputs)
+    settings = ObserverSettings(observer=4, yaw_model=False)  # with the model: tests/test_yaw_model.py
+    four = ContactForceEstimator(ROAD, settings).run(times, inputs)
     two = ContactForceEstimator(ROAD, ObserverSettings(observer=2)).run(times, inputs)
     np.testing.assert_array_equal(four["omega_f_dot_est"], two["omega_f_dot_est"])
-    kf = KalmanDifferentiator(1.0, 0.002, 0.1)
+    kf = KalmanDifferentiator(settings.q_r, 0.002, 0.1)
     steps = np.diff(times, prepend=times[0])  # the estimator's h: the time since the previous sample
-    np.testing.assert_array_equal(four["yaw_acceleration_est"],
-                                  [kf.step(h, z) for h, z in zip(steps, inputs[:, INPUT_NAMES.index("yaw_rate")])])
+    np.testing.assert_allclose(four["yaw_acceleration_est"],
+                               [kf.step(h, z) for h, z in zip(steps, inputs[:, INPUT_NAMES.index("yaw_rate")])],
+                               rtol=0, atol=1e-12)
 
 
 # -- 5.5 payload adaptation, 9.1 the plant's payload ---------------------------------------------

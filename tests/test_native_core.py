@@ -51,7 +51,8 @@ SHIM_SETTINGS_FIELDS = ("observer", "lateral_mode", "discretisation", "lead_comp
                         "lambda_wr", "delta_min", "delta_max", "v_standstill", "L_r", "L_wf", "L_wr",
                         "payload_adaptation", "payload_time_constant", "payload_a_x_max", "q_r", "noise_r",
                         "hold_max", "spring_tracking", "noise_F_s", "q_F_s_sum", "q_F_s_gain", "q_F_s_level",
-                        "q_F_s_rate")
+                        "q_F_s_rate", "yaw_model", "noise_yaw_model", "q_yaw_model_slip", "q_yaw_model_a_y",
+                        "q_yaw_model_bias")
 
 
 # -- build and call the C core ------------------------------------------------------------------
@@ -282,6 +283,9 @@ BAD_STREAM_SETTINGS = {
     "kalman_no_hold_fixed_payload": dict(hold_max=0.0, payload_adaptation=False, q_r=1e3, noise_r=1e-5),
     "raw_spring_forces": dict(spring_tracking=False),
     "spring_tracking_extreme": dict(noise_F_s=1e-3, q_F_s_sum=1e6, q_F_s_gain=1e3, q_F_s_level=1e-15, q_F_s_rate=1e3),
+    "no_yaw_model": dict(yaw_model=False),
+    "yaw_model_extreme": dict(noise_yaw_model=1e-6, q_yaw_model_slip=1e6, q_yaw_model_a_y=1e-15, q_yaw_model_bias=1e6,
+                              q_r=1e6),
     "st_implicit": dict(observer=2),
     "st_explicit": dict(observer=2, discretisation=2),
     "st_known_implicit": dict(observer=3),
@@ -357,7 +361,9 @@ def random_settings(rng) -> ObserverSettings:
         payload_adaptation=bool(rng.integers(0, 2)), payload_time_constant=log_uniform(0.01, 100.0),
         payload_a_x_max=log_uniform(1e-3, 10.0), spring_tracking=bool(rng.random() < 0.8),
         noise_F_s=log_uniform(1e-3, 1e6), q_F_s_sum=log_uniform(1e-12, 1e6), q_F_s_gain=log_uniform(1e-15, 1e3),
-        q_F_s_level=log_uniform(1e-15, 1e3), q_F_s_rate=log_uniform(1e-15, 1e3))
+        q_F_s_level=log_uniform(1e-15, 1e3), q_F_s_rate=log_uniform(1e-15, 1e3), yaw_model=bool(rng.random() < 0.8),
+        noise_yaw_model=log_uniform(1e-6, 1e3), q_yaw_model_slip=log_uniform(1e-15, 1e6),
+        q_yaw_model_a_y=log_uniform(1e-15, 1e6), q_yaw_model_bias=log_uniform(1e-15, 1e6))
     for gain in ("alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf", "lambda_wr"):
         if rng.random() < 0.3:
             values[gain] = 0.0  # derived from L by Levant's rule

@@ -105,6 +105,21 @@ static int is_outlier(double innovation, double limit, int after_outlier)
     return !after_outlier && fabs(innovation) > limit;
 }
 
+/* SingleTrackYawFilter.reset */
+static void yaw_filter_reset(YawFilterState *k)
+{
+    int i;
+    k->initialised = 0;
+    for (i = 0; i < YAW_STATE_COUNT; ++i)
+        k->x[i] = 0.0;
+    for (i = 0; i < YAW_STATE_COUNT * YAW_STATE_COUNT; ++i)
+        k->p[i] = 0.0;
+    k->last = 0.0;
+    k->held_time = 0.0;
+    k->relaxed = 0.0;
+    k->model_started = 0;
+}
+
 /* _SlidingModeObserver.reset (with both subclasses' _reset_internal). */
 static void observer_reset(ObserverState *o)
 {
@@ -122,7 +137,7 @@ static void observer_reset(ObserverState *o)
         o->z[i] = 0.0;
     }
     o->h_last = 0.0;
-    kalman_reset(&o->kf);
+    yaw_filter_reset(&o->yaw);
 }
 
 /* FirstOrderSlidingModeObserver._substep */
@@ -308,6 +323,123 @@ static double kalman_step(double q, double noise, double hold_max, double outlie
     p[4] = p12;
     p[5] = p22;
     return x1;
+}
+
+/* SingleTrackYawFilter._predict: x = F x, P = F P F^T + Q over h [s]. */
+static void yaw_filter_predict(const ObserverSettings *s, YawFilterState *k, double h)
+{
+    const int n = YAW_STATE_COUNT;
+    double *x = k->x, *p = k->p;
+    const double a = h, b = (0.5 * h) * h;
+    const double h2 = h * h, h3 = h2 * h, q = s->q_r;
+    int i, j;
+    x[0] = (x[0] + (a * x[1])) + (b * x[2]);
+    x[1] = x[1] + (a * x[2]);
+    for (j = 0; j < n; ++j) {  /* M = F P: rows 0 and 1 */
+        p[j] = (p[j] + (a * p[n + j])) + (b * p[2 * n + j]);
+        p[n + j] = p[n + j] + (a * p[2 * n + j]);
+    }
+    /* F P F^T = M F^T: columns 0 and 1 change; their upper entries (0, 0), (0, 1), (1, 1) */
+    p[0] = (p[0] + (a * p[1])) + (b * p[2]);
+    p[1] = p[1] + (a * p[2]);
+    p[n + 1] = p[n + 1] + (a * p[n + 2]);
+    for (i = 0; i < n; ++i)
+        for (j = 0; j < i; ++j)
+            p[i * n + j] = p[j * n + i];
+    p[0] += q * ((h3 * h2) / 20.0);
+    p[1] += q * ((h2 * h2) / 8.0);
+    p[2] += q * (h3 / 6.0);
+    p[n + 1] += q * (h3 / 3.0);
+    p[n + 2] += q * (h2 / 2.0);
+    p[2 * n + 2] += q * h;
+    p[3 * n + 3] += s->q_yaw_model_slip * h;
+    p[4 * n + 4] += s->q_yaw_model_slip * h;
+    p[5 * n + 5] += s->q_yaw_model_a_y * h;
+    p[6 * n + 6] += s->q_yaw_model_bias * h;
+    p[n] = p[1];
+    p[2 * n] = p[2];
+    p[2 * n + 1] = p[n + 2];
+}
+
+/* SingleTrackYawFilter._update: the scalar measurement z = sum(H[c] x[index[c]]) + noise. */
+static void yaw_filter_update(YawFilterState *k, int count, const int index[], const double H[], double z,
+                              double noise_variance)
+{
+    const int n = YAW_STATE_COUNT;
+    double *x = k->x, *p = k->p;
+    double PH[YAW_STATE_COUNT];
+    double predicted = 0.0, s = noise_variance, innovation;
+    int c, i, j;
+    for (i = 0; i < n; ++i)
+        PH[i] = 0.0;
+    for (c = 0; c < count; ++c) {
+        predicted += H[c] * x[index[c]];
+        for (i = 0; i < n; ++i)
+            PH[i] += p[i * n + index[c]] * H[c];
+    }
+    for (c = 0; c < count; ++c)
+        s += H[c] * PH[index[c]];
+    innovation = z - predicted;
+    for (i = 0; i < n; ++i)
+        x[i] += (PH[i] / s) * innovation;
+    for (i = 0; i < n; ++i) {
+        const double gain = PH[i] / s;
+        for (j = i; j < n; ++j) {
+            p[i * n + j] -= gain * PH[j];
+            p[j * n + i] = p[i * n + j];
+        }
+    }
+}
+
+/* SingleTrackYawFilter.step (section 4.6): the yaw rate [rad/s] taken h [s] after the previous sample,
+ * with delta [rad], a_y [m/s2] and the speed [m/s]; returns the estimate of d yaw_rate/dt [rad/s2]. */
+static double yaw_filter_step(const ObserverSettings *s, double wheelbase, double relaxation_length,
+                              YawFilterState *k, double h, double yaw_rate, double delta, double a_y, double speed)
+{
+    static const int yaw_rate_index[1] = {0};
+    static const double yaw_rate_row[1] = {1.0};
+    static const int model_index[5] = {1, 3, 4, 5, 6};
+    const int n = YAW_STATE_COUNT;
+    double frame_time, slip, model_row[5];
+    int i;
+    if (!k->initialised) {
+        k->initialised = 1;
+        k->x[0] = yaw_rate;
+        k->p[0] = s->noise_r * s->noise_r;
+        for (i = 1; i < n; ++i)
+            k->p[i * n + i] = YAW_INITIAL_VARIANCES[i - 1];
+        k->last = yaw_rate;
+        k->held_time = 0.0;
+        return k->x[1];
+    }
+    if (!(h > 0.0))
+        return k->x[1];
+    yaw_filter_predict(s, k, h);
+    k->held_time += h;
+    if (yaw_rate == k->last && k->held_time <= s->hold_max)
+        return k->x[1];  /* a held frame (section 4.5) */
+    frame_time = k->held_time;
+    k->last = yaw_rate;
+    k->held_time = 0.0;
+    yaw_filter_update(k, 1, yaw_rate_index, yaw_rate_row, yaw_rate, s->noise_r * s->noise_r);
+    if (!(s->yaw_model && speed >= YAW_MODEL_MIN_SPEED)) {
+        k->model_started = 0;
+        return k->x[1];
+    }
+    slip = delta - ((wheelbase * yaw_rate) / speed);
+    if (k->model_started) {
+        k->relaxed += (slip - k->relaxed) * (1.0 - exp(((-speed) * frame_time) / relaxation_length));
+    } else {
+        k->relaxed = slip;
+        k->model_started = 1;
+    }
+    model_row[0] = 1.0;
+    model_row[1] = -slip;
+    model_row[2] = -k->relaxed;
+    model_row[3] = a_y;
+    model_row[4] = -1.0;
+    yaw_filter_update(k, 5, model_index, model_row, 0.0, s->noise_yaw_model * s->noise_yaw_model);
+    return k->x[1];
 }
 
 /* _SlidingModeObserver.step: the sample x taken h seconds after the previous one, known input f. */
@@ -738,11 +870,14 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     }
     observer_step(&config, &now->observer, h, x, f);
     if (core->settings.observer == OBSERVER_KALMAN_YAW) {
-        /* observers.py KalmanYawObserver: the yaw channel from the Kalman differentiator */
-        const int first = !now->observer.kf.initialised;
-        now->observer.derivative[0] = kalman_step(core->settings.q_r, core->settings.noise_r,
-                                                  core->settings.hold_max, INFINITY, KALMAN_INITIAL_DERIVATIVE_VARIANCE,
-                                                  KALMAN_INITIAL_RATE_VARIANCE, &now->observer.kf, h, x[0]);
+        /* observers.py KalmanYawObserver: the yaw channel from the single-track yaw filter */
+        const VehicleParameters *p = &core->vehicle;
+        const int first = !now->observer.yaw.initialised;
+        const double speed = 0.5 * ((u[INPUT_omega_f] * p->r_w_f) + (u[INPUT_omega_r] * p->r_w_r));
+        now->observer.derivative[0] = yaw_filter_step(&core->settings, p->l_f + p->l_r,
+                                                      (YAW_RELAXATION_RADII * 0.5) * (p->r_w_f + p->r_w_r),
+                                                      &now->observer.yaw, h, x[0], u[INPUT_delta], u[INPUT_a_y],
+                                                      speed);
         now->observer.sliding[0] = !first;
     }
     if (core->settings.spring_tracking)

@@ -1,7 +1,7 @@
 /*
  * estimator_core.h: the contact-force estimator in C99, no FMI (docs/method.md sections 4 and 5).
  *
- * A line-by-line port of the Python core (fmu_src/truck_contact_forces: observers.py,
+ * A line-by-line port of the Python core (fmu_src/truck_contact_forces: observers.py, yaw_model.py,
  * reconstruction.py, springs.py, payload.py, estimator.py) with the same operations in the same order, so that on
  * the same platform, compiled with -ffp-contract=off and without fast-math, every output is
  * bitwise equal to the Python core's. No allocation, no global state: an `EstimatorCore` is a
@@ -20,7 +20,7 @@
 
 /* The state of one three-state Kalman filter with held-frame detection: observers.py
  * KalmanDifferentiator (x = value, its first and second derivative) or springs.py
- * RollRegressionFilter. */
+ * RollRegressionFilter (the spring tracking). */
 typedef struct {
     int initialised;
     double x[3];
@@ -29,6 +29,17 @@ typedef struct {
     double held_time;  /* s since the last new measurement */
     int after_outlier; /* the last new measurement was an outlier (section 5.6) */
 } KalmanState;
+
+/* yaw_model.py SingleTrackYawFilter (section 4.6): x = (r, dr/dt, d2r/dt2, w_kinematic, w_relaxed, w_a_y, b). */
+typedef struct {
+    int initialised;
+    double x[YAW_STATE_COUNT];
+    double p[YAW_STATE_COUNT * YAW_STATE_COUNT];  /* covariance, full and symmetric, row by row */
+    double last;       /* last new yaw rate [rad/s] */
+    double held_time;  /* s since the last new yaw rate */
+    double relaxed;    /* the relaxed slip-angle difference [rad] */
+    int model_started; /* 0 below YAW_MODEL_MIN_SPEED */
+} YawFilterState;
 
 /* The observer state of observers.py (_SlidingModeObserver and both subclasses), per channel. */
 typedef struct {
@@ -43,7 +54,7 @@ typedef struct {
     double switching[CHANNEL_COUNT];           /* first order: K sign(e) */
     double switching_filtered[CHANNEL_COUNT];  /* first order: after the tau_eq filter */
     double z[CHANNEL_COUNT];             /* super-twisting: estimate of dx/dt or of its unknown part */
-    KalmanState kf;  /* observer 4: the Kalman differentiator of the yaw rate [rad/s] */
+    YawFilterState yaw;  /* observer 4: the Kalman filter of the yaw rate (section 4.6) */
 } ObserverState;
 
 /* springs.py SpringForceTracker (section 5.6): per axle, the sum and the difference of its spring forces. */

@@ -29,13 +29,13 @@ from truck_contract.signals import (ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES
 from truck_contract.vehicle import VehicleParameters
 from truck_contract.vehicle_model import front_axle_lateral_force
 
-from .observers import (FirstOrderSlidingModeObserver, KalmanDifferentiator, KalmanYawObserver,
-                        SuperTwistingDifferentiator)
+from .observers import FirstOrderSlidingModeObserver, KalmanYawObserver, SuperTwistingDifferentiator
 from .payload import PayloadAdaptation
 from .reconstruction import (axle_vertical_forces, lateral_forces_lateral_mode, lateral_forces_paper_mode,
                              longitudinal_forces)
 from .settings import ObserverSettings
 from .springs import SpringForceTracker
+from .yaw_model import RELAXATION_RADII, SingleTrackYawFilter
 
 
 def _within_limits(u) -> bool:
@@ -46,7 +46,7 @@ def _within_limits(u) -> bool:
     return True
 
 
-def make_observer(settings: ObserverSettings):
+def make_observer(settings: ObserverSettings, vehicle: VehicleParameters):
     """The observer of `settings.observer` for the channels [yaw_rate, omega_f, omega_r]."""
     options = dict(implicit=settings.discretisation == Discretisation.IMPLICIT, n_substeps=settings.n_substeps,
                    lead_compensation=settings.lead_compensation)
@@ -56,8 +56,11 @@ def make_observer(settings: ObserverSettings):
         settings.alpha, settings.lambda_, use_known_input=settings.observer == Observer.SUPER_TWISTING_KNOWN_INPUT,
         **options)
     if settings.observer == Observer.KALMAN_YAW:
-        return KalmanYawObserver(super_twisting, KalmanDifferentiator(settings.q_r, settings.noise_r,
-                                                                      settings.hold_max))
+        s, p = settings, vehicle
+        return KalmanYawObserver(super_twisting, SingleTrackYawFilter(
+            s.q_r, s.noise_r, s.hold_max, s.yaw_model, s.noise_yaw_model, s.q_yaw_model_slip, s.q_yaw_model_a_y,
+            s.q_yaw_model_bias,
+            wheelbase=p.l_f + p.l_r, relaxation_length=RELAXATION_RADII * 0.5 * (p.r_w_f + p.r_w_r)))
     return super_twisting
 
 
@@ -67,7 +70,7 @@ class ContactForceEstimator:
     def __init__(self, vehicle: VehicleParameters, settings: ObserverSettings | None = None) -> None:
         self.vehicle = vehicle
         self.settings = settings if settings is not None else ObserverSettings()
-        self.observer = make_observer(self.settings)
+        self.observer = make_observer(self.settings, vehicle)
         self.payload = PayloadAdaptation(vehicle, self.settings.payload_time_constant, self.settings.payload_a_x_max)
         self._adapts_payload = self.settings.payload_adaptation
         s = self.settings
@@ -77,6 +80,7 @@ class ContactForceEstimator:
         p = vehicle
         self._uses_known_input = self.settings.observer in (Observer.FIRST_ORDER,
                                                             Observer.SUPER_TWISTING_KNOWN_INPUT)
+        self._passes_single_track = self.settings.observer == Observer.KALMAN_YAW
         self._paper_lateral_mode = self.settings.lateral_mode == LateralMode.PAPER
         # plausibility limits of section 5.4 [N]: per axle in-plane, per wheel vertical
         weight = p.m * GRAVITY
@@ -160,7 +164,12 @@ class ContactForceEstimator:
         delta, T_f, T_r, yaw_rate, omega_f, omega_r, a_x, a_y, F_s_fl, F_s_fr, F_s_rl, F_s_rr, \
             a_z_f, a_z_r, a_phi_f, a_phi_r = u
         f_known = (0.0, T_f / self.vehicle.I_w_f, T_r / self.vehicle.I_w_r) if self._uses_known_input else None
-        yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known)
+        if self._passes_single_track:
+            speed = 0.5 * (omega_f * self.vehicle.r_w_f + omega_r * self.vehicle.r_w_r)  # m/s
+            yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known,
+                                                                   (delta, a_y, speed))
+        else:
+            yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known)
         if self._tracks_springs:
             p, body = self.vehicle, self.payload  # axle loads: the springs' averages and the axles (5.5)
             loads = (body.spring_front + p.m_a_f * GRAVITY, body.spring_rear + p.m_a_r * GRAVITY)

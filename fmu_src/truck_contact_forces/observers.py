@@ -14,7 +14,8 @@ with diagonal gains, from samples taken at the communication points. Two observe
 Beside them, section 4.5: `KalmanDifferentiator`, a linear Kalman filter on one channel with a
 constant-jerk model, whose gains follow from the noise level, the model's intensity and the
 actual step; and `KalmanYawObserver` (observer 4), the super-twisting differentiator on the
-wheel speeds with the Kalman differentiator on the yaw rate.
+wheel speeds with a Kalman filter on the yaw rate that adds the single-track model (section 4.6,
+`yaw_model.py`).
 
 Discretisation (section 4.3). Between two samples the measurement is interpolated linearly and
 the interval may be split into `n_substeps`. Two schemes per sub-step of length h:
@@ -50,7 +51,10 @@ from __future__ import annotations
 
 import math
 import operator
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
+
+if TYPE_CHECKING:
+    from .yaw_model import SingleTrackYawFilter
 
 def _sign(v: float) -> float:
     return 1.0 if v > 0.0 else -1.0 if v < 0.0 else 0.0
@@ -393,15 +397,16 @@ class KalmanDifferentiator(ThreeStateFilter):
 
 
 class KalmanYawObserver:
-    """Observer 4, section 4.5: the super-twisting differentiator on the wheel speeds (channels 1
-    and 2, as observer 2) and the Kalman differentiator on the yaw rate (channel 0).
+    """Observer 4, sections 4.5 and 4.6: the super-twisting differentiator on the wheel speeds
+    (channels 1 and 2, as observer 2) and the Kalman filter of the yaw rate (channel 0), with the
+    single-track model as its second measurement (`yaw_model.SingleTrackYawFilter`).
 
     The super-twisting differentiator runs on all three channels, so that on the wheels it is
     observer 2 unchanged; its yaw estimate is replaced by the Kalman filter's, and the yaw
     channel counts as converged once the filter has taken a step.
     """
 
-    def __init__(self, super_twisting: SuperTwistingDifferentiator, yaw: KalmanDifferentiator) -> None:
+    def __init__(self, super_twisting: SuperTwistingDifferentiator, yaw: SingleTrackYawFilter) -> None:
         self.super_twisting, self.yaw = super_twisting, yaw
         self.reset()
 
@@ -419,10 +424,12 @@ class KalmanYawObserver:
         self.super_twisting.set_state(super_twisting)
         self.yaw.set_state(yaw)
 
-    def step(self, h: float, x: Sequence[float], f_known: Sequence[float] | None = None) -> tuple:
+    def step(self, h: float, x: Sequence[float], f_known: Sequence[float] | None = None,
+             single_track: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple:
+        """As the sliding-mode observers' step; `single_track` is (delta [rad], a_y [m/s2], speed [m/s])."""
         first = not self.yaw.initialised
         wheels = self.super_twisting.step(h, x, f_known)
-        yaw_acceleration = self.yaw.step(h, float(x[0]))
+        yaw_acceleration = self.yaw.step(h, float(x[0]), *single_track)
         self.derivative = (yaw_acceleration,) + wheels[1:]
         self.sliding = (not first,) + self.super_twisting.sliding[1:]
         return self.derivative

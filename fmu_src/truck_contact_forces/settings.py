@@ -72,7 +72,7 @@ class ObserverSettings:
                            **GAIN_BOUND, default=30.0)
     # Kalman differentiator of the yaw rate, observer 4 (section 4.5)
     q_r: float = quantity("", "Kalman differentiator: intensity of the white d3 yaw_rate/dt3 [rad2/s7]", 1e-6,
-                          strict=False, maximum=1e6, default=1.0)
+                          strict=False, maximum=1e6, default=3.0)
     noise_r: float = quantity("rad/s", "Kalman differentiator: noise of yaw_rate, 1 sigma", 1e-6, strict=False,
                               maximum=1.0, default=0.002)
     hold_max: float = quantity("s", "Kalman filters (yaw rate, spring tracking): a value repeated within this "
@@ -103,6 +103,18 @@ class ObserverSettings:
     delta_max: float = quantity("rad", "Largest steering angle accepted", maximum=1.4, default=1.0)
     v_standstill: float = quantity("m/s", "Standstill wheel-speed threshold", strict=False,
                                    maximum=10.0, default=0.3)
+    # The single-track model in observer 4's yaw filter (section 4.6); last, so that the value
+    # references of the parameters before them stay as they were
+    yaw_model: bool = switch(
+        "Observer 4: the single-track model as a second measurement of d yaw_rate/dt (weights learnt)", True)
+    noise_yaw_model: float = quantity("rad/s2", "Single-track yaw model: its error, 1 sigma", 1e-6, strict=False,
+                                      maximum=1e3, default=0.01)
+    q_yaw_model_slip: float = quantity("", "Single-track yaw model: random walk of the slip weights [1/s5]", 1e-15,
+                                       strict=False, maximum=1e6, default=0.1)
+    q_yaw_model_a_y: float = quantity("", "Single-track yaw model: random walk of the a_y weight [rad2/(m2.s)]",
+                                      1e-15, strict=False, maximum=1e6, default=1e-4)
+    q_yaw_model_bias: float = quantity("", "Single-track yaw model: random walk of its offset [rad2/s5]", 1e-15,
+                                       strict=False, maximum=1e6, default=1e-4)
 
     def __post_init__(self) -> None:
         check_fields(self)

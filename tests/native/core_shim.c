@@ -80,6 +80,11 @@ static void settings_from(const double *v, ObserverSettings *s)
     s->q_F_s_gain = v[30];
     s->q_F_s_level = v[31];
     s->q_F_s_rate = v[32];
+    s->yaw_model = (int)v[33];
+    s->noise_yaw_model = v[34];
+    s->q_yaw_model_slip = v[35];
+    s->q_yaw_model_a_y = v[36];
+    s->q_yaw_model_bias = v[37];
 }
 
 SHIM_EXPORT int core_run(const double *vehicle_values, const double *settings_values, int n, const double *times,
