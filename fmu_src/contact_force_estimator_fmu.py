@@ -177,8 +177,10 @@ class ContactForceEstimator(TableSlave):
                                list(zip(("yaw_rate", "omega_f", "omega_r"), settings.alpha, settings.lambda_))[kalman:])
             text = f"super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: {bounds}"
             if kalman:
+                model = (f"single-track model, noise_yaw_model {settings.noise_yaw_model:g} rad/s2" if settings.yaw_model
+                         else "no single-track model")
                 text = (f"yaw rate: Kalman differentiator (q_r {settings.q_r:g} rad2/s7, noise_r {settings.noise_r:g} "
-                        f"rad/s); wheel speeds: {text}")
+                        f"rad/s; {model}); wheel speeds: {text}")
             self.log(text, Fmi2Status.ok)
         self._dirty = True
 

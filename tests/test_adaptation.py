@@ -123,6 +123,18 @@ def test_the_plant_empty_and_laden_are_one_payload_apart():
     assert shifted.vehicle.l_f == pytest.approx(laden.vehicle.l_f + laden.plant.payload * 0.5 / laden.vehicle.m)
 
 
+def test_the_plants_dampers_follow_the_vehicle_sets_time_constant_and_the_payload():
+    # c_s = tau k_s laden; levelled to another load the springs' rate goes with it, the damping
+    # with its square root, and the vehicle set's tau = c_s / k_s with them
+    laden = load_truck("mining_truck_76t")
+    empty = with_payload(laden, 0.0)
+    assert laden.damping == (laden.vehicle.damper_time_constant_f * laden.plant.k_s_f,
+                             laden.vehicle.damper_time_constant_r * laden.plant.k_s_r)
+    for axle, k_s in enumerate(("k_s_f", "k_s_r")):
+        ratio = getattr(empty.plant, k_s) / getattr(laden.plant, k_s)
+        assert empty.damping[axle] == pytest.approx(laden.damping[axle] * math.sqrt(ratio), rel=1e-12)
+
+
 def _static_springs(vehicle):
     front, rear = (2.0 * load for load in vehicle.static_wheel_loads())
     return front - vehicle.m_a_f * GRAVITY, rear - vehicle.m_a_r * GRAVITY

@@ -150,7 +150,8 @@ def test_bad_inputs_hold_the_forces_flag_and_log_the_signal(estimator_fmu, minin
     defaults = ObserverSettings()
     covered = ", ".join(f"{name} {levant_bound(a, lam):.3g} rad/s3" for name, a, lam in
                         zip(("omega_f", "omega_r"), defaults.alpha[1:], defaults.lambda_[1:]))
-    assert (f"yaw rate: Kalman differentiator (q_r 1 rad2/s7, noise_r 0.002 rad/s); wheel speeds: super-twisting "
+    assert (f"yaw rate: Kalman differentiator (q_r 3 rad2/s7, noise_r 0.002 rad/s; single-track model, "
+            f"noise_yaw_model 0.01 rad/s2); wheel speeds: super-twisting "
             f"gains satisfy Levant's condition for |d2x/dt2| up to: {covered}") in text
 
 

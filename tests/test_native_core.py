@@ -45,7 +45,8 @@ N_INPUTS, N_FORCES, N_DERIVATIVES = len(INPUT_NAMES), len(FORCE_NAMES), 3
 # The field order core_shim.c reads its arrays in (that of the dataclasses and so of model_parameters.h).
 SHIM_VEHICLE_FIELDS = ("m", "I_z", "l_f", "l_r", "I_w_f", "I_w_r", "r_w_f", "r_w_r", "m_a_f", "m_a_r", "I_a_f",
                        "I_a_r", "l_t_f", "l_t_r", "l_s_f", "l_s_r", "h_a_f", "h_a_r", "h_rc_f", "h_rc_r", "f_rr",
-                       "roll_stiffness_ratio_f", "roll_stiffness_ratio_r", "payload_gyration_radius")
+                       "roll_stiffness_ratio_f", "roll_stiffness_ratio_r", "payload_gyration_radius",
+                       "damper_time_constant_f", "damper_time_constant_r")
 SHIM_SETTINGS_FIELDS = ("observer", "lateral_mode", "discretisation", "lead_compensation", "n_substeps", "K_r",
                         "K_wf", "K_wr", "tau_eq", "alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf",
                         "lambda_wr", "delta_min", "delta_max", "v_standstill", "L_r", "L_wf", "L_wr",

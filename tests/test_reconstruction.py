@@ -79,6 +79,18 @@ def test_anti_roll_bar_moment_is_read_from_the_spring_force_difference(road_truc
     assert p.l_t_r * (F_z_l - F_z_r) == pytest.approx(springs_moment - k_arb * dphi, rel=1e-12)
 
 
+def test_the_dampers_moment_is_their_force_difference_times_the_spring_track(road_truck):
+    # Body rolling at dphi/dt relative to the axle, dampers c at +-l_s: F_d_l - F_d_r =
+    # -2 c l_s dphi/dt, which the axle takes as the springs' force, without the bar's factor 1 + q.
+    p, c, roll_rate, q = road_truck, 1.6e4, 0.2, 4.7
+    F_d = -2.0 * c * p.l_s_r * roll_rate
+    args = (p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, 0.0, 4.4e4, 4.6e4, 0.0, 0.0, 0.0, q)
+    with_dampers, without = axle_vertical_forces(*args, damper_difference=F_d), axle_vertical_forces(*args)
+    moment = p.l_t_r * ((with_dampers[0] - with_dampers[1]) - (without[0] - without[1]))
+    assert moment == pytest.approx(p.l_s_r * F_d, rel=1e-12)
+    assert sum(with_dampers) == pytest.approx(sum(without), rel=1e-15)  # a roll moment only
+
+
 def test_axle_model_balances_a_static_load_to_round_off(road_truck):
     p = road_truck
     F_s = 0.5 * (p.m * GRAVITY * p.l_r / p.wheelbase - p.m_a_f * GRAVITY)  # sprung load per side [N]

@@ -151,3 +151,22 @@ def test_one_reading_an_axle_load_off_is_an_outlier_two_in_a_row_are_a_real_chan
     tracker.step(STEP, spike, 0.0, LOADS)                        # a real change: an outlier once,
     moved = tracker.step(STEP, (spike[0] + 1.0,) + spike[1:], 0.0, LOADS)  # then measured
     assert moved[0] > springs[0] + 0.1 * front_load
+
+
+def test_the_dampers_force_difference_follows_the_rate_of_the_spring_force_difference():
+    # the body rolling steadily against the rear axle, its spring-force difference falling at
+    # 3 kN/s with a_y = 0 (the remainder r of the regression): the dampers at the spring line add
+    # tau dD/dt = tau (-3 kN/s), which the tracker gives from its state dr/dt once converged
+    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
+    times = np.arange(0.0, 6.0, STEP)
+    difference = lambda t: 2000.0 - 3000.0 * t
+    held = frames(difference, times)
+    for k, d in enumerate(held):
+        tracker.step(STEP if k else 0.0, (44000.0, 44000.0, 0.5 * (88000.0 + d), 0.5 * (88000.0 - d)), 0.0, LOADS)
+    front, rear = tracker.damper_differences()
+    assert rear == pytest.approx(ROAD.damper_time_constant_r * -3000.0, rel=0.02)
+    assert abs(front) < 1.0  # N: the front axle does not roll
+    paper = SpringForceTracker(load_vehicle_parameters("road_truck_18t"), 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
+    paper.damper_time_constants = (0.0, 0.0)  # the paper's model: no dampers
+    paper.step(STEP, (44000.0, 44000.0, 45000.0, 43000.0), 0.0, LOADS)
+    assert paper.damper_differences() == (0.0, 0.0)

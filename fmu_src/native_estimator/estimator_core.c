@@ -500,11 +500,11 @@ static void observer_step(const ObserverConfig *c, ObserverState *o, double h, c
 /* axle_vertical_forces: wheel loads (F_z_l, F_z_r) of one axle, section 3.2. */
 static void axle_vertical_forces(double m_a, double I_a, double l_t, double l_s, double h_rc, double F_s_l,
                                  double F_s_r, double a_z, double a_phi, double F_y, double roll_stiffness_ratio,
-                                 double a_y, double h_a, double *F_z_l, double *F_z_r)
+                                 double a_y, double h_a, double damper_difference, double *F_z_l, double *F_z_r)
 {
     const double S = (F_s_l + F_s_r) + (m_a * (GRAVITY + a_z));
-    const double D = ((((I_a * a_phi) + ((l_s * (1.0 + roll_stiffness_ratio)) * (F_s_l - F_s_r))) - (h_rc * F_y))
-                      + (((h_rc - h_a) * m_a) * a_y)) / l_t;
+    const double D = ((((I_a * a_phi) + (l_s * (((1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r)) + damper_difference)))
+                       - (h_rc * F_y)) + (((h_rc - h_a) * m_a) * a_y)) / l_t;
     *F_z_l = 0.5 * (S + D);
     *F_z_r = 0.5 * (S - D);
 }
@@ -523,7 +523,7 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     const double a_z_f = u[INPUT_a_z_f], a_z_r = u[INPUT_a_z_r];
     const double a_phi_f = u[INPUT_a_phi_f], a_phi_r = u[INPUT_a_phi_r];
     const PayloadState *body = &core->now.payload;  /* m, l_f, l_r, I_z (section 5.5) */
-    double F_z_front, F_z_rear, F_x_f, F_x_r, F_y_f, F_y_r, v_f, v_r, v_max, s, c;
+    double F_z_front, F_z_rear, F_x_f, F_x_r, F_y_f, F_y_r, v_f, v_r, v_max, s, c, damper_f, damper_r;
     int status = 0;
 
     /* axle loads first: their sum does not depend on the lateral forces (section 3.2) */
@@ -583,13 +583,21 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     forces[FORCE_F_x_r] = F_x_r;
     forces[FORCE_F_y_f] = F_y_f;
     forces[FORCE_F_y_r] = F_y_r;
+    /* SpringForceTracker.damper_differences: tau times the rate of each difference's remainder */
+    if (st->spring_tracking) {
+        damper_f = p->damper_time_constant_f * core->now.springs.difference[0].x[2];
+        damper_r = p->damper_time_constant_r * core->now.springs.difference[1].x[2];
+    } else {
+        damper_f = 0.0;
+        damper_r = 0.0;
+    }
     /* front_axle_lateral_force(delta, F_x_f, F_y_f) = F_x_f sin(delta) + F_y_f cos(delta) */
     sin_cos(delta, &s, &c);
     axle_vertical_forces(p->m_a_f, p->I_a_f, p->l_t_f, p->l_s_f, p->h_rc_f, F_s_fl, F_s_fr, a_z_f, a_phi_f,
-                         (F_x_f * s) + (F_y_f * c), p->roll_stiffness_ratio_f, a_y, p->h_a_f,
+                         (F_x_f * s) + (F_y_f * c), p->roll_stiffness_ratio_f, a_y, p->h_a_f, damper_f,
                          &forces[FORCE_F_z_fl], &forces[FORCE_F_z_fr]);
     axle_vertical_forces(p->m_a_r, p->I_a_r, p->l_t_r, p->l_s_r, p->h_rc_r, F_s_rl, F_s_rr, a_z_r, a_phi_r,
-                         F_y_r, p->roll_stiffness_ratio_r, a_y, p->h_a_r,
+                         F_y_r, p->roll_stiffness_ratio_r, a_y, p->h_a_r, damper_r,
                          &forces[FORCE_F_z_rl], &forces[FORCE_F_z_rr]);
     return status;
 }
@@ -870,7 +878,7 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     }
     observer_step(&config, &now->observer, h, x, f);
     if (core->settings.observer == OBSERVER_KALMAN_YAW) {
-        /* observers.py KalmanYawObserver: the yaw channel from the single-track yaw filter */
+        /* yaw_model.py KalmanYawObserver: the yaw channel from the single-track yaw filter */
         const VehicleParameters *p = &core->vehicle;
         const int first = !now->observer.yaw.initialised;
         const double speed = 0.5 * ((u[INPUT_omega_f] * p->r_w_f) + (u[INPUT_omega_r] * p->r_w_r));

@@ -29,13 +29,13 @@ from truck_contract.signals import (ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES
 from truck_contract.vehicle import VehicleParameters
 from truck_contract.vehicle_model import front_axle_lateral_force
 
-from .observers import FirstOrderSlidingModeObserver, KalmanYawObserver, SuperTwistingDifferentiator
+from .observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiator
 from .payload import PayloadAdaptation
 from .reconstruction import (axle_vertical_forces, lateral_forces_lateral_mode, lateral_forces_paper_mode,
                              longitudinal_forces)
 from .settings import ObserverSettings
 from .springs import SpringForceTracker
-from .yaw_model import RELAXATION_RADII, SingleTrackYawFilter
+from .yaw_model import RELAXATION_RADII, KalmanYawObserver, SingleTrackYawFilter
 
 
 def _within_limits(u) -> bool:
@@ -236,11 +236,12 @@ class ContactForceEstimator:
         else:
             F_y_f, F_y_r = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc)
 
+        damper_f, damper_r = self.springs.damper_differences() if self._tracks_springs else (0.0, 0.0)
         F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
                                               a_z_f, a_phi_f, front_axle_lateral_force(delta, F_x_f, F_y_f),
-                                              p.roll_stiffness_ratio_f, a_y, p.h_a_f)
+                                              p.roll_stiffness_ratio_f, a_y, p.h_a_f, damper_f)
         F_z_rl, F_z_rr = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_rc_r, F_s_rl, F_s_rr,
-                                              a_z_r, a_phi_r, F_y_r, p.roll_stiffness_ratio_r, a_y, p.h_a_r)
+                                              a_z_r, a_phi_r, F_y_r, p.roll_stiffness_ratio_r, a_y, p.h_a_r, damper_r)
         return (F_x_f, F_x_r, F_y_f, F_y_r, F_z_fl, F_z_fr, F_z_rl, F_z_rr), status
 
     def run(self, times, inputs) -> dict[str, np.ndarray]:

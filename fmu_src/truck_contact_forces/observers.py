@@ -13,9 +13,8 @@ with diagonal gains, from samples taken at the communication points. Two observe
 
 Beside them, section 4.5: `KalmanDifferentiator`, a linear Kalman filter on one channel with a
 constant-jerk model, whose gains follow from the noise level, the model's intensity and the
-actual step; and `KalmanYawObserver` (observer 4), the super-twisting differentiator on the
-wheel speeds with a Kalman filter on the yaw rate that adds the single-track model (section 4.6,
-`yaw_model.py`).
+actual step. Observer 4, the super-twisting differentiator on the wheel speeds with a Kalman
+filter on the yaw rate that adds the single-track model (section 4.6), is `yaw_model.KalmanYawObserver`.
 
 Discretisation (section 4.3). Between two samples the measurement is interpolated linearly and
 the interval may be split into `n_substeps`. Two schemes per sub-step of length h:
@@ -51,10 +50,7 @@ from __future__ import annotations
 
 import math
 import operator
-from typing import TYPE_CHECKING, Sequence
-
-if TYPE_CHECKING:
-    from .yaw_model import SingleTrackYawFilter
+from typing import Sequence
 
 def _sign(v: float) -> float:
     return 1.0 if v > 0.0 else -1.0 if v < 0.0 else 0.0
@@ -394,42 +390,3 @@ class KalmanDifferentiator(ThreeStateFilter):
         self.x = (x0, x1, x2)
         self.P = (p00, p01, p02, p11, p12, p22)
         return x1
-
-
-class KalmanYawObserver:
-    """Observer 4, sections 4.5 and 4.6: the super-twisting differentiator on the wheel speeds
-    (channels 1 and 2, as observer 2) and the Kalman filter of the yaw rate (channel 0), with the
-    single-track model as its second measurement (`yaw_model.SingleTrackYawFilter`).
-
-    The super-twisting differentiator runs on all three channels, so that on the wheels it is
-    observer 2 unchanged; its yaw estimate is replaced by the Kalman filter's, and the yaw
-    channel counts as converged once the filter has taken a step.
-    """
-
-    def __init__(self, super_twisting: SuperTwistingDifferentiator, yaw: SingleTrackYawFilter) -> None:
-        self.super_twisting, self.yaw = super_twisting, yaw
-        self.reset()
-
-    def reset(self) -> None:
-        self.super_twisting.reset()
-        self.yaw.reset()
-        self.derivative = (0.0,) * self.super_twisting.n_channels
-        self.sliding = (False,) * self.super_twisting.n_channels
-
-    def get_state(self) -> tuple:
-        return self.super_twisting.get_state(), self.yaw.get_state(), self.derivative, self.sliding
-
-    def set_state(self, state: tuple) -> None:
-        super_twisting, yaw, self.derivative, self.sliding = state
-        self.super_twisting.set_state(super_twisting)
-        self.yaw.set_state(yaw)
-
-    def step(self, h: float, x: Sequence[float], f_known: Sequence[float] | None = None,
-             single_track: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple:
-        """As the sliding-mode observers' step; `single_track` is (delta [rad], a_y [m/s2], speed [m/s])."""
-        first = not self.yaw.initialised
-        wheels = self.super_twisting.step(h, x, f_known)
-        yaw_acceleration = self.yaw.step(h, float(x[0]), *single_track)
-        self.derivative = (yaw_acceleration,) + wheels[1:]
-        self.sliding = (not first,) + self.super_twisting.sliding[1:]
-        return self.derivative

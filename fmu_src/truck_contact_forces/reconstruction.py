@@ -50,11 +50,11 @@ def lateral_forces_paper_mode(p: VehicleParameters, delta, F_x_f, F_x_r, a_x, ya
 
 
 def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y, roll_stiffness_ratio=0.0,
-                         a_y=0.0, h_a=None):
+                         a_y=0.0, h_a=None, damper_difference=0.0):
     """section 3.2: wheel loads (F_z_l, F_z_r) [N] of one axle.
 
     S = F_s_l + F_s_r + m_a (g + a_z),
-    D = (I_a a_phi + l_s (1 + q) (F_s_l - F_s_r) - h_rc F_y + (h_rc - h_a) m_a a_y) / l_t,
+    D = (I_a a_phi + l_s ((1 + q) (F_s_l - F_s_r) + F_d) - h_rc F_y + (h_rc - h_a) m_a a_y) / l_t,
     F_z_l = (S + D) / 2, F_z_r = (S - D) / 2. Masses kg, inertia kg.m2, lengths m, forces N,
     a_z, a_y m/s2, a_phi rad/s2; F_y is the axle's lateral force in the axle frame.
 
@@ -65,10 +65,12 @@ def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y
     - anti-roll bar (the paper's assumption 4) of roll stiffness q times the springs'
       (q = k_arb / (2 k_s l_s^2)): its moment k_arb (phi_body - phi_axle) reaches no pressure
       sensor, but the spring force difference measures the same relative roll,
-      F_s_l - F_s_r = -2 k_s l_s (phi_body - phi_axle), so the moment is -q l_s (F_s_l - F_s_r).
+      F_s_l - F_s_r = -2 k_s l_s (phi_body - phi_axle), so the moment is -q l_s (F_s_l - F_s_r);
+    - dampers at the spring line: `damper_difference` F_d [N] is their left minus right force
+      (section 3.2; the estimator's from the spring tracking, section 5.6).
     """
     h_a = h_rc if h_a is None else h_a
     S = F_s_l + F_s_r + m_a * (GRAVITY + a_z)
-    D = (I_a * a_phi + l_s * (1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r) - h_rc * F_y
+    D = (I_a * a_phi + l_s * ((1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r) + damper_difference) - h_rc * F_y
          + (h_rc - h_a) * m_a * a_y) / l_t
     return 0.5 * (S + D), 0.5 * (S - D)

@@ -107,6 +107,7 @@ class SpringForceTracker:
         the intensities per squared load of section 5.6."""
         self.intensities = (q_sum, q_gain, q_level, q_rate)
         self.ratios = (vehicle.roll_stiffness_ratio_f, vehicle.roll_stiffness_ratio_r)
+        self.damper_time_constants = (vehicle.damper_time_constant_f, vehicle.damper_time_constant_r)  # s
         pair_noise = math.sqrt(2.0) * noise  # N, of the sum and of the difference of two readings
         # the load-dependent values are set by `_scale` before each step
         self.sums = [KalmanDifferentiator(1.0, pair_noise, hold_max) for _ in range(2)]
@@ -122,6 +123,12 @@ class SpringForceTracker:
     def set_state(self, state: tuple) -> None:
         for f, s in zip(self.sums + self.differences, state):
             f.set_state(s)
+
+    def damper_differences(self) -> tuple[float, float]:
+        """The dampers' left minus right force per axle (front, rear) [N], section 5.6: the damper
+        time constant tau [s] times the rate of the difference's remainder, dr/dt [N/s]."""
+        return (self.damper_time_constants[0] * self.differences[0].x[2],
+                self.damper_time_constants[1] * self.differences[1].x[2])
 
     def _scale(self, axle: int, load: float) -> None:
         """The axle's filters for the axle load `load` [N] (W of section 5.6)."""

@@ -13,7 +13,8 @@ offset are random walks the filter learns from the yaw rate itself; each new
 CAN frame of the yaw rate at a speed of at least MODEL_MIN_SPEED gives, after the yaw-rate
 measurement, a second scalar measurement: 0 = dr/dt - (w . regressors) - b, with the model's error
 `noise_model` [rad/s2]. No tyre parameter is needed. The steering angle and a_y come in the same
-VDC2 frame as the yaw rate.
+VDC2 frame as the yaw rate. `KalmanYawObserver` is observer 4: this filter on the yaw rate, the
+super-twisting differentiator of section 4.2 on the wheel speeds.
 
 P is held as a flat list of the full 7 x 7 matrix, kept symmetric (each step computes the upper
 triangle and mirrors it). Scalar arithmetic, in the order the C port repeats (estimator_core.c
@@ -23,8 +24,9 @@ yaw_filter_step).
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
-from .observers import KalmanDifferentiator
+from .observers import KalmanDifferentiator, SuperTwistingDifferentiator
 
 STATE_COUNT = 7  # r [rad/s], dr/dt [rad/s2], d2r/dt2 [rad/s3], w_kinematic, w_relaxed [1/s2], w_a_y [rad/m], b [rad/s2]
 RELAXATION_RADII = 2.0   # -, the relaxed slip difference lags over this many mean wheel radii (4.6)
@@ -153,3 +155,42 @@ class SingleTrackYawFilter:
             for j in range(i, n):
                 P[i * n + j] -= gain * PH[j]
                 P[j * n + i] = P[i * n + j]
+
+
+class KalmanYawObserver:
+    """Observer 4, sections 4.5 and 4.6: the super-twisting differentiator on the wheel speeds
+    (channels 1 and 2, as observer 2) and the Kalman filter of the yaw rate (channel 0), with the
+    single-track model as its second measurement (`yaw_model.SingleTrackYawFilter`).
+
+    The super-twisting differentiator runs on all three channels, so that on the wheels it is
+    observer 2 unchanged; its yaw estimate is replaced by the Kalman filter's, and the yaw
+    channel counts as converged once the filter has taken a step.
+    """
+
+    def __init__(self, super_twisting: SuperTwistingDifferentiator, yaw: SingleTrackYawFilter) -> None:
+        self.super_twisting, self.yaw = super_twisting, yaw
+        self.reset()
+
+    def reset(self) -> None:
+        self.super_twisting.reset()
+        self.yaw.reset()
+        self.derivative = (0.0,) * self.super_twisting.n_channels
+        self.sliding = (False,) * self.super_twisting.n_channels
+
+    def get_state(self) -> tuple:
+        return self.super_twisting.get_state(), self.yaw.get_state(), self.derivative, self.sliding
+
+    def set_state(self, state: tuple) -> None:
+        super_twisting, yaw, self.derivative, self.sliding = state
+        self.super_twisting.set_state(super_twisting)
+        self.yaw.set_state(yaw)
+
+    def step(self, h: float, x: Sequence[float], f_known: Sequence[float] | None = None,
+             single_track: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple:
+        """As the sliding-mode observers' step; `single_track` is (delta [rad], a_y [m/s2], speed [m/s])."""
+        first = not self.yaw.initialised
+        wheels = self.super_twisting.step(h, x, f_known)
+        yaw_acceleration = self.yaw.step(h, float(x[0]), *single_track)
+        self.derivative = (yaw_acceleration,) + wheels[1:]
+        self.sliding = (not first,) + self.super_twisting.sliding[1:]
+        return self.derivative

@@ -62,6 +62,13 @@ class VehicleParameters:
     payload_gyration_radius: float = quantity(
         "m", "Yaw radius of gyration of a payload about its own CG (payload adaptation; 0: a point mass)",
         strict=False, maximum=10.0, default=0.0)
+    # Dampers at the spring line, section 3.2: damping over spring rate per side
+    damper_time_constant_f: float = quantity(
+        "s", "Front dampers: damping rate over spring rate per side, c_s / k_s (0: no dampers, the paper's model)",
+        strict=False, maximum=1.0, default=0.0)
+    damper_time_constant_r: float = quantity(
+        "s", "Rear dampers: damping rate over spring rate per side, c_s / k_s (0: no dampers, the paper's model)",
+        strict=False, maximum=1.0, default=0.0)
 
     def __post_init__(self) -> None:
         # The paper's assumption 1: roll centre at the axle CG, unless the set says otherwise.

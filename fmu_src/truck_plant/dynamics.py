@@ -105,7 +105,7 @@ class TruckPlantModel:
         self.I_w = np.array([v.I_w_f / 2] * 2 + [v.I_w_r / 2] * 2)      # kg.m2 per wheel
         self.r_w = np.array([v.r_w_f] * 2 + [v.r_w_r] * 2)              # m
         self.k_s = np.array([p.k_s_f] * 2 + [p.k_s_r] * 2)
-        self.c_s = np.array([p.c_s_f] * 2 + [p.c_s_r] * 2)
+        self.c_s = np.array([truck.damping[0]] * 2 + [truck.damping[1]] * 2)
         self.k_arb = np.array(truck.anti_roll_stiffness)  # N.m/rad, front, rear
         self.k_t = self.n_tyres * truck.tyre.vertical_stiffness
         self.c_t = self.n_tyres * truck.tyre.vertical_damping

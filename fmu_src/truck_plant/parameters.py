@@ -36,8 +36,6 @@ class PlantParameters:
     I_yy_s: float        # kg.m2, sprung-mass pitch inertia about its CG
     k_s_f: float         # N/m, suspension spring stiffness per side, front
     k_s_r: float         # N/m, rear
-    c_s_f: float         # N.s/m, damper per side at the spring line, front
-    c_s_r: float         # N.s/m, rear
     tyres_front: int     # tyres per wheel position, front
     tyres_rear: int      # tyres per wheel position, rear (2: twin tyres)
     tyre_load_scale: float    # scale of the tyre set's nominal load (MF LFZO)
@@ -78,6 +76,13 @@ class TruckDescription:
         return (v.roll_stiffness_ratio_f * 2.0 * p.k_s_f * v.l_s_f ** 2,
                 v.roll_stiffness_ratio_r * 2.0 * p.k_s_r * v.l_s_r ** 2)
 
+    @property
+    def damping(self) -> tuple[float, float]:
+        """Damping rate per side at the spring line front, rear [N.s/m], from the vehicle set's
+        damper time constant c_s / k_s (the one place that fact is written)."""
+        v, p = self.vehicle, self.plant
+        return (v.damper_time_constant_f * p.k_s_f, v.damper_time_constant_r * p.k_s_r)
+
 
 def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0) -> TruckDescription:
     """The truck carrying `share` times its set's payload [-], moved `shift` [m] backwards.
@@ -96,15 +101,17 @@ def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0
     m_empty, l_f_empty, I_z_empty = payload_changed_body(v.m, v.l_f, v.I_z, -p.payload, p.payload_x, k)
     payload = share * p.payload
     m, l_f, I_z = payload_changed_body(m_empty, l_f_empty, I_z_empty, payload, p.payload_x + shift, k)
-    vehicle = dataclasses.replace(v, m=m, l_f=l_f, l_r=v.wheelbase - l_f, I_z=I_z)
+    body = dataclasses.replace(v, m=m, l_f=l_f, l_r=v.wheelbase - l_f, I_z=I_z)
     h_cg = (v.m * p.h_cg + (payload - p.payload) * p.payload_height) / m
     sprung, sprung_new = v.m - v.m_a_f - v.m_a_r, m - v.m_a_f - v.m_a_r
     spring = [(v.static_wheel_loads()[i] * 2.0 - (v.m_a_f, v.m_a_r)[i] * GRAVITY) for i in (0, 1)]
-    spring_new = [(vehicle.static_wheel_loads()[i] * 2.0 - (v.m_a_f, v.m_a_r)[i] * GRAVITY) for i in (0, 1)]
+    spring_new = [(body.static_wheel_loads()[i] * 2.0 - (v.m_a_f, v.m_a_r)[i] * GRAVITY) for i in (0, 1)]
     ratio_f, ratio_r = spring_new[0] / spring[0], spring_new[1] / spring[1]
+    # the damping rate follows the square root of the spring rate's ratio, so c_s / k_s its inverse
+    vehicle = dataclasses.replace(body, damper_time_constant_f=v.damper_time_constant_f / ratio_f ** 0.5,
+                                  damper_time_constant_r=v.damper_time_constant_r / ratio_r ** 0.5)
     plant = dataclasses.replace(p, h_cg=h_cg, I_yy_s=p.I_yy_s + (I_z - v.I_z), I_xx_s=p.I_xx_s * sprung_new / sprung,
-                                k_s_f=p.k_s_f * ratio_f, k_s_r=p.k_s_r * ratio_r, c_s_f=p.c_s_f * ratio_f ** 0.5,
-                                c_s_r=p.c_s_r * ratio_r ** 0.5, payload=max(payload, 1e-9),
+                                k_s_f=p.k_s_f * ratio_f, k_s_r=p.k_s_r * ratio_r, payload=max(payload, 1e-9),
                                 payload_x=p.payload_x + shift)
     return dataclasses.replace(truck, vehicle=vehicle, plant=plant)
 

@@ -43,6 +43,8 @@ static void vehicle_from(const double *v, VehicleParameters *p)
     p->roll_stiffness_ratio_f = v[21];
     p->roll_stiffness_ratio_r = v[22];
     p->payload_gyration_radius = v[23];
+    p->damper_time_constant_f = v[24];
+    p->damper_time_constant_r = v[25];
 }
 
 static void settings_from(const double *v, ObserverSettings *s)
