@@ -163,10 +163,24 @@ def test_the_dampers_force_difference_follows_the_rate_of_the_spring_force_diffe
     held = frames(difference, times)
     for k, d in enumerate(held):
         tracker.step(STEP if k else 0.0, (44000.0, 44000.0, 0.5 * (88000.0 + d), 0.5 * (88000.0 - d)), 0.0, LOADS)
-    front, rear = tracker.damper_differences()
+    front, rear = tracker.damper_differences(tracker.static_spring_loads)
     assert rear == pytest.approx(ROAD.damper_time_constant_r * -3000.0, rel=0.02)
     assert abs(front) < 1.0  # N: the front axle does not roll
     paper = SpringForceTracker(load_vehicle_parameters("road_truck_18t"), 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
     paper.damper_time_constants = (0.0, 0.0)  # the paper's model: no dampers
     paper.step(STEP, (44000.0, 44000.0, 45000.0, 43000.0), 0.0, LOADS)
-    assert paper.damper_differences() == (0.0, 0.0)
+    assert paper.damper_differences(paper.static_spring_loads) == (0.0, 0.0)
+
+
+def test_the_damper_time_constants_go_with_the_inverse_square_root_of_the_spring_loads():
+    # springs levelled to half the parameters' load (an emptied truck): k_s halves, the dampers
+    # keep their damping ratio (c_s by 1/sqrt(2)), so tau = c_s / k_s grows by sqrt(2)
+    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
+    tracker.differences[0].x = (0.0, 0.0, 1000.0)  # dr/dt [N/s]
+    tracker.differences[1].x = (0.0, 0.0, -2000.0)
+    static = tracker.static_spring_loads
+    assert tracker.damper_differences(static) == pytest.approx((ROAD.damper_time_constant_f * 1000.0,
+                                                                ROAD.damper_time_constant_r * -2000.0), rel=1e-15)
+    half = tracker.damper_differences((0.5 * static[0], 0.5 * static[1]))
+    assert half == pytest.approx((math.sqrt(2.0) * ROAD.damper_time_constant_f * 1000.0,
+                                  math.sqrt(2.0) * ROAD.damper_time_constant_r * -2000.0), rel=1e-12)

@@ -497,6 +497,15 @@ static void observer_step(const ObserverConfig *c, ObserverState *o, double h, c
 /* Reconstruction (reconstruction.py, vehicle_model.py)                                     */
 /* ---------------------------------------------------------------------------------------- */
 
+/* payload.py static_spring_loads: the front and rear spring force sums [N] of the parameters' static loads. */
+static void static_spring_loads(const VehicleParameters *v, double springs[2])
+{
+    const double weight = v->m * GRAVITY;
+    const double front_load = weight * (v->l_r / (v->l_f + v->l_r));  /* front_axle_share */
+    springs[0] = front_load - (v->m_a_f * GRAVITY);
+    springs[1] = (weight - front_load) - (v->m_a_r * GRAVITY);
+}
+
 /* axle_vertical_forces: wheel loads (F_z_l, F_z_r) of one axle, section 3.2. */
 static void axle_vertical_forces(double m_a, double I_a, double l_t, double l_s, double h_rc, double F_s_l,
                                  double F_s_r, double a_z, double a_phi, double F_y, double roll_stiffness_ratio,
@@ -583,10 +592,17 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     forces[FORCE_F_x_r] = F_x_r;
     forces[FORCE_F_y_f] = F_y_f;
     forces[FORCE_F_y_r] = F_y_r;
-    /* SpringForceTracker.damper_differences: tau times the rate of each difference's remainder */
+    /* SpringForceTracker.damper_differences: tau, scaled with the inverse square root of the adapted spring
+     * loads, times the rate of each difference's remainder */
     if (st->spring_tracking) {
-        damper_f = p->damper_time_constant_f * core->now.springs.difference[0].x[2];
-        damper_r = p->damper_time_constant_r * core->now.springs.difference[1].x[2];
+        double springs[2], tau_f = p->damper_time_constant_f, tau_r = p->damper_time_constant_r;
+        static_spring_loads(p, springs);
+        if (springs[0] > 0.0)
+            tau_f = tau_f * sqrt(springs[0] / body->spring_front);
+        if (springs[1] > 0.0)
+            tau_r = tau_r * sqrt(springs[1] / body->spring_rear);
+        damper_f = tau_f * core->now.springs.difference[0].x[2];
+        damper_r = tau_r * core->now.springs.difference[1].x[2];
     } else {
         damper_f = 0.0;
         damper_r = 0.0;
@@ -608,14 +624,14 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
 
 static void payload_reset(const VehicleParameters *v, PayloadState *b)
 {
-    const double weight = v->m * GRAVITY;
-    const double front_load = weight * (v->l_r / (v->l_f + v->l_r));  /* front_axle_share */
+    double springs[2];
+    static_spring_loads(v, springs);
     b->m = v->m;
     b->l_f = v->l_f;
     b->l_r = v->l_r;
     b->I_z = v->I_z;
-    b->spring_front = front_load - (v->m_a_f * GRAVITY);
-    b->spring_rear = (weight - front_load) - (v->m_a_r * GRAVITY);
+    b->spring_front = springs[0];
+    b->spring_rear = springs[1];
     b->averaged_time = 0.0;
 }
 

@@ -236,7 +236,8 @@ class ContactForceEstimator:
         else:
             F_y_f, F_y_r = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc)
 
-        damper_f, damper_r = self.springs.damper_differences() if self._tracks_springs else (0.0, 0.0)
+        damper_f, damper_r = self.springs.damper_differences((body.spring_front, body.spring_rear)) \
+            if self._tracks_springs else (0.0, 0.0)
         F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
                                               a_z_f, a_phi_f, front_axle_lateral_force(delta, F_x_f, F_y_f),
                                               p.roll_stiffness_ratio_f, a_y, p.h_a_f, damper_f)

@@ -30,6 +30,13 @@ OFFSET_LIMIT = 0.5           # -, |payload offset s| at most this share of the w
 INERTIA_FLOOR = 0.1          # -, I_z_est at least this share of I_z
 
 
+def static_spring_loads(vehicle: VehicleParameters) -> tuple[float, float]:
+    """The front and rear spring force sums [N] of the parameters' static axle loads."""
+    weight = vehicle.m * GRAVITY
+    front_load = weight * vehicle.front_axle_share  # N
+    return front_load - vehicle.m_a_f * GRAVITY, weight - front_load - vehicle.m_a_r * GRAVITY
+
+
 class PayloadAdaptation:
     """m, l_f, l_r, I_z of the body (attributes, SI units) adapted to the measured spring forces."""
 
@@ -43,10 +50,7 @@ class PayloadAdaptation:
         """Back to the parameters' values."""
         v = self.vehicle
         self.m, self.l_f, self.l_r, self.I_z = v.m, v.l_f, v.l_r, v.I_z  # kg, m, m, kg.m2
-        weight = v.m * GRAVITY
-        front_load = weight * v.front_axle_share  # N
-        self.spring_front = front_load - v.m_a_f * GRAVITY          # N, average front spring forces
-        self.spring_rear = weight - front_load - v.m_a_r * GRAVITY  # N, rear
+        self.spring_front, self.spring_rear = static_spring_loads(v)  # N, average front and rear spring forces
         self.averaged_time = 0.0  # s, steady driving averaged so far (at most time_constant)
 
     def get_state(self) -> tuple:

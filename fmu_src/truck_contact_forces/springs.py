@@ -29,6 +29,7 @@ from truck_contract.constants import GRAVITY
 from truck_contract.vehicle import VehicleParameters
 
 from .observers import KalmanDifferentiator, ThreeStateFilter, is_outlier
+from .payload import static_spring_loads
 
 OUTLIER_LOAD_SHARE = 1.0  # -, a frame this many axle loads off its prediction is an outlier (5.6)
 
@@ -108,6 +109,7 @@ class SpringForceTracker:
         self.intensities = (q_sum, q_gain, q_level, q_rate)
         self.ratios = (vehicle.roll_stiffness_ratio_f, vehicle.roll_stiffness_ratio_r)
         self.damper_time_constants = (vehicle.damper_time_constant_f, vehicle.damper_time_constant_r)  # s
+        self.static_spring_loads = static_spring_loads(vehicle)  # N, where the damper time constants hold
         pair_noise = math.sqrt(2.0) * noise  # N, of the sum and of the difference of two readings
         # the load-dependent values are set by `_scale` before each step
         self.sums = [KalmanDifferentiator(1.0, pair_noise, hold_max) for _ in range(2)]
@@ -124,11 +126,19 @@ class SpringForceTracker:
         for f, s in zip(self.sums + self.differences, state):
             f.set_state(s)
 
-    def damper_differences(self) -> tuple[float, float]:
+    def damper_differences(self, spring_loads) -> tuple[float, float]:
         """The dampers' left minus right force per axle (front, rear) [N], section 5.6: the damper
-        time constant tau [s] times the rate of the difference's remainder, dr/dt [N/s]."""
-        return (self.damper_time_constants[0] * self.differences[0].x[2],
-                self.damper_time_constants[1] * self.differences[1].x[2])
+        time constant tau [s] times the rate of the difference's remainder, dr/dt [N/s]. tau is the
+        parameter's at the parameters' static spring loads and goes with the inverse square root of
+        `spring_loads` (front, rear) [N], the payload adaptation's (the springs levelled to the load,
+        the dampers keeping their damping ratio)."""
+        out = []
+        for tau, static, load, difference in zip(self.damper_time_constants, self.static_spring_loads, spring_loads,
+                                                 self.differences):
+            if static > 0.0:
+                tau = tau * math.sqrt(static / load)
+            out.append(tau * difference.x[2])
+        return tuple(out)
 
     def _scale(self, axle: int, load: float) -> None:
         """The axle's filters for the axle load `load` [N] (W of section 5.6)."""
