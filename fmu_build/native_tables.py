@@ -64,6 +64,7 @@ def model_parameters_h() -> str:
     """model_parameters.h: the structs, indices, limits, status bits and codes."""
     lines = [HEADER, "#ifndef MODEL_PARAMETERS_H", "#define MODEL_PARAMETERS_H", "", "#include <math.h>", ""]
     lines += [f"#define GRAVITY {c_double(GRAVITY)}  /* m/s2 */",
+              f"#define PI {c_double(math.pi)}  /* Python's math.pi */",
               f"#define FRICTION_LIMIT {c_double(FRICTION_LIMIT)}  /* -, plausibility of the forces */",
               f"#define LOAD_FACTOR {c_double(LOAD_FACTOR)}  /* -, plausibility of the forces */",
               f"#define LEVANT_ALPHA {c_double(LEVANT_ALPHA)}  /* -, alpha = LEVANT_ALPHA L */",

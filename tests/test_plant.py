@@ -145,3 +145,9 @@ def test_realistic_sensors_sample_hold_and_quantise(truck):
     assert len(np.unique(spring)) == 2          # ASC4 every 100 ms
     again = SensorModel(truck, SensorProfile.REALISTIC, seed=5).measure(0.0, {name: 10.0 for name in INPUT_NAMES})
     assert again == readings[0]
+
+
+def test_the_vehicle_sets_state_the_plant_bodys_roll_frequency(truck):
+    # the estimator's body_roll_frequency (spring tracking, method 5.6) is a property of the truck:
+    # the bundled set states the plant's, sqrt((K - m_s g h_s) / I) / (2 pi), to its two digits
+    assert truck.vehicle.body_roll_frequency == pytest.approx(truck.body_roll_frequency, rel=0.02)

@@ -8,9 +8,13 @@ import numpy as np
 import pytest
 
 from truck_contact_forces import ContactForceEstimator, ObserverSettings
-from truck_contact_forces.springs import RollRegressionFilter, SpringForceTracker
+from truck_contact_forces.payload import static_spring_loads
+from truck_contact_forces.springs import BodyRollModel, RollRegressionFilter, SpringForceTracker, \
+    body_roll_damping_ratio
 from truck_contract.constants import GRAVITY
 from truck_contract.signals import INPUT_NAMES
+import dataclasses
+
 from truck_contract.vehicle import load_vehicle_parameters
 
 ROAD = load_vehicle_parameters("road_truck_18t")
@@ -18,6 +22,7 @@ STEP, FRAME = 0.01, 0.1  # s: the communication step, the ASC4 period
 SPRINGS = [INPUT_NAMES.index(f"F_s_{corner}") for corner in ("fl", "fr", "rl", "rr")]
 WEIGHT = ROAD.m * GRAVITY
 LOADS = (WEIGHT * ROAD.front_axle_share, WEIGHT * (1.0 - ROAD.front_axle_share))  # N, static axle loads
+SPRING_LOADS = static_spring_loads(ROAD)  # N, static spring loads
 
 
 def frames(signal, times):
@@ -75,7 +80,7 @@ def test_constant_spring_forces_pass_through_bit_for_bit():
     tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
     springs = (61234.5, 58765.25, 43000.0, 44000.125)
     for k in range(200):
-        assert tracker.step(STEP if k else 0.0, springs, 0.0, LOADS) == springs
+        assert tracker.step(STEP if k else 0.0, springs, 0.0, LOADS, SPRING_LOADS) == springs
 
 
 def test_the_sum_is_carried_forward_between_frames():
@@ -85,7 +90,7 @@ def test_the_sum_is_carried_forward_between_frames():
     times = np.arange(0.0, 5.0, STEP)
     ramp = lambda t: 60000.0 + 20000.0 * t
     held = frames(ramp, times)
-    out = np.array([tracker.step(STEP if k else 0.0, (0.5 * z, 0.5 * z, 44000.0, 44000.0), 0.0, LOADS)
+    out = np.array([tracker.step(STEP if k else 0.0, (0.5 * z, 0.5 * z, 44000.0, 44000.0), 0.0, LOADS, SPRING_LOADS)
                     for k, z in enumerate(held)])
     late = times > 3.0
     tracked_sum = out[late, 0] + out[late, 1]
@@ -97,7 +102,7 @@ def test_the_tracker_scales_with_the_axle_loads_and_the_anti_roll_bars():
     tracker = SpringForceTracker(ROAD, 70.0, 2.0, 3.0, 5.0, 7.0, 0.1)
     springs = (0.45 * LOADS[0], 0.45 * LOADS[0], 0.45 * LOADS[1], 0.45 * LOADS[1])
     for loads in (LOADS, (0.6 * LOADS[0], 2.0 * LOADS[1])):  # empty, laden: the payload adaptation's loads
-        tracker.step(STEP, springs, 0.0, loads)
+        tracker.step(STEP, springs, 0.0, loads, SPRING_LOADS)
         front, rear = loads
         roll_front = front / (1.0 + ROAD.roll_stiffness_ratio_f)
         assert tracker.sums[0].q == pytest.approx(2.0 * front ** 2)
@@ -111,11 +116,15 @@ def test_the_tracker_scales_with_the_axle_loads_and_the_anti_roll_bars():
 
 def test_the_estimator_uses_the_tracked_springs_unless_switched_off():
     # a turn-in at 10 m/s: a_y rises to 2 m/s2 and falls back, the springs' difference follows it
-    # (D = -850 N/(m/s2) a_y per axle) but reaches the estimator on 100 ms frames. The wheel loads
-    # from the tracked springs stay close to those from springs read at every step; from the
-    # held frames they lag by up to 100 ms of roll, amplified by (1 + q) l_s / l_t
+    # through the body's roll mode (D = -850 N/(m/s2) y per axle) but reaches the estimator on
+    # 100 ms frames. The wheel loads from the tracked springs stay close to those from springs
+    # read at every step; from the held frames they lag by up to 100 ms of roll, amplified by
+    # (1 + q) l_s / l_t. No dampers: the springs read at every step carry no damper force.
+    vehicle = dataclasses.replace(ROAD, damper_time_constant_f=0.0, damper_time_constant_r=0.0)
     times = np.arange(0.0, 24.0, STEP)
     a_y = 1.0 - np.cos(2.0 * math.pi * times / 8.0)
+    roll = BodyRollModel(vehicle.body_roll_frequency)  # no dampers: undamped
+    y = np.array([roll.step(STEP if k else 0.0, a, 0.0)[0] for k, a in enumerate(a_y)])
     inputs = np.zeros((times.size, len(INPUT_NAMES)))
     inputs[:, INPUT_NAMES.index("omega_f")] = 10.0 / ROAD.r_w_f
     inputs[:, INPUT_NAMES.index("omega_r")] = 10.0 / ROAD.r_w_r
@@ -124,17 +133,17 @@ def test_the_estimator_uses_the_tracked_springs_unless_switched_off():
     every_step = inputs.copy()
     for j, i in enumerate(SPRINGS):
         spring = static[j // 2] - (ROAD.m_a_f if j < 2 else ROAD.m_a_r) * GRAVITY / 2.0
-        every_step[:, i] = spring + (-425.0 if j % 2 == 0 else 425.0) * a_y
+        every_step[:, i] = spring + (-425.0 if j % 2 == 0 else 425.0) * y
         inputs[:, i] = every_step[frames(lambda t: np.round(t / STEP).astype(int), times), i]
-    truth = ContactForceEstimator(ROAD, ObserverSettings(spring_tracking=False)).run(times, every_step)
-    raw = ContactForceEstimator(ROAD, ObserverSettings(spring_tracking=False)).run(times, inputs)
-    tracked = ContactForceEstimator(ROAD, ObserverSettings()).run(times, inputs)
+    truth = ContactForceEstimator(vehicle, ObserverSettings(spring_tracking=False)).run(times, every_step)
+    raw = ContactForceEstimator(vehicle, ObserverSettings(spring_tracking=False)).run(times, inputs)
+    tracked = ContactForceEstimator(vehicle, ObserverSettings()).run(times, inputs)
     late = times > 8.0  # the second and third turn: G learnt in the first
     for name in ("F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr"):
         raw_error = np.max(np.abs(raw[name][late] - truth[name][late]))
         tracked_error = np.max(np.abs(tracked[name][late] - truth[name][late]))
         assert raw_error > 100.0                 # N: a held frame is up to 100 ms of roll old
-        assert tracked_error < 0.02 * raw_error     # measured: 0.3-0.6 N of 115 N
+        assert tracked_error < 0.02 * raw_error     # measured: 0.02-0.04 N of 124-125 N
 
 
 def test_one_reading_an_axle_load_off_is_an_outlier_two_in_a_row_are_a_real_change():
@@ -142,14 +151,14 @@ def test_one_reading_an_axle_load_off_is_an_outlier_two_in_a_row_are_a_real_chan
     front_load = LOADS[0]
     springs = (0.45 * front_load, 0.45 * front_load, 43000.0, 44000.0)
     for k in range(50):
-        tracker.step(STEP if k else 0.0, springs, 0.0, LOADS)
+        tracker.step(STEP if k else 0.0, springs, 0.0, LOADS, SPRING_LOADS)
     spike = (springs[0] + 1.2 * front_load,) + springs[1:]   # beyond one axle load from the prediction
-    assert tracker.step(STEP, spike, 0.0, LOADS) == pytest.approx(springs, abs=1e-6)
+    assert tracker.step(STEP, spike, 0.0, LOADS, SPRING_LOADS) == pytest.approx(springs, abs=1e-6)
     assert tracker.sums[0].after_outlier and tracker.differences[0].after_outlier
-    back = tracker.step(STEP, springs, 0.0, LOADS)                   # the next reading is measured again
+    back = tracker.step(STEP, springs, 0.0, LOADS, SPRING_LOADS)                   # the next reading is measured again
     assert back == pytest.approx(springs, abs=1e-6)
-    tracker.step(STEP, spike, 0.0, LOADS)                        # a real change: an outlier once,
-    moved = tracker.step(STEP, (spike[0] + 1.0,) + spike[1:], 0.0, LOADS)  # then measured
+    tracker.step(STEP, spike, 0.0, LOADS, SPRING_LOADS)                        # a real change: an outlier once,
+    moved = tracker.step(STEP, (spike[0] + 1.0,) + spike[1:], 0.0, LOADS, SPRING_LOADS)  # then measured
     assert moved[0] > springs[0] + 0.1 * front_load
 
 
@@ -162,13 +171,14 @@ def test_the_dampers_force_difference_follows_the_rate_of_the_spring_force_diffe
     difference = lambda t: 2000.0 - 3000.0 * t
     held = frames(difference, times)
     for k, d in enumerate(held):
-        tracker.step(STEP if k else 0.0, (44000.0, 44000.0, 0.5 * (88000.0 + d), 0.5 * (88000.0 - d)), 0.0, LOADS)
+        tracker.step(STEP if k else 0.0, (44000.0, 44000.0, 0.5 * (88000.0 + d), 0.5 * (88000.0 - d)), 0.0, LOADS,
+                     SPRING_LOADS)
     front, rear = tracker.damper_differences(tracker.static_spring_loads)
     assert rear == pytest.approx(ROAD.damper_time_constant_r * -3000.0, rel=0.02)
     assert abs(front) < 1.0  # N: the front axle does not roll
     paper = SpringForceTracker(load_vehicle_parameters("road_truck_18t"), 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
     paper.damper_time_constants = (0.0, 0.0)  # the paper's model: no dampers
-    paper.step(STEP, (44000.0, 44000.0, 45000.0, 43000.0), 0.0, LOADS)
+    paper.step(STEP, (44000.0, 44000.0, 45000.0, 43000.0), 0.0, LOADS, SPRING_LOADS)
     assert paper.damper_differences(paper.static_spring_loads) == (0.0, 0.0)
 
 
@@ -184,3 +194,80 @@ def test_the_damper_time_constants_go_with_the_inverse_square_root_of_the_spring
     half = tracker.damper_differences((0.5 * static[0], 0.5 * static[1]))
     assert half == pytest.approx((math.sqrt(2.0) * ROAD.damper_time_constant_f * 1000.0,
                                   math.sqrt(2.0) * ROAD.damper_time_constant_r * -2000.0), rel=1e-12)
+
+
+def test_the_body_roll_model_is_the_damped_oscillator_in_closed_form():
+    # a_y stepping from 0 to 1 m/s2: y(t) = 1 - exp(-zeta w t) (cos(w_d t) + zeta w / w_d sin(w_d t)),
+    # w = 2 pi 1.7 Hz, zeta 0.075 (the road truck's), w_d = w sqrt(1 - zeta^2); the trapezoidal rule
+    # at 1 ms is within 1e-3 of it (the step's ramp over the first millisecond included)
+    frequency, zeta, step = 1.7, 0.075, 1e-3
+    model = BodyRollModel(frequency)
+    model.step(0.0, 0.0, zeta)
+    out = np.array([model.step(step, 1.0, zeta) for _ in range(3000)])
+    times = np.arange(1, 3001) * step - 0.5 * step  # the ramp of the first step is a step half a step late
+    w = 2.0 * math.pi * frequency
+    w_d = w * math.sqrt(1.0 - zeta ** 2)
+    decay = np.exp(-zeta * w * times)
+    y = 1.0 - decay * (np.cos(w_d * times) + zeta * w / w_d * np.sin(w_d * times))
+    rate = decay * (w * w / w_d) * np.sin(w_d * times)
+    assert np.max(np.abs(out[:, 0] - y)) < 1e-3
+    assert np.max(np.abs(out[:, 1] - rate)) < 1e-2 * np.max(rate)
+    assert np.max(out[:, 0]) > 1.7  # lightly damped: it overshoots (exp(-pi zeta / sqrt(1 - zeta^2)) = 0.79)
+
+
+def test_the_body_roll_model_has_unit_static_gain_and_is_stable_for_any_step():
+    model = BodyRollModel(1.7)  # no damping, steps far beyond the period: bounded all the same
+    model.step(0.0, 2.0, 0.0)
+    assert model.step(0.01, 2.0, 0.0) == (2.0, 0.0)  # at rest at a steady a_y
+    for h in (0.001, 0.1, 10.0, 1e6):
+        model.step(h, -3.0, 0.0)
+        assert abs(model.y + 3.0) <= 5.0 + 1e-9
+    off = BodyRollModel(0.0)  # no roll mode: the regression on a_y itself, bit for bit
+    samples = ((0.0, 1.25), (0.01, -0.3), (0.01, 7.0))
+    assert [off.step(h, a, 0.5) for h, a in samples] == [(1.25, 0.0), (-0.3, 0.0), (7.0, 0.0)]
+
+
+def test_the_roll_damping_ratio_is_pi_f_times_damping_over_stiffness():
+    # both axles alike: zeta = pi f tau / (1 + q); without dampers, or without spring loads, none
+    same = dataclasses.replace(ROAD, roll_stiffness_ratio_f=5.0, roll_stiffness_ratio_r=5.0)
+    loads = (3e4, 6e4)  # N
+    assert body_roll_damping_ratio(same, loads, (0.08, 0.08)) == pytest.approx(
+        math.pi * ROAD.body_roll_frequency * 0.08 / 6.0, rel=1e-14)
+    assert body_roll_damping_ratio(same, loads, (0.0, 0.0)) == 0.0
+    assert body_roll_damping_ratio(same, (0.0, -1.0), (0.08, 0.08)) == 0.0
+
+
+def test_the_roll_damping_follows_the_payload_as_the_dampers_do():
+    # the tracker's damping ratio at the parameters' static spring loads is the parameters', and at
+    # a quarter of them (the dampers' time constants twice as long, section 5.6) twice that
+    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
+    static = tracker.static_spring_loads
+    zeta = body_roll_damping_ratio(ROAD, static, tracker.damper_time_constants_at(static))
+    assert zeta == pytest.approx(0.055, abs=0.005)  # the laden road truck's, as its plant has it: 0.058
+    quarter = (0.25 * static[0], 0.25 * static[1])
+    assert body_roll_damping_ratio(ROAD, quarter, tracker.damper_time_constants_at(quarter)) == pytest.approx(
+        2.0 * zeta, rel=1e-12)
+
+
+def test_the_regression_on_the_roll_mode_follows_the_roll_overshoot_that_a_y_alone_misses():
+    # the springs' difference as the body's roll mode gives it (1.7 Hz, zeta 0.075: the road truck)
+    # after a turn-in of a_y from 0 to 3 m/s2 in 0.5 s, repeated; D on 100 ms frames with 100 N of noise
+    frequency, zeta, gain = 1.7, 0.075, -850.0
+    times = np.arange(0.0, 40.0, STEP)
+    phase = np.mod(times, 8.0)
+    a_y = 3.0 * np.where(phase < 4.0, np.clip(phase / 0.5, 0.0, 1.0), np.clip((4.5 - phase) / 0.5, 0.0, 1.0))
+    truth_model = BodyRollModel(frequency)
+    truth = np.array([gain * truth_model.step(STEP if k else 0.0, a, zeta)[0] for k, a in enumerate(a_y)])
+    rng = np.random.default_rng(4)
+    index = np.floor(times / FRAME + 1e-6).astype(int)
+    noise = rng.normal(0.0, 100.0, index[-1] + 1)
+    held = truth[(index * round(FRAME / STEP)).clip(max=len(times) - 1)] + noise[index]
+    errors = {}
+    for label, f in (("roll mode", frequency), ("a_y alone", 0.0)):
+        model, filt = BodyRollModel(f), regression(noise=100.0, q_gain=1e-2, q_level=1e-1, q_rate=1e2)
+        out = np.array([filt.step(STEP if k else 0.0, z, model.step(STEP if k else 0.0, a, zeta)[0])
+                        for k, (z, a) in enumerate(zip(held, a_y))])
+        late = times > 16.0
+        errors[label] = np.sqrt(np.mean((out[late] - truth[late]) ** 2))
+    assert errors["roll mode"] < 40.0                 # N RMS, of 100 N per frame
+    assert errors["a_y alone"] > 2.0 * errors["roll mode"]

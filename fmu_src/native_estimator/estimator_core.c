@@ -697,6 +697,17 @@ static void static_spring_loads(const VehicleParameters *v, double springs[2])
     springs[1] = (weight - front_load) - (v->m_a_r * GRAVITY);
 }
 
+/* SpringForceTracker.damper_time_constants_at: tau (front, rear) [s] at the spring loads [N], section 5.6. */
+static void damper_time_constants_at(const VehicleParameters *v, const double spring_loads[2], double taus[2])
+{
+    double springs[2];
+    static_spring_loads(v, springs);
+    taus[0] = springs[0] > 0.0 ? v->damper_time_constant_f * sqrt(springs[0] / spring_loads[0])
+                               : v->damper_time_constant_f;
+    taus[1] = springs[1] > 0.0 ? v->damper_time_constant_r * sqrt(springs[1] / spring_loads[1])
+                               : v->damper_time_constant_r;
+}
+
 /* axle_vertical_forces: wheel loads (F_z_l, F_z_r) of one axle, section 3.2. */
 static void axle_vertical_forces(double m_a, double I_a, double l_t, double l_s, double h_rc, double F_s_l,
                                  double F_s_r, double a_z, double a_phi, double F_y, double roll_stiffness_ratio,
@@ -784,16 +795,15 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     forces[FORCE_F_y_f] = F_y_f;
     forces[FORCE_F_y_r] = F_y_r;
     /* SpringForceTracker.damper_differences: tau, scaled with the inverse square root of the adapted spring
-     * loads, times the rate of each difference's remainder */
+     * loads, times the rate of each difference, G dy/dt + dr/dt */
     if (st->spring_tracking) {
-        double springs[2], tau_f = p->damper_time_constant_f, tau_r = p->damper_time_constant_r;
-        static_spring_loads(p, springs);
-        if (springs[0] > 0.0)
-            tau_f = tau_f * sqrt(springs[0] / body->spring_front);
-        if (springs[1] > 0.0)
-            tau_r = tau_r * sqrt(springs[1] / body->spring_rear);
-        damper_f = tau_f * core->now.springs.difference[0].x[2];
-        damper_r = tau_r * core->now.springs.difference[1].x[2];
+        double taus[2];
+        const double spring_loads[2] = {body->spring_front, body->spring_rear};
+        damper_time_constants_at(p, spring_loads, taus);
+        damper_f = taus[0] * (core->now.springs.difference[0].x[2]
+                              + (core->now.springs.difference[0].x[0] * core->now.springs.roll.rate));
+        damper_r = taus[1] * (core->now.springs.difference[1].x[2]
+                              + (core->now.springs.difference[1].x[0] * core->now.springs.roll.rate));
     } else {
         damper_f = 0.0;
         damper_r = 0.0;
@@ -951,16 +961,57 @@ static double regression_step(double q_gain, double q_level, double q_rate, doub
     return (G * a_y) + level;
 }
 
+/* springs.py body_roll_damping_ratio: zeta = pi f C / K of the body's roll mode at the spring loads [N]
+ * with the damper time constants there [s], section 5.6. */
+static double body_roll_damping_ratio(const VehicleParameters *v, const double spring_loads[2], const double taus[2])
+{
+    const double w_f = ((spring_loads[0] > 0.0 ? spring_loads[0] : 0.0) * v->l_s_f) * v->l_s_f;
+    const double w_r = ((spring_loads[1] > 0.0 ? spring_loads[1] : 0.0) * v->l_s_r) * v->l_s_r;
+    const double damping = (taus[0] * w_f) + (taus[1] * w_r);
+    const double stiffness = ((1.0 + v->roll_stiffness_ratio_f) * w_f) + ((1.0 + v->roll_stiffness_ratio_r) * w_r);
+    return stiffness > 0.0 ? ((PI * v->body_roll_frequency) * damping) / stiffness : 0.0;
+}
+
+/* BodyRollModel.step: a_y [m/s2] sampled h [s] after the previous sample, zeta [-] over the step;
+ * returns y [m/s2], with
+ * dy/dt [m/s3] in b->rate (Tustin in closed form; frequency 0: y = a_y, the state left at rest). */
+static double body_roll_step(const VehicleParameters *v, BodyRollState *b, double h, double a_y,
+                             double damping_ratio)
+{
+    const double omega = (2.0 * PI) * v->body_roll_frequency;
+    if (omega == 0.0)
+        return a_y;
+    if (!b->initialised) {
+        b->initialised = 1;
+        b->y = a_y;
+        b->rate = 0.0;
+    } else if (h > 0.0) {
+        /* (I - h A / 2) x_new = (I + h A / 2) x + h B (a_y_last + a_y) / 2 */
+        const double w2 = omega * omega, half = 0.5 * h;
+        const double damping = (h * damping_ratio) * omega;
+        const double r0 = b->y + (half * b->rate);
+        const double r1 = ((b->rate - (damping * b->rate)) - ((half * w2) * b->y))
+                          + ((h * w2) * (0.5 * (b->a_y_last + a_y)));
+        const double det = (1.0 + damping) + ((half * half) * w2);
+        b->y = (((1.0 + damping) * r0) + (half * r1)) / det;
+        b->rate = (r1 - ((half * w2) * r0)) / det;
+    }
+    b->a_y_last = a_y;
+    return b->y;
+}
+
 /* SpringForceTracker.step (with _scale): u's four spring forces replaced by the tracked ones. */
 static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t, double h, double u[INPUT_COUNT],
-                                const double loads[2])
+                                const double loads[2], const double spring_loads[2])
 {
     const VehicleParameters *v = &core->vehicle;
     const ObserverSettings *st = &core->settings;
     const double ratios[2] = {v->roll_stiffness_ratio_f, v->roll_stiffness_ratio_r};
     const int left_index[2] = {INPUT_F_s_fl, INPUT_F_s_rl}, right_index[2] = {INPUT_F_s_fr, INPUT_F_s_rr};
     const double pair_noise = sqrt(2.0) * st->noise_F_s;
-    const double a_y = u[INPUT_a_y];
+    double taus[2], roll;
+    damper_time_constants_at(v, spring_loads, taus);
+    roll = body_roll_step(v, &t->roll, h, u[INPUT_a_y], body_roll_damping_ratio(v, spring_loads, taus));
     double tracked[4];
     int axle;
     for (axle = 0; axle < 2; ++axle) {
@@ -975,7 +1026,7 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         total = t->sum[axle].x[0];
         difference = regression_step(st->q_F_s_gain * roll_square, st->q_F_s_level * roll_square,
                                      st->q_F_s_rate * roll_square, pair_noise, st->hold_max, roll_square, roll_square,
-                                     limit, &t->difference[axle], h, left - right, a_y);
+                                     limit, &t->difference[axle], h, left - right, roll);
         tracked[2 * axle] = 0.5 * (total + difference);
         tracked[2 * axle + 1] = 0.5 * (total - difference);
     }
@@ -1027,6 +1078,10 @@ void estimator_reset(EstimatorCore *core)
         kalman_reset(&core->now.springs.sum[k]);
         kalman_reset(&core->now.springs.difference[k]);
     }
+    core->now.springs.roll.initialised = 0;
+    core->now.springs.roll.y = 0.0;
+    core->now.springs.roll.rate = 0.0;
+    core->now.springs.roll.a_y_last = 0.0;
     core->now.has_t_last = 0;
     core->now.t_last = 0.0;
     core->now.has_t_observed = 0;
@@ -1117,8 +1172,10 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
             now->observer.sliding[2] = !first;
         }
     }
-    if (core->settings.spring_tracking)
-        spring_tracker_step(core, &now->springs, h, u, loads);
+    if (core->settings.spring_tracking) {
+        const double spring_loads[2] = {now->payload.spring_front, now->payload.spring_rear};  /* N, 5.5 */
+        spring_tracker_step(core, &now->springs, h, u, loads, spring_loads);
+    }
     if (core->settings.payload_adaptation)
         payload_update(&core->vehicle, &core->settings, &now->payload, h, u[INPUT_a_x],
                        u[INPUT_F_s_fl] + u[INPUT_F_s_fr], u[INPUT_F_s_rl] + u[INPUT_F_s_rr]);

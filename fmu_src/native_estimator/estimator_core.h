@@ -67,10 +67,19 @@ typedef struct {
     WheelFilterState wheel[2];  /* observer 4: the wheel and tyre filters, front and rear (section 4.7) */
 } ObserverState;
 
+/* springs.py BodyRollModel (section 5.6): the body's roll mode driven by a_y. */
+typedef struct {
+    int initialised;
+    double y;         /* m/s2, a_y through the roll mode */
+    double rate;      /* m/s3, dy/dt */
+    double a_y_last;  /* m/s2, a_y of the sample before */
+} BodyRollState;
+
 /* springs.py SpringForceTracker (section 5.6): per axle, the sum and the difference of its spring forces. */
 typedef struct {
     KalmanState sum[2];         /* F_s_l + F_s_r [N], front and rear */
-    KalmanState difference[2];  /* RollRegressionFilter: x = (G [N/(m/s2)], r [N], dr/dt [N/s]) */
+    KalmanState difference[2];  /* RollRegressionFilter: x = (G [N/(m/s2)], r [N], dr/dt [N/s]) on y */
+    BodyRollState roll;         /* the regressor y of both differences */
 } SpringTrackerState;
 
 /* payload.py PayloadAdaptation: the body parameters the reconstruction uses (section 5.5). */

@@ -181,7 +181,8 @@ class ContactForceEstimator:
         else:
             yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known)
         if self._tracks_springs:
-            F_s_fl, F_s_fr, F_s_rl, F_s_rr = self.springs.step(h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y, loads)
+            F_s_fl, F_s_fr, F_s_rl, F_s_rr = self.springs.step(h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y, loads,
+                                                               (self.payload.spring_front, self.payload.spring_rear))
         if self._adapts_payload:
             self.payload.update(h, a_x, F_s_fl + F_s_fr, F_s_rl + F_s_rr)
 

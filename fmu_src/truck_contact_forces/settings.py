@@ -96,7 +96,7 @@ class ObserverSettings:
     q_F_s_level: float = quantity("", "Spring-force tracking: random walk of the remainder r per squared roll "
                                   "load [1/s]", 1e-15, strict=False, maximum=1e3, default=2.25e-6)
     q_F_s_rate: float = quantity("", "Spring-force tracking: random walk of dr/dt per squared roll load [1/s3]",
-                                 1e-15, strict=False, maximum=1e3, default=0.0225)
+                                 1e-15, strict=False, maximum=1e3, default=1e-4)
     # Reconstruction limits (section 5, and the bad-input rules of truck_contract.signals.Status).
     delta_min: float = quantity("rad", "Paper mode straight-line threshold", 1e-6, strict=False,
                                 maximum=0.5, default=1e-3)  # > 0: the paper mode divides by sin(delta)

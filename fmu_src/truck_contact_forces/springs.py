@@ -10,9 +10,11 @@ tracked separately:
 - the sum S = F_s_l + F_s_r by a `KalmanDifferentiator` (section 4.5, constant jerk), whose
   prediction carries S forward between frames; intensity q_F_s_sum W^2, W the axle's load as the
   payload adaptation weighs it (section 5.5), noise sqrt(2) noise_F_s;
-- the difference D = F_s_l - F_s_r by `RollRegressionFilter`: D = G a_y + r, the roll moment
-  the springs carry follows the lateral acceleration (10 ms, little noise) with a gain G and a
-  remainder r that the filter learns from the frames; between frames D = G a_y(t) + r(t).
+- the difference D = F_s_l - F_s_r by `RollRegressionFilter`: D = G y + r, the roll moment the
+  springs carry follows the lateral acceleration (10 ms, little noise) through the body's roll
+  mode (`BodyRollModel`: y is a_y through a lightly damped second-order lag at the vehicle's
+  `body_roll_frequency`), with a gain G and a remainder r that the filter learns from the
+  frames; between frames D = G y(t) + r(t).
 
 Each filter measures only on a new frame (a value repeated within `hold_max` is a held frame),
 and a frame further from its prediction than the axle's load (`OUTLIER_LOAD_SHARE` times) is an
@@ -34,15 +36,69 @@ from .payload import static_spring_loads
 OUTLIER_LOAD_SHARE = 1.0  # -, a frame this many axle loads off its prediction is an outlier (5.6)
 
 
-class RollRegressionFilter(ThreeStateFilter):
-    """Kalman filter of one axle's spring-force difference D [N] on the lateral acceleration a_y.
+def body_roll_damping_ratio(vehicle: VehicleParameters, spring_loads, damper_time_constants) -> float:
+    """Damping ratio [-] of the sprung body's roll mode (section 5.6): zeta = pi f C / K with f the
+    `body_roll_frequency` [Hz] and C / K [s] the roll damping over the roll stiffness,
+    sum tau_d S l_s^2 / sum (1 + q) S l_s^2 over the axles: the spring loads S (front, rear) [N]
+    stand for the spring rates (air springs levelled to their load), tau_d (front, rear) [s] are
+    the damper time constants at those loads; 0 without dampers or loads."""
+    weights = [max(load, 0.0) * l_s * l_s for load, l_s in zip(spring_loads, (vehicle.l_s_f, vehicle.l_s_r))]
+    damping = damper_time_constants[0] * weights[0] + damper_time_constants[1] * weights[1]
+    stiffness = ((1.0 + vehicle.roll_stiffness_ratio_f) * weights[0]
+                 + (1.0 + vehicle.roll_stiffness_ratio_r) * weights[1])
+    return math.pi * vehicle.body_roll_frequency * damping / stiffness if stiffness > 0.0 else 0.0
 
-    Model (section 5.6): D = G a_y + r with the states x = (G [N/(m/s2)], r [N], dr/dt [N/s]);
+
+class BodyRollModel:
+    """The body's roll mode driven by the lateral acceleration (section 5.6): y [m/s2] with
+    d2y/dt2 = w^2 (a_y - y) - 2 zeta w dy/dt, w = 2 pi f, static gain 1, so that the spring-force
+    difference is D = G y + r. Trapezoidal rule (Tustin) with a_y linear over the step, in closed
+    form: stable for any step. f = 0: no roll mode, y = a_y and dy/dt = 0 (the regression on a_y).
+    Start: y = a_y, dy/dt = 0."""
+
+    def __init__(self, frequency: float) -> None:
+        """frequency f [Hz]."""
+        self.omega = 2.0 * math.pi * frequency  # rad/s
+        self.reset()
+
+    def reset(self) -> None:
+        self.initialised, self.y, self.rate, self.a_y_last = False, 0.0, 0.0, 0.0
+
+    def get_state(self) -> tuple:
+        return self.initialised, self.y, self.rate, self.a_y_last
+
+    def set_state(self, state: tuple) -> None:
+        self.initialised, self.y, self.rate, self.a_y_last = state
+
+    def step(self, h: float, a_y: float, damping_ratio: float) -> tuple[float, float]:
+        """a_y [m/s2] sampled h [s] after the previous sample, with the damping ratio zeta [-] over
+        the step; returns (y [m/s2], dy/dt [m/s3])."""
+        if self.omega == 0.0:
+            return a_y, 0.0
+        if not self.initialised:
+            self.initialised, self.y, self.rate = True, a_y, 0.0
+        elif h > 0.0:
+            # (I - h A / 2) x_new = (I + h A / 2) x + h B (a_y_last + a_y) / 2, A = [[0, 1], [-w^2, -2 zeta w]]
+            w2, half = self.omega * self.omega, 0.5 * h
+            damping = h * damping_ratio * self.omega  # h zeta w
+            r0 = self.y + half * self.rate
+            r1 = ((self.rate - damping * self.rate) - half * w2 * self.y) + h * w2 * (0.5 * (self.a_y_last + a_y))
+            det = (1.0 + damping) + half * half * w2
+            self.y, self.rate = ((1.0 + damping) * r0 + half * r1) / det, (r1 - half * w2 * r0) / det
+        self.a_y_last = a_y
+        return self.y, self.rate
+
+
+class RollRegressionFilter(ThreeStateFilter):
+    """Kalman filter of one axle's spring-force difference D [N] on the body roll model's output y.
+
+    Model (section 5.6): D = G y + r with y [m/s2] the `BodyRollModel`'s response to a_y (a_y itself
+    without the roll mode) and the states x = (G [N/(m/s2)], r [N], dr/dt [N/s]);
     G a random walk of intensity q_gain [N2/(m/s2)2/s], r a random walk of intensity q_level
     [N2/s] plus the integral of dr/dt, itself a random walk of intensity q_rate [N2/s3].
     Predict over h with F = [[1, 0, 0], [0, 1, h], [0, 0, 1]] and
     Q = [[q_gain h, 0, 0], [0, q_level h + q_rate h^3/3, q_rate h^2/2], [0, q_rate h^2/2, q_rate h]];
-    update on a new frame with the row H = (a_y, 1, 0) and the noise `noise` [N] unless it is an
+    update on a new frame with the row H = (y, 1, 0) and the noise `noise` [N] unless it is an
     outlier, further than `outlier_limit` [N] from its prediction (`observers.is_outlier`). Start:
     x = (0, D, 0), P = diag(gain_variance, noise^2, rate_variance). P is held as its six upper
     entries (p00, p01, p02, p11, p12, p22); scalar arithmetic, in the order the C port repeats.
@@ -56,7 +112,8 @@ class RollRegressionFilter(ThreeStateFilter):
         self.reset()
 
     def step(self, h: float, z: float, a_y: float) -> float:
-        """The difference z [N] and a_y [m/s2] sampled h [s] after the previous sample; returns D [N]."""
+        """The difference z [N] and the regressor a_y [m/s2] (the roll model's y) sampled h [s] after
+        the previous sample; returns D [N]."""
         r = self.noise * self.noise
         if not self.initialised:
             self.initialised = True
@@ -114,31 +171,39 @@ class SpringForceTracker:
         # the load-dependent values are set by `_scale` before each step
         self.sums = [KalmanDifferentiator(1.0, pair_noise, hold_max) for _ in range(2)]
         self.differences = [RollRegressionFilter(0.0, 0.0, 0.0, pair_noise, hold_max, 0.0, 0.0) for _ in range(2)]
+        self.vehicle = vehicle
+        self.roll = BodyRollModel(vehicle.body_roll_frequency)
+
+    def _parts(self) -> list:
+        return self.sums + self.differences + [self.roll]
 
     def reset(self) -> None:
-        for f in self.sums + self.differences:
+        for f in self._parts():
             f.reset()
 
     def get_state(self) -> tuple:
-        return tuple(f.get_state() for f in self.sums + self.differences)
+        return tuple(f.get_state() for f in self._parts())
 
     def set_state(self, state: tuple) -> None:
-        for f, s in zip(self.sums + self.differences, state):
+        for f, s in zip(self._parts(), state):
             f.set_state(s)
+
+    def damper_time_constants_at(self, spring_loads) -> tuple[float, float]:
+        """The damper time constants tau (front, rear) [s] at the spring loads `spring_loads` (front,
+        rear) [N], the payload adaptation's (section 5.6): the parameters' at the parameters' static
+        spring loads, with the inverse square root of the load (the springs levelled to the load, the
+        dampers keeping their damping ratio)."""
+        out = []
+        for tau, static, load in zip(self.damper_time_constants, self.static_spring_loads, spring_loads):
+            out.append(tau * math.sqrt(static / load) if static > 0.0 else tau)
+        return tuple(out)
 
     def damper_differences(self, spring_loads) -> tuple[float, float]:
         """The dampers' left minus right force per axle (front, rear) [N], section 5.6: the damper
-        time constant tau [s] times the rate of the difference's remainder, dr/dt [N/s]. tau is the
-        parameter's at the parameters' static spring loads and goes with the inverse square root of
-        `spring_loads` (front, rear) [N], the payload adaptation's (the springs levelled to the load,
-        the dampers keeping their damping ratio)."""
-        out = []
-        for tau, static, load, difference in zip(self.damper_time_constants, self.static_spring_loads, spring_loads,
-                                                 self.differences):
-            if static > 0.0:
-                tau = tau * math.sqrt(static / load)
-            out.append(tau * difference.x[2])
-        return tuple(out)
+        time constant at `spring_loads` (front, rear) [N] (`damper_time_constants_at`) times the rate
+        of the difference, G dy/dt + dr/dt [N/s]."""
+        return tuple(tau * (difference.x[2] + difference.x[0] * self.roll.rate)
+                     for tau, difference in zip(self.damper_time_constants_at(spring_loads), self.differences))
 
     def _scale(self, axle: int, load: float) -> None:
         """The axle's filters for the axle load `load` [N] (W of section 5.6)."""
@@ -152,15 +217,18 @@ class SpringForceTracker:
             q_rate * roll_square
         difference.gain_variance, difference.rate_variance, difference.outlier_limit = roll_square, roll_square, limit
 
-    def step(self, h: float, springs, a_y: float, loads) -> tuple[float, float, float, float]:
+    def step(self, h: float, springs, a_y: float, loads, spring_loads) -> tuple[float, float, float, float]:
         """The spring forces (fl, fr, rl, rr) [N] and a_y [m/s2] sampled h [s] after the previous sample;
-        `loads` (front, rear) [N]: the axle loads the filters scale with."""
+        `loads` (front, rear) [N]: the axle loads the filters scale with; `spring_loads` (front, rear)
+        [N]: the spring loads the body's roll damping follows (both the payload adaptation's)."""
         out = []
+        damping_ratio = body_roll_damping_ratio(self.vehicle, spring_loads, self.damper_time_constants_at(spring_loads))
+        roll, _ = self.roll.step(h, a_y, damping_ratio)
         for axle in (0, 1):
             self._scale(axle, loads[axle])
             left, right = springs[2 * axle], springs[2 * axle + 1]
             self.sums[axle].step(h, left + right)
             total = self.sums[axle].x[0]
-            difference = self.differences[axle].step(h, left - right, a_y)
+            difference = self.differences[axle].step(h, left - right, roll)
             out += [0.5 * (total + difference), 0.5 * (total - difference)]
         return tuple(out)

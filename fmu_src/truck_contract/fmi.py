@@ -29,6 +29,7 @@ UNITS: dict[str, dict[str, int]] = {
     "s": {"s": 1},
     "kg": {"kg": 1},
     "kg.m2": {"kg": 1, "m": 2},
+    "Hz": {"s": -1},
 }
 
 # FMI 2.0 display units: name -> (unit, factor); value in the display unit = factor * value.

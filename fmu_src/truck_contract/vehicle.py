@@ -69,6 +69,10 @@ class VehicleParameters:
     damper_time_constant_r: float = quantity(
         "s", "Rear dampers: damping rate over spring rate per side, c_s / k_s (0: no dampers, the paper's model)",
         strict=False, maximum=1.0, default=0.0)
+    # The sprung body's roll mode, the regressor of the spring tracking's differences (section 5.6)
+    body_roll_frequency: float = quantity(
+        "Hz", "Natural frequency of the sprung body's roll on its suspension (spring tracking, section 5.6; 0: the "
+        "spring-force difference follows a_y without lag)", strict=False, maximum=10.0, default=1.7)
     # Tyres of the wheel and tyre model, section 4.7 (observer 4). The defaults are a generic truck
     # tyre's, between the reference plant's two tyres; a tyre's own data is better (4.7)
     tyre_slip_stiffness_f: float = quantity(

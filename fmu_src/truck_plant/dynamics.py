@@ -110,13 +110,10 @@ class TruckPlantModel:
         self.k_t = self.n_tyres * truck.tyre.vertical_stiffness
         self.c_t = self.n_tyres * truck.tyre.vertical_damping
         # static loads (flat ground): tyres F_z0, springs F_s0 per corner
-        L = v.wheelbase
         self.F_z0 = np.repeat(v.static_wheel_loads(), 2)  # N
         self.F_s0 = self.F_z0 - np.repeat([v.m_a_f * GRAVITY / 2.0, v.m_a_r * GRAVITY / 2.0], 2)
         # sprung-mass CG height and its lever arms above the roll / pitch axis
-        h_s_cg = (v.m * p.h_cg - v.m_a_f * v.h_a_f - v.m_a_r * v.h_a_r) / m_s
-        h_axis = (v.h_rc_f * v.l_r + v.h_rc_r * v.l_f) / L
-        self.h_s = h_s_cg - h_axis
+        self.h_s = truck.roll_lever
         self.I_xs = p.I_xx_s + m_s * self.h_s ** 2
         self.I_ys = p.I_yy_s + m_s * self.h_s ** 2
         roll = np.array([[v.m, -m_s * self.h_s], [-m_s * self.h_s, self.I_xs]])

@@ -12,6 +12,7 @@ once (docs/method.md section 9).
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,6 +78,27 @@ class TruckDescription:
                 v.roll_stiffness_ratio_r * 2.0 * p.k_s_r * v.l_s_r ** 2)
 
     @property
+    def roll_lever(self) -> float:
+        """Height of the sprung mass's CG above the roll axis through the roll centres, h_s [m]
+        (method 9.2; the one place that fact is written)."""
+        v, p = self.vehicle, self.plant
+        h_s_cg = (v.m * p.h_cg - v.m_a_f * v.h_a_f - v.m_a_r * v.h_a_r) / self.sprung_mass
+        h_axis = (v.h_rc_f * v.l_r + v.h_rc_r * v.l_f) / v.wheelbase
+        return h_s_cg - h_axis
+
+    @property
+    def body_roll_frequency(self) -> float:
+        """Natural frequency [Hz] of the sprung body's roll on the springs and anti-roll bars (method 9.2):
+        sqrt((K - m_s g h_s) / (I_xx_s + m_s h_s^2 - (m_s h_s)^2 / m)) / (2 pi), K = sum 2 k_s l_s^2 + k_arb
+        [N.m/rad] (axles held still, dampers off). The vehicle set's `body_roll_frequency` is this
+        (tests/test_plant.py)."""
+        v, p = self.vehicle, self.plant
+        m_s, h_s = self.sprung_mass, self.roll_lever
+        stiffness = 2.0 * p.k_s_f * v.l_s_f ** 2 + 2.0 * p.k_s_r * v.l_s_r ** 2 + sum(self.anti_roll_stiffness)
+        inertia = p.I_xx_s + m_s * h_s ** 2 - (m_s * h_s) ** 2 / v.m
+        return math.sqrt(max(stiffness - m_s * GRAVITY * h_s, 0.0) / inertia) / (2.0 * math.pi)
+
+    @property
     def damping(self) -> tuple[float, float]:
         """Damping rate per side at the spring line front, rear [N.s/m], from the vehicle set's
         damper time constant c_s / k_s (the one place that fact is written)."""
@@ -113,7 +135,10 @@ def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0
     plant = dataclasses.replace(p, h_cg=h_cg, I_yy_s=p.I_yy_s + (I_z - v.I_z), I_xx_s=p.I_xx_s * sprung_new / sprung,
                                 k_s_f=p.k_s_f * ratio_f, k_s_r=p.k_s_r * ratio_r, payload=max(payload, 1e-9),
                                 payload_x=p.payload_x + shift)
-    return dataclasses.replace(truck, vehicle=vehicle, plant=plant)
+    changed = dataclasses.replace(truck, vehicle=vehicle, plant=plant)
+    # the roll frequency as the set states it, changed as the plant's changes with the payload
+    frequency = v.body_roll_frequency * changed.body_roll_frequency / truck.body_roll_frequency
+    return dataclasses.replace(changed, vehicle=dataclasses.replace(vehicle, body_roll_frequency=frequency))
 
 
 def available_trucks() -> list[str]:

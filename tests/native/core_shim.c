@@ -49,6 +49,7 @@ static void vehicle_from(const double *v, VehicleParameters *p)
     p->tyre_slip_stiffness_r = v[27];
     p->tyre_relaxation_length_f = v[28];
     p->tyre_relaxation_length_r = v[29];
+    p->body_roll_frequency = v[30];
 }
 
 static void settings_from(const double *v, ObserverSettings *s)
