@@ -20,7 +20,7 @@ from truck_contract.codes import SensorProfile
 from truck_contract.constants import GRAVITY
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 from truck_plant.dynamics import Commands, TruckPlantModel
-from truck_plant.parameters import load_truck
+from truck_plant.parameters import load_truck, with_payload
 from truck_plant.road import RoadProfile
 from truck_plant.sensors import SensorModel
 
@@ -44,10 +44,12 @@ GROUPS = {
 
 
 def run_core(scenario: str, vehicle: str, settings: ObserverSettings, exact: frozenset[str], step: float = 0.01,
-             seed: int = 1) -> pd.DataFrame:
-    """Plant core + sensors + estimator core; returns the error table of the run."""
+             seed: int = 1, payload_share: float = 1.0) -> pd.DataFrame:
+    """Plant core + sensors + estimator core; returns the error table of the run. `payload_share`
+    [-]: the truck carries this share of its set's payload (1 laden, 0 empty), and the estimator
+    has that truck's parameters."""
     manoeuvre = load_manoeuvre(scenario, vehicle)
-    truck = load_truck(vehicle)
+    truck = with_payload(load_truck(vehicle), payload_share)
     plant = TruckPlantModel(truck, RoadProfile(manoeuvre.road_class, 1))
     plant.reset(manoeuvre.speed)
     sensors = SensorModel(truck, SensorProfile.REALISTIC, seed, exact)

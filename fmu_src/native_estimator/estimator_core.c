@@ -1019,14 +1019,16 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         const double roll_load = load / (1.0 + ratios[axle]);
         const double roll_square = roll_load * roll_load;
         const double limit = OUTLIER_LOAD_SHARE * load;
+        const double gain_deviation = (ROLL_GAIN_SCALE * roll_load) / GRAVITY;  /* N/(m/s2) */
         const double left = u[left_index[axle]], right = u[right_index[axle]];
         double total, difference;
         kalman_step((st->q_F_s_sum * load) * load, pair_noise, st->hold_max, limit, load * load, load * load,
                     &t->sum[axle], h, left + right);
         total = t->sum[axle].x[0];
         difference = regression_step(st->q_F_s_gain * roll_square, st->q_F_s_level * roll_square,
-                                     st->q_F_s_rate * roll_square, pair_noise, st->hold_max, roll_square, roll_square,
-                                     limit, &t->difference[axle], h, left - right, roll);
+                                     st->q_F_s_rate * roll_square, pair_noise, st->hold_max,
+                                     gain_deviation * gain_deviation, roll_square, limit, &t->difference[axle], h,
+                                     left - right, roll);
         tracked[2 * axle] = 0.5 * (total + difference);
         tracked[2 * axle + 1] = 0.5 * (total - difference);
     }

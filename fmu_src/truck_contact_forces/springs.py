@@ -34,6 +34,7 @@ from .observers import KalmanDifferentiator, ThreeStateFilter, is_held_frame, is
 from .payload import static_spring_loads
 
 OUTLIER_LOAD_SHARE = 1.0  # -, a frame this many axle loads off its prediction is an outlier (5.6)
+ROLL_GAIN_SCALE = 2.0     # -, start standard deviation of the roll gain G in W_roll / g (5.6)
 
 
 def body_roll_damping_ratio(vehicle: VehicleParameters, spring_loads, damper_time_constants) -> float:
@@ -215,7 +216,9 @@ class SpringForceTracker:
         roll_square = roll_load * roll_load
         difference.q_gain, difference.q_level, difference.q_rate = q_gain * roll_square, q_level * roll_square, \
             q_rate * roll_square
-        difference.gain_variance, difference.rate_variance, difference.outlier_limit = roll_square, roll_square, limit
+        gain_deviation = ROLL_GAIN_SCALE * roll_load / GRAVITY  # N/(m/s2)
+        difference.gain_variance = gain_deviation * gain_deviation
+        difference.rate_variance, difference.outlier_limit = roll_square, limit
 
     def step(self, h: float, springs, a_y: float, loads, spring_loads) -> tuple[float, float, float, float]:
         """The spring forces (fl, fr, rl, rr) [N] and a_y [m/s2] sampled h [s] after the previous sample;
