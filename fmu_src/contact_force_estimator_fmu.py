@@ -44,6 +44,7 @@ with _MODULES.active():  # this FMU's own copy of the project's packages
     from truck_contract.parameter_fields import ParameterError
     from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
     from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore
+    from truck_contact_forces.springs import static_roll_damping_ratio
     from truck_contact_forces.interface import DEFAULT_EXPERIMENT, estimator_variables, parameters_from_fmu_values
     from truck_contact_forces.settings import levant_bound
 
@@ -186,7 +187,18 @@ class ContactForceEstimator(TableSlave):
                 text = (f"yaw rate: Kalman differentiator (q_r {settings.q_r:g} rad2/s7, noise_r {settings.noise_r:g} "
                         f"rad/s; {model}); wheel speeds: {text}")
             self.log(text, Fmi2Status.ok)
+        self.log(self._spring_tracking_text(), Fmi2Status.ok)
         self._dirty = True
+
+    def _spring_tracking_text(self) -> str:
+        """The start-up message on the spring forces (docs/method.md section 5.6)."""
+        settings, vehicle = self._core.settings, self._core.vehicle
+        if not settings.spring_tracking:
+            return "spring forces: read as they come (spring_tracking off)"
+        roll = (f"body roll mode {vehicle.body_roll_frequency:g} Hz, damping ratio "
+                f"{static_roll_damping_ratio(vehicle):.3g} at the parameters' spring loads"
+                if vehicle.body_roll_frequency > 0.0 else "no body roll mode")
+        return f"spring forces: tracked between their frames (noise_F_s {settings.noise_F_s:g} N); {roll}"
 
     def do_step(self, current_time, step_size):
         if self._core is None:

@@ -972,6 +972,14 @@ static double body_roll_damping_ratio(const VehicleParameters *v, const double s
     return stiffness > 0.0 ? ((PI * v->body_roll_frequency) * damping) / stiffness : 0.0;
 }
 
+double estimator_static_roll_damping_ratio(const VehicleParameters *v)
+{
+    double springs[2];
+    const double taus[2] = {v->damper_time_constant_f, v->damper_time_constant_r};
+    static_spring_loads(v, springs);
+    return body_roll_damping_ratio(v, springs, taus);
+}
+
 /* BodyRollModel.step: a_y [m/s2] sampled h [s] after the previous sample, zeta [-] over the step;
  * returns y [m/s2], with
  * dy/dt [m/s3] in b->rate (Tustin in closed form; frequency 0: y = a_y, the state left at rest). */

@@ -119,6 +119,10 @@ void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const
 void estimator_super_twisting_gains(const ObserverSettings *settings, double alpha[CHANNEL_COUNT],
                                     double lambda_[CHANNEL_COUNT]);
 
+/* springs.py static_roll_damping_ratio: the body's roll damping ratio [-] at the parameters' static
+ * spring loads (section 5.6). */
+double estimator_static_roll_damping_ratio(const VehicleParameters *vehicle);
+
 /* Back to the state before the first sample. */
 void estimator_reset(EstimatorCore *core);
 

@@ -50,6 +50,13 @@ def body_roll_damping_ratio(vehicle: VehicleParameters, spring_loads, damper_tim
     return math.pi * vehicle.body_roll_frequency * damping / stiffness if stiffness > 0.0 else 0.0
 
 
+def static_roll_damping_ratio(vehicle: VehicleParameters) -> float:
+    """The body's roll damping ratio [-] at the parameters' static spring loads, where the damper
+    time constants are the parameters' (what the FMUs' start-up log states)."""
+    return body_roll_damping_ratio(vehicle, static_spring_loads(vehicle),
+                                   (vehicle.damper_time_constant_f, vehicle.damper_time_constant_r))
+
+
 class BodyRollModel:
     """The body's roll mode driven by the lateral acceleration (section 5.6): y [m/s2] with
     d2y/dt2 = w^2 (a_y - y) - 2 zeta w dy/dt, w = 2 pi f, static gain 1, so that the spring-force
