@@ -180,6 +180,7 @@ def model_variables_h(guid: str) -> str:
               "    const char *unit;", "    const char *description;  /* first letter lower case, as in messages */",
               "    const char *admissible; /* e.g. \"> 0 kg and <= 1e+06 kg\" */", "} ParameterRange;", "",
               f"#define PARAMETER_COUNT {len(parameters)}",
+              f"#define VEHICLE_PARAMETER_COUNT {len(dataclasses.fields(VehicleParameters))}  /* the first ones */",
               "static const ParameterRange PARAMETER_RANGES[PARAMETER_COUNT] = {"]
     lines += [_range_row(v) for v in parameters]
     lines += ["};", "", "/* The value a parameter takes in the core: a negative roll-centre height means at the axle CG",

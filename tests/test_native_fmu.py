@@ -222,6 +222,13 @@ def test_bad_parameters_are_named_with_their_range_as_the_python_fmu_does(estima
                              "must be >= 500 kg and <= 1e+06 kg; parameter 'I_z' = nan kg.m2 is not a finite number")
     python = fmu_error(estimator_fmu, bad)
     assert native == python.split("; this instance is in the error state")[0]
+    # across parameters, each in range: named the same way, with a settings error after it
+    heavy = {"m": 10000.0, "m_a_f": 5000.0, "m_a_r": 6000.0, "observer": 7}
+    native = fmu_error(native_fmu, heavy)
+    assert native.startswith("ContactForceEstimator cannot run: parameters 'm_a_f' + 'm_a_r' = 11000 kg must be less "
+                             "than 'm' = 10000 kg: the axles' (unsprung) masses are part of the total mass; parameter "
+                             "'observer' = 7 is out of range")
+    assert native == fmu_error(estimator_fmu, heavy).split("; this instance is in the error state")[0]
 
 
 def run_child(script: str, tmp_path) -> subprocess.CompletedProcess:

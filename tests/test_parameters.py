@@ -61,6 +61,12 @@ def test_vehicle_parameters_are_bounded_on_both_sides(road_truck, change, messag
         dataclasses.replace(road_truck, **change)
 
 
+def test_axles_heavier_than_the_truck_are_refused_naming_both(road_truck):
+    with pytest.raises(ParameterError, match=r"parameters 'm_a_f' \+ 'm_a_r' = 11000 kg must be less than 'm' = 10000 kg: "
+                                             r"the axles' \(unsprung\) masses are part of the total mass"):
+        dataclasses.replace(road_truck, m=10000.0, m_a_f=5000.0, m_a_r=6000.0)
+
+
 def test_zero_wheelbase_is_refused(road_truck):
     with pytest.raises(ParameterError, match=r"parameter 'l_f' = 0 m is out of range"):
         dataclasses.replace(road_truck, l_f=0.0)

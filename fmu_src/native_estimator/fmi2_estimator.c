@@ -226,7 +226,8 @@ static int admissible(const ParameterRange *range, double value) {
     }
 }
 
-/* Every parameter outside its range, in one message as the Python FMU writes it; 0 if none. */
+/* Every parameter outside its range, in one message as the Python FMU writes it; 0 if none. With
+ * every vehicle parameter in range, the check across them (VehicleParameters.__post_init__). */
 static int parameter_errors(const InstanceState *s, char *message, size_t size) {
     size_t used = 0;
     int count = 0, i;
@@ -234,6 +235,14 @@ static int parameter_errors(const InstanceState *s, char *message, size_t size) 
         const ParameterRange *range = &PARAMETER_RANGES[i];
         double value = parameter_value(s->value, range->vr);
         char shown[64];
+        if (i == VEHICLE_PARAMETER_COUNT && count == 0) {
+            const double axles = s->value[VR_m_a_f] + s->value[VR_m_a_r], mass = s->value[VR_m];  /* kg */
+            if (!(axles < mass)) {
+                used += (size_t)snprintf(message, size, "parameters 'm_a_f' + 'm_a_r' = %g kg must be less than 'm' = "
+                                         "%g kg: the axles' (unsprung) masses are part of the total mass", axles, mass);
+                count++;
+            }
+        }
         if (admissible(range, value)) continue;
         format_value(shown, sizeof shown, range, value);
         if (used < size)

@@ -4,7 +4,7 @@
 3.1 and 3.2) under their FMU names (section 6.1). Sets are TOML files in `vehicles/`, one
 parameter a line with its value, SI unit and source. Every value is checked when a set is
 loaded or built: a negative mass or a zero wheelbase raises `ParameterError` naming the
-parameter and its admissible range.
+parameter and its admissible range, and axles heavier than the truck name both.
 """
 
 from __future__ import annotations
@@ -93,6 +93,10 @@ class VehicleParameters:
         if self.h_rc_r is None:
             object.__setattr__(self, "h_rc_r", self.h_a_r)
         check_fields(self)
+        # across fields (each one admissible): a sprung mass, so that the springs carry a load
+        if not self.m_a_f + self.m_a_r < self.m:
+            raise ParameterError(f"parameters 'm_a_f' + 'm_a_r' = {self.m_a_f + self.m_a_r:g} kg must be less than 'm' "
+                                 f"= {self.m:g} kg: the axles' (unsprung) masses are part of the total mass")
 
     @property
     def wheelbase(self) -> float:
