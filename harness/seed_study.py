@@ -66,9 +66,10 @@ def main(output_dir: Path, observer: str = "fmu_defaults", seeds: int = 5) -> in
     table.to_csv(output_dir / "seed_spread.csv")
     with pd.option_context("display.width", 200):
         print(table.round(2).to_string())
+    print()
     for payload, part in [("all runs", runs)] + [(p, runs[runs.payload == p]) for p in PAYLOADS]:
-        print(f"{'' if payload != 'all runs' else chr(10)}{payload}: worst in-plane {part.in_plane.max():.2f} %, mean "
-              f"{part.in_plane.mean():.2f} %; worst vertical {part.vertical.max():.2f} %, mean {part.vertical.mean():.2f} %")
+        print(f"{payload}: worst in-plane {part.in_plane.max():.2f} %, mean {part.in_plane.mean():.2f} %; "
+              f"worst vertical {part.vertical.max():.2f} %, mean {part.vertical.mean():.2f} %")
     floors = load_observers()[observer].get("floors")
     if floors:
         worst = runs.groupby(["scenario", "vehicle", "payload"])[["in_plane", "vertical"]].max()

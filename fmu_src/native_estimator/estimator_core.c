@@ -981,8 +981,8 @@ double estimator_static_roll_damping_ratio(const VehicleParameters *v)
 }
 
 /* BodyRollModel.step: a_y [m/s2] sampled h [s] after the previous sample, zeta [-] over the step;
- * returns y [m/s2], with
- * dy/dt [m/s3] in b->rate (Tustin in closed form; frequency 0: y = a_y, the state left at rest). */
+ * returns y [m/s2], with dy/dt [m/s3] in b->rate (Tustin in closed form; frequency 0: y = a_y, the
+ * state left at rest). */
 static double body_roll_step(const VehicleParameters *v, BodyRollState *b, double h, double a_y,
                              double damping_ratio)
 {
@@ -1017,11 +1017,10 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     const double ratios[2] = {v->roll_stiffness_ratio_f, v->roll_stiffness_ratio_r};
     const int left_index[2] = {INPUT_F_s_fl, INPUT_F_s_rl}, right_index[2] = {INPUT_F_s_fr, INPUT_F_s_rr};
     const double pair_noise = sqrt(2.0) * st->noise_F_s;
-    double taus[2], roll;
+    double taus[2], roll, tracked[4];
+    int axle;
     damper_time_constants_at(v, spring_loads, taus);
     roll = body_roll_step(v, &t->roll, h, u[INPUT_a_y], body_roll_damping_ratio(v, spring_loads, taus));
-    double tracked[4];
-    int axle;
     for (axle = 0; axle < 2; ++axle) {
         const double load = loads[axle];
         const double roll_load = load / (1.0 + ratios[axle]);

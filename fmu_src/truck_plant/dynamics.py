@@ -114,7 +114,7 @@ class TruckPlantModel:
         self.F_s0 = self.F_z0 - np.repeat([v.m_a_f * GRAVITY / 2.0, v.m_a_r * GRAVITY / 2.0], 2)
         # sprung-mass CG height and its lever arms above the roll / pitch axis
         self.h_s = truck.roll_lever
-        self.I_xs = p.I_xx_s + m_s * self.h_s ** 2
+        self.I_xs = truck.roll_inertia
         self.I_ys = p.I_yy_s + m_s * self.h_s ** 2
         roll = np.array([[v.m, -m_s * self.h_s], [-m_s * self.h_s, self.I_xs]])
         pitch = np.array([[v.m, m_s * self.h_s], [m_s * self.h_s, self.I_ys]])

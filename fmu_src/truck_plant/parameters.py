@@ -87,6 +87,11 @@ class TruckDescription:
         return h_s_cg - h_axis
 
     @property
+    def roll_inertia(self) -> float:
+        """Roll inertia of the sprung mass about the roll axis, I_xs = I_xx_s + m_s h_s^2 [kg.m2] (method 9.2)."""
+        return self.plant.I_xx_s + self.sprung_mass * self.roll_lever ** 2
+
+    @property
     def body_roll_frequency(self) -> float:
         """Natural frequency [Hz] of the sprung body's roll on the springs and anti-roll bars (method 9.2):
         sqrt((K - m_s g h_s) / (I_xx_s + m_s h_s^2 - (m_s h_s)^2 / m)) / (2 pi), K = sum 2 k_s l_s^2 + k_arb
@@ -95,7 +100,7 @@ class TruckDescription:
         v, p = self.vehicle, self.plant
         m_s, h_s = self.sprung_mass, self.roll_lever
         stiffness = 2.0 * p.k_s_f * v.l_s_f ** 2 + 2.0 * p.k_s_r * v.l_s_r ** 2 + sum(self.anti_roll_stiffness)
-        inertia = p.I_xx_s + m_s * h_s ** 2 - (m_s * h_s) ** 2 / v.m
+        inertia = self.roll_inertia - (m_s * h_s) ** 2 / v.m  # kg.m2, with the lateral coupling to the whole mass
         return math.sqrt(max(stiffness - m_s * GRAVITY * h_s, 0.0) / inertia) / (2.0 * math.pi)
 
     @property
