@@ -198,7 +198,10 @@ class ContactForceEstimator(TableSlave):
         roll = (f"body roll mode {vehicle.body_roll_frequency:g} Hz, damping ratio "
                 f"{static_roll_damping_ratio(vehicle):.3g} at the parameters' spring loads"
                 if vehicle.body_roll_frequency > 0.0 else "no body roll mode")
-        return f"spring forces: tracked between their frames (noise_F_s {settings.noise_F_s:g} N); {roll}"
+        axles = (f"the axle accelerometers between frames, springs at {vehicle.spring_frequency_f:g} / "
+                 f"{vehicle.spring_frequency_r:g} Hz" if vehicle.spring_frequency_f > 0.0 or vehicle.spring_frequency_r > 0.0
+                 else "no axle accelerometers (spring frequencies 0)")
+        return f"spring forces: tracked between their frames (noise_F_s {settings.noise_F_s:g} N); {roll}; {axles}"
 
     def do_step(self, current_time, step_size):
         if self._core is None:

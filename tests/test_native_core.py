@@ -48,7 +48,7 @@ SHIM_VEHICLE_FIELDS = ("m", "I_z", "l_f", "l_r", "I_w_f", "I_w_r", "r_w_f", "r_w
                        "roll_stiffness_ratio_f", "roll_stiffness_ratio_r", "payload_gyration_radius",
                        "damper_time_constant_f", "damper_time_constant_r", "tyre_slip_stiffness_f",
                        "tyre_slip_stiffness_r", "tyre_relaxation_length_f", "tyre_relaxation_length_r",
-                       "body_roll_frequency")
+                       "body_roll_frequency", "spring_frequency_f", "spring_frequency_r", "roll_lever")
 SHIM_SETTINGS_FIELDS = ("observer", "lateral_mode", "discretisation", "lead_compensation", "n_substeps", "K_r",
                         "K_wf", "K_wr", "tau_eq", "alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf",
                         "lambda_wr", "delta_min", "delta_max", "v_standstill", "L_r", "L_wf", "L_wr",
@@ -401,7 +401,9 @@ def test_random_settings(core_lib, mining_truck, road_truck, seed):
                                   tyre_slip_stiffness_r=log_uniform(0.5, 100.0),
                                   tyre_relaxation_length_f=log_uniform(0.01, 10.0),
                                   tyre_relaxation_length_r=log_uniform(0.01, 10.0),
-                                  body_roll_frequency=0.0 if rng.random() < 0.2 else log_uniform(0.1, 10.0))
+                                  body_roll_frequency=0.0 if rng.random() < 0.2 else log_uniform(0.1, 10.0),
+                                  spring_frequency_f=0.0 if rng.random() < 0.2 else log_uniform(0.1, 10.0),
+                                  spring_frequency_r=log_uniform(0.1, 10.0), roll_lever=rng.uniform(0.0, 5.0))
     times, inputs = noisy_signal(seed % 3)
     check(core_lib, vehicle, settings, times, inputs, f"random settings {seed}: {settings}")
 
@@ -414,6 +416,18 @@ def test_body_roll_frequency_edges(core_lib, road_truck, frequency):
         vehicle = dataclasses.replace(road_truck, body_roll_frequency=frequency, damper_time_constant_f=damper,
                                       damper_time_constant_r=damper)
         check(core_lib, vehicle, ObserverSettings(), times, inputs, f"body_roll_frequency {frequency}, tau {damper}")
+
+
+@pytest.mark.parametrize("frequency", [0.0, 0.05, 10.0])
+def test_spring_frequency_edges(core_lib, road_truck, frequency):
+    """The suspension's heave and roll modes off, very slow and at the parameter's maximum, with and without the
+    body's roll mode (which the roll modes share)."""
+    times, inputs = noisy_signal(2)
+    for roll_frequency in (road_truck.body_roll_frequency, 0.0):
+        vehicle = dataclasses.replace(road_truck, spring_frequency_f=frequency, spring_frequency_r=frequency,
+                                      body_roll_frequency=roll_frequency)
+        check(core_lib, vehicle, ObserverSettings(), times, inputs,
+              f"spring_frequency {frequency}, body_roll_frequency {roll_frequency}")
 
 
 # -- the win64 build -----------------------------------------------------------------------------

@@ -160,7 +160,8 @@ def test_bad_inputs_are_bitwise_the_python_core(native_fmu, mining_truck):
                "q_wheel_model_bias 1e-05 1/s, noise_T 100 N.m, noise_omega 0.001 rad/s)" in m
                for _, _, _, m in log.messages)
     assert any("spring forces: tracked between their frames (noise_F_s 70 N); body roll mode 1 Hz, damping ratio "
-               "0.192 at the parameters' spring loads" in m for _, _, _, m in log.messages)
+               "0.192 at the parameters' spring loads; the axle accelerometers between frames, springs at 1.28 / "
+               "1.37 Hz" in m for _, _, _, m in log.messages)
 
 
 def record_report_inputs(scenario: str, vehicle: str, step: float = 0.01) -> pd.DataFrame:

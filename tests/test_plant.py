@@ -11,7 +11,7 @@ from truck_plant.dynamics import Commands, TruckPlantModel
 from truck_contract.codes import RoadClass, SensorProfile
 from truck_contract.constants import GRAVITY
 from truck_contract.signals import INPUT_NAMES
-from truck_plant.parameters import load_truck
+from truck_plant.parameters import load_truck, with_payload
 from truck_plant.road import ISO8608_G0, N0, RoadProfile
 from truck_plant.sensors import SensorModel, realistic_signals
 
@@ -151,3 +151,16 @@ def test_the_vehicle_sets_state_the_plant_bodys_roll_frequency(truck):
     # the estimator's body_roll_frequency (spring tracking, method 5.6) is a property of the truck:
     # the bundled set states the plant's, sqrt((K - m_s g h_s) / I) / (2 pi), to its two digits
     assert truck.vehicle.body_roll_frequency == pytest.approx(truck.body_roll_frequency, rel=0.02)
+
+
+def test_the_vehicle_sets_state_the_plant_springs_frequencies_and_roll_lever(truck):
+    # spring_frequency_* (spring tracking, method 5.6) and roll_lever (the lateral balance, 5.2) are
+    # properties of the truck: the bundled sets state the plant's to their digits
+    assert (truck.vehicle.spring_frequency_f, truck.vehicle.spring_frequency_r) == pytest.approx(
+        truck.spring_frequencies, rel=0.01)
+    assert truck.vehicle.roll_lever == pytest.approx(truck.roll_lever, rel=0.01)
+    # the payload: levelled air springs keep their frequency, the lever follows the plant's
+    empty = with_payload(truck, 0.0)
+    assert empty.spring_frequencies == pytest.approx(truck.spring_frequencies, rel=1e-12)
+    assert empty.vehicle.roll_lever == pytest.approx(empty.roll_lever, rel=0.01)
+    assert empty.roll_lever < truck.roll_lever

@@ -90,6 +90,22 @@ def test_the_dampers_moment_is_their_force_difference_times_the_spring_track(roa
     assert moment == pytest.approx(p.l_s_r * F_d, rel=1e-12)
     assert sum(with_dampers) == pytest.approx(sum(without), rel=1e-15)  # a roll moment only
 
+    # their heave force adds to the axle load and splits equally: no roll moment
+    heave = axle_vertical_forces(*args, damper_sum=900.0)
+    assert (heave[0] - without[0], heave[1] - without[1]) == pytest.approx((450.0, 450.0), rel=1e-12)
+
+
+def test_the_axles_share_of_the_bodys_roll_acceleration_adds_to_the_lateral_balance(vehicle):
+    # the accelerometer on the rolling body reads a_p - h_s d2phi/dt2, the axles move with a_p: the lateral
+    # forces carry m a_y + m_u h_s d2phi/dt2 (roll_force), and the yaw balance is unchanged
+    delta, F_x_f, F_x_r, F_y_f, F_y_r = random_forces()
+    _, a_y, yaw_acc = body_accelerations(vehicle, delta, F_x_f, F_x_r, F_y_f, F_y_r)
+    roll_force = 2500.0  # N
+    got_f, got_r = lateral_forces_lateral_mode(vehicle, delta, F_x_f, a_y - roll_force / vehicle.m, yaw_acc,
+                                               roll_force)
+    np.testing.assert_allclose(got_f, F_y_f, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(got_r, F_y_r, rtol=0, atol=1e-8)
+
 
 def test_axle_model_balances_a_static_load_to_round_off(road_truck):
     p = road_truck

@@ -9,8 +9,8 @@ import pytest
 
 from truck_contact_forces import ContactForceEstimator, ObserverSettings
 from truck_contact_forces.payload import static_spring_loads
-from truck_contact_forces.springs import BodyRollModel, RollRegressionFilter, SpringForceTracker, \
-    body_roll_damping_ratio
+from truck_contact_forces.springs import (BodyRollModel, SpringDifferenceFilter, SpringForceTracker,
+                                         body_roll_damping_ratio, oscillator_step)
 from truck_contract.constants import GRAVITY
 from truck_contract.signals import INPUT_NAMES
 import dataclasses
@@ -30,8 +30,28 @@ def frames(signal, times):
     return signal(np.floor(times / FRAME + 1e-6) * FRAME)
 
 
-def regression(noise=1.0, hold_max=0.1, q_gain=1.0, q_level=1e-6, q_rate=1e-6):
-    return RollRegressionFilter(q_gain, q_level, q_rate, noise, hold_max, gain_variance=1e8, rate_variance=1e4)
+NO_AXLES = (0.0, 0.0, 0.0, 0.0)  # the axle accelerometers (a_z_f, a_z_r, a_phi_f, a_phi_r): at rest
+
+
+class Regression:
+    """The spring-force difference filter with its roll mode off (stiffness 0): D = G y + r alone."""
+
+    def __init__(self, noise=1.0, hold_max=0.1, q_gain=1.0, q_level=1e-6, q_rate=1e-6):
+        self.filter = SpringDifferenceFilter(noise, hold_max)
+        self.filter.q_gain, self.filter.q_level, self.filter.q_rate = q_gain, q_level, q_rate
+        self.filter.extras_start = (1e8, noise * noise, 1e4)
+
+    def step(self, h, z, y):
+        return self.filter.step(h, z, 0.0, 0.0, 0.0, 0.0, (y, 1.0))
+
+
+def regression(**settings):
+    return Regression(**settings)
+
+
+def tracked(tracker, h, springs, a_y=0.0, axles=NO_AXLES, loads=LOADS, spring_loads=SPRING_LOADS):
+    """The tracker's spring forces of one sample."""
+    return tracker.step(h, springs, a_y, axles, loads, spring_loads)[0]
 
 
 def test_the_regression_learns_the_roll_gain_and_follows_a_y_between_frames():
@@ -45,7 +65,7 @@ def test_the_regression_learns_the_roll_gain_and_follows_a_y_between_frames():
     out = np.array([f.step(STEP if k else 0.0, z, a) for k, (z, a) in enumerate(zip(held, a_y))])
     late = times > 10.0
     truth = gain * a_y
-    assert f.x[0] == pytest.approx(gain, rel=1e-3)
+    assert f.filter.x[2] == pytest.approx(gain, rel=1e-3)
     assert np.max(np.abs(out[late] - truth[late])) < 2.0           # N, of a 1700 N amplitude
     assert np.max(np.abs(held[late] - truth[late])) > 400.0        # what the held frames would give
 
@@ -66,13 +86,13 @@ def test_a_repeated_value_within_hold_max_is_a_held_frame():
     f = regression(hold_max=0.1)
     f.step(0.0, 100.0, 1.0)
     f.step(STEP, 300.0, 1.0)        # a new frame: measured
-    measured = f.get_state()
+    measured = f.filter.get_state()
     f.step(STEP, 300.0, 1.0)        # held: only predicted, the last measurement stays
-    assert f.last_measurement == 300.0 and f.held_time == pytest.approx(STEP)
-    assert f.P[3] > measured[2][3]  # the variance of r grew: no update
+    assert f.filter.last_measurement == 300.0 and f.filter.held_time == pytest.approx(STEP)
+    assert f.filter.P[12] > measured[2][12]  # the variance of r grew: no update
     for _ in range(10):
         f.step(STEP, 300.0, 1.0)
-    assert f.held_time == 0.0       # beyond hold_max the constant value is measured
+    assert f.filter.held_time == 0.0       # beyond hold_max the constant value is measured
 
 
 def test_constant_spring_forces_pass_through_bit_for_bit():
@@ -80,7 +100,7 @@ def test_constant_spring_forces_pass_through_bit_for_bit():
     tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
     springs = (61234.5, 58765.25, 43000.0, 44000.125)
     for k in range(200):
-        assert tracker.step(STEP if k else 0.0, springs, 0.0, LOADS, SPRING_LOADS) == springs
+        assert tracked(tracker, STEP if k else 0.0, springs) == springs
 
 
 def test_the_sum_is_carried_forward_between_frames():
@@ -90,7 +110,7 @@ def test_the_sum_is_carried_forward_between_frames():
     times = np.arange(0.0, 5.0, STEP)
     ramp = lambda t: 60000.0 + 20000.0 * t
     held = frames(ramp, times)
-    out = np.array([tracker.step(STEP if k else 0.0, (0.5 * z, 0.5 * z, 44000.0, 44000.0), 0.0, LOADS, SPRING_LOADS)
+    out = np.array([tracked(tracker, STEP if k else 0.0, (0.5 * z, 0.5 * z, 44000.0, 44000.0))
                     for k, z in enumerate(held)])
     late = times > 3.0
     tracked_sum = out[late, 0] + out[late, 1]
@@ -102,7 +122,7 @@ def test_the_tracker_scales_with_the_axle_loads_and_the_anti_roll_bars():
     tracker = SpringForceTracker(ROAD, 70.0, 2.0, 3.0, 5.0, 7.0, 0.1)
     springs = (0.45 * LOADS[0], 0.45 * LOADS[0], 0.45 * LOADS[1], 0.45 * LOADS[1])
     for loads in (LOADS, (0.6 * LOADS[0], 2.0 * LOADS[1])):  # empty, laden: the payload adaptation's loads
-        tracker.step(STEP, springs, 0.0, loads, SPRING_LOADS)
+        tracked(tracker, STEP, springs, loads=loads)
         front, rear = loads
         roll_front = front / (1.0 + ROAD.roll_stiffness_ratio_f)
         assert tracker.sums[0].q == pytest.approx(2.0 * front ** 2)
@@ -151,14 +171,14 @@ def test_one_reading_an_axle_load_off_is_an_outlier_two_in_a_row_are_a_real_chan
     front_load = LOADS[0]
     springs = (0.45 * front_load, 0.45 * front_load, 43000.0, 44000.0)
     for k in range(50):
-        tracker.step(STEP if k else 0.0, springs, 0.0, LOADS, SPRING_LOADS)
+        tracked(tracker, STEP if k else 0.0, springs)
     spike = (springs[0] + 1.2 * front_load,) + springs[1:]   # beyond one axle load from the prediction
-    assert tracker.step(STEP, spike, 0.0, LOADS, SPRING_LOADS) == pytest.approx(springs, abs=1e-6)
+    assert tracked(tracker, STEP, spike) == pytest.approx(springs, abs=1e-6)
     assert tracker.sums[0].after_outlier and tracker.differences[0].after_outlier
-    back = tracker.step(STEP, springs, 0.0, LOADS, SPRING_LOADS)                   # the next reading is measured again
+    back = tracked(tracker, STEP, springs)                   # the next reading is measured again
     assert back == pytest.approx(springs, abs=1e-6)
-    tracker.step(STEP, spike, 0.0, LOADS, SPRING_LOADS)                        # a real change: an outlier once,
-    moved = tracker.step(STEP, (spike[0] + 1.0,) + spike[1:], 0.0, LOADS, SPRING_LOADS)  # then measured
+    tracked(tracker, STEP, spike)                            # a real change: an outlier once,
+    moved = tracked(tracker, STEP, (spike[0] + 1.0,) + spike[1:])  # then measured
     assert moved[0] > springs[0] + 0.1 * front_load
 
 
@@ -171,29 +191,28 @@ def test_the_dampers_force_difference_follows_the_rate_of_the_spring_force_diffe
     difference = lambda t: 2000.0 - 3000.0 * t
     held = frames(difference, times)
     for k, d in enumerate(held):
-        tracker.step(STEP if k else 0.0, (44000.0, 44000.0, 0.5 * (88000.0 + d), 0.5 * (88000.0 - d)), 0.0, LOADS,
-                     SPRING_LOADS)
-    front, rear = tracker.damper_differences(tracker.static_spring_loads)
+        _, dampers, _ = tracker.step(STEP if k else 0.0, (44000.0, 44000.0, 0.5 * (88000.0 + d), 0.5 * (88000.0 - d)),
+                                     0.0, NO_AXLES, LOADS, SPRING_LOADS)
+    sum_front, sum_rear, front, rear = dampers
     assert rear == pytest.approx(ROAD.damper_time_constant_r * -3000.0, rel=0.02)
     assert abs(front) < 1.0  # N: the front axle does not roll
+    assert (sum_front, sum_rear) == (0.0, 0.0)  # N: the axles at rest, no heave
     paper = SpringForceTracker(load_vehicle_parameters("road_truck_18t"), 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
     paper.damper_time_constants = (0.0, 0.0)  # the paper's model: no dampers
-    paper.step(STEP, (44000.0, 44000.0, 45000.0, 43000.0), 0.0, LOADS, SPRING_LOADS)
-    assert paper.damper_differences(paper.static_spring_loads) == (0.0, 0.0)
+    _, dampers, _ = paper.step(STEP, (44000.0, 44000.0, 45000.0, 43000.0), 0.0, (1.0, -2.0, 3.0, 0.5), LOADS,
+                               SPRING_LOADS)
+    assert dampers == (0.0, 0.0, 0.0, 0.0)
 
 
 def test_the_damper_time_constants_go_with_the_inverse_square_root_of_the_spring_loads():
     # springs levelled to half the parameters' load (an emptied truck): k_s halves, the dampers
     # keep their damping ratio (c_s by 1/sqrt(2)), so tau = c_s / k_s grows by sqrt(2)
     tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
-    tracker.differences[0].x = (0.0, 0.0, 1000.0)  # dr/dt [N/s]
-    tracker.differences[1].x = (0.0, 0.0, -2000.0)
     static = tracker.static_spring_loads
-    assert tracker.damper_differences(static) == pytest.approx((ROAD.damper_time_constant_f * 1000.0,
-                                                                ROAD.damper_time_constant_r * -2000.0), rel=1e-15)
-    half = tracker.damper_differences((0.5 * static[0], 0.5 * static[1]))
-    assert half == pytest.approx((math.sqrt(2.0) * ROAD.damper_time_constant_f * 1000.0,
-                                  math.sqrt(2.0) * ROAD.damper_time_constant_r * -2000.0), rel=1e-12)
+    assert tracker.damper_time_constants_at(static) == (ROAD.damper_time_constant_f, ROAD.damper_time_constant_r)
+    half = tracker.damper_time_constants_at((0.5 * static[0], 0.5 * static[1]))
+    assert half == pytest.approx((math.sqrt(2.0) * ROAD.damper_time_constant_f,
+                                  math.sqrt(2.0) * ROAD.damper_time_constant_r), rel=1e-12)
 
 
 def test_the_body_roll_model_is_the_damped_oscillator_in_closed_form():
@@ -271,3 +290,93 @@ def test_the_regression_on_the_roll_mode_follows_the_roll_overshoot_that_a_y_alo
         errors[label] = np.sqrt(np.mean((out[late] - truth[late]) ** 2))
     assert errors["roll mode"] < 40.0                 # N RMS, of 100 N per frame
     assert errors["a_y alone"] > 2.0 * errors["roll mode"]
+
+
+def test_the_oscillator_step_is_the_trapezoidal_rule_in_closed_form():
+    # (I - h A / 2)^-1 (I + h A / 2) and (I - h A / 2)^-1 (0, h) for A = [[0, 1], [-w^2, -2 zeta w]]
+    for h, omega, zeta in ((0.01, 7.1, 0.27), (0.1, 10.7, 0.06), (1e3, 3.0, 0.0), (0.01, 0.0, 0.5)):
+        A = np.array([[0.0, 1.0], [-omega * omega, -2.0 * zeta * omega]])
+        inverse = np.linalg.inv(np.eye(2) - 0.5 * h * A)
+        M, g = inverse @ (np.eye(2) + 0.5 * h * A), inverse @ np.array([0.0, h])
+        m00, m01, m10, m11, g0, g1 = oscillator_step(h, omega, zeta)
+        assert np.allclose([[m00, m01], [m10, m11]], M, rtol=1e-12, atol=1e-15)
+        assert np.allclose([g0, g1], g, rtol=1e-12)  # times a_mean, the input's mean over the step
+
+
+def steady_response(amplitude, frequency, omega, zeta, times):
+    """The relative deflection e and its rate of e'' = a - w^2 e - 2 zeta w e' for a = amplitude sin(2 pi frequency
+    t), in steady state (closed form)."""
+    Omega = 2.0 * math.pi * frequency
+    gain = amplitude / (omega * omega - Omega * Omega + 2j * zeta * omega * Omega)
+    phasor = gain * np.exp(1j * (Omega * times - 0.5 * math.pi))  # sin = cos(. - pi/2)
+    return phasor.real, (1j * Omega * phasor).real
+
+
+def test_the_sum_follows_the_axles_heave_between_frames_and_gives_the_heave_dampers():
+    # the front axle hopping at 8 Hz (10 m/s2) under a body at rest on springs at 1.13 Hz: the springs' sum
+    # is S_0 + K e, e the relative deflection, on 100 ms frames that alias the 8 Hz; between the frames the
+    # tracker takes e from the axle accelerometer, and the dampers' force tau K de/dt
+    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
+    heave_k = tracker.spring_stiffnesses(SPRING_LOADS)[0]  # N/m, both front springs
+    omega = 2.0 * math.pi * ROAD.spring_frequency_f
+    zeta = math.pi * ROAD.spring_frequency_f * ROAD.damper_time_constant_f
+    times = np.arange(0.0, 20.0, STEP)
+    e, e_rate = steady_response(10.0, 8.0, omega, zeta, times)
+    truth = SPRING_LOADS[0] + heave_k * e
+    frame = np.floor(times / FRAME + 1e-6).astype(int) * round(FRAME / STEP)
+    held = truth[frame]
+    out, dampers = [], []
+    for k, t in enumerate(times):
+        springs, damper, _ = tracker.step(STEP if k else 0.0, (0.5 * held[k], 0.5 * held[k], 44000.0, 44000.0), 0.0,
+                                          (10.0 * math.sin(2.0 * math.pi * 8.0 * t), 0.0, 0.0, 0.0), LOADS,
+                                          SPRING_LOADS)
+        out.append(springs[0] + springs[1])
+        dampers.append(damper[0])
+    late = times > 10.0
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x[late]))))
+    amplitude = heave_k * np.max(np.abs(e))  # N, about 1.3 kN
+    assert rms(held - truth) > 0.6 * amplitude
+    assert rms(np.array(out) - truth) < 0.1 * amplitude  # measured 0.052: the trapezoidal rule at 12.5 steps a period
+    damper_truth = ROAD.damper_time_constant_f * heave_k * e_rate
+    assert rms(np.array(dampers) - damper_truth) < 0.05 * np.max(np.abs(damper_truth))
+
+
+def test_the_roll_modes_give_the_bodys_roll_acceleration():
+    # both axles rolling at 1.5 Hz (2 rad/s2), near the body's roll mode (1.7 Hz): the springs' differences are
+    # k e of the relative roll e, and the body's roll acceleration w^2 e + 2 zeta w de/dt (section 5.6)
+    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
+    heave_k = tracker.spring_stiffnesses(SPRING_LOADS)
+    roll_k = (heave_k[0] * ROAD.l_s_f, heave_k[1] * ROAD.l_s_r)  # N/rad
+    omega = 2.0 * math.pi * ROAD.body_roll_frequency
+    zeta = body_roll_damping_ratio(ROAD, SPRING_LOADS, tracker.damper_time_constants_at(SPRING_LOADS))
+    times = np.arange(0.0, 30.0, STEP)
+    e, e_rate = steady_response(2.0, 1.5, omega, zeta, times)
+    body = omega * omega * e + 2.0 * zeta * omega * e_rate  # rad/s2
+    frame = np.floor(times / FRAME + 1e-6).astype(int) * round(FRAME / STEP)
+    out = []
+    for k, t in enumerate(times):
+        a_phi = 2.0 * math.sin(2.0 * math.pi * 1.5 * t)
+        d_f, d_r = roll_k[0] * e[frame[k]], roll_k[1] * e[frame[k]]
+        _, _, roll_acceleration = tracker.step(STEP if k else 0.0, (30000.0 + 0.5 * d_f, 30000.0 - 0.5 * d_f,
+                                                                    48000.0 + 0.5 * d_r, 48000.0 - 0.5 * d_r), 0.0,
+                                               (0.0, 0.0, a_phi, a_phi), LOADS, SPRING_LOADS)
+        out.append(roll_acceleration)
+    late = times > 15.0
+    error = np.sqrt(np.mean(np.square(np.array(out)[late] - body[late])))
+    assert np.max(np.abs(body)) > 2.0            # rad/s2: the mode amplifies the axles' roll
+    assert error < 0.05 * np.max(np.abs(body))
+
+
+def test_without_spring_frequencies_the_axle_accelerometers_change_nothing():
+    # spring_frequency 0: the modes are off, the filters are the sum's constant-jerk model and D = G y + r, bit for bit
+    vehicle = dataclasses.replace(ROAD, spring_frequency_f=0.0, spring_frequency_r=0.0)
+    rng = np.random.default_rng(5)
+    springs = 30000.0 + 500.0 * rng.standard_normal((300, 4))
+    axles = 20.0 * rng.standard_normal((300, 4))
+    results = []
+    for accelerations in (np.zeros_like(axles), axles):
+        tracker = SpringForceTracker(vehicle, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
+        results.append([tracker.step(STEP if k else 0.0, tuple(springs[k // 10 * 10]), 0.5, tuple(a), LOADS,
+                                     SPRING_LOADS) for k, a in enumerate(accelerations)])
+    assert results[0] == results[1]
+    assert all(r[1][:2] == (0.0, 0.0) and r[2] == 0.0 for r in results[1])  # no heave dampers, no roll acceleration

@@ -85,20 +85,6 @@ void estimator_super_twisting_gains(const ObserverSettings *settings, double alp
     memcpy(lambda_, config.lambda_, sizeof config.lambda_);
 }
 
-/* KalmanDifferentiator.reset, RollRegressionFilter.reset */
-static void kalman_reset(KalmanState *k)
-{
-    int i;
-    k->initialised = 0;
-    for (i = 0; i < 3; ++i)
-        k->x[i] = 0.0;
-    for (i = 0; i < 6; ++i)
-        k->p[i] = 0.0;
-    k->last = 0.0;
-    k->held_time = 0.0;
-    k->after_outlier = 0;
-}
-
 /* observers.py::is_held_frame: a repeated value within hold_max (+ HOLD_TOLERANCE) is a held frame. */
 static int is_held_frame(double value, double last, double held_time, double hold_max)
 {
@@ -258,92 +244,6 @@ static void observer_substep(const ObserverConfig *c, ObserverState *o, double h
         first_order_substep(c, o, h, x_a, x_b, f_a, f_b);
     else
         super_twisting_substep(c, o, h, x_a, x_b, f_a, f_b);
-}
-
-/* KalmanDifferentiator.step (section 4.5), intensity q, noise `noise`, outlier_limit, initial p11 and p22:
- * the sample z taken h seconds after the previous one; returns the estimate of its derivative. */
-static double kalman_step(double q, double noise, double hold_max, double outlier_limit, double initial_p11,
-                          double initial_p22, KalmanState *k, double h, double z)
-{
-    const double r = noise * noise;
-    double *x = k->x, *p = k->p;
-    double x0, x1, x2, p00, p01, p02, p11, p12, p22, a, b, m00, m01, m02, m11, m12, h2, h3;
-    if (!k->initialised) {
-        k->initialised = 1;
-        x[0] = z;
-        x[1] = 0.0;
-        x[2] = 0.0;
-        p[0] = r;
-        p[1] = 0.0;
-        p[2] = 0.0;
-        p[3] = initial_p11;
-        p[4] = 0.0;
-        p[5] = initial_p22;
-        k->last = z;
-        k->held_time = 0.0;
-        return x[1];
-    }
-    if (!(h > 0.0))
-        return x[1];
-    x0 = x[0];
-    x1 = x[1];
-    x2 = x[2];
-    p00 = p[0];
-    p01 = p[1];
-    p02 = p[2];
-    p11 = p[3];
-    p12 = p[4];
-    p22 = p[5];
-    a = h;
-    b = (0.5 * h) * h;
-    /* predict: x = F x, P = F P F^T + q Q(h), with M = F P */
-    x0 = (x0 + (a * x1)) + (b * x2);
-    x1 = x1 + (a * x2);
-    m00 = (p00 + (a * p01)) + (b * p02);
-    m01 = (p01 + (a * p11)) + (b * p12);
-    m02 = (p02 + (a * p12)) + (b * p22);
-    m11 = p11 + (a * p12);
-    m12 = p12 + (a * p22);
-    h2 = h * h;
-    h3 = h2 * h;
-    p00 = ((m00 + (a * m01)) + (b * m02)) + (q * ((h3 * h2) / 20.0));
-    p01 = (m01 + (a * m02)) + (q * ((h2 * h2) / 8.0));
-    p02 = m02 + (q * (h3 / 6.0));
-    p11 = (m11 + (a * m12)) + (q * (h3 / 3.0));
-    p12 = m12 + (q * (h2 / 2.0));
-    p22 = p22 + (q * h);
-    k->held_time += h;
-    if (!is_held_frame(z, k->last, k->held_time, hold_max)) {
-        /* update with the scalar measurement z, unless it is an outlier */
-        const double s = p00 + r;
-        const double innovation = z - x0;
-        const int outlier = is_outlier(innovation, outlier_limit, k->after_outlier);
-        if (!outlier) {
-            const double k0 = p00 / s, k1 = p01 / s, k2 = p02 / s;
-            x0 = x0 + (k0 * innovation);
-            x1 = x1 + (k1 * innovation);
-            x2 = x2 + (k2 * innovation);
-            p11 = p11 - (k1 * p01);
-            p12 = p12 - (k1 * p02);
-            p22 = p22 - (k2 * p02);
-            p00 = p00 - (k0 * p00);
-            p01 = p01 - (k0 * p01);
-            p02 = p02 - (k0 * p02);
-        }
-        k->last = z;
-        k->held_time = 0.0;
-        k->after_outlier = outlier;
-    }
-    x[0] = x0;
-    x[1] = x1;
-    x[2] = x2;
-    p[0] = p00;
-    p[1] = p01;
-    p[2] = p02;
-    p[3] = p11;
-    p[4] = p12;
-    p[5] = p22;
-    return x1;
 }
 
 /* SingleTrackYawFilter._predict: x = F x, P = F P F^T + Q over h [s]. */
@@ -711,9 +611,10 @@ static void damper_time_constants_at(const VehicleParameters *v, const double sp
 /* axle_vertical_forces: wheel loads (F_z_l, F_z_r) of one axle, section 3.2. */
 static void axle_vertical_forces(double m_a, double I_a, double l_t, double l_s, double h_rc, double F_s_l,
                                  double F_s_r, double a_z, double a_phi, double F_y, double roll_stiffness_ratio,
-                                 double a_y, double h_a, double damper_difference, double *F_z_l, double *F_z_r)
+                                 double a_y, double h_a, double damper_difference, double damper_sum, double *F_z_l,
+                                 double *F_z_r)
 {
-    const double S = (F_s_l + F_s_r) + (m_a * (GRAVITY + a_z));
+    const double S = ((F_s_l + F_s_r) + damper_sum) + (m_a * (GRAVITY + a_z));
     const double D = ((((I_a * a_phi) + (l_s * (((1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r)) + damper_difference)))
                        - (h_rc * F_y)) + (((h_rc - h_a) * m_a) * a_y)) / l_t;
     *F_z_l = 0.5 * (S + D);
@@ -722,7 +623,8 @@ static void axle_vertical_forces(double m_a, double I_a, double l_t, double l_s,
 
 /* ContactForceEstimator._reconstruct: sections 5 and 3.2 for one sample; returns the status bits. */
 static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], double yaw_acc, double omega_f_dot,
-                       double omega_r_dot, double forces[FORCE_COUNT])
+                       double omega_r_dot, const double dampers[4], double roll_acceleration,
+                       double forces[FORCE_COUNT])
 {
     const VehicleParameters *p = &core->vehicle;
     const ObserverSettings *st = &core->settings;
@@ -734,12 +636,13 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     const double a_z_f = u[INPUT_a_z_f], a_z_r = u[INPUT_a_z_r];
     const double a_phi_f = u[INPUT_a_phi_f], a_phi_r = u[INPUT_a_phi_r];
     const PayloadState *body = &core->now.payload;  /* m, l_f, l_r, I_z (section 5.5) */
-    double F_z_front, F_z_rear, F_x_f, F_x_r, F_y_f, F_y_r, v_f, v_r, v_max, s, c, damper_f, damper_r;
+    const double damper_sum_f = dampers[0], damper_sum_r = dampers[1], damper_f = dampers[2], damper_r = dampers[3];
+    double F_z_front, F_z_rear, F_x_f, F_x_r, F_y_f, F_y_r, v_f, v_r, v_max, s, c;
     int status = 0;
 
     /* axle loads first: their sum does not depend on the lateral forces (section 3.2) */
-    F_z_front = (F_s_fl + F_s_fr) + (p->m_a_f * (GRAVITY + a_z_f));
-    F_z_rear = (F_s_rl + F_s_rr) + (p->m_a_r * (GRAVITY + a_z_r));
+    F_z_front = ((F_s_fl + F_s_fr) + damper_sum_f) + (p->m_a_f * (GRAVITY + a_z_f));
+    F_z_rear = ((F_s_rl + F_s_rr) + damper_sum_r) + (p->m_a_r * (GRAVITY + a_z_r));
     v_f = fabs(omega_f) * p->r_w_f;
     v_r = fabs(omega_r) * p->r_w_r;
     v_max = v_r > v_f ? v_r : v_f;  /* Python max(v_f, v_r) */
@@ -779,11 +682,12 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
             F_y_r = ((body->l_f * ((F_x_f * s) + (F_y_f * c))) - (body->I_z * yaw_acc)) / body->l_r;
         }
     } else {
-        /* lateral_forces_lateral_mode */
+        /* lateral_forces_lateral_mode, with the axles' share of the body's roll acceleration (section 5.2) */
+        const double roll_force = ((p->m_a_f + p->m_a_r) * p->roll_lever) * roll_acceleration;
         double front_x_lateral, A, B, L;
         sin_cos(delta, &s, &c);
         front_x_lateral = F_x_f * s;
-        A = (body->m * a_y) - front_x_lateral;
+        A = ((body->m * a_y) + roll_force) - front_x_lateral;
         B = (body->I_z * yaw_acc) - (body->l_f * front_x_lateral);
         L = body->l_f + body->l_r;
         F_y_f = ((body->l_r * A) + B) / (L * c);
@@ -794,27 +698,13 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     forces[FORCE_F_x_r] = F_x_r;
     forces[FORCE_F_y_f] = F_y_f;
     forces[FORCE_F_y_r] = F_y_r;
-    /* SpringForceTracker.damper_differences: tau, scaled with the inverse square root of the adapted spring
-     * loads, times the rate of each difference, G dy/dt + dr/dt */
-    if (st->spring_tracking) {
-        double taus[2];
-        const double spring_loads[2] = {body->spring_front, body->spring_rear};
-        damper_time_constants_at(p, spring_loads, taus);
-        damper_f = taus[0] * (core->now.springs.difference[0].x[2]
-                              + (core->now.springs.difference[0].x[0] * core->now.springs.roll.rate));
-        damper_r = taus[1] * (core->now.springs.difference[1].x[2]
-                              + (core->now.springs.difference[1].x[0] * core->now.springs.roll.rate));
-    } else {
-        damper_f = 0.0;
-        damper_r = 0.0;
-    }
     /* front_axle_lateral_force(delta, F_x_f, F_y_f) = F_x_f sin(delta) + F_y_f cos(delta) */
     sin_cos(delta, &s, &c);
     axle_vertical_forces(p->m_a_f, p->I_a_f, p->l_t_f, p->l_s_f, p->h_rc_f, F_s_fl, F_s_fr, a_z_f, a_phi_f,
                          (F_x_f * s) + (F_y_f * c), p->roll_stiffness_ratio_f, a_y, p->h_a_f, damper_f,
-                         &forces[FORCE_F_z_fl], &forces[FORCE_F_z_fr]);
+                         damper_sum_f, &forces[FORCE_F_z_fl], &forces[FORCE_F_z_fr]);
     axle_vertical_forces(p->m_a_r, p->I_a_r, p->l_t_r, p->l_s_r, p->h_rc_r, F_s_rl, F_s_rr, a_z_r, a_phi_r,
-                         F_y_r, p->roll_stiffness_ratio_r, a_y, p->h_a_r, damper_r,
+                         F_y_r, p->roll_stiffness_ratio_r, a_y, p->h_a_r, damper_r, damper_sum_r,
                          &forces[FORCE_F_z_rl], &forces[FORCE_F_z_rr]);
     return status;
 }
@@ -883,82 +773,199 @@ static void payload_update(const VehicleParameters *v, const ObserverSettings *s
 /* Spring forces between their frames (springs.py, section 5.6)                             */
 /* ---------------------------------------------------------------------------------------- */
 
-/* RollRegressionFilter.step: the difference z [N] and a_y [m/s2] sampled h [s] after the previous
- * sample; returns the tracked difference [N]. */
-static double regression_step(double q_gain, double q_level, double q_rate, double noise, double hold_max,
-                              double gain_variance, double rate_variance, double outlier_limit, KalmanState *k,
-                              double h, double z, double a_y)
+/* springs.py oscillator_step: one Tustin step of x'' = a - w^2 x - 2 zeta w x': m = (m00, m01, m10, m11),
+ * g = (g0, g1). */
+static void oscillator_step(double h, double omega, double zeta, double m[4], double g[2])
+{
+    const double half = 0.5 * h, w2 = omega * omega;
+    const double damping = (h * zeta) * omega;
+    const double det = (1.0 + damping) + ((half * half) * w2);
+    m[0] = ((1.0 + damping) - ((half * half) * w2)) / det;
+    m[1] = h / det;
+    m[2] = -(h * w2) / det;
+    m[3] = ((1.0 - damping) - ((half * half) * w2)) / det;
+    g[0] = (half * h) / det;
+    g[1] = h / det;
+}
+
+/* What a SuspensionModeFilter subclass adds: its c states at the first sample, their start variances, the
+ * outlier limit [N], Fe's (fa, fb, fc) and the c states' process noise (six upper entries) over the step. */
+typedef struct {
+    double start[3];
+    double start_variances[3];
+    double outlier_limit;
+    double fe[3];
+    double q[6];
+} ModeExtras;
+
+/* SuspensionModeFilter.value: k e + u0 c0 + u1 c1. */
+static double mode_filter_value(const ModeFilterState *k, double stiffness, double u0, double u1)
+{
+    return ((stiffness * k->x[0]) + (u0 * k->x[2])) + (u1 * k->x[3]);
+}
+
+/* SuspensionModeFilter.step: z [N] and the axle's acceleration a sampled h [s] after the previous sample, the
+ * springs' stiffness, the mode's omega [rad/s] and zeta, the regressors (u0, u1); returns the tracked value [N]. */
+static double mode_filter_step(ModeFilterState *k, const ModeExtras *c, double noise, double hold_max, double h,
+                               double z, double a, double stiffness, double omega, double zeta, double u0, double u1)
 {
     const double r = noise * noise;
-    double G, level, rate, p00, p01, p02, p11, p12, p22, h2;
+    double e, rate, c0, c1, c2, p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44;
     if (!k->initialised) {
+        const double rate_deviation = MODE_START_DEVIATION * omega;
+        int i;
         k->initialised = 1;
         k->x[0] = 0.0;
-        k->x[1] = z;
-        k->x[2] = 0.0;
-        k->p[0] = gain_variance;
-        k->p[1] = 0.0;
-        k->p[2] = 0.0;
-        k->p[3] = r;
-        k->p[4] = 0.0;
-        k->p[5] = rate_variance;
+        k->x[1] = 0.0;
+        k->x[2] = c->start[0];
+        k->x[3] = c->start[1];
+        k->x[4] = c->start[2];
+        for (i = 0; i < 15; ++i)
+            k->p[i] = 0.0;
+        k->p[0] = MODE_START_DEVIATION * MODE_START_DEVIATION;
+        k->p[5] = rate_deviation * rate_deviation;
+        k->p[9] = c->start_variances[0];
+        k->p[12] = c->start_variances[1];
+        k->p[14] = c->start_variances[2];
         k->last = z;
         k->held_time = 0.0;
-        return z;
+        k->after_outlier = 0;
+        k->input_last = a;
+        k->mean_square = a * a;
+        return mode_filter_value(k, stiffness, u0, u1);
     }
-    G = k->x[0];
-    level = k->x[1];
-    rate = k->x[2];
-    p00 = k->p[0];
-    p01 = k->p[1];
-    p02 = k->p[2];
-    p11 = k->p[3];
-    p12 = k->p[4];
-    p22 = k->p[5];
     if (h > 0.0) {
-        /* predict: G unchanged, r += h dr/dt; P = F P F^T + Q */
-        level = level + (h * rate);
-        h2 = h * h;
-        p00 = p00 + (q_gain * h);
-        p01 = p01 + (h * p02);
-        p11 = (p11 + (h * ((2.0 * p12) + (h * p22)))) + ((q_level * h) + (q_rate * ((h2 * h) / 3.0)));
-        p12 = (p12 + (h * p22)) + (q_rate * (h2 / 2.0));
-        p22 = p22 + (q_rate * h);
+        const double fa = c->fe[0], fb = c->fe[1], fc = c->fe[2];
+        double b22, b23, b24, b33, b34, t0, t1, t2, t3, t4;
+        e = k->x[0];
+        rate = k->x[1];
+        c0 = k->x[2];
+        c1 = k->x[3];
+        c2 = k->x[4];
+        p00 = k->p[0];
+        p01 = k->p[1];
+        p02 = k->p[2];
+        p03 = k->p[3];
+        p04 = k->p[4];
+        p11 = k->p[5];
+        p12 = k->p[6];
+        p13 = k->p[7];
+        p14 = k->p[8];
+        p22 = k->p[9];
+        p23 = k->p[10];
+        p24 = k->p[11];
+        p33 = k->p[12];
+        p34 = k->p[13];
+        p44 = k->p[14];
+        k->mean_square = k->mean_square + (((a * a) - k->mean_square) * (h / (MEAN_SQUARE_TIME + h)));
+        if (omega > 0.0 && stiffness != 0.0) {
+            /* the mode: (e, de/dt) = M (e, de/dt) + g a_mean; P11 = M P11 M^T + Q11, P12 = M P12 */
+            double m[4], g[2], q, a00, a01, a10, a11, h2;
+            const double a_mean = 0.5 * (k->input_last + a);
+            oscillator_step(h, omega, zeta, m, g);
+            t0 = ((m[0] * e) + (m[1] * rate)) + (g[0] * a_mean);
+            rate = ((m[2] * e) + (m[3] * rate)) + (g[1] * a_mean);
+            e = t0;
+            q = ((MODE_INPUT_ERROR * MODE_INPUT_ERROR) * k->mean_square) / omega;
+            a00 = (m[0] * p00) + (m[1] * p01);
+            a01 = (m[0] * p01) + (m[1] * p11);
+            a10 = (m[2] * p00) + (m[3] * p01);
+            a11 = (m[2] * p01) + (m[3] * p11);
+            h2 = h * h;
+            p00 = ((a00 * m[0]) + (a01 * m[1])) + (q * ((h2 * h) / 3.0));
+            p01 = ((a00 * m[2]) + (a01 * m[3])) + (q * (h2 / 2.0));
+            p11 = ((a10 * m[2]) + (a11 * m[3])) + (q * h);
+            t0 = (m[0] * p02) + (m[1] * p12);
+            t1 = (m[0] * p03) + (m[1] * p13);
+            t2 = (m[0] * p04) + (m[1] * p14);
+            t3 = (m[2] * p02) + (m[3] * p12);
+            t4 = (m[2] * p03) + (m[3] * p13);
+            p14 = (m[2] * p04) + (m[3] * p14);
+            p02 = t0;
+            p03 = t1;
+            p04 = t2;
+            p12 = t3;
+            p13 = t4;
+        }
+        /* the c states: c = Fe c; P12 = P12 Fe^T; P22 = Fe P22 Fe^T + Q22 */
+        c0 = (c0 + (fa * c1)) + (fb * c2);
+        c1 = c1 + (fc * c2);
+        p02 = (p02 + (fa * p03)) + (fb * p04);
+        p03 = p03 + (fc * p04);
+        p12 = (p12 + (fa * p13)) + (fb * p14);
+        p13 = p13 + (fc * p14);
+        b22 = (p22 + (fa * p23)) + (fb * p24);
+        b23 = (p23 + (fa * p33)) + (fb * p34);
+        b24 = (p24 + (fa * p34)) + (fb * p44);
+        b33 = p33 + (fc * p34);
+        b34 = p34 + (fc * p44);
+        p22 = ((b22 + (fa * b23)) + (fb * b24)) + c->q[0];
+        p23 = (b23 + (fc * b24)) + c->q[1];
+        p24 = b24 + c->q[2];
+        p33 = (b33 + (fc * b34)) + c->q[3];
+        p34 = b34 + c->q[4];
+        p44 = p44 + c->q[5];
         k->held_time += h;
         if (!is_held_frame(z, k->last, k->held_time, hold_max)) {
-            /* update with z = G a_y + r: n = P H^T, s = H P H^T + noise^2 */
-            const double n0 = (a_y * p00) + p01;
-            const double n1 = (a_y * p01) + p11;
-            const double n2 = (a_y * p02) + p12;
-            const double s = ((a_y * n0) + n1) + r;
-            const double innovation = z - ((G * a_y) + level);
-            const int outlier = is_outlier(innovation, outlier_limit, k->after_outlier);
+            /* update with z = k e + u0 c0 + u1 c1: n = P H^T, s = H P H^T + noise^2 */
+            const double n0 = ((stiffness * p00) + (u0 * p02)) + (u1 * p03);
+            const double n1 = ((stiffness * p01) + (u0 * p12)) + (u1 * p13);
+            const double n2 = ((stiffness * p02) + (u0 * p22)) + (u1 * p23);
+            const double n3 = ((stiffness * p03) + (u0 * p23)) + (u1 * p33);
+            const double n4 = ((stiffness * p04) + (u0 * p24)) + (u1 * p34);
+            const double s = (((stiffness * n0) + (u0 * n2)) + (u1 * n3)) + r;
+            const double innovation = z - (((stiffness * e) + (u0 * c0)) + (u1 * c1));
+            const int outlier = is_outlier(innovation, c->outlier_limit, k->after_outlier);
             if (!outlier) {
-                G = G + ((n0 / s) * innovation);
-                level = level + ((n1 / s) * innovation);
-                rate = rate + ((n2 / s) * innovation);
+                const double gain = innovation / s;
+                e = e + (n0 * gain);
+                rate = rate + (n1 * gain);
+                c0 = c0 + (n2 * gain);
+                c1 = c1 + (n3 * gain);
+                c2 = c2 + (n4 * gain);
                 p00 = p00 - ((n0 * n0) / s);
                 p01 = p01 - ((n0 * n1) / s);
                 p02 = p02 - ((n0 * n2) / s);
+                p03 = p03 - ((n0 * n3) / s);
+                p04 = p04 - ((n0 * n4) / s);
                 p11 = p11 - ((n1 * n1) / s);
                 p12 = p12 - ((n1 * n2) / s);
+                p13 = p13 - ((n1 * n3) / s);
+                p14 = p14 - ((n1 * n4) / s);
                 p22 = p22 - ((n2 * n2) / s);
+                p23 = p23 - ((n2 * n3) / s);
+                p24 = p24 - ((n2 * n4) / s);
+                p33 = p33 - ((n3 * n3) / s);
+                p34 = p34 - ((n3 * n4) / s);
+                p44 = p44 - ((n4 * n4) / s);
             }
             k->last = z;
             k->held_time = 0.0;
             k->after_outlier = outlier;
         }
+        k->x[0] = e;
+        k->x[1] = rate;
+        k->x[2] = c0;
+        k->x[3] = c1;
+        k->x[4] = c2;
+        k->p[0] = p00;
+        k->p[1] = p01;
+        k->p[2] = p02;
+        k->p[3] = p03;
+        k->p[4] = p04;
+        k->p[5] = p11;
+        k->p[6] = p12;
+        k->p[7] = p13;
+        k->p[8] = p14;
+        k->p[9] = p22;
+        k->p[10] = p23;
+        k->p[11] = p24;
+        k->p[12] = p33;
+        k->p[13] = p34;
+        k->p[14] = p44;
     }
-    k->x[0] = G;
-    k->x[1] = level;
-    k->x[2] = rate;
-    k->p[0] = p00;
-    k->p[1] = p01;
-    k->p[2] = p02;
-    k->p[3] = p11;
-    k->p[4] = p12;
-    k->p[5] = p22;
-    return (G * a_y) + level;
+    k->input_last = a;
+    return mode_filter_value(k, stiffness, u0, u1);
 }
 
 /* springs.py body_roll_damping_ratio: zeta = pi f C / K of the body's roll mode at the spring loads [N]
@@ -1008,19 +1015,40 @@ static double body_roll_step(const VehicleParameters *v, BodyRollState *b, doubl
     return b->y;
 }
 
-/* SpringForceTracker.step (with _scale): u's four spring forces replaced by the tracked ones. */
+/* SpringForceTracker.spring_stiffnesses: both springs' heave stiffness per axle [N/m] at the spring loads [N]. */
+static void spring_stiffnesses(const VehicleParameters *v, const double spring_loads[2], double stiffness[2])
+{
+    const double frequencies[2] = {v->spring_frequency_f, v->spring_frequency_r};
+    int axle;
+    for (axle = 0; axle < 2; ++axle) {
+        const double omega = (2.0 * PI) * frequencies[axle];
+        const double load = spring_loads[axle] > 0.0 ? spring_loads[axle] : 0.0;  /* Python max(load, 0.0) */
+        stiffness[axle] = ((omega * omega) * load) / GRAVITY;
+    }
+}
+
+/* SpringForceTracker.step (with _scale): u's four spring forces replaced by the tracked ones; the dampers'
+ * forces (sum front, sum rear, difference front, difference rear) [N] and the body's roll acceleration
+ * [rad/s2] into `dampers` and `roll_acceleration`. */
 static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t, double h, double u[INPUT_COUNT],
-                                const double loads[2], const double spring_loads[2])
+                                const double loads[2], const double spring_loads[2], double dampers[4],
+                                double *roll_acceleration)
 {
     const VehicleParameters *v = &core->vehicle;
     const ObserverSettings *st = &core->settings;
     const double ratios[2] = {v->roll_stiffness_ratio_f, v->roll_stiffness_ratio_r};
+    const double frequencies[2] = {v->spring_frequency_f, v->spring_frequency_r};
+    const double levers[2] = {v->l_s_f, v->l_s_r};
     const int left_index[2] = {INPUT_F_s_fl, INPUT_F_s_rl}, right_index[2] = {INPUT_F_s_fr, INPUT_F_s_rr};
+    const int heave_index[2] = {INPUT_a_z_f, INPUT_a_z_r}, roll_index[2] = {INPUT_a_phi_f, INPUT_a_phi_r};
     const double pair_noise = sqrt(2.0) * st->noise_F_s;
-    double taus[2], roll, tracked[4];
+    const double roll_omega = (2.0 * PI) * v->body_roll_frequency;  /* BodyRollModel.omega */
+    double taus[2], heave_stiffness[2], roll_damping, roll, tracked[4], moment = 0.0, stiffness_sum = 0.0;
     int axle;
     damper_time_constants_at(v, spring_loads, taus);
-    roll = body_roll_step(v, &t->roll, h, u[INPUT_a_y], body_roll_damping_ratio(v, spring_loads, taus));
+    roll_damping = body_roll_damping_ratio(v, spring_loads, taus);
+    roll = body_roll_step(v, &t->roll, h, u[INPUT_a_y], roll_damping);
+    spring_stiffnesses(v, spring_loads, heave_stiffness);
     for (axle = 0; axle < 2; ++axle) {
         const double load = loads[axle];
         const double roll_load = load / (1.0 + ratios[axle]);
@@ -1028,17 +1056,65 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         const double limit = OUTLIER_LOAD_SHARE * load;
         const double gain_deviation = (ROLL_GAIN_SCALE * roll_load) / GRAVITY;  /* N/(m/s2) */
         const double left = u[left_index[axle]], right = u[right_index[axle]];
-        double total, difference;
-        kalman_step((st->q_F_s_sum * load) * load, pair_noise, st->hold_max, limit, load * load, load * load,
-                    &t->sum[axle], h, left + right);
-        total = t->sum[axle].x[0];
-        difference = regression_step(st->q_F_s_gain * roll_square, st->q_F_s_level * roll_square,
-                                     st->q_F_s_rate * roll_square, pair_noise, st->hold_max,
-                                     gain_deviation * gain_deviation, roll_square, limit, &t->difference[axle], h,
-                                     left - right, roll);
+        const double heave_k = heave_stiffness[axle], roll_k = heave_k * levers[axle];
+        const double q = (st->q_F_s_sum * load) * load;
+        const double q_gain = st->q_F_s_gain * roll_square, q_level = st->q_F_s_level * roll_square;
+        const double q_rate = st->q_F_s_rate * roll_square;
+        const double h2 = h * h, h3 = h2 * h;
+        const ModeFilterState *d = &t->difference[axle];
+        const double roll_rate = v->body_roll_frequency == 0.0 ? 0.0 : t->roll.rate;  /* BodyRollModel.step */
+        ModeExtras sum_extras, difference_extras;
+        double total, difference, weight;
+        /* SpringSumFilter: c = (S_b, dS_b/dt, d2S_b/dt2), constant jerk */
+        sum_extras.start[0] = left + right;
+        sum_extras.start[1] = 0.0;
+        sum_extras.start[2] = 0.0;
+        sum_extras.start_variances[0] = pair_noise * pair_noise;
+        sum_extras.start_variances[1] = load * load;
+        sum_extras.start_variances[2] = load * load;
+        sum_extras.outlier_limit = limit;
+        sum_extras.fe[0] = h;
+        sum_extras.fe[1] = 0.5 * h2;
+        sum_extras.fe[2] = h;
+        sum_extras.q[0] = q * ((h3 * h2) / 20.0);
+        sum_extras.q[1] = q * ((h2 * h2) / 8.0);
+        sum_extras.q[2] = q * (h3 / 6.0);
+        sum_extras.q[3] = q * (h3 / 3.0);
+        sum_extras.q[4] = q * (h2 / 2.0);
+        sum_extras.q[5] = q * h;
+        /* SpringDifferenceFilter: c = (G, r, dr/dt) */
+        difference_extras.start[0] = 0.0;
+        difference_extras.start[1] = left - right;
+        difference_extras.start[2] = 0.0;
+        difference_extras.start_variances[0] = gain_deviation * gain_deviation;
+        difference_extras.start_variances[1] = pair_noise * pair_noise;
+        difference_extras.start_variances[2] = roll_square;
+        difference_extras.outlier_limit = limit;
+        difference_extras.fe[0] = 0.0;
+        difference_extras.fe[1] = 0.0;
+        difference_extras.fe[2] = h;
+        difference_extras.q[0] = q_gain * h;
+        difference_extras.q[1] = 0.0;
+        difference_extras.q[2] = 0.0;
+        difference_extras.q[3] = (q_level * h) + (q_rate * ((h2 * h) / 3.0));
+        difference_extras.q[4] = q_rate * (h2 / 2.0);
+        difference_extras.q[5] = q_rate * h;
+        total = mode_filter_step(&t->sum[axle], &sum_extras, pair_noise, st->hold_max, h, left + right,
+                                 u[heave_index[axle]], heave_k, (2.0 * PI) * frequencies[axle],
+                                 (PI * frequencies[axle]) * taus[axle], 1.0, 0.0);
+        difference = mode_filter_step(&t->difference[axle], &difference_extras, pair_noise, st->hold_max, h,
+                                      left - right, u[roll_index[axle]], roll_k, roll_omega, roll_damping, roll, 1.0);
         tracked[2 * axle] = 0.5 * (total + difference);
         tracked[2 * axle + 1] = 0.5 * (total - difference);
+        /* the dampers: tau times the springs' rate (section 3.2) */
+        dampers[axle] = taus[axle] * (heave_k * t->sum[axle].x[1]);
+        dampers[2 + axle] = taus[axle] * (((roll_k * d->x[1]) + (d->x[2] * roll_rate)) + d->x[4]);
+        /* the body's roll acceleration from this axle's roll mode, weighted by its roll stiffness */
+        weight = (1.0 + ratios[axle]) * (roll_k * levers[axle]);
+        moment += weight * (((roll_omega * roll_omega) * d->x[0]) + (((2.0 * roll_damping) * roll_omega) * d->x[1]));
+        stiffness_sum += weight;
     }
+    *roll_acceleration = stiffness_sum > 0.0 ? moment / stiffness_sum : 0.0;
     u[INPUT_F_s_fl] = tracked[0];
     u[INPUT_F_s_fr] = tracked[1];
     u[INPUT_F_s_rl] = tracked[2];
@@ -1083,14 +1159,7 @@ void estimator_reset(EstimatorCore *core)
     memset(&core->now, 0, sizeof core->now);
     observer_reset(&core->now.observer);
     payload_reset(&core->vehicle, &core->now.payload);
-    for (k = 0; k < 2; ++k) {
-        kalman_reset(&core->now.springs.sum[k]);
-        kalman_reset(&core->now.springs.difference[k]);
-    }
-    core->now.springs.roll.initialised = 0;
-    core->now.springs.roll.y = 0.0;
-    core->now.springs.roll.rate = 0.0;
-    core->now.springs.roll.a_y_last = 0.0;
+    /* the spring tracking's filters and roll mode: all zero (memset above), as their reset() leaves them */
     core->now.has_t_last = 0;
     core->now.t_last = 0.0;
     core->now.has_t_observed = 0;
@@ -1113,6 +1182,7 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     EstimatorState *now = &core->now;
     ObserverConfig config;
     double u[INPUT_COUNT], x[CHANNEL_COUNT], f[CHANNEL_COUNT], forces[FORCE_COUNT], loads[2];
+    double dampers[4] = {0.0, 0.0, 0.0, 0.0}, roll_acceleration = 0.0;  /* N; rad/s2 (section 5.6) */
     double h;
     unsigned bad = 0u;
     int i, status, finite, sliding;
@@ -1183,14 +1253,14 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     }
     if (core->settings.spring_tracking) {
         const double spring_loads[2] = {now->payload.spring_front, now->payload.spring_rear};  /* N, 5.5 */
-        spring_tracker_step(core, &now->springs, h, u, loads, spring_loads);
+        spring_tracker_step(core, &now->springs, h, u, loads, spring_loads, dampers, &roll_acceleration);
     }
     if (core->settings.payload_adaptation)
         payload_update(&core->vehicle, &core->settings, &now->payload, h, u[INPUT_a_x],
                        u[INPUT_F_s_fl] + u[INPUT_F_s_fr], u[INPUT_F_s_rl] + u[INPUT_F_s_rr]);
 
     status = reconstruct(core, u, now->observer.derivative[0], now->observer.derivative[1],
-                         now->observer.derivative[2], forces);
+                         now->observer.derivative[2], dampers, roll_acceleration, forces);
     finite = 1;
     for (i = 0; i < FORCE_COUNT; ++i)
         if (!isfinite(forces[i]))

@@ -18,18 +18,6 @@
 
 #define CHANNEL_COUNT 3  /* the measured velocities [yaw_rate, omega_f, omega_r] */
 
-/* The state of one three-state Kalman filter with held-frame detection: observers.py
- * KalmanDifferentiator (x = value, its first and second derivative) or springs.py
- * RollRegressionFilter (the spring tracking). */
-typedef struct {
-    int initialised;
-    double x[3];
-    double p[6];       /* covariance, upper entries p00, p01, p02, p11, p12, p22 */
-    double last;       /* last new measurement */
-    double held_time;  /* s since the last new measurement */
-    int after_outlier; /* the last new measurement was an outlier (section 5.6) */
-} KalmanState;
-
 /* yaw_model.py SingleTrackYawFilter (section 4.6): x = (r, dr/dt, d2r/dt2, w_kinematic, w_relaxed, w_a_y, b). */
 typedef struct {
     int initialised;
@@ -75,11 +63,24 @@ typedef struct {
     double a_y_last;  /* m/s2, a_y of the sample before */
 } BodyRollState;
 
+/* springs.py SuspensionModeFilter (section 5.6): x = (e, de/dt, c0, c1, c2), a relative deflection driven by an
+ * axle accelerometer through the body's mode and three states of the subclass's model. */
+typedef struct {
+    int initialised;
+    double x[5];
+    double p[15];       /* covariance, upper entries row by row */
+    double last;        /* last new measurement [N] */
+    double held_time;   /* s since the last new measurement */
+    int after_outlier;  /* the last new measurement was an outlier */
+    double input_last;  /* the axle's acceleration at the sample before */
+    double mean_square; /* running mean square of that acceleration */
+} ModeFilterState;
+
 /* springs.py SpringForceTracker (section 5.6): per axle, the sum and the difference of its spring forces. */
 typedef struct {
-    KalmanState sum[2];         /* F_s_l + F_s_r [N], front and rear */
-    KalmanState difference[2];  /* RollRegressionFilter: x = (G [N/(m/s2)], r [N], dr/dt [N/s]) on y */
-    BodyRollState roll;         /* the regressor y of both differences */
+    ModeFilterState sum[2];         /* SpringSumFilter: F_s_l + F_s_r [N], c = (S_b, dS_b/dt, d2S_b/dt2) */
+    ModeFilterState difference[2];  /* SpringDifferenceFilter: c = (G [N/(m/s2)], r [N], dr/dt [N/s]) on y */
+    BodyRollState roll;             /* the regressor y of both differences */
 } SpringTrackerState;
 
 /* payload.py PayloadAdaptation: the body parameters the reconstruction uses (section 5.5). */

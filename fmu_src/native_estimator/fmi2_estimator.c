@@ -450,15 +450,24 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
                     "rad/s3, omega_f %.3g rad/s3, omega_r %.3g rad/s3", levant_bound(alpha[0], lambda_[0]),
                     levant_bound(alpha[1], lambda_[1]), levant_bound(alpha[2], lambda_[2]));
     }
-    if (!settings.spring_tracking)
+    if (!settings.spring_tracking) {
         log_message(in, fmi2OK, "spring forces: read as they come (spring_tracking off)");
-    else if (in->s.core.vehicle.body_roll_frequency > 0.0)
-        log_message(in, fmi2OK, "spring forces: tracked between their frames (noise_F_s %g N); body roll mode %g Hz, "
-                    "damping ratio %.3g at the parameters' spring loads", settings.noise_F_s,
-                    in->s.core.vehicle.body_roll_frequency, estimator_static_roll_damping_ratio(&in->s.core.vehicle));
-    else
-        log_message(in, fmi2OK, "spring forces: tracked between their frames (noise_F_s %g N); no body roll mode",
-                    settings.noise_F_s);
+    } else {
+        const VehicleParameters *v = &in->s.core.vehicle;
+        char roll[160], axles[160];
+        if (v->body_roll_frequency > 0.0)
+            snprintf(roll, sizeof roll, "body roll mode %g Hz, damping ratio %.3g at the parameters' spring loads",
+                     v->body_roll_frequency, estimator_static_roll_damping_ratio(v));
+        else
+            snprintf(roll, sizeof roll, "no body roll mode");
+        if (v->spring_frequency_f > 0.0 || v->spring_frequency_r > 0.0)
+            snprintf(axles, sizeof axles, "the axle accelerometers between frames, springs at %g / %g Hz",
+                     v->spring_frequency_f, v->spring_frequency_r);
+        else
+            snprintf(axles, sizeof axles, "no axle accelerometers (spring frequencies 0)");
+        log_message(in, fmi2OK, "spring forces: tracked between their frames (noise_F_s %g N); %s; %s",
+                    settings.noise_F_s, roll, axles);
+    }
     in->s.core_ready = 1;
     in->s.dirty = 1;
     in->s.state = STATE_STEP_COMPLETE;

@@ -180,15 +180,17 @@ class ContactForceEstimator:
                                                                    (delta, a_y, speed), (T_f, T_r, a_x) + loads)
         else:
             yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known)
+        dampers, roll_acceleration = (0.0, 0.0, 0.0, 0.0), 0.0  # N; rad/s2 (section 5.6)
         if self._tracks_springs:
-            F_s_fl, F_s_fr, F_s_rl, F_s_rr = self.springs.step(h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y, loads,
-                                                               (self.payload.spring_front, self.payload.spring_rear))
+            (F_s_fl, F_s_fr, F_s_rl, F_s_rr), dampers, roll_acceleration = self.springs.step(
+                h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y, (a_z_f, a_z_r, a_phi_f, a_phi_r), loads,
+                (self.payload.spring_front, self.payload.spring_rear))
         if self._adapts_payload:
             self.payload.update(h, a_x, F_s_fl + F_s_fr, F_s_rl + F_s_rr)
 
         forces, status = self._reconstruct(delta, T_f, T_r, omega_f, omega_r, a_x, a_y,
                                            F_s_fl, F_s_fr, F_s_rl, F_s_rr, a_z_f, a_z_r, a_phi_f, a_phi_r,
-                                           yaw_acc, omega_f_dot, omega_r_dot)
+                                           yaw_acc, omega_f_dot, omega_r_dot, dampers, roll_acceleration)
         if not all(map(math.isfinite, forces + self.observer.derivative)):
             # a last guard: never output a non-finite force, whatever the cause
             self.observer.set_state(self._before_last_sample[0])
@@ -216,13 +218,16 @@ class ContactForceEstimator:
                 and abs(F_z_rr) <= wheel_r)
 
     def _reconstruct(self, delta, T_f, T_r, omega_f, omega_r, a_x, a_y, F_s_fl, F_s_fr, F_s_rl, F_s_rr,
-                     a_z_f, a_z_r, a_phi_f, a_phi_r, yaw_acc, omega_f_dot, omega_r_dot):
-        """Sections 5 and 3.2 for one sample, with the bad-input rules of section 5.4."""
+                     a_z_f, a_z_r, a_phi_f, a_phi_r, yaw_acc, omega_f_dot, omega_r_dot, dampers, roll_acceleration):
+        """Sections 5 and 3.2 for one sample, with the bad-input rules of section 5.4; `dampers` (sum front,
+        sum rear, difference front, difference rear) [N] and the body's `roll_acceleration` [rad/s2] are the
+        spring tracking's (section 5.6)."""
         p, s, body = self.vehicle, self.settings, self.payload  # body: m, l_f, l_r, I_z (section 5.5)
         status = 0
+        damper_sum_f, damper_sum_r, damper_f, damper_r = dampers
         # axle loads first: their sum does not depend on the lateral forces (section 3.2)
-        F_z_front = F_s_fl + F_s_fr + p.m_a_f * (GRAVITY + a_z_f)
-        F_z_rear = F_s_rl + F_s_rr + p.m_a_r * (GRAVITY + a_z_r)
+        F_z_front = (F_s_fl + F_s_fr + damper_sum_f) + p.m_a_f * (GRAVITY + a_z_f)
+        F_z_rear = (F_s_rl + F_s_rr + damper_sum_r) + p.m_a_r * (GRAVITY + a_z_r)
         if max(abs(omega_f) * p.r_w_f, abs(omega_r) * p.r_w_r) < s.v_standstill:
             # A held brake makes T a capacity, not the torque the tyre reacts: the wheel
             # equation does not apply. Take the body equation, split by static axle load.
@@ -243,15 +248,16 @@ class ContactForceEstimator:
             else:
                 F_y_f, F_y_r = lateral_forces_paper_mode(body, delta, F_x_f, F_x_r, a_x, yaw_acc)
         else:
-            F_y_f, F_y_r = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc)
+            # the axles do not share the body's roll acceleration the accelerometer reads (section 5.2)
+            roll_force = ((p.m_a_f + p.m_a_r) * p.roll_lever) * roll_acceleration  # N
+            F_y_f, F_y_r = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc, roll_force)
 
-        damper_f, damper_r = self.springs.damper_differences((body.spring_front, body.spring_rear)) \
-            if self._tracks_springs else (0.0, 0.0)
         F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
                                               a_z_f, a_phi_f, front_axle_lateral_force(delta, F_x_f, F_y_f),
-                                              p.roll_stiffness_ratio_f, a_y, p.h_a_f, damper_f)
+                                              p.roll_stiffness_ratio_f, a_y, p.h_a_f, damper_f, damper_sum_f)
         F_z_rl, F_z_rr = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_rc_r, F_s_rl, F_s_rr,
-                                              a_z_r, a_phi_r, F_y_r, p.roll_stiffness_ratio_r, a_y, p.h_a_r, damper_r)
+                                              a_z_r, a_phi_r, F_y_r, p.roll_stiffness_ratio_r, a_y, p.h_a_r, damper_r,
+                                              damper_sum_r)
         return (F_x_f, F_x_r, F_y_f, F_y_r, F_z_fl, F_z_fr, F_z_rl, F_z_rr), status
 
     def run(self, times, inputs) -> dict[str, np.ndarray]:

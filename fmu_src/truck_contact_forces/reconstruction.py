@@ -25,14 +25,16 @@ def longitudinal_forces(p: VehicleParameters, T_f, T_r, omega_f_dot, omega_r_dot
             (T_r - p.I_w_r * omega_r_dot) / p.r_w_r - p.f_rr * F_z_r)
 
 
-def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acceleration):
+def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acceleration, roll_force=0.0):
     """Section 5.2 `lateral` mode: (F_y_f, F_y_r) [N] from the a_y [m/s2] and yaw [rad/s2] equations.
 
     `p` gives m, I_z, l_f, l_r: the vehicle parameters, or the payload adaptation's values (section 5.5).
+    `roll_force` [N]: m_u h_s d2phi/dt2, what the axles' lateral inertia differs from m a_y when the body
+    rolls (the accelerometer on the body reads its roll acceleration, the axles do not; section 5.2).
     """
     s, c = sin_cos(delta)
     front_x_lateral = F_x_f * s                  # body-y part of the front longitudinal force [N]
-    A = p.m * a_y - front_x_lateral              # = F_y_r + F_y_f cos(delta) [N]
+    A = (p.m * a_y + roll_force) - front_x_lateral  # = F_y_r + F_y_f cos(delta) [N]
     B = p.I_z * yaw_acceleration - p.l_f * front_x_lateral  # = l_f F_y_f cos(delta) - l_r F_y_r [N.m]
     L = p.l_f + p.l_r
     return (p.l_r * A + B) / (L * c), (p.l_f * A - B) / L
@@ -50,10 +52,10 @@ def lateral_forces_paper_mode(p: VehicleParameters, delta, F_x_f, F_x_r, a_x, ya
 
 
 def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y, roll_stiffness_ratio=0.0,
-                         a_y=0.0, h_a=None, damper_difference=0.0):
+                         a_y=0.0, h_a=None, damper_difference=0.0, damper_sum=0.0):
     """section 3.2: wheel loads (F_z_l, F_z_r) [N] of one axle.
 
-    S = F_s_l + F_s_r + m_a (g + a_z),
+    S = F_s_l + F_s_r + F_d_sum + m_a (g + a_z),
     D = (I_a a_phi + l_s ((1 + q) (F_s_l - F_s_r) + F_d) - h_rc F_y + (h_rc - h_a) m_a a_y) / l_t,
     F_z_l = (S + D) / 2, F_z_r = (S - D) / 2. Masses kg, inertia kg.m2, lengths m, forces N,
     a_z, a_y m/s2, a_phi rad/s2; F_y is the axle's lateral force in the axle frame.
@@ -66,11 +68,12 @@ def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y
       (q = k_arb / (2 k_s l_s^2)): its moment k_arb (phi_body - phi_axle) reaches no pressure
       sensor, but the spring force difference measures the same relative roll,
       F_s_l - F_s_r = -2 k_s l_s (phi_body - phi_axle), so the moment is -q l_s (F_s_l - F_s_r);
-    - dampers at the spring line: `damper_difference` F_d [N] is their left minus right force
-      (section 3.2; the estimator's from the spring tracking, section 5.6).
+    - dampers at the spring line: `damper_difference` F_d [N] is their left minus right force and
+      `damper_sum` F_d_sum [N] their left plus right force (section 3.2; the estimator's from the spring
+      tracking, section 5.6).
     """
     h_a = h_rc if h_a is None else h_a
-    S = F_s_l + F_s_r + m_a * (GRAVITY + a_z)
+    S = (F_s_l + F_s_r + damper_sum) + m_a * (GRAVITY + a_z)
     D = (I_a * a_phi + l_s * ((1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r) + damper_difference) - h_rc * F_y
          + (h_rc - h_a) * m_a * a_y) / l_t
     return 0.5 * (S + D), 0.5 * (S - D)

@@ -30,11 +30,14 @@ import math
 from truck_contract.constants import GRAVITY
 from truck_contract.vehicle import VehicleParameters
 
-from .observers import KalmanDifferentiator, ThreeStateFilter, is_held_frame, is_outlier
+from .observers import is_held_frame, is_outlier
 from .payload import static_spring_loads
 
-OUTLIER_LOAD_SHARE = 1.0  # -, a frame this many axle loads off its prediction is an outlier (5.6)
-ROLL_GAIN_SCALE = 2.0     # -, start standard deviation of the roll gain G in W_roll / g (5.6)
+OUTLIER_LOAD_SHARE = 1.0   # -, a frame this many axle loads off its prediction is an outlier (5.6)
+ROLL_GAIN_SCALE = 2.0      # -, start standard deviation of the roll gain G in W_roll / g (5.6)
+MODE_INPUT_ERROR = 0.3     # -, a suspension mode's error as a share of its input acceleration (5.6)
+MEAN_SQUARE_TIME = 1.0     # s, time constant of the running mean square of a mode's input (5.6)
+MODE_START_DEVIATION = 1e-3  # m or rad, 1 sigma of a relative deflection at the first sample (5.6)
 
 
 def body_roll_damping_ratio(vehicle: VehicleParameters, spring_loads, damper_time_constants) -> float:
@@ -97,74 +100,200 @@ class BodyRollModel:
         return self.y, self.rate
 
 
-class RollRegressionFilter(ThreeStateFilter):
-    """Kalman filter of one axle's spring-force difference D [N] on the body roll model's output y.
+def oscillator_step(h: float, omega: float, zeta: float) -> tuple[float, float, float, float, float, float]:
+    """One step h [s] of the trapezoidal rule (Tustin) for x'' = a - w^2 x - 2 zeta w x', section 5.6:
+    (x, x') becomes M (x, x') + g a_mean with a_mean the input's mean over the step. Returns (m00, m01, m10,
+    m11, g0, g1) [-, s, 1/s, -, s2, s]. Closed form of (I - h A / 2)^-1 (I + h A / 2), A = [[0, 1], [-w^2,
+    -2 zeta w]]: stable for any step."""
+    half, w2 = 0.5 * h, omega * omega
+    damping = h * zeta * omega  # h zeta w
+    det = (1.0 + damping) + half * half * w2
+    return (((1.0 + damping) - half * half * w2) / det, h / det, -(h * w2) / det,
+            ((1.0 - damping) - half * half * w2) / det, (half * h) / det, h / det)
 
-    Model (section 5.6): D = G y + r with y [m/s2] the `BodyRollModel`'s response to a_y (a_y itself
-    without the roll mode) and the states x = (G [N/(m/s2)], r [N], dr/dt [N/s]);
-    G a random walk of intensity q_gain [N2/(m/s2)2/s], r a random walk of intensity q_level
-    [N2/s] plus the integral of dr/dt, itself a random walk of intensity q_rate [N2/s3].
-    Predict over h with F = [[1, 0, 0], [0, 1, h], [0, 0, 1]] and
-    Q = [[q_gain h, 0, 0], [0, q_level h + q_rate h^3/3, q_rate h^2/2], [0, q_rate h^2/2, q_rate h]];
-    update on a new frame with the row H = (y, 1, 0) and the noise `noise` [N] unless it is an
-    outlier, further than `outlier_limit` [N] from its prediction (`observers.is_outlier`). Start:
-    x = (0, D, 0), P = diag(gain_variance, noise^2, rate_variance). P is held as its six upper
-    entries (p00, p01, p02, p11, p12, p22); scalar arithmetic, in the order the C port repeats.
+
+class SuspensionModeFilter:
+    """Kalman filter of one axle's spring-force sum or difference on its suspension's motion (section 5.6).
+
+    States x = (e, de/dt, c0, c1, c2): e [m or rad] the relative deflection (axle minus body) that the axle
+    accelerometers drive through the body's mode,
+
+        d2e/dt2 = a - w^2 e - 2 zeta w de/dt + noise,
+
+    a [m/s2 or rad/s2] the axle's measured heave or roll acceleration, w [rad/s] and zeta [-] the body's mode
+    on the springs; and three states c the measurement takes beside `stiffness` e, which the subclass
+    defines with their transition `Fe` = [[1, fa, fb], [0, 1, fc], [0, 0, 1]] and process noise. The
+    measurement is z = k e + u0 c0 + u1 c1 (k [N/m or N/rad] the springs' stiffness, (u0, u1) the
+    subclass's regressors), on new frames only (`is_held_frame`), an outlier (`is_outlier`) only predicted
+    over. The mode's noise intensity is MODE_INPUT_ERROR^2 <a^2> / w [unit^2/s3], <a^2> the running mean
+    square of a over MEAN_SQUARE_TIME: a model error in proportion to what drives the mode, nothing on a
+    smooth road. With w = 0 or k = 0 the mode is off (e = 0) and the filter is the subclass's model of z.
+    P is held as its 15 upper entries row by row; scalar arithmetic, in the order the C port repeats
+    (estimator_core.c mode_filter_step).
     """
 
-    def __init__(self, q_gain: float, q_level: float, q_rate: float, noise: float, hold_max: float,
-                 gain_variance: float, rate_variance: float, outlier_limit: float = math.inf) -> None:
-        self.q_gain, self.q_level, self.q_rate = q_gain, q_level, q_rate
-        self.noise, self.hold_max, self.outlier_limit = noise, hold_max, outlier_limit
-        self.gain_variance, self.rate_variance = gain_variance, rate_variance
+    _STATE = ("initialised", "x", "P", "last_measurement", "held_time", "after_outlier", "input_last", "mean_square")
+
+    def __init__(self, noise: float, hold_max: float) -> None:
+        """noise [N]: of z, 1 sigma; hold_max [s] as section 4.5. The load-dependent values (`extras_start`,
+        `outlier_limit` and the subclass's intensities) are set before each step."""
+        self.noise, self.hold_max = noise, hold_max
+        self.outlier_limit = math.inf
+        self.extras_start = (0.0, 0.0, 0.0)  # variances of c0, c1, c2 at the first sample
         self.reset()
 
-    def step(self, h: float, z: float, a_y: float) -> float:
-        """The difference z [N] and the regressor a_y [m/s2] (the roll model's y) sampled h [s] after
-        the previous sample; returns D [N]."""
+    def reset(self) -> None:
+        self.initialised = False
+        self.x = (0.0,) * 5
+        self.P = (0.0,) * 15
+        self.last_measurement, self.held_time, self.after_outlier = 0.0, 0.0, False
+        self.input_last, self.mean_square = 0.0, 0.0
+
+    def get_state(self) -> tuple:
+        return tuple(getattr(self, name) for name in self._STATE)
+
+    def set_state(self, state: tuple) -> None:
+        for name, value in zip(self._STATE, state):
+            setattr(self, name, value)
+
+    def value(self, stiffness: float, regressors: tuple[float, float]) -> float:
+        """k e + u0 c0 + u1 c1 [N] at the current states."""
+        x = self.x
+        return (stiffness * x[0] + regressors[0] * x[2]) + regressors[1] * x[3]
+
+    def _start(self, z: float) -> tuple[float, float, float]:
+        """c at the first sample z (the subclass's)."""
+        raise NotImplementedError
+
+    def _extras(self, h: float) -> tuple[tuple[float, float, float], tuple[float, ...]]:
+        """(fa, fb, fc) of Fe and the six upper entries of the c states' process noise over h (the subclass's)."""
+        raise NotImplementedError
+
+    def step(self, h: float, z: float, a: float, stiffness: float, omega: float, zeta: float,
+             regressors: tuple[float, float]) -> float:
+        """The measurement z [N] and the axle's acceleration a sampled h [s] after the previous sample, with the
+        springs' stiffness k, the mode's w [rad/s] and zeta [-] and the regressors (u0, u1) of this sample;
+        returns k e + u0 c0 + u1 c1 [N] after the step."""
         r = self.noise * self.noise
         if not self.initialised:
             self.initialised = True
-            self.x = (0.0, z, 0.0)
-            self.P = (self.gain_variance, 0.0, 0.0, r, 0.0, self.rate_variance)
-            self.last_measurement, self.held_time = z, 0.0
-            return z
-        G, level, rate = self.x
-        p00, p01, p02, p11, p12, p22 = self.P
+            start = self._start(z)
+            self.x = (0.0, 0.0) + start
+            rate_deviation = MODE_START_DEVIATION * omega
+            v0, v1, v2 = self.extras_start
+            self.P = (MODE_START_DEVIATION * MODE_START_DEVIATION, 0.0, 0.0, 0.0, 0.0,
+                      rate_deviation * rate_deviation, 0.0, 0.0, 0.0,
+                      v0, 0.0, 0.0, v1, 0.0, v2)
+            self.last_measurement, self.held_time, self.after_outlier = z, 0.0, False
+            self.input_last, self.mean_square = a, a * a
+            return self.value(stiffness, regressors)
         if h > 0.0:
-            # predict: G unchanged, r += h dr/dt; P = F P F^T + Q
-            level = level + h * rate
-            h2 = h * h
-            p00 = p00 + self.q_gain * h
-            p01 = p01 + h * p02
-            p11 = p11 + h * (2.0 * p12 + h * p22) + (self.q_level * h + self.q_rate * (h2 * h / 3.0))
-            p12 = p12 + h * p22 + self.q_rate * (h2 / 2.0)
-            p22 = p22 + self.q_rate * h
+            e, rate, c0, c1, c2 = self.x
+            (p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44) = self.P
+            self.mean_square = self.mean_square + (a * a - self.mean_square) * (h / (MEAN_SQUARE_TIME + h))
+            if omega > 0.0 and stiffness != 0.0:
+                # the mode: (e, de/dt) = M (e, de/dt) + g a_mean; P11 = M P11 M^T + Q11, P12 = M P12 (below Fe^T)
+                m00, m01, m10, m11, g0, g1 = oscillator_step(h, omega, zeta)
+                a_mean = 0.5 * (self.input_last + a)
+                e, rate = (m00 * e + m01 * rate) + g0 * a_mean, (m10 * e + m11 * rate) + g1 * a_mean
+                q = (MODE_INPUT_ERROR * MODE_INPUT_ERROR) * self.mean_square / omega
+                a00, a01 = m00 * p00 + m01 * p01, m00 * p01 + m01 * p11
+                a10, a11 = m10 * p00 + m11 * p01, m10 * p01 + m11 * p11
+                h2 = h * h
+                p00 = (a00 * m00 + a01 * m01) + q * (h2 * h / 3.0)
+                p01 = (a00 * m10 + a01 * m11) + q * (h2 / 2.0)
+                p11 = (a10 * m10 + a11 * m11) + q * h
+                p02, p03, p04, p12, p13, p14 = (m00 * p02 + m01 * p12, m00 * p03 + m01 * p13, m00 * p04 + m01 * p14,
+                                                m10 * p02 + m11 * p12, m10 * p03 + m11 * p13, m10 * p04 + m11 * p14)
+            (fa, fb, fc), (q22, q23, q24, q33, q34, q44) = self._extras(h)
+            # the c states: c = Fe c; P12 = P12 Fe^T; P22 = Fe P22 Fe^T + Q22
+            c0, c1 = (c0 + fa * c1) + fb * c2, c1 + fc * c2
+            p02, p03 = (p02 + fa * p03) + fb * p04, p03 + fc * p04
+            p12, p13 = (p12 + fa * p13) + fb * p14, p13 + fc * p14
+            b22, b23, b24 = (p22 + fa * p23) + fb * p24, (p23 + fa * p33) + fb * p34, (p24 + fa * p34) + fb * p44
+            b33, b34 = p33 + fc * p34, p34 + fc * p44
+            p22 = ((b22 + fa * b23) + fb * b24) + q22
+            p23 = (b23 + fc * b24) + q23
+            p24 = b24 + q24
+            p33 = (b33 + fc * b34) + q33
+            p34 = b34 + q34
+            p44 = p44 + q44
             self.held_time += h
             if not is_held_frame(z, self.last_measurement, self.held_time, self.hold_max):
-                # update with z = G a_y + r: n = P H^T, s = H P H^T + noise^2, K = n / s
-                n0 = a_y * p00 + p01
-                n1 = a_y * p01 + p11
-                n2 = a_y * p02 + p12
-                s = a_y * n0 + n1 + r
-                innovation = z - (G * a_y + level)
+                # update with z = k e + u0 c0 + u1 c1: n = P H^T, s = H P H^T + noise^2
+                k = stiffness
+                u0, u1 = regressors
+                n0 = (k * p00 + u0 * p02) + u1 * p03
+                n1 = (k * p01 + u0 * p12) + u1 * p13
+                n2 = (k * p02 + u0 * p22) + u1 * p23
+                n3 = (k * p03 + u0 * p23) + u1 * p33
+                n4 = (k * p04 + u0 * p24) + u1 * p34
+                s = ((k * n0 + u0 * n2) + u1 * n3) + r
+                innovation = z - ((k * e + u0 * c0) + u1 * c1)
                 outlier = is_outlier(innovation, self.outlier_limit, self.after_outlier)
                 if not outlier:
-                    G, level, rate = G + n0 / s * innovation, level + n1 / s * innovation, rate + n2 / s * innovation
-                    p00, p01, p02 = p00 - n0 * n0 / s, p01 - n0 * n1 / s, p02 - n0 * n2 / s
-                    p11, p12, p22 = p11 - n1 * n1 / s, p12 - n1 * n2 / s, p22 - n2 * n2 / s
+                    g = innovation / s
+                    e, rate, c0, c1, c2 = e + n0 * g, rate + n1 * g, c0 + n2 * g, c1 + n3 * g, c2 + n4 * g
+                    p00, p01, p02, p03, p04 = (p00 - n0 * n0 / s, p01 - n0 * n1 / s, p02 - n0 * n2 / s,
+                                               p03 - n0 * n3 / s, p04 - n0 * n4 / s)
+                    p11, p12, p13, p14 = p11 - n1 * n1 / s, p12 - n1 * n2 / s, p13 - n1 * n3 / s, p14 - n1 * n4 / s
+                    p22, p23, p24 = p22 - n2 * n2 / s, p23 - n2 * n3 / s, p24 - n2 * n4 / s
+                    p33, p34, p44 = p33 - n3 * n3 / s, p34 - n3 * n4 / s, p44 - n4 * n4 / s
                 self.last_measurement, self.held_time, self.after_outlier = z, 0.0, outlier
-        self.x = (G, level, rate)
-        self.P = (p00, p01, p02, p11, p12, p22)
-        return G * a_y + level
+            self.x = (e, rate, c0, c1, c2)
+            self.P = (p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44)
+        self.input_last = a
+        return self.value(stiffness, regressors)
+
+
+class SpringSumFilter(SuspensionModeFilter):
+    """One axle's spring-force sum S = F_s_l + F_s_r [N] (section 5.6): the heave mode plus c = (S_b, dS_b/dt,
+    d2S_b/dt2), what the body's own motion (pitch, the payload, a grade) puts on the springs, with white
+    d3S_b/dt3 of intensity `q` [N2/s5] (section 4.5's constant-jerk model). Regressors (1, 0)."""
+
+    REGRESSORS = (1.0, 0.0)
+
+    def __init__(self, noise: float, hold_max: float) -> None:
+        self.q = 0.0  # N2/s5, set before each step
+        super().__init__(noise, hold_max)
+
+    def _start(self, z: float) -> tuple[float, float, float]:
+        return (z, 0.0, 0.0)
+
+    def _extras(self, h: float) -> tuple[tuple[float, float, float], tuple[float, ...]]:
+        h2 = h * h
+        h3 = h2 * h
+        q = self.q
+        return ((h, 0.5 * h2, h), (q * (h3 * h2 / 20.0), q * (h2 * h2 / 8.0), q * (h3 / 6.0), q * (h3 / 3.0),
+                                   q * (h2 / 2.0), q * h))
+
+
+class SpringDifferenceFilter(SuspensionModeFilter):
+    """One axle's spring-force difference D = F_s_l - F_s_r [N] (section 5.6): the roll mode plus
+    c = (G [N/(m/s2)], r [N], dr/dt [N/s]) of D = k e + G y + r, y the `BodyRollModel`'s response to a_y; G a
+    random walk of intensity `q_gain` [N2/(m/s2)2/s], r one of `q_level` [N2/s] plus the integral of dr/dt, a
+    random walk of `q_rate` [N2/s3]. Regressors (y, 1)."""
+
+    def __init__(self, noise: float, hold_max: float) -> None:
+        self.q_gain, self.q_level, self.q_rate = 0.0, 0.0, 0.0  # set before each step
+        super().__init__(noise, hold_max)
+
+    def _start(self, z: float) -> tuple[float, float, float]:
+        return (0.0, z, 0.0)
+
+    def _extras(self, h: float) -> tuple[tuple[float, float, float], tuple[float, ...]]:
+        h2 = h * h
+        return ((0.0, 0.0, h), (self.q_gain * h, 0.0, 0.0, self.q_level * h + self.q_rate * (h2 * h / 3.0),
+                                self.q_rate * (h2 / 2.0), self.q_rate * h))
 
 
 class SpringForceTracker:
-    """The four spring forces [N] between their frames (section 5.6), per axle sum and difference.
+    """The four spring forces [N] between their frames (section 5.6), per axle sum and difference, with
+    the dampers' forces and the body's roll acceleration that the same states give.
 
     The filters' intensities, start variances and outlier limits scale with the axle loads given
     at each step (the payload adaptation's, section 5.5), so that one set of settings fits a truck
-    empty or laden.
+    empty or laden; the springs' stiffness follows the spring loads at the `spring_frequency_*`.
     """
 
     def __init__(self, vehicle: VehicleParameters, noise: float, q_sum: float, q_gain: float, q_level: float,
@@ -177,8 +306,8 @@ class SpringForceTracker:
         self.static_spring_loads = static_spring_loads(vehicle)  # N, where the damper time constants hold
         pair_noise = math.sqrt(2.0) * noise  # N, of the sum and of the difference of two readings
         # the load-dependent values are set by `_scale` before each step
-        self.sums = [KalmanDifferentiator(1.0, pair_noise, hold_max) for _ in range(2)]
-        self.differences = [RollRegressionFilter(0.0, 0.0, 0.0, pair_noise, hold_max, 0.0, 0.0) for _ in range(2)]
+        self.sums = [SpringSumFilter(pair_noise, hold_max) for _ in range(2)]
+        self.differences = [SpringDifferenceFilter(pair_noise, hold_max) for _ in range(2)]
         self.vehicle = vehicle
         self.roll = BodyRollModel(vehicle.body_roll_frequency)
 
@@ -206,12 +335,15 @@ class SpringForceTracker:
             out.append(tau * math.sqrt(static / load) if static > 0.0 else tau)
         return tuple(out)
 
-    def damper_differences(self, spring_loads) -> tuple[float, float]:
-        """The dampers' left minus right force per axle (front, rear) [N], section 5.6: the damper
-        time constant at `spring_loads` (front, rear) [N] (`damper_time_constants_at`) times the rate
-        of the difference, G dy/dt + dr/dt [N/s]."""
-        return tuple(tau * (difference.x[2] + difference.x[0] * self.roll.rate)
-                     for tau, difference in zip(self.damper_time_constants_at(spring_loads), self.differences))
+    def spring_stiffnesses(self, spring_loads) -> tuple[float, float]:
+        """Both springs' heave stiffness per axle (front, rear) [N/m], 2 k_s = 2 (2 pi f)^2 (S / 2) / g (section
+        5.6): the `spring_frequency_*` f [Hz] at the spring loads S (front, rear) [N]."""
+        v = self.vehicle
+        out = []
+        for frequency, load in zip((v.spring_frequency_f, v.spring_frequency_r), spring_loads):
+            omega = 2.0 * math.pi * frequency
+            out.append((omega * omega) * max(load, 0.0) / GRAVITY)
+        return tuple(out)
 
     def _scale(self, axle: int, load: float) -> None:
         """The axle's filters for the axle load `load` [N] (W of section 5.6)."""
@@ -219,26 +351,53 @@ class SpringForceTracker:
         roll_load = load / (1.0 + self.ratios[axle])  # N, W_roll: the springs' share of the roll moment's scale
         limit = OUTLIER_LOAD_SHARE * load             # N
         total, difference = self.sums[axle], self.differences[axle]
-        total.q, total.outlier_limit, total.initial_variances = q_sum * load * load, limit, (load * load, load * load)
+        total.q, total.outlier_limit = q_sum * load * load, limit
+        total.extras_start = (total.noise * total.noise, load * load, load * load)
         roll_square = roll_load * roll_load
         difference.q_gain, difference.q_level, difference.q_rate = q_gain * roll_square, q_level * roll_square, \
             q_rate * roll_square
         gain_deviation = ROLL_GAIN_SCALE * roll_load / GRAVITY  # N/(m/s2)
-        difference.gain_variance = gain_deviation * gain_deviation
-        difference.rate_variance, difference.outlier_limit = roll_square, limit
+        difference.extras_start = (gain_deviation * gain_deviation, difference.noise * difference.noise, roll_square)
+        difference.outlier_limit = limit
 
-    def step(self, h: float, springs, a_y: float, loads, spring_loads) -> tuple[float, float, float, float]:
-        """The spring forces (fl, fr, rl, rr) [N] and a_y [m/s2] sampled h [s] after the previous sample;
-        `loads` (front, rear) [N]: the axle loads the filters scale with; `spring_loads` (front, rear)
-        [N]: the spring loads the body's roll damping follows (both the payload adaptation's)."""
-        out = []
-        damping_ratio = body_roll_damping_ratio(self.vehicle, spring_loads, self.damper_time_constants_at(spring_loads))
-        roll, _ = self.roll.step(h, a_y, damping_ratio)
-        for axle in (0, 1):
+    def step(self, h: float, springs, a_y: float, axle_accelerations, loads, spring_loads) -> tuple:
+        """The spring forces (fl, fr, rl, rr) [N], a_y [m/s2] and the axles' accelerations (a_z_f, a_z_r [m/s2],
+        a_phi_f, a_phi_r [rad/s2]) sampled h [s] after the previous sample; `loads` (front, rear) [N]: the axle
+        loads the filters scale with; `spring_loads` (front, rear) [N]: the spring loads the springs' stiffness
+        and the modes' damping follow (both the payload adaptation's). Returns the tracked spring forces (fl,
+        fr, rl, rr) [N], the dampers' forces (sum front, sum rear, difference front, difference rear) [N] and
+        the body's roll acceleration [rad/s2] the roll modes give (section 5.6)."""
+        v = self.vehicle
+        taus = self.damper_time_constants_at(spring_loads)
+        roll_damping = body_roll_damping_ratio(v, spring_loads, taus)
+        roll, roll_rate = self.roll.step(h, a_y, roll_damping)
+        heave_stiffness = self.spring_stiffnesses(spring_loads)
+        roll_omega = self.roll.omega  # rad/s
+        out, sums, differences = [], [], []
+        moment, stiffness_sum = 0.0, 0.0
+        for axle, (frequency, l_s, ratio) in enumerate(((v.spring_frequency_f, v.l_s_f, self.ratios[0]),
+                                                       (v.spring_frequency_r, v.l_s_r, self.ratios[1]))):
             self._scale(axle, loads[axle])
             left, right = springs[2 * axle], springs[2 * axle + 1]
-            self.sums[axle].step(h, left + right)
-            total = self.sums[axle].x[0]
-            difference = self.differences[axle].step(h, left - right, roll)
+            heave_k = heave_stiffness[axle]  # N/m, 2 k_s
+            roll_k = heave_k * l_s           # N/rad, 2 k_s l_s
+            total_filter, difference_filter = self.sums[axle], self.differences[axle]
+            total = total_filter.step(h, left + right, axle_accelerations[axle], heave_k,
+                                      2.0 * math.pi * frequency, math.pi * frequency * taus[axle],
+                                      SpringSumFilter.REGRESSORS)
+            difference = difference_filter.step(h, left - right, axle_accelerations[2 + axle], roll_k, roll_omega,
+                                                roll_damping, (roll, 1.0))
             out += [0.5 * (total + difference), 0.5 * (total - difference)]
-        return tuple(out)
+            # the dampers push with tau times the springs' rate (section 3.2): the heave mode's rate, and the
+            # roll mode's with the rates of G y and r
+            e_rate = total_filter.x[1]
+            sums.append(taus[axle] * (heave_k * e_rate))
+            G, rate = difference_filter.x[2], difference_filter.x[4]
+            differences.append(taus[axle] * ((roll_k * difference_filter.x[1] + G * roll_rate) + rate))
+            # the body's roll acceleration from this axle's roll mode, weighted by its roll stiffness (1 + q) 2 k_s l_s^2
+            weight = (1.0 + ratio) * (roll_k * l_s)
+            e, e_rate = difference_filter.x[0], difference_filter.x[1]
+            moment += weight * (roll_omega * roll_omega * e + 2.0 * roll_damping * roll_omega * e_rate)
+            stiffness_sum += weight
+        roll_acceleration = moment / stiffness_sum if stiffness_sum > 0.0 else 0.0
+        return tuple(out), tuple(sums + differences), roll_acceleration

@@ -85,6 +85,19 @@ class VehicleParameters:
         "m", "Front tyres: longitudinal relaxation length", 0.01, strict=False, maximum=10.0, default=0.4)
     tyre_relaxation_length_r: float = quantity(
         "m", "Rear tyres: longitudinal relaxation length", 0.01, strict=False, maximum=10.0, default=0.4)
+    # The suspension's motion in the spring tracking (section 5.6) and the body's roll in the lateral balance (5.2)
+    spring_frequency_f: float = quantity(
+        "Hz", "Natural frequency of the front springs under their static load, sqrt(k_s g / F_s) / (2 pi) (spring "
+        "tracking, section 5.6; 0: the axle accelerometers are not used there)", strict=False, maximum=10.0,
+        default=1.13)
+    spring_frequency_r: float = quantity(
+        "Hz", "Natural frequency of the rear springs under their static load, sqrt(k_s g / F_s) / (2 pi) (spring "
+        "tracking, section 5.6; 0: the axle accelerometers are not used there)", strict=False, maximum=10.0,
+        default=1.13)
+    roll_lever: float = quantity(
+        "m", "Height of the sprung mass's CG, and of the accelerometer, above the roll axis (the lateral force "
+        "balance, section 5.2; 0: the body's roll acceleration is left out)", strict=False, maximum=5.0,
+        default=0.85)
 
     def __post_init__(self) -> None:
         # The paper's assumption 1: roll centre at the axle CG, unless the set says otherwise.

@@ -104,6 +104,16 @@ class TruckDescription:
         return math.sqrt(max(stiffness - m_s * GRAVITY * h_s, 0.0) / inertia) / (2.0 * math.pi)
 
     @property
+    def spring_frequencies(self) -> tuple[float, float]:
+        """Natural frequency [Hz] of the front and rear springs under their static load, sqrt(k_s g / F_s) /
+        (2 pi) with F_s the static load of one spring (method 9.3). The vehicle set's `spring_frequency_f` and
+        `_r` are these (tests/test_plant.py); `with_payload` keeps them."""
+        v, p = self.vehicle, self.plant
+        front, rear = v.static_wheel_loads()
+        loads = (front - v.m_a_f * GRAVITY / 2.0, rear - v.m_a_r * GRAVITY / 2.0)  # N, per spring
+        return tuple(math.sqrt(k * GRAVITY / load) / (2.0 * math.pi) for k, load in zip((p.k_s_f, p.k_s_r), loads))
+
+    @property
     def damping(self) -> tuple[float, float]:
         """Damping rate per side at the spring line front, rear [N.s/m], from the vehicle set's
         damper time constant c_s / k_s (the one place that fact is written)."""
@@ -141,9 +151,11 @@ def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0
                                 k_s_f=p.k_s_f * ratio_f, k_s_r=p.k_s_r * ratio_r, payload=max(payload, 1e-9),
                                 payload_x=p.payload_x + shift)
     changed = dataclasses.replace(truck, vehicle=vehicle, plant=plant)
-    # the roll frequency as the set states it, changed as the plant's changes with the payload
+    # the roll frequency and the roll lever as the set states them, changed as the plant's change with the payload
     frequency = v.body_roll_frequency * changed.body_roll_frequency / truck.body_roll_frequency
-    return dataclasses.replace(changed, vehicle=dataclasses.replace(vehicle, body_roll_frequency=frequency))
+    lever = v.roll_lever * changed.roll_lever / truck.roll_lever
+    return dataclasses.replace(changed, vehicle=dataclasses.replace(vehicle, body_roll_frequency=frequency,
+                                                                    roll_lever=lever))
 
 
 def available_trucks() -> list[str]:

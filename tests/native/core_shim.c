@@ -50,6 +50,9 @@ static void vehicle_from(const double *v, VehicleParameters *p)
     p->tyre_relaxation_length_f = v[28];
     p->tyre_relaxation_length_r = v[29];
     p->body_roll_frequency = v[30];
+    p->spring_frequency_f = v[31];
+    p->spring_frequency_r = v[32];
+    p->roll_lever = v[33];
 }
 
 static void settings_from(const double *v, ObserverSettings *s)
