@@ -19,7 +19,7 @@ from truck_contact_forces.interface import estimator_variables
 from truck_contact_forces.payload import INERTIA_FLOOR, MASS_RANGE, OFFSET_LIMIT
 from truck_contact_forces.settings import LEVANT_ALPHA, LEVANT_LAMBDA, ObserverSettings
 from truck_contact_forces.springs import (MEAN_SQUARE_TIME, MODE_INPUT_ERROR, MODE_START_DEVIATION,
-                                         OUTLIER_LOAD_SHARE, ROLL_GAIN_SCALE)
+                                         OUTLIER_LOAD_SHARE, ROLL_COUPLING, ROLL_GAIN_SCALE)
 from truck_contact_forces import observers, wheel_model, yaw_model
 from truck_contract.codes import Discretisation, LateralMode, Observer
 from truck_contract.constants import GRAVITY
@@ -79,6 +79,7 @@ def model_parameters_h() -> str:
               f"#define MODE_INPUT_ERROR {c_double(MODE_INPUT_ERROR)}  /* -, spring tracking (springs.py) */",
               f"#define MEAN_SQUARE_TIME {c_double(MEAN_SQUARE_TIME)}  /* s, spring tracking (springs.py) */",
               f"#define MODE_START_DEVIATION {c_double(MODE_START_DEVIATION)}  /* m or rad, spring tracking */",
+              f"#define ROLL_COUPLING {c_double(ROLL_COUPLING)}  /* -, spring tracking (springs.py) */",
               f"#define YAW_STATE_COUNT {yaw_model.STATE_COUNT}  /* single-track yaw filter (yaw_model.py) */",
               f"#define YAW_RELAXATION_RADII {c_double(yaw_model.RELAXATION_RADII)}  /* -, wheel radii */",
               f"#define YAW_MODEL_MIN_SPEED {c_double(yaw_model.MODEL_MIN_SPEED)}  /* m/s */",

@@ -1043,12 +1043,22 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     const int heave_index[2] = {INPUT_a_z_f, INPUT_a_z_r}, roll_index[2] = {INPUT_a_phi_f, INPUT_a_phi_r};
     const double pair_noise = sqrt(2.0) * st->noise_F_s;
     const double roll_omega = (2.0 * PI) * v->body_roll_frequency;  /* BodyRollModel.omega */
-    double taus[2], heave_stiffness[2], roll_damping, roll, tracked[4], moment = 0.0, stiffness_sum = 0.0;
+    double taus[2], heave_stiffness[2], weights[2], shares[2], body[2], roll_damping, roll, tracked[4];
+    double stiffness_sum;
     int axle;
     damper_time_constants_at(v, spring_loads, taus);
     roll_damping = body_roll_damping_ratio(v, spring_loads, taus);
     roll = body_roll_step(v, &t->roll, h, u[INPUT_a_y], roll_damping);
     spring_stiffnesses(v, spring_loads, heave_stiffness);
+    /* the axles' shares of the roll stiffness, and what each roll mode gives the body before this sample */
+    for (axle = 0; axle < 2; ++axle) {
+        weights[axle] = (1.0 + ratios[axle]) * ((heave_stiffness[axle] * levers[axle]) * levers[axle]);
+        body[axle] = ((roll_omega * roll_omega) * t->difference[axle].x[0])
+                     + (((2.0 * roll_damping) * roll_omega) * t->difference[axle].x[1]);
+    }
+    stiffness_sum = weights[0] + weights[1];
+    shares[0] = stiffness_sum > 0.0 ? weights[0] / stiffness_sum : 0.0;
+    shares[1] = stiffness_sum > 0.0 ? weights[1] / stiffness_sum : 0.0;
     for (axle = 0; axle < 2; ++axle) {
         const double load = loads[axle];
         const double roll_load = load / (1.0 + ratios[axle]);
@@ -1063,8 +1073,10 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         const double h2 = h * h, h3 = h2 * h;
         const ModeFilterState *d = &t->difference[axle];
         const double roll_rate = v->body_roll_frequency == 0.0 ? 0.0 : t->roll.rate;  /* BodyRollModel.step */
+        const double coupling = ROLL_COUPLING * shares[1 - axle];
+        const double own = sqrt(1.0 - coupling);
         ModeExtras sum_extras, difference_extras;
-        double total, difference, weight;
+        double total, difference;
         /* SpringSumFilter: c = (S_b, dS_b/dt, d2S_b/dt2), constant jerk */
         sum_extras.start[0] = left + right;
         sum_extras.start[1] = 0.0;
@@ -1102,19 +1114,21 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         total = mode_filter_step(&t->sum[axle], &sum_extras, pair_noise, st->hold_max, h, left + right,
                                  u[heave_index[axle]], heave_k, (2.0 * PI) * frequencies[axle],
                                  (PI * frequencies[axle]) * taus[axle], 1.0, 0.0);
+        /* the roll mode: ROLL_COUPLING of the other axle's share an input, the rest this mode's own */
         difference = mode_filter_step(&t->difference[axle], &difference_extras, pair_noise, st->hold_max, h,
-                                      left - right, u[roll_index[axle]], roll_k, roll_omega, roll_damping, roll, 1.0);
+                                      left - right, u[roll_index[axle]] - (coupling * body[1 - axle]), roll_k,
+                                      roll_omega * own, roll_damping * own, roll, 1.0);
         tracked[2 * axle] = 0.5 * (total + difference);
         tracked[2 * axle + 1] = 0.5 * (total - difference);
         /* the dampers: tau times the springs' rate (section 3.2) */
         dampers[axle] = taus[axle] * (heave_k * t->sum[axle].x[1]);
         dampers[2 + axle] = taus[axle] * (((roll_k * d->x[1]) + (d->x[2] * roll_rate)) + d->x[4]);
-        /* the body's roll acceleration from this axle's roll mode, weighted by its roll stiffness */
-        weight = (1.0 + ratios[axle]) * (roll_k * levers[axle]);
-        moment += weight * (((roll_omega * roll_omega) * d->x[0]) + (((2.0 * roll_damping) * roll_omega) * d->x[1]));
-        stiffness_sum += weight;
     }
-    *roll_acceleration = stiffness_sum > 0.0 ? moment / stiffness_sum : 0.0;
+    /* the body's roll acceleration: the axles' roll modes weighted by their shares of the roll stiffness */
+    for (axle = 0; axle < 2; ++axle)
+        body[axle] = ((roll_omega * roll_omega) * t->difference[axle].x[0])
+                     + (((2.0 * roll_damping) * roll_omega) * t->difference[axle].x[1]);
+    *roll_acceleration = (shares[0] * body[0]) + (shares[1] * body[1]);
     u[INPUT_F_s_fl] = tracked[0];
     u[INPUT_F_s_fr] = tracked[1];
     u[INPUT_F_s_rl] = tracked[2];

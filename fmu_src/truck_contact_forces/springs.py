@@ -38,6 +38,7 @@ ROLL_GAIN_SCALE = 2.0      # -, start standard deviation of the roll gain G in W
 MODE_INPUT_ERROR = 0.3     # -, a suspension mode's error as a share of its input acceleration (5.6)
 MEAN_SQUARE_TIME = 1.0     # s, time constant of the running mean square of a mode's input (5.6)
 MODE_START_DEVIATION = 1e-3  # m or rad, 1 sigma of a relative deflection at the first sample (5.6)
+ROLL_COUPLING = 0.7        # -, the share of the other axle's roll mode in the body's roll an axle's mode sees (5.7)
 
 
 def body_roll_damping_ratio(vehicle: VehicleParameters, spring_loads, damper_time_constants) -> float:
@@ -373,31 +374,37 @@ class SpringForceTracker:
         roll, roll_rate = self.roll.step(h, a_y, roll_damping)
         heave_stiffness = self.spring_stiffnesses(spring_loads)
         roll_omega = self.roll.omega  # rad/s
+        levers = (v.l_s_f, v.l_s_r)
+        # the axles' shares of the roll stiffness (1 + q) 2 k_s l_s^2, and what each roll mode gives the body
+        # (w^2 e + 2 zeta w de/dt, rad/s2) at the states before this sample
+        weights = [(1.0 + self.ratios[axle]) * ((heave_stiffness[axle] * levers[axle]) * levers[axle])
+                   for axle in (0, 1)]
+        stiffness_sum = weights[0] + weights[1]
+        shares = (weights[0] / stiffness_sum, weights[1] / stiffness_sum) if stiffness_sum > 0.0 else (0.0, 0.0)
+        body = [roll_omega * roll_omega * d.x[0] + 2.0 * roll_damping * roll_omega * d.x[1] for d in self.differences]
         out, sums, differences = [], [], []
-        moment, stiffness_sum = 0.0, 0.0
-        for axle, (frequency, l_s, ratio) in enumerate(((v.spring_frequency_f, v.l_s_f, self.ratios[0]),
-                                                       (v.spring_frequency_r, v.l_s_r, self.ratios[1]))):
+        for axle, frequency in enumerate((v.spring_frequency_f, v.spring_frequency_r)):
             self._scale(axle, loads[axle])
             left, right = springs[2 * axle], springs[2 * axle + 1]
             heave_k = heave_stiffness[axle]  # N/m, 2 k_s
-            roll_k = heave_k * l_s           # N/rad, 2 k_s l_s
+            roll_k = heave_k * levers[axle]  # N/rad, 2 k_s l_s
             total_filter, difference_filter = self.sums[axle], self.differences[axle]
             total = total_filter.step(h, left + right, axle_accelerations[axle], heave_k,
                                       2.0 * math.pi * frequency, math.pi * frequency * taus[axle],
                                       SpringSumFilter.REGRESSORS)
-            difference = difference_filter.step(h, left - right, axle_accelerations[2 + axle], roll_k, roll_omega,
-                                                roll_damping, (roll, 1.0))
+            # the roll mode: the body rolls with both axles, ROLL_COUPLING of the other's share an input (its
+            # mode's acceleration before this sample), the rest of the body's stiffness and damping this mode's own
+            coupling = ROLL_COUPLING * shares[1 - axle]
+            own = math.sqrt(1.0 - coupling)
+            difference = difference_filter.step(h, left - right, axle_accelerations[2 + axle] - coupling * body[1 - axle],
+                                                roll_k, roll_omega * own, roll_damping * own, (roll, 1.0))
             out += [0.5 * (total + difference), 0.5 * (total - difference)]
             # the dampers push with tau times the springs' rate (section 3.2): the heave mode's rate, and the
             # roll mode's with the rates of G y and r
-            e_rate = total_filter.x[1]
-            sums.append(taus[axle] * (heave_k * e_rate))
+            sums.append(taus[axle] * (heave_k * total_filter.x[1]))
             G, rate = difference_filter.x[2], difference_filter.x[4]
             differences.append(taus[axle] * ((roll_k * difference_filter.x[1] + G * roll_rate) + rate))
-            # the body's roll acceleration from this axle's roll mode, weighted by its roll stiffness (1 + q) 2 k_s l_s^2
-            weight = (1.0 + ratio) * (roll_k * l_s)
-            e, e_rate = difference_filter.x[0], difference_filter.x[1]
-            moment += weight * (roll_omega * roll_omega * e + 2.0 * roll_damping * roll_omega * e_rate)
-            stiffness_sum += weight
-        roll_acceleration = moment / stiffness_sum if stiffness_sum > 0.0 else 0.0
+        # the body's roll acceleration: the axles' roll modes weighted by their shares of the roll stiffness
+        body = [roll_omega * roll_omega * d.x[0] + 2.0 * roll_damping * roll_omega * d.x[1] for d in self.differences]
+        roll_acceleration = shares[0] * body[0] + shares[1] * body[1]
         return tuple(out), tuple(sums + differences), roll_acceleration
