@@ -43,6 +43,12 @@ void estimator_super_twisting_gains(const ObserverSettings *settings, double alp
     lambda_[2] = settings->lambda_wr;
 }
 
+double estimator_static_roll_damping_ratio(const VehicleParameters *vehicle)
+{
+    (void)vehicle;  /* only the log at initialisation asks */
+    return 0.0;
+}
+
 int estimator_has_sample_at(const EstimatorCore *core, double t)
 {
     return core->now.has_t_last && fabs(t - core->now.t_last) <= (1e-9 + (1e-12 * fabs(t)));
