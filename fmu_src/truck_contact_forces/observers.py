@@ -341,9 +341,10 @@ class FullCovarianceFilter:
 
 
 class ThreeStateFilter:
-    """What a three-state Kalman filter with held-frame detection keeps (the C port's KalmanState):
-    its states `x`, the six upper entries of P, the last new measurement, the time since it and
-    whether it was an outlier. `KalmanDifferentiator` and `springs.RollRegressionFilter`."""
+    """What a three-state Kalman filter with held-frame detection keeps: its states `x`, the six upper
+    entries of P, the last new measurement, the time since it and whether it was an outlier.
+    `KalmanDifferentiator`, section 4.5's reference (the yaw filter of section 4.6 extends it; the
+    spring tracking's filters of section 5.7 carry its model in their states; no C port of its own)."""
 
     _STATE = ("initialised", "x", "P", "last_measurement", "held_time", "after_outlier")
 

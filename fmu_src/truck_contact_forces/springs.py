@@ -1,26 +1,29 @@
-"""Spring forces between their CAN frames, docs/method.md section 5.6. No FMI.
+"""Spring forces between their CAN frames, docs/method.md sections 5.6 and 5.7. No FMI.
 
 The bellow pressures come every 100 ms (ASC4) with about 1 kPa of noise; the estimator runs
 at the communication step (10 ms). A held frame is 100 ms old at its end, and the vertical
 forces take each axle's spring-force difference times (1 + q), q the anti-roll bar's share of
 the roll stiffness (7.7 on the road truck's front axle), so both its age and its noise reach
 the wheel loads amplified. Per axle, the sum and the difference of the two spring forces are
-tracked separately:
+tracked separately, each by a `SuspensionModeFilter` (section 5.7): the springs' stiffness times
+the axle's heave or roll against the body, which the axle accelerometer drives through the
+body's mode on its springs, plus what the body's own motion puts on them (section 5.6):
 
-- the sum S = F_s_l + F_s_r by a `KalmanDifferentiator` (section 4.5, constant jerk), whose
-  prediction carries S forward between frames; intensity q_F_s_sum W^2, W the axle's load as the
-  payload adaptation weighs it (section 5.5), noise sqrt(2) noise_F_s;
-- the difference D = F_s_l - F_s_r by `RollRegressionFilter`: D = G y + r, the roll moment the
-  springs carry follows the lateral acceleration (10 ms, little noise) through the body's roll
-  mode (`BodyRollModel`: y is a_y through a lightly damped second-order lag at the vehicle's
+- the sum S = F_s_l + F_s_r (`SpringSumFilter`): K e + S_b, S_b with the constant-jerk model of
+  section 4.5, whose prediction carries it forward between frames; intensity q_F_s_sum W^2, W the
+  axle's load as the payload adaptation weighs it (section 5.5), noise sqrt(2) noise_F_s;
+- the difference D = F_s_l - F_s_r (`SpringDifferenceFilter`): kappa e + G y + r, the roll moment
+  the springs carry following the lateral acceleration (10 ms, little noise) through the body's
+  roll mode (`BodyRollModel`: y is a_y through a lightly damped second-order lag at the vehicle's
   `body_roll_frequency`), with a gain G and a remainder r that the filter learns from the
-  frames; between frames D = G y(t) + r(t).
+  frames; the two axles' roll modes coupled through the body (`ROLL_COUPLING`).
 
 Each filter measures only on a new frame (a value repeated within `hold_max` is a held frame),
 and a frame further from its prediction than the axle's load (`OUTLIER_LOAD_SHARE` times) is an
 outlier, only predicted over, unless the frame before was one too (two in a row are a real
 change): one corrupted reading does not spoil the forces that follow.
-The forces given back are (S + D) / 2 and (S - D) / 2.
+The forces given back are (S + D) / 2 and (S - D) / 2, with the dampers' forces (tau_d times the
+springs' rate, section 3.2) and the body's roll acceleration (section 5.2) the same states give.
 """
 
 from __future__ import annotations
