@@ -1015,6 +1015,12 @@ static double body_roll_step(const VehicleParameters *v, BodyRollState *b, doubl
     return b->y;
 }
 
+/* springs.py body_roll_acceleration: what an axle's roll mode gives the body [rad/s2], w^2 e + 2 zeta w de/dt. */
+static double body_roll_acceleration(const ModeFilterState *difference, double omega, double zeta)
+{
+    return ((omega * omega) * difference->x[0]) + (((2.0 * zeta) * omega) * difference->x[1]);
+}
+
 /* SpringForceTracker.spring_stiffnesses: both springs' heave stiffness per axle [N/m] at the spring loads [N]. */
 static void spring_stiffnesses(const VehicleParameters *v, const double spring_loads[2], double stiffness[2])
 {
@@ -1053,8 +1059,7 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     /* the axles' shares of the roll stiffness, and what each roll mode gives the body before this sample */
     for (axle = 0; axle < 2; ++axle) {
         weights[axle] = (1.0 + ratios[axle]) * ((heave_stiffness[axle] * levers[axle]) * levers[axle]);
-        body[axle] = ((roll_omega * roll_omega) * t->difference[axle].x[0])
-                     + (((2.0 * roll_damping) * roll_omega) * t->difference[axle].x[1]);
+        body[axle] = body_roll_acceleration(&t->difference[axle], roll_omega, roll_damping);
     }
     stiffness_sum = weights[0] + weights[1];
     shares[0] = stiffness_sum > 0.0 ? weights[0] / stiffness_sum : 0.0;
@@ -1072,7 +1077,7 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         const double q_rate = st->q_F_s_rate * roll_square;
         const double h2 = h * h, h3 = h2 * h;
         const ModeFilterState *d = &t->difference[axle];
-        const double roll_rate = v->body_roll_frequency == 0.0 ? 0.0 : t->roll.rate;  /* BodyRollModel.step */
+        const double roll_rate = t->roll.rate;  /* dy/dt [m/s3]; 0 with the roll mode off (state left at rest) */
         const double coupling = ROLL_COUPLING * shares[1 - axle];
         const double own = sqrt(1.0 - coupling);
         ModeExtras sum_extras, difference_extras;
@@ -1126,8 +1131,7 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     }
     /* the body's roll acceleration: the axles' roll modes weighted by their shares of the roll stiffness */
     for (axle = 0; axle < 2; ++axle)
-        body[axle] = ((roll_omega * roll_omega) * t->difference[axle].x[0])
-                     + (((2.0 * roll_damping) * roll_omega) * t->difference[axle].x[1]);
+        body[axle] = body_roll_acceleration(&t->difference[axle], roll_omega, roll_damping);
     *roll_acceleration = (shares[0] * body[0]) + (shares[1] * body[1]);
     u[INPUT_F_s_fl] = tracked[0];
     u[INPUT_F_s_fr] = tracked[1];

@@ -291,6 +291,12 @@ class SpringDifferenceFilter(SuspensionModeFilter):
                                 self.q_rate * (h2 / 2.0), self.q_rate * h))
 
 
+def body_roll_acceleration(difference: SpringDifferenceFilter, omega: float, zeta: float) -> float:
+    """What an axle's roll mode gives the body [rad/s2] (section 5.7): w^2 e + 2 zeta w de/dt, the body's roll mode's
+    w [rad/s] and zeta [-], the filter's relative roll e [rad] and its rate."""
+    return omega * omega * difference.x[0] + 2.0 * zeta * omega * difference.x[1]
+
+
 class SpringForceTracker:
     """The four spring forces [N] between their frames (section 5.6), per axle sum and difference, with
     the dampers' forces and the body's roll acceleration that the same states give.
@@ -341,7 +347,7 @@ class SpringForceTracker:
 
     def spring_stiffnesses(self, spring_loads) -> tuple[float, float]:
         """Both springs' heave stiffness per axle (front, rear) [N/m], 2 k_s = 2 (2 pi f)^2 (S / 2) / g (section
-        5.6): the `spring_frequency_*` f [Hz] at the spring loads S (front, rear) [N]."""
+        5.7): the `spring_frequency_*` f [Hz] at the spring loads S (front, rear) [N]."""
         v = self.vehicle
         out = []
         for frequency, load in zip((v.spring_frequency_f, v.spring_frequency_r), spring_loads):
@@ -370,7 +376,7 @@ class SpringForceTracker:
         loads the filters scale with; `spring_loads` (front, rear) [N]: the spring loads the springs' stiffness
         and the modes' damping follow (both the payload adaptation's). Returns the tracked spring forces (fl,
         fr, rl, rr) [N], the dampers' forces (sum front, sum rear, difference front, difference rear) [N] and
-        the body's roll acceleration [rad/s2] the roll modes give (section 5.6)."""
+        the body's roll acceleration [rad/s2] the roll modes give (section 5.7)."""
         v = self.vehicle
         taus = self.damper_time_constants_at(spring_loads)
         roll_damping = body_roll_damping_ratio(v, spring_loads, taus)
@@ -384,7 +390,7 @@ class SpringForceTracker:
                    for axle in (0, 1)]
         stiffness_sum = weights[0] + weights[1]
         shares = (weights[0] / stiffness_sum, weights[1] / stiffness_sum) if stiffness_sum > 0.0 else (0.0, 0.0)
-        body = [roll_omega * roll_omega * d.x[0] + 2.0 * roll_damping * roll_omega * d.x[1] for d in self.differences]
+        body = [body_roll_acceleration(d, roll_omega, roll_damping) for d in self.differences]
         out, sums, differences = [], [], []
         for axle, frequency in enumerate((v.spring_frequency_f, v.spring_frequency_r)):
             self._scale(axle, loads[axle])
@@ -408,6 +414,6 @@ class SpringForceTracker:
             G, rate = difference_filter.x[2], difference_filter.x[4]
             differences.append(taus[axle] * ((roll_k * difference_filter.x[1] + G * roll_rate) + rate))
         # the body's roll acceleration: the axles' roll modes weighted by their shares of the roll stiffness
-        body = [roll_omega * roll_omega * d.x[0] + 2.0 * roll_damping * roll_omega * d.x[1] for d in self.differences]
+        body = [body_roll_acceleration(d, roll_omega, roll_damping) for d in self.differences]
         roll_acceleration = shares[0] * body[0] + shares[1] * body[1]
         return tuple(out), tuple(sums + differences), roll_acceleration
