@@ -92,6 +92,7 @@ def model_parameters_h() -> str:
               f"#define WHEEL_INITIAL_FORCE_SHARE {c_double(wheel_model.INITIAL_FORCE_SHARE)}  /* -, per axle load */",
               f"#define WHEEL_INITIAL_FORCE_RATE {c_double(wheel_model.INITIAL_FORCE_RATE)}  /* 1/s, per axle load */",
               f"#define WHEEL_INITIAL_OFFSET_SHARE {c_double(wheel_model.INITIAL_OFFSET_SHARE)}  /* -, per axle load */",
+              f"#define WHEEL_MIN_LOAD_SHARE {c_double(wheel_model.MIN_LOAD_SHARE)}  /* -, of the static axle load */",
               ""]
     lines += _struct("VehicleParameters", VehicleParameters) + [""]
     lines += _struct("ObserverSettings", ObserverSettings) + [""]

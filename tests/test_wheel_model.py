@@ -9,7 +9,7 @@ import pytest
 
 from truck_contact_forces.observers import SuperTwistingDifferentiator
 from truck_contact_forces.settings import ObserverSettings
-from truck_contact_forces.wheel_model import WheelTyreFilter
+from truck_contact_forces.wheel_model import MIN_LOAD_SHARE, WheelTyreFilter, wheel_filter_load
 
 I_W, R_W = 80.0, 0.51               # kg.m2, m: the road truck's rear axle
 SLIP_STIFFNESS, SIGMA = 6.0, 0.4    # -, m
@@ -141,7 +141,9 @@ def test_state_round_trip_continues_identically():
     b.set_state(a.get_state())
     for k in range(50):
         omega, torque = 20.0 + 0.01 * rng.standard_normal(), 2000.0 * rng.random()
-        assert a.step(0.01, omega, torque, 0.2, LOAD, SPEED) == b.step(0.01, omega, torque, 0.2, LOAD, SPEED)
+        load = LOAD * (0.7 + 0.6 * rng.random())  # the last load is state too (section 4.8)
+        assert a.step(0.01, omega, torque, 0.2, load, SPEED) == b.step(0.01, omega, torque, 0.2, load, SPEED)
+    assert a.get_state() == b.get_state()
 
 
 def test_covariance_stays_symmetric_and_positive():
@@ -156,9 +158,9 @@ def test_covariance_stays_symmetric_and_positive():
 
 
 def test_no_load_means_no_tyre_stiffness_and_the_filter_stays_bounded():
-    """A load <= 0 must not turn the tyre mode unstable (the estimator's axle loads are shares of
-    the weight, > 0, but the filter takes any): the model keeps no stiffness, and the wheel speed
-    still pins the force."""
+    """A load <= 0 must not turn the tyre mode unstable (the estimator's wheel loads are at least a share
+    of the static ones, > 0, but the filter takes any): the model keeps no stiffness, the force does not
+    follow the load (section 4.8), and the wheel speed still pins the force."""
     wheel = make_filter()
     wheel.step(0.0, 20.0, 1000.0, 0.0, -5.0e4, SPEED)
     for k in range(3000):
@@ -172,3 +174,56 @@ def test_no_load_means_no_tyre_stiffness_and_the_filter_stays_bounded():
 def test_settings_must_be_positive(bad):
     with pytest.raises(ValueError, match="every setting must be > 0"):
         make_filter(**bad)
+
+
+def load_modulated_force(t: float, mean_force: float, depth: float, frequency: float, w_n2: float, d: float):
+    """F [N] and omega - omega_mean [rad/s] of the linearised wheel and tyre (section 4.8) at a steady torque,
+    the axle load F_z = LOAD (1 + depth sin(W t)): dF/dt = (dF_z/dt / F_z) F + G, dG/dt = w_n^2 (u - F) - d G,
+    I_w domega/dt = T - r_w F, whose periodic response is dF = mean_force depth Im(H e^{jWt}),
+    H = jW (jW + d) / (w_n^2 - W^2 + j d W), and domega = -(r_w / I_w) dF / (jW)."""
+    W = 2.0 * math.pi * frequency
+    H = 1j * W * (1j * W + d) / (w_n2 - W * W + 1j * d * W)
+    phasor = mean_force * depth * H * complex(math.cos(W * t), math.sin(W * t))
+    return mean_force + phasor.imag, (-(R_W / I_W) * phasor / (1j * W)).imag
+
+
+def load_following_error(h: float, frame: float, depth: float, follows: bool) -> float:
+    """RMS of the filter's F error over the RMS of the closed form's swing (`load_modulated_force`), after
+    1 s: the road truck's empty rear axle (tyre mode near 7 Hz) under a steady drive torque, its load
+    swinging by `depth` at 10 Hz (the wheel hop on a rough road), the closed-form wheel speed in CAN frames
+    of `frame` [s], steps of h [s]; the filter takes the load at each step (`follows`) or the static one."""
+    load, speed, frequency = 4.1e4, 20.0, 10.0   # N, m/s, Hz
+    torque, omega_mean = 1000.0, speed / R_W     # N.m, rad/s
+    mean_force = torque / R_W
+    w_n2 = SLIP_STIFFNESS * load * R_W * R_W / (SIGMA * I_W)
+    wheel = make_filter()
+    held_omega, swing, error = omega_mean, [], []
+    for k in range(round(3.0 / h) + 1):
+        t = k * h
+        force, d_omega = load_modulated_force(t, mean_force, depth, frequency, w_n2, speed / SIGMA)
+        if k % round(frame / h) == 0:
+            held_omega = omega_mean + d_omega
+        wheel_load = load * (1.0 + depth * math.sin(2.0 * math.pi * frequency * t)) if follows else load
+        wheel.step(0.0 if k == 0 else h, held_omega, torque, 0.0, wheel_load, speed)
+        if t >= 1.0:
+            swing.append(force - mean_force)
+            error.append(wheel.x[1] - force)
+    return math.sqrt(np.mean(np.square(error))) / math.sqrt(np.mean(np.square(swing)))
+
+
+def test_the_tyre_force_follows_the_wheel_load_as_the_linearised_tyre_does():
+    """Section 4.8. At 1 ms steps and a small swing the filter's F is the linearised closed form's within
+    its own process noise (measured 0.026 of the swing); at the FMU's 10 ms steps, the 20 ms wheel-speed
+    frames and a 30 % swing it still follows it (0.18), where at the static load it cannot (0.81: it sees
+    the swing only through the wheel speed's frames)."""
+    assert load_following_error(0.001, 0.001, 0.05, True) < 0.05
+    assert load_following_error(0.01, 0.02, 0.3, True) < 0.25
+    assert load_following_error(0.01, 0.02, 0.3, False) > 0.6
+
+
+def test_the_filters_load_is_the_dynamic_one_above_a_share_of_the_static_one():
+    """An estimated dynamic load near or below zero (a wheel that lifts, or the estimate's error) takes the
+    floor, so that the ratio of section 4.8 stays defined and bounded."""
+    assert wheel_filter_load(6.0e4, 5.0e4) == 6.0e4
+    assert wheel_filter_load(-2.0e3, 5.0e4) == MIN_LOAD_SHARE * 5.0e4
+    assert wheel_filter_load(1e-9, 5.0e4) == MIN_LOAD_SHARE * 5.0e4

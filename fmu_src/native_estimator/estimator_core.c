@@ -123,6 +123,7 @@ static void wheel_filter_reset(WheelFilterState *k)
         k->p[i] = 0.0;
     k->last = 0.0;
     k->held_time = 0.0;
+    k->last_load = 0.0;
 }
 
 /* _SlidingModeObserver.reset (with both subclasses' _reset_internal). */
@@ -406,6 +407,32 @@ static double wheel_angular_acceleration(const WheelAxle *w, const WheelFilterSt
     return (torque - (w->r_w * k->x[1])) * w->inverse_inertia;
 }
 
+/* wheel_model.py wheel_filter_load (section 4.8): the dynamic axle load [N], at least WHEEL_MIN_LOAD_SHARE of the
+ * static one. */
+static double wheel_filter_load(double dynamic_load, double static_load)
+{
+    const double floor_load = WHEEL_MIN_LOAD_SHARE * static_load;
+    return dynamic_load > floor_load ? dynamic_load : floor_load;
+}
+
+/* WheelTyreFilter._follow_load (section 4.8): F, dF/dt and their rows and columns of P times load / last_load. */
+static void wheel_filter_follow_load(WheelFilterState *k, double load)
+{
+    const double ratio = (k->last_load > 0.0 && load > 0.0) ? load / k->last_load : 1.0;
+    double scale[WHEEL_STATE_COUNT];
+    int i, j;
+    k->last_load = load;
+    k->x[1] *= ratio;
+    k->x[2] *= ratio;
+    scale[0] = 1.0;
+    scale[1] = ratio;
+    scale[2] = ratio;
+    scale[3] = 1.0;
+    for (i = 0; i < WHEEL_STATE_COUNT; ++i)
+        for (j = 0; j < WHEEL_STATE_COUNT; ++j)
+            k->p[WHEEL_STATE_COUNT * i + j] *= scale[i] * scale[j];
+}
+
 /* WheelTyreFilter._predict: the trapezoidal rule over h [s]. */
 static void wheel_filter_predict(const ObserverSettings *s, const WheelAxle *w, WheelFilterState *k, double h,
                                  double torque, double a_x, double load, double speed)
@@ -519,10 +546,12 @@ static double wheel_filter_step(const ObserverSettings *s, const WheelAxle *w, W
         k->p[15] = (WHEEL_INITIAL_OFFSET_SHARE * load) * (WHEEL_INITIAL_OFFSET_SHARE * load);
         k->last = omega;
         k->held_time = 0.0;
+        k->last_load = load;
         return wheel_angular_acceleration(w, k, torque);
     }
     if (!(h > 0.0))
         return wheel_angular_acceleration(w, k, torque);
+    wheel_filter_follow_load(k, load);
     wheel_filter_predict(s, w, k, h, torque, a_x, load, speed);
     k->held_time += h;
     if (is_held_frame(omega, k->last, k->held_time, s->hold_max))
@@ -621,10 +650,18 @@ static void axle_vertical_forces(double m_a, double I_a, double l_t, double l_s,
     *F_z_r = 0.5 * (S - D);
 }
 
+/* reconstruction.py axle_loads: section 3.2's sums [N], front and rear, from the (tracked) spring forces in u. */
+static void axle_loads(const VehicleParameters *p, const double u[INPUT_COUNT], const double dampers[4],
+                       double axle_load[2])
+{
+    axle_load[0] = ((u[INPUT_F_s_fl] + u[INPUT_F_s_fr]) + dampers[0]) + (p->m_a_f * (GRAVITY + u[INPUT_a_z_f]));
+    axle_load[1] = ((u[INPUT_F_s_rl] + u[INPUT_F_s_rr]) + dampers[1]) + (p->m_a_r * (GRAVITY + u[INPUT_a_z_r]));
+}
+
 /* ContactForceEstimator._reconstruct: sections 5 and 3.2 for one sample; returns the status bits. */
 static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], double yaw_acc, double omega_f_dot,
                        double omega_r_dot, const double dampers[4], double roll_acceleration,
-                       double forces[FORCE_COUNT])
+                       const double axle_load[2], double forces[FORCE_COUNT])
 {
     const VehicleParameters *p = &core->vehicle;
     const ObserverSettings *st = &core->settings;
@@ -637,12 +674,10 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     const double a_phi_f = u[INPUT_a_phi_f], a_phi_r = u[INPUT_a_phi_r];
     const PayloadState *body = &core->now.payload;  /* m, l_f, l_r, I_z (section 5.5) */
     const double damper_sum_f = dampers[0], damper_sum_r = dampers[1], damper_f = dampers[2], damper_r = dampers[3];
-    double F_z_front, F_z_rear, F_x_f, F_x_r, F_y_f, F_y_r, v_f, v_r, v_max, s, c;
+    const double F_z_front = axle_load[0], F_z_rear = axle_load[1];  /* N, axle_loads */
+    double F_x_f, F_x_r, F_y_f, F_y_r, v_f, v_r, v_max, s, c;
     int status = 0;
 
-    /* axle loads first: their sum does not depend on the lateral forces (section 3.2) */
-    F_z_front = ((F_s_fl + F_s_fr) + damper_sum_f) + (p->m_a_f * (GRAVITY + a_z_f));
-    F_z_rear = ((F_s_rl + F_s_rr) + damper_sum_r) + (p->m_a_r * (GRAVITY + a_z_r));
     v_f = fabs(omega_f) * p->r_w_f;
     v_r = fabs(omega_r) * p->r_w_r;
     v_max = v_r > v_f ? v_r : v_f;  /* Python max(v_f, v_r) */
@@ -1199,7 +1234,7 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
 {
     EstimatorState *now = &core->now;
     ObserverConfig config;
-    double u[INPUT_COUNT], x[CHANNEL_COUNT], f[CHANNEL_COUNT], forces[FORCE_COUNT], loads[2];
+    double u[INPUT_COUNT], x[CHANNEL_COUNT], f[CHANNEL_COUNT], forces[FORCE_COUNT], loads[2], axle_load[2];
     double dampers[4] = {0.0, 0.0, 0.0, 0.0}, roll_acceleration = 0.0;  /* N; rad/s2 (section 5.6) */
     double h;
     unsigned bad = 0u;
@@ -1243,6 +1278,11 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
         f[2] = 0.0;
     }
     payload_axle_loads(&core->vehicle, &now->payload, loads);  /* N, as weighed before this sample (5.5) */
+    if (core->settings.spring_tracking) {
+        const double spring_loads[2] = {now->payload.spring_front, now->payload.spring_rear};  /* N, 5.5 */
+        spring_tracker_step(core, &now->springs, h, u, loads, spring_loads, dampers, &roll_acceleration);
+    }
+    axle_loads(&core->vehicle, u, dampers, axle_load);  /* N, this sample's (section 5.1) */
     if (!(core->settings.observer == OBSERVER_KALMAN_YAW && core->settings.wheel_model))
         observer_step(&config, &now->observer, h, x, f);  /* observer 4's wheel filters replace it */
     if (core->settings.observer == OBSERVER_KALMAN_YAW) {
@@ -1256,29 +1296,27 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
                                                       speed);
         now->observer.sliding[0] = !first;
         if (core->settings.wheel_model) {
-            /* the wheel and tyre filters (section 4.7), axle loads from the springs' averages (5.5) */
+            /* the wheel and tyre filters (section 4.7) at the axles' dynamic loads (4.8) */
             const WheelAxle front = wheel_constants(p->I_w_f, p->r_w_f, p->tyre_slip_stiffness_f,
                                                     p->tyre_relaxation_length_f);
             const WheelAxle rear = wheel_constants(p->I_w_r, p->r_w_r, p->tyre_slip_stiffness_r,
                                                    p->tyre_relaxation_length_r);
             now->observer.derivative[1] = wheel_filter_step(&core->settings, &front, &now->observer.wheel[0], h,
-                                                            x[1], u[INPUT_T_f], u[INPUT_a_x], loads[0], speed);
+                                                            x[1], u[INPUT_T_f], u[INPUT_a_x],
+                                                            wheel_filter_load(axle_load[0], loads[0]), speed);
             now->observer.derivative[2] = wheel_filter_step(&core->settings, &rear, &now->observer.wheel[1], h,
-                                                            x[2], u[INPUT_T_r], u[INPUT_a_x], loads[1], speed);
+                                                            x[2], u[INPUT_T_r], u[INPUT_a_x],
+                                                            wheel_filter_load(axle_load[1], loads[1]), speed);
             now->observer.sliding[1] = !first;
             now->observer.sliding[2] = !first;
         }
-    }
-    if (core->settings.spring_tracking) {
-        const double spring_loads[2] = {now->payload.spring_front, now->payload.spring_rear};  /* N, 5.5 */
-        spring_tracker_step(core, &now->springs, h, u, loads, spring_loads, dampers, &roll_acceleration);
     }
     if (core->settings.payload_adaptation)
         payload_update(&core->vehicle, &core->settings, &now->payload, h, u[INPUT_a_x],
                        u[INPUT_F_s_fl] + u[INPUT_F_s_fr], u[INPUT_F_s_rl] + u[INPUT_F_s_rr]);
 
     status = reconstruct(core, u, now->observer.derivative[0], now->observer.derivative[1],
-                         now->observer.derivative[2], dampers, roll_acceleration, forces);
+                         now->observer.derivative[2], dampers, roll_acceleration, axle_load, forces);
     finite = 1;
     for (i = 0; i < FORCE_COUNT; ++i)
         if (!isfinite(forces[i]))

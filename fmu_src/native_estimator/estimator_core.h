@@ -36,6 +36,7 @@ typedef struct {
     double p[WHEEL_STATE_COUNT * WHEEL_STATE_COUNT];  /* covariance, full and symmetric, row by row */
     double last;       /* last new wheel speed [rad/s] */
     double held_time;  /* s since the last new wheel speed */
+    double last_load;  /* N, the axle load of the last step (section 4.8) */
 } WheelFilterState;
 
 /* The observer state of observers.py (_SlidingModeObserver and both subclasses), per channel. */

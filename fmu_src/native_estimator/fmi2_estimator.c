@@ -561,7 +561,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 /* -- FMU state ----------------------------------------------------------------------------------------- */
 
 #define STATE_MAGIC "TCFESTAT"
-#define STATE_FORMAT_VERSION 2u  /* 2: payload adaptation and Kalman differentiator states */
+#define STATE_FORMAT_VERSION 3u  /* 2: payload adaptation and Kalman differentiator states; 3: the wheel filters' last load */
 #define GUID_SIZE 64
 
 typedef struct {

@@ -31,11 +31,11 @@ from truck_contract.vehicle_model import front_axle_lateral_force
 
 from .observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiator
 from .payload import PayloadAdaptation
-from .reconstruction import (axle_vertical_forces, lateral_forces_lateral_mode, lateral_forces_paper_mode,
-                             longitudinal_forces)
+from .reconstruction import (axle_loads, axle_vertical_forces, lateral_forces_lateral_mode,
+                             lateral_forces_paper_mode, longitudinal_forces)
 from .settings import ObserverSettings
 from .springs import SpringForceTracker
-from .wheel_model import WheelTyreFilter
+from .wheel_model import WheelTyreFilter, wheel_filter_load
 from .yaw_model import RELAXATION_RADII, KalmanYawObserver, SingleTrackYawFilter
 
 
@@ -174,23 +174,27 @@ class ContactForceEstimator:
             a_z_f, a_z_r, a_phi_f, a_phi_r = u
         f_known = (0.0, T_f / self.vehicle.I_w_f, T_r / self.vehicle.I_w_r) if self._uses_known_input else None
         loads = self.payload.axle_loads()  # N, as weighed before this sample (5.5)
-        if self._passes_single_track:
-            speed = 0.5 * (omega_f * self.vehicle.r_w_f + omega_r * self.vehicle.r_w_r)  # m/s
-            yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known,
-                                                                   (delta, a_y, speed), (T_f, T_r, a_x) + loads)
-        else:
-            yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known)
         dampers, roll_acceleration = (0.0, 0.0, 0.0, 0.0), 0.0  # N; rad/s2 (section 5.6)
         if self._tracks_springs:
             (F_s_fl, F_s_fr, F_s_rl, F_s_rr), dampers, roll_acceleration = self.springs.step(
                 h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y, (a_z_f, a_z_r, a_phi_f, a_phi_r), loads,
                 (self.payload.spring_front, self.payload.spring_rear))
+        F_z_front, F_z_rear = axle_loads(self.vehicle, F_s_fl, F_s_fr, F_s_rl, F_s_rr, a_z_f, a_z_r, dampers[0],
+                                         dampers[1])  # N, this sample's (section 5.1)
+        if self._passes_single_track:
+            speed = 0.5 * (omega_f * self.vehicle.r_w_f + omega_r * self.vehicle.r_w_r)  # m/s
+            wheel_loads = (wheel_filter_load(F_z_front, loads[0]), wheel_filter_load(F_z_rear, loads[1]))  # 4.8
+            yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known,
+                                                                   (delta, a_y, speed), (T_f, T_r, a_x) + wheel_loads)
+        else:
+            yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known)
         if self._adapts_payload:
             self.payload.update(h, a_x, F_s_fl + F_s_fr, F_s_rl + F_s_rr)
 
         forces, status = self._reconstruct(delta, T_f, T_r, omega_f, omega_r, a_x, a_y,
                                            F_s_fl, F_s_fr, F_s_rl, F_s_rr, a_z_f, a_z_r, a_phi_f, a_phi_r,
-                                           yaw_acc, omega_f_dot, omega_r_dot, dampers, roll_acceleration)
+                                           yaw_acc, omega_f_dot, omega_r_dot, dampers, roll_acceleration,
+                                           F_z_front, F_z_rear)
         if not all(map(math.isfinite, forces + self.observer.derivative)):
             # a last guard: never output a non-finite force, whatever the cause
             self.observer.set_state(self._before_last_sample[0])
@@ -218,16 +222,14 @@ class ContactForceEstimator:
                 and abs(F_z_rr) <= wheel_r)
 
     def _reconstruct(self, delta, T_f, T_r, omega_f, omega_r, a_x, a_y, F_s_fl, F_s_fr, F_s_rl, F_s_rr,
-                     a_z_f, a_z_r, a_phi_f, a_phi_r, yaw_acc, omega_f_dot, omega_r_dot, dampers, roll_acceleration):
+                     a_z_f, a_z_r, a_phi_f, a_phi_r, yaw_acc, omega_f_dot, omega_r_dot, dampers, roll_acceleration,
+                     F_z_front, F_z_rear):
         """Sections 5 and 3.2 for one sample, with the bad-input rules of section 5.4; `dampers` (sum front,
         sum rear, difference front, difference rear) [N] and the body's `roll_acceleration` [rad/s2] are the
-        spring tracking's (section 5.6)."""
+        spring tracking's (section 5.6), `F_z_front`, `F_z_rear` [N] the axle loads (`axle_loads`)."""
         p, s, body = self.vehicle, self.settings, self.payload  # body: m, l_f, l_r, I_z (section 5.5)
         status = 0
         damper_sum_f, damper_sum_r, damper_f, damper_r = dampers
-        # axle loads first: their sum does not depend on the lateral forces (section 3.2)
-        F_z_front = (F_s_fl + F_s_fr + damper_sum_f) + p.m_a_f * (GRAVITY + a_z_f)
-        F_z_rear = (F_s_rl + F_s_rr + damper_sum_r) + p.m_a_r * (GRAVITY + a_z_r)
         if max(abs(omega_f) * p.r_w_f, abs(omega_r) * p.r_w_r) < s.v_standstill:
             # A held brake makes T a capacity, not the torque the tyre reacts: the wheel
             # equation does not apply. Take the body equation, split by static axle load.

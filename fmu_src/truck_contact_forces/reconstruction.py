@@ -14,6 +14,15 @@ from truck_contract.vehicle import VehicleParameters
 from truck_contract.vehicle_model import sin_cos
 
 
+def axle_loads(p: VehicleParameters, F_s_fl, F_s_fr, F_s_rl, F_s_rr, a_z_f, a_z_r, damper_sum_f=0.0,
+               damper_sum_r=0.0):
+    """Section 3.2's sums, first in section 5.1: the axle loads (F_z_f, F_z_r) [N] from the spring forces
+    [N], the axles' heave accelerations [m/s2] and the dampers' heave forces [N] (section 5.7):
+    F_z = F_s_l + F_s_r + F_d_sum + m_a (g + a_z). They need no lateral force."""
+    return ((F_s_fl + F_s_fr + damper_sum_f) + p.m_a_f * (GRAVITY + a_z_f),
+            (F_s_rl + F_s_rr + damper_sum_r) + p.m_a_r * (GRAVITY + a_z_r))
+
+
 def longitudinal_forces(p: VehicleParameters, T_f, T_r, omega_f_dot, omega_r_dot, F_z_f=0.0, F_z_r=0.0):
     """Section 5.1: F_x = (T - I_w domega/dt) / r_w - f_rr F_z per axle [N], torques [N.m], rad/s2.
 

@@ -14,7 +14,7 @@ tyres' slip give, with the slip stiffness C = c F_z and the relaxation length si
     w_n^2 = C r_w^2 / (sigma I_w),
 
 where T [N.m] is the axle's measured torque, a_x [m/s2] the measured longitudinal acceleration
-(the wheels' ground speed changes by about a_x), F_z [N] the axle load, v [m/s] the speed and b
+(the wheels' ground speed changes by about a_x), F_z [N] the axle's dynamic load, v [m/s] the speed and b
 an offset, a random walk, for what a_x misses of the ground acceleration (a grade, an
 accelerometer offset, the body-frame a_x's -r v_y in a curve). At a steady a_x the model's F is
 the quasi-static T / r_w - I_w a_x / r_w^2 + b; after a torque step it follows the step as the
@@ -23,6 +23,10 @@ own bandwidth while T steps at once). The noise on d2F/dt2 (`q` per squared axle
 leave the model where the tyre leaves its linear range, and the torque's noise (`noise_T`)
 enters through the model. Each new CAN frame of the wheel speed is a measurement of omega; held
 frames are not (section 4.5's rule).
+
+The tyre's force follows its load (section 4.8): F = C kappa with C = c F_z, so at a given slip F
+moves with F_z, dF/dt = (dF_z/dt / F_z) F + C dkappa/dt. Each step first scales F and dF/dt (and
+their rows of P) by the ratio of the step's load to the last step's, then predicts at the new load.
 
 Discretisation: the trapezoidal rule (Tustin) over the step, the torque and a_x held at the
 sample's values; it is stable for any step and places the tyre mode's frequency 0.5-8 % low at
@@ -41,6 +45,14 @@ MIN_SPEED = 1.0           # m/s, the tyre model's damping v / sigma is taken at 
 INITIAL_FORCE_SHARE = 0.1     # -, 1 sigma of F at the first sample, per axle load
 INITIAL_FORCE_RATE = 10.0     # 1/s, 1 sigma of dF/dt at the first sample, per axle load
 INITIAL_OFFSET_SHARE = 0.01   # -, 1 sigma of the offset b at the first sample, per axle load
+MIN_LOAD_SHARE = 0.1          # -, the filters' dynamic axle load is taken at least at this share of the static one
+
+
+def wheel_filter_load(dynamic_load: float, static_load: float) -> float:
+    """The axle load [N] a wheel filter takes (section 4.8): the dynamic one, at least MIN_LOAD_SHARE of the
+    static one, so that a wheel that lifts does not scale its force to nothing and back."""
+    floor = MIN_LOAD_SHARE * static_load
+    return dynamic_load if dynamic_load > floor else floor
 
 
 def wheel_constants(wheel_inertia: float, wheel_radius: float, slip_stiffness: float,
@@ -74,14 +86,25 @@ class WheelTyreFilter(FullCovarianceFilter):
         self.constants = wheel_constants(self.I_w, self.r_w, self.slip_stiffness, self.relaxation_length)
         self.reset()
 
+    def reset(self) -> None:
+        super().reset()
+        self.last_load = 0.0  # N, the axle load of the last step
+
+    def get_state(self) -> tuple:
+        return super().get_state(), self.last_load
+
+    def set_state(self, state: tuple) -> None:
+        filter_state, self.last_load = state
+        super().set_state(filter_state)
+
     def angular_acceleration(self, torque: float) -> float:
         """domega/dt [rad/s2] = (T - r_w F) / I_w at the measured torque T [N.m]."""
         return (torque - self.r_w * self.x[1]) * self.constants[0]
 
     def step(self, h: float, omega: float, torque: float, a_x: float, load: float, speed: float) -> float:
         """Take the sample measured h [s] after the previous one: omega [rad/s], the axle's torque
-        [N.m], a_x [m/s2], the axle load [N] and the speed [m/s]. Return the estimate of domega/dt
-        [rad/s2]."""
+        [N.m], a_x [m/s2], the axle's dynamic load [N] (`wheel_filter_load`) and the speed [m/s]. Return
+        the estimate of domega/dt [rad/s2]."""
         x, P = self.x, self.P
         if not self.initialised:
             self.initialised = True
@@ -93,9 +116,11 @@ class WheelTyreFilter(FullCovarianceFilter):
             P[10] = (INITIAL_FORCE_RATE * load) * (INITIAL_FORCE_RATE * load)
             P[15] = (INITIAL_OFFSET_SHARE * load) * (INITIAL_OFFSET_SHARE * load)
             self.last_measurement, self.held_time = omega, 0.0
+            self.last_load = load
             return self.angular_acceleration(torque)
         if not h > 0.0:
             return self.angular_acceleration(torque)
+        self._follow_load(load)
         self._predict(h, torque, a_x, load, speed)
         self.held_time += h
         if is_held_frame(omega, self.last_measurement, self.held_time, self.hold_max):
@@ -108,6 +133,19 @@ class WheelTyreFilter(FullCovarianceFilter):
         """T / r_w - I_w a_x / r_w^2 [N]: F when the wheels' ground speed changes at a_x."""
         _, inverse_radius, inertia_over_radius_squared = self.constants[:3]
         return torque * inverse_radius - inertia_over_radius_squared * a_x
+
+    def _follow_load(self, load: float) -> None:
+        """F and dF/dt, and their rows and columns of P, times load / last_load: the slip stiffness c F_z
+        follows the axle load [N] (section 4.8)."""
+        ratio = load / self.last_load if (self.last_load > 0.0 and load > 0.0) else 1.0
+        self.last_load = load
+        x, P = self.x, self.P
+        x[1] *= ratio
+        x[2] *= ratio
+        scale = (1.0, ratio, ratio, 1.0)
+        for i in range(STATE_COUNT):
+            for j in range(STATE_COUNT):
+                P[STATE_COUNT * i + j] *= scale[i] * scale[j]
 
     def _predict(self, h: float, torque: float, a_x: float, load: float, speed: float) -> None:
         """x = Phi x + (input), P = Phi P Phi^T + Q, the trapezoidal rule over h [s]."""
