@@ -364,7 +364,7 @@ def test_state_save_restore_serialise_and_corrupt_bytes(native_fmu, mining_truck
         corrupt[len(corrupt) // 2] ^= 0x40
         cases = {"checksum is wrong": bytes(corrupt), "bytes, a state of this FMU has": data[:-8],
                  "not a ContactForceEstimatorNative state": b"x" * len(data),
-                 "state format 3": data[:8] + (3).to_bytes(4, "little") + data[12:]}
+                 "state format 99": data[:8] + (99).to_bytes(4, "little") + data[12:]}
         for message, raw in cases.items():
             with pytest.raises(FmuRunError, match=re.escape(message)):
                 fmu.call(fmu.slave.deSerializeFMUstate, raw)
