@@ -201,7 +201,10 @@ class ContactForceEstimator(TableSlave):
         axles = (f"the axle accelerometers between frames, springs at {vehicle.spring_frequency_f:g} / "
                  f"{vehicle.spring_frequency_r:g} Hz" if vehicle.spring_frequency_f > 0.0 or vehicle.spring_frequency_r > 0.0
                  else "no axle accelerometers (spring frequencies 0)")
-        return f"spring forces: tracked between their frames (noise_F_s {settings.noise_F_s:g} N); {roll}; {axles}"
+        pitch = (f"the body's heave and pitch on both axles, I_y_s {vehicle.I_y_s:g} kg.m2" if vehicle.I_y_s > 0.0
+                 else "each axle's springs carry a body of their own (I_y_s 0)")
+        return (f"spring forces: tracked between their frames (noise_F_s {settings.noise_F_s:g} N); {roll}; {axles}; "
+                f"{pitch}")
 
     def do_step(self, current_time, step_size):
         if self._core is None:

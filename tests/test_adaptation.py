@@ -152,6 +152,12 @@ def test_the_adaptation_recovers_the_empty_truck_from_its_static_spring_forces()
     assert adaptation.l_r == pytest.approx(empty.l_r, rel=1e-12)
     # the payload's position and gyration radius are those the plant used: I_z exactly
     assert adaptation.I_z == pytest.approx(empty.I_z, rel=1e-9)
+    # and the sprung body's pitch inertia changes as I_z does (section 5.7), the plant's rule
+    assert adaptation.pitch_inertia() == pytest.approx(empty.I_y_s, rel=1e-9)
+    assert PayloadAdaptation(dataclasses.replace(ROAD, I_y_s=0.0), 5.0, 0.5).pitch_inertia() == 0.0  # left out
+    # the sprung CG's lever above the roll axis moves with the payload at payload_roll_lever (section 5.5)
+    assert adaptation.roll_lever() == pytest.approx(empty.roll_lever, rel=0.01)
+    assert PayloadAdaptation(ROAD, 5.0, 0.5).roll_lever() == ROAD.roll_lever  # nothing weighed yet
 
 
 def test_the_adaptation_averages_only_while_the_truck_drives_steadily():

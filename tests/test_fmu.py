@@ -151,7 +151,7 @@ def test_bad_inputs_hold_the_forces_flag_and_log_the_signal(estimator_fmu, minin
             "(q_wheel_model 1 1/s3, q_wheel_model_bias 1e-05 1/s, noise_T 100 N.m, noise_omega 0.001 rad/s)") in text
     assert ("spring forces: tracked between their frames (noise_F_s 70 N); body roll mode 1 Hz, damping ratio "
             "0.192 at the parameters' spring loads; the axle accelerometers between frames, springs at 1.28 / 1.37 "
-            "Hz") in text  # the mining truck's (section 5.6)
+            "Hz; the body's heave and pitch on both axles, I_y_s 240000 kg.m2") in text  # the mining truck's (5.6, 5.7)
 
 
 def test_parameter_out_of_range_is_an_fmi_error_naming_the_parameter(estimator_fmu, mining_truck, paper_signals):

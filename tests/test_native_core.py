@@ -48,7 +48,8 @@ SHIM_VEHICLE_FIELDS = ("m", "I_z", "l_f", "l_r", "I_w_f", "I_w_r", "r_w_f", "r_w
                        "roll_stiffness_ratio_f", "roll_stiffness_ratio_r", "payload_gyration_radius",
                        "damper_time_constant_f", "damper_time_constant_r", "tyre_slip_stiffness_f",
                        "tyre_slip_stiffness_r", "tyre_relaxation_length_f", "tyre_relaxation_length_r",
-                       "body_roll_frequency", "spring_frequency_f", "spring_frequency_r", "roll_lever")
+                       "body_roll_frequency", "spring_frequency_f", "spring_frequency_r", "roll_lever",
+                       "I_y_s", "payload_roll_lever")
 SHIM_SETTINGS_FIELDS = ("observer", "lateral_mode", "discretisation", "lead_compensation", "n_substeps", "K_r",
                         "K_wf", "K_wr", "tau_eq", "alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf",
                         "lambda_wr", "delta_min", "delta_max", "v_standstill", "L_r", "L_wf", "L_wr",
@@ -403,7 +404,9 @@ def test_random_settings(core_lib, mining_truck, road_truck, seed):
                                   tyre_relaxation_length_r=log_uniform(0.01, 10.0),
                                   body_roll_frequency=0.0 if rng.random() < 0.2 else log_uniform(0.1, 10.0),
                                   spring_frequency_f=0.0 if rng.random() < 0.2 else log_uniform(0.1, 10.0),
-                                  spring_frequency_r=log_uniform(0.1, 10.0), roll_lever=rng.uniform(0.0, 5.0))
+                                  spring_frequency_r=log_uniform(0.1, 10.0), roll_lever=rng.uniform(0.0, 5.0),
+                                  I_y_s=0.0 if rng.random() < 0.2 else log_uniform(1e2, 1e8),
+                                  payload_roll_lever=rng.uniform(0.0, 10.0))
     times, inputs = noisy_signal(seed % 3)
     check(core_lib, vehicle, settings, times, inputs, f"random settings {seed}: {settings}")
 
@@ -428,6 +431,17 @@ def test_spring_frequency_edges(core_lib, road_truck, frequency):
                                       body_roll_frequency=roll_frequency)
         check(core_lib, vehicle, ObserverSettings(), times, inputs,
               f"spring_frequency {frequency}, body_roll_frequency {roll_frequency}")
+
+
+@pytest.mark.parametrize("pitch_inertia", [0.0, 1.0, 1e8])
+def test_pitch_inertia_edges(core_lib, road_truck, pitch_inertia):
+    """The body's pitch left out, a body with next to no pitch inertia (the axles' heave modes stiff and strongly
+    coupled) and the parameter's maximum, with the payload adaptation on and off."""
+    times, inputs = noisy_signal(0)
+    for adaptation in (True, False):
+        check(core_lib, dataclasses.replace(road_truck, I_y_s=pitch_inertia),
+              ObserverSettings(payload_adaptation=adaptation), times, inputs,
+              f"I_y_s {pitch_inertia}, payload_adaptation {adaptation}")
 
 
 # -- the win64 build -----------------------------------------------------------------------------

@@ -161,7 +161,7 @@ def test_bad_inputs_are_bitwise_the_python_core(native_fmu, mining_truck):
                for _, _, _, m in log.messages)
     assert any("spring forces: tracked between their frames (noise_F_s 70 N); body roll mode 1 Hz, damping ratio "
                "0.192 at the parameters' spring loads; the axle accelerometers between frames, springs at 1.28 / "
-               "1.37 Hz" in m for _, _, _, m in log.messages)
+               "1.37 Hz; the body's heave and pitch on both axles, I_y_s 240000 kg.m2" in m for _, _, _, m in log.messages)
 
 
 def record_report_inputs(scenario: str, vehicle: str, step: float = 0.01) -> pd.DataFrame:

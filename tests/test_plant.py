@@ -11,6 +11,7 @@ from truck_plant.dynamics import Commands, TruckPlantModel
 from truck_contract.codes import RoadClass, SensorProfile
 from truck_contract.constants import GRAVITY
 from truck_contract.signals import INPUT_NAMES
+from truck_contract.parameter_fields import ParameterError
 from truck_plant.parameters import load_truck, with_payload
 from truck_plant.road import ISO8608_G0, N0, RoadProfile
 from truck_plant.sensors import SensorModel, realistic_signals
@@ -164,3 +165,23 @@ def test_the_vehicle_sets_state_the_plant_springs_frequencies_and_roll_lever(tru
     assert empty.spring_frequencies == pytest.approx(truck.spring_frequencies, rel=1e-12)
     assert empty.vehicle.roll_lever == pytest.approx(empty.roll_lever, rel=0.01)
     assert empty.roll_lever < truck.roll_lever
+
+
+def test_the_pitch_inertia_changes_with_the_payload_as_the_yaw_inertia_and_the_plant_needs_one(truck):
+    # I_y_s is the vehicle set's (the estimator's spring tracking, method 5.7) and the plant's one pitch inertia
+    empty = with_payload(truck, 0.0)
+    assert empty.vehicle.I_y_s - truck.vehicle.I_y_s == pytest.approx(empty.vehicle.I_z - truck.vehicle.I_z, rel=1e-12)
+    assert 0.0 < empty.vehicle.I_y_s < truck.vehicle.I_y_s
+    with pytest.raises(ParameterError, match="the plant needs the vehicle set's 'I_y_s' > 0"):
+        dataclasses.replace(truck, vehicle=dataclasses.replace(truck.vehicle, I_y_s=0.0))
+
+
+@pytest.mark.parametrize("share", [0.0, 0.5])
+def test_the_vehicle_sets_state_the_plant_payloads_roll_lever(truck, share):
+    # payload_roll_lever (the payload adaptation, method 5.5): the plant's roll lever at any payload is the set's
+    # moved by the payload change at that lever, (m_s h_s + dm h_p) / (m_s + dm)
+    changed = with_payload(truck, share)
+    change = changed.vehicle.m - truck.vehicle.m
+    lever = ((truck.sprung_mass * truck.vehicle.roll_lever + change * truck.vehicle.payload_roll_lever)
+             / (truck.sprung_mass + change))
+    assert lever == pytest.approx(changed.vehicle.roll_lever, rel=0.01)

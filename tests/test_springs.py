@@ -193,7 +193,7 @@ def test_the_dampers_force_difference_follows_the_rate_of_the_spring_force_diffe
     difference = lambda t: 2000.0 - 3000.0 * t
     held = frames(difference, times)
     for k, d in enumerate(held):
-        _, dampers, _ = tracker.step(STEP if k else 0.0, (44000.0, 44000.0, 0.5 * (88000.0 + d), 0.5 * (88000.0 - d)),
+        _, dampers, _, _ = tracker.step(STEP if k else 0.0, (44000.0, 44000.0, 0.5 * (88000.0 + d), 0.5 * (88000.0 - d)),
                                      0.0, NO_AXLES, LOADS, SPRING_LOADS)
     sum_front, sum_rear, front, rear = dampers
     assert rear == pytest.approx(ROAD.damper_time_constant_r * -3000.0, rel=0.02)
@@ -201,7 +201,7 @@ def test_the_dampers_force_difference_follows_the_rate_of_the_spring_force_diffe
     assert (sum_front, sum_rear) == (0.0, 0.0)  # N: the axles at rest, no heave
     paper = SpringForceTracker(load_vehicle_parameters("road_truck_18t"), 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
     paper.damper_time_constants = (0.0, 0.0)  # the paper's model: no dampers
-    _, dampers, _ = paper.step(STEP, (44000.0, 44000.0, 45000.0, 43000.0), 0.0, (1.0, -2.0, 3.0, 0.5), LOADS,
+    _, dampers, _, _ = paper.step(STEP, (44000.0, 44000.0, 45000.0, 43000.0), 0.0, (1.0, -2.0, 3.0, 0.5), LOADS,
                                SPRING_LOADS)
     assert dampers == (0.0, 0.0, 0.0, 0.0)
 
@@ -329,7 +329,7 @@ def test_the_sum_follows_the_axles_heave_between_frames_and_gives_the_heave_damp
     held = truth[frame]
     out, dampers = [], []
     for k, t in enumerate(times):
-        springs, damper, _ = tracker.step(STEP if k else 0.0, (0.5 * held[k], 0.5 * held[k], 44000.0, 44000.0), 0.0,
+        springs, damper, _, _ = tracker.step(STEP if k else 0.0, (0.5 * held[k], 0.5 * held[k], 44000.0, 44000.0), 0.0,
                                           (10.0 * math.sin(2.0 * math.pi * 8.0 * t), 0.0, 0.0, 0.0), LOADS,
                                           SPRING_LOADS)
         out.append(springs[0] + springs[1])
@@ -341,6 +341,64 @@ def test_the_sum_follows_the_axles_heave_between_frames_and_gives_the_heave_damp
     assert rms(np.array(out) - truth) < 0.1 * amplitude  # measured 0.052: the trapezoidal rule at 12.5 steps a period
     damper_truth = ROAD.damper_time_constant_f * heave_k * e_rate
     assert rms(np.array(dampers) - damper_truth) < 0.05 * np.max(np.abs(damper_truth))
+
+
+def coupled_heave_response(tracker, pitch_inertia, amplitude, frequency, times):
+    """The spring-force changes (front, rear) [N] and the pitch acceleration [rad/s2, nose down positive] of a rigid
+    body in heave and pitch on both axles' springs and dampers (section 5.7) when the front axle heaves at amplitude sin(2 pi frequency t) [m/s2] and the rear axle
+    is at rest, in steady state (closed form): z_b'' = A (K + C d/dt)(z_a - z_b) at each axle, A the body's
+    compliance at the axles, A_ii = 1 / m_s + d_i^2 / I_y, A_fr = 1 / m_s - d_f d_r / I_y."""
+    heave_k = np.array(tracker.spring_stiffnesses(SPRING_LOADS))
+    taus = np.array(tracker.damper_time_constants_at(SPRING_LOADS))
+    total = sum(SPRING_LOADS)
+    m_s, d_f = total / GRAVITY, ROAD.wheelbase * SPRING_LOADS[1] / total
+    d_r = ROAD.wheelbase - d_f
+    A = np.array([[1.0 / m_s + d_f * d_f / pitch_inertia, 1.0 / m_s - d_f * d_r / pitch_inertia],
+                  [1.0 / m_s - d_f * d_r / pitch_inertia, 1.0 / m_s + d_r * d_r / pitch_inertia]])
+    W = 2.0 * math.pi * frequency
+    springs = np.diag(heave_k * (1.0 + 1j * W * taus))
+    axles = np.array([amplitude / -(W * W), 0.0])  # the axles' displacement phasors
+    body = np.linalg.solve(-W * W * np.eye(2) + A @ springs, A @ springs @ axles)
+    phasor = np.exp(1j * (W * times[:, None] - 0.5 * math.pi))  # sin = cos(. - pi/2)
+    pitch = -W * W * (body[1] - body[0]) / ROAD.wheelbase * phasor[:, 0]  # rad/s2, nose down: the rear rises
+    return ((axles - body)[None, :] * phasor).real * heave_k[None, :], pitch.real
+
+
+def test_the_sums_follow_the_bodys_heave_and_pitch_on_both_axles():
+    # the front axle heaving at 2 Hz (3 m/s2), the rear one at rest, under a body whose pitch inertia is a third of
+    # m_s d_f d_r (dynamic index 0.31, the empty road truck's 0.43 is near): the rear springs move only because the
+    # body pitches. With the body's pitch inertia the tracker gives both axles' sums between the 100 ms frames in
+    # closed form (measured 0.027 and 0.029 of the amplitude); with each axle's springs carrying a body of their own
+    # (I_y_s 0, section 5.6) the rear is worse than the held frames (0.64 against 0.46). The body's pitch
+    # acceleration the same states give is the closed form's within 0.1 of its swing (measured 0.029); without
+    # the pitch inertia there is none
+    pitch_inertia, amplitude, frequency = 3.0e4, 3.0, 2.0
+    times = np.arange(0.0, 20.0, STEP)
+    errors, pitch_errors = {}, {}
+    for inertia in (pitch_inertia, 0.0):
+        tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
+        changes, pitch_truth = coupled_heave_response(tracker, pitch_inertia, amplitude, frequency, times)
+        truth = np.array(SPRING_LOADS)[None, :] + changes
+        frame = np.floor(times / FRAME + 1e-6).astype(int) * round(FRAME / STEP)
+        held = truth[frame]
+        out, pitch = [], []
+        for k, t in enumerate(times):
+            springs, _, _, pitch_acceleration = tracker.step(
+                STEP if k else 0.0, tuple(np.repeat(0.5 * held[k], 2)), 0.0,
+                (amplitude * math.sin(2.0 * math.pi * frequency * t), 0.0, 0.0, 0.0), LOADS, SPRING_LOADS, inertia)
+            out.append((springs[0] + springs[1], springs[2] + springs[3]))
+            pitch.append(pitch_acceleration)
+        late = times > 10.0
+        swing = np.max(np.abs(truth[late] - np.array(SPRING_LOADS)), axis=0)
+        rms = lambda x: np.sqrt(np.mean(np.square(x[late]), axis=0)) / swing
+        errors[inertia] = rms(np.array(out) - truth)
+        pitch_errors[inertia] = (np.sqrt(np.mean(np.square((np.array(pitch) - pitch_truth)[late])))
+                                 / np.max(np.abs(pitch_truth[late])))
+        if inertia == 0.0:
+            assert not any(pitch)
+    assert np.all(errors[pitch_inertia] < 0.1), errors
+    assert errors[0.0][1] > rms(held - truth)[1] > 0.3, errors
+    assert pitch_errors[pitch_inertia] < 0.1, pitch_errors
 
 
 def test_the_roll_modes_give_the_bodys_roll_acceleration():
@@ -359,7 +417,7 @@ def test_the_roll_modes_give_the_bodys_roll_acceleration():
     for k, t in enumerate(times):
         a_phi = 2.0 * math.sin(2.0 * math.pi * 1.5 * t)
         d_f, d_r = roll_k[0] * e[frame[k]], roll_k[1] * e[frame[k]]
-        _, _, roll_acceleration = tracker.step(STEP if k else 0.0, (30000.0 + 0.5 * d_f, 30000.0 - 0.5 * d_f,
+        _, _, roll_acceleration, _ = tracker.step(STEP if k else 0.0, (30000.0 + 0.5 * d_f, 30000.0 - 0.5 * d_f,
                                                                     48000.0 + 0.5 * d_r, 48000.0 - 0.5 * d_r), 0.0,
                                                (0.0, 0.0, a_phi, a_phi), LOADS, SPRING_LOADS)
         out.append(roll_acceleration)

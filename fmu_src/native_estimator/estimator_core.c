@@ -650,6 +650,18 @@ static void axle_vertical_forces(double m_a, double I_a, double l_t, double l_s,
     *F_z_r = 0.5 * (S - D);
 }
 
+/* PayloadAdaptation.roll_lever (section 5.5): roll_lever with the weighed payload at payload_roll_lever [m]. */
+static double payload_roll_lever(const VehicleParameters *v, const PayloadState *b)
+{
+    const double change = b->m - v->m;
+    double sprung, lever;
+    if (change == 0.0)
+        return v->roll_lever;
+    sprung = (v->m - v->m_a_f) - v->m_a_r;
+    lever = ((sprung * v->roll_lever) + (change * v->payload_roll_lever)) / (sprung + change);
+    return lever > 0.0 ? lever : 0.0;
+}
+
 /* reconstruction.py axle_loads: section 3.2's sums [N], front and rear, from the (tracked) spring forces in u. */
 static void axle_loads(const VehicleParameters *p, const double u[INPUT_COUNT], const double dampers[4],
                        double axle_load[2])
@@ -718,7 +730,7 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
         }
     } else {
         /* lateral_forces_lateral_mode, with the axles' share of the body's roll acceleration (section 5.2) */
-        const double roll_force = ((p->m_a_f + p->m_a_r) * p->roll_lever) * roll_acceleration;
+        const double roll_force = ((p->m_a_f + p->m_a_r) * payload_roll_lever(p, body)) * roll_acceleration;
         double front_x_lateral, A, B, L;
         sin_cos(delta, &s, &c);
         front_x_lateral = F_x_f * s;
@@ -802,6 +814,18 @@ static void payload_update(const VehicleParameters *v, const ObserverSettings *s
                                        + (((v->m * off) * off) / m_new)));
     floor = PAYLOAD_INERTIA_FLOOR * v->I_z;
     b->I_z = floor > inertia ? floor : inertia;    /* max(inertia, floor) */
+}
+
+/* PayloadAdaptation.pitch_inertia (section 5.7): I_y_s changed as I_z is, at least PAYLOAD_INERTIA_FLOOR of it; 0 if
+ * I_y_s is 0 [kg.m2]. */
+static double payload_pitch_inertia(const VehicleParameters *v, const PayloadState *b)
+{
+    double inertia, floor;
+    if (!(v->I_y_s > 0.0))
+        return 0.0;
+    inertia = v->I_y_s + (b->I_z - v->I_z);
+    floor = PAYLOAD_INERTIA_FLOOR * v->I_y_s;
+    return floor > inertia ? floor : inertia;  /* max(inertia, floor) */
 }
 
 /* ---------------------------------------------------------------------------------------- */
@@ -1071,9 +1095,57 @@ static void spring_stiffnesses(const VehicleParameters *v, const double spring_l
 /* SpringForceTracker.step (with _scale): u's four spring forces replaced by the tracked ones; the dampers'
  * forces (sum front, sum rear, difference front, difference rear) [N] and the body's roll acceleration
  * [rad/s2] into `dampers` and `roll_acceleration`. */
+/* SpringForceTracker.body_compliance (section 5.7): the own-mode factors c_ii m_i [-] of the body in heave and pitch
+ * and its cross compliance c_fr [1/kg], at the spring loads [N] and the pitch inertia [kg.m2]; (1, 1, 0) without. */
+static void body_compliance(const VehicleParameters *v, const double spring_loads[2], double pitch_inertia,
+                            double own[2], double *cross)
+{
+    const double front = spring_loads[0], rear = spring_loads[1];
+    double total, wheelbase, d_f, d_r, inverse_mass;
+    if (!(pitch_inertia > 0.0 && front > 0.0 && rear > 0.0)) {
+        own[0] = 1.0;
+        own[1] = 1.0;
+        *cross = 0.0;
+        return;
+    }
+    total = front + rear;
+    wheelbase = v->l_f + v->l_r;
+    d_f = (wheelbase * rear) / total;
+    d_r = wheelbase - d_f;
+    inverse_mass = GRAVITY / total;
+    own[0] = (inverse_mass + ((d_f * d_f) / pitch_inertia)) * (front / GRAVITY);
+    own[1] = (inverse_mass + ((d_r * d_r) / pitch_inertia)) * (rear / GRAVITY);
+    *cross = inverse_mass - ((d_f * d_r) / pitch_inertia);
+}
+
+/* SpringForceTracker.heave_forces (section 5.7): K (e + tau de/dt) [N] of both axles at the filters' states. */
+static void heave_forces(const SpringTrackerState *t, const double heave_stiffness[2], const double taus[2],
+                         double forces[2])
+{
+    int axle;
+    for (axle = 0; axle < 2; ++axle)
+        forces[axle] = heave_stiffness[axle] * (t->sum[axle].x[0] + (taus[axle] * t->sum[axle].x[1]));
+}
+
+/* SpringForceTracker.pitch_acceleration (section 5.7): (d_r dF_r - d_f dF_f) / I_y [rad/s2, nose down positive]; 0
+ * without the pitch inertia or the spring loads. */
+static double pitch_acceleration(const VehicleParameters *v, const SpringTrackerState *t, const double spring_loads[2],
+                                 double pitch_inertia, const double heave_stiffness[2], const double taus[2])
+{
+    const double front = spring_loads[0], rear = spring_loads[1];
+    double wheelbase, d_f, d_r, forces[2];
+    if (!(pitch_inertia > 0.0 && front > 0.0 && rear > 0.0))
+        return 0.0;
+    wheelbase = v->l_f + v->l_r;
+    d_f = (wheelbase * rear) / (front + rear);
+    d_r = wheelbase - d_f;
+    heave_forces(t, heave_stiffness, taus, forces);
+    return ((d_r * forces[1]) - (d_f * forces[0])) / pitch_inertia;
+}
+
 static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t, double h, double u[INPUT_COUNT],
-                                const double loads[2], const double spring_loads[2], double dampers[4],
-                                double *roll_acceleration)
+                                const double loads[2], const double spring_loads[2], double pitch_inertia,
+                                double dampers[4], double *roll_acceleration, double *pitch)
 {
     const VehicleParameters *v = &core->vehicle;
     const ObserverSettings *st = &core->settings;
@@ -1085,7 +1157,7 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     const double pair_noise = sqrt(2.0) * st->noise_F_s;
     const double roll_omega = (2.0 * PI) * v->body_roll_frequency;  /* BodyRollModel.omega */
     double taus[2], heave_stiffness[2], weights[2], shares[2], body[2], roll_damping, roll, tracked[4];
-    double stiffness_sum;
+    double stiffness_sum, heave_own[2], forces_before[2], cross;
     int axle;
     damper_time_constants_at(v, spring_loads, taus);
     roll_damping = body_roll_damping_ratio(v, spring_loads, taus);
@@ -1099,6 +1171,17 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     stiffness_sum = weights[0] + weights[1];
     shares[0] = stiffness_sum > 0.0 ? weights[0] / stiffness_sum : 0.0;
     shares[1] = stiffness_sum > 0.0 ? weights[1] / stiffness_sum : 0.0;
+    /* the body's heave and pitch: the other axle's spring and damper force before this sample through the cross
+     * compliance, the own mode through c_ii */
+    body_compliance(v, spring_loads, pitch_inertia, heave_own, &cross);
+    if (cross != 0.0) {
+        heave_own[0] = sqrt(heave_own[0]);
+        heave_own[1] = sqrt(heave_own[1]);
+    } else {
+        heave_own[0] = 1.0;
+        heave_own[1] = 1.0;
+    }
+    heave_forces(t, heave_stiffness, taus, forces_before);  /* N, before this sample */
     for (axle = 0; axle < 2; ++axle) {
         const double load = loads[axle];
         const double roll_load = load / (1.0 + ratios[axle]);
@@ -1152,8 +1235,9 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         difference_extras.q[4] = q_rate * (h2 / 2.0);
         difference_extras.q[5] = q_rate * h;
         total = mode_filter_step(&t->sum[axle], &sum_extras, pair_noise, st->hold_max, h, left + right,
-                                 u[heave_index[axle]], heave_k, (2.0 * PI) * frequencies[axle],
-                                 (PI * frequencies[axle]) * taus[axle], 1.0, 0.0);
+                                 u[heave_index[axle]] - (cross * forces_before[1 - axle]), heave_k,
+                                 ((2.0 * PI) * frequencies[axle]) * heave_own[axle],
+                                 ((PI * frequencies[axle]) * taus[axle]) * heave_own[axle], 1.0, 0.0);
         /* the roll mode: ROLL_COUPLING of the other axle's share an input, the rest this mode's own */
         difference = mode_filter_step(&t->difference[axle], &difference_extras, pair_noise, st->hold_max, h,
                                       left - right, u[roll_index[axle]] - (coupling * body[1 - axle]), roll_k,
@@ -1168,6 +1252,7 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     for (axle = 0; axle < 2; ++axle)
         body[axle] = body_roll_acceleration(&t->difference[axle], roll_omega, roll_damping);
     *roll_acceleration = (shares[0] * body[0]) + (shares[1] * body[1]);
+    *pitch = pitch_acceleration(v, t, spring_loads, pitch_inertia, heave_stiffness, taus);
     u[INPUT_F_s_fl] = tracked[0];
     u[INPUT_F_s_fr] = tracked[1];
     u[INPUT_F_s_rl] = tracked[2];
@@ -1235,7 +1320,8 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     EstimatorState *now = &core->now;
     ObserverConfig config;
     double u[INPUT_COUNT], x[CHANNEL_COUNT], f[CHANNEL_COUNT], forces[FORCE_COUNT], loads[2], axle_load[2];
-    double dampers[4] = {0.0, 0.0, 0.0, 0.0}, roll_acceleration = 0.0;  /* N; rad/s2 (section 5.6) */
+    double dampers[4] = {0.0, 0.0, 0.0, 0.0}, roll_acceleration = 0.0, pitch = 0.0;  /* N; rad/s2 (5.6, 5.7) */
+    double a_x_ground;  /* m/s2, the wheels' ground acceleration: a_x less the body's pitch (5.7) */
     double h;
     unsigned bad = 0u;
     int i, status, finite, sliding;
@@ -1280,7 +1366,9 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     payload_axle_loads(&core->vehicle, &now->payload, loads);  /* N, as weighed before this sample (5.5) */
     if (core->settings.spring_tracking) {
         const double spring_loads[2] = {now->payload.spring_front, now->payload.spring_rear};  /* N, 5.5 */
-        spring_tracker_step(core, &now->springs, h, u, loads, spring_loads, dampers, &roll_acceleration);
+        spring_tracker_step(core, &now->springs, h, u, loads, spring_loads,
+                            payload_pitch_inertia(&core->vehicle, &now->payload), dampers, &roll_acceleration,
+                            &pitch);
     }
     axle_loads(&core->vehicle, u, dampers, axle_load);  /* N, this sample's (section 5.1) */
     if (!(core->settings.observer == OBSERVER_KALMAN_YAW && core->settings.wheel_model))
@@ -1301,11 +1389,12 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
                                                     p->tyre_relaxation_length_f);
             const WheelAxle rear = wheel_constants(p->I_w_r, p->r_w_r, p->tyre_slip_stiffness_r,
                                                    p->tyre_relaxation_length_r);
+            a_x_ground = u[INPUT_a_x] - (payload_roll_lever(p, &now->payload) * pitch);
             now->observer.derivative[1] = wheel_filter_step(&core->settings, &front, &now->observer.wheel[0], h,
-                                                            x[1], u[INPUT_T_f], u[INPUT_a_x],
+                                                            x[1], u[INPUT_T_f], a_x_ground,
                                                             wheel_filter_load(axle_load[0], loads[0]), speed);
             now->observer.derivative[2] = wheel_filter_step(&core->settings, &rear, &now->observer.wheel[1], h,
-                                                            x[2], u[INPUT_T_r], u[INPUT_a_x],
+                                                            x[2], u[INPUT_T_r], a_x_ground,
                                                             wheel_filter_load(axle_load[1], loads[1]), speed);
             now->observer.sliding[1] = !first;
             now->observer.sliding[2] = !first;

@@ -454,7 +454,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         log_message(in, fmi2OK, "spring forces: read as they come (spring_tracking off)");
     } else {
         const VehicleParameters *v = &in->s.core.vehicle;
-        char roll[160], axles[160];
+        char roll[160], axles[160], pitch[160];
         if (v->body_roll_frequency > 0.0)
             snprintf(roll, sizeof roll, "body roll mode %g Hz, damping ratio %.3g at the parameters' spring loads",
                      v->body_roll_frequency, estimator_static_roll_damping_ratio(v));
@@ -465,8 +465,12 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
                      v->spring_frequency_f, v->spring_frequency_r);
         else
             snprintf(axles, sizeof axles, "no axle accelerometers (spring frequencies 0)");
-        log_message(in, fmi2OK, "spring forces: tracked between their frames (noise_F_s %g N); %s; %s",
-                    settings.noise_F_s, roll, axles);
+        if (v->I_y_s > 0.0)
+            snprintf(pitch, sizeof pitch, "the body's heave and pitch on both axles, I_y_s %g kg.m2", v->I_y_s);
+        else
+            snprintf(pitch, sizeof pitch, "each axle's springs carry a body of their own (I_y_s 0)");
+        log_message(in, fmi2OK, "spring forces: tracked between their frames (noise_F_s %g N); %s; %s; %s",
+                    settings.noise_F_s, roll, axles, pitch);
     }
     in->s.core_ready = 1;
     in->s.dirty = 1;

@@ -174,18 +174,21 @@ class ContactForceEstimator:
             a_z_f, a_z_r, a_phi_f, a_phi_r = u
         f_known = (0.0, T_f / self.vehicle.I_w_f, T_r / self.vehicle.I_w_r) if self._uses_known_input else None
         loads = self.payload.axle_loads()  # N, as weighed before this sample (5.5)
-        dampers, roll_acceleration = (0.0, 0.0, 0.0, 0.0), 0.0  # N; rad/s2 (section 5.6)
+        dampers, roll_acceleration, pitch_acceleration = (0.0, 0.0, 0.0, 0.0), 0.0, 0.0  # N; rad/s2 (5.6, 5.7)
         if self._tracks_springs:
-            (F_s_fl, F_s_fr, F_s_rl, F_s_rr), dampers, roll_acceleration = self.springs.step(
+            (F_s_fl, F_s_fr, F_s_rl, F_s_rr), dampers, roll_acceleration, pitch_acceleration = self.springs.step(
                 h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y, (a_z_f, a_z_r, a_phi_f, a_phi_r), loads,
-                (self.payload.spring_front, self.payload.spring_rear))
+                (self.payload.spring_front, self.payload.spring_rear), self.payload.pitch_inertia())
         F_z_front, F_z_rear = axle_loads(self.vehicle, F_s_fl, F_s_fr, F_s_rl, F_s_rr, a_z_f, a_z_r, dampers[0],
                                          dampers[1])  # N, this sample's (section 5.1)
         if self._passes_single_track:
             speed = 0.5 * (omega_f * self.vehicle.r_w_f + omega_r * self.vehicle.r_w_r)  # m/s
             wheel_loads = (wheel_filter_load(F_z_front, loads[0]), wheel_filter_load(F_z_rear, loads[1]))  # 4.8
+            # the wheels' ground acceleration: the accelerometer above the pitch axis reads the body's pitch too (5.7)
+            a_x_ground = a_x - self.payload.roll_lever() * pitch_acceleration  # m/s2
             yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known,
-                                                                   (delta, a_y, speed), (T_f, T_r, a_x) + wheel_loads)
+                                                                   (delta, a_y, speed),
+                                                                   (T_f, T_r, a_x_ground) + wheel_loads)
         else:
             yaw_acc, omega_f_dot, omega_r_dot = self.observer.step(h, (yaw_rate, omega_f, omega_r), f_known)
         if self._adapts_payload:
@@ -251,7 +254,7 @@ class ContactForceEstimator:
                 F_y_f, F_y_r = lateral_forces_paper_mode(body, delta, F_x_f, F_x_r, a_x, yaw_acc)
         else:
             # the axles do not share the body's roll acceleration the accelerometer reads (section 5.2)
-            roll_force = ((p.m_a_f + p.m_a_r) * p.roll_lever) * roll_acceleration  # N
+            roll_force = ((p.m_a_f + p.m_a_r) * body.roll_lever()) * roll_acceleration  # N
             F_y_f, F_y_r = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc, roll_force)
 
         F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,

@@ -87,3 +87,24 @@ class PayloadAdaptation:
         offset = max(-OFFSET_LIMIT * wheelbase, min(OFFSET_LIMIT * wheelbase, offset))
         inertia = payload_changed_body(v.m, v.l_f, v.I_z, mass_change, v.l_f + offset, v.payload_gyration_radius)[2]
         self.I_z = max(inertia, INERTIA_FLOOR * v.I_z)
+
+    def roll_lever(self) -> float:
+        """The sprung CG's height above the roll axis [m] at the adapted payload (section 5.5): `roll_lever` with the
+        weighed payload change dm at `payload_roll_lever`, (m_s h_s + dm h_p) / (m_s + dm), m_s the parameters'
+        sprung mass; at least 0; the parameter itself while nothing is weighed (dm = 0)."""
+        v = self.vehicle
+        change = self.m - v.m  # kg
+        if change == 0.0:
+            return v.roll_lever
+        sprung = v.m - v.m_a_f - v.m_a_r  # kg
+        lever = (sprung * v.roll_lever + change * v.payload_roll_lever) / (sprung + change)
+        return lever if lever > 0.0 else 0.0
+
+    def pitch_inertia(self) -> float:
+        """The sprung body's pitch inertia [kg.m2] at the adapted payload (section 5.7): `I_y_s`, changed as I_z
+        is (a payload's pitch and yaw inertia grow alike, both from its length and its distance to the CG), at
+        least INERTIA_FLOOR of it; 0 if `I_y_s` is 0 (the body's pitch left out)."""
+        v = self.vehicle
+        if not v.I_y_s > 0.0:
+            return 0.0
+        return max(v.I_y_s + (self.I_z - v.I_z), INERTIA_FLOOR * v.I_y_s)

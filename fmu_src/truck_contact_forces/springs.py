@@ -355,6 +355,25 @@ class SpringForceTracker:
             out.append((omega * omega) * max(load, 0.0) / GRAVITY)
         return tuple(out)
 
+    def body_compliance(self, spring_loads, pitch_inertia: float) -> tuple[float, float, float]:
+        """What a force on the springs of one axle does to the sprung body above each axle (section 5.7): the
+        own-mode factors (c_ff m_f, c_rr m_r) [-] and the cross compliance c_fr [1/kg] of the body in heave and
+        pitch, c_ii = 1 / m_s + d_i^2 / I_y, c_fr = 1 / m_s - d_f d_r / I_y, with the sprung mass m_s = (S_f +
+        S_r) / g, its CG's distances d_f = L S_r / (S_f + S_r), d_r = L - d_f from the axles and m_i = S_i / g
+        the axles' shares, from the spring loads S (front, rear) [N]; `pitch_inertia` I_y [kg.m2]. Without it
+        (or without loads), (1, 1, 0): each axle's springs carry a body of their own."""
+        front, rear = spring_loads
+        if not (pitch_inertia > 0.0 and front > 0.0 and rear > 0.0):
+            return 1.0, 1.0, 0.0
+        total = front + rear
+        wheelbase = self.vehicle.l_f + self.vehicle.l_r
+        d_f = wheelbase * rear / total  # m
+        d_r = wheelbase - d_f           # m
+        inverse_mass = GRAVITY / total  # 1/kg
+        return ((inverse_mass + (d_f * d_f) / pitch_inertia) * (front / GRAVITY),
+                (inverse_mass + (d_r * d_r) / pitch_inertia) * (rear / GRAVITY),
+                inverse_mass - (d_f * d_r) / pitch_inertia)
+
     def _scale(self, axle: int, load: float) -> None:
         """The axle's filters for the axle load `load` [N] (W of section 5.6)."""
         q_sum, q_gain, q_level, q_rate = self.intensities
@@ -370,13 +389,15 @@ class SpringForceTracker:
         difference.extras_start = (gain_deviation * gain_deviation, difference.noise * difference.noise, roll_square)
         difference.outlier_limit = limit
 
-    def step(self, h: float, springs, a_y: float, axle_accelerations, loads, spring_loads) -> tuple:
+    def step(self, h: float, springs, a_y: float, axle_accelerations, loads, spring_loads,
+             pitch_inertia: float = 0.0) -> tuple:
         """The spring forces (fl, fr, rl, rr) [N], a_y [m/s2] and the axles' accelerations (a_z_f, a_z_r [m/s2],
         a_phi_f, a_phi_r [rad/s2]) sampled h [s] after the previous sample; `loads` (front, rear) [N]: the axle
         loads the filters scale with; `spring_loads` (front, rear) [N]: the spring loads the springs' stiffness
-        and the modes' damping follow (both the payload adaptation's). Returns the tracked spring forces (fl,
-        fr, rl, rr) [N], the dampers' forces (sum front, sum rear, difference front, difference rear) [N] and
-        the body's roll acceleration [rad/s2] the roll modes give (section 5.7)."""
+        and the modes' damping follow; `pitch_inertia` [kg.m2]: the sprung body's (all three the payload
+        adaptation's). Returns the tracked spring forces (fl, fr, rl, rr) [N], the dampers' forces (sum front,
+        sum rear, difference front, difference rear) [N], the body's roll acceleration [rad/s2] the roll modes
+        give and its pitch acceleration [rad/s2, nose down positive] the heave modes give (section 5.7)."""
         v = self.vehicle
         taus = self.damper_time_constants_at(spring_loads)
         roll_damping = body_roll_damping_ratio(v, spring_loads, taus)
@@ -391,6 +412,11 @@ class SpringForceTracker:
         stiffness_sum = weights[0] + weights[1]
         shares = (weights[0] / stiffness_sum, weights[1] / stiffness_sum) if stiffness_sum > 0.0 else (0.0, 0.0)
         body = [body_roll_acceleration(d, roll_omega, roll_damping) for d in self.differences]
+        # the body's heave and pitch: each axle's heave mode takes the other axle's spring and damper force (at the
+        # states before this sample) through the cross compliance, its own through c_ii (section 5.7)
+        own_f, own_r, cross = self.body_compliance(spring_loads, pitch_inertia)
+        heave_own = (math.sqrt(own_f), math.sqrt(own_r)) if cross != 0.0 else (1.0, 1.0)
+        heave_forces = self.heave_forces(heave_stiffness, taus)  # N, before this sample
         out, sums, differences = [], [], []
         for axle, frequency in enumerate((v.spring_frequency_f, v.spring_frequency_r)):
             self._scale(axle, loads[axle])
@@ -398,15 +424,16 @@ class SpringForceTracker:
             heave_k = heave_stiffness[axle]  # N/m, 2 k_s
             roll_k = heave_k * levers[axle]  # N/rad, 2 k_s l_s
             total_filter, difference_filter = self.sums[axle], self.differences[axle]
-            total = total_filter.step(h, left + right, axle_accelerations[axle], heave_k,
-                                      2.0 * math.pi * frequency, math.pi * frequency * taus[axle],
+            own = heave_own[axle]
+            total = total_filter.step(h, left + right, axle_accelerations[axle] - cross * heave_forces[1 - axle],
+                                      heave_k, (2.0 * math.pi * frequency) * own, (math.pi * frequency * taus[axle]) * own,
                                       SpringSumFilter.REGRESSORS)
             # the roll mode: the body rolls with both axles, ROLL_COUPLING of the other's share an input (its
             # mode's acceleration before this sample), the rest of the body's stiffness and damping this mode's own
             coupling = ROLL_COUPLING * shares[1 - axle]
-            own = math.sqrt(1.0 - coupling)
+            roll_own = math.sqrt(1.0 - coupling)
             difference = difference_filter.step(h, left - right, axle_accelerations[2 + axle] - coupling * body[1 - axle],
-                                                roll_k, roll_omega * own, roll_damping * own, (roll, 1.0))
+                                                roll_k, roll_omega * roll_own, roll_damping * roll_own, (roll, 1.0))
             out += [0.5 * (total + difference), 0.5 * (total - difference)]
             # the dampers push with tau times the springs' rate (section 3.2): the heave mode's rate, and the
             # roll mode's with the rates of G y and r
@@ -416,4 +443,24 @@ class SpringForceTracker:
         # the body's roll acceleration: the axles' roll modes weighted by their shares of the roll stiffness
         body = [body_roll_acceleration(d, roll_omega, roll_damping) for d in self.differences]
         roll_acceleration = shares[0] * body[0] + shares[1] * body[1]
-        return tuple(out), tuple(sums + differences), roll_acceleration
+        return tuple(out), tuple(sums + differences), roll_acceleration, self.pitch_acceleration(
+            spring_loads, pitch_inertia, heave_stiffness, taus)
+
+    def pitch_acceleration(self, spring_loads, pitch_inertia: float, heave_stiffness, taus) -> float:
+        """The body's pitch acceleration [rad/s2, nose down positive] the heave modes' springs and dampers give
+        (section 5.7): (d_r dF_r - d_f dF_f) / I_y, dF = K (e + tau de/dt) at the states after this sample; 0
+        without the pitch inertia I_y [kg.m2] or the spring loads (front, rear) [N]. `heave_stiffness` K [N/m]
+        and the dampers' `taus` [s], front and rear."""
+        front, rear = spring_loads
+        if not (pitch_inertia > 0.0 and front > 0.0 and rear > 0.0):
+            return 0.0
+        wheelbase = self.vehicle.l_f + self.vehicle.l_r
+        d_f = wheelbase * rear / (front + rear)  # m
+        d_r = wheelbase - d_f                    # m
+        forces = self.heave_forces(heave_stiffness, taus)  # N
+        return (d_r * forces[1] - d_f * forces[0]) / pitch_inertia
+
+    def heave_forces(self, heave_stiffness, taus) -> list[float]:
+        """The heave modes' spring and damper forces K (e + tau de/dt) [N], front and rear, at the filters' states,
+        from the springs' stiffness K [N/m] and the dampers' tau [s] (section 5.7)."""
+        return [heave_stiffness[axle] * (self.sums[axle].x[0] + taus[axle] * self.sums[axle].x[1]) for axle in (0, 1)]

@@ -95,9 +95,17 @@ class VehicleParameters:
         "tracking, section 5.6; 0: the axle accelerometers are not used there)", strict=False, maximum=10.0,
         default=1.13)
     roll_lever: float = quantity(
-        "m", "Height of the sprung mass's CG, and of the accelerometer, above the roll axis (the lateral force "
-        "balance, section 5.2; 0: the body's roll acceleration is left out)", strict=False, maximum=5.0,
+        "m", "Height of the sprung mass's CG, and of the accelerometer, above the roll axis and the pitch axis (the "
+        "lateral force balance, section 5.2, and the wheels' ground acceleration, 5.7; 0: the body's roll and pitch "
+        "accelerations are left out)", strict=False, maximum=5.0,
         default=0.85)
+    I_y_s: float = quantity(
+        "kg.m2", "Pitch inertia of the sprung body about its CG (the body's heave and pitch on both axles' springs in "
+        "the spring tracking, section 5.7; 0: each axle's springs carry a body of their own)", strict=False,
+        maximum=1e8, default=7.0e4)
+    payload_roll_lever: float = quantity(
+        "m", "Height of the payload's CG above the roll axis: the payload adaptation moves roll_lever with the "
+        "weighed payload (section 5.5)", strict=False, maximum=10.0, default=1.04)
 
     def __post_init__(self) -> None:
         # The paper's assumption 1: roll centre at the axle CG, unless the set says otherwise.

@@ -115,7 +115,7 @@ class TruckPlantModel:
         # sprung-mass CG height and its lever arms above the roll / pitch axis
         self.h_s = truck.roll_lever
         self.I_xs = truck.roll_inertia
-        self.I_ys = p.I_yy_s + m_s * self.h_s ** 2
+        self.I_ys = v.I_y_s + m_s * self.h_s ** 2
         roll = np.array([[v.m, -m_s * self.h_s], [-m_s * self.h_s, self.I_xs]])
         pitch = np.array([[v.m, m_s * self.h_s], [m_s * self.h_s, self.I_ys]])
         self._roll_inverse, self._pitch_inverse = np.linalg.inv(roll), np.linalg.inv(pitch)

@@ -34,7 +34,6 @@ class PlantParameters:
 
     h_cg: float          # m, CG height of the whole vehicle above ground
     I_xx_s: float        # kg.m2, sprung-mass roll inertia about its CG
-    I_yy_s: float        # kg.m2, sprung-mass pitch inertia about its CG
     k_s_f: float         # N/m, suspension spring stiffness per side, front
     k_s_r: float         # N/m, rear
     tyres_front: int     # tyres per wheel position, front
@@ -63,6 +62,11 @@ class TruckDescription:
     plant: PlantParameters
     tyre: MagicFormulaTyre
     can: CanMapping   # what its CAN signals mean: the realistic sensors' scales
+
+    def __post_init__(self) -> None:
+        if not self.vehicle.I_y_s > 0.0:
+            raise ParameterError(f"truck '{self.name}': the plant needs the vehicle set's 'I_y_s' > 0 (the sprung "
+                                 f"body's pitch inertia), not {self.vehicle.I_y_s!r}")
 
     @property
     def sprung_mass(self) -> float:
@@ -138,7 +142,7 @@ def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0
     m_empty, l_f_empty, I_z_empty = payload_changed_body(v.m, v.l_f, v.I_z, -p.payload, p.payload_x, k)
     payload = share * p.payload
     m, l_f, I_z = payload_changed_body(m_empty, l_f_empty, I_z_empty, payload, p.payload_x + shift, k)
-    body = dataclasses.replace(v, m=m, l_f=l_f, l_r=v.wheelbase - l_f, I_z=I_z)
+    body = dataclasses.replace(v, m=m, l_f=l_f, l_r=v.wheelbase - l_f, I_z=I_z, I_y_s=v.I_y_s + (I_z - v.I_z))
     h_cg = (v.m * p.h_cg + (payload - p.payload) * p.payload_height) / m
     sprung, sprung_new = v.m - v.m_a_f - v.m_a_r, m - v.m_a_f - v.m_a_r
     spring = [(v.static_wheel_loads()[i] * 2.0 - (v.m_a_f, v.m_a_r)[i] * GRAVITY) for i in (0, 1)]
@@ -147,7 +151,7 @@ def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0
     # the damping rate follows the square root of the spring rate's ratio, so c_s / k_s its inverse
     vehicle = dataclasses.replace(body, damper_time_constant_f=v.damper_time_constant_f / ratio_f ** 0.5,
                                   damper_time_constant_r=v.damper_time_constant_r / ratio_r ** 0.5)
-    plant = dataclasses.replace(p, h_cg=h_cg, I_yy_s=p.I_yy_s + (I_z - v.I_z), I_xx_s=p.I_xx_s * sprung_new / sprung,
+    plant = dataclasses.replace(p, h_cg=h_cg, I_xx_s=p.I_xx_s * sprung_new / sprung,
                                 k_s_f=p.k_s_f * ratio_f, k_s_r=p.k_s_r * ratio_r, payload=max(payload, 1e-9),
                                 payload_x=p.payload_x + shift)
     changed = dataclasses.replace(truck, vehicle=vehicle, plant=plant)

@@ -53,6 +53,8 @@ static void vehicle_from(const double *v, VehicleParameters *p)
     p->spring_frequency_f = v[31];
     p->spring_frequency_r = v[32];
     p->roll_lever = v[33];
+    p->I_y_s = v[34];
+    p->payload_roll_lever = v[35];
 }
 
 static void settings_from(const double *v, ObserverSettings *s)
