@@ -193,8 +193,9 @@ def test_the_dampers_force_difference_follows_the_rate_of_the_spring_force_diffe
     difference = lambda t: 2000.0 - 3000.0 * t
     held = frames(difference, times)
     for k, d in enumerate(held):
-        _, dampers, _, _ = tracker.step(STEP if k else 0.0, (44000.0, 44000.0, 0.5 * (88000.0 + d), 0.5 * (88000.0 - d)),
-                                     0.0, NO_AXLES, LOADS, SPRING_LOADS)
+        _, dampers, _, _ = tracker.step(STEP if k else 0.0,
+                                        (44000.0, 44000.0, 0.5 * (88000.0 + d), 0.5 * (88000.0 - d)),
+                                        0.0, NO_AXLES, LOADS, SPRING_LOADS)
     sum_front, sum_rear, front, rear = dampers
     assert rear == pytest.approx(ROAD.damper_time_constant_r * -3000.0, rel=0.02)
     assert abs(front) < 1.0  # N: the front axle does not roll
@@ -345,8 +346,8 @@ def test_the_sum_follows_the_axles_heave_between_frames_and_gives_the_heave_damp
 
 def coupled_heave_response(tracker, pitch_inertia, amplitude, frequency, times):
     """The spring-force changes (front, rear) [N] and the pitch acceleration [rad/s2, nose down positive] of a rigid
-    body in heave and pitch on both axles' springs and dampers (section 5.7) when the front axle heaves at amplitude sin(2 pi frequency t) [m/s2] and the rear axle
-    is at rest, in steady state (closed form): z_b'' = A (K + C d/dt)(z_a - z_b) at each axle, A the body's
+    body in heave and pitch on both axles' springs and dampers (section 5.7) when the front axle heaves at
+    amplitude sin(2 pi frequency t) [m/s2] and the rear axle is at rest, in steady state (closed form): z_b'' = A (K + C d/dt)(z_a - z_b) at each axle, A the body's
     compliance at the axles, A_ii = 1 / m_s + d_i^2 / I_y, A_fr = 1 / m_s - d_f d_r / I_y."""
     heave_k = np.array(tracker.spring_stiffnesses(SPRING_LOADS))
     taus = np.array(tracker.damper_time_constants_at(SPRING_LOADS))

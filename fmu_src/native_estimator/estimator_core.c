@@ -419,18 +419,26 @@ static double wheel_filter_load(double dynamic_load, double static_load)
 static void wheel_filter_follow_load(WheelFilterState *k, double load)
 {
     const double ratio = (k->last_load > 0.0 && load > 0.0) ? load / k->last_load : 1.0;
-    double scale[WHEEL_STATE_COUNT];
-    int i, j;
+    const double square = ratio * ratio;
+    double *p = k->p;
     k->last_load = load;
+    if (ratio == 1.0)
+        return;
     k->x[1] *= ratio;
     k->x[2] *= ratio;
-    scale[0] = 1.0;
-    scale[1] = ratio;
-    scale[2] = ratio;
-    scale[3] = 1.0;
-    for (i = 0; i < WHEEL_STATE_COUNT; ++i)
-        for (j = 0; j < WHEEL_STATE_COUNT; ++j)
-            k->p[WHEEL_STATE_COUNT * i + j] *= scale[i] * scale[j];
+    /* P times diag(1, r, r, 1) on both sides */
+    p[1] *= ratio;
+    p[2] *= ratio;
+    p[4] *= ratio;
+    p[5] *= square;
+    p[6] *= square;
+    p[7] *= ratio;
+    p[8] *= ratio;
+    p[9] *= square;
+    p[10] *= square;
+    p[11] *= ratio;
+    p[13] *= ratio;
+    p[14] *= ratio;
 }
 
 /* WheelTyreFilter._predict: the trapezoidal rule over h [s]. */

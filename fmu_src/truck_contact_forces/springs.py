@@ -425,9 +425,10 @@ class SpringForceTracker:
             roll_k = heave_k * levers[axle]  # N/rad, 2 k_s l_s
             total_filter, difference_filter = self.sums[axle], self.differences[axle]
             own = heave_own[axle]
+            heave_omega = (2.0 * math.pi * frequency) * own       # rad/s
+            heave_zeta = (math.pi * frequency * taus[axle]) * own  # -
             total = total_filter.step(h, left + right, axle_accelerations[axle] - cross * heave_forces[1 - axle],
-                                      heave_k, (2.0 * math.pi * frequency) * own, (math.pi * frequency * taus[axle]) * own,
-                                      SpringSumFilter.REGRESSORS)
+                                      heave_k, heave_omega, heave_zeta, SpringSumFilter.REGRESSORS)
             # the roll mode: the body rolls with both axles, ROLL_COUPLING of the other's share an input (its
             # mode's acceleration before this sample), the rest of the body's stiffness and damping this mode's own
             coupling = ROLL_COUPLING * shares[1 - axle]

@@ -139,13 +139,17 @@ class WheelTyreFilter(FullCovarianceFilter):
         follows the axle load [N] (section 4.8)."""
         ratio = load / self.last_load if (self.last_load > 0.0 and load > 0.0) else 1.0
         self.last_load = load
+        if ratio == 1.0:
+            return
         x, P = self.x, self.P
         x[1] *= ratio
         x[2] *= ratio
-        scale = (1.0, ratio, ratio, 1.0)
-        for i in range(STATE_COUNT):
-            for j in range(STATE_COUNT):
-                P[STATE_COUNT * i + j] *= scale[i] * scale[j]
+        square = ratio * ratio
+        # P times diag(1, r, r, 1) on both sides, row by row
+        P[:] = (P[0], P[1] * ratio, P[2] * ratio, P[3],
+                P[4] * ratio, P[5] * square, P[6] * square, P[7] * ratio,
+                P[8] * ratio, P[9] * square, P[10] * square, P[11] * ratio,
+                P[12], P[13] * ratio, P[14] * ratio, P[15])
 
     def _predict(self, h: float, torque: float, a_x: float, load: float, speed: float) -> None:
         """x = Phi x + (input), P = Phi P Phi^T + Q, the trapezoidal rule over h [s]."""
