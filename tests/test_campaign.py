@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -215,6 +216,18 @@ def test_the_product_of_the_axes_or_a_listed_subset(tmp_path, plant_fmu, estimat
     heavy = listed.runs[0]
     assert heavy.estimator_values["m"] == pytest.approx(1.1 * load_truck("mining_truck_76t").vehicle.m)
     assert len({r.key for r in product.runs}) == len(product.runs)
+
+
+BUNDLED_CAMPAIGNS = Path(__file__).parents[1] / "harness" / "campaigns"
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in BUNDLED_CAMPAIGNS.glob("*.toml")))
+def test_the_bundled_campaign_files_load_as_their_headers_count(name, plant_fmu, estimator_fmu):
+    """Every bundled campaign names parameters the FMUs have, and makes the runs its header says."""
+    path = BUNDLED_CAMPAIGNS / name
+    campaign = load_campaign(path, plant_fmu, estimator_fmu)
+    header = path.read_text().split("runs;")[0]
+    assert f"= {len(campaign.runs)}" in header
 
 
 def _campaign_after_its_first_run(file, out, plant_fmu, estimator_fmu, workers: int) -> subprocess.Popen:
