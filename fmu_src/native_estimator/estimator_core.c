@@ -1103,24 +1103,30 @@ static void spring_stiffnesses(const VehicleParameters *v, const double spring_l
 /* SpringForceTracker.step (with _scale): u's four spring forces replaced by the tracked ones; the dampers'
  * forces (sum front, sum rear, difference front, difference rear) [N] and the body's roll acceleration
  * [rad/s2] into `dampers` and `roll_acceleration`. */
+/* SpringForceTracker.body_lever_arms (section 5.7): the sprung CG's distances from the axles [m] at the spring
+ * loads [N] (both > 0). */
+static void body_lever_arms(const VehicleParameters *v, const double spring_loads[2], double *d_f, double *d_r)
+{
+    const double wheelbase = v->l_f + v->l_r;
+    *d_f = (wheelbase * spring_loads[1]) / (spring_loads[0] + spring_loads[1]);
+    *d_r = wheelbase - *d_f;
+}
+
 /* SpringForceTracker.body_compliance (section 5.7): the own-mode factors c_ii m_i [-] of the body in heave and pitch
  * and its cross compliance c_fr [1/kg], at the spring loads [N] and the pitch inertia [kg.m2]; (1, 1, 0) without. */
 static void body_compliance(const VehicleParameters *v, const double spring_loads[2], double pitch_inertia,
                             double own[2], double *cross)
 {
     const double front = spring_loads[0], rear = spring_loads[1];
-    double total, wheelbase, d_f, d_r, inverse_mass;
+    double d_f, d_r, inverse_mass;
     if (!(pitch_inertia > 0.0 && front > 0.0 && rear > 0.0)) {
         own[0] = 1.0;
         own[1] = 1.0;
         *cross = 0.0;
         return;
     }
-    total = front + rear;
-    wheelbase = v->l_f + v->l_r;
-    d_f = (wheelbase * rear) / total;
-    d_r = wheelbase - d_f;
-    inverse_mass = GRAVITY / total;
+    body_lever_arms(v, spring_loads, &d_f, &d_r);
+    inverse_mass = GRAVITY / (front + rear);
     own[0] = (inverse_mass + ((d_f * d_f) / pitch_inertia)) * (front / GRAVITY);
     own[1] = (inverse_mass + ((d_r * d_r) / pitch_inertia)) * (rear / GRAVITY);
     *cross = inverse_mass - ((d_f * d_r) / pitch_inertia);
@@ -1141,12 +1147,10 @@ static double pitch_acceleration(const VehicleParameters *v, const SpringTracker
                                  double pitch_inertia, const double heave_stiffness[2], const double taus[2])
 {
     const double front = spring_loads[0], rear = spring_loads[1];
-    double wheelbase, d_f, d_r, forces[2];
+    double d_f, d_r, forces[2];
     if (!(pitch_inertia > 0.0 && front > 0.0 && rear > 0.0))
         return 0.0;
-    wheelbase = v->l_f + v->l_r;
-    d_f = (wheelbase * rear) / (front + rear);
-    d_r = wheelbase - d_f;
+    body_lever_arms(v, spring_loads, &d_f, &d_r);
     heave_forces(t, heave_stiffness, taus, forces);
     return ((d_r * forces[1]) - (d_f * forces[0])) / pitch_inertia;
 }

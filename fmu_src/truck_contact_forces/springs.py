@@ -355,6 +355,13 @@ class SpringForceTracker:
             out.append((omega * omega) * max(load, 0.0) / GRAVITY)
         return tuple(out)
 
+    def body_lever_arms(self, spring_loads) -> tuple[float, float]:
+        """The sprung CG's distances behind the front axle and ahead of the rear one [m] (section 5.7), d_f = L S_r /
+        (S_f + S_r), d_r = L - d_f, from the spring loads S (front, rear) [N], both > 0."""
+        wheelbase = self.vehicle.l_f + self.vehicle.l_r
+        d_f = wheelbase * spring_loads[1] / (spring_loads[0] + spring_loads[1])
+        return d_f, wheelbase - d_f
+
     def body_compliance(self, spring_loads, pitch_inertia: float) -> tuple[float, float, float]:
         """What a force on the springs of one axle does to the sprung body above each axle (section 5.7): the
         own-mode factors (c_ff m_f, c_rr m_r) [-] and the cross compliance c_fr [1/kg] of the body in heave and
@@ -365,11 +372,8 @@ class SpringForceTracker:
         front, rear = spring_loads
         if not (pitch_inertia > 0.0 and front > 0.0 and rear > 0.0):
             return 1.0, 1.0, 0.0
-        total = front + rear
-        wheelbase = self.vehicle.l_f + self.vehicle.l_r
-        d_f = wheelbase * rear / total  # m
-        d_r = wheelbase - d_f           # m
-        inverse_mass = GRAVITY / total  # 1/kg
+        d_f, d_r = self.body_lever_arms(spring_loads)  # m
+        inverse_mass = GRAVITY / (front + rear)        # 1/kg
         return ((inverse_mass + (d_f * d_f) / pitch_inertia) * (front / GRAVITY),
                 (inverse_mass + (d_r * d_r) / pitch_inertia) * (rear / GRAVITY),
                 inverse_mass - (d_f * d_r) / pitch_inertia)
@@ -455,9 +459,7 @@ class SpringForceTracker:
         front, rear = spring_loads
         if not (pitch_inertia > 0.0 and front > 0.0 and rear > 0.0):
             return 0.0
-        wheelbase = self.vehicle.l_f + self.vehicle.l_r
-        d_f = wheelbase * rear / (front + rear)  # m
-        d_r = wheelbase - d_f                    # m
+        d_f, d_r = self.body_lever_arms(spring_loads)      # m
         forces = self.heave_forces(heave_stiffness, taus)  # N
         return (d_r * forces[1] - d_f * forces[0]) / pitch_inertia
 
