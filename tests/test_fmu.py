@@ -154,6 +154,15 @@ def test_bad_inputs_hold_the_forces_flag_and_log_the_signal(estimator_fmu, minin
             "Hz; the body's heave and pitch on both axles, I_y_s 240000 kg.m2") in text  # the mining truck's (5.6, 5.7)
 
 
+def test_the_start_up_log_says_when_the_axle_accelerometers_and_the_bodys_pitch_are_left_out(
+        estimator_fmu, mining_truck, paper_signals):
+    start = dict(dataclasses.asdict(mining_truck), spring_frequency_f=0.0, spring_frequency_r=0.0, I_y_s=0.0)
+    log = FmuLog()
+    run_estimator_fmu(estimator_fmu, paper_signals.iloc[:20], start, log)
+    assert ("; no axle accelerometers (spring frequencies 0); each axle's springs carry a body of their own "
+            "(I_y_s 0)") in log.text()
+
+
 def test_parameter_out_of_range_is_an_fmi_error_naming_the_parameter(estimator_fmu, mining_truck, paper_signals):
     with pytest.raises(FmuRunError, match="(?s)fmi2ExitInitializationMode failed with status 3 .error.*"
                                           "parameter 'm' = -1 kg is out of range.*'alpha_r' = -1 rad/s3"):

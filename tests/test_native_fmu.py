@@ -164,6 +164,15 @@ def test_bad_inputs_are_bitwise_the_python_core(native_fmu, mining_truck):
                "1.37 Hz; the body's heave and pitch on both axles, I_y_s 240000 kg.m2" in m for _, _, _, m in log.messages)
 
 
+def test_the_start_up_log_says_when_the_axle_accelerometers_and_the_bodys_pitch_are_left_out(
+        native_fmu, mining_truck):
+    start = dict(dataclasses.asdict(mining_truck), spring_frequency_f=0.0, spring_frequency_r=0.0, I_y_s=0.0)
+    log = FmuLog()
+    run_estimator_fmu(native_fmu, generate(PaperScenario(duration=0.2), 0.01, mining_truck), start, log)
+    assert any("; no axle accelerometers (spring frequencies 0); each axle's springs carry a body of their own "
+               "(I_y_s 0)" in m for _, _, _, m in log.messages)
+
+
 def record_report_inputs(scenario: str, vehicle: str, step: float = 0.01) -> pd.DataFrame:
     """The estimator inputs of one report manoeuvre: plant core, driver, realistic sensors (seed 1)."""
     from truck_plant.dynamics import Commands, TruckPlantModel
