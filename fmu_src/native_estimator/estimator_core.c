@@ -1186,13 +1186,8 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     /* the body's heave and pitch: the other axle's spring and damper force before this sample through the cross
      * compliance, the own mode through c_ii */
     body_compliance(v, spring_loads, pitch_inertia, heave_own, &cross);
-    if (cross != 0.0) {
-        heave_own[0] = sqrt(heave_own[0]);
-        heave_own[1] = sqrt(heave_own[1]);
-    } else {
-        heave_own[0] = 1.0;
-        heave_own[1] = 1.0;
-    }
+    heave_own[0] = sqrt(heave_own[0]);  /* 1 exactly without the pitch */
+    heave_own[1] = sqrt(heave_own[1]);
     heave_forces(t, heave_stiffness, taus, forces_before);  /* N, before this sample */
     for (axle = 0; axle < 2; ++axle) {
         const double load = loads[axle];

@@ -230,7 +230,7 @@ class ContactForceEstimator:
         """Sections 5 and 3.2 for one sample, with the bad-input rules of section 5.4; `dampers` (sum front,
         sum rear, difference front, difference rear) [N] and the body's `roll_acceleration` [rad/s2] are the
         spring tracking's (section 5.6), `F_z_front`, `F_z_rear` [N] the axle loads (`axle_loads`)."""
-        p, s, body = self.vehicle, self.settings, self.payload  # body: m, l_f, l_r, I_z (section 5.5)
+        p, s, body = self.vehicle, self.settings, self.payload  # body: m, l_f, l_r, I_z, roll_lever() (5.5)
         status = 0
         damper_sum_f, damper_sum_r, damper_f, damper_r = dampers
         if max(abs(omega_f) * p.r_w_f, abs(omega_r) * p.r_w_r) < s.v_standstill:

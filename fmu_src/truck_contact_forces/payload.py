@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from truck_contract.constants import GRAVITY
 from truck_contract.vehicle import VehicleParameters
-from truck_contract.vehicle_model import payload_changed_body
+from truck_contract.vehicle_model import payload_changed_body, payload_changed_pitch_inertia
 
 MASS_RANGE = (0.2, 5.0)      # -, admissible m_est / m
 OFFSET_LIMIT = 0.5           # -, |payload offset s| at most this share of the wheelbase
@@ -102,9 +102,9 @@ class PayloadAdaptation:
 
     def pitch_inertia(self) -> float:
         """The sprung body's pitch inertia [kg.m2] at the adapted payload (section 5.7): `I_y_s`, changed as I_z
-        is (a payload's pitch and yaw inertia grow alike, both from its length and its distance to the CG), at
-        least INERTIA_FLOOR of it; 0 if `I_y_s` is 0 (the body's pitch left out)."""
+        is (`payload_changed_pitch_inertia`), at least INERTIA_FLOOR of it; 0 if `I_y_s` is 0 (the body's pitch
+        left out)."""
         v = self.vehicle
         if not v.I_y_s > 0.0:
             return 0.0
-        return max(v.I_y_s + (self.I_z - v.I_z), INERTIA_FLOOR * v.I_y_s)
+        return max(payload_changed_pitch_inertia(v.I_y_s, v.I_z, self.I_z), INERTIA_FLOOR * v.I_y_s)

@@ -366,9 +366,9 @@ class SpringForceTracker:
         """What a force on the springs of one axle does to the sprung body above each axle (section 5.7): the
         own-mode factors (c_ff m_f, c_rr m_r) [-] and the cross compliance c_fr [1/kg] of the body in heave and
         pitch, c_ii = 1 / m_s + d_i^2 / I_y, c_fr = 1 / m_s - d_f d_r / I_y, with the sprung mass m_s = (S_f +
-        S_r) / g, its CG's distances d_f = L S_r / (S_f + S_r), d_r = L - d_f from the axles and m_i = S_i / g
-        the axles' shares, from the spring loads S (front, rear) [N]; `pitch_inertia` I_y [kg.m2]. Without it
-        (or without loads), (1, 1, 0): each axle's springs carry a body of their own."""
+        S_r) / g, its CG's distances d_f, d_r from the axles (`body_lever_arms`) and m_i = S_i / g the axles'
+        shares, from the spring loads S (front, rear) [N]; `pitch_inertia` I_y [kg.m2]. Without it (or without
+        loads), (1, 1, 0): each axle's springs carry a body of their own."""
         front, rear = spring_loads
         if not (pitch_inertia > 0.0 and front > 0.0 and rear > 0.0):
             return 1.0, 1.0, 0.0
@@ -419,7 +419,7 @@ class SpringForceTracker:
         # the body's heave and pitch: each axle's heave mode takes the other axle's spring and damper force (at the
         # states before this sample) through the cross compliance, its own through c_ii (section 5.7)
         own_f, own_r, cross = self.body_compliance(spring_loads, pitch_inertia)
-        heave_own = (math.sqrt(own_f), math.sqrt(own_r)) if cross != 0.0 else (1.0, 1.0)
+        heave_own = (math.sqrt(own_f), math.sqrt(own_r))  # 1 exactly without the pitch
         heave_forces = self.heave_forces(heave_stiffness, taus)  # N, before this sample
         out, sums, differences = [], [], []
         for axle, frequency in enumerate((v.spring_frequency_f, v.spring_frequency_r)):

@@ -79,3 +79,10 @@ def payload_changed_body(m, l_f, I_z, mass_change, x, gyration_radius):
     offset = x - l_f  # m, the payload's CG ahead (< 0) or behind the body's
     return (m_new, l_f + mass_change * offset / m_new,
             I_z + mass_change * (gyration_radius * gyration_radius + m * offset * offset / m_new))
+
+
+def payload_changed_pitch_inertia(I_y, I_z, I_z_new):
+    """Section 5.7: the sprung body's pitch inertia [kg.m2] after a payload change that took the yaw inertia from
+    I_z to I_z_new [kg.m2]: I_y + (I_z_new - I_z), a payload's pitch and yaw inertia growing alike (both from its
+    length and its distance to the CG)."""
+    return I_y + (I_z_new - I_z)

@@ -20,7 +20,7 @@ from pathlib import Path
 from truck_contract.constants import GRAVITY
 from truck_contract.parameter_fields import ParameterError
 from truck_contract.vehicle import VehicleParameters, load_vehicle_parameters
-from truck_contract.vehicle_model import payload_changed_body
+from truck_contract.vehicle_model import payload_changed_body, payload_changed_pitch_inertia
 
 from .can_mapping import CanMapping, load_can_mapping
 from .tyre import MagicFormulaTyre
@@ -142,7 +142,8 @@ def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0
     m_empty, l_f_empty, I_z_empty = payload_changed_body(v.m, v.l_f, v.I_z, -p.payload, p.payload_x, k)
     payload = share * p.payload
     m, l_f, I_z = payload_changed_body(m_empty, l_f_empty, I_z_empty, payload, p.payload_x + shift, k)
-    body = dataclasses.replace(v, m=m, l_f=l_f, l_r=v.wheelbase - l_f, I_z=I_z, I_y_s=v.I_y_s + (I_z - v.I_z))
+    body = dataclasses.replace(v, m=m, l_f=l_f, l_r=v.wheelbase - l_f, I_z=I_z,
+                               I_y_s=payload_changed_pitch_inertia(v.I_y_s, v.I_z, I_z))
     h_cg = (v.m * p.h_cg + (payload - p.payload) * p.payload_height) / m
     sprung, sprung_new = v.m - v.m_a_f - v.m_a_r, m - v.m_a_f - v.m_a_r
     spring = [(v.static_wheel_loads()[i] * 2.0 - (v.m_a_f, v.m_a_r)[i] * GRAVITY) for i in (0, 1)]
