@@ -20,7 +20,7 @@ from truck_contact_forces.payload import INERTIA_FLOOR, MASS_RANGE, OFFSET_LIMIT
 from truck_contact_forces.settings import LEVANT_ALPHA, LEVANT_LAMBDA, ObserverSettings
 from truck_contact_forces.springs import (MEAN_SQUARE_TIME, MODE_INPUT_ERROR, MODE_START_DEVIATION,
                                          OUTLIER_LOAD_SHARE, ROLL_COUPLING, ROLL_GAIN_SCALE)
-from truck_contact_forces import observers, wheel_model, yaw_model
+from truck_contact_forces import lateral_filter, observers, wheel_model, yaw_model
 from truck_contract.codes import Discretisation, LateralMode, Observer
 from truck_contract.constants import GRAVITY
 from truck_contract.parameter_fields import admissible_values
@@ -93,6 +93,8 @@ def model_parameters_h() -> str:
               f"#define WHEEL_INITIAL_FORCE_RATE {c_double(wheel_model.INITIAL_FORCE_RATE)}  /* 1/s, per axle load */",
               f"#define WHEEL_INITIAL_OFFSET_SHARE {c_double(wheel_model.INITIAL_OFFSET_SHARE)}  /* -, per axle load */",
               f"#define WHEEL_MIN_LOAD_SHARE {c_double(wheel_model.MIN_LOAD_SHARE)}  /* -, of the static axle load */",
+              f"#define LATERAL_START_RATE_DEVIATION {c_double(lateral_filter.START_RATE_DEVIATION)}  /* 1/s, "
+              "lateral force filter (lateral_filter.py) */",
               ""]
     lines += _struct("VehicleParameters", VehicleParameters) + [""]
     lines += _struct("ObserverSettings", ObserverSettings) + [""]

@@ -40,7 +40,7 @@ from fmu_state_format import StateFormatError
 _MODULES = ModuleScope.of(__file__)
 with _MODULES.active():  # this FMU's own copy of the project's packages
     from truck_contract import __version__
-    from truck_contract.codes import Observer
+    from truck_contract.codes import LateralMode, Observer
     from truck_contract.parameter_fields import ParameterError
     from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
     from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore
@@ -61,6 +61,11 @@ def _configuration(part) -> tuple:
     class and settings, not its state."""
     inner = tuple(_configuration(getattr(part, name)) for name in ("super_twisting", "yaw") if hasattr(part, name))
     return (type(part), tuple(getattr(part, name, None) for name in _CONFIGURATION), inner)
+
+
+def _filters_configuration(filters) -> tuple | None:
+    """`_configuration` of each filter of a list (the lateral force filters); None if it is no list."""
+    return tuple(map(_configuration, filters)) if isinstance(filters, list) else None
 
 
 class ContactForceEstimator(TableSlave):
@@ -110,7 +115,8 @@ class ContactForceEstimator(TableSlave):
             raise StateFormatError(f"the state's parameter values do not build an estimator: {exc}") from None
         if type(core) is not type(fresh) or (core.vehicle, core.settings) != (fresh.vehicle, fresh.settings) \
                 or _configuration(getattr(core, "observer", None)) != _configuration(fresh.observer) \
-                or _configuration(getattr(core, "payload", None)) != _configuration(fresh.payload):
+                or _configuration(getattr(core, "payload", None)) != _configuration(fresh.payload) \
+                or _filters_configuration(getattr(core, "lateral", None)) != _filters_configuration(fresh.lateral):
             raise StateFormatError("the state's estimator is not the one its parameter values configure")
         if len(attributes["_inputs"]) != len(INPUT_NAMES) or len(attributes["_outputs"]) != len(_REAL_OUTPUT_NAMES):
             raise StateFormatError("the state's inputs or outputs are not those of this FMU")
@@ -188,7 +194,18 @@ class ContactForceEstimator(TableSlave):
                         f"rad/s; {model}); wheel speeds: {text}")
             self.log(text, Fmi2Status.ok)
         self.log(self._spring_tracking_text(), Fmi2Status.ok)
+        self.log(self._lateral_text(), Fmi2Status.ok)
         self._dirty = True
+
+    def _lateral_text(self) -> str:
+        """The start-up message on the lateral forces (docs/method.md sections 5.2 and 5.8)."""
+        settings = self._core.settings
+        if settings.lateral_mode == LateralMode.PAPER:
+            return "lateral forces: the paper's a_x and yaw equations (lateral_mode 1, no filter)"
+        if not settings.lateral_filter:
+            return "lateral forces: the a_y and yaw balance, as it comes (lateral_filter off)"
+        return (f"lateral forces: the a_y and yaw balance, each axle's as its load times a smooth force-to-load "
+                f"ratio (q_lateral_filter {settings.q_lateral_filter:g} 1/s3, noise_a_y {settings.noise_a_y:g} m/s2)")
 
     def _spring_tracking_text(self) -> str:
         """The start-up message on the spring forces (docs/method.md section 5.6)."""

@@ -12,6 +12,13 @@ from fmu_build.recipes import ESTIMATOR, PLANT
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# What both estimator FMUs log at start-up about the lateral forces when a setting leaves the filter of
+# docs/method.md section 5.8 out: the settings, and the line (tests/test_fmu.py, tests/test_native_fmu.py)
+LEFT_OUT_LATERAL = {"lateral_filter": ({"lateral_filter": False},
+                                       "lateral forces: the a_y and yaw balance, as it comes (lateral_filter off)"),
+                    "paper_mode": ({"lateral_mode": 1},
+                                   "lateral forces: the paper's a_x and yaw equations (lateral_mode 1, no filter)")}
+
 
 @pytest.fixture(scope="session")
 def estimator_fmu(tmp_path_factory) -> Path:

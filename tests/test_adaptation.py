@@ -12,6 +12,7 @@ import pytest
 from truck_contact_forces import ContactForceEstimator, ObserverSettings
 from truck_contact_forces.observers import KalmanDifferentiator
 from truck_contact_forces.payload import PayloadAdaptation
+from truck_contact_forces.springs import SpringForceTracker
 from truck_contract.constants import GRAVITY
 from truck_contract.parameter_fields import ParameterError
 from truck_contract.signals import INPUT_NAMES
@@ -158,6 +159,22 @@ def test_the_adaptation_recovers_the_empty_truck_from_its_static_spring_forces()
     # the sprung CG's lever above the roll axis moves with the payload at payload_roll_lever (section 5.5)
     assert adaptation.roll_lever() == pytest.approx(empty.roll_lever, rel=0.01)
     assert PayloadAdaptation(ROAD, 5.0, 0.5).roll_lever() == ROAD.roll_lever  # nothing weighed yet
+
+
+@pytest.mark.parametrize("truck", ["road_truck_18t", "mining_truck_76t"])
+@pytest.mark.parametrize("parameters_laden", [True, False])
+def test_the_bodys_roll_frequency_follows_the_weighed_payload(truck, parameters_laden):
+    """Section 5.5: one payload state's set weighing the other's static springs gives the other's roll frequency (the
+    plant's, sqrt((K - m_s g h_s) / I), method 9.2), within the roll lever's 1 %; the set's own at its own loads."""
+    laden, empty = (with_payload(load_truck(truck), share).vehicle for share in (1.0, 0.0))
+    parameters, truth = (laden, empty) if parameters_laden else (empty, laden)
+    tracker = SpringForceTracker(parameters, 70.0, 1.0, 1.0, 1.0, 1.0, 0.1)
+    adaptation = PayloadAdaptation(parameters, time_constant=5.0, a_x_max=0.5)
+    adaptation.update(0.01, 0.0, *_static_springs(truth))
+    frequency = tracker.roll_frequency((adaptation.spring_front, adaptation.spring_rear), adaptation.roll_lever())
+    assert frequency == pytest.approx(truth.body_roll_frequency, rel=0.005)
+    assert abs(frequency / parameters.body_roll_frequency - 1.0) > 0.01  # the payloads' frequencies differ
+    assert tracker.roll_frequency(tracker.static_spring_loads, parameters.roll_lever) == parameters.body_roll_frequency
 
 
 def test_the_adaptation_averages_only_while_the_truck_drives_steadily():

@@ -63,7 +63,7 @@ def test_paper_scenario_through_the_two_fmus(plant_fmu, estimator_fmu):
     # the plant's prescribed_forces mode is the paper's set-up: the estimator issue's floors hold
     observers = {"st": PAPER,
                  "fo_raw": {"observer": 1, "discretisation": 2, "K_r": 0.1, "K_wf": 4.0, "K_wr": 12.0,
-                            "payload_adaptation": False, "spring_tracking": False}}
+                            "payload_adaptation": False, "spring_tracking": False, "lateral_filter": False}}
     frame = run_cosimulation(plant_fmu, estimator_fmu, paper_manoeuvre(), observers, step=0.001, sensors=SensorProfile.IDEAL,
                              plant_mode=PlantMode.PRESCRIBED_FORCES)
     truth = frame[["time"] + [f"{n}_true" for n in FORCE_NAMES]]

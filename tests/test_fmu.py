@@ -21,6 +21,7 @@ from truck_contact_forces.interface import ROLL_CENTRE_AT_AXLE, estimator_variab
 from truck_contact_forces.settings import levant_bound, observer_preset
 from truck_contract.fmi import UNITS
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES, Status
+from conftest import LEFT_OUT_LATERAL
 
 # docs/method.md section 6.1, written out: the public contract, so that a rename fails here.
 CONTRACT_INPUTS = {"delta": "rad", "T_f": "N.m", "T_r": "N.m", "yaw_rate": "rad/s", "omega_f": "rad/s",
@@ -152,15 +153,19 @@ def test_bad_inputs_hold_the_forces_flag_and_log_the_signal(estimator_fmu, minin
     assert ("spring forces: tracked between their frames (noise_F_s 70 N); body roll mode 1 Hz, damping ratio "
             "0.192 at the parameters' spring loads; the axle accelerometers between frames, springs at 1.28 / 1.37 "
             "Hz; the body's heave and pitch on both axles, I_y_s 240000 kg.m2") in text  # the mining truck's (5.6, 5.7)
+    assert ("lateral forces: the a_y and yaw balance, each axle's as its load times a smooth force-to-load ratio "
+            "(q_lateral_filter 0.5 1/s3, noise_a_y 0.02 m/s2)") in text  # section 5.8
 
 
-def test_the_start_up_log_says_when_the_axle_accelerometers_and_the_bodys_pitch_are_left_out(
-        estimator_fmu, mining_truck, paper_signals):
-    start = dict(dataclasses.asdict(mining_truck), spring_frequency_f=0.0, spring_frequency_r=0.0, I_y_s=0.0)
+@pytest.mark.parametrize("case", list(LEFT_OUT_LATERAL))
+def test_the_start_up_log_says_what_is_left_out(estimator_fmu, mining_truck, paper_signals, case):
+    lateral, line = LEFT_OUT_LATERAL[case]
+    start = dict(dataclasses.asdict(mining_truck), spring_frequency_f=0.0, spring_frequency_r=0.0, I_y_s=0.0, **lateral)
     log = FmuLog()
     run_estimator_fmu(estimator_fmu, paper_signals.iloc[:20], start, log)
     assert ("; no axle accelerometers (spring frequencies 0); each axle's springs carry a body of their own "
             "(I_y_s 0)") in log.text()
+    assert line in log.text()
 
 
 def test_parameter_out_of_range_is_an_fmi_error_naming_the_parameter(estimator_fmu, mining_truck, paper_signals):

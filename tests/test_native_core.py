@@ -57,7 +57,7 @@ SHIM_SETTINGS_FIELDS = ("observer", "lateral_mode", "discretisation", "lead_comp
                         "hold_max", "spring_tracking", "noise_F_s", "q_F_s_sum", "q_F_s_gain", "q_F_s_level",
                         "q_F_s_rate", "yaw_model", "noise_yaw_model", "q_yaw_model_slip", "q_yaw_model_a_y",
                         "q_yaw_model_bias", "wheel_model", "q_wheel_model", "noise_T", "noise_omega",
-                        "q_wheel_model_bias")
+                        "q_wheel_model_bias", "lateral_filter", "q_lateral_filter", "noise_a_y")
 
 
 # -- build and call the C core ------------------------------------------------------------------
@@ -294,6 +294,9 @@ BAD_STREAM_SETTINGS = {
     "no_wheel_model": dict(wheel_model=False),
     "wheel_model_extreme": dict(q_wheel_model=1e6, noise_T=1e-6, noise_omega=1e-6, hold_max=0.0,
                                 q_wheel_model_bias=1e3),
+    "no_lateral_filter": dict(lateral_filter=False),
+    "lateral_filter_extreme": dict(q_lateral_filter=1e6, noise_a_y=1e-6),
+    "lateral_filter_slow": dict(q_lateral_filter=1e-12, noise_a_y=10.0),
     "st_implicit": dict(observer=2),
     "st_explicit": dict(observer=2, discretisation=2),
     "st_known_implicit": dict(observer=3),
@@ -373,7 +376,9 @@ def random_settings(rng) -> ObserverSettings:
         noise_yaw_model=log_uniform(1e-6, 1e3), q_yaw_model_slip=log_uniform(1e-15, 1e6),
         q_yaw_model_a_y=log_uniform(1e-15, 1e6), q_yaw_model_bias=log_uniform(1e-15, 1e6),
         wheel_model=bool(rng.random() < 0.8), q_wheel_model=log_uniform(1e-12, 1e6), noise_T=log_uniform(1e-6, 1e6),
-        noise_omega=log_uniform(1e-6, 1.0), q_wheel_model_bias=log_uniform(1e-15, 1e3))
+        noise_omega=log_uniform(1e-6, 1.0), q_wheel_model_bias=log_uniform(1e-15, 1e3),
+        lateral_filter=bool(rng.random() < 0.8), q_lateral_filter=log_uniform(1e-12, 1e6),
+        noise_a_y=log_uniform(1e-6, 10.0))
     for gain in ("alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf", "lambda_wr"):
         if rng.random() < 0.3:
             values[gain] = 0.0  # derived from L by Levant's rule
@@ -442,6 +447,23 @@ def test_pitch_inertia_edges(core_lib, road_truck, pitch_inertia):
         check(core_lib, dataclasses.replace(road_truck, I_y_s=pitch_inertia),
               ObserverSettings(payload_adaptation=adaptation), times, inputs,
               f"I_y_s {pitch_inertia}, payload_adaptation {adaptation}")
+
+
+@pytest.mark.parametrize("case", ["laden", "lever_beyond_the_margin", "no_spring_frequency", "tiny_frequency"])
+def test_roll_frequency_follows_the_payload_edges(core_lib, road_truck, case):
+    """The body's roll frequency at the weighed payload (section 5.5): a payload weighed far from the parameters'
+    (the springs 1.8 times their static load), a roll lever whose gravity moment exceeds the roll stiffness at the
+    parameters (f0 kept), no spring stiffness (f0 kept) and a very slow roll mode."""
+    times, inputs = noisy_signal(1)
+    springs = [INPUT_NAMES.index(name) for name in ("F_s_fl", "F_s_fr", "F_s_rl", "F_s_rr")]
+    inputs = inputs.copy()
+    inputs[:, springs] *= 1.8
+    vehicle = {"laden": road_truck,
+               "lever_beyond_the_margin": dataclasses.replace(road_truck, roll_lever=5.0, payload_roll_lever=0.5,
+                                                              spring_frequency_f=0.3, spring_frequency_r=0.3),
+               "no_spring_frequency": dataclasses.replace(road_truck, spring_frequency_f=0.0, spring_frequency_r=0.0),
+               "tiny_frequency": dataclasses.replace(road_truck, body_roll_frequency=1e-3)}[case]
+    check(core_lib, vehicle, ObserverSettings(payload_time_constant=0.5), times, inputs, f"roll frequency {case}")
 
 
 # -- the win64 build -----------------------------------------------------------------------------

@@ -32,6 +32,7 @@ from truck_contract.codes import SensorProfile
 from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
 from truck_plant.parameters import available_trucks, load_truck
 from truck_plant.prescribed_forces import PaperScenario, generate
+from conftest import LEFT_OUT_LATERAL
 
 DEFAULTS = {v.name: v.start for v in estimator_variables() if v.causality == "parameter"}
 
@@ -162,15 +163,19 @@ def test_bad_inputs_are_bitwise_the_python_core(native_fmu, mining_truck):
     assert any("spring forces: tracked between their frames (noise_F_s 70 N); body roll mode 1 Hz, damping ratio "
                "0.192 at the parameters' spring loads; the axle accelerometers between frames, springs at 1.28 / "
                "1.37 Hz; the body's heave and pitch on both axles, I_y_s 240000 kg.m2" in m for _, _, _, m in log.messages)
+    assert any("lateral forces: the a_y and yaw balance, each axle's as its load times a smooth force-to-load ratio "
+               "(q_lateral_filter 0.5 1/s3, noise_a_y 0.02 m/s2)" in m for _, _, _, m in log.messages)
 
 
-def test_the_start_up_log_says_when_the_axle_accelerometers_and_the_bodys_pitch_are_left_out(
-        native_fmu, mining_truck):
-    start = dict(dataclasses.asdict(mining_truck), spring_frequency_f=0.0, spring_frequency_r=0.0, I_y_s=0.0)
+@pytest.mark.parametrize("case", list(LEFT_OUT_LATERAL))
+def test_the_start_up_log_says_what_is_left_out(native_fmu, mining_truck, case):
+    lateral, line = LEFT_OUT_LATERAL[case]
+    start = dict(dataclasses.asdict(mining_truck), spring_frequency_f=0.0, spring_frequency_r=0.0, I_y_s=0.0, **lateral)
     log = FmuLog()
     run_estimator_fmu(native_fmu, generate(PaperScenario(duration=0.2), 0.01, mining_truck), start, log)
     assert any("; no axle accelerometers (spring frequencies 0); each axle's springs carry a body of their own "
                "(I_y_s 0)" in m for _, _, _, m in log.messages)
+    assert any(line in m for _, _, _, m in log.messages)
 
 
 def record_report_inputs(scenario: str, vehicle: str, step: float = 0.01) -> pd.DataFrame:

@@ -678,10 +678,66 @@ static void axle_loads(const VehicleParameters *p, const double u[INPUT_COUNT], 
     axle_load[1] = ((u[INPUT_F_s_rl] + u[INPUT_F_s_rr]) + dampers[1]) + (p->m_a_r * (GRAVITY + u[INPUT_a_z_r]));
 }
 
-/* ContactForceEstimator._reconstruct: sections 5 and 3.2 for one sample; returns the status bits. */
+/* ---------------------------------------------------------------------------------------- */
+/* Lateral force filter (lateral_filter.py::LateralForceFilter, section 5.8)                */
+/* ---------------------------------------------------------------------------------------- */
+
+/* LateralForceFilter.predict: the ratio over h [s] without a measurement. */
+static void lateral_filter_predict(double q, LateralFilterState *k, double h)
+{
+    double p00, p01, p11, h2;
+    if (!k->initialised || !(h > 0.0))
+        return;
+    p00 = k->p[0];
+    p01 = k->p[1];
+    p11 = k->p[2];
+    h2 = h * h;
+    k->ratio = k->ratio + (h * k->rate);
+    k->p[0] = ((p00 + ((2.0 * h) * p01)) + (h2 * p11)) + (q * ((h2 * h) / 3.0));
+    k->p[1] = (p01 + (h * p11)) + (q * (h2 / 2.0));
+    k->p[2] = p11 + (q * h);
+}
+
+/* LateralForceFilter.step: the balance's force [N] at the axle load `load` [N] with its noise [N]; returns
+ * load times the filtered ratio [N]. */
+static double lateral_filter_step(double q, LateralFilterState *k, double h, double force, double load, double noise)
+{
+    const double r = noise * noise;
+    if (!k->initialised) {
+        k->initialised = 1;
+        k->ratio = force / load;
+        k->rate = 0.0;
+        k->p[0] = r / (load * load);
+        k->p[1] = 0.0;
+        k->p[2] = LATERAL_START_RATE_DEVIATION * LATERAL_START_RATE_DEVIATION;
+        return force;
+    }
+    if (h > 0.0) {
+        double p00, p01, p11, n0, n1, s, g;
+        lateral_filter_predict(q, k, h);
+        p00 = k->p[0];
+        p01 = k->p[1];
+        p11 = k->p[2];
+        /* update with z = load mu: n = P H^T, s = H P H^T + noise^2 */
+        n0 = load * p00;
+        n1 = load * p01;
+        s = (load * n0) + r;
+        g = (force - (load * k->ratio)) / s;
+        k->ratio = k->ratio + (n0 * g);
+        k->rate = k->rate + (n1 * g);
+        k->p[0] = p00 - ((n0 * n0) / s);
+        k->p[1] = p01 - ((n0 * n1) / s);
+        k->p[2] = p11 - ((n1 * n1) / s);
+    }
+    return load * k->ratio;
+}
+
+/* ContactForceEstimator._reconstruct: sections 5 and 3.2 for one sample; returns the status bits. h [s]: the time
+ * since the previous sample, `loads` [N] the static axle loads as weighed, for the lateral force filters (5.8). */
 static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], double yaw_acc, double omega_f_dot,
                        double omega_r_dot, const double dampers[4], double roll_acceleration,
-                       const double axle_load[2], double forces[FORCE_COUNT])
+                       const double axle_load[2], double h, const double loads[2], LateralFilterState lateral[2],
+                       double forces[FORCE_COUNT])
 {
     const VehicleParameters *p = &core->vehicle;
     const ObserverSettings *st = &core->settings;
@@ -719,6 +775,8 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
         /* lateral and vertical forces held from the previous forces */
         int k;
         status |= STATUS_STEERING_OUT_OF_RANGE;
+        lateral_filter_predict(st->q_lateral_filter, &lateral[0], h);
+        lateral_filter_predict(st->q_lateral_filter, &lateral[1], h);
         forces[FORCE_F_x_f] = F_x_f;
         forces[FORCE_F_x_r] = F_x_r;
         for (k = 2; k < FORCE_COUNT; ++k)
@@ -747,6 +805,14 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
         L = body->l_f + body->l_r;
         F_y_f = ((body->l_r * A) + B) / (L * c);
         F_y_r = ((body->l_f * A) - B) / L;
+        if (st->lateral_filter) {
+            /* each axle's force as its load times a smooth force-to-load ratio (section 5.8) */
+            const double noise = body->m * st->noise_a_y;  /* N, of m a_y */
+            F_y_f = lateral_filter_step(st->q_lateral_filter, &lateral[0], h, F_y_f,
+                                        wheel_filter_load(F_z_front, loads[0]), noise);
+            F_y_r = lateral_filter_step(st->q_lateral_filter, &lateral[1], h, F_y_r,
+                                        wheel_filter_load(F_z_rear, loads[1]), noise);
+        }
     }
 
     forces[FORCE_F_x_f] = F_x_f;
@@ -1035,15 +1101,16 @@ static double mode_filter_step(ModeFilterState *k, const ModeExtras *c, double n
     return mode_filter_value(k, stiffness, u0, u1);
 }
 
-/* springs.py body_roll_damping_ratio: zeta = pi f C / K of the body's roll mode at the spring loads [N]
- * with the damper time constants there [s], section 5.6. */
-static double body_roll_damping_ratio(const VehicleParameters *v, const double spring_loads[2], const double taus[2])
+/* springs.py body_roll_damping_ratio: zeta = pi f C / K of the body's roll mode at the roll frequency f [Hz] and the
+ * spring loads [N], with the damper time constants there [s], section 5.6. */
+static double body_roll_damping_ratio(const VehicleParameters *v, const double spring_loads[2], const double taus[2],
+                                      double frequency)
 {
     const double w_f = ((spring_loads[0] > 0.0 ? spring_loads[0] : 0.0) * v->l_s_f) * v->l_s_f;
     const double w_r = ((spring_loads[1] > 0.0 ? spring_loads[1] : 0.0) * v->l_s_r) * v->l_s_r;
     const double damping = (taus[0] * w_f) + (taus[1] * w_r);
     const double stiffness = ((1.0 + v->roll_stiffness_ratio_f) * w_f) + ((1.0 + v->roll_stiffness_ratio_r) * w_r);
-    return stiffness > 0.0 ? ((PI * v->body_roll_frequency) * damping) / stiffness : 0.0;
+    return stiffness > 0.0 ? ((PI * frequency) * damping) / stiffness : 0.0;
 }
 
 double estimator_static_roll_damping_ratio(const VehicleParameters *v)
@@ -1051,16 +1118,14 @@ double estimator_static_roll_damping_ratio(const VehicleParameters *v)
     double springs[2];
     const double taus[2] = {v->damper_time_constant_f, v->damper_time_constant_r};
     static_spring_loads(v, springs);
-    return body_roll_damping_ratio(v, springs, taus);
+    return body_roll_damping_ratio(v, springs, taus, v->body_roll_frequency);
 }
 
 /* BodyRollModel.step: a_y [m/s2] sampled h [s] after the previous sample, zeta [-] over the step;
  * returns y [m/s2], with dy/dt [m/s3] in b->rate (Tustin in closed form; frequency 0: y = a_y, the
  * state left at rest). */
-static double body_roll_step(const VehicleParameters *v, BodyRollState *b, double h, double a_y,
-                             double damping_ratio)
+static double body_roll_step(double omega, BodyRollState *b, double h, double a_y, double damping_ratio)
 {
-    const double omega = (2.0 * PI) * v->body_roll_frequency;
     if (omega == 0.0)
         return a_y;
     if (!b->initialised) {
@@ -1098,6 +1163,45 @@ static void spring_stiffnesses(const VehicleParameters *v, const double spring_l
         const double load = spring_loads[axle] > 0.0 ? spring_loads[axle] : 0.0;  /* Python max(load, 0.0) */
         stiffness[axle] = ((omega * omega) * load) / GRAVITY;
     }
+}
+
+/* SpringForceTracker.roll_margin (section 5.5): K - m_s g h_s [N.m/rad] of the body at the spring loads [N] and the
+ * roll lever [m]; its sprung mass m_s [kg] into *sprung. */
+static double roll_margin(const VehicleParameters *v, const double spring_loads[2], double roll_lever, double *sprung)
+{
+    double heave[2], stiffness;
+    spring_stiffnesses(v, spring_loads, heave);
+    stiffness = ((1.0 + v->roll_stiffness_ratio_f) * ((heave[0] * v->l_s_f) * v->l_s_f))
+                + ((1.0 + v->roll_stiffness_ratio_r) * ((heave[1] * v->l_s_r) * v->l_s_r));
+    *sprung = (spring_loads[0] + spring_loads[1]) / GRAVITY;
+    return stiffness - ((*sprung * GRAVITY) * roll_lever);
+}
+
+/* SpringForceTracker.roll_frequency (section 5.5): the body's roll frequency [Hz] at the spring loads [N] and the
+ * roll lever [m] the payload adaptation weighs; the parameter at its static loads and lever. */
+static double roll_frequency(const VehicleParameters *v, const double spring_loads[2], double roll_lever)
+{
+    const double f0 = v->body_roll_frequency;  /* Hz */
+    const double unsprung = v->m_a_f + v->m_a_r;
+    double statics[2], margin0, sprung0, omega0, inertia0, moment0, own0, margin, sprung, moment, inertia, floor;
+    static_spring_loads(v, statics);
+    if (!(f0 > 0.0) || (spring_loads[0] == statics[0] && spring_loads[1] == statics[1] && roll_lever == v->roll_lever))
+        return f0;
+    margin0 = roll_margin(v, statics, v->roll_lever, &sprung0);
+    if (!(margin0 > 0.0))
+        return f0;
+    omega0 = (2.0 * PI) * f0;
+    inertia0 = margin0 / (omega0 * omega0);  /* kg.m2, I at the parameters */
+    moment0 = sprung0 * v->roll_lever;       /* kg.m */
+    own0 = (inertia0 - (moment0 * v->roll_lever)) + ((moment0 * moment0) / (sprung0 + unsprung));  /* I_xx */
+    margin = roll_margin(v, spring_loads, roll_lever, &sprung);
+    moment = sprung * roll_lever;
+    inertia = ((own0 * (sprung / sprung0)) + (moment * roll_lever)) - ((moment * moment) / (sprung + unsprung));
+    floor = PAYLOAD_INERTIA_FLOOR * margin0;
+    margin = floor > margin ? floor : margin;  /* Python max(margin, floor) */
+    floor = PAYLOAD_INERTIA_FLOOR * inertia0;
+    inertia = floor > inertia ? floor : inertia;
+    return f0 * sqrt((margin / margin0) * (inertia0 / inertia));
 }
 
 /* SpringForceTracker.step (with _scale): u's four spring forces replaced by the tracked ones; the dampers'
@@ -1157,7 +1261,7 @@ static double pitch_acceleration(const VehicleParameters *v, const SpringTracker
 
 static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t, double h, double u[INPUT_COUNT],
                                 const double loads[2], const double spring_loads[2], double pitch_inertia,
-                                double dampers[4], double *roll_acceleration, double *pitch)
+                                double roll_lever, double dampers[4], double *roll_acceleration, double *pitch)
 {
     const VehicleParameters *v = &core->vehicle;
     const ObserverSettings *st = &core->settings;
@@ -1167,13 +1271,14 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     const int left_index[2] = {INPUT_F_s_fl, INPUT_F_s_rl}, right_index[2] = {INPUT_F_s_fr, INPUT_F_s_rr};
     const int heave_index[2] = {INPUT_a_z_f, INPUT_a_z_r}, roll_index[2] = {INPUT_a_phi_f, INPUT_a_phi_r};
     const double pair_noise = sqrt(2.0) * st->noise_F_s;
-    const double roll_omega = (2.0 * PI) * v->body_roll_frequency;  /* BodyRollModel.omega */
+    const double frequency = roll_frequency(v, spring_loads, roll_lever);  /* Hz (section 5.5) */
+    const double roll_omega = (2.0 * PI) * frequency;  /* BodyRollModel.omega */
     double taus[2], heave_stiffness[2], weights[2], shares[2], body[2], roll_damping, roll, tracked[4];
     double stiffness_sum, heave_own[2], forces_before[2], cross;
     int axle;
     damper_time_constants_at(v, spring_loads, taus);
-    roll_damping = body_roll_damping_ratio(v, spring_loads, taus);
-    roll = body_roll_step(v, &t->roll, h, u[INPUT_a_y], roll_damping);
+    roll_damping = body_roll_damping_ratio(v, spring_loads, taus, frequency);
+    roll = body_roll_step(roll_omega, &t->roll, h, u[INPUT_a_y], roll_damping);
     spring_stiffnesses(v, spring_loads, heave_stiffness);
     /* the axles' shares of the roll stiffness, and what each roll mode gives the body before this sample */
     for (axle = 0; axle < 2; ++axle) {
@@ -1374,8 +1479,8 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     if (core->settings.spring_tracking) {
         const double spring_loads[2] = {now->payload.spring_front, now->payload.spring_rear};  /* N, 5.5 */
         spring_tracker_step(core, &now->springs, h, u, loads, spring_loads,
-                            payload_pitch_inertia(&core->vehicle, &now->payload), dampers, &roll_acceleration,
-                            &pitch);
+                            payload_pitch_inertia(&core->vehicle, &now->payload),
+                            payload_roll_lever(&core->vehicle, &now->payload), dampers, &roll_acceleration, &pitch);
     }
     axle_loads(&core->vehicle, u, dampers, axle_load);  /* N, this sample's (section 5.1) */
     if (!(core->settings.observer == OBSERVER_KALMAN_YAW && core->settings.wheel_model))
@@ -1412,7 +1517,8 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
                        u[INPUT_F_s_fl] + u[INPUT_F_s_fr], u[INPUT_F_s_rl] + u[INPUT_F_s_rr]);
 
     status = reconstruct(core, u, now->observer.derivative[0], now->observer.derivative[1],
-                         now->observer.derivative[2], dampers, roll_acceleration, axle_load, forces);
+                         now->observer.derivative[2], dampers, roll_acceleration, axle_load, h, loads, now->lateral,
+                         forces);
     finite = 1;
     for (i = 0; i < FORCE_COUNT; ++i)
         if (!isfinite(forces[i]))
@@ -1425,6 +1531,7 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
         memcpy(&now->observer, &core->before_last_sample.observer, sizeof now->observer);
         memcpy(&now->payload, &core->before_last_sample.payload, sizeof now->payload);
         memcpy(&now->springs, &core->before_last_sample.springs, sizeof now->springs);
+        memcpy(now->lateral, core->before_last_sample.lateral, sizeof now->lateral);
         now->bad_inputs = (1u << INPUT_COUNT) - 1u;
         now->status = STATUS_INPUT_NOT_FINITE;
         return 0;

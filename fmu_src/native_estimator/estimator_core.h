@@ -2,8 +2,8 @@
  * estimator_core.h: the contact-force estimator in C99, no FMI (docs/method.md sections 4 and 5).
  *
  * A line-by-line port of the Python core (fmu_src/truck_contact_forces: observers.py, yaw_model.py, wheel_model.py,
- * reconstruction.py, springs.py, payload.py, estimator.py) with the same operations in the same order, so that on
- * the same platform, compiled with -ffp-contract=off and without fast-math, every output is
+ * reconstruction.py, springs.py, payload.py, lateral_filter.py, estimator.py) with the same operations in the same
+ * order, so that on the same platform, compiled with -ffp-contract=off and without fast-math, every output is
  * bitwise equal to the Python core's. No allocation, no global state: an `EstimatorCore` is a
  * plain struct that may be copied (a snapshot) and compared byte for byte.
  *
@@ -84,6 +84,14 @@ typedef struct {
     BodyRollState roll;             /* the regressor y of both differences */
 } SpringTrackerState;
 
+/* lateral_filter.py LateralForceFilter (section 5.8): one axle's force-to-load ratio mu = F_y / F_z and its rate. */
+typedef struct {
+    int initialised;
+    double ratio;  /* -, mu */
+    double rate;   /* 1/s, dmu/dt */
+    double p[3];   /* covariance, upper entries row by row (P00, P01, P11) */
+} LateralFilterState;
+
 /* payload.py PayloadAdaptation: the body parameters the reconstruction uses (section 5.5). */
 typedef struct {
     double m, l_f, l_r, I_z;   /* kg, m, m, kg.m2 */
@@ -97,6 +105,7 @@ typedef struct {
     ObserverState observer;
     PayloadState payload;
     SpringTrackerState springs;
+    LateralFilterState lateral[2];  /* the lateral force filters, front and rear (section 5.8) */
     int has_t_last;
     double t_last;        /* time of the last sample [s] */
     int has_t_observed;

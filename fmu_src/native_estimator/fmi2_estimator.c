@@ -472,6 +472,14 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         log_message(in, fmi2OK, "spring forces: tracked between their frames (noise_F_s %g N); %s; %s; %s",
                     settings.noise_F_s, roll, axles, pitch);
     }
+    if (settings.lateral_mode == LATERAL_MODE_PAPER)
+        log_message(in, fmi2OK, "lateral forces: the paper's a_x and yaw equations (lateral_mode 1, no filter)");
+    else if (!settings.lateral_filter)
+        log_message(in, fmi2OK, "lateral forces: the a_y and yaw balance, as it comes (lateral_filter off)");
+    else
+        log_message(in, fmi2OK, "lateral forces: the a_y and yaw balance, each axle's as its load times a smooth "
+                    "force-to-load ratio (q_lateral_filter %g 1/s3, noise_a_y %g m/s2)", settings.q_lateral_filter,
+                    settings.noise_a_y);
     in->s.core_ready = 1;
     in->s.dirty = 1;
     in->s.state = STATE_STEP_COMPLETE;
@@ -565,7 +573,8 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 /* -- FMU state ----------------------------------------------------------------------------------------- */
 
 #define STATE_MAGIC "TCFESTAT"
-#define STATE_FORMAT_VERSION 3u  /* 2: payload adaptation and Kalman differentiator states; 3: the wheel filters' last load */
+/* 2: payload adaptation and Kalman differentiator states; 3: the wheel filters' last load; 4: the lateral force filters */
+#define STATE_FORMAT_VERSION 4u
 #define GUID_SIZE 64
 
 typedef struct {

@@ -29,6 +29,7 @@ from truck_contract.signals import (ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES
 from truck_contract.vehicle import VehicleParameters
 from truck_contract.vehicle_model import front_axle_lateral_force
 
+from .lateral_filter import LateralForceFilter
 from .observers import FirstOrderSlidingModeObserver, SuperTwistingDifferentiator
 from .payload import PayloadAdaptation
 from .reconstruction import (axle_loads, axle_vertical_forces, lateral_forces_lateral_mode,
@@ -86,6 +87,8 @@ class ContactForceEstimator:
         self.springs = SpringForceTracker(vehicle, s.noise_F_s, s.q_F_s_sum, s.q_F_s_gain, s.q_F_s_level,
                                           s.q_F_s_rate, s.hold_max)
         self._tracks_springs = s.spring_tracking
+        self.lateral = [LateralForceFilter(s.q_lateral_filter) for _ in range(2)]  # front, rear (5.8)
+        self._filters_lateral = s.lateral_filter and s.lateral_mode == LateralMode.LATERAL
         p = vehicle
         self._uses_known_input = self.settings.observer in (Observer.FIRST_ORDER,
                                                             Observer.SUPER_TWISTING_KNOWN_INPUT)
@@ -103,6 +106,8 @@ class ContactForceEstimator:
         self.observer.reset()
         self.payload.reset()
         self.springs.reset()
+        for f in self.lateral:
+            f.reset()
         self.t_last = None                    # time of the last sample [s]
         self.t_observed = None                # time of the last sample fed to the observers [s]
         self.forces = (0.0,) * len(FORCE_NAMES)  # [N], order of signals.FORCES
@@ -121,15 +126,18 @@ class ContactForceEstimator:
         return (self.payload.m, self.payload.l_f, self.payload.I_z)
 
     def _snapshot(self) -> tuple:
-        return (self.observer.get_state(), self.payload.get_state(), self.springs.get_state(), self.t_last,
-                self.t_observed, self.forces, self.status, self.bad_inputs)
+        return (self.observer.get_state(), self.payload.get_state(), self.springs.get_state(),
+                tuple(f.get_state() for f in self.lateral), self.t_last, self.t_observed, self.forces, self.status,
+                self.bad_inputs)
 
     def _restore(self, snapshot: tuple) -> None:
-        (observer_state, payload_state, springs_state, self.t_last, self.t_observed, self.forces, self.status,
-         self.bad_inputs) = snapshot
+        (observer_state, payload_state, springs_state, lateral_state, self.t_last, self.t_observed, self.forces,
+         self.status, self.bad_inputs) = snapshot
         self.observer.set_state(observer_state)
         self.payload.set_state(payload_state)
         self.springs.set_state(springs_state)
+        for f, state in zip(self.lateral, lateral_state):
+            f.set_state(state)
 
     def get_state(self) -> tuple:
         """Snapshot of the complete estimator state (for FMU get/set state and rollback)."""
@@ -178,7 +186,8 @@ class ContactForceEstimator:
         if self._tracks_springs:
             (F_s_fl, F_s_fr, F_s_rl, F_s_rr), dampers, roll_acceleration, pitch_acceleration = self.springs.step(
                 h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y, (a_z_f, a_z_r, a_phi_f, a_phi_r), loads,
-                (self.payload.spring_front, self.payload.spring_rear), self.payload.pitch_inertia())
+                (self.payload.spring_front, self.payload.spring_rear), self.payload.pitch_inertia(),
+                self.payload.roll_lever())
         F_z_front, F_z_rear = axle_loads(self.vehicle, F_s_fl, F_s_fr, F_s_rl, F_s_rr, a_z_f, a_z_r, dampers[0],
                                          dampers[1])  # N, this sample's (section 5.1)
         if self._passes_single_track:
@@ -197,12 +206,14 @@ class ContactForceEstimator:
         forces, status = self._reconstruct(delta, T_f, T_r, omega_f, omega_r, a_x, a_y,
                                            F_s_fl, F_s_fr, F_s_rl, F_s_rr, a_z_f, a_z_r, a_phi_f, a_phi_r,
                                            yaw_acc, omega_f_dot, omega_r_dot, dampers, roll_acceleration,
-                                           F_z_front, F_z_rear)
+                                           F_z_front, F_z_rear, h, loads)
         if not all(map(math.isfinite, forces + self.observer.derivative)):
             # a last guard: never output a non-finite force, whatever the cause
             self.observer.set_state(self._before_last_sample[0])
             self.payload.set_state(self._before_last_sample[1])
             self.springs.set_state(self._before_last_sample[2])
+            for f, state in zip(self.lateral, self._before_last_sample[3]):
+                f.set_state(state)
             self.bad_inputs = INPUT_NAMES
             self.status = Status.INPUT_NOT_FINITE
             return self.forces
@@ -226,10 +237,12 @@ class ContactForceEstimator:
 
     def _reconstruct(self, delta, T_f, T_r, omega_f, omega_r, a_x, a_y, F_s_fl, F_s_fr, F_s_rl, F_s_rr,
                      a_z_f, a_z_r, a_phi_f, a_phi_r, yaw_acc, omega_f_dot, omega_r_dot, dampers, roll_acceleration,
-                     F_z_front, F_z_rear):
+                     F_z_front, F_z_rear, h, loads):
         """Sections 5 and 3.2 for one sample, with the bad-input rules of section 5.4; `dampers` (sum front,
         sum rear, difference front, difference rear) [N] and the body's `roll_acceleration` [rad/s2] are the
-        spring tracking's (section 5.6), `F_z_front`, `F_z_rear` [N] the axle loads (`axle_loads`)."""
+        spring tracking's (section 5.6), `F_z_front`, `F_z_rear` [N] the axle loads (`axle_loads`); h [s] the
+        time since the previous sample and `loads` (front, rear) [N] the static axle loads as weighed (5.5), for
+        the lateral force filters (5.8)."""
         p, s, body = self.vehicle, self.settings, self.payload  # body: m, l_f, l_r, I_z, roll_lever() (5.5)
         status = 0
         damper_sum_f, damper_sum_r, damper_f, damper_r = dampers
@@ -245,6 +258,8 @@ class ContactForceEstimator:
 
         if abs(delta) >= s.delta_max:
             status |= Status.STEERING_OUT_OF_RANGE
+            for f in self.lateral:
+                f.predict(h)
             return (F_x_f, F_x_r) + self.forces[2:], status
         if self._paper_lateral_mode:
             if abs(delta) < s.delta_min:
@@ -256,6 +271,11 @@ class ContactForceEstimator:
             # the axles do not share the body's roll acceleration the accelerometer reads (section 5.2)
             roll_force = ((p.m_a_f + p.m_a_r) * body.roll_lever()) * roll_acceleration  # N
             F_y_f, F_y_r = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc, roll_force)
+            if self._filters_lateral:
+                # each axle's force as its load times a smooth force-to-load ratio (section 5.8)
+                noise = body.m * s.noise_a_y  # N, of m a_y
+                F_y_f = self.lateral[0].step(h, F_y_f, wheel_filter_load(F_z_front, loads[0]), noise)
+                F_y_r = self.lateral[1].step(h, F_y_r, wheel_filter_load(F_z_rear, loads[1]), noise)
 
         F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
                                               a_z_f, a_phi_f, front_axle_lateral_force(delta, F_x_f, F_y_f),

@@ -126,6 +126,13 @@ class ObserverSettings:
                                   strict=False, maximum=1.0, default=1e-3)
     q_wheel_model_bias: float = quantity("", "Wheel and tyre model: random walk of its offset per squared axle load "
                                          "[1/s]", 1e-15, strict=False, maximum=1e3, default=1e-5)
+    # The lateral forces following their load (section 5.8); last, as the wheel model's
+    lateral_filter: bool = switch(
+        "Lateral mode: each axle's lateral force filtered as its load times a smooth force-to-load ratio", True)
+    q_lateral_filter: float = quantity("", "Lateral force filter: white d2(F_y / F_z)/dt2 [1/s3]", 1e-12,
+                                       strict=False, maximum=1e6, default=0.5)
+    noise_a_y: float = quantity("m/s2", "Lateral force filter: noise of a_y, 1 sigma", 1e-6, strict=False,
+                                maximum=10.0, default=0.02)
 
     def __post_init__(self) -> None:
         check_fields(self)

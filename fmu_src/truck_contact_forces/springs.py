@@ -34,7 +34,7 @@ from truck_contract.constants import GRAVITY
 from truck_contract.vehicle import VehicleParameters
 
 from .observers import is_held_frame, is_outlier
-from .payload import static_spring_loads
+from .payload import INERTIA_FLOOR, static_spring_loads
 
 OUTLIER_LOAD_SHARE = 1.0   # -, a frame this many axle loads off its prediction is an outlier (5.6)
 ROLL_GAIN_SCALE = 2.0      # -, start standard deviation of the roll gain G in W_roll / g (5.6)
@@ -44,9 +44,11 @@ MODE_START_DEVIATION = 1e-3  # m or rad, 1 sigma of a relative deflection at the
 ROLL_COUPLING = 0.7        # -, the share of the other axle's roll mode in the body's roll an axle's mode sees (5.7)
 
 
-def body_roll_damping_ratio(vehicle: VehicleParameters, spring_loads, damper_time_constants) -> float:
+def body_roll_damping_ratio(vehicle: VehicleParameters, spring_loads, damper_time_constants,
+                            frequency: float | None = None) -> float:
     """Damping ratio [-] of the sprung body's roll mode (section 5.6): zeta = pi f C / K with f the
-    `body_roll_frequency` [Hz] and C / K [s] the roll damping over the roll stiffness,
+    roll frequency [Hz] (`frequency`, by default the `body_roll_frequency`) and C / K [s] the roll damping
+    over the roll stiffness,
     sum tau_d S l_s^2 / sum (1 + q) S l_s^2 over the axles: the spring loads S (front, rear) [N]
     stand for the spring rates (air springs levelled to their load), tau_d (front, rear) [s] are
     the damper time constants at those loads; 0 without dampers or loads."""
@@ -54,7 +56,8 @@ def body_roll_damping_ratio(vehicle: VehicleParameters, spring_loads, damper_tim
     damping = damper_time_constants[0] * weights[0] + damper_time_constants[1] * weights[1]
     stiffness = ((1.0 + vehicle.roll_stiffness_ratio_f) * weights[0]
                  + (1.0 + vehicle.roll_stiffness_ratio_r) * weights[1])
-    return math.pi * vehicle.body_roll_frequency * damping / stiffness if stiffness > 0.0 else 0.0
+    frequency = vehicle.body_roll_frequency if frequency is None else frequency
+    return math.pi * frequency * damping / stiffness if stiffness > 0.0 else 0.0
 
 
 def static_roll_damping_ratio(vehicle: VehicleParameters) -> float:
@@ -378,6 +381,42 @@ class SpringForceTracker:
                 (inverse_mass + (d_r * d_r) / pitch_inertia) * (rear / GRAVITY),
                 inverse_mass - (d_f * d_r) / pitch_inertia)
 
+    def roll_margin(self, spring_loads, roll_lever: float) -> tuple[float, float]:
+        """The body's roll stiffness less its gravity moment, K - m_s g h_s [N.m/rad], and its sprung mass m_s [kg]
+        (section 5.5): K = sum (1 + q) 2 k_s l_s^2 with the springs levelled to the spring loads S (front, rear) [N]
+        (`spring_stiffnesses`), m_s = (S_f + S_r) / g, h_s = `roll_lever` [m]."""
+        v = self.vehicle
+        heave = self.spring_stiffnesses(spring_loads)
+        stiffness = ((1.0 + self.ratios[0]) * ((heave[0] * v.l_s_f) * v.l_s_f)
+                     + (1.0 + self.ratios[1]) * ((heave[1] * v.l_s_r) * v.l_s_r))
+        sprung = (spring_loads[0] + spring_loads[1]) / GRAVITY
+        return stiffness - (sprung * GRAVITY) * roll_lever, sprung
+
+    def roll_frequency(self, spring_loads, roll_lever: float) -> float:
+        """The body's roll frequency [Hz] at the spring loads S (front, rear) [N] and the roll lever h_s [m] the
+        payload adaptation weighs (section 5.5): f = sqrt((K - m_s g h_s) / I) / (2 pi), I = I_xx + m_s h_s^2 -
+        (m_s h_s)^2 / m, as the parameters' `body_roll_frequency` f0 is at their static loads and lever, with the
+        roll inertia about the CG I_xx in proportion to m_s (`roll_margin`; m = m_s + m_a_f + m_a_r); I_xx from f0.
+        Each of the margin and I at least INERTIA_FLOOR of its value at the parameters. f0 itself at the
+        parameters' loads and lever, or when f0 or the margin there is not positive."""
+        v = self.vehicle
+        f0 = v.body_roll_frequency  # Hz
+        if not f0 > 0.0 or (tuple(spring_loads) == self.static_spring_loads and roll_lever == v.roll_lever):
+            return f0
+        margin0, sprung0 = self.roll_margin(self.static_spring_loads, v.roll_lever)
+        if not margin0 > 0.0:
+            return f0
+        omega0 = 2.0 * math.pi * f0
+        inertia0 = margin0 / (omega0 * omega0)  # kg.m2, I at the parameters
+        moment0 = sprung0 * v.roll_lever       # kg.m
+        own0 = (inertia0 - moment0 * v.roll_lever) + (moment0 * moment0) / (sprung0 + (v.m_a_f + v.m_a_r))  # I_xx
+        margin, sprung = self.roll_margin(spring_loads, roll_lever)
+        moment = sprung * roll_lever
+        inertia = ((own0 * (sprung / sprung0)) + moment * roll_lever) - (moment * moment) / (sprung + (v.m_a_f + v.m_a_r))
+        margin = max(margin, INERTIA_FLOOR * margin0)
+        inertia = max(inertia, INERTIA_FLOOR * inertia0)
+        return f0 * math.sqrt((margin / margin0) * (inertia0 / inertia))
+
     def _scale(self, axle: int, load: float) -> None:
         """The axle's filters for the axle load `load` [N] (W of section 5.6)."""
         q_sum, q_gain, q_level, q_rate = self.intensities
@@ -394,17 +433,20 @@ class SpringForceTracker:
         difference.outlier_limit = limit
 
     def step(self, h: float, springs, a_y: float, axle_accelerations, loads, spring_loads,
-             pitch_inertia: float = 0.0) -> tuple:
+             pitch_inertia: float = 0.0, roll_lever: float | None = None) -> tuple:
         """The spring forces (fl, fr, rl, rr) [N], a_y [m/s2] and the axles' accelerations (a_z_f, a_z_r [m/s2],
         a_phi_f, a_phi_r [rad/s2]) sampled h [s] after the previous sample; `loads` (front, rear) [N]: the axle
         loads the filters scale with; `spring_loads` (front, rear) [N]: the spring loads the springs' stiffness
         and the modes' damping follow; `pitch_inertia` [kg.m2]: the sprung body's (all three the payload
-        adaptation's). Returns the tracked spring forces (fl, fr, rl, rr) [N], the dampers' forces (sum front,
+        adaptation's); `roll_lever` [m]: the payload adaptation's, for the body's roll frequency (`roll_frequency`; by
+        default the parameter's). Returns the tracked spring forces (fl, fr, rl, rr) [N], the dampers' forces (sum front,
         sum rear, difference front, difference rear) [N], the body's roll acceleration [rad/s2] the roll modes
         give and its pitch acceleration [rad/s2, nose down positive] the heave modes give (section 5.7)."""
         v = self.vehicle
         taus = self.damper_time_constants_at(spring_loads)
-        roll_damping = body_roll_damping_ratio(v, spring_loads, taus)
+        frequency = self.roll_frequency(spring_loads, v.roll_lever if roll_lever is None else roll_lever)  # Hz (5.5)
+        self.roll.omega = 2.0 * math.pi * frequency  # rad/s
+        roll_damping = body_roll_damping_ratio(v, spring_loads, taus, frequency)
         roll, roll_rate = self.roll.step(h, a_y, roll_damping)
         heave_stiffness = self.spring_stiffnesses(spring_loads)
         roll_omega = self.roll.omega  # rad/s

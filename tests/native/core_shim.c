@@ -102,6 +102,9 @@ static void settings_from(const double *v, ObserverSettings *s)
     s->noise_T = v[40];
     s->noise_omega = v[41];
     s->q_wheel_model_bias = v[42];
+    s->lateral_filter = (int)v[43];
+    s->q_lateral_filter = v[44];
+    s->noise_a_y = v[45];
 }
 
 SHIM_EXPORT int core_run(const double *vehicle_values, const double *settings_values, int n, const double *times,
