@@ -63,6 +63,15 @@ def _configuration(part) -> tuple:
     return (type(part), tuple(getattr(part, name, None) for name in _CONFIGURATION), inner)
 
 
+_SPRINGS_CONFIGURATION = ("intensities", "ratios", "damper_time_constants", "static_spring_loads", "vehicle",
+                          "_roll_reference")
+
+
+def _springs_configuration(tracker) -> tuple:
+    """What configures the spring tracking (its class, settings and the parameters' roll reference), not its state."""
+    return (type(tracker),) + tuple(getattr(tracker, name, None) for name in _SPRINGS_CONFIGURATION)
+
+
 def _filters_configuration(filters) -> tuple | None:
     """`_configuration` of each filter of a list (the lateral force filters); None if it is no list."""
     return tuple(map(_configuration, filters)) if isinstance(filters, list) else None
@@ -116,7 +125,8 @@ class ContactForceEstimator(TableSlave):
         if type(core) is not type(fresh) or (core.vehicle, core.settings) != (fresh.vehicle, fresh.settings) \
                 or _configuration(getattr(core, "observer", None)) != _configuration(fresh.observer) \
                 or _configuration(getattr(core, "payload", None)) != _configuration(fresh.payload) \
-                or _filters_configuration(getattr(core, "lateral", None)) != _filters_configuration(fresh.lateral):
+                or _filters_configuration(getattr(core, "lateral", None)) != _filters_configuration(fresh.lateral) \
+                or _springs_configuration(getattr(core, "springs", None)) != _springs_configuration(fresh.springs):
             raise StateFormatError("the state's estimator is not the one its parameter values configure")
         if len(attributes["_inputs"]) != len(INPUT_NAMES) or len(attributes["_outputs"]) != len(_REAL_OUTPUT_NAMES):
             raise StateFormatError("the state's inputs or outputs are not those of this FMU")

@@ -117,7 +117,8 @@ def test_the_estimator_filters_only_in_the_lateral_mode_and_when_asked(road_truc
     inputs[:, idx["omega_f"]] = 20.0 / road_truck.r_w_f
     inputs[:, idx["omega_r"]] = 20.0 / road_truck.r_w_r
     inputs[:, idx["delta"]] = 0.02 * np.sin(2.0 * math.pi * 0.5 * times)
-    inputs[:, idx["a_y"]] = 2.0 * np.sin(2.0 * math.pi * 0.5 * times - 0.3) + 0.02 * np.random.default_rng(4).standard_normal(n)
+    a_y_noise = 0.02 * np.random.default_rng(4).standard_normal(n)  # m/s2
+    inputs[:, idx["a_y"]] = 2.0 * np.sin(2.0 * math.pi * 0.5 * times - 0.3) + a_y_noise
     inputs[:, idx["yaw_rate"]] = 0.1 * np.sin(2.0 * math.pi * 0.5 * times - 0.2)
     weight = road_truck.m * 9.81
     front = weight * road_truck.front_axle_share

@@ -713,21 +713,24 @@ static double lateral_filter_step(double q, LateralFilterState *k, double h, dou
         return force;
     }
     if (h > 0.0) {
-        double p00, p01, p11, n0, n1, s, g;
+        double p00, p01, p11, n0, n1, s, inverse, k0, k1, innovation;
         lateral_filter_predict(q, k, h);
         p00 = k->p[0];
         p01 = k->p[1];
         p11 = k->p[2];
-        /* update with z = load mu: n = P H^T, s = H P H^T + noise^2 */
+        /* update with z = load mu: n = P H^T, s = H P H^T + noise^2, gains k = n / s */
         n0 = load * p00;
         n1 = load * p01;
         s = (load * n0) + r;
-        g = (force - (load * k->ratio)) / s;
-        k->ratio = k->ratio + (n0 * g);
-        k->rate = k->rate + (n1 * g);
-        k->p[0] = p00 - ((n0 * n0) / s);
-        k->p[1] = p01 - ((n0 * n1) / s);
-        k->p[2] = p11 - ((n1 * n1) / s);
+        inverse = 1.0 / s;
+        k0 = n0 * inverse;
+        k1 = n1 * inverse;
+        innovation = force - (load * k->ratio);
+        k->ratio = k->ratio + (k0 * innovation);
+        k->rate = k->rate + (k1 * innovation);
+        k->p[0] = p00 - (k0 * n0);
+        k->p[1] = p01 - (k0 * n1);
+        k->p[2] = p11 - (k1 * n1);
     }
     return load * k->ratio;
 }
@@ -1177,31 +1180,46 @@ static double roll_margin(const VehicleParameters *v, const double spring_loads[
     return stiffness - ((*sprung * GRAVITY) * roll_lever);
 }
 
+void estimator_roll_reference(const VehicleParameters *v, RollReference *reference)
+{
+    double statics[2], sprung, omega, moment, own;
+    memset(reference, 0, sizeof *reference);
+    if (!(v->body_roll_frequency > 0.0))
+        return;
+    static_spring_loads(v, statics);
+    reference->margin = roll_margin(v, statics, v->roll_lever, &sprung);
+    if (!(reference->margin > 0.0)) {
+        reference->margin = 0.0;
+        return;
+    }
+    omega = (2.0 * PI) * v->body_roll_frequency;
+    reference->inertia = reference->margin / (omega * omega);
+    moment = sprung * v->roll_lever;  /* kg.m */
+    own = (reference->inertia - (moment * v->roll_lever)) + ((moment * moment) / (sprung + (v->m_a_f + v->m_a_r)));
+    reference->gyration_square = own / sprung;
+    reference->valid = 1;
+}
+
 /* SpringForceTracker.roll_frequency (section 5.5): the body's roll frequency [Hz] at the spring loads [N] and the
  * roll lever [m] the payload adaptation weighs; the parameter at its static loads and lever. */
-static double roll_frequency(const VehicleParameters *v, const double spring_loads[2], double roll_lever)
+static double roll_frequency(const EstimatorCore *core, const double spring_loads[2], double roll_lever)
 {
-    const double f0 = v->body_roll_frequency;  /* Hz */
-    const double unsprung = v->m_a_f + v->m_a_r;
-    double statics[2], margin0, sprung0, omega0, inertia0, moment0, own0, margin, sprung, moment, inertia, floor;
+    const VehicleParameters *v = &core->vehicle;
+    const RollReference *reference = &core->roll_reference;
+    double statics[2], margin, sprung, moment, inertia, floor;
     static_spring_loads(v, statics);
-    if (!(f0 > 0.0) || (spring_loads[0] == statics[0] && spring_loads[1] == statics[1] && roll_lever == v->roll_lever))
-        return f0;
-    margin0 = roll_margin(v, statics, v->roll_lever, &sprung0);
-    if (!(margin0 > 0.0))
-        return f0;
-    omega0 = (2.0 * PI) * f0;
-    inertia0 = margin0 / (omega0 * omega0);  /* kg.m2, I at the parameters */
-    moment0 = sprung0 * v->roll_lever;       /* kg.m */
-    own0 = (inertia0 - (moment0 * v->roll_lever)) + ((moment0 * moment0) / (sprung0 + unsprung));  /* I_xx */
+    if (!reference->valid
+        || (spring_loads[0] == statics[0] && spring_loads[1] == statics[1] && roll_lever == v->roll_lever))
+        return v->body_roll_frequency;
     margin = roll_margin(v, spring_loads, roll_lever, &sprung);
-    moment = sprung * roll_lever;
-    inertia = ((own0 * (sprung / sprung0)) + (moment * roll_lever)) - ((moment * moment) / (sprung + unsprung));
-    floor = PAYLOAD_INERTIA_FLOOR * margin0;
+    moment = sprung * roll_lever;  /* kg.m */
+    inertia = ((reference->gyration_square * sprung) + (moment * roll_lever))
+              - ((moment * moment) / (sprung + (v->m_a_f + v->m_a_r)));
+    floor = PAYLOAD_INERTIA_FLOOR * reference->margin;
     margin = floor > margin ? floor : margin;  /* Python max(margin, floor) */
-    floor = PAYLOAD_INERTIA_FLOOR * inertia0;
+    floor = PAYLOAD_INERTIA_FLOOR * reference->inertia;
     inertia = floor > inertia ? floor : inertia;
-    return f0 * sqrt((margin / margin0) * (inertia0 / inertia));
+    return v->body_roll_frequency * sqrt((margin * reference->inertia) / (reference->margin * inertia));
 }
 
 /* SpringForceTracker.step (with _scale): u's four spring forces replaced by the tracked ones; the dampers'
@@ -1271,7 +1289,7 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     const int left_index[2] = {INPUT_F_s_fl, INPUT_F_s_rl}, right_index[2] = {INPUT_F_s_fr, INPUT_F_s_rr};
     const int heave_index[2] = {INPUT_a_z_f, INPUT_a_z_r}, roll_index[2] = {INPUT_a_phi_f, INPUT_a_phi_r};
     const double pair_noise = sqrt(2.0) * st->noise_F_s;
-    const double frequency = roll_frequency(v, spring_loads, roll_lever);  /* Hz (section 5.5) */
+    const double frequency = roll_frequency(core, spring_loads, roll_lever);  /* Hz (section 5.5) */
     const double roll_omega = (2.0 * PI) * frequency;  /* BodyRollModel.omega */
     double taus[2], heave_stiffness[2], weights[2], shares[2], body[2], roll_damping, roll, tracked[4];
     double stiffness_sum, heave_own[2], forces_before[2], cross;
@@ -1400,6 +1418,7 @@ void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const
         core->vehicle.h_rc_f = core->vehicle.h_a_f;
     if (!(core->vehicle.h_rc_r >= 0.0))
         core->vehicle.h_rc_r = core->vehicle.h_a_r;
+    estimator_roll_reference(&core->vehicle, &core->roll_reference);
     estimator_reset(core);
 }
 

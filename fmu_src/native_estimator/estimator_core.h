@@ -115,9 +115,19 @@ typedef struct {
     unsigned bad_inputs;  /* bit i set: input i was bad in the last sample */
 } EstimatorState;
 
+/* springs.py SpringForceTracker.roll_reference (section 5.5): what the body's roll frequency takes from the
+ * parameters; `valid` 0 when their roll frequency or roll margin is not positive (the frequency then kept). */
+typedef struct {
+    double margin;           /* N.m/rad, K - m_s g h_s at the static spring loads */
+    double inertia;          /* kg.m2, the roll inertia the parameters' frequency implies */
+    double gyration_square;  /* m2, I_xx / m_s */
+    int valid;
+} RollReference;
+
 typedef struct {
     VehicleParameters vehicle;   /* h_rc_f, h_rc_r resolved (not negative) */
     ObserverSettings settings;
+    RollReference roll_reference;  /* from the vehicle parameters, set by estimator_init */
     EstimatorState now;
     EstimatorState before_last_sample;  /* rollback point of a same-time sample */
 } EstimatorCore;
@@ -133,6 +143,10 @@ void estimator_super_twisting_gains(const ObserverSettings *settings, double alp
 /* springs.py static_roll_damping_ratio: the body's roll damping ratio [-] at the parameters' static
  * spring loads (section 5.6). */
 double estimator_static_roll_damping_ratio(const VehicleParameters *vehicle);
+
+/* springs.py SpringForceTracker.roll_reference: the parameters' part of the body's roll frequency (section 5.5),
+ * padding zeroed, so that a core's copy compares byte for byte. */
+void estimator_roll_reference(const VehicleParameters *vehicle, RollReference *reference);
 
 /* Back to the state before the first sample. */
 void estimator_reset(EstimatorCore *core);

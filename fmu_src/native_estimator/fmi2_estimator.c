@@ -573,7 +573,8 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 /* -- FMU state ----------------------------------------------------------------------------------------- */
 
 #define STATE_MAGIC "TCFESTAT"
-/* 2: payload adaptation and Kalman differentiator states; 3: the wheel filters' last load; 4: the lateral force filters */
+/* 2: payload adaptation and Kalman differentiator states; 3: the wheel filters' last load; 4: the lateral force
+ * filters */
 #define STATE_FORMAT_VERSION 4u
 #define GUID_SIZE 64
 
@@ -617,6 +618,7 @@ static const char *invalid_state(const InstanceState *s) {
                                   STATE_ERROR};
     VehicleParameters vehicle;
     ObserverSettings settings;
+    RollReference reference;
     char errors[64];
     int i, known = 0;
     for (i = 0; i < 5; i++) known |= (int)s->state == STATES[i];
@@ -638,6 +640,9 @@ static const char *invalid_state(const InstanceState *s) {
     parameters_from_values(s->value, &vehicle, &settings);
     if (memcmp(&vehicle, &s->core.vehicle, sizeof vehicle) != 0 || memcmp(&settings, &s->core.settings, sizeof settings))
         return "an estimator whose parameters are not the parameter values";
+    estimator_roll_reference(&s->core.vehicle, &reference);
+    if (memcmp(&reference, &s->core.roll_reference, sizeof reference) != 0)
+        return "an estimator whose roll reference is not its parameters'";
     return NULL;
 }
 

@@ -1,5 +1,5 @@
 """The contact-force estimator: observers (docs/method.md section 4), spring forces between frames (5.6)
-+ reconstruction (sections 5, 3.2), no FMI.
++ reconstruction (sections 5, 3.2) + the lateral forces following their load (5.8), no FMI.
 
 `ContactForceEstimator.update(t, inputs)` takes one sample of the 16 inputs of section 6.1 (in
 the order of `signals.INPUTS`) measured at time t [s] and returns the eight forces of section 1

@@ -67,10 +67,12 @@ class LateralForceFilter:
         if h > 0.0:
             self.predict(h)
             p00, p01, p11 = self.P
-            # update with z = load mu: n = P H^T, s = H P H^T + noise^2
+            # update with z = load mu: n = P H^T, s = H P H^T + noise^2, gains k = n / s
             n0, n1 = load * p00, load * p01
             s = load * n0 + r
-            g = (force - load * self.ratio) / s
-            self.ratio, self.rate = self.ratio + n0 * g, self.rate + n1 * g
-            self.P = (p00 - n0 * n0 / s, p01 - n0 * n1 / s, p11 - n1 * n1 / s)
+            inverse = 1.0 / s
+            k0, k1 = n0 * inverse, n1 * inverse
+            innovation = force - load * self.ratio
+            self.ratio, self.rate = self.ratio + k0 * innovation, self.rate + k1 * innovation
+            self.P = (p00 - k0 * n0, p01 - k0 * n1, p11 - k1 * n1)
         return load * self.ratio

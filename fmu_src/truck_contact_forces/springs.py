@@ -323,6 +323,7 @@ class SpringForceTracker:
         self.differences = [SpringDifferenceFilter(pair_noise, hold_max) for _ in range(2)]
         self.vehicle = vehicle
         self.roll = BodyRollModel(vehicle.body_roll_frequency)
+        self._roll_reference = self.roll_reference()  # the parameters' part of the roll frequency (5.5)
 
     def _parts(self) -> list:
         return self.sums + self.differences + [self.roll]
@@ -392,30 +393,42 @@ class SpringForceTracker:
         sprung = (spring_loads[0] + spring_loads[1]) / GRAVITY
         return stiffness - (sprung * GRAVITY) * roll_lever, sprung
 
-    def roll_frequency(self, spring_loads, roll_lever: float) -> float:
-        """The body's roll frequency [Hz] at the spring loads S (front, rear) [N] and the roll lever h_s [m] the
-        payload adaptation weighs (section 5.5): f = sqrt((K - m_s g h_s) / I) / (2 pi), I = I_xx + m_s h_s^2 -
-        (m_s h_s)^2 / m, as the parameters' `body_roll_frequency` f0 is at their static loads and lever, with the
-        roll inertia about the CG I_xx in proportion to m_s (`roll_margin`; m = m_s + m_a_f + m_a_r); I_xx from f0.
-        Each of the margin and I at least INERTIA_FLOOR of its value at the parameters. f0 itself at the
-        parameters' loads and lever, or when f0 or the margin there is not positive."""
+    def roll_reference(self) -> tuple[float, float, float] | None:
+        """What `roll_frequency` takes from the parameters (section 5.5): at their static spring loads and
+        `roll_lever`, the margin K - m_s g h_s [N.m/rad] (`roll_margin`), the roll inertia I = margin / (2 pi f0)^2
+        [kg.m2] that their `body_roll_frequency` f0 implies, and the body's squared roll radius of gyration about
+        its CG, k^2 = I_xx / m_s = (I - m_s h_s^2 + (m_s h_s)^2 / m) / m_s [m2]; None if f0 or the margin is not
+        positive."""
         v = self.vehicle
         f0 = v.body_roll_frequency  # Hz
-        if not f0 > 0.0 or (tuple(spring_loads) == self.static_spring_loads and roll_lever == v.roll_lever):
-            return f0
-        margin0, sprung0 = self.roll_margin(self.static_spring_loads, v.roll_lever)
-        if not margin0 > 0.0:
-            return f0
-        omega0 = 2.0 * math.pi * f0
-        inertia0 = margin0 / (omega0 * omega0)  # kg.m2, I at the parameters
-        moment0 = sprung0 * v.roll_lever       # kg.m
-        own0 = (inertia0 - moment0 * v.roll_lever) + (moment0 * moment0) / (sprung0 + (v.m_a_f + v.m_a_r))  # I_xx
+        if not f0 > 0.0:
+            return None
+        margin, sprung = self.roll_margin(self.static_spring_loads, v.roll_lever)
+        if not margin > 0.0:
+            return None
+        omega = 2.0 * math.pi * f0
+        inertia = margin / (omega * omega)
+        moment = sprung * v.roll_lever  # kg.m
+        own = (inertia - moment * v.roll_lever) + (moment * moment) / (sprung + (v.m_a_f + v.m_a_r))  # I_xx
+        return margin, inertia, own / sprung
+
+    def roll_frequency(self, spring_loads, roll_lever: float) -> float:
+        """The body's roll frequency [Hz] at the spring loads S (front, rear) [N] and the roll lever h_s [m] the
+        payload adaptation weighs (section 5.5): f = sqrt((K - m_s g h_s) / I) / (2 pi), I = k^2 m_s + m_s h_s^2 -
+        (m_s h_s)^2 / m (`roll_margin`; m = m_s + m_a_f + m_a_r), the roll radius of gyration k the parameters'
+        `body_roll_frequency` f0 implies (`roll_reference`). The margin and I each at least INERTIA_FLOOR of their
+        values at the parameters. f0 itself at the parameters' loads and lever, or without a reference."""
+        v = self.vehicle
+        reference = self._roll_reference
+        if reference is None or (tuple(spring_loads) == self.static_spring_loads and roll_lever == v.roll_lever):
+            return v.body_roll_frequency
+        margin0, inertia0, gyration_square = reference
         margin, sprung = self.roll_margin(spring_loads, roll_lever)
-        moment = sprung * roll_lever
-        inertia = ((own0 * (sprung / sprung0)) + moment * roll_lever) - (moment * moment) / (sprung + (v.m_a_f + v.m_a_r))
+        moment = sprung * roll_lever  # kg.m
+        inertia = (gyration_square * sprung + moment * roll_lever) - (moment * moment) / (sprung + (v.m_a_f + v.m_a_r))
         margin = max(margin, INERTIA_FLOOR * margin0)
         inertia = max(inertia, INERTIA_FLOOR * inertia0)
-        return f0 * math.sqrt((margin / margin0) * (inertia0 / inertia))
+        return v.body_roll_frequency * math.sqrt((margin * inertia0) / (margin0 * inertia))
 
     def _scale(self, axle: int, load: float) -> None:
         """The axle's filters for the axle load `load` [N] (W of section 5.6)."""
@@ -438,10 +451,10 @@ class SpringForceTracker:
         a_phi_f, a_phi_r [rad/s2]) sampled h [s] after the previous sample; `loads` (front, rear) [N]: the axle
         loads the filters scale with; `spring_loads` (front, rear) [N]: the spring loads the springs' stiffness
         and the modes' damping follow; `pitch_inertia` [kg.m2]: the sprung body's (all three the payload
-        adaptation's); `roll_lever` [m]: the payload adaptation's, for the body's roll frequency (`roll_frequency`; by
-        default the parameter's). Returns the tracked spring forces (fl, fr, rl, rr) [N], the dampers' forces (sum front,
-        sum rear, difference front, difference rear) [N], the body's roll acceleration [rad/s2] the roll modes
-        give and its pitch acceleration [rad/s2, nose down positive] the heave modes give (section 5.7)."""
+        adaptation's); `roll_lever` [m]: the payload adaptation's, for the body's roll frequency (`roll_frequency`;
+        by default the parameter's). Returns the tracked spring forces (fl, fr, rl, rr) [N], the dampers' forces
+        (sum front, sum rear, difference front, difference rear) [N], the body's roll acceleration [rad/s2] the roll
+        modes give and its pitch acceleration [rad/s2, nose down positive] the heave modes give (section 5.7)."""
         v = self.vehicle
         taus = self.damper_time_constants_at(spring_loads)
         frequency = self.roll_frequency(spring_loads, v.roll_lever if roll_lever is None else roll_lever)  # Hz (5.5)
