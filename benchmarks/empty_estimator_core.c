@@ -49,6 +49,12 @@ double estimator_static_roll_damping_ratio(const VehicleParameters *vehicle)
     return 0.0;
 }
 
+void estimator_roll_reference(const VehicleParameters *vehicle, RollReference *reference)
+{
+    (void)vehicle;  /* only a restored state's check asks: estimator_init leaves it zero, so is it */
+    memset(reference, 0, sizeof *reference);
+}
+
 int estimator_has_sample_at(const EstimatorCore *core, double t)
 {
     return core->now.has_t_last && fabs(t - core->now.t_last) <= (1e-9 + (1e-12 * fabs(t)));

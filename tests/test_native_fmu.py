@@ -32,7 +32,7 @@ from truck_contract.codes import SensorProfile
 from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
 from truck_plant.parameters import available_trucks, load_truck
 from truck_plant.prescribed_forces import PaperScenario, generate
-from conftest import LEFT_OUT_LATERAL
+from conftest import LEFT_OUT_LATERAL, ROOT
 
 DEFAULTS = {v.name: v.start for v in estimator_variables() if v.causality == "parameter"}
 
@@ -68,6 +68,16 @@ def test_fmpy_validates_it_and_it_has_sources_linux64_and_win64(native_fmu):
     assert {"sources/model_parameters.h", "sources/model_variables.h", "sources/fmi2Functions.h",
             "documentation/build.txt"} <= names
     assert not [n for n in names if n.endswith(".py")]  # no Python inside
+
+
+def test_the_benchmarks_empty_native_fmu_builds_and_steps(mining_truck, tmp_path):
+    """benchmarks/empty_estimator_core.c keeps the core's API (benchmarks/step_cost.py's baseline): it builds, loads
+    and steps with every parameter set, its forces 0."""
+    from fmu_build.native_fmu import build_native
+    empty = build_native(tmp_path, platforms=("linux64",), core=ROOT / "benchmarks" / "empty_estimator_core.c")
+    signals = generate(PaperScenario(duration=0.05), 0.01, mining_truck)
+    result = run_estimator_fmu(empty, signals, dataclasses.asdict(mining_truck))
+    assert len(result) == len(signals) and (result[list(FORCE_NAMES)].to_numpy() == 0.0).all()
 
 
 def test_binaries_need_only_the_c_library(native_fmu, tmp_path):

@@ -1182,12 +1182,12 @@ static double roll_margin(const VehicleParameters *v, const double spring_loads[
 
 void estimator_roll_reference(const VehicleParameters *v, RollReference *reference)
 {
-    double statics[2], sprung, omega, moment, own;
+    double sprung, omega, moment, own;
     memset(reference, 0, sizeof *reference);
+    static_spring_loads(v, reference->statics);
     if (!(v->body_roll_frequency > 0.0))
         return;
-    static_spring_loads(v, statics);
-    reference->margin = roll_margin(v, statics, v->roll_lever, &sprung);
+    reference->margin = roll_margin(v, reference->statics, v->roll_lever, &sprung);
     if (!(reference->margin > 0.0)) {
         reference->margin = 0.0;
         return;
@@ -1206,8 +1206,8 @@ static double roll_frequency(const EstimatorCore *core, const double spring_load
 {
     const VehicleParameters *v = &core->vehicle;
     const RollReference *reference = &core->roll_reference;
-    double statics[2], margin, sprung, moment, inertia, floor;
-    static_spring_loads(v, statics);
+    const double *statics = reference->statics;  /* N */
+    double margin, sprung, moment, inertia, floor;
     if (!reference->valid
         || (spring_loads[0] == statics[0] && spring_loads[1] == statics[1] && roll_lever == v->roll_lever))
         return v->body_roll_frequency;
@@ -1480,7 +1480,6 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     now->bad_inputs = 0u;
 
     h = now->has_t_observed ? t - now->t_observed : 0.0;
-    observer_config(&core->settings, &config);
     x[0] = u[INPUT_yaw_rate];
     x[1] = u[INPUT_omega_f];
     x[2] = u[INPUT_omega_r];
@@ -1502,8 +1501,10 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
                             payload_roll_lever(&core->vehicle, &now->payload), dampers, &roll_acceleration, &pitch);
     }
     axle_loads(&core->vehicle, u, dampers, axle_load);  /* N, this sample's (section 5.1) */
-    if (!(core->settings.observer == OBSERVER_KALMAN_YAW && core->settings.wheel_model))
+    if (!(core->settings.observer == OBSERVER_KALMAN_YAW && core->settings.wheel_model)) {
+        observer_config(&core->settings, &config);
         observer_step(&config, &now->observer, h, x, f);  /* observer 4's wheel filters replace it */
+    }
     if (core->settings.observer == OBSERVER_KALMAN_YAW) {
         /* yaw_model.py KalmanYawObserver: the yaw channel from the single-track yaw filter */
         const VehicleParameters *p = &core->vehicle;

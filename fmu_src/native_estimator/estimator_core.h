@@ -118,6 +118,7 @@ typedef struct {
 /* springs.py SpringForceTracker.roll_reference (section 5.5): what the body's roll frequency takes from the
  * parameters; `valid` 0 when their roll frequency or roll margin is not positive (the frequency then kept). */
 typedef struct {
+    double statics[2];       /* N, the parameters' static spring loads, front and rear (static_spring_loads) */
     double margin;           /* N.m/rad, K - m_s g h_s at the static spring loads */
     double inertia;          /* kg.m2, the roll inertia the parameters' frequency implies */
     double gyration_square;  /* m2, I_xx / m_s */
