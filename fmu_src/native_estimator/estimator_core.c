@@ -287,10 +287,9 @@ static void yaw_filter_predict(const ObserverSettings *s, YawFilterState *k, dou
 static void full_covariance_correct(int n, double *x, double *p, const double PH[], double s, double innovation)
 {
     int i, j;
-    for (i = 0; i < n; ++i)
-        x[i] += (PH[i] / s) * innovation;
     for (i = 0; i < n; ++i) {
-        const double gain = PH[i] / s;
+        const double gain = PH[i] / s;  /* one division per state, for both updates (the same value) */
+        x[i] += gain * innovation;
         for (j = i; j < n; ++j) {
             p[i * n + j] -= gain * PH[j];
             p[j * n + i] = p[i * n + j];
@@ -1059,21 +1058,25 @@ static double mode_filter_step(ModeFilterState *k, const ModeExtras *c, double n
                 c0 = c0 + (n2 * gain);
                 c1 = c1 + (n3 * gain);
                 c2 = c2 + (n4 * gain);
-                p00 = p00 - ((n0 * n0) / s);
-                p01 = p01 - ((n0 * n1) / s);
-                p02 = p02 - ((n0 * n2) / s);
-                p03 = p03 - ((n0 * n3) / s);
-                p04 = p04 - ((n0 * n4) / s);
-                p11 = p11 - ((n1 * n1) / s);
-                p12 = p12 - ((n1 * n2) / s);
-                p13 = p13 - ((n1 * n3) / s);
-                p14 = p14 - ((n1 * n4) / s);
-                p22 = p22 - ((n2 * n2) / s);
-                p23 = p23 - ((n2 * n3) / s);
-                p24 = p24 - ((n2 * n4) / s);
-                p33 = p33 - ((n3 * n3) / s);
-                p34 = p34 - ((n3 * n4) / s);
-                p44 = p44 - ((n4 * n4) / s);
+                /* P -= k n^T with the gains k = n / s (one division) */
+                const double inverse = 1.0 / s;
+                const double k0 = n0 * inverse, k1 = n1 * inverse, k2 = n2 * inverse, k3 = n3 * inverse;
+                const double k4 = n4 * inverse;
+                p00 = p00 - (k0 * n0);
+                p01 = p01 - (k0 * n1);
+                p02 = p02 - (k0 * n2);
+                p03 = p03 - (k0 * n3);
+                p04 = p04 - (k0 * n4);
+                p11 = p11 - (k1 * n1);
+                p12 = p12 - (k1 * n2);
+                p13 = p13 - (k1 * n3);
+                p14 = p14 - (k1 * n4);
+                p22 = p22 - (k2 * n2);
+                p23 = p23 - (k2 * n3);
+                p24 = p24 - (k2 * n4);
+                p33 = p33 - (k3 * n3);
+                p34 = p34 - (k3 * n4);
+                p44 = p44 - (k4 * n4);
             }
             k->last = z;
             k->held_time = 0.0;

@@ -241,11 +241,13 @@ class SuspensionModeFilter:
                 if not outlier:
                     g = innovation / s
                     e, rate, c0, c1, c2 = e + n0 * g, rate + n1 * g, c0 + n2 * g, c1 + n3 * g, c2 + n4 * g
-                    p00, p01, p02, p03, p04 = (p00 - n0 * n0 / s, p01 - n0 * n1 / s, p02 - n0 * n2 / s,
-                                               p03 - n0 * n3 / s, p04 - n0 * n4 / s)
-                    p11, p12, p13, p14 = p11 - n1 * n1 / s, p12 - n1 * n2 / s, p13 - n1 * n3 / s, p14 - n1 * n4 / s
-                    p22, p23, p24 = p22 - n2 * n2 / s, p23 - n2 * n3 / s, p24 - n2 * n4 / s
-                    p33, p34, p44 = p33 - n3 * n3 / s, p34 - n3 * n4 / s, p44 - n4 * n4 / s
+                    # P -= k n^T with the gains k = n / s (one division)
+                    inverse = 1.0 / s
+                    k0, k1, k2, k3, k4 = n0 * inverse, n1 * inverse, n2 * inverse, n3 * inverse, n4 * inverse
+                    p00, p01, p02, p03, p04 = p00 - k0 * n0, p01 - k0 * n1, p02 - k0 * n2, p03 - k0 * n3, p04 - k0 * n4
+                    p11, p12, p13, p14 = p11 - k1 * n1, p12 - k1 * n2, p13 - k1 * n3, p14 - k1 * n4
+                    p22, p23, p24 = p22 - k2 * n2, p23 - k2 * n3, p24 - k2 * n4
+                    p33, p34, p44 = p33 - k3 * n3, p34 - k3 * n4, p44 - k4 * n4
                 self.last_measurement, self.held_time, self.after_outlier = z, 0.0, outlier
             self.x = (e, rate, c0, c1, c2)
             self.P = (p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44)
