@@ -1171,26 +1171,32 @@ static void spring_stiffnesses(const VehicleParameters *v, const double spring_l
     }
 }
 
-/* SpringForceTracker.roll_margin (section 5.5): K - m_s g h_s [N.m/rad] of the body at the spring loads [N] and the
- * roll lever [m]; its sprung mass m_s [kg] into *sprung. */
-static double roll_margin(const VehicleParameters *v, const double spring_loads[2], double roll_lever, double *sprung)
+/* SpringForceTracker.roll_stiffnesses (section 5.7): the axles' roll stiffnesses (1 + q) 2 k_s l_s^2 [N.m/rad] from
+ * the springs' heave stiffness 2 k_s [N/m], front and rear. */
+static void roll_stiffnesses(const VehicleParameters *v, const double heave_stiffness[2], double roll[2])
 {
-    double heave[2], stiffness;
-    spring_stiffnesses(v, spring_loads, heave);
-    stiffness = ((1.0 + v->roll_stiffness_ratio_f) * ((heave[0] * v->l_s_f) * v->l_s_f))
-                + ((1.0 + v->roll_stiffness_ratio_r) * ((heave[1] * v->l_s_r) * v->l_s_r));
+    roll[0] = (1.0 + v->roll_stiffness_ratio_f) * ((heave_stiffness[0] * v->l_s_f) * v->l_s_f);
+    roll[1] = (1.0 + v->roll_stiffness_ratio_r) * ((heave_stiffness[1] * v->l_s_r) * v->l_s_r);
+}
+
+/* SpringForceTracker.roll_margin (section 5.5): K - m_s g h_s [N.m/rad] of the body with the roll stiffness K
+ * [N.m/rad] at the spring loads [N] and the roll lever [m]; its sprung mass m_s [kg] into *sprung. */
+static double roll_margin(double stiffness, const double spring_loads[2], double roll_lever, double *sprung)
+{
     *sprung = (spring_loads[0] + spring_loads[1]) / GRAVITY;
     return stiffness - ((*sprung * GRAVITY) * roll_lever);
 }
 
 void estimator_roll_reference(const VehicleParameters *v, RollReference *reference)
 {
-    double sprung, omega, moment, own;
+    double heave[2], roll[2], sprung, omega, moment, own;
     memset(reference, 0, sizeof *reference);
     static_spring_loads(v, reference->statics);
     if (!(v->body_roll_frequency > 0.0))
         return;
-    reference->margin = roll_margin(v, reference->statics, v->roll_lever, &sprung);
+    spring_stiffnesses(v, reference->statics, heave);
+    roll_stiffnesses(v, heave, roll);
+    reference->margin = roll_margin(roll[0] + roll[1], reference->statics, v->roll_lever, &sprung);
     if (!(reference->margin > 0.0)) {
         reference->margin = 0.0;
         return;
@@ -1203,9 +1209,11 @@ void estimator_roll_reference(const VehicleParameters *v, RollReference *referen
     reference->valid = 1;
 }
 
-/* SpringForceTracker.roll_frequency (section 5.5): the body's roll frequency [Hz] at the spring loads [N] and the
- * roll lever [m] the payload adaptation weighs; the parameter at its static loads and lever. */
-static double roll_frequency(const EstimatorCore *core, const double spring_loads[2], double roll_lever)
+/* SpringForceTracker.roll_frequency (section 5.5): the body's roll frequency [Hz] at the spring loads [N], with the
+ * roll stiffness K [N.m/rad] there, and the roll lever [m] the payload adaptation weighs; the parameter at its static
+ * loads and lever. */
+static double roll_frequency(const EstimatorCore *core, double stiffness, const double spring_loads[2],
+                             double roll_lever)
 {
     const VehicleParameters *v = &core->vehicle;
     const RollReference *reference = &core->roll_reference;
@@ -1214,7 +1222,7 @@ static double roll_frequency(const EstimatorCore *core, const double spring_load
     if (!reference->valid
         || (spring_loads[0] == statics[0] && spring_loads[1] == statics[1] && roll_lever == v->roll_lever))
         return v->body_roll_frequency;
-    margin = roll_margin(v, spring_loads, roll_lever, &sprung);
+    margin = roll_margin(stiffness, spring_loads, roll_lever, &sprung);
     moment = sprung * roll_lever;  /* kg.m */
     inertia = ((reference->gyration_square * sprung) + (moment * roll_lever))
               - ((moment * moment) / (sprung + (v->m_a_f + v->m_a_r)));
@@ -1292,21 +1300,20 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     const int left_index[2] = {INPUT_F_s_fl, INPUT_F_s_rl}, right_index[2] = {INPUT_F_s_fr, INPUT_F_s_rr};
     const int heave_index[2] = {INPUT_a_z_f, INPUT_a_z_r}, roll_index[2] = {INPUT_a_phi_f, INPUT_a_phi_r};
     const double pair_noise = sqrt(2.0) * st->noise_F_s;
-    const double frequency = roll_frequency(core, spring_loads, roll_lever);  /* Hz (section 5.5) */
-    const double roll_omega = (2.0 * PI) * frequency;  /* BodyRollModel.omega */
     double taus[2], heave_stiffness[2], weights[2], shares[2], body[2], roll_damping, roll, tracked[4];
-    double stiffness_sum, heave_own[2], forces_before[2], cross;
+    double stiffness_sum, heave_own[2], forces_before[2], cross, frequency, roll_omega;
     int axle;
     damper_time_constants_at(v, spring_loads, taus);
-    roll_damping = body_roll_damping_ratio(v, spring_loads, taus, frequency);
-    roll = body_roll_step(roll_omega, &t->roll, h, u[INPUT_a_y], roll_damping);
     spring_stiffnesses(v, spring_loads, heave_stiffness);
     /* the axles' shares of the roll stiffness, and what each roll mode gives the body before this sample */
-    for (axle = 0; axle < 2; ++axle) {
-        weights[axle] = (1.0 + ratios[axle]) * ((heave_stiffness[axle] * levers[axle]) * levers[axle]);
-        body[axle] = body_roll_acceleration(&t->difference[axle], roll_omega, roll_damping);
-    }
+    roll_stiffnesses(v, heave_stiffness, weights);
     stiffness_sum = weights[0] + weights[1];
+    frequency = roll_frequency(core, stiffness_sum, spring_loads, roll_lever);  /* Hz (section 5.5) */
+    roll_omega = (2.0 * PI) * frequency;  /* BodyRollModel.omega */
+    roll_damping = body_roll_damping_ratio(v, spring_loads, taus, frequency);
+    roll = body_roll_step(roll_omega, &t->roll, h, u[INPUT_a_y], roll_damping);
+    for (axle = 0; axle < 2; ++axle)
+        body[axle] = body_roll_acceleration(&t->difference[axle], roll_omega, roll_damping);
     shares[0] = stiffness_sum > 0.0 ? weights[0] / stiffness_sum : 0.0;
     shares[1] = stiffness_sum > 0.0 ? weights[1] / stiffness_sum : 0.0;
     /* the body's heave and pitch: the other axle's spring and damper force before this sample through the cross

@@ -384,14 +384,20 @@ class SpringForceTracker:
                 (inverse_mass + (d_r * d_r) / pitch_inertia) * (rear / GRAVITY),
                 inverse_mass - (d_f * d_r) / pitch_inertia)
 
-    def roll_margin(self, spring_loads, roll_lever: float) -> tuple[float, float]:
-        """The body's roll stiffness less its gravity moment, K - m_s g h_s [N.m/rad], and its sprung mass m_s [kg]
-        (section 5.5): K = sum (1 + q) 2 k_s l_s^2 with the springs levelled to the spring loads S (front, rear) [N]
-        (`spring_stiffnesses`), m_s = (S_f + S_r) / g, h_s = `roll_lever` [m]."""
+    def roll_stiffnesses(self, heave_stiffness) -> tuple[float, float]:
+        """The axles' roll stiffnesses (1 + q) 2 k_s l_s^2 [N.m/rad], front and rear, from the springs' heave stiffness
+        2 k_s (front, rear) [N/m] (`spring_stiffnesses`), the anti-roll bars' share q included (section 5.7)."""
         v = self.vehicle
-        heave = self.spring_stiffnesses(spring_loads)
-        stiffness = ((1.0 + self.ratios[0]) * ((heave[0] * v.l_s_f) * v.l_s_f)
-                     + (1.0 + self.ratios[1]) * ((heave[1] * v.l_s_r) * v.l_s_r))
+        return ((1.0 + self.ratios[0]) * ((heave_stiffness[0] * v.l_s_f) * v.l_s_f),
+                (1.0 + self.ratios[1]) * ((heave_stiffness[1] * v.l_s_r) * v.l_s_r))
+
+    def roll_margin(self, spring_loads, roll_lever: float, stiffness: float | None = None) -> tuple[float, float]:
+        """The body's roll stiffness less its gravity moment, K - m_s g h_s [N.m/rad], and its sprung mass m_s [kg]
+        (section 5.5): K [N.m/rad] the sum of `roll_stiffnesses` with the springs levelled to the spring loads S
+        (front, rear) [N] (computed unless given as `stiffness`), m_s = (S_f + S_r) / g, h_s = `roll_lever` [m]."""
+        if stiffness is None:
+            front, rear = self.roll_stiffnesses(self.spring_stiffnesses(spring_loads))
+            stiffness = front + rear
         sprung = (spring_loads[0] + spring_loads[1]) / GRAVITY
         return stiffness - (sprung * GRAVITY) * roll_lever, sprung
 
@@ -414,18 +420,19 @@ class SpringForceTracker:
         own = (inertia - moment * v.roll_lever) + (moment * moment) / (sprung + (v.m_a_f + v.m_a_r))  # I_xx
         return margin, inertia, own / sprung
 
-    def roll_frequency(self, spring_loads, roll_lever: float) -> float:
+    def roll_frequency(self, spring_loads, roll_lever: float, stiffness: float | None = None) -> float:
         """The body's roll frequency [Hz] at the spring loads S (front, rear) [N] and the roll lever h_s [m] the
         payload adaptation weighs (section 5.5): f = sqrt((K - m_s g h_s) / I) / (2 pi), I = k^2 m_s + m_s h_s^2 -
         (m_s h_s)^2 / m (`roll_margin`; m = m_s + m_a_f + m_a_r), the roll radius of gyration k the parameters'
         `body_roll_frequency` f0 implies (`roll_reference`). The margin and I each at least INERTIA_FLOOR of their
-        values at the parameters. f0 itself at the parameters' loads and lever, or without a reference."""
+        values at the parameters. f0 itself at the parameters' loads and lever, or without a reference. `stiffness`
+        [N.m/rad]: K at these loads, if the caller has it (`roll_margin`)."""
         v = self.vehicle
         reference = self._roll_reference
         if reference is None or (tuple(spring_loads) == self.static_spring_loads and roll_lever == v.roll_lever):
             return v.body_roll_frequency
         margin0, inertia0, gyration_square = reference
-        margin, sprung = self.roll_margin(spring_loads, roll_lever)
+        margin, sprung = self.roll_margin(spring_loads, roll_lever, stiffness)
         moment = sprung * roll_lever  # kg.m
         inertia = (gyration_square * sprung + moment * roll_lever) - (moment * moment) / (sprung + (v.m_a_f + v.m_a_r))
         margin = max(margin, INERTIA_FLOOR * margin0)
@@ -459,18 +466,18 @@ class SpringForceTracker:
         modes give and its pitch acceleration [rad/s2, nose down positive] the heave modes give (section 5.7)."""
         v = self.vehicle
         taus = self.damper_time_constants_at(spring_loads)
-        frequency = self.roll_frequency(spring_loads, v.roll_lever if roll_lever is None else roll_lever)  # Hz (5.5)
-        self.roll.omega = 2.0 * math.pi * frequency  # rad/s
-        roll_damping = body_roll_damping_ratio(v, spring_loads, taus, frequency)
-        roll, roll_rate = self.roll.step(h, a_y, roll_damping)
         heave_stiffness = self.spring_stiffnesses(spring_loads)
-        roll_omega = self.roll.omega  # rad/s
         levers = (v.l_s_f, v.l_s_r)
         # the axles' shares of the roll stiffness (1 + q) 2 k_s l_s^2, and what each roll mode gives the body
         # (w^2 e + 2 zeta w de/dt, rad/s2) at the states before this sample
-        weights = [(1.0 + self.ratios[axle]) * ((heave_stiffness[axle] * levers[axle]) * levers[axle])
-                   for axle in (0, 1)]
+        weights = self.roll_stiffnesses(heave_stiffness)
         stiffness_sum = weights[0] + weights[1]
+        frequency = self.roll_frequency(spring_loads, v.roll_lever if roll_lever is None else roll_lever,
+                                        stiffness_sum)  # Hz (5.5)
+        self.roll.omega = 2.0 * math.pi * frequency  # rad/s
+        roll_damping = body_roll_damping_ratio(v, spring_loads, taus, frequency)
+        roll, roll_rate = self.roll.step(h, a_y, roll_damping)
+        roll_omega = self.roll.omega  # rad/s
         shares = (weights[0] / stiffness_sum, weights[1] / stiffness_sum) if stiffness_sum > 0.0 else (0.0, 0.0)
         body = [body_roll_acceleration(d, roll_omega, roll_damping) for d in self.differences]
         # the body's heave and pitch: each axle's heave mode takes the other axle's spring and damper force (at the
