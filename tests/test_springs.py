@@ -402,15 +402,21 @@ def test_the_sums_follow_the_bodys_heave_and_pitch_on_both_axles():
     assert pitch_errors[pitch_inertia] < 0.1, pitch_errors
 
 
-def test_the_roll_modes_give_the_bodys_roll_acceleration():
-    # both axles rolling at 1.5 Hz (2 rad/s2), near the body's roll mode (1.7 Hz): the springs' differences are
-    # k e of the relative roll e, and the body's roll acceleration w^2 e + 2 zeta w de/dt (section 5.6)
+def roll_mode_setup():
+    """The road truck's tracker at its static loads, the springs' roll stiffness kappa (front, rear) [N/rad], the
+    body's roll mode w [rad/s] and zeta [-], and 30 s of 10 ms steps [s]."""
     tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
     heave_k = tracker.spring_stiffnesses(SPRING_LOADS)
     roll_k = (heave_k[0] * ROAD.l_s_f, heave_k[1] * ROAD.l_s_r)  # N/rad
     omega = 2.0 * math.pi * ROAD.body_roll_frequency
     zeta = body_roll_damping_ratio(ROAD, SPRING_LOADS, tracker.damper_time_constants_at(SPRING_LOADS))
-    times = np.arange(0.0, 30.0, STEP)
+    return tracker, roll_k, omega, zeta, np.arange(0.0, 30.0, STEP)
+
+
+def test_the_roll_modes_give_the_bodys_roll_acceleration():
+    # both axles rolling at 1.5 Hz (2 rad/s2), near the body's roll mode (1.7 Hz): the springs' differences are
+    # k e of the relative roll e, and the body's roll acceleration w^2 e + 2 zeta w de/dt (section 5.6)
+    tracker, roll_k, omega, zeta, times = roll_mode_setup()
     e, e_rate = steady_response(2.0, 1.5, omega, zeta, times)
     body = omega * omega * e + 2.0 * zeta * omega * e_rate  # rad/s2
     frame = np.floor(times / FRAME + 1e-6).astype(int) * round(FRAME / STEP)
@@ -426,6 +432,31 @@ def test_the_roll_modes_give_the_bodys_roll_acceleration():
     error = np.sqrt(np.mean(np.square(np.array(out)[late] - body[late])))
     assert np.max(np.abs(body)) > 2.0            # rad/s2: the mode amplifies the axles' roll
     assert error < 0.05 * np.max(np.abs(body))
+
+
+def test_the_body_rolling_with_the_lateral_acceleration_gives_its_roll_acceleration():
+    # a slalom at 0.8 Hz (2 m/s2) on axles that do not roll: the body rolls 0.01 rad per m/s2 of the roll mode's y,
+    # so both springs' differences are kappa 0.01 y; the filters learn the gains G = kappa 0.01 from the frames, and
+    # the body's roll acceleration is -(G / kappa) d2y/dt2 (section 5.7), none of it from the axles' roll modes
+    tracker, roll_k, omega, zeta, times = roll_mode_setup()
+    a_y = 2.0 * np.sin(2.0 * math.pi * 0.8 * times)
+    y, y_rate = steady_response(omega * omega * 2.0, 0.8, omega, zeta, times)  # y'' = w^2 (a_y - y) - 2 zeta w y'
+    roll_per_y = 0.01  # rad/(m/s2)
+    truth = -roll_per_y * (omega * omega * (a_y - y) - 2.0 * zeta * omega * y_rate)  # rad/s2
+    frame = np.floor(times / FRAME + 1e-6).astype(int) * round(FRAME / STEP)
+    out = []
+    for k, t in enumerate(times):
+        d_f, d_r = roll_k[0] * roll_per_y * y[frame[k]], roll_k[1] * roll_per_y * y[frame[k]]
+        _, _, roll_acceleration, _ = tracker.step(STEP if k else 0.0, (30000.0 + 0.5 * d_f, 30000.0 - 0.5 * d_f,
+                                                                    48000.0 + 0.5 * d_r, 48000.0 - 0.5 * d_r),
+                                               float(a_y[k]), (0.0, 0.0, 0.0, 0.0), LOADS, SPRING_LOADS)
+        out.append(roll_acceleration)
+    late = times > 15.0
+    error = np.sqrt(np.mean(np.square(np.array(out)[late] - truth[late])))
+    assert np.max(np.abs(truth)) > 0.2           # rad/s2
+    assert error < 0.1 * np.max(np.abs(truth)), (error, np.max(np.abs(truth)))
+    gains = [tracker.differences[axle].x[2] / (roll_k[axle] * roll_per_y) for axle in (0, 1)]
+    assert np.allclose(gains, 1.0, atol=0.05), gains
 
 
 def test_without_spring_frequencies_the_axle_accelerometers_change_nothing():

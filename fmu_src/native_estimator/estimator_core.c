@@ -1153,6 +1153,21 @@ static double body_roll_step(double omega, BodyRollState *b, double h, double a_
     return b->y;
 }
 
+/* springs.py BodyRollModel.acceleration: d2y/dt2 [m/s4] at the state and the sample's a_y [m/s2], w^2 (a_y - y) -
+ * 2 zeta w dy/dt; 0 without the roll mode (w = 0). */
+static double body_roll_y_acceleration(double omega, const BodyRollState *b, double a_y, double zeta)
+{
+    if (omega == 0.0)
+        return 0.0;
+    return ((omega * omega) * (a_y - b->y)) - (((2.0 * zeta) * omega) * b->rate);
+}
+
+/* springs.py lateral_roll_share: the relative roll per unit of y [rad/(m/s2)], G / kappa; 0 without kappa [N/rad]. */
+static double lateral_roll_share(const ModeFilterState *difference, double roll_k)
+{
+    return roll_k != 0.0 ? difference->x[2] / roll_k : 0.0;
+}
+
 /* springs.py body_roll_acceleration: what an axle's roll mode gives the body [rad/s2], w^2 e + 2 zeta w de/dt. */
 static double body_roll_acceleration(const ModeFilterState *difference, double omega, double zeta)
 {
@@ -1301,7 +1316,7 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     const int heave_index[2] = {INPUT_a_z_f, INPUT_a_z_r}, roll_index[2] = {INPUT_a_phi_f, INPUT_a_phi_r};
     const double pair_noise = sqrt(2.0) * st->noise_F_s;
     double taus[2], heave_stiffness[2], weights[2], shares[2], body[2], roll_damping, roll, tracked[4];
-    double stiffness_sum, heave_own[2], forces_before[2], cross, frequency, roll_omega;
+    double stiffness_sum, heave_own[2], forces_before[2], cross, frequency, roll_omega, y_acceleration;
     int axle;
     damper_time_constants_at(v, spring_loads, taus);
     spring_stiffnesses(v, spring_loads, heave_stiffness);
@@ -1388,9 +1403,13 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         dampers[axle] = taus[axle] * (heave_k * t->sum[axle].x[1]);
         dampers[2 + axle] = taus[axle] * (((roll_k * d->x[1]) + (d->x[2] * roll_rate)) + d->x[4]);
     }
-    /* the body's roll acceleration: the axles' roll modes weighted by their shares of the roll stiffness */
+    /* the body's roll acceleration: the axles' roll modes and the roll with the lateral acceleration (the relative
+     * roll G y / kappa), weighted by their shares of the roll stiffness */
+    y_acceleration = body_roll_y_acceleration(roll_omega, &t->roll, u[INPUT_a_y], roll_damping);  /* m/s4 */
     for (axle = 0; axle < 2; ++axle)
-        body[axle] = body_roll_acceleration(&t->difference[axle], roll_omega, roll_damping);
+        body[axle] = body_roll_acceleration(&t->difference[axle], roll_omega, roll_damping)
+                     - (lateral_roll_share(&t->difference[axle], heave_stiffness[axle] * levers[axle])
+                        * y_acceleration);
     *roll_acceleration = (shares[0] * body[0]) + (shares[1] * body[1]);
     *pitch = pitch_acceleration(v, t, spring_loads, pitch_inertia, heave_stiffness, taus);
     u[INPUT_F_s_fl] = tracked[0];

@@ -106,6 +106,13 @@ class BodyRollModel:
         self.a_y_last = a_y
         return self.y, self.rate
 
+    def acceleration(self, a_y: float, damping_ratio: float) -> float:
+        """d2y/dt2 [m/s4] at the current state and the sample's a_y [m/s2] with the damping ratio zeta [-]:
+        w^2 (a_y - y) - 2 zeta w dy/dt; 0 without the roll mode (f = 0)."""
+        if self.omega == 0.0:
+            return 0.0
+        return (self.omega * self.omega) * (a_y - self.y) - ((2.0 * damping_ratio) * self.omega) * self.rate
+
 
 def oscillator_step(h: float, omega: float, zeta: float) -> tuple[float, float, float, float, float, float]:
     """One step h [s] of the trapezoidal rule (Tustin) for x'' = a - w^2 x - 2 zeta w x', section 5.6:
@@ -294,6 +301,12 @@ class SpringDifferenceFilter(SuspensionModeFilter):
         h2 = h * h
         return ((0.0, 0.0, h), (self.q_gain * h, 0.0, 0.0, self.q_level * h + self.q_rate * (h2 * h / 3.0),
                                 self.q_rate * (h2 / 2.0), self.q_rate * h))
+
+
+def lateral_roll_share(difference: SpringDifferenceFilter, roll_k: float) -> float:
+    """The relative roll per unit of the roll mode's y [rad/(m/s2)], G / kappa (section 5.7): the filter's gain G
+    [N/(m/s2)] over the springs' roll stiffness kappa = 2 k_s l_s [N/rad]; 0 without it."""
+    return difference.x[2] / roll_k if roll_k != 0.0 else 0.0
 
 
 def body_roll_acceleration(difference: SpringDifferenceFilter, omega: float, zeta: float) -> float:
@@ -509,8 +522,12 @@ class SpringForceTracker:
             sums.append(taus[axle] * (heave_k * total_filter.x[1]))
             G, rate = difference_filter.x[2], difference_filter.x[4]
             differences.append(taus[axle] * ((roll_k * difference_filter.x[1] + G * roll_rate) + rate))
-        # the body's roll acceleration: the axles' roll modes weighted by their shares of the roll stiffness
-        body = [body_roll_acceleration(d, roll_omega, roll_damping) for d in self.differences]
+        # the body's roll acceleration: the axles' roll modes and the roll with the lateral acceleration (the
+        # relative roll G y / kappa, the axle not rolling with it), weighted by their shares of the roll stiffness
+        y_acceleration = self.roll.acceleration(a_y, roll_damping)  # m/s4
+        body = [body_roll_acceleration(d, roll_omega, roll_damping)
+                - lateral_roll_share(d, heave_stiffness[axle] * levers[axle]) * y_acceleration
+                for axle, d in enumerate(self.differences)]
         roll_acceleration = shares[0] * body[0] + shares[1] * body[1]
         return tuple(out), tuple(sums + differences), roll_acceleration, self.pitch_acceleration(
             spring_loads, pitch_inertia, heave_stiffness, taus)
