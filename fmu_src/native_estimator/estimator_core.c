@@ -1316,7 +1316,7 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     const int heave_index[2] = {INPUT_a_z_f, INPUT_a_z_r}, roll_index[2] = {INPUT_a_phi_f, INPUT_a_phi_r};
     const double pair_noise = sqrt(2.0) * st->noise_F_s;
     double taus[2], heave_stiffness[2], weights[2], shares[2], body[2], roll_damping, roll, tracked[4];
-    double stiffness_sum, heave_own[2], forces_before[2], cross, frequency, roll_omega, y_acceleration;
+    double stiffness_sum, heave_own[2], forces_before[2], cross, frequency, roll_omega, y_acceleration, roll_ks[2];
     int axle;
     damper_time_constants_at(v, spring_loads, taus);
     spring_stiffnesses(v, spring_loads, heave_stiffness);
@@ -1337,6 +1337,8 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     heave_own[0] = sqrt(heave_own[0]);  /* 1 exactly without the pitch */
     heave_own[1] = sqrt(heave_own[1]);
     heave_forces(t, heave_stiffness, taus, forces_before);  /* N, before this sample */
+    roll_ks[0] = heave_stiffness[0] * levers[0];  /* N/rad, 2 k_s l_s */
+    roll_ks[1] = heave_stiffness[1] * levers[1];
     for (axle = 0; axle < 2; ++axle) {
         const double load = loads[axle];
         const double roll_load = load / (1.0 + ratios[axle]);
@@ -1344,7 +1346,7 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         const double limit = OUTLIER_LOAD_SHARE * load;
         const double gain_deviation = (ROLL_GAIN_SCALE * roll_load) / GRAVITY;  /* N/(m/s2) */
         const double left = u[left_index[axle]], right = u[right_index[axle]];
-        const double heave_k = heave_stiffness[axle], roll_k = heave_k * levers[axle];
+        const double heave_k = heave_stiffness[axle], roll_k = roll_ks[axle];
         const double q = (st->q_F_s_sum * load) * load;
         const double q_gain = st->q_F_s_gain * roll_square, q_level = st->q_F_s_level * roll_square;
         const double q_rate = st->q_F_s_rate * roll_square;
@@ -1408,8 +1410,7 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     y_acceleration = body_roll_y_acceleration(roll_omega, &t->roll, u[INPUT_a_y], roll_damping);  /* m/s4 */
     for (axle = 0; axle < 2; ++axle)
         body[axle] = body_roll_acceleration(&t->difference[axle], roll_omega, roll_damping)
-                     - (lateral_roll_share(&t->difference[axle], heave_stiffness[axle] * levers[axle])
-                        * y_acceleration);
+                     - (lateral_roll_share(&t->difference[axle], roll_ks[axle]) * y_acceleration);
     *roll_acceleration = (shares[0] * body[0]) + (shares[1] * body[1]);
     *pitch = pitch_acceleration(v, t, spring_loads, pitch_inertia, heave_stiffness, taus);
     u[INPUT_F_s_fl] = tracked[0];

@@ -476,7 +476,7 @@ class SpringForceTracker:
         adaptation's); `roll_lever` [m]: the payload adaptation's, for the body's roll frequency (`roll_frequency`;
         by default the parameter's). Returns the tracked spring forces (fl, fr, rl, rr) [N], the dampers' forces
         (sum front, sum rear, difference front, difference rear) [N], the body's roll acceleration [rad/s2] the roll
-        modes give and its pitch acceleration [rad/s2, nose down positive] the heave modes give (section 5.7)."""
+        modes and its roll with a_y give and its pitch acceleration [rad/s2, nose down positive] the heave modes give (section 5.7)."""
         v = self.vehicle
         taus = self.damper_time_constants_at(spring_loads)
         heave_stiffness = self.spring_stiffnesses(spring_loads)
@@ -498,12 +498,13 @@ class SpringForceTracker:
         own_f, own_r, cross = self.body_compliance(spring_loads, pitch_inertia)
         heave_own = (math.sqrt(own_f), math.sqrt(own_r))  # 1 exactly without the pitch
         heave_forces = self.heave_forces(heave_stiffness, taus)  # N, before this sample
+        roll_ks = (heave_stiffness[0] * levers[0], heave_stiffness[1] * levers[1])  # N/rad, 2 k_s l_s
         out, sums, differences = [], [], []
         for axle, frequency in enumerate((v.spring_frequency_f, v.spring_frequency_r)):
             self._scale(axle, loads[axle])
             left, right = springs[2 * axle], springs[2 * axle + 1]
             heave_k = heave_stiffness[axle]  # N/m, 2 k_s
-            roll_k = heave_k * levers[axle]  # N/rad, 2 k_s l_s
+            roll_k = roll_ks[axle]  # N/rad, 2 k_s l_s
             total_filter, difference_filter = self.sums[axle], self.differences[axle]
             own = heave_own[axle]
             heave_omega = (2.0 * math.pi * frequency) * own       # rad/s
@@ -526,7 +527,7 @@ class SpringForceTracker:
         # relative roll G y / kappa, the axle not rolling with it), weighted by their shares of the roll stiffness
         y_acceleration = self.roll.acceleration(a_y, roll_damping)  # m/s4
         body = [body_roll_acceleration(d, roll_omega, roll_damping)
-                - lateral_roll_share(d, heave_stiffness[axle] * levers[axle]) * y_acceleration
+                - lateral_roll_share(d, roll_ks[axle]) * y_acceleration
                 for axle, d in enumerate(self.differences)]
         roll_acceleration = shares[0] * body[0] + shares[1] * body[1]
         return tuple(out), tuple(sums + differences), roll_acceleration, self.pitch_acceleration(
