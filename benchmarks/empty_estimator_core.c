@@ -55,6 +55,12 @@ void estimator_roll_reference(const VehicleParameters *vehicle, RollReference *r
     memset(reference, 0, sizeof *reference);
 }
 
+void estimator_wheel_constants(const VehicleParameters *vehicle, WheelAxle wheels[2])
+{
+    (void)vehicle;  /* only a restored state's check asks: estimator_init leaves them zero, so are they */
+    memset(wheels, 0, 2 * sizeof *wheels);
+}
+
 int estimator_has_sample_at(const EstimatorCore *core, double t)
 {
     return core->now.has_t_last && fabs(t - core->now.t_last) <= (1e-9 + (1e-12 * fabs(t)));

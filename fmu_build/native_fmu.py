@@ -9,7 +9,9 @@ references, causalities, types, units, display units, descriptions and start val
 model identifier, GUID, generation tool, capability flags and platforms differ.
 
 The C is compiled with `-ffp-contract=off` and without fast-math, so that on linux64 the
-outputs are bitwise equal to the Python core's (same libm); the tests check it.
+outputs are bitwise equal to the Python core's (same libm); the tests check it. `-O3` (GCC
+vectorises without reassociating: the same values) made the C test host's step about 8 %
+cheaper than `-O2` when the spring forces got their second roll filters (`benchmarks/step_cost.py`).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ NATIVE_SOURCE = FMU_SRC / "native_estimator"
 C_FILES = ("estimator_core.c", "fmi2_estimator.c")
 HEADERS = ("estimator_core.h",)
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
-CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fno-fast-math")
+CFLAGS = ("-std=c99", "-O3", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fno-fast-math")
 PLATFORMS = {  # platform: (compiler, library suffix, extra flags)
     "linux64": ("gcc", ".so", ("-shared", "-fPIC", "-fvisibility=default", "-lm")),
     "win64": ("x86_64-w64-mingw32-gcc", ".dll", ("-shared", "-static", "-static-libgcc", "-lm")),

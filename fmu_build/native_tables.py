@@ -18,8 +18,9 @@ import math
 from truck_contact_forces.interface import estimator_variables
 from truck_contact_forces.payload import INERTIA_FLOOR, MASS_RANGE, OFFSET_LIMIT
 from truck_contact_forces.settings import LEVANT_ALPHA, LEVANT_LAMBDA, ObserverSettings
-from truck_contact_forces.springs import (MEAN_SQUARE_TIME, MODE_INPUT_ERROR, MODE_START_DEVIATION,
-                                         OUTLIER_LOAD_SHARE, ROLL_COUPLING, ROLL_GAIN_SCALE)
+from truck_contact_forces.springs import (FORCE_ROLL_INPUT_ERROR, FORCE_ROLL_LATERAL_ERROR, MEAN_SQUARE_TIME,
+                                         MODE_INPUT_ERROR, MODE_START_DEVIATION, OUTLIER_LOAD_SHARE, ROLL_COUPLING,
+                                         ROLL_GAIN_SCALE)
 from truck_contact_forces import lateral_filter, observers, wheel_model, yaw_model
 from truck_contract.codes import Discretisation, LateralMode, Observer
 from truck_contract.constants import GRAVITY
@@ -77,6 +78,8 @@ def model_parameters_h() -> str:
               f"#define OUTLIER_LOAD_SHARE {c_double(OUTLIER_LOAD_SHARE)}  /* -, spring tracking (springs.py) */",
               f"#define ROLL_GAIN_SCALE {c_double(ROLL_GAIN_SCALE)}  /* -, spring tracking (springs.py) */",
               f"#define MODE_INPUT_ERROR {c_double(MODE_INPUT_ERROR)}  /* -, spring tracking (springs.py) */",
+              f"#define FORCE_ROLL_INPUT_ERROR {c_double(FORCE_ROLL_INPUT_ERROR)}  /* -, spring tracking */",
+              f"#define FORCE_ROLL_LATERAL_ERROR {c_double(FORCE_ROLL_LATERAL_ERROR)}  /* -, spring tracking */",
               f"#define MEAN_SQUARE_TIME {c_double(MEAN_SQUARE_TIME)}  /* s, spring tracking (springs.py) */",
               f"#define MODE_START_DEVIATION {c_double(MODE_START_DEVIATION)}  /* m or rad, spring tracking */",
               f"#define ROLL_COUPLING {c_double(ROLL_COUPLING)}  /* -, spring tracking (springs.py) */",

@@ -3,7 +3,7 @@
     build_test_host("linux64", Path("build"))  -> build/fmu_test_host      (gcc, -ldl)
     build_test_host("win64", Path("build"))    -> build/fmu_test_host.exe  (mingw-w64, -static: no mingw DLL)
 
-Compiled with the flags of the native FMU (C99, -O2, -Wall -Wextra -Werror, no FP contraction,
+Compiled with the flags of the native FMU (`native_fmu.CFLAGS`: C99, -O3, -Wall -Wextra -Werror, no FP contraction,
 no fast-math) against the FMI 2.0 headers of `native_fmu.fmi_header_folder()`. The host runs an
 unzipped FMU on a CSV of inputs and writes a CSV of every output (see the header of the C file).
 """

@@ -1,8 +1,8 @@
 """The C99 estimator core (fmu_src/native_estimator/estimator_core.c) is bitwise identical to the Python core.
 
 `estimator_core.c` and the test-only wrapper `tests/native/core_shim.c` are compiled with gcc
-(the flags of the native FMU: -std=c99 -O2 -Wall -Wextra -Werror -ffp-contract=off
--fno-fast-math) into a shared library in a temporary folder, against a `model_parameters.h`
+(the flags of the native FMU, `fmu_build.native_fmu.CFLAGS`: C99, -O3, -Wall -Wextra -Werror,
+-ffp-contract=off, -fno-fast-math) into a shared library in a temporary folder, against a `model_parameters.h`
 generated there by `fmu_build.native_tables`, and loaded with ctypes. `core_run` runs
 `estimator_init` and then `estimator_update` row by row; `ContactForceEstimator.update` gets
 the same rows. Compared per row, on the raw bits of the float64 values (so -0.0 against 0.0
@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fmu_build.native_fmu import CFLAGS
 from truck_contact_forces.estimator import ContactForceEstimator
 from truck_contact_forces.settings import ObserverSettings
 from truck_contract.signals import INPUT_LIMITS, INPUT_NAMES, FORCE_NAMES
@@ -39,7 +40,6 @@ ROOT = Path(__file__).resolve().parents[1]
 NATIVE = ROOT / "fmu_src" / "native_estimator"
 CORE_C = NATIVE / "estimator_core.c"
 SHIM_C = ROOT / "tests" / "native" / "core_shim.c"
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fno-fast-math"]
 N_INPUTS, N_FORCES, N_DERIVATIVES = len(INPUT_NAMES), len(FORCE_NAMES), 3
 
 # The field order core_shim.c reads its arrays in (that of the dataclasses and so of model_parameters.h).

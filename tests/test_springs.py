@@ -455,8 +455,57 @@ def test_the_body_rolling_with_the_lateral_acceleration_gives_its_roll_accelerat
     error = np.sqrt(np.mean(np.square(np.array(out)[late] - truth[late])))
     assert np.max(np.abs(truth)) > 0.2           # rad/s2
     assert error < 0.1 * np.max(np.abs(truth)), (error, np.max(np.abs(truth)))
-    gains = [tracker.differences[axle].x[2] / (roll_k[axle] * roll_per_y) for axle in (0, 1)]
+    gains = [tracker.body_differences[axle].x[2] / (roll_k[axle] * roll_per_y) for axle in (0, 1)]
     assert np.allclose(gains, 1.0, atol=0.05), gains
+
+
+def test_the_mode_noise_grows_with_what_the_mode_does_not_take_as_input():
+    # q = (eps_a^2 <a^2> + eps_b^2 <b^2>) / w on e'' (section 5.7): with a and b constant their running mean squares
+    # are a^2 and b^2, and one prediction (a held frame) adds q_b h^3/3, q_b h^2/2, q_b h to P_ee, P_ee', P_e'e',
+    # q_b = eps_b^2 b^2 / w, beside what the same filter predicts without b
+    def predicted(unmodelled):
+        f = SpringDifferenceFilter(1.0, 0.1, 0.3, 0.5)
+        f.q_gain, f.q_level, f.q_rate, f.extras_start = 1.0, 1.0, 1.0, (1.0, 1.0, 1.0)
+        for h in (0.0, STEP):  # the first sample, then a held frame: predicted only
+            f.step(h, 100.0, 2.0, 5e4, 10.0, 0.1, (0.0, 1.0), unmodelled)
+        return f
+    with_b, without_b = predicted(4.0), predicted(0.0)
+    q_b = 0.5 ** 2 * 4.0 ** 2 / 10.0  # rad2/s3
+    assert with_b.unmodelled_mean_square == 16.0 and without_b.mean_square == with_b.mean_square == 4.0
+    assert with_b.P[0] - without_b.P[0] == pytest.approx(q_b * STEP ** 3 / 3.0, rel=1e-6)
+    assert with_b.P[1] - without_b.P[1] == pytest.approx(q_b * STEP ** 2 / 2.0, rel=1e-6)
+    assert with_b.P[5] - without_b.P[5] == pytest.approx(q_b * STEP, rel=1e-9)
+    assert with_b.x == without_b.x  # the noise changes the gains, not the prediction
+
+
+def test_the_spring_forces_follow_the_axles_roll_between_noisy_frames():
+    # a rough road under a body on its springs: both axles rolling at 1.3, 4.1 and 11 Hz (0.3, 1 and 3 rad/s2), the
+    # springs' differences kappa e on 100 ms frames with 100 N of noise per spring (141 N on a difference). The
+    # spring forces' roll filter trusts the measured roll between frames (FORCE_ROLL_INPUT_ERROR) and is nearer
+    # the truth than the noise of a frame; the body's filter, which follows the frames, is not (section 5.7)
+    tracker, roll_k, omega, zeta, times = roll_mode_setup()
+    parts = ((0.3, 1.3), (1.0, 4.1), (3.0, 11.0))  # rad/s2, Hz
+    e = sum(steady_response(amplitude, frequency, omega, zeta, times)[0] for amplitude, frequency in parts)
+    a_phi = sum(amplitude * np.sin(2.0 * math.pi * frequency * times) for amplitude, frequency in parts)
+    frame = np.floor(times / FRAME + 1e-6).astype(int)
+    noise = np.random.default_rng(7).normal(0.0, 100.0, (frame[-1] + 1, 4))  # N
+    forces, body = [], []
+    for k in range(times.size):
+        d_f, d_r = roll_k[0] * e[frame[k] * 10], roll_k[1] * e[frame[k] * 10]
+        n = noise[frame[k]]
+        out = tracked(tracker, STEP if k else 0.0, (30000.0 + 0.5 * d_f + n[0], 30000.0 - 0.5 * d_f + n[1],
+                                                    48000.0 + 0.5 * d_r + n[2], 48000.0 - 0.5 * d_r + n[3]),
+                      axles=(0.0, 0.0, a_phi[k], a_phi[k]))
+        forces.append(out[2] - out[3])
+        body.append(tracker.body_differences[1].value(roll_k[1], (0.0, 1.0)))
+    late = times > 10.0
+    truth = roll_k[1] * e[late]  # N, the rear difference
+
+    def rms(x):
+        return float(np.sqrt(np.mean(np.square(np.asarray(x)[late] - truth))))
+    assert np.sqrt(np.mean(np.square(truth))) > 1000.0  # N: the roll is well above the frames' noise
+    assert rms(forces) < 100.0 * math.sqrt(2.0), rms(forces)
+    assert rms(forces) < 0.7 * rms(body), (rms(forces), rms(body))
 
 
 def test_without_spring_frequencies_the_axle_accelerometers_change_nothing():

@@ -286,9 +286,10 @@ static void yaw_filter_predict(const ObserverSettings *s, YawFilterState *k, dou
 /* FullCovarianceFilter._correct: x += PH / s innovation, P -= (PH / s) PH^T, over n states (P full, n x n). */
 static void full_covariance_correct(int n, double *x, double *p, const double PH[], double s, double innovation)
 {
+    const double inverse = 1.0 / s;  /* one division */
     int i, j;
     for (i = 0; i < n; ++i) {
-        const double gain = PH[i] / s;  /* one division per state, for both updates (the same value) */
+        const double gain = PH[i] * inverse;
         x[i] += gain * innovation;
         for (j = i; j < n; ++j) {
             p[i * n + j] -= gain * PH[j];
@@ -369,17 +370,6 @@ static double yaw_filter_step(const ObserverSettings *s, double wheelbase, doubl
     yaw_filter_update(k, 5, model_index, model_row, 0.0, s->noise_yaw_model * s->noise_yaw_model);
     return k->x[1];
 }
-
-/* The constants of one axle's wheel and tyre filter (wheel_model.py wheel_constants). */
-typedef struct {
-    double r_w;                          /* m */
-    double inverse_inertia;              /* 1 / I_w [1/(kg.m2)] */
-    double inverse_radius;               /* 1 / r_w [1/m] */
-    double inertia_over_radius_squared;  /* I_w / r_w^2 [kg] */
-    double stiffness_per_load;           /* c r_w^2 / (sigma I_w) [1/(N.s2)] */
-    double inverse_sigma;                /* 1 / sigma [1/m] */
-    double half_radius_over_inertia;     /* r_w / (2 I_w) [1/(kg.m)] */
-} WheelAxle;
 
 static WheelAxle wheel_constants(double I_w, double r_w, double slip_stiffness, double relaxation_length)
 {
@@ -914,18 +904,22 @@ static void oscillator_step(double h, double omega, double zeta, double m[4], do
 {
     const double half = 0.5 * h, w2 = omega * omega;
     const double damping = (h * zeta) * omega;
-    const double det = (1.0 + damping) + ((half * half) * w2);
-    m[0] = ((1.0 + damping) - ((half * half) * w2)) / det;
-    m[1] = h / det;
-    m[2] = -(h * w2) / det;
-    m[3] = ((1.0 - damping) - ((half * half) * w2)) / det;
-    g[0] = (half * h) / det;
-    g[1] = h / det;
+    const double inverse = 1.0 / ((1.0 + damping) + ((half * half) * w2));  /* 1 / det */
+    m[0] = ((1.0 + damping) - ((half * half) * w2)) * inverse;
+    m[1] = h * inverse;
+    m[2] = -(h * w2) * inverse;
+    m[3] = ((1.0 - damping) - ((half * half) * w2)) * inverse;
+    g[0] = (half * h) * inverse;
+    g[1] = m[1];
 }
 
 /* What a SuspensionModeFilter subclass adds: its c states at the first sample, their start variances, the
- * outlier limit [N], Fe's (fa, fb, fc) and the c states' process noise (six upper entries) over the step. */
+ * outlier limit [N], Fe's (fa, fb, fc) and the c states' process noise (six upper entries) over the step; and the
+ * mode's input_error and unmodelled_error, and its oscillator_step (m, g) over the step at its omega and zeta (the
+ * caller's: both roll filters of an axle share it). */
 typedef struct {
+    double input_error, unmodelled_error;
+    double m[4], g[2];
     double start[3];
     double start_variances[3];
     double outlier_limit;
@@ -933,18 +927,37 @@ typedef struct {
     double q[6];
 } ModeExtras;
 
+/* What every SuspensionModeFilter.step computes from the step h [s] alone (the same expressions), once per sample for
+ * the six filters: h, h^3 / 3, h^2 / 2 [s^k] and the running mean square's weight h / (MEAN_SQUARE_TIME + h). */
+typedef struct {
+    double h, h3_third, h2_half, weight;
+} ModeStep;
+
+static ModeStep mode_step_constants(double h)
+{
+    ModeStep c;
+    const double h2 = h * h;
+    c.h = h;
+    c.h3_third = (h2 * h) / 3.0;
+    c.h2_half = h2 / 2.0;
+    c.weight = h / (MEAN_SQUARE_TIME + h);
+    return c;
+}
+
 /* SuspensionModeFilter.value: k e + u0 c0 + u1 c1. */
 static double mode_filter_value(const ModeFilterState *k, double stiffness, double u0, double u1)
 {
     return ((stiffness * k->x[0]) + (u0 * k->x[2])) + (u1 * k->x[3]);
 }
 
-/* SuspensionModeFilter.step: z [N] and the axle's acceleration a sampled h [s] after the previous sample, the
- * springs' stiffness, the mode's omega [rad/s] and zeta, the regressors (u0, u1); returns the tracked value [N]. */
-static double mode_filter_step(ModeFilterState *k, const ModeExtras *c, double noise, double hold_max, double h,
-                               double z, double a, double stiffness, double omega, double zeta, double u0, double u1)
+/* SuspensionModeFilter.step: z [N] and the axle's acceleration a sampled step->h [s] after the previous sample, the
+ * springs' stiffness, the mode's omega [rad/s] (its zeta in c's oscillator step), the regressors (u0, u1) and the
+ * acceleration the mode does not take as input (unmodelled); returns the tracked value [N]. */
+static double mode_filter_step(ModeFilterState *k, const ModeExtras *c, double noise, double hold_max,
+                               const ModeStep *step, double z, double a, double stiffness, double omega, double u0,
+                               double u1, double unmodelled)
 {
-    const double r = noise * noise;
+    const double r = noise * noise, h = step->h;
     double e, rate, c0, c1, c2, p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44;
     if (!k->initialised) {
         const double rate_deviation = MODE_START_DEVIATION * omega;
@@ -967,10 +980,12 @@ static double mode_filter_step(ModeFilterState *k, const ModeExtras *c, double n
         k->after_outlier = 0;
         k->input_last = a;
         k->mean_square = a * a;
+        k->unmodelled_mean_square = unmodelled * unmodelled;
         return mode_filter_value(k, stiffness, u0, u1);
     }
     if (h > 0.0) {
         const double fa = c->fe[0], fb = c->fe[1], fc = c->fe[2];
+        const double weight = step->weight;
         double b22, b23, b24, b33, b34, t0, t1, t2, t3, t4;
         e = k->x[0];
         rate = k->x[1];
@@ -992,23 +1007,25 @@ static double mode_filter_step(ModeFilterState *k, const ModeExtras *c, double n
         p33 = k->p[12];
         p34 = k->p[13];
         p44 = k->p[14];
-        k->mean_square = k->mean_square + (((a * a) - k->mean_square) * (h / (MEAN_SQUARE_TIME + h)));
+        k->mean_square = k->mean_square + (((a * a) - k->mean_square) * weight);
+        k->unmodelled_mean_square = k->unmodelled_mean_square
+                                    + (((unmodelled * unmodelled) - k->unmodelled_mean_square) * weight);
         if (omega > 0.0 && stiffness != 0.0) {
             /* the mode: (e, de/dt) = M (e, de/dt) + g a_mean; P11 = M P11 M^T + Q11, P12 = M P12 */
-            double m[4], g[2], q, a00, a01, a10, a11, h2;
+            const double *m = c->m, *g = c->g;
+            double q, a00, a01, a10, a11;
             const double a_mean = 0.5 * (k->input_last + a);
-            oscillator_step(h, omega, zeta, m, g);
             t0 = ((m[0] * e) + (m[1] * rate)) + (g[0] * a_mean);
             rate = ((m[2] * e) + (m[3] * rate)) + (g[1] * a_mean);
             e = t0;
-            q = ((MODE_INPUT_ERROR * MODE_INPUT_ERROR) * k->mean_square) / omega;
+            q = (((c->input_error * c->input_error) * k->mean_square)
+                 + ((c->unmodelled_error * c->unmodelled_error) * k->unmodelled_mean_square)) / omega;
             a00 = (m[0] * p00) + (m[1] * p01);
             a01 = (m[0] * p01) + (m[1] * p11);
             a10 = (m[2] * p00) + (m[3] * p01);
             a11 = (m[2] * p01) + (m[3] * p11);
-            h2 = h * h;
-            p00 = ((a00 * m[0]) + (a01 * m[1])) + (q * ((h2 * h) / 3.0));
-            p01 = ((a00 * m[2]) + (a01 * m[3])) + (q * (h2 / 2.0));
+            p00 = ((a00 * m[0]) + (a01 * m[1])) + (q * step->h3_third);
+            p01 = ((a00 * m[2]) + (a01 * m[3])) + (q * step->h2_half);
             p11 = ((a10 * m[2]) + (a11 * m[3])) + (q * h);
             t0 = (m[0] * p02) + (m[1] * p12);
             t1 = (m[0] * p03) + (m[1] * p13);
@@ -1052,14 +1069,15 @@ static double mode_filter_step(ModeFilterState *k, const ModeExtras *c, double n
             const double innovation = z - (((stiffness * e) + (u0 * c0)) + (u1 * c1));
             const int outlier = is_outlier(innovation, c->outlier_limit, k->after_outlier);
             if (!outlier) {
-                const double gain = innovation / s;
+                /* the gains k = n / s and the state's gain innovation / s: one division */
+                const double inverse = 1.0 / s;
+                const double gain = innovation * inverse;
                 e = e + (n0 * gain);
                 rate = rate + (n1 * gain);
                 c0 = c0 + (n2 * gain);
                 c1 = c1 + (n3 * gain);
                 c2 = c2 + (n4 * gain);
-                /* P -= k n^T with the gains k = n / s (one division) */
-                const double inverse = 1.0 / s;
+                /* P -= k n^T */
                 const double k0 = n0 * inverse, k1 = n1 * inverse, k2 = n2 * inverse, k3 = n3 * inverse;
                 const double k4 = n4 * inverse;
                 p00 = p00 - (k0 * n0);
@@ -1315,8 +1333,11 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     const int left_index[2] = {INPUT_F_s_fl, INPUT_F_s_rl}, right_index[2] = {INPUT_F_s_fr, INPUT_F_s_rr};
     const int heave_index[2] = {INPUT_a_z_f, INPUT_a_z_r}, roll_index[2] = {INPUT_a_phi_f, INPUT_a_phi_r};
     const double pair_noise = sqrt(2.0) * st->noise_F_s;
-    double taus[2], heave_stiffness[2], weights[2], shares[2], body[2], roll_damping, roll, tracked[4];
+    double taus[2], heave_stiffness[2], weights[2], shares[2], body[2], forces_modes[2], body_modes[2];
+    double roll_damping, roll, tracked[4];
     double stiffness_sum, heave_own[2], forces_before[2], cross, frequency, roll_omega, y_acceleration, roll_ks[2];
+    double h2, h3, h5_twentieth, h4_eighth, h3_sixth;
+    ModeStep step;
     int axle;
     damper_time_constants_at(v, spring_loads, taus);
     spring_stiffnesses(v, spring_loads, heave_stiffness);
@@ -1327,8 +1348,11 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     roll_omega = (2.0 * PI) * frequency;  /* BodyRollModel.omega */
     roll_damping = body_roll_damping_ratio(v, spring_loads, taus, frequency);
     roll = body_roll_step(roll_omega, &t->roll, h, u[INPUT_a_y], roll_damping);
-    for (axle = 0; axle < 2; ++axle)
-        body[axle] = body_roll_acceleration(&t->difference[axle], roll_omega, roll_damping);
+    y_acceleration = body_roll_y_acceleration(roll_omega, &t->roll, u[INPUT_a_y], roll_damping);  /* m/s4 */
+    for (axle = 0; axle < 2; ++axle) {
+        forces_modes[axle] = body_roll_acceleration(&t->difference[axle], roll_omega, roll_damping);
+        body_modes[axle] = body_roll_acceleration(&t->body_difference[axle], roll_omega, roll_damping);
+    }
     shares[0] = stiffness_sum > 0.0 ? weights[0] / stiffness_sum : 0.0;
     shares[1] = stiffness_sum > 0.0 ? weights[1] / stiffness_sum : 0.0;
     /* the body's heave and pitch: the other axle's spring and damper force before this sample through the cross
@@ -1339,6 +1363,13 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     heave_forces(t, heave_stiffness, taus, forces_before);  /* N, before this sample */
     roll_ks[0] = heave_stiffness[0] * levers[0];  /* N/rad, 2 k_s l_s */
     roll_ks[1] = heave_stiffness[1] * levers[1];
+    /* the powers of h the filters' process noise takes, once for both axles (the same expressions as springs.py's) */
+    step = mode_step_constants(h);
+    h2 = h * h;
+    h3 = h2 * h;
+    h5_twentieth = (h3 * h2) / 20.0;
+    h4_eighth = (h2 * h2) / 8.0;
+    h3_sixth = h3 / 6.0;
     for (axle = 0; axle < 2; ++axle) {
         const double load = loads[axle];
         const double roll_load = load / (1.0 + ratios[axle]);
@@ -1350,14 +1381,20 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         const double q = (st->q_F_s_sum * load) * load;
         const double q_gain = st->q_F_s_gain * roll_square, q_level = st->q_F_s_level * roll_square;
         const double q_rate = st->q_F_s_rate * roll_square;
-        const double h2 = h * h, h3 = h2 * h;
         const ModeFilterState *d = &t->difference[axle];
         const double roll_rate = t->roll.rate;  /* dy/dt [m/s3]; 0 with the roll mode off (state left at rest) */
         const double coupling = ROLL_COUPLING * shares[1 - axle];
         const double own = sqrt(1.0 - coupling);
+        const double mode_omega = roll_omega * own, mode_zeta = roll_damping * own;
+        const double a_phi = u[roll_index[axle]];  /* rad/s2 */
         ModeExtras sum_extras, difference_extras;
         double total, difference;
+        const double heave_omega = ((2.0 * PI) * frequencies[axle]) * heave_own[axle];
+        const double heave_zeta = ((PI * frequencies[axle]) * taus[axle]) * heave_own[axle];
         /* SpringSumFilter: c = (S_b, dS_b/dt, d2S_b/dt2), constant jerk */
+        oscillator_step(h, heave_omega, heave_zeta, sum_extras.m, sum_extras.g);
+        sum_extras.input_error = MODE_INPUT_ERROR;
+        sum_extras.unmodelled_error = 0.0;
         sum_extras.start[0] = left + right;
         sum_extras.start[1] = 0.0;
         sum_extras.start[2] = 0.0;
@@ -1368,13 +1405,14 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         sum_extras.fe[0] = h;
         sum_extras.fe[1] = 0.5 * h2;
         sum_extras.fe[2] = h;
-        sum_extras.q[0] = q * ((h3 * h2) / 20.0);
-        sum_extras.q[1] = q * ((h2 * h2) / 8.0);
-        sum_extras.q[2] = q * (h3 / 6.0);
-        sum_extras.q[3] = q * (h3 / 3.0);
-        sum_extras.q[4] = q * (h2 / 2.0);
+        sum_extras.q[0] = q * h5_twentieth;
+        sum_extras.q[1] = q * h4_eighth;
+        sum_extras.q[2] = q * h3_sixth;
+        sum_extras.q[3] = q * step.h3_third;
+        sum_extras.q[4] = q * step.h2_half;
         sum_extras.q[5] = q * h;
         /* SpringDifferenceFilter: c = (G, r, dr/dt) */
+        oscillator_step(h, mode_omega, mode_zeta, difference_extras.m, difference_extras.g);
         difference_extras.start[0] = 0.0;
         difference_extras.start[1] = left - right;
         difference_extras.start[2] = 0.0;
@@ -1388,17 +1426,25 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         difference_extras.q[0] = q_gain * h;
         difference_extras.q[1] = 0.0;
         difference_extras.q[2] = 0.0;
-        difference_extras.q[3] = (q_level * h) + (q_rate * ((h2 * h) / 3.0));
-        difference_extras.q[4] = q_rate * (h2 / 2.0);
+        difference_extras.q[3] = (q_level * h) + (q_rate * step.h3_third);
+        difference_extras.q[4] = q_rate * step.h2_half;
         difference_extras.q[5] = q_rate * h;
-        total = mode_filter_step(&t->sum[axle], &sum_extras, pair_noise, st->hold_max, h, left + right,
-                                 u[heave_index[axle]] - (cross * forces_before[1 - axle]), heave_k,
-                                 ((2.0 * PI) * frequencies[axle]) * heave_own[axle],
-                                 ((PI * frequencies[axle]) * taus[axle]) * heave_own[axle], 1.0, 0.0);
-        /* the roll mode: ROLL_COUPLING of the other axle's share an input, the rest this mode's own */
-        difference = mode_filter_step(&t->difference[axle], &difference_extras, pair_noise, st->hold_max, h,
-                                      left - right, u[roll_index[axle]] - (coupling * body[1 - axle]), roll_k,
-                                      roll_omega * own, roll_damping * own, roll, 1.0);
+        total = mode_filter_step(&t->sum[axle], &sum_extras, pair_noise, st->hold_max, &step, left + right,
+                                 u[heave_index[axle]] - (cross * forces_before[1 - axle]), heave_k, heave_omega,
+                                 1.0, 0.0, 0.0);
+        /* the roll mode: ROLL_COUPLING of the other axle's share an input, the rest this mode's own; the body's roll
+         * with a_y what the mode does not take. Two filters: the spring forces' and the body's (section 5.7) */
+        difference_extras.input_error = FORCE_ROLL_INPUT_ERROR;
+        difference_extras.unmodelled_error = FORCE_ROLL_LATERAL_ERROR;
+        difference = mode_filter_step(&t->difference[axle], &difference_extras, pair_noise, st->hold_max, &step,
+                                      left - right, a_phi - (coupling * forces_modes[1 - axle]), roll_k,
+                                      mode_omega, roll, 1.0,
+                                      lateral_roll_share(&t->difference[axle], roll_k) * y_acceleration);
+        difference_extras.input_error = MODE_INPUT_ERROR;
+        difference_extras.unmodelled_error = 0.0;
+        (void)mode_filter_step(&t->body_difference[axle], &difference_extras, pair_noise, st->hold_max, &step,
+                               left - right, a_phi - (coupling * body_modes[1 - axle]), roll_k, mode_omega, roll,
+                               1.0, 0.0);
         tracked[2 * axle] = 0.5 * (total + difference);
         tracked[2 * axle + 1] = 0.5 * (total - difference);
         /* the dampers: tau times the springs' rate (section 3.2) */
@@ -1407,10 +1453,9 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     }
     /* the body's roll acceleration: the axles' roll modes and the roll with the lateral acceleration (the relative
      * roll G y / kappa), weighted by their shares of the roll stiffness */
-    y_acceleration = body_roll_y_acceleration(roll_omega, &t->roll, u[INPUT_a_y], roll_damping);  /* m/s4 */
     for (axle = 0; axle < 2; ++axle)
-        body[axle] = body_roll_acceleration(&t->difference[axle], roll_omega, roll_damping)
-                     - (lateral_roll_share(&t->difference[axle], roll_ks[axle]) * y_acceleration);
+        body[axle] = body_roll_acceleration(&t->body_difference[axle], roll_omega, roll_damping)
+                     - (lateral_roll_share(&t->body_difference[axle], roll_ks[axle]) * y_acceleration);
     *roll_acceleration = (shares[0] * body[0]) + (shares[1] * body[1]);
     *pitch = pitch_acceleration(v, t, spring_loads, pitch_inertia, heave_stiffness, taus);
     u[INPUT_F_s_fl] = tracked[0];
@@ -1438,6 +1483,12 @@ static int plausible(const EstimatorCore *core, const double forces[FORCE_COUNT]
         && fabs(forces[FORCE_F_z_rl]) <= wheel_r && fabs(forces[FORCE_F_z_rr]) <= wheel_r;
 }
 
+void estimator_wheel_constants(const VehicleParameters *v, WheelAxle wheels[2])
+{
+    wheels[0] = wheel_constants(v->I_w_f, v->r_w_f, v->tyre_slip_stiffness_f, v->tyre_relaxation_length_f);
+    wheels[1] = wheel_constants(v->I_w_r, v->r_w_r, v->tyre_slip_stiffness_r, v->tyre_relaxation_length_r);
+}
+
 void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const ObserverSettings *settings)
 {
     memset(core, 0, sizeof *core);  /* padding too, so that cores compare byte for byte */
@@ -1449,6 +1500,7 @@ void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const
     if (!(core->vehicle.h_rc_r >= 0.0))
         core->vehicle.h_rc_r = core->vehicle.h_a_r;
     estimator_roll_reference(&core->vehicle, &core->roll_reference);
+    estimator_wheel_constants(&core->vehicle, core->wheels);
     estimator_reset(core);
 }
 
@@ -1547,16 +1599,12 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
         now->observer.sliding[0] = !first;
         if (core->settings.wheel_model) {
             /* the wheel and tyre filters (section 4.7) at the axles' dynamic loads (4.8) */
-            const WheelAxle front = wheel_constants(p->I_w_f, p->r_w_f, p->tyre_slip_stiffness_f,
-                                                    p->tyre_relaxation_length_f);
-            const WheelAxle rear = wheel_constants(p->I_w_r, p->r_w_r, p->tyre_slip_stiffness_r,
-                                                   p->tyre_relaxation_length_r);
             a_x_ground = u[INPUT_a_x] - (payload_roll_lever(p, &now->payload) * pitch);
-            now->observer.derivative[1] = wheel_filter_step(&core->settings, &front, &now->observer.wheel[0], h,
-                                                            x[1], u[INPUT_T_f], a_x_ground,
+            now->observer.derivative[1] = wheel_filter_step(&core->settings, &core->wheels[0],
+                                                            &now->observer.wheel[0], h, x[1], u[INPUT_T_f], a_x_ground,
                                                             wheel_filter_load(axle_load[0], loads[0]), speed);
-            now->observer.derivative[2] = wheel_filter_step(&core->settings, &rear, &now->observer.wheel[1], h,
-                                                            x[2], u[INPUT_T_r], a_x_ground,
+            now->observer.derivative[2] = wheel_filter_step(&core->settings, &core->wheels[1],
+                                                            &now->observer.wheel[1], h, x[2], u[INPUT_T_r], a_x_ground,
                                                             wheel_filter_load(axle_load[1], loads[1]), speed);
             now->observer.sliding[1] = !first;
             now->observer.sliding[2] = !first;

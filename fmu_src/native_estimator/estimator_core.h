@@ -75,12 +75,14 @@ typedef struct {
     int after_outlier;  /* the last new measurement was an outlier */
     double input_last;  /* the axle's acceleration at the sample before */
     double mean_square; /* running mean square of that acceleration */
+    double unmodelled_mean_square; /* running mean square of what the mode does not take as input */
 } ModeFilterState;
 
 /* springs.py SpringForceTracker (section 5.6): per axle, the sum and the difference of its spring forces. */
 typedef struct {
     ModeFilterState sum[2];         /* SpringSumFilter: F_s_l + F_s_r [N], c = (S_b, dS_b/dt, d2S_b/dt2) */
     ModeFilterState difference[2];  /* SpringDifferenceFilter: c = (G [N/(m/s2)], r [N], dr/dt [N/s]) on y */
+    ModeFilterState body_difference[2];  /* the same, following the frames: the body's roll acceleration */
     BodyRollState roll;             /* the regressor y of both differences */
 } SpringTrackerState;
 
@@ -125,10 +127,22 @@ typedef struct {
     int valid;
 } RollReference;
 
+/* The constants of one axle's wheel and tyre filter (wheel_model.py wheel_constants). */
+typedef struct {
+    double r_w;                          /* m */
+    double inverse_inertia;              /* 1 / I_w [1/(kg.m2)] */
+    double inverse_radius;               /* 1 / r_w [1/m] */
+    double inertia_over_radius_squared;  /* I_w / r_w^2 [kg] */
+    double stiffness_per_load;           /* c r_w^2 / (sigma I_w) [1/(N.s2)] */
+    double inverse_sigma;                /* 1 / sigma [1/m] */
+    double half_radius_over_inertia;     /* r_w / (2 I_w) [1/(kg.m)] */
+} WheelAxle;
+
 typedef struct {
     VehicleParameters vehicle;   /* h_rc_f, h_rc_r resolved (not negative) */
     ObserverSettings settings;
     RollReference roll_reference;  /* from the vehicle parameters, set by estimator_init */
+    WheelAxle wheels[2];           /* the wheel filters' constants, front and rear, set by estimator_init */
     EstimatorState now;
     EstimatorState before_last_sample;  /* rollback point of a same-time sample */
 } EstimatorCore;
@@ -148,6 +162,9 @@ double estimator_static_roll_damping_ratio(const VehicleParameters *vehicle);
 /* springs.py SpringForceTracker.roll_reference: the parameters' part of the body's roll frequency (section 5.5),
  * padding zeroed, so that a core's copy compares byte for byte. */
 void estimator_roll_reference(const VehicleParameters *vehicle, RollReference *reference);
+
+/* wheel_model.py WheelTyreFilter.constants of the front and rear axles (section 4.7), from the parameters. */
+void estimator_wheel_constants(const VehicleParameters *vehicle, WheelAxle wheels[2]);
 
 /* Back to the state before the first sample. */
 void estimator_reset(EstimatorCore *core);

@@ -574,8 +574,8 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 #define STATE_MAGIC "TCFESTAT"
 /* 2: payload adaptation and Kalman differentiator states; 3: the wheel filters' last load; 4: the lateral force
- * filters */
-#define STATE_FORMAT_VERSION 4u
+ * filters; 5: the body's roll filters beside the spring forces' */
+#define STATE_FORMAT_VERSION 5u
 #define GUID_SIZE 64
 
 typedef struct {
@@ -619,6 +619,7 @@ static const char *invalid_state(const InstanceState *s) {
     VehicleParameters vehicle;
     ObserverSettings settings;
     RollReference reference;
+    WheelAxle wheels[2];
     char errors[64];
     int i, known = 0;
     for (i = 0; i < 5; i++) known |= (int)s->state == STATES[i];
@@ -643,6 +644,9 @@ static const char *invalid_state(const InstanceState *s) {
     estimator_roll_reference(&s->core.vehicle, &reference);
     if (memcmp(&reference, &s->core.roll_reference, sizeof reference) != 0)
         return "an estimator whose roll reference is not its parameters'";
+    estimator_wheel_constants(&s->core.vehicle, wheels);
+    if (memcmp(wheels, s->core.wheels, sizeof wheels) != 0)
+        return "an estimator whose wheel constants are not its parameters'";
     return NULL;
 }
 

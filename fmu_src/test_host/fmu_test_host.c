@@ -31,8 +31,8 @@
  * symbol or variable, or a malformed CSV ends the host with a one-line message on stderr
  * ("fmu_test_host: ...") and exit code 1 (2 for a wrong command line).
  *
- * Build: gcc -std=c99 -O2 -Wall -Wextra -Werror -I<FMI headers> fmu_test_host.c -o fmu_test_host -ldl
- *        x86_64-w64-mingw32-gcc -std=c99 -O2 -Wall -Wextra -Werror -I<FMI headers> -static
+ * Build: gcc -std=c99 -O3 -Wall -Wextra -Werror -I<FMI headers> fmu_test_host.c -o fmu_test_host -ldl
+ *        x86_64-w64-mingw32-gcc -std=c99 -O3 -Wall -Wextra -Werror -I<FMI headers> -static
  *            fmu_test_host.c -o fmu_test_host.exe
  * (fmu_build/test_host.py does both.)
  */

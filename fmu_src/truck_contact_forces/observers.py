@@ -329,12 +329,13 @@ class FullCovarianceFilter:
 
     def _correct(self, PH: list, s: float, innovation: float) -> None:
         """The update of a scalar measurement with P H^T = `PH`, H P H^T + noise^2 = `s` and the
-        innovation: x += PH / s innovation, P -= (PH / s) PH^T (upper triangle, mirrored)."""
+        innovation: x += PH / s innovation, P -= (PH / s) PH^T (upper triangle, mirrored); one division."""
         n, x, P = self.STATE_COUNT, self.x, self.P
+        inverse = 1.0 / s
         for i in range(n):
-            x[i] += PH[i] / s * innovation
+            x[i] += PH[i] * inverse * innovation
         for i in range(n):
-            gain = PH[i] / s
+            gain = PH[i] * inverse
             for j in range(i, n):
                 P[i * n + j] -= gain * PH[j]
                 P[j * n + i] = P[i * n + j]

@@ -16,7 +16,10 @@ body's mode on its springs, plus what the body's own motion puts on them (sectio
   the springs carry following the lateral acceleration (10 ms, little noise) through the body's
   roll mode (`BodyRollModel`: y is a_y through a lightly damped second-order lag at the vehicle's
   `body_roll_frequency`), with a gain G and a remainder r that the filter learns from the
-  frames; the two axles' roll modes coupled through the body (`ROLL_COUPLING`).
+  frames; the two axles' roll modes coupled through the body (`ROLL_COUPLING`). Two of them per
+  axle: one trusts the axle's measured roll between frames (`FORCE_ROLL_INPUT_ERROR`) and gives the
+  spring forces and dampers, the other follows the frames more closely (`MODE_INPUT_ERROR`) and gives
+  the body's roll acceleration (section 5.7).
 
 Each filter measures only on a new frame (a value repeated within `hold_max` is a held frame),
 and a frame further from its prediction than the axle's load (`OUTLIER_LOAD_SHARE` times) is an
@@ -39,6 +42,8 @@ from .payload import INERTIA_FLOOR, static_spring_loads
 OUTLIER_LOAD_SHARE = 1.0   # -, a frame this many axle loads off its prediction is an outlier (5.6)
 ROLL_GAIN_SCALE = 2.0      # -, start standard deviation of the roll gain G in W_roll / g (5.6)
 MODE_INPUT_ERROR = 0.3     # -, a suspension mode's error as a share of its input acceleration (5.6)
+FORCE_ROLL_INPUT_ERROR = 0.01  # -, the same for the roll modes that give the spring forces (5.7)
+FORCE_ROLL_LATERAL_ERROR = 0.3  # -, their error as a share of the body's roll acceleration with a_y (5.7)
 MEAN_SQUARE_TIME = 1.0     # s, time constant of the running mean square of a mode's input (5.6)
 MODE_START_DEVIATION = 1e-3  # m or rad, 1 sigma of a relative deflection at the first sample (5.6)
 ROLL_COUPLING = 0.7        # -, the share of the other axle's roll mode in the body's roll an axle's mode sees (5.7)
@@ -121,9 +126,10 @@ def oscillator_step(h: float, omega: float, zeta: float) -> tuple[float, float, 
     -2 zeta w]]: stable for any step."""
     half, w2 = 0.5 * h, omega * omega
     damping = h * zeta * omega  # h zeta w
-    det = (1.0 + damping) + half * half * w2
-    return (((1.0 + damping) - half * half * w2) / det, h / det, -(h * w2) / det,
-            ((1.0 - damping) - half * half * w2) / det, (half * h) / det, h / det)
+    inverse = 1.0 / ((1.0 + damping) + half * half * w2)  # 1 / det
+    m01 = h * inverse
+    return (((1.0 + damping) - half * half * w2) * inverse, m01, -(h * w2) * inverse,
+            ((1.0 - damping) - half * half * w2) * inverse, (half * h) * inverse, m01)
 
 
 class SuspensionModeFilter:
@@ -139,19 +145,25 @@ class SuspensionModeFilter:
     defines with their transition `Fe` = [[1, fa, fb], [0, 1, fc], [0, 0, 1]] and process noise. The
     measurement is z = k e + u0 c0 + u1 c1 (k [N/m or N/rad] the springs' stiffness, (u0, u1) the
     subclass's regressors), on new frames only (`is_held_frame`), an outlier (`is_outlier`) only predicted
-    over. The mode's noise intensity is MODE_INPUT_ERROR^2 <a^2> / w [unit^2/s3], <a^2> the running mean
-    square of a over MEAN_SQUARE_TIME: a model error in proportion to what drives the mode, nothing on a
-    smooth road. With w = 0 or k = 0 the mode is off (e = 0) and the filter is the subclass's model of z.
+    over. The mode's noise intensity is (eps_a^2 <a^2> + eps_b^2 <b^2>) / w [unit^2/s3], <.> the running
+    mean square over MEAN_SQUARE_TIME: a model error in proportion to what drives the mode (eps_a
+    `input_error`) and to an acceleration b [unit/s2] the mode does not take as input (eps_b
+    `unmodelled_error`; the body's roll with a_y for a roll mode, section 5.7), nothing on a smooth road
+    driven straight. With w = 0 or k = 0 the mode is off (e = 0) and the filter is the subclass's model of z.
     P is held as its 15 upper entries row by row; scalar arithmetic, in the order the C port repeats
     (estimator_core.c mode_filter_step).
     """
 
-    _STATE = ("initialised", "x", "P", "last_measurement", "held_time", "after_outlier", "input_last", "mean_square")
+    _STATE = ("initialised", "x", "P", "last_measurement", "held_time", "after_outlier", "input_last", "mean_square",
+              "unmodelled_mean_square")
 
-    def __init__(self, noise: float, hold_max: float) -> None:
-        """noise [N]: of z, 1 sigma; hold_max [s] as section 4.5. The load-dependent values (`extras_start`,
-        `outlier_limit` and the subclass's intensities) are set before each step."""
+    def __init__(self, noise: float, hold_max: float, input_error: float = MODE_INPUT_ERROR,
+                 unmodelled_error: float = 0.0) -> None:
+        """noise [N]: of z, 1 sigma; hold_max [s] as section 4.5; input_error, unmodelled_error [-]: eps_a and
+        eps_b of the mode's noise. The load-dependent values (`extras_start`, `outlier_limit` and the
+        subclass's intensities) are set before each step."""
         self.noise, self.hold_max = noise, hold_max
+        self.input_error, self.unmodelled_error = input_error, unmodelled_error
         self.outlier_limit = math.inf
         self.extras_start = (0.0, 0.0, 0.0)  # variances of c0, c1, c2 at the first sample
         self.reset()
@@ -161,7 +173,7 @@ class SuspensionModeFilter:
         self.x = (0.0,) * 5
         self.P = (0.0,) * 15
         self.last_measurement, self.held_time, self.after_outlier = 0.0, 0.0, False
-        self.input_last, self.mean_square = 0.0, 0.0
+        self.input_last, self.mean_square, self.unmodelled_mean_square = 0.0, 0.0, 0.0
 
     def get_state(self) -> tuple:
         return tuple(getattr(self, name) for name in self._STATE)
@@ -184,10 +196,11 @@ class SuspensionModeFilter:
         raise NotImplementedError
 
     def step(self, h: float, z: float, a: float, stiffness: float, omega: float, zeta: float,
-             regressors: tuple[float, float]) -> float:
+             regressors: tuple[float, float], unmodelled: float = 0.0) -> float:
         """The measurement z [N] and the axle's acceleration a sampled h [s] after the previous sample, with the
-        springs' stiffness k, the mode's w [rad/s] and zeta [-] and the regressors (u0, u1) of this sample;
-        returns k e + u0 c0 + u1 c1 [N] after the step."""
+        springs' stiffness k, the mode's w [rad/s] and zeta [-], the regressors (u0, u1) and the acceleration b
+        the mode does not take as input (`unmodelled`) of this sample; returns k e + u0 c0 + u1 c1 [N] after the
+        step."""
         r = self.noise * self.noise
         if not self.initialised:
             self.initialised = True
@@ -199,18 +212,22 @@ class SuspensionModeFilter:
                       rate_deviation * rate_deviation, 0.0, 0.0, 0.0,
                       v0, 0.0, 0.0, v1, 0.0, v2)
             self.last_measurement, self.held_time, self.after_outlier = z, 0.0, False
-            self.input_last, self.mean_square = a, a * a
+            self.input_last, self.mean_square, self.unmodelled_mean_square = a, a * a, unmodelled * unmodelled
             return self.value(stiffness, regressors)
         if h > 0.0:
             e, rate, c0, c1, c2 = self.x
             (p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44) = self.P
-            self.mean_square = self.mean_square + (a * a - self.mean_square) * (h / (MEAN_SQUARE_TIME + h))
+            weight = h / (MEAN_SQUARE_TIME + h)
+            self.mean_square = self.mean_square + (a * a - self.mean_square) * weight
+            self.unmodelled_mean_square = self.unmodelled_mean_square + (
+                unmodelled * unmodelled - self.unmodelled_mean_square) * weight
             if omega > 0.0 and stiffness != 0.0:
                 # the mode: (e, de/dt) = M (e, de/dt) + g a_mean; P11 = M P11 M^T + Q11, P12 = M P12 (below Fe^T)
                 m00, m01, m10, m11, g0, g1 = oscillator_step(h, omega, zeta)
                 a_mean = 0.5 * (self.input_last + a)
                 e, rate = (m00 * e + m01 * rate) + g0 * a_mean, (m10 * e + m11 * rate) + g1 * a_mean
-                q = (MODE_INPUT_ERROR * MODE_INPUT_ERROR) * self.mean_square / omega
+                q = ((self.input_error * self.input_error) * self.mean_square
+                     + (self.unmodelled_error * self.unmodelled_error) * self.unmodelled_mean_square) / omega
                 a00, a01 = m00 * p00 + m01 * p01, m00 * p01 + m01 * p11
                 a10, a11 = m10 * p00 + m11 * p01, m10 * p01 + m11 * p11
                 h2 = h * h
@@ -246,10 +263,11 @@ class SuspensionModeFilter:
                 innovation = z - ((k * e + u0 * c0) + u1 * c1)
                 outlier = is_outlier(innovation, self.outlier_limit, self.after_outlier)
                 if not outlier:
-                    g = innovation / s
-                    e, rate, c0, c1, c2 = e + n0 * g, rate + n1 * g, c0 + n2 * g, c1 + n3 * g, c2 + n4 * g
-                    # P -= k n^T with the gains k = n / s (one division)
+                    # the gains k = n / s and the state's gain innovation / s: one division
                     inverse = 1.0 / s
+                    g = innovation * inverse
+                    e, rate, c0, c1, c2 = e + n0 * g, rate + n1 * g, c0 + n2 * g, c1 + n3 * g, c2 + n4 * g
+                    # P -= k n^T
                     k0, k1, k2, k3, k4 = n0 * inverse, n1 * inverse, n2 * inverse, n3 * inverse, n4 * inverse
                     p00, p01, p02, p03, p04 = p00 - k0 * n0, p01 - k0 * n1, p02 - k0 * n2, p03 - k0 * n3, p04 - k0 * n4
                     p11, p12, p13, p14 = p11 - k1 * n1, p12 - k1 * n2, p13 - k1 * n3, p14 - k1 * n4
@@ -290,9 +308,10 @@ class SpringDifferenceFilter(SuspensionModeFilter):
     random walk of intensity `q_gain` [N2/(m/s2)2/s], r one of `q_level` [N2/s] plus the integral of dr/dt, a
     random walk of `q_rate` [N2/s3]. Regressors (y, 1)."""
 
-    def __init__(self, noise: float, hold_max: float) -> None:
+    def __init__(self, noise: float, hold_max: float, input_error: float = MODE_INPUT_ERROR,
+                 unmodelled_error: float = 0.0) -> None:
         self.q_gain, self.q_level, self.q_rate = 0.0, 0.0, 0.0  # set before each step
-        super().__init__(noise, hold_max)
+        super().__init__(noise, hold_max, input_error, unmodelled_error)
 
     def _start(self, z: float) -> tuple[float, float, float]:
         return (0.0, z, 0.0)
@@ -317,7 +336,10 @@ def body_roll_acceleration(difference: SpringDifferenceFilter, omega: float, zet
 
 class SpringForceTracker:
     """The four spring forces [N] between their frames (section 5.6), per axle sum and difference, with
-    the dampers' forces and the body's roll acceleration that the same states give.
+    the dampers' forces and the body's roll acceleration that the same states give. Each axle's difference has
+    two filters of the same model (section 5.7): `differences`, which trust the measured roll of the axle between
+    frames, give the spring forces and the dampers; `body_differences`, which follow the frames, the body's roll
+    acceleration.
 
     The filters' intensities, start variances and outlier limits scale with the axle loads given
     at each step (the payload adaptation's, section 5.5), so that one set of settings fits a truck
@@ -335,13 +357,15 @@ class SpringForceTracker:
         pair_noise = math.sqrt(2.0) * noise  # N, of the sum and of the difference of two readings
         # the load-dependent values are set by `_scale` before each step
         self.sums = [SpringSumFilter(pair_noise, hold_max) for _ in range(2)]
-        self.differences = [SpringDifferenceFilter(pair_noise, hold_max) for _ in range(2)]
+        self.differences = [SpringDifferenceFilter(pair_noise, hold_max, FORCE_ROLL_INPUT_ERROR,
+                                                   FORCE_ROLL_LATERAL_ERROR) for _ in range(2)]
+        self.body_differences = [SpringDifferenceFilter(pair_noise, hold_max) for _ in range(2)]
         self.vehicle = vehicle
         self.roll = BodyRollModel(vehicle.body_roll_frequency)
         self._roll_reference = self.roll_reference()  # the parameters' part of the roll frequency (5.5)
 
     def _parts(self) -> list:
-        return self.sums + self.differences + [self.roll]
+        return self.sums + self.differences + self.body_differences + [self.roll]
 
     def reset(self) -> None:
         for f in self._parts():
@@ -457,15 +481,17 @@ class SpringForceTracker:
         q_sum, q_gain, q_level, q_rate = self.intensities
         roll_load = load / (1.0 + self.ratios[axle])  # N, W_roll: the springs' share of the roll moment's scale
         limit = OUTLIER_LOAD_SHARE * load             # N
-        total, difference = self.sums[axle], self.differences[axle]
+        total = self.sums[axle]
         total.q, total.outlier_limit = q_sum * load * load, limit
         total.extras_start = (total.noise * total.noise, load * load, load * load)
         roll_square = roll_load * roll_load
-        difference.q_gain, difference.q_level, difference.q_rate = q_gain * roll_square, q_level * roll_square, \
-            q_rate * roll_square
         gain_deviation = ROLL_GAIN_SCALE * roll_load / GRAVITY  # N/(m/s2)
-        difference.extras_start = (gain_deviation * gain_deviation, difference.noise * difference.noise, roll_square)
-        difference.outlier_limit = limit
+        for difference in (self.differences[axle], self.body_differences[axle]):
+            difference.q_gain, difference.q_level, difference.q_rate = q_gain * roll_square, \
+                q_level * roll_square, q_rate * roll_square
+            difference.extras_start = (gain_deviation * gain_deviation, difference.noise * difference.noise,
+                                       roll_square)
+            difference.outlier_limit = limit
 
     def step(self, h: float, springs, a_y: float, axle_accelerations, loads, spring_loads,
              pitch_inertia: float = 0.0, roll_lever: float | None = None) -> tuple:
@@ -476,7 +502,8 @@ class SpringForceTracker:
         adaptation's); `roll_lever` [m]: the payload adaptation's, for the body's roll frequency (`roll_frequency`;
         by default the parameter's). Returns the tracked spring forces (fl, fr, rl, rr) [N], the dampers' forces
         (sum front, sum rear, difference front, difference rear) [N], the body's roll acceleration [rad/s2] the roll
-        modes and its roll with a_y give and its pitch acceleration [rad/s2, nose down positive] the heave modes give (section 5.7)."""
+        modes and its roll with a_y give and its pitch acceleration [rad/s2, nose down positive] the heave modes
+        give (section 5.7)."""
         v = self.vehicle
         taus = self.damper_time_constants_at(spring_loads)
         heave_stiffness = self.spring_stiffnesses(spring_loads)
@@ -491,8 +518,10 @@ class SpringForceTracker:
         roll_damping = body_roll_damping_ratio(v, spring_loads, taus, frequency)
         roll, roll_rate = self.roll.step(h, a_y, roll_damping)
         roll_omega = self.roll.omega  # rad/s
+        y_acceleration = self.roll.acceleration(a_y, roll_damping)  # m/s4
         shares = (weights[0] / stiffness_sum, weights[1] / stiffness_sum) if stiffness_sum > 0.0 else (0.0, 0.0)
-        body = [body_roll_acceleration(d, roll_omega, roll_damping) for d in self.differences]
+        forces_modes = [body_roll_acceleration(d, roll_omega, roll_damping) for d in self.differences]
+        body_modes = [body_roll_acceleration(d, roll_omega, roll_damping) for d in self.body_differences]
         # the body's heave and pitch: each axle's heave mode takes the other axle's spring and damper force (at the
         # states before this sample) through the cross compliance, its own through c_ii (section 5.7)
         own_f, own_r, cross = self.body_compliance(spring_loads, pitch_inertia)
@@ -505,30 +534,36 @@ class SpringForceTracker:
             left, right = springs[2 * axle], springs[2 * axle + 1]
             heave_k = heave_stiffness[axle]  # N/m, 2 k_s
             roll_k = roll_ks[axle]  # N/rad, 2 k_s l_s
-            total_filter, difference_filter = self.sums[axle], self.differences[axle]
+            total_filter = self.sums[axle]
             own = heave_own[axle]
             heave_omega = (2.0 * math.pi * frequency) * own       # rad/s
             heave_zeta = (math.pi * frequency * taus[axle]) * own  # -
             total = total_filter.step(h, left + right, axle_accelerations[axle] - cross * heave_forces[1 - axle],
                                       heave_k, heave_omega, heave_zeta, SpringSumFilter.REGRESSORS)
             # the roll mode: the body rolls with both axles, ROLL_COUPLING of the other's share an input (its
-            # mode's acceleration before this sample), the rest of the body's stiffness and damping this mode's own
+            # mode's acceleration before this sample), the rest of the body's stiffness and damping this mode's own;
+            # the body's roll with a_y (before this sample) what the mode does not take (section 5.7)
             coupling = ROLL_COUPLING * shares[1 - axle]
             roll_own = math.sqrt(1.0 - coupling)
-            difference = difference_filter.step(h, left - right, axle_accelerations[2 + axle] - coupling * body[1 - axle],
-                                                roll_k, roll_omega * roll_own, roll_damping * roll_own, (roll, 1.0))
+            mode_omega, mode_zeta = roll_omega * roll_own, roll_damping * roll_own
+            a_phi = axle_accelerations[2 + axle]  # rad/s2
+            forces_filter = self.differences[axle]
+            difference = forces_filter.step(h, left - right, a_phi - coupling * forces_modes[1 - axle], roll_k,
+                                            mode_omega, mode_zeta, (roll, 1.0),
+                                            lateral_roll_share(forces_filter, roll_k) * y_acceleration)
+            self.body_differences[axle].step(h, left - right, a_phi - coupling * body_modes[1 - axle], roll_k,
+                                             mode_omega, mode_zeta, (roll, 1.0))
             out += [0.5 * (total + difference), 0.5 * (total - difference)]
             # the dampers push with tau times the springs' rate (section 3.2): the heave mode's rate, and the
             # roll mode's with the rates of G y and r
             sums.append(taus[axle] * (heave_k * total_filter.x[1]))
-            G, rate = difference_filter.x[2], difference_filter.x[4]
-            differences.append(taus[axle] * ((roll_k * difference_filter.x[1] + G * roll_rate) + rate))
+            G, rate = forces_filter.x[2], forces_filter.x[4]
+            differences.append(taus[axle] * ((roll_k * forces_filter.x[1] + G * roll_rate) + rate))
         # the body's roll acceleration: the axles' roll modes and the roll with the lateral acceleration (the
         # relative roll G y / kappa, the axle not rolling with it), weighted by their shares of the roll stiffness
-        y_acceleration = self.roll.acceleration(a_y, roll_damping)  # m/s4
         body = [body_roll_acceleration(d, roll_omega, roll_damping)
                 - lateral_roll_share(d, roll_ks[axle]) * y_acceleration
-                for axle, d in enumerate(self.differences)]
+                for axle, d in enumerate(self.body_differences)]
         roll_acceleration = shares[0] * body[0] + shares[1] * body[1]
         return tuple(out), tuple(sums + differences), roll_acceleration, self.pitch_acceleration(
             spring_loads, pitch_inertia, heave_stiffness, taus)
