@@ -775,6 +775,7 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
             forces[k] = core->now.forces[k];
         return status;
     }
+    sin_cos(delta, &s, &c);  /* once for the lateral and the vertical forces (Python: the same values twice) */
     if (st->lateral_mode == LATERAL_MODE_PAPER) {
         if (fabs(delta) < st->delta_min) {
             status |= STATUS_STRAIGHT_LINE_PAPER_MODE;
@@ -782,7 +783,6 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
             F_y_r = 0.0;
         } else {
             /* lateral_forces_paper_mode */
-            sin_cos(delta, &s, &c);
             F_y_f = ((F_x_r + (F_x_f * c)) - (body->m * a_x)) / s;
             F_y_r = ((body->l_f * ((F_x_f * s) + (F_y_f * c))) - (body->I_z * yaw_acc)) / body->l_r;
         }
@@ -790,7 +790,6 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
         /* lateral_forces_lateral_mode, with the axles' share of the body's roll acceleration (section 5.2) */
         const double roll_force = ((p->m_a_f + p->m_a_r) * payload_roll_lever(p, body)) * roll_acceleration;
         double front_x_lateral, A, B, L;
-        sin_cos(delta, &s, &c);
         front_x_lateral = F_x_f * s;
         A = ((body->m * a_y) + roll_force) - front_x_lateral;
         B = (body->I_z * yaw_acc) - (body->l_f * front_x_lateral);
@@ -812,7 +811,6 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     forces[FORCE_F_y_f] = F_y_f;
     forces[FORCE_F_y_r] = F_y_r;
     /* front_axle_lateral_force(delta, F_x_f, F_y_f) = F_x_f sin(delta) + F_y_f cos(delta) */
-    sin_cos(delta, &s, &c);
     axle_vertical_forces(p->m_a_f, p->I_a_f, p->l_t_f, p->l_s_f, p->h_rc_f, F_s_fl, F_s_fr, a_z_f, a_phi_f,
                          (F_x_f * s) + (F_y_f * c), p->roll_stiffness_ratio_f, a_y, p->h_a_f, damper_f,
                          damper_sum_f, &forces[FORCE_F_z_fl], &forces[FORCE_F_z_fr]);

@@ -165,30 +165,34 @@ static fmi2Status evaluate(Instance *in, double t, const char *function) {
     return fmi2OK;
 }
 
-/* Check the value references of a getter or setter: known and of the right type. */
+/* Check the value references of a getter or setter: known and of the right type. `has_output` (if not NULL):
+ * set to whether one of them is an output, in the same pass. */
 static int bad_references(Instance *in, const char *function, const fmi2ValueReference vr[], size_t nvr,
-                          VariableType type, const void *values) {
+                          VariableType type, const void *values, int *has_output) {
     size_t i;
+    int output = 0;
     if (nvr > 0 && (vr == NULL || values == NULL))
         return fail(in, "%s: NULL value reference or value array for %zu variables", function, nvr), 1;
     for (i = 0; i < nvr; i++) {
+        const Variable *variable;
         if (vr[i] >= VARIABLE_COUNT)
             return fail(in, "%s: no variable has the value reference %u", function, (unsigned)vr[i]), 1;
-        if (VARIABLES[vr[i]].type != type)
+        variable = &VARIABLES[vr[i]];
+        if (variable->type != type)
             return fail(in, "%s: variable '%s' (value reference %u) is not of this type", function,
-                        VARIABLES[vr[i]].name, (unsigned)vr[i]), 1;
+                        variable->name, (unsigned)vr[i]), 1;
+        output |= variable->causality == CAUSALITY_OUTPUT;
     }
+    if (has_output != NULL) *has_output = output;
     return 0;
 }
 
 /* The checks of a getter (state, references, types); outputs read after new inputs evaluate the core. */
 static fmi2Status prepare_read(Instance *in, const char *function, const fmi2ValueReference vr[], size_t nvr,
                                VariableType type, const void *out) {
-    size_t i;
     int has_output = 0;
     if (refused(in, function, GETTER_STATES)) return fmi2Error;
-    if (bad_references(in, function, vr, nvr, type, out)) return fmi2Error;
-    for (i = 0; i < nvr; i++) has_output |= VARIABLES[vr[i]].causality == CAUSALITY_OUTPUT;
+    if (bad_references(in, function, vr, nvr, type, out, &has_output)) return fmi2Error;
     if (has_output && in->s.dirty && in->s.core_ready && in->s.state == STATE_STEP_COMPLETE)
         return evaluate(in, in->s.time, function);
     return fmi2OK;
@@ -289,6 +293,7 @@ static void condition_detail(const Instance *in, int bit, char *text, size_t siz
 static void log_status_changes(Instance *in, double t) {
     int previous = in->s.committed_status, current = in->s.core.now.status, k;
     unsigned bad = in->s.core.now.bad_inputs;
+    if (current == previous && bad == in->s.committed_bad_inputs) return;  /* nothing started or ended */
     for (k = 0; k < STATUS_LOGGED_COUNT; k++) {
         int bit = STATUS_LOGGED[k], position = 0;
         int started = (current & bit) && !(previous & bit), ended = (previous & bit) && !(current & bit);
@@ -537,7 +542,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     Instance *in = (Instance *)c;
     size_t i;
     if (refused(in, "fmi2SetReal", SETTER_STATES)) return fmi2Error;
-    if (bad_references(in, "fmi2SetReal", vr, nvr, TYPE_REAL, value)) return fmi2Error;
+    if (bad_references(in, "fmi2SetReal", vr, nvr, TYPE_REAL, value, NULL)) return fmi2Error;
     for (i = 0; i < nvr; i++)
         if (set_value(in, "fmi2SetReal", vr[i], value[i]) != fmi2OK) return fmi2Error;
     return fmi2OK;
@@ -547,7 +552,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     Instance *in = (Instance *)c;
     size_t i;
     if (refused(in, "fmi2SetInteger", SETTER_STATES)) return fmi2Error;
-    if (bad_references(in, "fmi2SetInteger", vr, nvr, TYPE_INTEGER, value)) return fmi2Error;
+    if (bad_references(in, "fmi2SetInteger", vr, nvr, TYPE_INTEGER, value, NULL)) return fmi2Error;
     for (i = 0; i < nvr; i++)
         if (set_value(in, "fmi2SetInteger", vr[i], (double)value[i]) != fmi2OK) return fmi2Error;
     return fmi2OK;
@@ -557,7 +562,7 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     Instance *in = (Instance *)c;
     size_t i;
     if (refused(in, "fmi2SetBoolean", SETTER_STATES)) return fmi2Error;
-    if (bad_references(in, "fmi2SetBoolean", vr, nvr, TYPE_BOOLEAN, value)) return fmi2Error;
+    if (bad_references(in, "fmi2SetBoolean", vr, nvr, TYPE_BOOLEAN, value, NULL)) return fmi2Error;
     for (i = 0; i < nvr; i++)
         if (set_value(in, "fmi2SetBoolean", vr[i], value[i] != fmi2False ? 1.0 : 0.0) != fmi2OK) return fmi2Error;
     return fmi2OK;

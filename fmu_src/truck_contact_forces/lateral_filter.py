@@ -18,6 +18,8 @@ the error of the roll acceleration). Scalar arithmetic in the order the C port r
 
 from __future__ import annotations
 
+import operator
+
 START_RATE_DEVIATION = 1.0  # 1/s, 1 sigma of dmu/dt at the first sample (5.8)
 
 
@@ -27,6 +29,7 @@ class LateralForceFilter:
     P is held as its 3 upper entries (P00, P01, P11)."""
 
     _STATE = ("initialised", "ratio", "rate", "P")
+    _state_getter = operator.attrgetter(*_STATE)  # get_state runs at every sample: one C-level call
 
     def __init__(self, q: float) -> None:
         """q [1/s3]: intensity of the white d2mu/dt2."""
@@ -37,7 +40,7 @@ class LateralForceFilter:
         self.initialised, self.ratio, self.rate, self.P = False, 0.0, 0.0, (0.0, 0.0, 0.0)
 
     def get_state(self) -> tuple:
-        return tuple(getattr(self, name) for name in self._STATE)
+        return self._state_getter(self)
 
     def set_state(self, state: tuple) -> None:
         for name, value in zip(self._STATE, state):

@@ -32,6 +32,7 @@ springs' rate, section 3.2) and the body's roll acceleration (section 5.2) the s
 from __future__ import annotations
 
 import math
+import operator
 
 from truck_contract.constants import GRAVITY
 from truck_contract.vehicle import VehicleParameters
@@ -156,6 +157,8 @@ class SuspensionModeFilter:
 
     _STATE = ("initialised", "x", "P", "last_measurement", "held_time", "after_outlier", "input_last", "mean_square",
               "unmodelled_mean_square")
+    # get_state runs at every sample for the six filters (the estimator's rollback point): one C-level call
+    _state_getter = operator.attrgetter(*_STATE)
 
     def __init__(self, noise: float, hold_max: float, input_error: float = MODE_INPUT_ERROR,
                  unmodelled_error: float = 0.0) -> None:
@@ -176,7 +179,7 @@ class SuspensionModeFilter:
         self.input_last, self.mean_square, self.unmodelled_mean_square = 0.0, 0.0, 0.0
 
     def get_state(self) -> tuple:
-        return tuple(getattr(self, name) for name in self._STATE)
+        return self._state_getter(self)
 
     def set_state(self, state: tuple) -> None:
         for name, value in zip(self._STATE, state):
