@@ -524,7 +524,13 @@ def test_a_crafted_state_with_a_valid_checksum_is_refused(native_fmu, mining_tru
             return bytes(data)
 
         n_substeps = fmu.variables["n_substeps"].valueReference
+        # the front wheel filter's constants (r_w, 1 / I_w, ...) that estimator_init derives from the parameters
+        wheel = np.array([mining_truck.r_w_f, 1.0 / mining_truck.I_w_f]).tobytes()
+        assert good.count(wheel) == 1
+        wheel_at = good.index(wheel) - header + 8  # its 1 / I_w
         cases = {"an unknown FMI state": crafted(0, (99).to_bytes(4, "little")),
+                 "an estimator whose wheel constants are not its parameters'": crafted(
+                     wheel_at, np.float64(2.0 / mining_truck.I_w_f).tobytes()),
                  "parameters out of their ranges": crafted(value_at + 8 * n_substeps, np.float64(2e9).tobytes()),
                  "a Boolean that is not 0 or 1": crafted(value_at + 8 * fmu.variables["estimate_valid"].valueReference,
                                                           np.float64(7.0).tobytes())}
