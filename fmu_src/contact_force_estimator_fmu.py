@@ -65,11 +65,19 @@ def _configuration(part) -> tuple:
 
 _SPRINGS_CONFIGURATION = ("intensities", "ratios", "damper_time_constants", "static_spring_loads", "vehicle",
                           "_roll_reference")
+_SPRINGS_FILTERS = ("sums", "differences", "body_differences")
+_SPRING_FILTER_CONFIGURATION = ("noise", "hold_max", "input_error", "unmodelled_error")  # the rest is set each step
 
 
 def _springs_configuration(tracker) -> tuple:
-    """What configures the spring tracking (its class, settings and the parameters' roll reference), not its state."""
-    return (type(tracker),) + tuple(getattr(tracker, name, None) for name in _SPRINGS_CONFIGURATION)
+    """What configures the spring tracking (its class, settings, the parameters' roll reference and each of its
+    filters: class, noise, hold_max, the modes' errors), not its state."""
+    filters = []
+    for name in _SPRINGS_FILTERS:
+        group = getattr(tracker, name, None)
+        filters.append(tuple((type(f),) + tuple(getattr(f, field, None) for field in _SPRING_FILTER_CONFIGURATION)
+                             for f in group) if isinstance(group, list) else None)
+    return (type(tracker),) + tuple(getattr(tracker, name, None) for name in _SPRINGS_CONFIGURATION) + tuple(filters)
 
 
 def _filters_configuration(filters) -> tuple | None:

@@ -557,6 +557,13 @@ ESTIMATOR_CASES = {
     "the observer's own n_substeps 10**12": (
         _set_field("truck_contact_forces.observers.SuperTwistingDifferentiator", "n_substeps", 10 ** 12),
         "the state's estimator is not the one its parameter values configure"),
+    "a spring filter's mode error": (
+        _set_field("truck_contact_forces.springs.SpringDifferenceFilter", "input_error", 0.5),
+        "the state's estimator is not the one its parameter values configure"),
+    "a spring tracking without the body's roll filters (an older state)": (
+        lambda tree: _object_node(tree, "truck_contact_forces.springs.SpringForceTracker")["fields"].pop(
+            "body_differences") and None,
+        "the state's estimator is not the one its parameter values configure"),
     "a parameter value the core does not run with": (
         lambda tree: tree["items"]["attributes"]["items"]["_values"]["items"].__setitem__("m", 20000.0),
         "the state's estimator is not the one its parameter values configure"),

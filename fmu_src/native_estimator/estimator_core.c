@@ -949,8 +949,9 @@ static double mode_filter_value(const ModeFilterState *k, double stiffness, doub
 }
 
 /* SuspensionModeFilter.step: z [N] and the axle's acceleration a sampled step->h [s] after the previous sample, the
- * springs' stiffness, the mode's omega [rad/s] (its zeta in c's oscillator step), the regressors (u0, u1) and the
- * acceleration the mode does not take as input (unmodelled); returns the tracked value [N]. */
+ * springs' stiffness, the mode's omega [rad/s], the regressors (u0, u1) and the acceleration the mode does not take
+ * as input (unmodelled); returns the tracked value [N]. c->m, c->g must be oscillator_step(step->h, omega, zeta) of
+ * the same omega (the caller's, so that the filters of one mode share it). */
 static double mode_filter_step(ModeFilterState *k, const ModeExtras *c, double noise, double hold_max,
                                const ModeStep *step, double z, double a, double stiffness, double omega, double u0,
                                double u1, double unmodelled)

@@ -83,7 +83,7 @@ typedef struct {
     ModeFilterState sum[2];         /* SpringSumFilter: F_s_l + F_s_r [N], c = (S_b, dS_b/dt, d2S_b/dt2) */
     ModeFilterState difference[2];  /* SpringDifferenceFilter: c = (G [N/(m/s2)], r [N], dr/dt [N/s]) on y */
     ModeFilterState body_difference[2];  /* the same, following the frames: the body's roll acceleration */
-    BodyRollState roll;             /* the regressor y of both differences */
+    BodyRollState roll;             /* the regressor y of all four difference filters */
 } SpringTrackerState;
 
 /* lateral_filter.py LateralForceFilter (section 5.8): one axle's force-to-load ratio mu = F_y / F_z and its rate. */

@@ -579,7 +579,8 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 #define STATE_MAGIC "TCFESTAT"
 /* 2: payload adaptation and Kalman differentiator states; 3: the wheel filters' last load; 4: the lateral force
- * filters; 5: the body's roll filters beside the spring forces' */
+ * filters; 5: the body's roll filters beside the spring forces', the modes' unmodelled mean square, the wheel
+ * filters' constants in the core */
 #define STATE_FORMAT_VERSION 5u
 #define GUID_SIZE 64
 

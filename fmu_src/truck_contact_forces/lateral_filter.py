@@ -29,7 +29,7 @@ class LateralForceFilter:
     P is held as its 3 upper entries (P00, P01, P11)."""
 
     _STATE = ("initialised", "ratio", "rate", "P")
-    _state_getter = operator.attrgetter(*_STATE)  # get_state runs at every sample: one C-level call
+    _state_getter = operator.attrgetter(*_STATE)  # get_state runs at every sample: one C-level call (of _STATE)
 
     def __init__(self, q: float) -> None:
         """q [1/s3]: intensity of the white d2mu/dt2."""

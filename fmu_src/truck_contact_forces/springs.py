@@ -45,7 +45,7 @@ ROLL_GAIN_SCALE = 2.0      # -, start standard deviation of the roll gain G in W
 MODE_INPUT_ERROR = 0.3     # -, a suspension mode's error as a share of its input acceleration (5.6)
 FORCE_ROLL_INPUT_ERROR = 0.01  # -, the same for the roll modes that give the spring forces (5.7)
 FORCE_ROLL_LATERAL_ERROR = 0.3  # -, their error as a share of the body's roll acceleration with a_y (5.7)
-MEAN_SQUARE_TIME = 1.0     # s, time constant of the running mean square of a mode's input (5.6)
+MEAN_SQUARE_TIME = 1.0     # s, time constant of the running mean squares of a mode's input and of b (5.6, 5.7)
 MODE_START_DEVIATION = 1e-3  # m or rad, 1 sigma of a relative deflection at the first sample (5.6)
 ROLL_COUPLING = 0.7        # -, the share of the other axle's roll mode in the body's roll an axle's mode sees (5.7)
 
@@ -157,7 +157,8 @@ class SuspensionModeFilter:
 
     _STATE = ("initialised", "x", "P", "last_measurement", "held_time", "after_outlier", "input_last", "mean_square",
               "unmodelled_mean_square")
-    # get_state runs at every sample for the six filters (the estimator's rollback point): one C-level call
+    # get_state runs at every sample for the six filters (the estimator's rollback point): one C-level call.
+    # Built from this class's _STATE: a subclass that extended _STATE would have to build its own.
     _state_getter = operator.attrgetter(*_STATE)
 
     def __init__(self, noise: float, hold_max: float, input_error: float = MODE_INPUT_ERROR,
@@ -545,7 +546,8 @@ class SpringForceTracker:
                                       heave_k, heave_omega, heave_zeta, SpringSumFilter.REGRESSORS)
             # the roll mode: the body rolls with both axles, ROLL_COUPLING of the other's share an input (its
             # mode's acceleration before this sample), the rest of the body's stiffness and damping this mode's own;
-            # the body's roll with a_y (before this sample) what the mode does not take (section 5.7)
+            # the body's roll with a_y what the mode does not take (its G before this sample, this sample's y'';
+            # section 5.7)
             coupling = ROLL_COUPLING * shares[1 - axle]
             roll_own = math.sqrt(1.0 - coupling)
             mode_omega, mode_zeta = roll_omega * roll_own, roll_damping * roll_own
