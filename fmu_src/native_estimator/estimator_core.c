@@ -925,18 +925,23 @@ typedef struct {
     double q[6];
 } ModeExtras;
 
-/* What every SuspensionModeFilter.step computes from the step h [s] alone (the same expressions), once per sample for
- * the six filters: h, h^3 / 3, h^2 / 2 [s^k] and the running mean square's weight h / (MEAN_SQUARE_TIME + h). */
+/* What the spring tracking's filters compute from the step h [s] alone (the same expressions as springs.py's), once
+ * per sample for all six: the powers h^2, h^5 / 20, h^4 / 8, h^3 / 6, h^3 / 3, h^2 / 2 [s^k] of their process noise
+ * and the running mean squares' weight h / (MEAN_SQUARE_TIME + h) [-]. */
 typedef struct {
-    double h, h3_third, h2_half, weight;
+    double h, h2, h5_twentieth, h4_eighth, h3_sixth, h3_third, h2_half, weight;
 } ModeStep;
 
 static ModeStep mode_step_constants(double h)
 {
     ModeStep c;
-    const double h2 = h * h;
+    const double h2 = h * h, h3 = h2 * h;
     c.h = h;
-    c.h3_third = (h2 * h) / 3.0;
+    c.h2 = h2;
+    c.h5_twentieth = (h3 * h2) / 20.0;
+    c.h4_eighth = (h2 * h2) / 8.0;
+    c.h3_sixth = h3 / 6.0;
+    c.h3_third = h3 / 3.0;
     c.h2_half = h2 / 2.0;
     c.weight = h / (MEAN_SQUARE_TIME + h);
     return c;
@@ -1335,7 +1340,6 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     double taus[2], heave_stiffness[2], weights[2], shares[2], body[2], forces_modes[2], body_modes[2];
     double roll_damping, roll, tracked[4];
     double stiffness_sum, heave_own[2], forces_before[2], cross, frequency, roll_omega, y_acceleration, roll_ks[2];
-    double h2, h3, h5_twentieth, h4_eighth, h3_sixth;
     ModeStep step;
     int axle;
     damper_time_constants_at(v, spring_loads, taus);
@@ -1362,13 +1366,7 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
     heave_forces(t, heave_stiffness, taus, forces_before);  /* N, before this sample */
     roll_ks[0] = heave_stiffness[0] * levers[0];  /* N/rad, 2 k_s l_s */
     roll_ks[1] = heave_stiffness[1] * levers[1];
-    /* the powers of h the filters' process noise takes, once for both axles (the same expressions as springs.py's) */
-    step = mode_step_constants(h);
-    h2 = h * h;
-    h3 = h2 * h;
-    h5_twentieth = (h3 * h2) / 20.0;
-    h4_eighth = (h2 * h2) / 8.0;
-    h3_sixth = h3 / 6.0;
+    step = mode_step_constants(h);  /* once for both axles */
     for (axle = 0; axle < 2; ++axle) {
         const double load = loads[axle];
         const double roll_load = load / (1.0 + ratios[axle]);
@@ -1402,11 +1400,11 @@ static void spring_tracker_step(const EstimatorCore *core, SpringTrackerState *t
         sum_extras.start_variances[2] = load * load;
         sum_extras.outlier_limit = limit;
         sum_extras.fe[0] = h;
-        sum_extras.fe[1] = 0.5 * h2;
+        sum_extras.fe[1] = 0.5 * step.h2;
         sum_extras.fe[2] = h;
-        sum_extras.q[0] = q * h5_twentieth;
-        sum_extras.q[1] = q * h4_eighth;
-        sum_extras.q[2] = q * h3_sixth;
+        sum_extras.q[0] = q * step.h5_twentieth;
+        sum_extras.q[1] = q * step.h4_eighth;
+        sum_extras.q[2] = q * step.h3_sixth;
         sum_extras.q[3] = q * step.h3_third;
         sum_extras.q[4] = q * step.h2_half;
         sum_extras.q[5] = q * h;

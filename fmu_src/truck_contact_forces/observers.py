@@ -333,9 +333,8 @@ class FullCovarianceFilter:
         n, x, P = self.STATE_COUNT, self.x, self.P
         inverse = 1.0 / s
         for i in range(n):
-            x[i] += PH[i] * inverse * innovation
-        for i in range(n):
             gain = PH[i] * inverse
+            x[i] += gain * innovation
             for j in range(i, n):
                 P[i * n + j] -= gain * PH[j]
                 P[j * n + i] = P[i * n + j]
