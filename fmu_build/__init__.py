@@ -6,8 +6,8 @@ One module per job, each importable on its own (the harness imports nothing from
 - `model_description`: completes pythonfmu's `modelDescription.xml` (units, display units,
   output dependencies, InitialUnknowns);
 - `documentation`: `documentation/index.html` and `externalDependencies.txt`;
-- `native_guard`: compiles the native guard in front of pythonfmu's binary;
-- `archive`: builds one FMU (pythonfmu, then the above), and validates it with FMPy;
+- `native_guard`: compiles the Python FMUs' binaries (the guard, and the Python slave behind it);
+- `archive`: builds one FMU (pythonfmu's archive, then the above), and validates it with FMPy;
 - `native_tables`, `native_fmu`: the native estimator FMU (C), its tables generated from the contract;
 - `ssp`: `TruckWithEstimator.ssp` and `TruckWithNativeEstimator.ssp` (SSP 1.0), `paper` parameter set;
 - `reference_results`: the committed reference results (`fmu_src/reference_results/`);

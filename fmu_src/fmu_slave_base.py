@@ -6,11 +6,12 @@ Shipped inside both FMUs (a resource module beside the slave script). No physics
   FmuVariable` rows), so the FMU class and the model description cannot disagree;
 - `ModuleScope`: the FMU's code uses the project's packages from its own `resources/` folder,
   whatever copies the host process or other FMUs have imported under the same names;
-- errors: no Python exception may reach pythonfmu's C++ layer (its exception path corrupts
-  the interpreter's memory). Every FMI entry point catches it and logs it with status error;
-  the FMU's native guard (`native/fmi2_guard.c`) turns an error message logged during a call
-  into fmi2Error for that call, and keeps the instance in the error state until fmi2Reset or
-  fmi2SetFMUstate. A subclass reports a failure the same way: log with Fmi2Status.error;
+- errors: every FMI entry point catches a Python exception and logs it with status error,
+  naming the FMI function (the FMU's binary, `native/python_slave.c`, would report one that
+  got through, with less context); the FMU's native guard (`native/fmi2_guard.c`) turns an
+  error message logged during a call into fmi2Error for that call, and keeps the instance in
+  the error state until fmi2Reset or fmi2SetFMUstate. A subclass reports a failure the same
+  way: log with Fmi2Status.error;
 - FMU state (FMI 2.0 section 2.1.8, `canGetAndSetFMUstate` and `canSerializeFMUstate`):
   pythonfmu's default saves only the registered variables, not what lives behind them (the
   observers' states, the plant's integrator state). A subclass names its state-carrying
@@ -74,9 +75,9 @@ class ModuleScope:
     def of(cls, script: str) -> "ModuleScope":
         """The scope of the slave script `script` (its `__file__`): one per resources/ folder.
 
-        pythonfmu 0.7 runs the slave script again in each fmi2Instantiate (to find its class)
-        and never frees the class of that run: with a new scope per run, each instance would
-        import, and keep, a new copy of the project's packages (about 0.6 MB a cycle).
+        The FMU's binary imports the slave script anew in each fmi2Instantiate (see
+        `TableSlave.__init__`): with a new scope per import, each instance would import a new
+        copy of the project's packages (about 0.6 MB and a few milliseconds a cycle).
         """
         folder = os.path.realpath(os.path.dirname(script))
         with _SCOPE_LOCK:
@@ -97,7 +98,7 @@ class ModuleScope:
                 sys.modules.update(saved)
 
 
-# Entry points a subclass defines, with what each returns to pythonfmu after an exception.
+# Entry points a subclass defines, with what each returns to the FMU's binary after an exception.
 _SUBCLASS_ENTRY_POINTS = {"setup_experiment": None, "enter_initialization_mode": None,
                           "exit_initialization_mode": None, "do_step": False, "terminate": None}
 
@@ -152,8 +153,8 @@ class TableSlave(Fmi2Slave):
         # has its own class object (its own import of the slave module, below); fmi2Reset makes a
         # new Python instance of the same class, which takes over.
         type(self)._reporting_instance = weakref.ref(self)
-        # pythonfmu takes the class from the cached slave module: forgetting the module makes
-        # the next instance import it anew, from its own resources/ folder (first on sys.path).
+        # The FMU's binary imports the slave module by name: forgetting the module makes the
+        # next instance import it anew, from its own resources/ folder (first on sys.path then).
         sys.modules.pop(type(self).__module__, None)
 
     def register_table(self, variables, getter: Callable[[Any], Callable[[], Any]],
@@ -237,12 +238,12 @@ class TableSlave(Fmi2Slave):
         for name, value in copy.deepcopy(state["attributes"]).items():
             setattr(self, name, value)
 
-    # pythonfmu calls these two on the class, not on the instance. They report a failure through
-    # the class's current instance (`_report`: logged with status error, so the native guard
-    # returns fmi2Error for that fmi2SerializedFMUstateSize, fmi2SerializeFMUstate or
-    # fmi2DeSerializeFMUstate). Nothing raises: an exception would reach pythonfmu's C++ layer.
-    # Refused bytes also give a `RefusedState` with the reason, which fmi2SetFMUstate refuses
-    # with that reason should it ever get it.
+    # The FMU's binary calls these two on the class, not on the instance (pythonfmu's protocol).
+    # They report a failure through the class's current instance (`_report`: logged with status
+    # error, so the native guard returns fmi2Error for that fmi2SerializedFMUstateSize,
+    # fmi2SerializeFMUstate or fmi2DeSerializeFMUstate), with the reason in the FMI function's
+    # words. Refused bytes also give a `RefusedState` with the reason, which fmi2SetFMUstate
+    # refuses with that reason should it ever get it.
 
     @classmethod
     def _report(cls, message: str) -> None:

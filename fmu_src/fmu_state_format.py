@@ -112,7 +112,7 @@ class StateFormatError(ValueError):
 
 
 class RefusedState:
-    """What `_fmu_state_from_bytes` gives pythonfmu for bytes it refused: the reason, no state."""
+    """What `_fmu_state_from_bytes` gives the FMU's binary for bytes it refused: the reason, no state."""
 
     __slots__ = ("reason",)
 

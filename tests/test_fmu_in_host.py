@@ -122,7 +122,7 @@ def test_documentation_says_what_the_host_needs(estimator_fmu, plant_fmu):
         for package in packages:
             assert f"{package.__name__}=={package.__version__}" in needs
         model = Path(fmu).stem
-        assert f"binaries/linux64/{model}.so" in names and "binaries/linux64/pythonfmu-export.so" in names
+        assert f"binaries/linux64/{model}.so" in names and "binaries/linux64/python_slave.so" in names
         assert not any(n.startswith("binaries/win64") for n in names)  # no binary without the guard
 
 
@@ -280,8 +280,8 @@ def test_resource_uri_forms_of_fmi_2_0_5(form, estimator_fmu, mining_truck, sign
 
 
 def test_a_percent_sign_in_a_message_is_text_not_a_format(plant_fmu):
-    # pythonfmu hands each message over as a printf format: a user's string with % in it
-    # (here an unknown truck name) must arrive as written, and must not crash the host.
+    # a user's string with % in it (here an unknown truck name) must arrive as written, not be
+    # read as a printf format on its way to the host's logger, and must not crash the host.
     name = "truck_%s_%n_%d_100%"
     fmu = FmuInstance(plant_fmu, "percent")
     try:

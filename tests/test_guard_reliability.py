@@ -1,7 +1,7 @@
 """The native guard of the Python FMUs under wrong use: bad fmi2Instantiate arguments, calls out of
 the FMI 2.0 Co-Simulation state machine, bad fmi2DoStep arguments, FMU states.
 
-pythonfmu crashes the host on several of these (a segfault, or an abort), so every case runs in a
+pythonfmu's own binary crashed the host on several of these (a segfault, or an abort); every case runs in a
 child process (FMPy's FMU2Slave and the raw fmi2Instantiate through ctypes): a crash is a failed
 test, not a dead test run. One child per FMU and group of cases; it prints what each call returned
 and logged as JSON, and the test checks the status, the key words of the message, and that the

@@ -1,14 +1,13 @@
 """Memory per fmi2Instantiate/fmi2FreeInstance cycle of the Python FMUs (each measured in a child process).
 
-pythonfmu 0.7 runs the slave script a second time in every fmi2Instantiate (to find the
-Fmi2Slave subclass) and never frees the class of that run. With a new `ModuleScope` per run,
-every instance imported, and kept, two new copies of the project's packages: RSS grew 126 MB
-(estimator) and 171 MB (plant) over 200 cycles. With one scope per resources/ folder
-(`ModuleScope.of`) the growth was 17 MB and 9 MB: what is left is pythonfmu's own class and code
-objects per instance (about 85 kB and 45 kB). Bound: 40 MB over 200 cycles after 20 warm-up
-cycles, in one unzip folder (a regression to one copy of the packages per instance gives ~80 MB).
-A host that extracts the FMU anew for every instance still leaks about 0.4 MB a folder inside
-pythonfmu (README, known limits).
+The FMU's binary (`native/python_slave.c`) imports the slave script anew in every
+fmi2Instantiate. With a new `ModuleScope` per import, every instance would import, and keep, new
+copies of the project's packages (RSS grew 126 MB for the estimator and 171 MB for the plant over
+200 cycles, measured with pythonfmu's binary). With one scope per resources/ folder
+(`ModuleScope.of`) and the project's own binary, the growth over 200 cycles after 20 warm-up
+cycles, in one unzip folder, measured 1.9 MB and 0.3 MB (pythonfmu 0.7's binary, which kept the
+class and code objects of a second run of the script per instance: 24 MB and 10 MB). Bound: 6 MB,
+which either regression exceeds.
 """
 
 from __future__ import annotations
@@ -21,7 +20,7 @@ import sys
 import pytest
 
 CYCLES, WARMUP = 200, 20
-BOUND_MB = 40.0
+BOUND_MB = 6.0
 
 CHILD = r"""
 import json, os, sys, tempfile

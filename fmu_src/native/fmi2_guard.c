@@ -1,43 +1,43 @@
 /*
- * fmi2_guard.c: the native front of the project's pythonfmu FMUs (FMI 2.0 Co-Simulation).
+ * fmi2_guard.c: the FMU's own binary (<modelIdentifier>.so) of the project's Python FMUs (FMI 2.0
+ * Co-Simulation).
  *
- * pythonfmu's binary (shipped inside the FMU as binaries/linux64/pythonfmu-export.so) runs the
- * Python slave. This library is the FMU's own binary (<modelIdentifier>.so); it forwards every
- * FMI call to pythonfmu's and mends what pythonfmu 0.7 does not do as FMI 2.0 asks:
+ * The Python slave runs in python_slave.c (shipped beside this library as
+ * binaries/linux64/python_slave.so), which needs Python's symbols. This library needs none: it
+ * does what must happen before Python runs, and what FMI 2.0 asks of every call, then forwards
+ * the call to the slave:
  *
- *   - libpython: pythonfmu's binary does not link it, so a host that is not Python cannot load
- *     it. The guard loads libpython (PYTHON_SONAME, then the build machine's PYTHON_LIBDIR)
- *     before pythonfmu's binary, and starts the interpreter with Py_InitializeFromConfig, which
- *     reports a missing standard library instead of aborting the host. Each failure is logged
- *     through the host's logger with what to set, and fmi2Instantiate returns NULL.
- *   - status: pythonfmu cannot return fmi2Error (a Python exception gives fmi2Fatal, through a
- *     path that corrupts the interpreter's memory, so the Python side never lets one through:
- *     fmu_slave_base.TableSlave logs it instead). A message logged with status error during a
- *     call makes the guard return fmi2Error for that call; fmi2Fatal from pythonfmu also
- *     becomes fmi2Error. Either way the instance enters the error state (FMI 2.0 section
- *     2.1.3): steps and setters are refused until fmi2Reset, or fmi2SetFMUstate with a state
- *     saved before; getters, fmi2Terminate and fmi2FreeInstance stay allowed.
- *   - logging: pythonfmu drops every message when loggingOn is false. The guard runs it with
- *     logging on and forwards warnings and errors always, the rest only when the host asked
- *     (by status; log categories are not filtered). Messages are passed on as text.
- *   - fmi2Instantiate: pythonfmu crashes the host (a segfault, or an abort on a NULL resource
- *     location) when the instance cannot start, and accepts any GUID and Model Exchange. The
- *     guard refuses, with a message and NULL, a NULL or empty instance name, fmuType Model
- *     Exchange, a resource location that is not the file: URI of this FMU's resources folder
- *     (the folder must exist and hold pythonfmu's slavemodule.txt), and a GUID other than the
- *     FMU's (MODEL_GUID, which the build compiles in; without it, the guid attribute of
- *     <resources>/../modelDescription.xml, unchecked where the host did not extract that file,
- *     as FMPy's simulate_fmu does not). "file:/path",
+ *   - libpython: the guard loads libpython (PYTHON_SONAME, then the build machine's
+ *     PYTHON_LIBDIR) with RTLD_GLOBAL before the slave's library, and starts the interpreter
+ *     with Py_InitializeFromConfig, which reports a missing standard library instead of
+ *     aborting the host. Each failure is logged through the host's logger with what to set,
+ *     and fmi2Instantiate returns NULL. The interpreter is never finalised (the host may hold
+ *     other Python FMUs, or be Python itself).
+ *   - status: a message logged with status error during a call (a Python exception, or the
+ *     slave's own report of a failure) makes the guard return fmi2Error for that call, and the
+ *     instance enters the error state (FMI 2.0 section 2.1.3): steps and setters are refused
+ *     until fmi2Reset, or fmi2SetFMUstate with a state saved before; getters, fmi2Terminate and
+ *     fmi2FreeInstance stay allowed.
+ *   - logging: warnings and errors reach the host always, the rest only when it asked (by
+ *     status; log categories are not filtered). Messages are passed on as text.
+ *   - fmi2Instantiate: the guard refuses, with a message and NULL, a NULL or empty instance
+ *     name, fmuType Model Exchange, a resource location that is not the file: URI of this FMU's
+ *     resources folder (the folder must exist and hold the slave's slavemodule.txt), and a GUID
+ *     other than the FMU's (MODEL_GUID, which the build compiles in; without it, the guid
+ *     attribute of <resources>/../modelDescription.xml, unchecked where the host did not
+ *     extract that file, as FMPy's simulate_fmu does not). "file:/path",
  *     "file://localhost/path" and "file:///path" (FMI 2.0.5, RFC 8089) are accepted, percent
- *     escapes decoded, and pythonfmu is given "file:///path" with the path decoded.
+ *     escapes decoded, and the slave is given "file://" and the decoded path. Any other
+ *     instance name is used as given: the host's logger gets its bytes back, the slave decodes
+ *     it as UTF-8 with backslash escapes.
  *   - state machine (FMI 2.0 section 4.2.4): the guard tracks each instance's state
  *     (instantiated, initialization mode, step complete, terminated, error) and refuses with
- *     fmi2Error and a message, before pythonfmu sees it, every call the standard does not allow
+ *     fmi2Error and a message, before the slave sees it, every call the standard does not allow
  *     in that state (the instance then enters the error state, as after any fmi2Error), and
  *     fmi2DoStep with a step that is not finite and > 0 or a communication point that is not
- *     finite. fmi2Reset returns to instantiated; a saved FMU state is pythonfmu's wrapped with
+ *     finite. fmi2Reset returns to instantiated; a saved FMU state is the slave's wrapped with
  *     the state machine's state at fmi2GetFMUstate, which fmi2SetFMUstate restores (its
- *     serialised form is pythonfmu's bytes behind an 8-byte header that carries it).
+ *     serialised form is the slave's bytes behind an 8-byte header that carries it).
  *
  * Built by build_fmu.py with -DPYTHON_SONAME=... -DPYTHON_LIBDIR=... -I<Python include>
  * -I<FMI 2.0 headers>; the Python headers give the PyConfig layout, but no Python symbol is
@@ -58,12 +58,12 @@
 
 #include "fmi2Functions.h"
 
-#define INNER_LIBRARY "pythonfmu-export.so"
+#define INNER_LIBRARY "python_slave.so"
 #define MESSAGE_SIZE 4096
 
-/* pythonfmu's FMI functions, looked up once per process. */
+/* The slave's FMI functions (python_slave.c), looked up when its library is loaded. */
 #define INNER_FUNCTIONS(X) \
-    X(fmi2SetDebugLogging) X(fmi2Instantiate) X(fmi2FreeInstance) X(fmi2SetupExperiment) \
+    X(fmi2Instantiate) X(fmi2FreeInstance) X(fmi2SetupExperiment) \
     X(fmi2EnterInitializationMode) X(fmi2ExitInitializationMode) X(fmi2Terminate) X(fmi2Reset) \
     X(fmi2GetReal) X(fmi2GetInteger) X(fmi2GetBoolean) X(fmi2GetString) \
     X(fmi2SetReal) X(fmi2SetInteger) X(fmi2SetBoolean) X(fmi2SetString) \
@@ -94,16 +94,16 @@ typedef enum {
 #define SAVE_STATES (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED)
 
 typedef struct {
-    fmi2Component inner;                 /* pythonfmu's instance */
+    fmi2Component inner;                 /* the slave's instance */
     fmi2CallbackFunctions host;          /* the host's callbacks */
-    fmi2CallbackFunctions for_inner;     /* ours, given to pythonfmu */
+    fmi2CallbackFunctions for_inner;     /* ours, given to the slave */
     char *instance_name;
     fmi2Boolean logging_on;              /* what the host asked for */
     int error_logged;                    /* an error message arrived during the current call */
     MachineState state;
 } Guard;
 
-/* An FMU state as the host sees it: pythonfmu's, with the state machine's state at the time. */
+/* An FMU state as the host sees it: the slave's, with the state machine's state at the time. */
 #define SAVED_MAGIC "fmi2gsv"
 typedef struct {
     char magic[8];
@@ -111,7 +111,7 @@ typedef struct {
     MachineState state;
 } SavedState;
 
-/* The serialised form: this header (magic, then the state machine's state), then pythonfmu's bytes. */
+/* The serialised form: this header (magic, then the state machine's state), then the slave's bytes. */
 #define SERIAL_MAGIC "TGSTATE"
 #define SERIAL_HEADER 8
 
@@ -133,28 +133,23 @@ static void host_log(const fmi2CallbackFunctions *host, fmi2ComponentEnvironment
 #define GUARD_LOG(g, status, ...) \
     host_log(&(g)->host, (g)->host.componentEnvironment, (g)->instance_name, status, __VA_ARGS__)
 
-/* pythonfmu's messages reach the host through here: fatal (a Python exception) becomes error.
- * pythonfmu 0.7 passes each message as the format string with no arguments, so it is used as
- * text, never formatted: a '%' in a Python message (a user's string, say) must not be read
- * as a conversion. */
+/* The Python slave's messages reach the host through here (fatal, which it never sends, as error).
+ * Each message is text, never formatted: a '%' in a Python message (a user's string, say) must
+ * not be read as a conversion. */
 static void inner_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
                          fmi2String category, fmi2String message, ...) {
     Guard *g = (Guard *)env;
-    static const char fatal_prefix[] = "Fatal py exception encountered: ";
     const char *text = message != NULL ? message : "";
     if (category == NULL) category = "logAll";
-    if (status >= fmi2Error) g->error_logged = 1;
-    if (status == fmi2Fatal) {
+    if (status >= fmi2Error) {
+        g->error_logged = 1;
         status = fmi2Error;
-        category = "logStatusError";
-        if (strncmp(text, fatal_prefix, sizeof fatal_prefix - 1) == 0) text += sizeof fatal_prefix - 1;
     }
     if (status < fmi2Warning && !g->logging_on) return;
-    const char *prefix = text == message ? "" : "Python exception in ";
     if (g->host.logger != NULL) {
-        g->host.logger(g->host.componentEnvironment, instance, status, category, "%s%s", prefix, text);
+        g->host.logger(g->host.componentEnvironment, instance, status, category, "%s", text);
     } else {
-        fprintf(stderr, "[%s] %s%s\n", instance, prefix, text);
+        fprintf(stderr, "[%s] %s\n", instance, text);
     }
 }
 
@@ -217,19 +212,19 @@ static int start_python(const fmi2CallbackFunctions *host, const char *instance)
                  home ? home : "(not set)", PY_MAJOR_VERSION, PY_MINOR_VERSION);
         return 0;
     }
-    save_thread();  /* pythonfmu takes the GIL with PyGILState_Ensure on every call */
+    save_thread();  /* the slave takes the GIL with PyGILState_Ensure in every call */
     return 1;
 }
 
 static void *inner_library = NULL;
 
-/* When the host unloads this library, unload pythonfmu's with it, while Python still runs. */
+/* When the host unloads this library, unload the slave's with it. */
 __attribute__((destructor)) static void unload_inner(void) {
     if (inner_library != NULL) dlclose(inner_library);
     inner_library = NULL;
 }
 
-/* Load pythonfmu's binary from beside this library, once per process. */
+/* Load the slave's library from beside this one, once while this one is loaded. */
 static int load_inner(const fmi2CallbackFunctions *host, const char *instance) {
     if (inner_library != NULL) return 1;
     fmi2ComponentEnvironment env = host != NULL ? host->componentEnvironment : NULL;
@@ -398,7 +393,7 @@ static fmi2Component refuse_instance(const fmi2CallbackFunctions *host, const ch
     return NULL;
 }
 
-/* The resource URI for pythonfmu ("file://" and the decoded path, malloc'd) if the location is
+/* The resource URI for the slave ("file://" and the decoded path, malloc'd) if the location is
  * this FMU's resources folder and the GUID its model description's (when the host extracted
  * it: <resources>/../modelDescription.xml); else logged, NULL. */
 static char *checked_resources(const fmi2CallbackFunctions *host, const char *instance, fmi2String guid,
@@ -478,13 +473,13 @@ done:
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
-/* Hosts may instantiate from several threads: Python and pythonfmu's binary start once. */
+/* Hosts may instantiate from several threads: Python and the slave's library start once. */
 static pthread_mutex_t start_lock = PTHREAD_MUTEX_INITIALIZER;
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
-    /* Checked before pythonfmu (or Python) sees any of it: pythonfmu crashes the host on a bad one. */
+    /* Checked before Python sees any of it. */
     if (instanceName == NULL || instanceName[0] == '\0')
         return refuse_instance(functions, model_name(), "the instance name is NULL or empty");
     if (fmuType != fmi2CoSimulation)
@@ -527,8 +522,8 @@ void fmi2FreeInstance(fmi2Component c) {
     free(g);
 }
 
-/* The status of a call: fmi2Error (and the error state) if pythonfmu said fatal or the Python
- * side logged an error during the call. Call begin_call() before the inner call. */
+/* The status of a call: fmi2Error (and the error state) if the slave returned error or fatal,
+ * or logged an error during the call. Call begin_call() before the inner call. */
 static void begin_call(Guard *g) { g->error_logged = 0; }
 
 static fmi2Status checked(Guard *g, fmi2Status status, const char *function) {
@@ -586,13 +581,13 @@ static fmi2Status moved(Guard *g, fmi2Status status, MachineState next) {
     Guard *g = (Guard *)(c); \
     if (g == NULL) return fmi2Error
 
-/* Forwarded to pythonfmu if the instance's state allows it. */
+/* Forwarded to the slave if the instance's state allows it. */
 #define FORWARD_IN(allowed, function, ...) \
     GUARD_OF(c); \
     if (refused(g, #function, allowed)) return fmi2Error; \
     return CALL_INNER(g, function, ##__VA_ARGS__)
 
-/* Getters and setters: also NULL arrays, which pythonfmu would read or write through. */
+/* Getters and setters: also NULL arrays, which the slave would read or write through. */
 #define FORWARD_VALUES(allowed, function, vr, nvr, value) \
     GUARD_OF(c); \
     if (refused(g, #function, allowed)) return fmi2Error; \
@@ -603,13 +598,13 @@ static fmi2Status moved(Guard *g, fmi2Status status, MachineState next) {
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
     GUARD_OF(c);
-    /* pythonfmu keeps logging every category (it would drop warnings and errors otherwise);
-     * inner_logger filters by status: warnings and errors always, the rest when asked for. */
+    /* The slave sends every message; inner_logger filters by status: warnings and errors
+     * always, the rest when asked for. */
     g->logging_on = loggingOn;
-    return CALL_INNER(g, fmi2SetDebugLogging, fmi2True, 0, NULL);
+    return fmi2OK;
 }
 
-/* Only before fmi2EnterInitializationMode: later, pythonfmu would move the slave's clock. */
+/* Only before fmi2EnterInitializationMode: later, it would move the slave's clock. */
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     FORWARD_IN(STATE_INSTANTIATED, fmi2SetupExperiment, toleranceDefined, tolerance, startTime, stopTimeDefined,
@@ -638,7 +633,7 @@ fmi2Status fmi2Terminate(fmi2Component c) {
 
 fmi2Status fmi2CancelStep(fmi2Component c) { FORWARD_IN(ANY_STATE, fmi2CancelStep); }
 
-/* pythonfmu makes a new Python instance; a success leaves the error state. */
+/* The slave makes a new Python instance; a success leaves the error state. */
 fmi2Status fmi2Reset(fmi2Component c) {
     GUARD_OF(c);
     g->state = STATE_INSTANTIATED;
@@ -670,7 +665,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     FORWARD_VALUES(SETTER_STATES, fmi2SetString, vr, nvr, value);
 }
 
-/* -- FMU state: pythonfmu's, wrapped in a SavedState with the state machine's state ------------ */
+/* -- FMU state: the slave's, wrapped in a SavedState with the state machine's state ------------ */
 
 /* `state` as a SavedState of this guard, else logged, the error state entered, NULL. */
 static SavedState *saved_state(Guard *g, const char *function, fmi2FMUstate state) {
@@ -681,7 +676,7 @@ static SavedState *saved_state(Guard *g, const char *function, fmi2FMUstate stat
     return NULL;
 }
 
-/* Store pythonfmu's state `fresh` and `machine` in *state: the SavedState there, else a new one. */
+/* Store the slave's state `fresh` and `machine` in *state: the SavedState there, else a new one. */
 static fmi2Status store_state(Guard *g, const char *function, fmi2FMUstate *state, fmi2FMUstate fresh,
                               MachineState machine) {
     SavedState *saved = (SavedState *)*state;
@@ -751,7 +746,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
     size_t inner_size = 0;
     fmi2Status status = CALL_INNER(g, fmi2SerializedFMUstateSize, saved->inner, &inner_size);
     if (status == fmi2Error) return status;
-    if (size < SERIAL_HEADER + inner_size)  /* pythonfmu would write only part of it */
+    if (size < SERIAL_HEADER + inner_size)  /* the slave would write only part of it */
         return fail(g, "fmi2SerializeFMUstate: a buffer of %zu bytes, %zu needed (fmi2SerializedFMUstateSize)",
                     size, SERIAL_HEADER + inner_size);
     memcpy(bytes, SERIAL_MAGIC, SERIAL_HEADER - 1);
@@ -760,7 +755,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
 }
 
 /* Bytes without the header (serialised by an earlier build of the guard) are taken as saved
- * while stepping; pythonfmu's part is checked by the Python side at fmi2SetFMUstate. */
+ * while stepping; the slave's part is checked by the Python side at fmi2SetFMUstate. */
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
     GUARD_OF(c);
     if (state == NULL || (bytes == NULL && size > 0))
@@ -810,7 +805,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     return CALL_INNER(g, fmi2DoStep, t, h, noSetFMUStatePriorToCurrentPoint);
 }
 
-/* No asynchronous step: pythonfmu answers these (with an error) in any state, as before. */
+/* The slave answers these in any state (fmi2LastSuccessfulTime, fmi2Terminated; the rest is an error). */
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
     FORWARD_IN(ANY_STATE, fmi2GetStatus, s, value);
 }
