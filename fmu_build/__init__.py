@@ -8,7 +8,8 @@ One module per job, each importable on its own (the harness imports nothing from
 - `documentation`: `documentation/index.html` and `externalDependencies.txt`;
 - `native_guard`: compiles the Python FMUs' binaries (the guard, and the Python slave behind it);
 - `archive`: builds one FMU (pythonfmu's archive, then the above), and validates it with FMPy;
-- `native_tables`, `native_fmu`: the native estimator FMU (C), its tables generated from the contract;
+- `native_tables`, `equations`, `native_fmu`: the native estimator FMU (C), its tables generated from the
+  contract and its equations from the Python source (CasADi);
 - `ssp`: `TruckWithEstimator.ssp` and `TruckWithNativeEstimator.ssp` (SSP 1.0), `paper` parameter set;
 - `reference_results`: the committed reference results (`fmu_src/reference_results/`);
 - `cross_check`: the fmi-cross-check folders, from the committed reference results.

@@ -1,7 +1,8 @@
 """`ContactForceEstimatorNative.fmu`: the estimator in C, for hosts without Python (docs/method.md 6.3).
 
-The FMU holds `sources/` (the C files of `fmu_src/native_estimator/`, the FMI 2.0 headers and the
-two tables generated from the contract by `native_tables`), the binaries compiled from exactly
+The FMU holds `sources/` (the hand-written C files of `fmu_src/native_estimator/`, the FMI 2.0
+headers, the two tables generated from the contract by `native_tables` and the equations
+generated from the Python source by `equations`), the binaries compiled from exactly
 those sources for linux64 (gcc) and win64 (Debian's mingw-w64, statically linked so that it
 imports only Windows system DLLs), `documentation/` with the build notes, and a model
 description written from the same variable table as the Python FMU's: same variables, value
@@ -30,15 +31,21 @@ from truck_contract import __version__
 
 from . import FMU_SRC, BuildError
 from .model_description import _model_structure, _unit_definitions
+from .equations import HEADER_NAME as EQUATIONS_H, SOURCE_NAME as EQUATIONS_C, generate as generate_equations
 from .native_tables import model_parameters_h, model_variables_h
 from .recipes import ESTIMATOR
 
 MODEL_IDENTIFIER = "ContactForceEstimatorNative"
 NATIVE_SOURCE = FMU_SRC / "native_estimator"
-C_FILES = ("estimator_core.c", "fmi2_estimator.c")
+HAND_WRITTEN = ("estimator_core.c", "fmi2_estimator.c")  # in fmu_src/native_estimator/
+C_FILES = HAND_WRITTEN + (EQUATIONS_C,)                 # compiled; the last one generated
 HEADERS = ("estimator_core.h",)
+GENERATED_HEADERS = ("model_parameters.h", "model_variables.h", EQUATIONS_H)
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
-CFLAGS = ("-std=c99", "-O3", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fno-fast-math")
+# -fno-builtin-sin/-cos: GCC would merge a sin and a cos of one angle into one sincos call, which a libm need
+# not round as it rounds sin and cos (the Python core calls sin and cos)
+CFLAGS = ("-std=c99", "-O3", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fno-fast-math",
+          "-fno-builtin-sin", "-fno-builtin-cos")
 PLATFORMS = {  # platform: (compiler, library suffix, extra flags)
     "linux64": ("gcc", ".so", ("-shared", "-fPIC", "-fvisibility=default", "-lm")),
     "win64": ("x86_64-w64-mingw32-gcc", ".dll", ("-shared", "-static", "-static-libgcc", "-lm")),
@@ -66,10 +73,12 @@ def _start_text(variable) -> str:
 
 
 def model_guid(core: Path | None = None) -> str:
-    """A GUID that changes with the variable table and the C sources (`core` in place of
-    estimator_core.c, if given), and only with them."""
+    """A GUID that changes with the variable table and the C sources, hand-written and generated
+    (`core` in place of estimator_core.c, if given), and only with them."""
     digest = hashlib.sha256(model_parameters_h().encode())
-    for name in C_FILES + HEADERS:
+    for text in generate_equations().values():
+        digest.update(text.encode())
+    for name in HAND_WRITTEN + HEADERS:
         path = core if core is not None and name == "estimator_core.c" else NATIVE_SOURCE / name
         digest.update(path.read_bytes())
     digest.update(repr([(v.name, v.type, v.causality, v.unit, v.start) for v in ESTIMATOR.variables]).encode())
@@ -123,10 +132,13 @@ def model_description(guid: str) -> bytes:
 
 
 def write_sources(folder: Path, guid: str) -> Path:
-    """sources/: the C files, their header, the FMI 2.0 headers and the two generated tables."""
+    """sources/: the C files, their header, the FMI 2.0 headers, the two generated tables and the
+    generated equations."""
     folder.mkdir(parents=True, exist_ok=True)
-    for name in C_FILES + HEADERS:
+    for name in HAND_WRITTEN + HEADERS:
         shutil.copy2(NATIVE_SOURCE / name, folder / name)
+    for name, text in generate_equations().items():
+        (folder / name).write_text(text)
     for name in FMI_HEADERS:
         shutil.copy2(fmi_header_folder() / name, folder / name)
     (folder / "model_parameters.h").write_text(model_parameters_h())
@@ -155,7 +167,8 @@ The binaries in binaries/ were compiled from exactly these files:
 
     {c_files}
     {headers} (model_parameters.h and model_variables.h are generated from the
-    project's variable table; the fmi2*.h files are the FMI 2.0 headers)
+    project's variable table, estimator_equations.c and .h from the estimator's Python
+    source; the fmi2*.h files are the FMI 2.0 headers)
 
 C99, libm only, no allocation in fmi2DoStep, no global state. Compile with floating-point
 contraction off and without fast-math, so that results match the project's Python core bit
@@ -174,7 +187,7 @@ Python, no environment variable, no resource file).
 def documentation(folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "build.txt").write_text(BUILD_NOTES.format(
-        c_files=" ".join(C_FILES), headers=" ".join(HEADERS + ("model_parameters.h", "model_variables.h") + FMI_HEADERS),
+        c_files=" ".join(C_FILES), headers=" ".join(HEADERS + GENERATED_HEADERS + FMI_HEADERS),
         cflags=" ".join(CFLAGS)))
     rows = "\n".join(f"<tr><td><code>{html.escape(v.name)}</code></td><td>{v.causality}</td><td>{v.type}</td>"
                      f"<td>{html.escape(v.unit)}</td><td>{v.display_unit}</td>"

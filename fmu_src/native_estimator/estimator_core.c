@@ -1,9 +1,11 @@
 /*
  * estimator_core.c: the contact-force estimator in C99 (docs/method.md sections 4 and 5).
  *
- * A line-by-line port of fmu_src/truck_contact_forces/observers.py, reconstruction.py,
- * springs.py, payload.py and estimator.py (and truck_contract/vehicle_model.py::front_axle_lateral_force for floats).
- * Every expression keeps the operations, their order and their association of the Python
+ * A line-by-line port of fmu_src/truck_contact_forces/observers.py, springs.py, payload.py and
+ * estimator.py. The equations of reconstruction.py (sections 5.1-5.3 and 3.2) and
+ * truck_contract/vehicle_model.py::front_axle_lateral_force are not written here: they are
+ * generated from the Python source at build time (fmu_build/equations.py: estimator_equations.h
+ * and .c), and called by their Python names. Every expression keeps the operations, their order and their association of the Python
  * source (Python evaluates a + b + c as (a + b) + c), written with explicit parentheses, so
  * that compiled with -ffp-contract=off and without fast-math each result is bitwise equal to
  * the Python core's (tests/test_native_core.py). Do not "simplify" an expression here: 0.0 + z
@@ -12,6 +14,7 @@
  * No allocation, no global state, no I/O.
  */
 #include "estimator_core.h"
+#include "estimator_equations.h"  /* generated from reconstruction.py and vehicle_model.py */
 
 #include <math.h>
 #include <string.h>
@@ -20,17 +23,6 @@
 static double sign_of(double v)
 {
     return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0);
-}
-
-/* vehicle_model.py::sin_cos for a float: math.sin and math.cos, i.e. the libm's sin and cos.
- * The volatile copy gives the two calls two different arguments as far as the compiler can
- * tell, so that it does not merge them into one sincos call: Python calls sin and cos, and the
- * port must call the same two functions (a libm's sincos need not round as they do). */
-static void sin_cos(double angle, double *s, double *c)
-{
-    volatile double a = angle;
-    *s = sin(a);
-    *c = cos(a);
 }
 
 /* observers.py::_lerp for one channel: ai + s * (bi - ai). */
@@ -634,19 +626,6 @@ static void damper_time_constants_at(const VehicleParameters *v, const double sp
                                : v->damper_time_constant_r;
 }
 
-/* axle_vertical_forces: wheel loads (F_z_l, F_z_r) of one axle, section 3.2. */
-static void axle_vertical_forces(double m_a, double I_a, double l_t, double l_s, double h_rc, double F_s_l,
-                                 double F_s_r, double a_z, double a_phi, double F_y, double roll_stiffness_ratio,
-                                 double a_y, double h_a, double damper_difference, double damper_sum, double *F_z_l,
-                                 double *F_z_r)
-{
-    const double S = ((F_s_l + F_s_r) + damper_sum) + (m_a * (GRAVITY + a_z));
-    const double D = ((((I_a * a_phi) + (l_s * (((1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r)) + damper_difference)))
-                       - (h_rc * F_y)) + (((h_rc - h_a) * m_a) * a_y)) / l_t;
-    *F_z_l = 0.5 * (S + D);
-    *F_z_r = 0.5 * (S - D);
-}
-
 /* PayloadAdaptation.roll_lever (section 5.5): roll_lever with the weighed payload at payload_roll_lever [m]. */
 static double payload_roll_lever(const VehicleParameters *v, const PayloadState *b)
 {
@@ -657,14 +636,6 @@ static double payload_roll_lever(const VehicleParameters *v, const PayloadState 
     sprung = (v->m - v->m_a_f) - v->m_a_r;
     lever = ((sprung * v->roll_lever) + (change * v->payload_roll_lever)) / (sprung + change);
     return lever > 0.0 ? lever : 0.0;
-}
-
-/* reconstruction.py axle_loads: section 3.2's sums [N], front and rear, from the (tracked) spring forces in u. */
-static void axle_loads(const VehicleParameters *p, const double u[INPUT_COUNT], const double dampers[4],
-                       double axle_load[2])
-{
-    axle_load[0] = ((u[INPUT_F_s_fl] + u[INPUT_F_s_fr]) + dampers[0]) + (p->m_a_f * (GRAVITY + u[INPUT_a_z_f]));
-    axle_load[1] = ((u[INPUT_F_s_rl] + u[INPUT_F_s_rr]) + dampers[1]) + (p->m_a_r * (GRAVITY + u[INPUT_a_z_r]));
 }
 
 /* ---------------------------------------------------------------------------------------- */
@@ -743,7 +714,7 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     const PayloadState *body = &core->now.payload;  /* m, l_f, l_r, I_z (section 5.5) */
     const double damper_sum_f = dampers[0], damper_sum_r = dampers[1], damper_f = dampers[2], damper_r = dampers[3];
     const double F_z_front = axle_load[0], F_z_rear = axle_load[1];  /* N, axle_loads */
-    double F_x_f, F_x_r, F_y_f, F_y_r, v_f, v_r, v_max, s, c;
+    double F_x_f, F_x_r, F_y_f, F_y_r, front_lateral, v_f, v_r, v_max;
     int status = 0;
 
     v_f = fabs(omega_f) * p->r_w_f;
@@ -756,11 +727,9 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
         F_x_f = (body->m * a_x) * front_share;
         F_x_r = (body->m * a_x) * (1.0 - front_share);
     } else {
-        /* longitudinal_forces, axle loads signed by the wheel speeds */
-        const double F_z_f = copysign(F_z_front, omega_f);
-        const double F_z_r = copysign(F_z_rear, omega_r);
-        F_x_f = ((T_f - (p->I_w_f * omega_f_dot)) / p->r_w_f) - (p->f_rr * F_z_f);
-        F_x_r = ((T_r - (p->I_w_r * omega_r_dot)) / p->r_w_r) - (p->f_rr * F_z_r);
+        /* the wheel equations, axle loads signed by the wheel speeds */
+        longitudinal_forces(p, T_f, T_r, omega_f_dot, omega_r_dot, copysign(F_z_front, omega_f),
+                            copysign(F_z_rear, omega_r), &F_x_f, &F_x_r);
     }
 
     if (fabs(delta) >= st->delta_max) {
@@ -775,27 +744,18 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
             forces[k] = core->now.forces[k];
         return status;
     }
-    sin_cos(delta, &s, &c);  /* once for the lateral and the vertical forces (Python: the same values twice) */
     if (st->lateral_mode == LATERAL_MODE_PAPER) {
         if (fabs(delta) < st->delta_min) {
             status |= STATUS_STRAIGHT_LINE_PAPER_MODE;
             F_y_f = 0.0;
             F_y_r = 0.0;
         } else {
-            /* lateral_forces_paper_mode */
-            F_y_f = ((F_x_r + (F_x_f * c)) - (body->m * a_x)) / s;
-            F_y_r = ((body->l_f * ((F_x_f * s) + (F_y_f * c))) - (body->I_z * yaw_acc)) / body->l_r;
+            lateral_forces_paper_mode(body, delta, F_x_f, F_x_r, a_x, yaw_acc, &F_y_f, &F_y_r);
         }
     } else {
         /* lateral_forces_lateral_mode, with the axles' share of the body's roll acceleration (section 5.2) */
         const double roll_force = ((p->m_a_f + p->m_a_r) * payload_roll_lever(p, body)) * roll_acceleration;
-        double front_x_lateral, A, B, L;
-        front_x_lateral = F_x_f * s;
-        A = ((body->m * a_y) + roll_force) - front_x_lateral;
-        B = (body->I_z * yaw_acc) - (body->l_f * front_x_lateral);
-        L = body->l_f + body->l_r;
-        F_y_f = ((body->l_r * A) + B) / (L * c);
-        F_y_r = ((body->l_f * A) - B) / L;
+        lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc, roll_force, &F_y_f, &F_y_r);
         if (st->lateral_filter) {
             /* each axle's force as its load times a smooth force-to-load ratio (section 5.8) */
             const double noise = body->m * st->noise_a_y;  /* N, of m a_y */
@@ -810,9 +770,9 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     forces[FORCE_F_x_r] = F_x_r;
     forces[FORCE_F_y_f] = F_y_f;
     forces[FORCE_F_y_r] = F_y_r;
-    /* front_axle_lateral_force(delta, F_x_f, F_y_f) = F_x_f sin(delta) + F_y_f cos(delta) */
+    front_axle_lateral_force(delta, F_x_f, F_y_f, &front_lateral);
     axle_vertical_forces(p->m_a_f, p->I_a_f, p->l_t_f, p->l_s_f, p->h_rc_f, F_s_fl, F_s_fr, a_z_f, a_phi_f,
-                         (F_x_f * s) + (F_y_f * c), p->roll_stiffness_ratio_f, a_y, p->h_a_f, damper_f,
+                         front_lateral, p->roll_stiffness_ratio_f, a_y, p->h_a_f, damper_f,
                          damper_sum_f, &forces[FORCE_F_z_fl], &forces[FORCE_F_z_fr]);
     axle_vertical_forces(p->m_a_r, p->I_a_r, p->l_t_r, p->l_s_r, p->h_rc_r, F_s_rl, F_s_rr, a_z_r, a_phi_r,
                          F_y_r, p->roll_stiffness_ratio_r, a_y, p->h_a_r, damper_r, damper_sum_r,
@@ -1579,7 +1539,8 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
                             payload_pitch_inertia(&core->vehicle, &now->payload),
                             payload_roll_lever(&core->vehicle, &now->payload), dampers, &roll_acceleration, &pitch);
     }
-    axle_loads(&core->vehicle, u, dampers, axle_load);  /* N, this sample's (section 5.1) */
+    axle_loads(&core->vehicle, u[INPUT_F_s_fl], u[INPUT_F_s_fr], u[INPUT_F_s_rl], u[INPUT_F_s_rr], u[INPUT_a_z_f],
+               u[INPUT_a_z_r], dampers[0], dampers[1], &axle_load[0], &axle_load[1]);  /* N, this sample's (5.1) */
     if (!(core->settings.observer == OBSERVER_KALMAN_YAW && core->settings.wheel_model)) {
         observer_config(&core->settings, &config);
         observer_step(&config, &now->observer, h, x, f);  /* observer 4's wheel filters replace it */
