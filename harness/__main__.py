@@ -327,7 +327,7 @@ def parser() -> CommandLine:
                         help="the CAN database (default: %(default)s)")
     replay.add_argument("--vehicle", required=True, metavar="NAME",
                         help="the truck: the name of a bundled CAN mapping (" + ", ".join(available_trucks())
-                             + ") or a mapping file *.toml (README, \"Forces from a recorded drive\")")
+                             + ") or a mapping file *.toml (docs/replay.md)")
     replay.add_argument("--out", type=output_folder, required=True, metavar="DIR", help="output folder (required)")
     replay.add_argument("--step", type=communication_step, default=0.01,
                         help=f"step of the estimator [s], >= {MIN_STEP:g} and <= {MAX_STEP:g} (default: %(default)s)")

@@ -1,4 +1,4 @@
-"""The layers of the code (README, "Where things are"): what may import what, and no import cycle.
+"""The layers of the code (docs/architecture.md): what may import what, and no import cycle.
 
 Read from the source with `ast`, so a forbidden import fails here even where no test runs it.
 """

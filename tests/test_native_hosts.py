@@ -316,10 +316,10 @@ def test_fmpy_compiled_binary_is_bitwise_the_prebuilt(fmpy_compiled):
 
 
 def test_fmpy_compiled_binary_needs_the_host_to_provide_libm(fmpy_compiled, linux_host, paper, tmp_path):
-    # A known limit of FMPy's CMake template (README, "The native FMU, measured here"): it does
+    # A known limit of FMPy's CMake template (docs/hosts.md, "What the tests check of the native FMU"): it does
     # not link libm, so sin, cos, exp and sqrt come from the host process. Python has libm
     # loaded (the test above); a C host that does not link it cannot load the FMU. If FMPy
-    # starts linking libm, this fails: then drop the limit from the README.
+    # starts linking libm, this fails: then drop the limit from docs/hosts.md.
     compiled, _, _ = fmpy_compiled
     times, rows, start, _ = paper
     with zipfile.ZipFile(compiled) as archive:

@@ -108,7 +108,7 @@ def make_client(workers: int, scheduler: str | None):
         return Client(scheduler, timeout="20s"), None
     # A lost worker fails its task at once; run_campaign's own retry submits it again (no third try).
     # A worker's memory grows with every run (each run extracts the Python FMUs into new folders, and
-    # pythonfmu keeps a little of each for the life of the process: README, Known limits); a paused
+    # a Python FMU keeps a little of each for the life of the process: docs/hosts.md, Known limits); a paused
     # worker would wait for ever, so it is not paused but restarted by its nanny at 95 % of its
     # limit (its run fails and is retried once).
     # The worker processes start with SIGINT ignored, so Ctrl-C stops this process alone, which
