@@ -28,7 +28,7 @@ Native section (ContactForceEstimatorNative.fmu, the estimator in C):
   script: the API of estimator_core.h without numerics) in place of `estimator_core.c`. Both
   run under FMPy in the same alternating way; the native FMU's cost over the empty one's
   for the 16-in/8-out step must be at most 1.2 (the issue's floor);
-- the project's C test host (`fmu_build.test_host`, linux64) runs the native FMU on the paper
+- the project's C test host (`fmu_build.c_host`, linux64) runs the native FMU on the paper
   scenario at 1 ms in `--benchmark` mode (all 16 inputs set, every output read, fmi2DoStep,
   no Python in the loop): at least 1e6 steps per second (the issue's floor).
 
@@ -172,7 +172,7 @@ def build_empty_native(dist: Path) -> Path:
 
 def host_steps_per_second(fmu: Path, vehicle, folder: Path, passes: int, runs: int) -> list[float]:
     """Steps per second of the linux64 C test host on the paper scenario at 1 ms, `runs` runs of `passes` passes."""
-    from fmu_build.test_host import build_test_host
+    from fmu_build.c_host import build_test_host
     host = build_test_host("linux64", folder / "host")
     unzipped = folder / "unzipped"
     with zipfile.ZipFile(fmu) as archive:

@@ -11,7 +11,7 @@ One module per job, each importable on its own (the harness imports nothing from
 - `native_tables`, `equations`, `native_fmu`: the native estimator FMU (C), its tables generated from the
   contract and its equations from the Python source (CasADi);
 - `ssp`: `TruckWithEstimator.ssp` and `TruckWithNativeEstimator.ssp` (SSP 1.0), `paper` parameter set;
-- `reference_results`: the committed reference results (`fmu_src/reference_results/`);
+- `reference_results`: the committed reference results (`tests/reference_results/`);
 - `cross_check`: the fmi-cross-check folders, from the committed reference results.
 
 `python build_fmu.py` (its `build_all`) runs them all.

@@ -1,6 +1,6 @@
 """Committed reference results: inputs and outputs of fixed scenarios, the project's numeric baseline.
 
-`fmu_src/reference_results/<Model>/<case>.toml` says what a case is (description, times,
+`tests/reference_results/<Model>/<case>.toml` says what a case is (description, times,
 start values of the FMU's parameters); `<case>_in.csv` holds its inputs and `<case>_ref.csv`
 its outputs, computed once by the pure-Python cores and committed. The tests run the real FMUs
 (and the cores) on `_in.csv` and compare with `_ref.csv`, so any change of the numbers fails
@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import FMU_SRC
+from . import ROOT
 from .recipes import PLANT  # (also puts fmu_src on sys.path)
 
 from truck_contact_forces.estimator import ContactForceEstimator  # noqa: E402
@@ -43,7 +43,7 @@ from truck_plant.plant import ReferencePlant  # noqa: E402
 from truck_plant.prescribed_forces import PaperScenario, generate  # noqa: E402
 from truck_plant.settings import PlantSettings  # noqa: E402
 
-REFERENCE_DIR = FMU_SRC / "reference_results"
+REFERENCE_DIR = ROOT / "tests" / "reference_results"
 RELATIVE_TOLERANCE = 1e-9
 """Largest difference to a reference column allowed, relative to the column's peak magnitude."""
 PLANT_REFERENCE_OUTPUTS = tuple(v.name for v in PLANT.variables if v.causality == "output")

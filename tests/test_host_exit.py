@@ -30,11 +30,11 @@ import zipfile
 
 import pytest
 
-from fmu_build import FMU_SRC
-from fmu_build.test_host import build_test_host
+from fmu_build import ROOT
+from fmu_build.c_host import build_test_host
 from harness.native_host import fmu_requirements, python_environment
 
-REFERENCES = FMU_SRC / "reference_results"
+REFERENCES = ROOT / "tests" / "reference_results"
 
 LOAD_FREE_RELOAD = textwrap.dedent(r'''
     import math, sys

@@ -4,7 +4,7 @@ and win64 under wine), ecos, and a binary compiled from the FMU's sources by FMP
 Every host runs in a child process with a timeout, so that a crash or a hang is a failed test
 and not a dead test session:
 
-- the C test host (fmu_src/test_host/fmu_test_host.c, built by fmu_build.test_host) for
+- the C test host (tools/fmu_test_host/fmu_test_host.c, built by fmu_build.c_host) for
   linux64 with an empty environment (no PYTHONHOME, PYTHONPATH, LD_*: the FMU needs none) on
   the paper scenario at 10 ms: the outputs, read back from their %.17g text, are bitwise equal
   to the Python core's forces, derivative estimates and status;
@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_build.test_host import build_test_host
+from fmu_build.c_host import build_test_host
 from harness import native_host
 from truck_contact_forces import ContactForceEstimator
 from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status

@@ -1,4 +1,4 @@
-"""The committed reference results (fmu_src/reference_results/) hold: cores and real FMUs agree.
+"""The committed reference results (tests/reference_results/) hold: cores and real FMUs agree.
 
 A failure here means the numbers changed. If the change is meant, rewrite the references with
 `python -m fmu_build.reference_results --update` and review the diff in the same commit.

@@ -1,4 +1,4 @@
-"""Build `fmu_test_host`, the project's own small FMI 2.0 Co-Simulation host in C (fmu_src/test_host).
+"""Build `fmu_test_host`, the project's own small FMI 2.0 Co-Simulation host in C (tools/fmu_test_host).
 
     build_test_host("linux64", Path("build"))  -> build/fmu_test_host      (gcc, -ldl)
     build_test_host("win64", Path("build"))    -> build/fmu_test_host.exe  (mingw-w64, -static: no mingw DLL)
@@ -14,10 +14,10 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from . import FMU_SRC, BuildError
+from . import ROOT, BuildError
 from .native_fmu import CFLAGS, fmi_header_folder
 
-SOURCE = FMU_SRC / "test_host" / "fmu_test_host.c"
+SOURCE = ROOT / "tools" / "fmu_test_host" / "fmu_test_host.c"
 PLATFORMS = {  # platform: (compiler, executable suffix, flags after the sources)
     "linux64": ("gcc", "", ("-ldl",)),
     "win64": ("x86_64-w64-mingw32-gcc", ".exe", ("-static", "-static-libgcc")),

@@ -34,7 +34,7 @@
  * Build: gcc -std=c99 -O3 -Wall -Wextra -Werror -I<FMI headers> fmu_test_host.c -o fmu_test_host -ldl
  *        x86_64-w64-mingw32-gcc -std=c99 -O3 -Wall -Wextra -Werror -I<FMI headers> -static
  *            fmu_test_host.c -o fmu_test_host.exe
- * (fmu_build/test_host.py does both.)
+ * (fmu_build/c_host.py does both.)
  */
 #if defined(_WIN32)
 #define __USE_MINGW_ANSI_STDIO 1 /* C99 printf/strtod of mingw-w64, not msvcrt's */
