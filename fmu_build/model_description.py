@@ -1,8 +1,10 @@
-"""Completes pythonfmu's `modelDescription.xml` from the variable table (FMI 2.0 sections 2.2.2, 2.2.8).
+"""Completes pythonfmu's `modelDescription.xml` from the variable table (FMI 2.0 sections 2.2.2, 2.2.7, 2.2.8).
 
-pythonfmu's `Real` has no unit attribute and it writes no output dependencies: this adds
-`UnitDefinitions` with display units (deg, deg/s, rpm, km/h, kN), `unit`/`displayUnit` on
-every Real, output `dependencies` and `InitialUnknowns`, all from the recipe's table.
+pythonfmu's `Real` has no unit attribute, no variable has a min or max and it writes no output
+dependencies: this adds `UnitDefinitions` with display units (deg, deg/s, rpm, km/h, kN),
+`unit`/`displayUnit` on every Real, `min`/`max` on every bounded Real and Integer, output
+`dependencies` and `InitialUnknowns`, all from the recipe's table. The native FMU's writer
+(`native_fmu.model_description`) uses the same pieces.
 """
 
 from __future__ import annotations
@@ -10,10 +12,33 @@ from __future__ import annotations
 from xml.etree import ElementTree
 
 from truck_contract import __version__
-from truck_contract.fmi import DISPLAY_UNITS, UNITS
+from truck_contract.fmi import DISPLAY_UNITS, UNITS, FmuVariable
 
 from . import BuildError
 from .recipes import FmuRecipe
+
+
+def value_text(variable: FmuVariable, value) -> str:
+    """`value` as the XML attribute of the variable's type writes it (exact for a Real)."""
+    if variable.type == "Boolean":
+        return "true" if value else "false"
+    if variable.type == "Integer":
+        return str(int(value))
+    return repr(float(value))
+
+
+def type_attributes(variable: FmuVariable) -> dict[str, str]:
+    """unit, displayUnit, min and max of the variable's <Real> or <Integer> (FMI 2.0 section 2.2.7)."""
+    attributes = {}
+    if variable.type == "Real" and variable.unit:
+        attributes["unit"] = variable.unit
+        if variable.display_unit:
+            attributes["displayUnit"] = variable.display_unit
+    if variable.minimum is not None:
+        attributes["min"] = value_text(variable, variable.minimum)
+    if variable.maximum is not None:
+        attributes["max"] = value_text(variable, variable.maximum)
+    return attributes
 
 
 def _unit_definitions(units: list[str]) -> ElementTree.Element:
@@ -42,7 +67,7 @@ def _model_structure(root: ElementTree.Element, input_indices: list[str], direct
 
 
 def complete_model_description(model_description: bytes, recipe: FmuRecipe) -> bytes:
-    """pythonfmu's model description with units, display units, dependencies and InitialUnknowns."""
+    """pythonfmu's model description with units, display units, ranges, dependencies and InitialUnknowns."""
     root = ElementTree.fromstring(model_description)
     root.set("generationTool", f"truck-contact-forces {__version__} build_fmu.py ({root.get('generationTool')})")
     by_name = {v.name: v for v in recipe.variables}
@@ -55,11 +80,8 @@ def complete_model_description(model_description: bytes, recipe: FmuRecipe) -> b
     input_indices = []
     for index, scalar in enumerate(scalars, start=1):
         var = by_name[scalar.get("name")]
-        real = scalar.find("Real")
-        if real is not None and var.unit:
-            real.set("unit", var.unit)
-            if var.display_unit:
-                real.set("displayUnit", var.display_unit)
+        for name, value in type_attributes(var).items():
+            scalar.find(var.type).set(name, value)
         if var.causality == "input":
             input_indices.append(str(index))
     _model_structure(root, input_indices, recipe.direct_feedthrough)

@@ -6,8 +6,8 @@ generated from the Python source by `equations`), the binaries compiled from exa
 those sources for linux64 (gcc) and win64 (Debian's mingw-w64, statically linked so that it
 imports only Windows system DLLs), `documentation/` with the build notes, and a model
 description written from the same variable table as the Python FMU's: same variables, value
-references, causalities, types, units, display units, descriptions and start values; only the
-model identifier, GUID, generation tool, capability flags and platforms differ.
+references, causalities, types, units, display units, descriptions, start values, min and
+max; only the model identifier, GUID, generation tool, capability flags and platforms differ.
 
 The C is compiled with `-ffp-contract=off` and without fast-math, so that on linux64 the
 outputs are bitwise equal to the Python core's (same libm); the tests check it. `-O3` (GCC
@@ -30,7 +30,7 @@ from xml.etree import ElementTree
 from truck_contract import __version__
 
 from . import FMU_SRC, BuildError
-from .model_description import _model_structure, _unit_definitions
+from .model_description import _model_structure, _unit_definitions, type_attributes, value_text
 from .equations import HEADER_NAME as EQUATIONS_H, SOURCE_NAME as EQUATIONS_C, generate as generate_equations
 from .native_tables import model_parameters_h, model_variables_h
 from .recipes import ESTIMATOR
@@ -64,14 +64,6 @@ def fmi_header_folder() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def _start_text(variable) -> str:
-    if variable.type == "Boolean":
-        return "true" if variable.start else "false"
-    if variable.type == "Integer":
-        return str(int(variable.start))
-    return repr(float(variable.start))
-
-
 def model_guid(core: Path | None = None) -> str:
     """A GUID that changes with the variable table and the C sources, hand-written and generated
     (`core` in place of estimator_core.c, if given), and only with them."""
@@ -81,7 +73,8 @@ def model_guid(core: Path | None = None) -> str:
     for name in HAND_WRITTEN + HEADERS:
         path = core if core is not None and name == "estimator_core.c" else NATIVE_SOURCE / name
         digest.update(path.read_bytes())
-    digest.update(repr([(v.name, v.type, v.causality, v.unit, v.start) for v in ESTIMATOR.variables]).encode())
+    digest.update(repr([(v.name, v.type, v.causality, v.unit, v.start, v.minimum, v.maximum)
+                        for v in ESTIMATOR.variables]).encode())
     return "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
 
 
@@ -113,12 +106,8 @@ def model_description(guid: str) -> bytes:
         scalar = ElementTree.SubElement(variables, "ScalarVariable", name=var.name, valueReference=str(index - 1),
                                         description=var.description, causality=var.causality,
                                         variability=var.variability)
-        attributes = {} if var.start is None or var.causality == "output" else {"start": _start_text(var)}
-        if var.type == "Real" and var.unit:
-            attributes["unit"] = var.unit
-            if var.display_unit:
-                attributes["displayUnit"] = var.display_unit
-        ElementTree.SubElement(scalar, var.type, attributes)
+        attributes = {} if var.start is None or var.causality == "output" else {"start": value_text(var, var.start)}
+        ElementTree.SubElement(scalar, var.type, attributes | type_attributes(var))
         if var.causality == "input":
             input_indices.append(str(index))
     structure = ElementTree.SubElement(root, "ModelStructure")

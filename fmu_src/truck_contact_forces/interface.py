@@ -1,7 +1,7 @@
 """The variable table of the `ContactForceEstimator` FMU (docs/method.md section 6.1).
 
 One table defines every FMU variable: name, type, causality, variability, unit, display unit,
-description and start value. The FMU class registers its variables from it and the build
+description, start value, min and max. The FMU class registers its variables from it and the build
 writes `modelDescription.xml` from it, so the two cannot disagree. The table is generated from
 the signal table (`truck_contract.signals`) and the parameter dataclasses (`VehicleParameters`,
 `ObserverSettings`); parameter start values are the vehicle set `DEFAULT_VEHICLE` and the
@@ -42,16 +42,19 @@ def estimator_variables(vehicle: VehicleParameters | None = None,
     """Every variable of the estimator FMU, parameters starting at `vehicle` and `settings`."""
     vehicle = vehicle if vehicle is not None else load_vehicle_parameters(DEFAULT_VEHICLE)
     settings = settings if settings is not None else ObserverSettings()
+    # min, max: the plausibility limit, the range the estimator is designed for (section 5.4)
     inputs = [FmuVariable(s.name, "Real", "input", "continuous", s.unit,
-                          f"{s.description}; |value| > {s.limit:g} {s.unit} is treated as a sensor fault", 0.0,
-                          s.display_unit)
+                          f"{s.description}; |value| > {s.limit:g} {s.unit} is treated as a sensor fault: the sample "
+                          f"is skipped, not refused (forces held, estimator_status bit {Status.INPUT_NOT_FINITE})",
+                          0.0, s.display_unit, minimum=-s.limit, maximum=s.limit)
               for s in INPUTS]
     outputs = [FmuVariable(s.name, "Real", "output", "continuous", s.unit, s.description, None, s.display_unit)
                for s in FORCES + DERIVATIVES + ADAPTED]
     outputs += [
         FmuVariable("estimator_status", "Integer", "output", "discrete", "",
                     "Bit mask of the estimate's condition (0: ok): " + ", ".join(
-                        f"{bit} {text}" for bit, text in Status.DESCRIPTIONS.items())),
+                        f"{bit} {text}" for bit, text in Status.DESCRIPTIONS.items()),
+                    minimum=0, maximum=sum(Status.DESCRIPTIONS)),  # max: every bit set
         FmuVariable("estimate_valid", "Boolean", "output", "discrete", "",
                     "True when all eight forces are fresh estimates from converged observers"),
     ]

@@ -3,8 +3,9 @@
 Both cores declare their parameters as frozen dataclasses whose fields come from the helpers
 below (`quantity`, `choice`, `names`, `count`, `switch`). From that one declaration
 `field_errors` checks a value and writes the message a user can act on, and
-`fmi.parameter_variables` writes the FMU variable with the range in its description, so the
-check and the documentation cannot disagree.
+`fmi.parameter_variables` writes the FMU variable with the range in its description and as its
+`min` and `max` (`fmi_range`), so the check, the documentation and what a host enforces cannot
+disagree.
 """
 
 from __future__ import annotations
@@ -74,6 +75,30 @@ def admissible_values(f: dataclasses.Field) -> str:
     if meta["zero_means"]:
         text = f"0 ({meta['zero_means']}) or {text}"
     return text
+
+
+def fmi_range(f: dataclasses.Field) -> tuple[float | int | None, float | int | None]:
+    """The field's FMI `min` and `max` (FMI 2.0 section 2.2.7: inclusive, "value >= min"); None: no attribute.
+
+    The smallest closed interval that holds every admissible value, so that a host never refuses
+    a value the check accepts: a strict bound (> minimum) gives min = minimum, `zero_means` gives
+    min <= 0, an infinite bound no attribute. What the interval holds beyond the admissible values
+    (a strict bound itself; the values between 0 and the minimum of a `zero_means` field) the check
+    still refuses at fmi2ExitInitializationMode, with the text of `admissible_values`, which the
+    variable's description shows. Choices: their smallest and largest code; names and switches: none.
+    """
+    meta = f.metadata
+    kind = meta["kind"]
+    if kind == "choice":
+        codes = [member.value for member in meta["codes"]]
+        return min(codes), max(codes)
+    if kind == "count":
+        return meta["minimum"], meta["maximum"]
+    if kind != "quantity":
+        return None, None
+    minimum = min(meta["minimum"], 0.0) if meta["zero_means"] else meta["minimum"]
+    return (minimum if math.isfinite(minimum) else None,
+            meta["maximum"] if math.isfinite(meta["maximum"]) else None)
 
 
 def _is_admissible(f: dataclasses.Field, value: Any) -> bool:

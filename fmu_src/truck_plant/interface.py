@@ -1,8 +1,10 @@
 """The variable table of the `TruckPlant` FMU (docs/method.md section 6.2), generated like the estimator's.
 
 Outputs: every estimator input under its name (as the sensors deliver it), the true forces
-under the estimator's output names with the suffix `_true`, and states to plot. Inputs: the
-driver's commands. Parameters: the fields of `PlantSettings`.
+under the estimator's output names with the suffix `_true`, and states to plot; none has a min
+or max (the sensors do not clip: a measured output may lie beyond the estimator's plausibility
+limit). Inputs: the driver's commands, min and max their largest accepted magnitude.
+Parameters: the fields of `PlantSettings`, min and max from their declaration.
 """
 
 from __future__ import annotations
@@ -46,8 +48,8 @@ STATES = (
 def plant_variables(settings: PlantSettings | None = None) -> tuple[FmuVariable, ...]:
     """Every variable of the plant FMU, parameters starting at `settings`."""
     settings = settings if settings is not None else PlantSettings()
-    inputs = [FmuVariable(n, "Real", "input", "continuous", u, f"{d}; |value| <= {limit:g} {u}", 0.0)
-              for n, u, d, limit in COMMANDS]
+    inputs = [FmuVariable(n, "Real", "input", "continuous", u, f"{d}; |value| <= {limit:g} {u}", 0.0,
+                          minimum=-limit, maximum=limit) for n, u, d, limit in COMMANDS]
     outputs = [FmuVariable(s.name, "Real", "output", "continuous", s.unit, f"Measured: {s.description}",
                            None, s.display_unit) for s in INPUTS]
     outputs += [FmuVariable(f"{s.name}_true", "Real", "output", "continuous", s.unit, f"True: {s.description}")
