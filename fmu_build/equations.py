@@ -30,8 +30,9 @@ from . import FMU_SRC, BuildError
 if str(FMU_SRC) not in sys.path:  # the cores, when the project is not installed
     sys.path.insert(0, str(FMU_SRC))
 
-from truck_contact_forces import reconstruction  # noqa: E402
+from truck_contact_forces import payload, reconstruction, wheel_model  # noqa: E402
 from truck_contract import vehicle_model  # noqa: E402
+from truck_contract.vehicle import VehicleParameters  # noqa: E402
 
 SOURCE_NAME, HEADER_NAME = "estimator_equations.c", "estimator_equations.h"
 
@@ -53,18 +54,30 @@ GENERATED = (
     Generated(reconstruction.lateral_forces_paper_mode, ("F_y_f", "F_y_r"), (("p", "PayloadState"),)),
     Generated(reconstruction.axle_vertical_forces, ("F_z_l", "F_z_r")),
     Generated(vehicle_model.front_axle_lateral_force, ("F_y",)),
+    Generated(wheel_model.wheel_filter_load, ("load",)),
+    Generated(wheel_model.wheel_constants, ("inverse_inertia", "inverse_radius", "inertia_over_radius_squared",
+                                            "stiffness_per_load", "inverse_sigma", "half_radius_over_inertia")),
+    Generated(payload.static_spring_loads, ("spring_front", "spring_rear"), (("vehicle", "VehicleParameters"),)),
+    Generated(payload.payload_roll_lever, ("lever",), (("vehicle", "VehicleParameters"),)),
 )
+
+# The Python classes of the C structs, whose properties (computed from fields) are evaluated while tracing
+PYTHON_CLASSES = {"VehicleParameters": VehicleParameters}
 
 
 class _Attributes:
-    """An object argument while tracing: each attribute the code reads becomes a symbol."""
+    """An object argument while tracing: each field the code reads becomes a symbol; a property of
+    its Python class (`PYTHON_CLASSES`) is evaluated on those symbols."""
 
-    def __init__(self, name: str, casadi):
-        self._name, self._casadi, self.read = name, casadi, {}
+    def __init__(self, name: str, casadi, python_class=None):
+        self._name, self._casadi, self._class, self.read = name, casadi, python_class, {}
 
     def __getattr__(self, attribute: str):
         if attribute.startswith("_"):
             raise AttributeError(attribute)
+        computed = getattr(self._class, attribute, None)
+        if isinstance(computed, property):
+            return computed.fget(self)
         if attribute not in self.read:
             self.read[attribute] = self._casadi.SX.sym(f"{self._name}.{attribute}")
         return self.read[attribute]
@@ -89,7 +102,8 @@ def _trace(entry: Generated, casadi):
     arguments, symbols = [], []
     for name in inspect.signature(entry.function).parameters:
         arguments.append((name, objects.get(name)))
-        symbols.append(_Attributes(name, casadi) if name in objects else casadi.SX.sym(name))
+        symbols.append(_Attributes(name, casadi, PYTHON_CLASSES.get(objects[name])) if name in objects
+                       else casadi.SX.sym(name))
     results = entry.function(*symbols)
     results = results if isinstance(results, tuple) else (results,)
     if len(results) != len(entry.outputs):
@@ -119,15 +133,23 @@ def _wrapper(entry: Generated, function, layout) -> str:
         else:
             parameters.append(f"const {c_type} *{argument}")
             pointers.extend(f"&{argument}->{attribute}" for attribute in attributes)
-    parameters += [f"double *{output}" for output in entry.outputs]
+    clashes = set(entry.outputs) & {argument for argument, _, _ in layout}
+    if clashes:
+        raise BuildError(f"{name}: an output has the name of an argument ({', '.join(sorted(clashes))})")
+    single = len(entry.outputs) == 1  # returned; several outputs go through pointers
+    if not single:
+        parameters += [f"double *{output}" for output in entry.outputs]
+    results = f"&{entry.outputs[0]}" if single else ", ".join(entry.outputs)
     work = f"double w[{max(function.sz_w(), 1)}]; long long int iw[{max(function.sz_iw(), 1)}];"
     module = inspect.getmodule(entry.function).__name__
     return (f"/* {module}.{name} -> ({', '.join(entry.outputs)}) */\n"
-            f"static inline void {name}({', '.join(parameters)})\n{{\n"
-            f"    const double *arg[{len(pointers)}] = {{{', '.join(pointers)}}};\n"
-            f"    double *res[{len(entry.outputs)}] = {{{', '.join(entry.outputs)}}};\n"
+            f"static inline {'double' if single else 'void'} {name}({', '.join(parameters)})\n{{\n"
+            + (f"    double {entry.outputs[0]};\n" if single else "")
+            + f"    const double *arg[{len(pointers)}] = {{{', '.join(pointers)}}};\n"
+            f"    double *res[{len(entry.outputs)}] = {{{results}}};\n"
             f"    {work}\n"
-            f"    {function.name()}(arg, res, iw, w, 0);\n}}\n")
+            f"    {function.name()}(arg, res, iw, w, 0);\n"
+            + (f"    return {entry.outputs[0]};\n" if single else "") + "}\n")
 
 
 def _banner() -> str:

@@ -95,7 +95,6 @@ def model_parameters_h() -> str:
               f"#define WHEEL_INITIAL_FORCE_SHARE {c_double(wheel_model.INITIAL_FORCE_SHARE)}  /* -, per axle load */",
               f"#define WHEEL_INITIAL_FORCE_RATE {c_double(wheel_model.INITIAL_FORCE_RATE)}  /* 1/s, per axle load */",
               f"#define WHEEL_INITIAL_OFFSET_SHARE {c_double(wheel_model.INITIAL_OFFSET_SHARE)}  /* -, per axle load */",
-              f"#define WHEEL_MIN_LOAD_SHARE {c_double(wheel_model.MIN_LOAD_SHARE)}  /* -, of the static axle load */",
               f"#define LATERAL_START_RATE_DEVIATION {c_double(lateral_filter.START_RATE_DEVIATION)}  /* 1/s, "
               "lateral force filter (lateral_filter.py) */",
               ""]

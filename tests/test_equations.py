@@ -16,11 +16,10 @@ import random
 import re
 import subprocess
 import zipfile
-from types import SimpleNamespace
 
 import pytest
 
-from fmu_build.equations import GENERATED, HEADER_NAME, SOURCE_NAME, generate, traced, write_equations
+from fmu_build.equations import GENERATED, HEADER_NAME, PYTHON_CLASSES, SOURCE_NAME, generate, traced, write_equations
 from fmu_build.native_fmu import CFLAGS, HAND_WRITTEN, HEADERS, NATIVE_SOURCE
 
 CASES = 2000
@@ -56,6 +55,15 @@ def equations_library(tmp_path_factory):
     return ctypes.CDLL(str(library))
 
 
+def arguments_object(c_type: str, values: dict):
+    """An object argument: the fields `values`, and the properties of its Python class (computed from them)."""
+    python_class = PYTHON_CLASSES.get(c_type)
+    properties = {k: v for k, v in vars(python_class).items() if isinstance(v, property)} if python_class else {}
+    instance = type("Arguments", (), properties)()
+    instance.__dict__.update(values)
+    return instance
+
+
 def random_value(rng: random.Random) -> float:
     return rng.choice((-1.0, 1.0)) * rng.uniform(0.1, 10.0) * 10.0 ** rng.randint(-3, 5)
 
@@ -75,7 +83,7 @@ def test_each_generated_function_gives_the_python_values_bitwise(index, equation
                 arguments.append(values[position])
                 position += 1
             else:
-                arguments.append(SimpleNamespace(**dict(zip(attributes, values[position:]))))
+                arguments.append(arguments_object(c_type, dict(zip(attributes, values[position:]))))
                 position += len(attributes)
         expected = entry.function(*arguments)
         expected = expected if isinstance(expected, tuple) else (expected,)

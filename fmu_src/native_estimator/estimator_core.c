@@ -363,16 +363,12 @@ static double yaw_filter_step(const ObserverSettings *s, double wheelbase, doubl
     return k->x[1];
 }
 
-static WheelAxle wheel_constants(double I_w, double r_w, double slip_stiffness, double relaxation_length)
+static WheelAxle wheel_axle(double I_w, double r_w, double slip_stiffness, double relaxation_length)
 {
     WheelAxle w;
     w.r_w = r_w;
-    w.inverse_inertia = 1.0 / I_w;
-    w.inverse_radius = 1.0 / r_w;
-    w.inertia_over_radius_squared = I_w / (r_w * r_w);
-    w.stiffness_per_load = ((slip_stiffness * r_w) * r_w) / (relaxation_length * I_w);
-    w.inverse_sigma = 1.0 / relaxation_length;
-    w.half_radius_over_inertia = (0.5 * r_w) / I_w;
+    wheel_constants(I_w, r_w, slip_stiffness, relaxation_length, &w.inverse_inertia, &w.inverse_radius,
+                    &w.inertia_over_radius_squared, &w.stiffness_per_load, &w.inverse_sigma, &w.half_radius_over_inertia);
     return w;
 }
 
@@ -386,14 +382,6 @@ static double wheel_quasi_static_force(const WheelAxle *w, double torque, double
 static double wheel_angular_acceleration(const WheelAxle *w, const WheelFilterState *k, double torque)
 {
     return (torque - (w->r_w * k->x[1])) * w->inverse_inertia;
-}
-
-/* wheel_model.py wheel_filter_load (section 4.8): the dynamic axle load [N], at least WHEEL_MIN_LOAD_SHARE of the
- * static one. */
-static double wheel_filter_load(double dynamic_load, double static_load)
-{
-    const double floor_load = WHEEL_MIN_LOAD_SHARE * static_load;
-    return dynamic_load > floor_load ? dynamic_load : floor_load;
 }
 
 /* WheelTyreFilter._follow_load (section 4.8): F, dF/dt and their rows and columns of P times load / last_load. */
@@ -606,36 +594,15 @@ static void observer_step(const ObserverConfig *c, ObserverState *o, double h, c
 /* Reconstruction (reconstruction.py, vehicle_model.py)                                     */
 /* ---------------------------------------------------------------------------------------- */
 
-/* payload.py static_spring_loads: the front and rear spring force sums [N] of the parameters' static loads. */
-static void static_spring_loads(const VehicleParameters *v, double springs[2])
-{
-    const double weight = v->m * GRAVITY;
-    const double front_load = weight * (v->l_r / (v->l_f + v->l_r));  /* front_axle_share */
-    springs[0] = front_load - (v->m_a_f * GRAVITY);
-    springs[1] = (weight - front_load) - (v->m_a_r * GRAVITY);
-}
-
 /* SpringForceTracker.damper_time_constants_at: tau (front, rear) [s] at the spring loads [N], section 5.6. */
 static void damper_time_constants_at(const VehicleParameters *v, const double spring_loads[2], double taus[2])
 {
     double springs[2];
-    static_spring_loads(v, springs);
+    static_spring_loads(v, &springs[0], &springs[1]);
     taus[0] = springs[0] > 0.0 ? v->damper_time_constant_f * sqrt(springs[0] / spring_loads[0])
                                : v->damper_time_constant_f;
     taus[1] = springs[1] > 0.0 ? v->damper_time_constant_r * sqrt(springs[1] / spring_loads[1])
                                : v->damper_time_constant_r;
-}
-
-/* PayloadAdaptation.roll_lever (section 5.5): roll_lever with the weighed payload at payload_roll_lever [m]. */
-static double payload_roll_lever(const VehicleParameters *v, const PayloadState *b)
-{
-    const double change = b->m - v->m;
-    double sprung, lever;
-    if (change == 0.0)
-        return v->roll_lever;
-    sprung = (v->m - v->m_a_f) - v->m_a_r;
-    lever = ((sprung * v->roll_lever) + (change * v->payload_roll_lever)) / (sprung + change);
-    return lever > 0.0 ? lever : 0.0;
 }
 
 /* ---------------------------------------------------------------------------------------- */
@@ -754,7 +721,7 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
         }
     } else {
         /* lateral_forces_lateral_mode, with the axles' share of the body's roll acceleration (section 5.2) */
-        const double roll_force = ((p->m_a_f + p->m_a_r) * payload_roll_lever(p, body)) * roll_acceleration;
+        const double roll_force = ((p->m_a_f + p->m_a_r) * payload_roll_lever(p, body->m)) * roll_acceleration;
         lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc, roll_force, &F_y_f, &F_y_r);
         if (st->lateral_filter) {
             /* each axle's force as its load times a smooth force-to-load ratio (section 5.8) */
@@ -770,7 +737,7 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
     forces[FORCE_F_x_r] = F_x_r;
     forces[FORCE_F_y_f] = F_y_f;
     forces[FORCE_F_y_r] = F_y_r;
-    front_axle_lateral_force(delta, F_x_f, F_y_f, &front_lateral);
+    front_lateral = front_axle_lateral_force(delta, F_x_f, F_y_f);
     axle_vertical_forces(p->m_a_f, p->I_a_f, p->l_t_f, p->l_s_f, p->h_rc_f, F_s_fl, F_s_fr, a_z_f, a_phi_f,
                          front_lateral, p->roll_stiffness_ratio_f, a_y, p->h_a_f, damper_f,
                          damper_sum_f, &forces[FORCE_F_z_fl], &forces[FORCE_F_z_fr]);
@@ -787,7 +754,7 @@ static int reconstruct(const EstimatorCore *core, const double u[INPUT_COUNT], d
 static void payload_reset(const VehicleParameters *v, PayloadState *b)
 {
     double springs[2];
-    static_spring_loads(v, springs);
+    static_spring_loads(v, &springs[0], &springs[1]);
     b->m = v->m;
     b->l_f = v->l_f;
     b->l_r = v->l_r;
@@ -1105,7 +1072,7 @@ double estimator_static_roll_damping_ratio(const VehicleParameters *v)
 {
     double springs[2];
     const double taus[2] = {v->damper_time_constant_f, v->damper_time_constant_r};
-    static_spring_loads(v, springs);
+    static_spring_loads(v, &springs[0], &springs[1]);
     return body_roll_damping_ratio(v, springs, taus, v->body_roll_frequency);
 }
 
@@ -1188,7 +1155,7 @@ void estimator_roll_reference(const VehicleParameters *v, RollReference *referen
 {
     double heave[2], roll[2], sprung, omega, moment, own;
     memset(reference, 0, sizeof *reference);
-    static_spring_loads(v, reference->statics);
+    static_spring_loads(v, &reference->statics[0], &reference->statics[1]);
     if (!(v->body_roll_frequency > 0.0))
         return;
     spring_stiffnesses(v, reference->statics, heave);
@@ -1442,8 +1409,8 @@ static int plausible(const EstimatorCore *core, const double forces[FORCE_COUNT]
 
 void estimator_wheel_constants(const VehicleParameters *v, WheelAxle wheels[2])
 {
-    wheels[0] = wheel_constants(v->I_w_f, v->r_w_f, v->tyre_slip_stiffness_f, v->tyre_relaxation_length_f);
-    wheels[1] = wheel_constants(v->I_w_r, v->r_w_r, v->tyre_slip_stiffness_r, v->tyre_relaxation_length_r);
+    wheels[0] = wheel_axle(v->I_w_f, v->r_w_f, v->tyre_slip_stiffness_f, v->tyre_relaxation_length_f);
+    wheels[1] = wheel_axle(v->I_w_r, v->r_w_r, v->tyre_slip_stiffness_r, v->tyre_relaxation_length_r);
 }
 
 void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const ObserverSettings *settings)
@@ -1537,7 +1504,7 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
         const double spring_loads[2] = {now->payload.spring_front, now->payload.spring_rear};  /* N, 5.5 */
         spring_tracker_step(core, &now->springs, h, u, loads, spring_loads,
                             payload_pitch_inertia(&core->vehicle, &now->payload),
-                            payload_roll_lever(&core->vehicle, &now->payload), dampers, &roll_acceleration, &pitch);
+                            payload_roll_lever(&core->vehicle, now->payload.m), dampers, &roll_acceleration, &pitch);
     }
     axle_loads(&core->vehicle, u[INPUT_F_s_fl], u[INPUT_F_s_fr], u[INPUT_F_s_rl], u[INPUT_F_s_rr], u[INPUT_a_z_f],
                u[INPUT_a_z_r], dampers[0], dampers[1], &axle_load[0], &axle_load[1]);  /* N, this sample's (5.1) */
@@ -1557,7 +1524,7 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
         now->observer.sliding[0] = !first;
         if (core->settings.wheel_model) {
             /* the wheel and tyre filters (section 4.7) at the axles' dynamic loads (4.8) */
-            a_x_ground = u[INPUT_a_x] - (payload_roll_lever(p, &now->payload) * pitch);
+            a_x_ground = u[INPUT_a_x] - (payload_roll_lever(p, now->payload.m) * pitch);
             now->observer.derivative[1] = wheel_filter_step(&core->settings, &core->wheels[0],
                                                             &now->observer.wheel[0], h, x[1], u[INPUT_T_f], a_x_ground,
                                                             wheel_filter_load(axle_load[0], loads[0]), speed);

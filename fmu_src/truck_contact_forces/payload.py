@@ -21,6 +21,7 @@ steady sample the values are the parameters'. A sample whose spring forces canno
 
 from __future__ import annotations
 
+from truck_contract.algebra import select
 from truck_contract.constants import GRAVITY
 from truck_contract.vehicle import VehicleParameters
 from truck_contract.vehicle_model import payload_changed_body, payload_changed_pitch_inertia
@@ -35,6 +36,17 @@ def static_spring_loads(vehicle: VehicleParameters) -> tuple[float, float]:
     weight = vehicle.m * GRAVITY
     front_load = weight * vehicle.front_axle_share  # N
     return front_load - vehicle.m_a_f * GRAVITY, weight - front_load - vehicle.m_a_r * GRAVITY
+
+
+def payload_roll_lever(vehicle: VehicleParameters, m: float) -> float:
+    """Section 5.5: the sprung CG's height above the roll axis [m] at the weighed mass m [kg], `roll_lever` with
+    the payload change dm = m - vehicle.m at `payload_roll_lever`: (m_s h_s + dm h_p) / (m_s + dm), m_s the
+    parameters' sprung mass; at least 0; the parameter itself while nothing is weighed (dm = 0)."""
+    v = vehicle
+    change = m - v.m  # kg
+    sprung = v.m - v.m_a_f - v.m_a_r  # kg
+    lever = (sprung * v.roll_lever + change * v.payload_roll_lever) / (sprung + change)
+    return select(change == 0.0, v.roll_lever, select(lever > 0.0, lever, 0.0))
 
 
 class PayloadAdaptation:
@@ -92,13 +104,7 @@ class PayloadAdaptation:
         """The sprung CG's height above the roll axis [m] at the adapted payload (section 5.5): `roll_lever` with the
         weighed payload change dm at `payload_roll_lever`, (m_s h_s + dm h_p) / (m_s + dm), m_s the parameters'
         sprung mass; at least 0; the parameter itself while nothing is weighed (dm = 0)."""
-        v = self.vehicle
-        change = self.m - v.m  # kg
-        if change == 0.0:
-            return v.roll_lever
-        sprung = v.m - v.m_a_f - v.m_a_r  # kg
-        lever = (sprung * v.roll_lever + change * v.payload_roll_lever) / (sprung + change)
-        return lever if lever > 0.0 else 0.0
+        return payload_roll_lever(self.vehicle, self.m)
 
     def pitch_inertia(self) -> float:
         """The sprung body's pitch inertia [kg.m2] at the adapted payload (section 5.7): `I_y_s`, changed as I_z

@@ -38,6 +38,8 @@ order the C port repeats (estimator_core.c wheel_filter_step).
 
 from __future__ import annotations
 
+from truck_contract.algebra import select
+
 from .observers import FullCovarianceFilter, is_held_frame
 
 STATE_COUNT = 4           # omega [rad/s], F [N], dF/dt [N/s], the offset b [N]
@@ -52,7 +54,7 @@ def wheel_filter_load(dynamic_load: float, static_load: float) -> float:
     """The axle load [N] a wheel filter takes (section 4.8): the dynamic one, at least MIN_LOAD_SHARE of the
     static one, so that a wheel that lifts does not scale its force to nothing and back."""
     floor = MIN_LOAD_SHARE * static_load
-    return dynamic_load if dynamic_load > floor else floor
+    return select(dynamic_load > floor, dynamic_load, floor)
 
 
 def wheel_constants(wheel_inertia: float, wheel_radius: float, slip_stiffness: float,
