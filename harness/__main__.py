@@ -7,7 +7,7 @@
                    exit status 1 if a floor is missed
   run              one manoeuvre through the plant and estimator FMUs: results and plots
   report           every manoeuvre, truck and observer: tables, plots, floors (--check: exit
-                   status 1 if a floor is missed)
+                   status 1 if a floor is missed) and the validation page docs/validation.md
   discretisation   errors of each discretisation at 1, 5 and 10 ms (core, no FMU)
   signals          which sensor signal limits the estimate (core co-simulation, no FMU)
   seeds            the errors' spread over seeds of the sensor noise (core co-simulation, no FMU)
@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 import tempfile
 from pathlib import Path
@@ -48,6 +49,7 @@ PROG = "python -m harness"
 DEFAULT_VEHICLE = PlantSettings().vehicle
 ESTIMATOR_FMU, PLANT_FMU = "dist/ContactForceEstimator.fmu", "dist/TruckPlant.fmu"
 CAN_DATABASE = "dist/truck_j1939.dbc"
+VALIDATION_PAGE = Path("docs/validation.md")  # the report's page, its figures in docs/validation/
 REPLAY_OBSERVER = "fmu_defaults"  # the FMU's defaults, its set-up for CAN signals (method sections 4.4, 4.5, 5.5)
 SYSTEMS = ("dist/TruckWithEstimator.ssp", "dist/TruckWithNativeEstimator.ssp")
 MIN_STEP, MAX_STEP = 1e-4, 0.1  # s: 10 kHz, ten times the paper's rate; the slowest CAN message period (section 8)
@@ -249,7 +251,8 @@ def parser() -> CommandLine:
     report = commands.add_parser("report", help="all manoeuvres, trucks and observers, with floors",
                                  description="Every manoeuvre with every truck through the two FMUs, every "
                                              "observer configuration: tables, plots, summary.md and the verdict "
-                                             "of each configuration's floors.")
+                                             "of each configuration's floors, and the validation page written "
+                                             "from them (docs/validation.md).")
     _add_fmus(report)
     _add_manoeuvre_options(report, one_scenario=False)
     report.add_argument("--out", type=output_folder, default=Path("results/report"), help="output folder (default: %(default)s)")
@@ -260,6 +263,11 @@ def parser() -> CommandLine:
     report.add_argument("--workers", type=worker_count, default=os.cpu_count() or 1,
                         help="co-simulations run at once, each in a process of its own (default: the number of "
                              "cores, %(default)s)")
+    report.add_argument("--docs", type=lambda t: new_file(t, (".md",)), default=VALIDATION_PAGE, metavar="FILE",
+                        help="the validation page to write from the run, its figures into the folder of its name "
+                             "without .md (default: %(default)s, its figures in docs/validation/)")
+    report.add_argument("--no-docs", dest="docs", action="store_const", const=None,
+                        help="write no validation page (default: write it)")
 
     signals = commands.add_parser("signals", help="which signal limits the estimate (core, no FMU)",
                                   description="Road truck, the floors' manoeuvres, realistic sensors: the error "
@@ -342,7 +350,7 @@ def parser() -> CommandLine:
                              + " (default: %(default)s)")
     replay.add_argument("--truth", type=Path, metavar="FILE",
                         help="a truth table as can-log writes it (.csv or .parquet): also plot the forces against "
-                             "it (forces_vs_truth.png)")
+                             "it (forces_vs_truth_<group>.png, one per force group)")
     replay.add_argument("--quiet", action="store_true", help="no progress bar (it is off anyway when stderr is "
                                                              "not a terminal)")
 
@@ -396,7 +404,7 @@ def _run(args: argparse.Namespace) -> int:
             observers = {name: observers[name] for name in args.observer}
         if args.command == "report":
             return report.main(args.plant, args.fmu, args.out, args.step, args.sensors, observers, args.scenario,
-                               args.vehicle, args.plots, args.check, args.workers)
+                               args.vehicle, args.plots, args.check, args.workers, args.docs, args.command_line)
         return report.run_single(args.plant, args.fmu, args.scenario, args.vehicle or [DEFAULT_VEHICLE],
                                  observers, args.step, args.sensors, args.out)
     if args.command == "can-log":
@@ -425,6 +433,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    args.command_line = shlex.join([*PROG.split(), *(sys.argv[1:] if argv is None else argv)])
     command = f"{PROG} {args.command}"
     try:
         return _run(args)

@@ -18,8 +18,9 @@ Outputs in OUT: `forces.csv`, `forces.parquet`, `forces.mf4` (time [s], the eigh
 metadata and the MF4 channels), written in batches as the log is read, so that memory stays
 flat in the log's length; `forces.png` (the report's style, from a thinned copy that stays
 under `PLOT_POINTS` rows; with a truth table, as `can-log` writes beside its logs, also
-`forces_vs_truth.png`: estimate against truth, a zoom and the error, as the report plots); `summary.md` and `summary.json` (duration, frames, messages seen and
-their rates, the longest silence of each, gaps, unknown identifiers).
+`forces_vs_truth_<group>.png`, one per force group: estimate against truth, a zoom and the
+error, as the report plots); `summary.md` and `summary.json` (duration, frames, messages seen
+and their rates, the longest silence of each, gaps, unknown identifiers).
 """
 
 from __future__ import annotations

@@ -3,11 +3,12 @@
 For every observer configuration of `scenarios/paper_constant_steer.toml` and every
 communication step, the closed-form signals of `truck_plant.prescribed_forces` are fed to the real
 `ContactForceEstimator.fmu` through FMPy (`fmu_runner`), and the errors against the injected
-forces are measured after the settling time. Writes `errors.csv`, `errors.md` and one PNG
-per configuration and step into the output folder, prints the table and checks the floors that
-the scenario file gives its configurations (`floors`: the super-twisting configuration with the
-paper's gains against the paper's figure 13; `chattering_floor_N`: the raw first-order observer
-must chatter as in its figures 6-9). Returns False if a floor is missed.
+forces are measured after the settling time. Writes `errors.csv`, `errors.md`, a PNG per
+configuration, force group and the first and last step, and `summary.png` into the output
+folder, prints the table and checks the floors that the scenario file gives its configurations
+(`floors`: the super-twisting configuration with the paper's gains against the paper's figure
+13; `chattering_floor_N`: the raw first-order observer must chatter as in its figures 6-9).
+Returns False if a floor is missed.
 """
 
 from __future__ import annotations

@@ -11,14 +11,17 @@ configurations of `observers.toml` on one plant run, and writes into the output 
 - `<scenario>/<vehicle>_empty/`: the same truck empty (payload 0), for the payload table: the
   FMU defaults with the empty truck's parameters (matched) and with the laden set's (mismatched;
   the laden run has the reverse, `fmu_defaults_empty_parameters`);
-- `<scenario>/<vehicle>/<observer>.png`: estimate against true, a zoom, the error;
+- `<scenario>/<vehicle>/<observer>_<group>.png`, one per force group (longitudinal, lateral,
+  vertical): estimate against true, a zoom, the error; on the laden truck with the Kalman-filter
+  baseline beside the estimate (`plots`);
 - `summary.csv` / `summary.md`: the RMS errors of all runs [%] (over the floored peak, and over
   the static axle load), the payload table, and the verdict of each floor: a configuration of
   `observers.toml` with `floors` is held to them in every manoeuvre with both trucks, laden and
   empty, realistic sensors at 10 ms; with the payload mismatched its worst error may be at most
   PAYLOAD_RATIO times the matched one. The others are shown for comparison.
 
-Progress is printed one line per run; the verdict is printed last.
+Progress is printed one line per run; the verdict is printed last. Then the validation page,
+`docs/validation.md` unless told otherwise, is written from the same tables (`validation_page`).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import math
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
+from datetime import datetime
 from pathlib import Path
 
 import pandas as pd
@@ -35,12 +39,14 @@ import pandas as pd
 from truck_contract.codes import SensorProfile
 from truck_contract.signals import FORCE_NAMES
 from truck_plant.parameters import available_trucks, load_truck, with_payload
+from truck_plant.settings import PlantSettings
 
 from .cosim import estimates_of, run_cosimulation, static_axle_loads
 from .kalman_baseline import baseline_estimates
-from .metrics import error_table
+from .metrics import PEAK_FLOOR_SHARE, error_table
 from .plots import plot_forces
 from .scenario import available_scenarios, load_manoeuvre
+from .validation_page import Figures, ReportRun, markdown_table, write_page
 
 IN_PLANE, VERTICAL = ("F_x_f", "F_x_r", "F_y_f", "F_y_r"), ("F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr")
 FLOOR_SENSORS, FLOOR_STEP = SensorProfile.REALISTIC, 0.01  # s
@@ -48,20 +54,35 @@ FLOOR_MEASURE = "rms_over_floor_peak"  # metrics: RMS over the peak, the peak at
 PAYLOAD_OBSERVER = "fmu_defaults"      # the configuration the payload table runs
 PAYLOAD_RATIO = 1.5                    # -, mismatched payload: worst error at most this times the matched
 KALMAN_BASELINE = "kalman_baseline"   # the harness's Kalman filter, beside the FMU's observers
+KALMAN_PEER = "Kalman-filter baseline"  # its name in the figures' legends, beside each FMU observer
+KALMAN_LABEL = f"{KALMAN_PEER}, forces as random walks (harness, not an FMU)"
+FIGURE_OBSERVER, FIGURE_VEHICLE = PAYLOAD_OBSERVER, PlantSettings().vehicle  # the validation page's figures
+FLOORS_TEXT = (f"Configurations with floors in harness/observers.toml, {FLOOR_SENSORS.name.lower()} sensors, "
+               f"{FLOOR_STEP * 1e3:g} ms.")
 EMPTY_PARAMETERS, LADEN_PARAMETERS = f"{PAYLOAD_OBSERVER}_empty_parameters", f"{PAYLOAD_OBSERVER}_laden_parameters"
 WITHOUT_ADAPTATION = "_without_adaptation"  # suffix: the same mismatch with payload_adaptation off
 
 
 @dataclass(frozen=True)
 class Verdict:
-    """One floor on one run: whether it was checked and holds, and what was measured against what."""
+    """One floor on one run (`subject`): whether it was checked and holds, and what was measured
+    against what (`measured`)."""
 
     passed: bool
-    text: str
+    subject: str
+    measured: str
     checked: bool = True
 
+    @property
+    def result(self) -> str:
+        return "NOT CHECKED" if not self.checked else "PASS" if self.passed else "FAIL"
+
+    @property
+    def text(self) -> str:
+        return f"{self.subject}: {self.measured}"
+
     def line(self) -> str:
-        return f"{'NOT CHECKED' if not self.checked else 'PASS' if self.passed else 'FAIL'}: {self.text}"
+        return f"{self.result}: {self.text}"
 
 
 def payload_observers(observers: dict, vehicle: str, laden: bool) -> dict:
@@ -103,9 +124,9 @@ def run_one(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicle: str, o
     estimates = {name: estimates_of(frame, name) for name in observers}
     if laden and baseline:
         # the Kalman-filter baseline (method section 7.5) on the same recorded signals, the set's parameters
-        observers = {**observers, KALMAN_BASELINE: {"label": "Kalman-filter baseline, forces as random walks "
-                                                             "(harness, not an FMU)"}}
+        observers = {**observers, KALMAN_BASELINE: {"label": KALMAN_LABEL}}
         estimates[KALMAN_BASELINE] = baseline_estimates(frame, load_truck(vehicle).vehicle)
+    peer = (KALMAN_PEER, estimates[KALMAN_BASELINE]) if KALMAN_BASELINE in estimates else None
     for name, observer in observers.items():
         estimate = estimates[name]
         table = error_table(estimate, truth, FORCE_NAMES, t_from=manoeuvre.settle_time,
@@ -114,9 +135,10 @@ def run_one(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicle: str, o
         table.insert(0, "observer", name)
         tables.append(table.reset_index(drop=True))
         if plots:
-            plot_forces(truth, estimate, f"{manoeuvre.description}\n{vehicle}, {observer['label']}, "
-                        f"{sensors.name.lower()} sensors, {step * 1e3:g} ms", folder / f"{name}.png",
-                        zoom=_zoom(manoeuvre), error_from=manoeuvre.settle_time)
+            plot_forces(truth, estimate, f"{manoeuvre.description}\n{vehicle}, {'laden' if laden else 'empty'}, "
+                        f"{observer['label']}, {sensors.name.lower()} sensors, {step * 1e3:g} ms",
+                        figure_path(folder, name), zoom=_zoom(manoeuvre), error_from=manoeuvre.settle_time,
+                        peer=peer if name != KALMAN_BASELINE else None)
     errors = pd.concat(tables, ignore_index=True)
     errors.insert(0, "sensors", sensors.name.lower())
     errors.insert(0, "step_s", step)
@@ -148,7 +170,11 @@ def run_single(plant_fmu: Path, estimator_fmu: Path, scenario: str, vehicles: li
 
 
 def _zoom(manoeuvre) -> tuple[float, float]:
-    start = manoeuvre.steering.get("start", 1.0) if manoeuvre.steering.get("kind", "none") != "none" else 2.0
+    """The plots' zoom: 2 s from the start of the steering, or 1 s of a straight run (a rough road's
+    forces change within tenths of a second)."""
+    if manoeuvre.steering.get("kind", "none") == "none":
+        return (2.0, min(3.0, manoeuvre.duration))
+    start = manoeuvre.steering.get("start", 1.0)
     return (start, min(start + 2.0, manoeuvre.duration))
 
 
@@ -181,8 +207,8 @@ def summarise(errors: pd.DataFrame, observers: dict) -> tuple[pd.DataFrame, pd.D
         if not floors:
             continue
         if not right_setting:
-            verdicts.append(Verdict(False, f"{name}: the floors are for {FLOOR_SENSORS.name.lower()} sensors at "
-                                           f"{FLOOR_STEP * 1e3:g} ms, not this run's", checked=False))
+            verdicts.append(Verdict(False, name, f"the floors are for {FLOOR_SENSORS.name.lower()} sensors at "
+                                                 f"{FLOOR_STEP * 1e3:g} ms, not this run's", checked=False))
             continue
         for key, row in summary.iterrows():
             if key[-1] != name:
@@ -190,15 +216,16 @@ def summarise(errors: pd.DataFrame, observers: dict) -> tuple[pd.DataFrame, pd.D
             worst_plane, worst_vertical = row[list(IN_PLANE)].max(), row[list(VERTICAL)].max()
             verdicts.append(Verdict(
                 worst_plane <= floors["in_plane_percent"] and worst_vertical <= floors["vertical_percent"],
-                f"{name}, {key[0]}, {key[1]}, {key[2]}: in-plane worst {worst_plane:.2f} % "
-                f"(floor {floors['in_plane_percent']:g} %), vertical worst {worst_vertical:.2f} % "
-                f"(floor {floors['vertical_percent']:g} %)"))
+                f"{name}, {key[0]}, {key[1]}, {key[2]}",
+                f"in-plane worst {worst_plane:.2f} % (floor {floors['in_plane_percent']:g} %), vertical worst "
+                f"{worst_vertical:.2f} % (floor {floors['vertical_percent']:g} %)"))
     payload = payload_table(summary)
     for row in payload.itertuples():
         if right_setting and PAYLOAD_OBSERVER in observers:
             ratio = max(row.mismatched_in_plane / row.matched_in_plane, row.mismatched_vertical / row.matched_vertical)
             verdicts.append(Verdict(ratio <= PAYLOAD_RATIO, f"{PAYLOAD_OBSERVER}, {row.scenario}, {row.vehicle}, "
-                                    f"{row.case}: worst error {ratio:.2f} times the matched (floor {PAYLOAD_RATIO:g})"))
+                                    f"{row.case}", f"worst error {ratio:.2f} times the matched (floor "
+                                                   f"{PAYLOAD_RATIO:g})"))
     return summary, by_load, verdicts
 
 
@@ -224,19 +251,22 @@ def payload_table(summary: pd.DataFrame) -> pd.DataFrame:
                                        "matched_vertical", "mismatched_vertical", "without_adaptation_in_plane"])
 
 
-def verdict_text(verdicts: list[Verdict]) -> str:
-    """The floor lines and a one-line conclusion."""
+def conclusion(verdicts: list[Verdict]) -> str:
+    """The verdict in one line."""
     if not verdicts:
         return "No floor checked: none of the observer configurations run has floors."
     failed = sum(v.checked and not v.passed for v in verdicts)
     unchecked = sum(not v.checked for v in verdicts)
     if failed:
-        conclusion = f"FAIL: {failed} of {len(verdicts)} floors missed"
-    elif unchecked:
-        conclusion = f"NOT CHECKED: {unchecked} of {len(verdicts)} floors not in this run"
-    else:
-        conclusion = f"PASS: all {len(verdicts)} floors met"
-    return "\n".join([v.line() for v in verdicts] + ["", conclusion])
+        return f"FAIL: {failed} of {len(verdicts)} floors missed"
+    if unchecked:
+        return f"NOT CHECKED: {unchecked} of {len(verdicts)} floors not in this run"
+    return f"PASS: all {len(verdicts)} floors met"
+
+
+def verdict_text(verdicts: list[Verdict]) -> str:
+    """The floor lines and a one-line conclusion."""
+    return "\n".join([v.line() for v in verdicts] + ([""] if verdicts else []) + [conclusion(verdicts)])
 
 
 def _run_task(task: tuple) -> tuple[pd.DataFrame, float]:
@@ -245,14 +275,36 @@ def _run_task(task: tuple) -> tuple[pd.DataFrame, float]:
     return run_one(*task), time.perf_counter() - started
 
 
+def run_folder(output_dir: Path, scenario: str, vehicle: str, laden: bool) -> Path:
+    """Where the report writes one run."""
+    return output_dir / scenario / (vehicle if laden else f"{vehicle}_empty")
+
+
+def figure_path(folder: Path, observer: str) -> Path:
+    """The path `plot_forces` is given for one configuration of a run (it writes one file per force group)."""
+    return folder / f"{observer}.png"
+
+
+def table_titles(step: float, sensors: SensorProfile) -> tuple[str, str, str]:
+    """The titles of the report's three tables: errors over the floored peak, over the axle load, payload."""
+    setting = f"{sensors.name.lower()} sensors, communication step {step * 1e3:g} ms, after each scenario's settling time"
+    return (f"RMS error / peak of the true force, the peak taken as at least {PEAK_FLOOR_SHARE * 100:g} % of the "
+            f"static axle load [%]; {setting}",
+            f"RMS error / static axle load [%]; {setting}",
+            f"Payload: worst error [%] of {PAYLOAD_OBSERVER} (payload adaptation on) with the truck's own "
+            "parameters (matched) and with the other payload state's (mismatched)")
+
+
 def main(plant_fmu: Path, estimator_fmu: Path, output_dir: Path, step: float, sensors: SensorProfile,
          observers: dict, scenarios=None, vehicles=None, plots: bool = True, check: bool = False,
-         workers: int = 1) -> int:
-    """Run the report, `workers` co-simulations at once; returns the exit status (with `check`, 1 if a
-    floor is missed)."""
+         workers: int = 1, page: Path | None = None, command: str = "python -m harness report") -> int:
+    """Run the report, `workers` co-simulations at once, and write the validation page `page` (None:
+    none); returns the exit status (with `check`, 1 if a floor is missed). `command`: the command
+    line, for the page."""
+    started_at = datetime.now().astimezone()
     scenarios = scenarios or available_scenarios()
     vehicles = vehicles or available_trucks()
-    tasks, labels = [], []
+    tasks, labels, configurations_run = [], [], {}
     for scenario in scenarios:
         for vehicle in vehicles:
             for laden in (True, False):
@@ -260,10 +312,12 @@ def main(plant_fmu: Path, estimator_fmu: Path, output_dir: Path, step: float, se
                     payload_observers(observers, vehicle, laden)
                 if not configurations:
                     continue
-                folder = output_dir / scenario / (vehicle if laden else f"{vehicle}_empty")
-                tasks.append((plant_fmu, estimator_fmu, scenario, vehicle, configurations, step, sensors, folder,
-                              plots, laden, True))
+                for name, configuration in configurations.items():
+                    configurations_run.setdefault(name, configuration["label"])
+                tasks.append((plant_fmu, estimator_fmu, scenario, vehicle, configurations, step, sensors,
+                              run_folder(output_dir, scenario, vehicle, laden), plots, laden, True))
                 labels.append(f"{scenario} / {vehicle}, {'laden' if laden else 'empty'}")
+    configurations_run[KALMAN_BASELINE] = KALMAN_LABEL  # every task runs it on its laden truck
     all_errors, started = [], time.perf_counter()
     with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
         futures = {pool.submit(_run_task, task): label for task, label in zip(tasks, labels)}
@@ -279,16 +333,11 @@ def main(plant_fmu: Path, estimator_fmu: Path, output_dir: Path, step: float, se
     output_dir.mkdir(parents=True, exist_ok=True)
     errors.to_csv(output_dir / "errors.csv", index=False)
     summary.to_csv(output_dir / "summary.csv")
-    setting = f"{sensors.name.lower()} sensors, communication step {step * 1e3:g} ms, after each scenario's settling time"
-    title = f"RMS error / peak of the true force, the peak taken as at least 10 % of the static axle load [%]; {setting}"
-    title_load = f"RMS error / static axle load [%]; {setting}"
-    title_payload = (f"Payload: worst error [%] of {PAYLOAD_OBSERVER} (payload adaptation on) with the truck's own "
-                     "parameters (matched) and with the other payload state's (mismatched)")
-    text = ["# Validation summary", "", title + ".", "", _markdown_table(summary.round(2)), "",
-            title_load + ".", "", _markdown_table(by_load.round(2)), "", title_payload + ".", "",
-            _markdown_table(payload.set_index(["scenario", "vehicle", "case"]).round(2)), "",
-            "## Floors", "", "Configurations with floors in harness/observers.toml, realistic sensors, 10 ms.", "",
-            verdict_text(verdicts)]
+    title, title_load, title_payload = table_titles(step, sensors)
+    text = ["# Validation summary", "", title + ".", "", markdown_table(summary.round(2)), "",
+            title_load + ".", "", markdown_table(by_load.round(2)), "", title_payload + ".", "",
+            markdown_table(payload.set_index(["scenario", "vehicle", "case"]).round(2)), "",
+            "## Floors", "", FLOORS_TEXT, "", verdict_text(verdicts)]
     (output_dir / "summary.md").write_text("\n".join(text) + "\n")
     with pd.option_context("display.width", 250, "display.max_columns", 20, "display.max_rows", 500):
         print(f"\n{title}:\n")
@@ -298,16 +347,23 @@ def main(plant_fmu: Path, estimator_fmu: Path, output_dir: Path, step: float, se
         print(f"\n{title_payload}:\n")
         print(payload.round(2).to_string(index=False))
     print("\n" + verdict_text(verdicts))
-    print(f"\nReport in {output_dir} ({time.perf_counter() - started:.0f} s)")
+    seconds = time.perf_counter() - started
+    print(f"\nReport in {output_dir} ({seconds:.0f} s)")
+    if page is not None:
+        run = ReportRun(command, plant_fmu, estimator_fmu, scenarios, vehicles, configurations_run, step, sensors,
+                        min(workers, len(tasks)), started_at, seconds)
+        write_page(page, run, {title: summary, title_load: by_load}, (title_payload, payload), verdicts,
+                   conclusion(verdicts), FLOORS_TEXT, _figures(output_dir, scenarios, vehicles, observers) if plots
+                   else None)
+        print(f"Validation page: {page}")
     complete = bool(verdicts) and all(v.checked and v.passed for v in verdicts)
     return 1 if check and not complete else 0
 
 
-def _markdown_table(frame: pd.DataFrame) -> str:
-    index_names = list(frame.index.names)
-    lines = ["| " + " | ".join(index_names + [f"{c}" for c in frame.columns]) + " |",
-             "| " + " | ".join(["---"] * (len(index_names) + len(frame.columns))) + " |"]
-    for key, row in frame.iterrows():
-        key = key if isinstance(key, tuple) else (key,)
-        lines.append("| " + " | ".join([str(k) for k in key] + [f"{v:g}" for v in row]) + " |")
-    return "\n".join(lines)
+def _figures(output_dir: Path, scenarios: list[str], vehicles: list[str], observers: dict) -> Figures:
+    """The validation page's figures: per manoeuvre, FIGURE_OBSERVER on the laden FIGURE_VEHICLE (or the
+    first of those run)."""
+    vehicle = FIGURE_VEHICLE if FIGURE_VEHICLE in vehicles else vehicles[0]
+    observer = FIGURE_OBSERVER if FIGURE_OBSERVER in observers else next(iter(observers))
+    return Figures(f"{vehicle} laden, {observer}", KALMAN_PEER,
+                   {s: figure_path(run_folder(output_dir, s, vehicle, True), observer) for s in scenarios})

@@ -233,8 +233,8 @@ def test_the_commands_end_to_end(plant_fmu, estimator_fmu, dbc, tmp_path):
                "--fmu", str(estimator_fmu), "--max-gap", "0.45", "--truth", str(tmp_path / "t.parquet"))
     assert done.returncode == 1 and done.stderr.count("\n") == 1, done.stderr
     assert "gap(s) longer than --max-gap 0.45 s (ASC4 0.20-1.00 s)" in done.stderr
-    for name in ("forces.csv", "forces.parquet", "forces.mf4", "forces.png", "forces_vs_truth.png", "summary.md",
-                 "summary.json"):
+    for name in ("forces.csv", "forces.parquet", "forces.mf4", "forces.png", "forces_vs_truth_longitudinal.png",
+                 "forces_vs_truth_lateral.png", "forces_vs_truth_vertical.png", "summary.md", "summary.json"):
         assert (tmp_path / "out" / name).is_file(), name
     from asammdf import MDF
     with MDF(tmp_path / "out" / "forces.mf4") as mdf:

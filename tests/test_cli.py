@@ -90,10 +90,14 @@ def test_report_check_fails_when_its_floors_were_not_checked(tmp_path, estimator
     assert done.returncode == 1, done.stdout + done.stderr
     assert "NOT CHECKED: 1 of 1 floors not in this run" in done.stdout
     assert "RMS error / static axle load [%]" in done.stdout
-    without_check = harness("report", "--no-plots", "--plant", str(plant_fmu), "--fmu", str(estimator_fmu),
-                            "--scenario", "step_steer", "--vehicle", "mining_truck_76t", "--observer",
-                            "first_order_filtered", "--out", str(tmp_path / "report2"), cwd=tmp_path)
+    page = tmp_path / "docs" / "validation.md"  # written by default, from the run just made
+    assert "Validation page: docs/validation.md" in done.stdout
+    assert "**NOT CHECKED: 1 of 1 floors not in this run**" in page.read_text()
+    without_check = harness("report", "--no-plots", "--no-docs", "--plant", str(plant_fmu), "--fmu",
+                            str(estimator_fmu), "--scenario", "step_steer", "--vehicle", "mining_truck_76t",
+                            "--observer", "first_order_filtered", "--out", str(tmp_path / "report2"), cwd=tmp_path)
     assert without_check.returncode == 0 and "No floor checked" in without_check.stdout
+    assert "Validation page" not in without_check.stdout and "NOT CHECKED" in page.read_text()
 
 
 @pytest.mark.parametrize("command", ["paper", "native", "run", "report", "signals", "seeds", "discretisation"])
