@@ -5,11 +5,17 @@ listed in `GENERATED` is traced through CasADi's symbolic `SX` type (the same Py
 runs on floats in the Python FMU, operation by operation) and written out as C by CasADi's
 `CodeGenerator`; the native FMU's sources get the result at build time:
 
-- `estimator_equations.c`: CasADi's C, one function `eq_<name>(arg, res, iw, w, mem)` per entry;
-- `estimator_equations.h`: a typed C wrapper per entry, named as the Python function, with its
-  Python arguments in their order (an object argument, such as the vehicle parameters, is a
-  pointer to the C struct of the spec, its fields read by the names the Python code reads) and
-  the results as pointers, in the order the Python function returns them.
+- `estimator_equations_impl.h`: CasADi's C, one function `eq_<name>(arg, res, iw, w, mem)` per
+  entry (hidden from the FMU's exports);
+- `estimator_equations.h`: includes it, and a typed C wrapper per entry, named as the Python
+  function, with its Python arguments in their order (an object argument, such as the vehicle
+  parameters, is a pointer to the C struct of the spec, its fields read by the names the Python
+  code reads); one result is returned, several come back through pointers, in the order the
+  Python function returns them.
+
+The core (`estimator_core.c`) includes the header, so the equations are compiled in its
+translation unit, where the compiler inlines them into their callers (as a separate file, the
+calls through CasADi's argument arrays cost the C test host about 8 % of its steps per second).
 
 Nothing here is committed: `python build_fmu.py` writes both files into the FMU's `sources/`
 (and the tests into their build folders). CasADi evaluates each operation as written (no
@@ -34,7 +40,7 @@ from truck_contact_forces import payload, reconstruction, wheel_model  # noqa: E
 from truck_contract import vehicle_model  # noqa: E402
 from truck_contract.vehicle import VehicleParameters  # noqa: E402
 
-SOURCE_NAME, HEADER_NAME = "estimator_equations.c", "estimator_equations.h"
+SOURCE_NAME, HEADER_NAME = "estimator_equations_impl.h", "estimator_equations.h"
 
 
 @dataclass(frozen=True)
@@ -185,7 +191,7 @@ def generate() -> dict[str, str]:
     wrappers = "\n".join(_wrapper(entry, function, layout) for entry, function, layout in traced_entries)
     header = (_banner() + "#ifndef ESTIMATOR_EQUATIONS_H\n#define ESTIMATOR_EQUATIONS_H\n\n"
               "/* the types of the object arguments (VehicleParameters, PayloadState) come before this header */\n"
-              + declarations + "\n" + wrappers + "\n#endif\n")
+              f'#include "{SOURCE_NAME}"\n\n' + declarations + "\n" + wrappers + "\n#endif\n")
     return {SOURCE_NAME: source, HEADER_NAME: header}
 
 

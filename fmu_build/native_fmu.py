@@ -31,16 +31,16 @@ from truck_contract import __version__
 
 from . import FMU_SRC, BuildError
 from .model_description import _model_structure, _unit_definitions, type_attributes, value_text
-from .equations import HEADER_NAME as EQUATIONS_H, SOURCE_NAME as EQUATIONS_C, generate as generate_equations
+from .equations import HEADER_NAME as EQUATIONS_H, SOURCE_NAME as EQUATIONS_IMPLEMENTATION, generate as generate_equations
 from .native_tables import model_parameters_h, model_variables_h
 from .recipes import ESTIMATOR
 
 MODEL_IDENTIFIER = "ContactForceEstimatorNative"
 NATIVE_SOURCE = FMU_SRC / "native_estimator"
 HAND_WRITTEN = ("estimator_core.c", "fmi2_estimator.c")  # in fmu_src/native_estimator/
-C_FILES = HAND_WRITTEN + (EQUATIONS_C,)                 # compiled; the last one generated
+C_FILES = HAND_WRITTEN                                  # compiled (the core includes the equations)
 HEADERS = ("estimator_core.h",)
-GENERATED_HEADERS = ("model_parameters.h", "model_variables.h", EQUATIONS_H)
+GENERATED_HEADERS = ("model_parameters.h", "model_variables.h", EQUATIONS_H, EQUATIONS_IMPLEMENTATION)
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 # -fno-builtin-sin/-cos: GCC would merge a sin and a cos of one angle into one sincos call, which a libm need
 # not round as it rounds sin and cos (the Python core calls sin and cos)
@@ -156,8 +156,8 @@ The binaries in binaries/ were compiled from exactly these files:
 
     {c_files}
     {headers} (model_parameters.h and model_variables.h are generated from the
-    project's variable table, estimator_equations.c and .h from the estimator's Python
-    source; the fmi2*.h files are the FMI 2.0 headers)
+    project's variable table, estimator_equations.h and estimator_equations_impl.h from
+    the estimator's Python source; the fmi2*.h files are the FMI 2.0 headers)
 
 C99, libm only, no allocation in fmi2DoStep, no global state. Compile with floating-point
 contraction off and without fast-math, so that results match the project's Python core bit

@@ -46,10 +46,12 @@ def equations_library(tmp_path_factory):
     """The generated source compiled with the FMU's flags, its functions visible (the FMU hides them)."""
     folder = tmp_path_factory.mktemp("equations")
     write_equations(folder)
-    source = folder / SOURCE_NAME
-    source.write_text(source.read_text().replace("#pragma GCC visibility push(hidden)", ""))
+    implementation = folder / SOURCE_NAME
+    implementation.write_text(implementation.read_text().replace("#pragma GCC visibility push(hidden)", ""))
+    source = folder / "equations.c"
+    source.write_text(f'#include "{SOURCE_NAME}"\n')
     library = folder / "equations.so"
-    done = subprocess.run(["gcc", *CFLAGS, "-shared", "-fPIC", str(source), "-o", str(library), "-lm"],
+    done = subprocess.run(["gcc", *CFLAGS, "-shared", "-fPIC", f"-I{folder}", str(source), "-o", str(library), "-lm"],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     return ctypes.CDLL(str(library))

@@ -30,7 +30,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_build.equations import SOURCE_NAME as EQUATIONS_C
 from fmu_build.native_fmu import CFLAGS
 from truck_contact_forces.estimator import ContactForceEstimator
 from truck_contact_forces.settings import ObserverSettings
@@ -64,7 +63,7 @@ SHIM_SETTINGS_FIELDS = ("observer", "lateral_mode", "discretisation", "lead_comp
 # -- build and call the C core ------------------------------------------------------------------
 
 def write_generated(folder: Path) -> Path:
-    """The core's generated files in `folder`: model_parameters.h and the equations (estimator_equations.h, .c)."""
+    """The core's generated files in `folder`: model_parameters.h and the equations (fmu_build.equations)."""
     from fmu_build.equations import write_equations
     from fmu_build.native_tables import model_parameters_h
     (folder / "model_parameters.h").write_text(model_parameters_h())
@@ -78,8 +77,8 @@ def core_lib(tmp_path_factory):
         pytest.skip("gcc not found: the C core cannot be built")
     build = write_generated(tmp_path_factory.mktemp("native_core"))
     library = build / "core_shim.so"
-    command = ["gcc", *CFLAGS, "-shared", "-fPIC", f"-I{build}", f"-I{NATIVE}", str(CORE_C),
-               str(build / EQUATIONS_C), str(SHIM_C), "-o", str(library), "-lm"]
+    command = ["gcc", *CFLAGS, "-shared", "-fPIC", f"-I{build}", f"-I{NATIVE}", str(CORE_C), str(SHIM_C),
+               "-o", str(library), "-lm"]
     result = subprocess.run(command, capture_output=True, text=True)
     assert result.returncode == 0, f"{' '.join(command)}\n{result.stdout}{result.stderr}"
     lib = ctypes.CDLL(str(library))
@@ -477,9 +476,8 @@ def test_core_compiles_for_win64(tmp_path):
     if compiler is None:
         pytest.skip("x86_64-w64-mingw32-gcc not installed: the win64 build of the core is not checked")
     write_generated(tmp_path)
-    for source in (CORE_C, tmp_path / EQUATIONS_C):
-        command = [compiler, *CFLAGS, f"-I{tmp_path}", f"-I{NATIVE}", "-c", str(source), "-o",
-                   str(tmp_path / f"{source.stem}.obj")]
-        result = subprocess.run(command, capture_output=True, text=True)
-        assert result.returncode == 0, f"{' '.join(command)}\n{result.stdout}{result.stderr}"
-        assert (tmp_path / f"{source.stem}.obj").stat().st_size > 0
+    command = [compiler, *CFLAGS, f"-I{tmp_path}", f"-I{NATIVE}", "-c", str(CORE_C), "-o",
+               str(tmp_path / "estimator_core.obj")]
+    result = subprocess.run(command, capture_output=True, text=True)
+    assert result.returncode == 0, f"{' '.join(command)}\n{result.stdout}{result.stderr}"
+    assert (tmp_path / "estimator_core.obj").stat().st_size > 0

@@ -2,10 +2,9 @@
  * estimator_core.c: the contact-force estimator in C99 (docs/method.md sections 4 and 5).
  *
  * A line-by-line port of fmu_src/truck_contact_forces/observers.py, springs.py, payload.py and
- * estimator.py. The equations of reconstruction.py (sections 5.1-5.3 and 3.2) and
- * truck_contract/vehicle_model.py::front_axle_lateral_force are not written here: they are
- * generated from the Python source at build time (fmu_build/equations.py: estimator_equations.h
- * and .c), and called by their Python names. Every expression keeps the operations, their order and their association of the Python
+ * estimator.py, but for the equations listed in fmu_build/equations.py (GENERATED): those are not
+ * written here; they are generated from the Python source at build time into
+ * estimator_equations.h, included below, and called by their Python names. Every expression keeps the operations, their order and their association of the Python
  * source (Python evaluates a + b + c as (a + b) + c), written with explicit parentheses, so
  * that compiled with -ffp-contract=off and without fast-math each result is bitwise equal to
  * the Python core's (tests/test_native_core.py). Do not "simplify" an expression here: 0.0 + z
@@ -14,7 +13,7 @@
  * No allocation, no global state, no I/O.
  */
 #include "estimator_core.h"
-#include "estimator_equations.h"  /* generated from reconstruction.py and vehicle_model.py */
+#include "estimator_equations.h"  /* generated from the Python source (fmu_build/equations.py) */
 
 #include <math.h>
 #include <string.h>
