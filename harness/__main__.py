@@ -18,9 +18,11 @@
   campaign         a validation campaign of a file (scenarios x trucks x observers x seeds x
                    parameter errors) on a Dask cluster: a Parquet table, summary.md, plots
 
-A mistake in the command line gets one line naming the bad value and the valid choices, and
-exit status 2; a run that fails gets one line saying why (and the FMU's error messages), and
-exit status 1.
+Exit status, the same in every command: 0 done; 1 done, every output written, but something
+flagged (gaps or damage in a replayed log, a floor missed, runs of a campaign that failed); 2 a
+usage or input error, nothing written: one line naming the bad value and the valid choices, or
+the file that cannot be used and why (a log, a DBC, an FMU, a scenario or a truck); 3 a run that
+failed part-way: one line saying why (and the FMU's error messages).
 """
 
 from __future__ import annotations
@@ -37,17 +39,17 @@ from truck_plant.parameters import available_trucks
 from truck_plant.settings import PlantSettings
 
 from .campaign.spec import CampaignError
-from .command_line import CommandLine, holds, seconds
+from .command_line import DONE, EXIT_STATUSES, FAILED, FLAGGED, REFUSED, CommandLine, holds, seconds
 from .configurations import load_observers
-from .fmu_runner import FmuRunError
-from .can_frames import LOG_FORMATS, CanLogError
+from .fmu_runner import FmuInputError, FmuRunError
+from .can_frames import BUILT_DBC, LOG_FORMATS, CanLogError, ReplayGapError
 from .native_host import NativeHostError
 from .scenario import ScenarioError, available_scenarios
 
 PROG = "python -m harness"
 DEFAULT_VEHICLE = PlantSettings().vehicle
 ESTIMATOR_FMU, PLANT_FMU = "dist/ContactForceEstimator.fmu", "dist/TruckPlant.fmu"
-CAN_DATABASE = "dist/truck_j1939.dbc"
+CAN_DATABASE = BUILT_DBC
 REPLAY_OBSERVER = "fmu_defaults"  # the FMU's defaults, its set-up for CAN signals (method sections 4.4, 4.5, 5.5)
 SYSTEMS = ("dist/TruckWithEstimator.ssp", "dist/TruckWithNativeEstimator.ssp")
 MIN_STEP, MAX_STEP = 1e-4, 0.1  # s: 10 kHz, ten times the paper's rate; the slowest CAN message period (section 8)
@@ -285,11 +287,12 @@ def parser() -> CommandLine:
                                   description="One manoeuvre through TruckPlant.fmu with realistic sensors, each "
                                               "message of the DBC encoded at its own period into a CAN log (format "
                                               "by the extension of OUT: .blf, .asc, .mf4, .log for candump), and "
-                                              "the true forces beside it. Optional faults.")
+                                              "the true forces beside it. Optional faults.",
+                                  epilog=EXIT_STATUSES)
     can_log.add_argument("--plant", type=built_fmu, default=PLANT_FMU, metavar="FMU",
                          help="the plant FMU (default: %(default)s)")
     can_log.add_argument("--dbc", type=Path, default=Path(CAN_DATABASE), metavar="FILE",
-                         help="the CAN database (default: %(default)s)")
+                         help="the CAN database (default: %(default)s, written by `python build_fmu.py`)")
     can_log.add_argument("--scenario", choices=available_scenarios(), required=True, metavar="NAME",
                          help="the manoeuvre (required): " + ", ".join(available_scenarios()))
     can_log.add_argument("--vehicle", choices=available_trucks(), default=DEFAULT_VEHICLE, metavar="NAME",
@@ -321,10 +324,13 @@ def parser() -> CommandLine:
                                              "DBC, hold the signals onto a fixed step, run the estimator FMU: "
                                              "OUT/forces.csv, .parquet and .mf4, forces.png, summary.md and "
                                              "summary.json. Gaps longer than --max-gap are flagged (column `gap`, "
-                                             "forces left empty) and give exit status 1.")
+                                             "forces left empty), jumps of the log's time beyond it are not stepped "
+                                             "through, a cut or damaged log is named; each gives exit status 1 with "
+                                             "every output written.",
+                                 epilog=EXIT_STATUSES)
     replay.add_argument("log", type=log_file, metavar="LOG", help="the CAN log: " + ", ".join(LOG_FORMATS))
     replay.add_argument("--dbc", type=Path, default=Path(CAN_DATABASE), metavar="FILE",
-                        help="the CAN database (default: %(default)s)")
+                        help="the CAN database (default: %(default)s, written by `python build_fmu.py`)")
     replay.add_argument("--vehicle", required=True, metavar="NAME",
                         help="the truck: the name of a bundled CAN mapping (" + ", ".join(available_trucks())
                              + ") or a mapping file *.toml (docs/replay.md)")
@@ -388,7 +394,7 @@ def _run(args: argparse.Namespace) -> int:
         from .paper_validation import run_native
         systems = args.ssp or [built_ssp(path) for path in SYSTEMS]
         passed = [run_native(ssp, args.out / ssp.stem)[1] for ssp in systems]
-        return 0 if all(passed) else 1
+        return DONE if all(passed) else FLAGGED
     if args.command in ("run", "report"):
         from . import report
         observers = load_observers()
@@ -430,24 +436,32 @@ def main(argv=None) -> int:
         return _run(args)
     except argparse.ArgumentTypeError as exc:  # a default file checked when the command runs
         print(f"{command}: error: {exc} (see {command} --help)", file=sys.stderr)
-        return 2
-    except CampaignError as exc:  # a mistake in a campaign file, found before anything runs
-        print(f"{command}: error: {exc}", file=sys.stderr)
-        return 2
-    except (FmuRunError, ScenarioError, ParameterError, NativeHostError, CanLogError, OSError) as exc:
-        first, *rest = str(exc).splitlines() or [type(exc).__name__]
-        print(f"{command}: error: {first}", file=sys.stderr)
-        for line in rest:
-            if line.startswith(("[error]", "[fatal]")):  # the FMU's own error messages
-                print(f"  {line}", file=sys.stderr)
-        return 1
+        return REFUSED
+    except ReplayGapError as exc:  # the outputs are written, the gaps or the damage flagged
+        print(f"{command}: warning: {exc}", file=sys.stderr)
+        return FLAGGED
+    except (CampaignError, FmuInputError, ScenarioError, ParameterError, NativeHostError, CanLogError) as exc:
+        _print_error(command, exc)  # an input that cannot be used, found before anything is written
+        return REFUSED
+    except (FmuRunError, OSError) as exc:
+        _print_error(command, exc)
+        return FAILED
     except KeyboardInterrupt:
         print(f"{command}: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # a bug: say so in one line, not a traceback
         print(f"{command}: internal error: {type(exc).__name__}: {exc} (please report it with this command line)",
               file=sys.stderr)
-        return 1
+        return FAILED
+
+
+def _print_error(command: str, exc: Exception) -> None:
+    """The error's first line, and the FMU's own error messages below it."""
+    first, *rest = str(exc).splitlines() or [type(exc).__name__]
+    print(f"{command}: error: {first}", file=sys.stderr)
+    for line in rest:
+        if line.startswith(("[error]", "[fatal]")):
+            print(f"  {line}", file=sys.stderr)
 
 
 if __name__ == "__main__":

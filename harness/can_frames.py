@@ -5,7 +5,9 @@ Formats, by file extension: `.blf` (Vector binary logging format), `.asc` (Vecto
 layout `CAN_DataFrame`), through python-can's MF4 classes over asammdf (`mf4_logs.py`). Every
 reader iterates lazily (python-can's BLF, ASC and candump readers read the file as they go;
 the MF4 reader asks asammdf for 1000 records at a time from an open file), so memory does not
-grow with the log.
+grow with the log. `cut_short` tells what a log's own records say is missing when it was cut or
+damaged: a BLF header's object count, file size and stop time, ASC's end marker, the newline
+that ends each candump line.
 
 `TruckMessages` pairs the DBC's messages with a truck's CAN mapping: which (PGN, source
 address) is which message, and the signals each estimator input needs. A DBC that lacks a
@@ -21,12 +23,22 @@ from pathlib import Path
 from truck_plant.can_mapping import INPUT_SIGNALS, OPTIONAL_SIGNALS, CanMapping
 from truck_plant.j1939_profile import frame_id, pgn_of
 
+BUILT_DBC = "dist/truck_j1939.dbc"  # the trucks' CAN database as `python build_fmu.py` writes it
 LOG_FORMATS = {".blf": "BLF", ".asc": "ASC", ".log": "candump", ".mf4": "MF4"}
 READERS = {".blf": "BLFReader", ".asc": "ASCReader", ".log": "CanutilsLogReader", ".mf4": "MF4Reader"}  # python-can
 
 
 class CanLogError(ValueError):
     """A log, a DBC or a mapping that cannot be used; the message says which and why, in one line."""
+
+
+class ReplayGapError(CanLogError):
+    """A replayed log had gaps longer than the limit, jumps of its time or damage; the outputs are written,
+    these flagged; `summary` is the replay's summary."""
+
+    def __init__(self, message: str, summary: dict) -> None:
+        super().__init__(message)
+        self.summary = summary
 
 
 def log_format(path: Path) -> str:
@@ -42,8 +54,7 @@ def load_dbc(path: Path):
     """The cantools database of `path`; CanLogError if it is missing or not a DBC."""
     import cantools
     if not path.is_file():
-        raise CanLogError(f"{path} not found" + (": build it with `python build_fmu.py`"
-                                                 if path.name == "truck_j1939.dbc" else ""))
+        raise CanLogError(f"{path} not found: `python build_fmu.py` writes the trucks' DBC, {BUILT_DBC}")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -116,7 +127,40 @@ def open_reader(path: Path):
             return StreamingMF4Reader(path)
         return getattr(can, READERS[path.suffix.lower()])(str(path))
     except Exception as exc:  # each reader raises its own error on a file that is not its format
-        raise CanLogError(f"{path} is not a {kind} log: {type(exc).__name__}: {exc}") from None
+        raise CanLogError(f"{path} is not a readable {kind} log (not one, or cut or damaged): "
+                          f"{type(exc).__name__}: {exc}") from None
+
+
+ASC_END = b"end triggerblock"  # the last line of a whole ASC file (lower case)
+
+
+def cut_short(path: Path, reader, frames: int, last_stamp: float | None, tolerance: float) -> list[str]:
+    """What the log's own records say it lacks, one sentence each (none for a whole log), after `frames`
+    frames read, the last stamped `last_stamp` [s since 1970]: a BLF whose header counts other than
+    `frames` objects (objects other than CAN frames, which python-can skips, count there too), states
+    another file size, or a stop time that is no date or more than `tolerance` [s] away from the last
+    frame; an ASC file without its end marker; a candump file whose last line has no end."""
+    size = path.stat().st_size
+    with path.open("rb") as file:
+        file.seek(max(0, size - 256))
+        tail = file.read()
+    kind = log_format(path)
+    found = []
+    if kind == "BLF":
+        if reader.object_count != frames:
+            found.append(f"its header counts {reader.object_count} objects, the file holds {frames} frames")
+        if reader.file_size != size:
+            found.append(f"its header states {reader.file_size} bytes, the file has {size}")
+        if reader.start_timestamp and not reader.stop_timestamp:  # python-can reads a date that is none as 0
+            found.append("its header's stop time is not a date")
+        elif reader.stop_timestamp and last_stamp is not None and abs(reader.stop_timestamp - last_stamp) > tolerance:
+            found.append(f"its header's stop time is {reader.stop_timestamp - reader.start_timestamp:.3f} s, the "
+                         f"last frame is at {last_stamp - reader.start_timestamp:.3f} s")
+    elif kind == "ASC" and not tail.rstrip().lower().endswith(ASC_END):
+        found.append("it does not end with `End TriggerBlock`")
+    elif kind == "candump" and size and not tail.endswith(b"\n"):
+        found.append("its last line has no end")
+    return found
 
 
 def open_writer(path: Path, start_timestamp: float):

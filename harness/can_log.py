@@ -67,11 +67,25 @@ class LogFaults:
         return ", ".join(parts) or "none"
 
 
-def check_faults(faults: LogFaults, messages: TruckMessages) -> None:
-    """CanLogError if `--stop` names a message the log does not carry."""
+def check_faults(faults: LogFaults, messages: TruckMessages, duration: float) -> None:
+    """CanLogError if `--stop` names a message the log does not carry, or `--stop` or `--bus-off` starts
+    outside the log's `duration` [s] (where it would change nothing)."""
     if faults.stop and faults.stop[0] not in messages.messages:
         raise CanLogError(f"--stop names the message {faults.stop[0]}, which the log does not carry; it carries "
                           + ", ".join(messages.messages))
+    starts = {"--stop": faults.stop[1] if faults.stop else None,
+              "--bus-off": faults.bus_off[0] if faults.bus_off else None}
+    for option, start in starts.items():
+        if start is not None and not 0.0 <= start < duration:
+            raise CanLogError(f"{option} at {start:g} s is outside the log, which lasts {duration:g} s: give a time "
+                              f">= 0 and < {duration:g} s")
+
+
+def check_duration(duration: float, manoeuvre) -> None:
+    """CanLogError if `--duration` is longer than the manoeuvre."""
+    if duration > manoeuvre.duration:
+        raise CanLogError(f"--duration {duration:g} s is longer than the {manoeuvre.name} manoeuvre: give a time > 0 "
+                          f"and <= {manoeuvre.duration:g} s")
 
 
 def _grid(signal) -> J1939Signal:
@@ -84,10 +98,10 @@ def _grid(signal) -> J1939Signal:
 
 def drive_frames(drive: pd.DataFrame, messages: TruckMessages, mapping, step: float, faults: LogFaults):
     """(time [s], identifier, data) of every frame of `drive` (cosim rows), in time order."""
-    check_faults(faults, messages)
+    end = float(drive["time"].iloc[-1])
+    check_faults(faults, messages, end)
     rng = np.random.default_rng(faults.seed)
     inputs = drive[list(INPUT_NAMES)].to_numpy(dtype=float)
-    end = float(drive["time"].iloc[-1])
     order = list(messages.messages.values())
     grids = {m.name: {name: _grid(m.dbc.get_signal_by_name(name)) for name in m.signals} for m in order}
     for m in order:
@@ -169,10 +183,11 @@ def main(plant_fmu: Path, dbc_path: Path, scenario: str, vehicle: str, out: Path
     started = clock.perf_counter()
     manoeuvre = load_manoeuvre(scenario, vehicle)
     if duration is not None:
-        manoeuvre = dataclasses.replace(manoeuvre, duration=min(duration, manoeuvre.duration))
+        check_duration(duration, manoeuvre)
+        manoeuvre = dataclasses.replace(manoeuvre, duration=duration)
     mapping = load_can_mapping(vehicle)
     messages = TruckMessages(load_dbc(dbc_path), mapping, dbc_path)
-    check_faults(faults, messages)  # before the plant runs
+    check_faults(faults, messages, manoeuvre.duration)  # before the plant runs
     drive = run_cosimulation(plant_fmu, None, manoeuvre, {}, step=step, sensor_seed=sensor_seed)
     count = write_frames(drive_frames(drive, messages, mapping, step, faults), out)
     truth_file = write_truth(drive, truth_path(out, truth))

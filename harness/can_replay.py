@@ -10,8 +10,17 @@ The estimator FMU starts at the first step at which every message has been recei
 and at each step gets its inputs, gives the forces for them (direct feedthrough) and steps on.
 
 Gaps: a message older than `max_gap` at a step gives its inputs as NaN to the FMU (which
-holds its forces and sets status bit 1); that row's forces are written as NaN and its `gap`
-column is 1: the affected time ranges are flagged, never filled with invented values.
+holds its forces and sets status bit 1); that row's forces are written as NaN (empty in the
+CSV) and its `gap` column is 1: the affected time ranges are flagged, never filled with
+invented values. A jump of the log's time by more than `max_gap` (no frame at all in between)
+is not stepped through: the rows stop at the last frame before it and go on from the first
+frame after it, so that the replay's cost follows the log's frames, not its time span.
+
+Damage (`TimeOrder`, `can_frames.cut_short`): a frame the reader cannot read (the reader stops
+there), a frame stamped before the one before it, a lone frame stamped far ahead of its
+neighbours, a frame that does not decode, and what the log's own records say is missing (a cut
+file) are named; the frames are skipped. Gaps, jumps and damage are in summary.json and in
+the one line of `ReplayGapError`, raised after every output is written.
 
 Outputs in OUT: `forces.csv`, `forces.parquet`, `forces.mf4` (time [s], the eight forces [N],
 `estimator_status`, `estimate_valid`, `gap`; units in the CSV header, the Parquet field
@@ -19,7 +28,8 @@ metadata and the MF4 channels), written in batches as the log is read, so that m
 flat in the log's length; `forces.png` (the report's style, from a thinned copy that stays
 under `PLOT_POINTS` rows; with a truth table, as `can-log` writes beside its logs, also
 `forces_vs_truth.png`: estimate against truth, a zoom and the error, as the report plots); `summary.md` and `summary.json` (duration, frames, messages seen and
-their rates, the longest silence of each, gaps, unknown identifiers).
+their rates, the longest silence of each, gaps, jumps, damage, unknown identifiers, the files).
+Each is written under a temporary name (`Outputs`) and renamed once all are complete.
 """
 
 from __future__ import annotations
@@ -28,6 +38,7 @@ import csv
 import dataclasses
 import json
 import math
+import os
 import sys
 import time as clock
 from dataclasses import dataclass, field
@@ -41,21 +52,115 @@ from truck_contract.vehicle import load_vehicle_parameters
 from truck_plant.can_mapping import estimator_inputs, load_can_mapping
 from truck_plant.j1939_profile import pgn_of
 
-from .can_frames import CanLogError, TruckMessages, load_dbc, log_format, open_reader
-from .fmu_runner import FmuInstance, FmuLog, FmuRunError
+from .can_frames import CanLogError, ReplayGapError, TruckMessages, cut_short, load_dbc, log_format, open_reader
+from .fmu_runner import FmuInstance, FmuLog
 
 STAMP_TOLERANCE = 1e-4  # s: a frame stamped this little after a step time counts at that step
 BATCH_ROWS = 5000       # output rows per write
 PLOT_POINTS = 20_000    # most rows kept for the plot
 FORCE_UNIT = "N"
 OUTPUT_COLUMNS = ("time", *FORCE_NAMES, "estimator_status", "estimate_valid", "gap")
-OUTPUT_FILES = ("forces.csv", "forces.parquet", "forces.mf4")
 UNITS = {"time": "s", **{name: FORCE_UNIT for name in FORCE_NAMES}, "estimator_status": "", "estimate_valid": "",
          "gap": ""}
 
 
-class ReplayGapError(CanLogError):
-    """The log had gaps longer than the limit; the outputs are written, the gaps flagged."""
+class Outputs:
+    """The files of OUT, each written under a temporary name beside it (`forces.partial.csv`) and renamed
+    by `commit` once all are complete: a replay that fails or is killed leaves none of them half-written."""
+
+    def __init__(self, out: Path) -> None:
+        self.out, self.names = out, []
+
+    def path(self, name: str) -> Path:
+        """Where `name` is written until `commit`."""
+        self.names.append(name)
+        return self._partial(name)
+
+    def _partial(self, name: str) -> Path:
+        final = Path(name)
+        return self.out / f"{final.stem}.partial{final.suffix}"
+
+    def commit(self) -> None:
+        for name in self.names:
+            os.replace(self._partial(name), self.out / name)
+
+    def discard(self) -> None:
+        for name in self.names:
+            self._partial(name).unlink(missing_ok=True)
+
+
+class Damage:
+    """What a log shows of damage: each kind with its first finding and a count (memory does not grow
+    with the log)."""
+
+    def __init__(self) -> None:
+        self.kinds: dict[str, dict] = {}
+
+    def add(self, kind: str, found: str) -> None:
+        entry = self.kinds.setdefault(kind, {"kind": kind, "found": found, "count": 0})
+        entry["count"] += 1
+
+    def entries(self) -> list[dict]:
+        return list(self.kinds.values())
+
+
+class TimeOrder:
+    """The frames of a python-can reader in time order, each with its number in the log (from 1).
+
+    A reader's error ends the frames (python-can's readers stop at a broken object or line). A frame
+    stamped before the one before it is skipped; a frame stamped more than `max_gap` after the one
+    before it is held until the next frame shows whether the log goes on from it (a jump of the log's
+    time, kept) or from before it (a broken timestamp, skipped). Each is named in `damage`; `read`
+    counts the frames read, skipped ones too.
+    """
+
+    def __init__(self, reader, max_gap: float, damage: Damage) -> None:
+        self.reader, self.max_gap, self.damage = reader, max_gap, damage
+        self.read = 0
+        self.error: str | None = None  # the reader's error, if it stopped on one
+
+    def _frames(self):
+        frames = iter(self.reader)
+        while True:
+            try:
+                frame = next(frames)
+            except StopIteration:
+                return
+            except Exception as exc:  # a broken object or line: the reader cannot go on
+                self.error = f"{type(exc).__name__}: {exc}"
+                self.damage.add("unreadable", f"frame {self.read + 1} cannot be read ({self.error}): the log is "
+                                              f"replayed up to frame {self.read}")
+                return
+            self.read += 1
+            yield self.read, frame
+
+    def __iter__(self):
+        first = last = held = None
+        for number, frame in self._frames():
+            stamp = frame.timestamp
+            if held is not None:
+                held_number, held_frame = held
+                held = None
+                if stamp < held_frame.timestamp - 1e-9:  # back in line: the held frame's timestamp is broken
+                    self.damage.add("broken timestamp", f"frame {held_number} is stamped "
+                                    f"{held_frame.timestamp - last:.6g} s after the frame before it, and the frames "
+                                    "after it go on from before it: skipped")
+                else:
+                    last = held_frame.timestamp
+                    yield held_number, held_frame
+            if first is None:
+                first = last = stamp
+            elif stamp < last - 1e-9:
+                self.damage.add("backwards", f"timestamps go backwards at frame {number}: {stamp - first:.6f} s "
+                                             f"after {last - first:.6f} s: skipped")
+                continue
+            elif stamp - last > self.max_gap:
+                held = number, frame
+                continue
+            last = stamp
+            yield number, frame
+        if held is not None:  # the log's last frame, after a jump: nothing after it to tell
+            yield held
 
 
 class BoundedFmuLog(FmuLog):
@@ -85,21 +190,28 @@ class MessageStatistics:
     gaps: list = field(default_factory=list)  # (from [s], to [s]) silences longer than the limit
 
 
+def _csv_field(value):
+    """A CSV field: a float to 9 digits, NaN as an empty field."""
+    if isinstance(value, float):
+        return "" if math.isnan(value) else f"{value:.9g}"
+    return value
+
+
 class OutputWriter:
     """forces.csv, forces.parquet and forces.mf4, appended batch by batch."""
 
-    def __init__(self, out: Path) -> None:
+    def __init__(self, outputs: Outputs) -> None:
         import pyarrow as pa
         import pyarrow.parquet as pq
         from asammdf import MDF
-        self.out = out
-        self._csv_file = (out / "forces.csv").open("w", newline="")
+        self._csv_file = outputs.path("forces.csv").open("w", newline="")
         self._csv = csv.writer(self._csv_file)
         self._csv.writerow([f"{c} [{UNITS[c]}]" if UNITS[c] else c for c in OUTPUT_COLUMNS])
         types = {"estimator_status": pa.int32(), "estimate_valid": pa.int8(), "gap": pa.int8()}
         self._schema = pa.schema([pa.field(c, types.get(c, pa.float64()), metadata={"unit": UNITS[c]})
                                   for c in OUTPUT_COLUMNS])
-        self._parquet = pq.ParquetWriter(out / "forces.parquet", self._schema)
+        self._parquet = pq.ParquetWriter(outputs.path("forces.parquet"), self._schema)
+        self._mdf_path = outputs.path("forces.mf4")
         self._mdf = MDF(version="4.10")
         self._mdf_group = None
         self._rows: list[tuple] = []
@@ -115,7 +227,7 @@ class OutputWriter:
             return
         import pyarrow as pa
         from asammdf import Signal
-        self._csv.writerows([f"{v:.9g}" if isinstance(v, float) else v for v in row] for row in self._rows)
+        self._csv.writerows([_csv_field(v) for v in row] for row in self._rows)
         columns = list(zip(*self._rows))
         self._parquet.write_table(pa.table([pa.array(col, type=f.type) for col, f in zip(columns, self._schema)],
                                            schema=self._schema))
@@ -131,11 +243,14 @@ class OutputWriter:
         self.rows += len(self._rows)
         self._rows = []
 
-    def close(self) -> None:
-        self.flush()
+    def close(self, complete: bool = True) -> None:
+        """Write what is left and close the files (`complete` False: only close them)."""
+        if complete:
+            self.flush()
         self._csv_file.close()
         self._parquet.close()
-        self._mdf.save(self.out / "forces.mf4", overwrite=True)
+        if complete:
+            self._mdf.save(self._mdf_path, overwrite=True)
         self._mdf.close()
 
 
@@ -182,6 +297,7 @@ class Replay:
         self.fmu: FmuInstance | None = None
         self.log = BoundedFmuLog()
         self.gap_rows = 0
+        self.jumps: list[tuple[float, float]] = []
         self.needed = [name for name in messages.messages]
 
     # the estimator ------------------------------------------------------------------------------
@@ -226,6 +342,13 @@ class Replay:
             self._emit(self.k * self.step)
             self.k += 1
 
+    def jump(self, start: float, end: float) -> None:
+        """The log's time jumps from `start` to `end` [s], no frame in between: emit the steps up to `start`
+        and go on at the first step from `end`, the estimator not stepped through the jump."""
+        self._advance_through(start)
+        self.k = max(self.k, math.ceil((end - STAMP_TOLERANCE) / self.step))
+        self.jumps.append((start, end))
+
     # frames ---------------------------------------------------------------------------------------
 
     def frame(self, name: str, t: float, signals: dict) -> None:
@@ -244,8 +367,13 @@ class Replay:
             self.held[name, signal] = float(signals[signal])
         self.last_frame[name] = t
 
+    def _advance_through(self, t: float) -> None:
+        """Emit every step up to the frame at t [s] (a margin of half the stamp tolerance: far above the
+        rounding of the step times of a log's time even at 1e10 s)."""
+        self.advance(t + 1.5 * STAMP_TOLERANCE)
+
     def finish(self, end: float) -> None:
-        self.advance(end + STAMP_TOLERANCE + 1e-12)
+        self._advance_through(end)
         for name, statistics in self.stats.items():
             if statistics.frames and end - statistics.last > self.max_gap:
                 statistics.gaps.append((statistics.last, end))
@@ -279,8 +407,9 @@ def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Pat
                truth: Path | None = None) -> dict:
     """Replay `log` through the estimator FMU; write OUT's files; return the summary (a dict).
 
-    Raises CanLogError (one line) for a log, DBC or mapping that cannot be used, ReplayGapError
-    after writing everything when the log had gaps longer than `max_gap`.
+    Raises CanLogError (one line, nothing written) for a log, DBC or mapping that cannot be used,
+    ReplayGapError after writing everything when the log had gaps longer than `max_gap`, jumps of its
+    time or damage.
     """
     started = clock.perf_counter()
     kind = log_format(log)
@@ -290,56 +419,54 @@ def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Pat
     start_values = {**dataclasses.asdict(load_vehicle_parameters(mapping.vehicle)), **(observer or {})}
     reader = open_reader(log)
     out.mkdir(parents=True, exist_ok=True)
-    writer = OutputWriter(out)
+    outputs = Outputs(out)
+    writer = OutputWriter(outputs)
     plot = PlotBuffer()
     replay = Replay(messages, mapping, fmu_path, start_values, step, max_gap, writer, plot)
-    frames, unknown, unknown_ids, other_sources = 0, 0, {}, {}
+    damage = Damage()
+    stream = TimeOrder(reader, max_gap, damage)
+    unknown, unknown_ids, other_sources = 0, {}, {}
     origin = last_stamp = None
     progress = _progress(quiet, log, reader)
     by_key = messages.by_key
     pgns = {m.pgn: m.name for m in messages.messages.values()}
     try:
-        try:
-            for number, frame in enumerate(reader, start=1):
-                stamp = frame.timestamp
-                if origin is None:
-                    origin = last_stamp = stamp
-                if stamp < last_stamp - 1e-9:
-                    raise CanLogError(f"{log}: timestamps go backwards at frame {number}: {stamp - origin:.6f} s "
-                                      f"after {last_stamp - origin:.6f} s")
-                last_stamp = stamp
-                frames += 1
-                if frames % 4096 == 0:
-                    progress.update(frames - progress.n)
-                if frame.is_error_frame or frame.is_remote_frame or not frame.is_extended_id:
-                    unknown += 1
-                    continue
-                identifier = frame.arbitration_id
-                pgn, source = pgn_of(identifier), identifier & 0xFF
-                message = by_key.get((pgn, source))
-                if message is None:
-                    unknown += 1
-                    if len(unknown_ids) < 50 or identifier in unknown_ids:
-                        unknown_ids[identifier] = unknown_ids.get(identifier, 0) + 1
-                    if pgn in pgns:
-                        other_sources.setdefault(pgns[pgn], set()).add(source)
-                    continue
-                try:
-                    signals = message.dbc.decode(bytes(frame.data), decode_choices=False)
-                except Exception as exc:  # a frame too short for the message
-                    raise CanLogError(f"{log}: frame {number} ({message.name}, {_identifier_text(identifier)}) "
-                                      f"does not decode: {exc}") from None
-                t = stamp - origin
-                replay.advance(t)
-                replay.frame(message.name, t, signals)
-        except CanLogError:
-            raise
-        except FmuRunError:
-            raise
-        except Exception as exc:  # the reader failing part-way: a damaged or foreign file
-            raise CanLogError(f"{log} is not a readable {kind} log: {type(exc).__name__}: {exc}") from None
-        if frames == 0:
-            raise CanLogError(f"{log} holds no CAN frames")
+        for number, frame in stream:
+            stamp = frame.timestamp
+            if origin is None:
+                origin = last_stamp = stamp
+            if stamp - last_stamp > max_gap:
+                replay.jump(last_stamp - origin, stamp - origin)
+            last_stamp = stamp
+            if number % 4096 == 0:
+                progress.update(number - progress.n)
+            if frame.is_error_frame or frame.is_remote_frame or not frame.is_extended_id:
+                unknown += 1
+                continue
+            identifier = frame.arbitration_id
+            pgn, source = pgn_of(identifier), identifier & 0xFF
+            message = by_key.get((pgn, source))
+            if message is None:
+                unknown += 1
+                if len(unknown_ids) < 50 or identifier in unknown_ids:
+                    unknown_ids[identifier] = unknown_ids.get(identifier, 0) + 1
+                if pgn in pgns:
+                    other_sources.setdefault(pgns[pgn], set()).add(source)
+                continue
+            try:
+                signals = message.dbc.decode(bytes(frame.data), decode_choices=False)
+            except Exception as exc:  # a frame too short for the message
+                damage.add("does not decode", f"frame {number} ({message.name}, {_identifier_text(identifier)}) "
+                                              f"does not decode: {exc}: skipped")
+                continue
+            t = stamp - origin
+            replay.advance(t)
+            replay.frame(message.name, t, signals)
+        if origin is None:
+            reason = (f"is not a readable {kind} log (not one, or cut or damaged): {stream.error}" if stream.error
+                      else "holds no CAN frames")
+            found = cut_short(log, reader, stream.read, None, max_gap)
+            raise CanLogError(f"{log} {reason}" + (f" ({'; '.join(found)})" if found else ""))
         end = last_stamp - origin
         never = [name for name, s in replay.stats.items() if s.frames == 0]
         if never:
@@ -348,47 +475,66 @@ def replay_log(log: Path, dbc_path: Path, vehicle: str, fmu_path: Path, out: Pat
             raise CanLogError(f"{log}: the messages {', '.join(never)} never appear (from the mapping's source "
                               f"addresses); the estimator needs them" + ("; " + "; ".join(hints) if hints else ""))
         replay.finish(end)
-    except BaseException:
-        failed = True
+        found = cut_short(log, reader, stream.read, last_stamp, max_gap)
+        if found:
+            damage.add("cut short", "; ".join(found))
+        writer.close()
+        wall = clock.perf_counter() - started
+        title = f"{log.name}: forces replayed ({vehicle}, step {step:g} s)"
+        _plot(plot.frame(), outputs.path("forces.png"), title)
+        if truth is not None:  # against the truth beside a can-log, as the report plots its runs
+            from .plots import plot_forces
+            estimate = plot.frame()
+            aligned = pd.merge_asof(estimate[["time"]], truth_table.sort_values("time"), on="time",
+                                    direction="nearest", tolerance=step / 2)
+            last = float(estimate["time"].iloc[-1])
+            plot_forces(aligned, estimate, title, outputs.path("forces_vs_truth.png"),
+                        zoom=(max(0.0, last / 2 - 0.5), last / 2 + 0.5))
+        files = [*outputs.names, "summary.md", "summary.json"]
+        summary = _summary(log, kind, vehicle, step, max_gap, stream.read, unknown, unknown_ids, end, replay,
+                           damage, writer.rows, files, wall)
+        outputs.path("summary.md").write_text(_summary_markdown(summary))
+        outputs.path("summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    except BaseException:  # nothing half-written of a log that could not be used
+        writer.close(complete=False)
+        outputs.discard()
         raise
-    else:
-        failed = False
     finally:
-        progress.update(frames - progress.n)
+        progress.update(stream.read - progress.n)
         progress.close()
         replay.close()
         try:
             reader.stop()
         except Exception:  # a reader that failed part-way may have nothing left to close
             pass
-        writer.close()
-        if failed:  # no half-written outputs of a log that could not be used
-            for name in OUTPUT_FILES:
-                (out / name).unlink(missing_ok=True)
-    summary = _summary(log, kind, vehicle, step, max_gap, frames, unknown, unknown_ids, end, replay,
-                       writer.rows, clock.perf_counter() - started)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    (out / "summary.md").write_text(_summary_markdown(summary))
-    title = f"{log.name}: forces replayed ({vehicle}, step {step:g} s)"
-    _plot(plot.frame(), out / "forces.png", title)
-    if truth is not None:  # against the truth beside a can-log, as the report plots its runs
-        from .plots import plot_forces
-        estimate = plot.frame()
-        aligned = pd.merge_asof(estimate[["time"]], truth_table.sort_values("time"), on="time",
-                                direction="nearest", tolerance=step / 2)
-        end = float(estimate["time"].iloc[-1])
-        plot_forces(aligned, estimate, title, out / "forces_vs_truth.png",
-                    zoom=(max(0.0, end / 2 - 0.5), end / 2 + 0.5))
-    gaps = [(name, a, b) for name, s in replay.stats.items() for a, b in s.gaps]
-    if gaps:
-        shown = "; ".join(f"{name} {a:.2f}-{b:.2f} s" for name, a, b in gaps[:4])
-        raise ReplayGapError(f"{log}: {len(gaps)} gap(s) longer than --max-gap {max_gap:g} s ({shown}"
-                             + (", ..." if len(gaps) > 4 else "") + f"): {replay.gap_rows} steps flagged in the "
-                             f"`gap` column of {out / 'forces.csv'}, their forces left empty")
+    outputs.commit()
+    warning = _warning(summary, out)
+    if warning:
+        raise ReplayGapError(warning, summary)
     return summary
 
 
-def _summary(log, kind, vehicle, step, max_gap, frames, unknown, unknown_ids, end, replay, rows, wall) -> dict:
+def _warning(s: dict, out: Path) -> str | None:
+    """The one line that names a replay's gaps, jumps and damage (None if it had none)."""
+    parts = []
+    gaps = [(name, a, b) for name, m in s["messages"].items() for a, b in m["gaps_s"]]
+    if gaps:
+        shown = "; ".join(f"{name} {a:.2f}-{b:.2f} s" for name, a, b in gaps[:4])
+        parts.append(f"{len(gaps)} gap(s) longer than --max-gap {s['max_gap_s']:g} s ({shown}"
+                     + (", ..." if len(gaps) > 4 else "") + f"): {s['steps_flagged_gap']} steps flagged in the `gap` "
+                     f"column of {out / 'forces.csv'}, their forces left empty")
+    if s["jumps_s"]:
+        shown = "; ".join(f"{a:.2f}-{b:.2f} s" for a, b in s["jumps_s"][:4])
+        parts.append(f"{len(s['jumps_s'])} jump(s) of the log's time longer than --max-gap ({shown}"
+                     + (", ..." if len(s["jumps_s"]) > 4 else "") + "): not stepped through, no rows in them")
+    if s["damaged"]:
+        parts.append("damaged: " + "; ".join(d["found"] + (f" ({d['count']} in all)" if d["count"] > 1 else "")
+                                             for d in s["damaged"]))
+    return f"{s['log']}: " + "; ".join(parts) if parts else None
+
+
+def _summary(log, kind, vehicle, step, max_gap, frames, unknown, unknown_ids, end, replay, damage, rows, files,
+             wall) -> dict:
     messages = {}
     for name, s in replay.stats.items():
         span = s.last - s.first if s.frames > 1 else math.nan
@@ -401,8 +547,9 @@ def _summary(log, kind, vehicle, step, max_gap, frames, unknown, unknown_ids, en
             "duration_s": end, "frames": frames, "frames_ignored": unknown,
             "unknown_identifiers": {_identifier_text(i): n for i, n in sorted(unknown_ids.items())},
             "estimator_start_s": replay.start, "steps": rows, "steps_flagged_gap": replay.gap_rows,
+            "jumps_s": [[a, b] for a, b in replay.jumps], "damaged": damage.entries(),
             "messages": messages, "wall_time_s": wall, "frames_per_s": frames / wall if wall > 0 else None,
-            "fmu_messages_not_kept": replay.log.dropped}
+            "fmu_messages_not_kept": replay.log.dropped, "files": files}
 
 
 def _summary_markdown(s: dict) -> str:
@@ -420,6 +567,12 @@ def _summary_markdown(s: dict) -> str:
         gaps = ", ".join(f"{a:.3f}-{b:.3f}" for a, b in m["gaps_s"]) or "none"
         lines.append(f"| {name} | {m['frames']} | {rate} | {expected} | {m['first_s']:.3f} | {m['last_s']:.3f} | "
                      f"{m['longest_silence_s']:.3f} | {gaps} |")
+    if s["jumps_s"]:
+        lines += ["", "Jumps of the log's time (not stepped through, no rows): " + ", ".join(
+            f"{a:.3f}-{b:.3f} s" for a, b in s["jumps_s"])]
+    if s["damaged"]:
+        lines += ["", "Damage:", ""] + [f"- {d['found']}" + (f" ({d['count']} in all)" if d["count"] > 1 else "")
+                                        for d in s["damaged"]]
     if s["unknown_identifiers"]:
         lines += ["", "Identifiers not in the mapping (ignored): " + ", ".join(
             f"{i} ({n})" for i, n in s["unknown_identifiers"].items())]
@@ -452,8 +605,17 @@ def _plot(frame: pd.DataFrame, path: Path, title: str) -> None:
 
 def main(log: Path, dbc: Path, vehicle: str, fmu: Path, out: Path, step: float, max_gap: float, observer: dict,
          quiet: bool, truth: Path | None = None) -> int:
-    summary = replay_log(log, dbc, vehicle, fmu, out, step, max_gap, observer, quiet, truth)
-    print(f"replayed {log}: {summary['duration_s']:.2f} s, {summary['frames']} frames "
-          f"({summary['frames_per_s']:.0f} frames/s), {summary['steps']} steps; wrote {out}/forces.csv, "
-          f"forces.parquet, forces.mf4, forces.png, summary.md")
+    """The replay command: the closing line (on stdout) lists the files written; a ReplayGapError goes on
+    to the command line's handler after it."""
+    try:
+        summary = replay_log(log, dbc, vehicle, fmu, out, step, max_gap, observer, quiet, truth)
+    except ReplayGapError as flagged:
+        print(_closing_line(flagged.summary, out))
+        raise
+    print(_closing_line(summary, out))
     return 0
+
+
+def _closing_line(s: dict, out: Path) -> str:
+    return (f"replayed {s['log']}: {s['duration_s']:.2f} s, {s['frames']} frames ({s['frames_per_s']:.0f} frames/s), "
+            f"{s['steps']} steps; wrote in {out}: {', '.join(s['files'])}")

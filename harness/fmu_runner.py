@@ -36,6 +36,10 @@ class FmuRunError(RuntimeError):
     """An FMI call failed or an FMU cannot be used; the message includes what the FMU logged."""
 
 
+class FmuInputError(FmuRunError):
+    """An FMU that cannot be used: not found, not a Co-Simulation FMU, not of the kind needed."""
+
+
 @dataclass
 class FmuLog:
     """Messages logged by FMU instances: (instance, status label, category, message)."""
@@ -64,13 +68,13 @@ class FmuInstance:
         FMPy's `file:///.../resources` URI (FMI 2.0.5 also allows `file:/...`)."""
         fmu_path = Path(fmu_path)
         if not fmu_path.is_file():
-            raise FmuRunError(f"FMU not found: {fmu_path} (build it with `python build_fmu.py`)")
+            raise FmuInputError(f"FMU not found: {fmu_path} (build it with `python build_fmu.py`)")
         try:
             self.model_description = read_model_description(str(fmu_path))
         except Exception as exc:  # not a zip archive, no or an invalid modelDescription.xml
-            raise FmuRunError(f"{fmu_path} is not a valid FMU: {exc}") from exc
+            raise FmuInputError(f"{fmu_path} is not a valid FMU: {exc}") from exc
         if self.model_description.coSimulation is None:
-            raise FmuRunError(f"{fmu_path.name} is not a Co-Simulation FMU")
+            raise FmuInputError(f"{fmu_path.name} is not a Co-Simulation FMU")
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self._extracted = unzip_directory is None  # this instance made the folder: close() removes it
         self.unzip_directory = unzip_directory or extract(str(fmu_path))
@@ -186,7 +190,7 @@ class FmuInstance:
         if missing:
             name = self.model_description.coSimulation.modelIdentifier
             shown = ", ".join(missing[:4]) + (f" and {len(missing) - 4} more" if len(missing) > 4 else "")
-            raise FmuRunError(f"{name} is not {kind} FMU: it has no variables {shown}")
+            raise FmuInputError(f"{name} is not {kind} FMU: it has no variables {shown}")
 
 
 def run_estimator_fmu(fmu_path: str | Path, signals: pd.DataFrame, start_values: dict | None = None,

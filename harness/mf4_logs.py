@@ -4,8 +4,9 @@ python-can's MF4 classes over asammdf, with two changes. Reading: asammdf opens 
 `mmap`, whose pages count in the resident memory as the log is read, and by default scans
 every frame's identifier when it opens a bus-logging file (`process_bus_logging`), holding
 them all; `StreamingMF4Reader` hands asammdf an open file instead and skips that scan, so the
-frames come 1000 at a time (python-can's chunks) with flat memory. Writing: `BatchedMF4Writer`
-appends 10,000 records per asammdf `extend` instead of one.
+frames come 1000 at a time (python-can's chunks) with flat memory; a file asammdf cannot open (a cut
+or damaged one) raises its error without leaving a half-built asammdf object behind. Writing:
+`BatchedMF4Writer` appends 10,000 records per asammdf `extend` instead of one.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 import can
 import numpy as np
 from asammdf import MDF
+from asammdf.blocks.mdf_v4 import MDF4
 from can.io.generic import BinaryIOMessageReader
 
 
@@ -25,8 +27,25 @@ class StreamingMF4Reader(can.MF4Reader):
     def __init__(self, path: str | Path) -> None:
         # not MF4Reader.__init__, which hands asammdf the path (mapped, scanned); the base class opens the file
         BinaryIOMessageReader.__init__(self, path, mode="rb")
-        self._mdf = MDF(self.file, process_bus_logging=False)
+        try:
+            self._mdf = MDF(self.file, process_bus_logging=False)
+        except Exception as exc:
+            _close_half_built(exc)
+            self.file.close()
+            raise
         self._start_timestamp = self._mdf.header.start_time.timestamp()
+
+
+def _close_half_built(exc: Exception) -> None:
+    """Mark closed the asammdf MDF4 object whose file failed to open in the frames of `exc`: it has no
+    header yet, so that its `__del__` (asammdf's `close`) would print an AttributeError when it is collected."""
+    traceback = exc.__traceback__
+    while traceback is not None:
+        instance = traceback.tb_frame.f_locals.get("self")
+        if isinstance(instance, MDF4) and not hasattr(instance, "header"):
+            instance._tempfile.close()
+            instance._closed = True
+        traceback = traceback.tb_next
 
 
 class BatchedMF4Writer(can.MF4Writer):

@@ -71,13 +71,13 @@ def test_run_before_the_build_says_to_build(tmp_path):
         "`python build_fmu.py` (see python -m harness run --help)"]
 
 
-def test_an_fmu_of_the_wrong_kind_is_a_failed_run_in_one_line(tmp_path, estimator_fmu, plant_fmu):
+def test_an_fmu_of_the_wrong_kind_is_an_input_error_in_one_line(tmp_path, estimator_fmu, plant_fmu):
     for arguments, message in (
             (["paper", "--fmu", str(plant_fmu)], "TruckPlant is not an estimator FMU: it has no variables "),
             (["run", "--scenario", "step_steer", "--plant", str(estimator_fmu), "--fmu", str(estimator_fmu)],
              "ContactForceEstimator is not a plant FMU: it has no variables ")):
         done = harness(*arguments, "--step", "0.01", "--out", str(tmp_path / "out"), cwd=tmp_path)
-        assert done.returncode == 1 and "Traceback" not in done.stderr
+        assert done.returncode == 2 and "Traceback" not in done.stderr
         errors = [line for line in done.stderr.splitlines() if "error" in line]
         assert len(errors) == 1 and message in errors[0], done.stderr
 
