@@ -61,18 +61,18 @@ def _finite(values) -> np.ndarray:
 
 def plot_forces(truth: pd.DataFrame, estimate: pd.DataFrame, title: str, path: Path,
                 zoom: tuple[float, float] = (7.0, 8.0), error_from: float = 1.0, true_label: str = "true",
-                peer: tuple[str, pd.DataFrame] | None = None) -> list[Path]:
+                peer: tuple[str, pd.DataFrame] | None = None, paths: dict[str, Path] | None = None) -> list[Path]:
     """One figure per force group (paper figures 6-8 and 12-13): whole run, zoom, error.
 
     `truth` has `time` and `<force>_true` [N]; `estimate` (and the frame of `peer`, (label,
     frame), drawn beside it) has `time` and `<force>` [N] on the same time steps. Writes the
-    files of `group_paths(path)` and returns them.
+    files of `group_paths(path)`, or `paths` (by group) where given, and returns them.
     """
     t = truth["time"].to_numpy()
     in_zoom, settled = (t >= zoom[0]) & (t <= zoom[1]), t >= error_from
     drawn = [("estimate", estimate, ESTIMATE_STYLE)] + ([(peer[0], peer[1], PEER_STYLE)] if peer else [])
     written = []
-    for group, group_path in group_paths(path).items():
+    for group, group_path in (paths or group_paths(path)).items():
         forces = FORCE_GROUPS[group]
         errors = {name: estimate[name].to_numpy()[settled] - truth[f"{name}_true"].to_numpy()[settled]
                   for name in forces}
