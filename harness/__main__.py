@@ -123,6 +123,10 @@ def new_file(text: str, suffixes: tuple[str, ...]) -> Path:
     return path
 
 
+def junit_file(text: str) -> Path:
+    return new_file(text, (".xml",))
+
+
 def fraction(text: str) -> float:
     try:
         value = float(text)
@@ -270,6 +274,9 @@ def parser() -> CommandLine:
                              "without .md (default: %(default)s, its figures in docs/validation/)")
     report.add_argument("--no-docs", dest="docs", action="store_const", const=None,
                         help="write no validation page (default: write it)")
+    report.add_argument("--junit", type=junit_file, default=None, metavar="FILE.xml",
+                        help="also write the floors as JUnit XML for a CI server: one test case per floor, a missed "
+                             "floor a failure, one this run cannot check skipped (default: none)")
 
     signals = commands.add_parser("signals", help="which signal limits the estimate (core, no FMU)",
                                   description="Road truck, the floors' manoeuvres, realistic sensors: the error "
@@ -383,6 +390,9 @@ def parser() -> CommandLine:
                           help="output folder (default: results/campaign/<file name>)")
     campaign.add_argument("--keep-series", action="store_true",
                           help="also write each run's time series to OUT/series/<key>.parquet (default: off)")
+    campaign.add_argument("--junit", type=junit_file, default=None, metavar="FILE.xml",
+                          help="also write the runs as JUnit XML for a CI server: one test case per run, a failed "
+                               "run a failure with its message (default: none)")
     return main
 
 
@@ -410,7 +420,8 @@ def _run(args: argparse.Namespace) -> int:
             observers = {name: observers[name] for name in args.observer}
         if args.command == "report":
             return report.main(args.plant, args.fmu, args.out, args.step, args.sensors, observers, args.scenario,
-                               args.vehicle, args.plots, args.check, args.workers, args.docs, args.command_line)
+                               args.vehicle, args.plots, args.check, args.workers, args.docs, args.command_line,
+                               args.junit)
         return report.run_single(args.plant, args.fmu, args.scenario, args.vehicle or [DEFAULT_VEHICLE],
                                  observers, args.step, args.sensors, args.out)
     if args.command == "can-log":
@@ -429,7 +440,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "campaign":
         from .campaign.command import main as campaign_main
         return campaign_main(args.file, args.plant, args.fmu, args.out, args.workers, args.scheduler,
-                             args.keep_series)
+                             args.keep_series, args.junit)
     if args.command == "signals":
         from .signal_study import main as signals_main
         return signals_main(args.out, args.observer)

@@ -297,10 +297,11 @@ def table_titles(step: float, sensors: SensorProfile) -> tuple[str, str, str]:
 
 def main(plant_fmu: Path, estimator_fmu: Path, output_dir: Path, step: float, sensors: SensorProfile,
          observers: dict, scenarios=None, vehicles=None, plots: bool = True, check: bool = False,
-         workers: int = 1, page: Path | None = None, command: str = "python -m harness report") -> int:
+         workers: int = 1, page: Path | None = None, command: str = "python -m harness report",
+         junit: Path | None = None) -> int:
     """Run the report, `workers` co-simulations at once, and write the validation page `page` (None:
-    none); returns the exit status (with `check`, 1 if a floor is missed). `command`: the command
-    line, for the page."""
+    none) and, with `junit`, the floors as JUnit XML; returns the exit status (with `check`, 1 if a
+    floor is missed). `command`: the command line, for the page."""
     started_at = datetime.now().astimezone()
     scenarios = scenarios or available_scenarios()
     vehicles = vehicles or available_trucks()
@@ -356,6 +357,10 @@ def main(plant_fmu: Path, estimator_fmu: Path, output_dir: Path, step: float, se
                    conclusion(verdicts), FLOORS_TEXT, _figures(output_dir, scenarios, vehicles, observers) if plots
                    else None)
         print(f"Validation page: {page}")
+    if junit is not None:
+        from .junit import Case, write_junit
+        cases = [Case(v.subject, v.subject.split(",")[0], v.passed, v.measured, v.checked) for v in verdicts]
+        print(f"JUnit XML: {write_junit(junit, 'report', cases, seconds, started_at)}")
     complete = bool(verdicts) and all(v.checked and v.passed for v in verdicts)
     return 1 if check and not complete else 0
 

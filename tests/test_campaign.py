@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from xml.etree import ElementTree
 
 import pandas as pd
 import pytest
@@ -61,7 +62,7 @@ def campaign(tmp_path_factory, plant_fmu, estimator_fmu):
     file.write_text(CAMPAIGN)
     out = folder / "out"
     arguments = [str(file), "--plant", str(plant_fmu), "--fmu", str(estimator_fmu), "--out", str(out)]
-    first = harness("campaign", *arguments, "--workers", "2", "--keep-series")
+    first = harness("campaign", *arguments, "--workers", "2", "--keep-series", "--junit", str(folder / "runs.xml"))
     return file, out, arguments, first
 
 
@@ -103,6 +104,12 @@ def test_campaign_runs_every_run_and_records_the_failing_one(campaign):
     assert "| mass x1.2 | road_truck_18t |" in summary and "## Failed runs" in summary
     assert (out / "error_vs_variant.png").stat().st_size > 10_000
     assert sorted(p.stem for p in (out / "series").glob("*.parquet")) == sorted(ok.key)
+    suite = ElementTree.parse(file.parent / "runs.xml").getroot().find("testsuite")  # for a CI server
+    assert (suite.get("tests"), suite.get("failures"), suite.get("skipped")) == ("10", "2", "0")
+    failures = suite.findall("testcase/failure")
+    assert all("fmi2ExitInitializationMode failed" in f.get("message") for f in failures)
+    assert {c.get("classname") for c in suite.findall("testcase") if c.find("failure") is not None} == \
+        {"campaign small.mass out of range"}
     series = pd.read_parquet(out / "series" / f"{ok.key.iloc[0]}.parquet")
     assert len(series) == 201 and series.time.iloc[-1] == pytest.approx(DURATION)
 

@@ -6,6 +6,7 @@ import re
 import subprocess
 import sys
 import zipfile
+from xml.etree import ElementTree
 
 import pandas as pd
 import pytest
@@ -86,13 +87,16 @@ def test_report_check_fails_when_its_floors_were_not_checked(tmp_path, estimator
     # the floors are for a 10 ms step: a run at 20 ms checks none of them
     done = harness("report", "--check", "--no-plots", "--plant", str(plant_fmu), "--fmu", str(estimator_fmu),
                    "--scenario", "step_steer", "--vehicle", "mining_truck_76t", "--observer", "fmu_defaults",
-                   "--step", "0.02", "--out", str(tmp_path / "report"), cwd=tmp_path)
+                   "--step", "0.02", "--out", str(tmp_path / "report"), "--junit", "ci/floors.xml", cwd=tmp_path)
     assert done.returncode == 1, done.stdout + done.stderr
     assert "NOT CHECKED: 1 of 1 floors not in this run" in done.stdout
     assert "RMS error / static axle load [%]" in done.stdout
     page = tmp_path / "docs" / "validation.md"  # written by default, from the run just made
     assert "Validation page: docs/validation.md" in done.stdout
     assert "**NOT CHECKED: 1 of 1 floors not in this run**" in page.read_text()
+    suite = ElementTree.parse(tmp_path / "ci" / "floors.xml").getroot().find("testsuite")  # for a CI server
+    assert (suite.get("tests"), suite.get("skipped"), suite.get("failures")) == ("1", "1", "0")
+    assert "not this run's" in suite.find("testcase/skipped").get("message")
     without_check = harness("report", "--no-plots", "--no-docs", "--plant", str(plant_fmu), "--fmu",
                             str(estimator_fmu), "--scenario", "step_steer", "--vehicle", "mining_truck_76t",
                             "--observer", "first_order_filtered", "--out", str(tmp_path / "report2"), cwd=tmp_path)

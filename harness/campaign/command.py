@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import sys
 import time
+from datetime import datetime
 from pathlib import Path
 
+import pandas as pd
+
+from ..junit import Case, write_junit
 from .execute import run_campaign
 from .progress import Progress, duration_text
 from .results import ResultStore
@@ -20,8 +24,9 @@ from .summary import write_summary
 
 
 def main(file: Path, plant_fmu: Path, estimator_fmu: Path, out: Path | None, workers: int,
-         scheduler: str | None, keep_series: bool) -> int:
+         scheduler: str | None, keep_series: bool, junit: Path | None = None) -> int:
     campaign = load_campaign(file, plant_fmu, estimator_fmu)
+    started_at = datetime.now().astimezone()
     out = out if out is not None else Path("results/campaign") / Path(file).stem
     store = ResultStore(out)
     where = f"--scheduler {scheduler}" if scheduler else f"{workers} local worker processes"
@@ -44,7 +49,22 @@ def main(file: Path, plant_fmu: Path, estimator_fmu: Path, out: Path | None, wor
     if not sensitivities.empty:
         print("\n" + sensitivities.to_string(index=False, float_format=lambda v: f"{round(v, 2) + 0.0:.2f}"))
     print(f"\ntable: {path}\nsummary: {summary}")
+    if junit is not None:
+        print(f"JUnit XML: {write_junit(junit, f'campaign {campaign.path.stem}', junit_cases(table), elapsed, started_at)}")
     if interrupted:
         print("campaign interrupted: the finished runs are kept; run the same command again to resume", file=sys.stderr)
         return 130
     return 0 if failed == 0 and len(table) == len(campaign.runs) else 1
+
+
+def junit_cases(table: pd.DataFrame) -> list[Case]:
+    """One JUnit test case per run of the table: ok, or failed with its message."""
+    cases = []
+    for row in table.itertuples(index=False):
+        name = f"{row.scenario}, {row.vehicle}, {row.observer}, {row.variant}, sensor seed {row.sensor_seed}, " \
+               f"road seed {row.road_seed}, step {row.step_s:g} s"
+        message = row.message if isinstance(row.message, str) and row.message else row.status
+        cases.append(Case(name, str(row.variant), row.status == "ok", message,
+                          seconds=float(row.wall_time_s) if pd.notna(row.wall_time_s) else 0.0))
+    return cases
+
