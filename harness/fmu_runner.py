@@ -40,6 +40,11 @@ class FmuInputError(FmuRunError):
     """An FMU that cannot be used: not found, not a Co-Simulation FMU, not of the kind needed."""
 
 
+class FmuSetupError(FmuRunError):
+    """The FMU refused its set-up (a start value, a parameter out of range): the same set-up fails the
+    same way again."""
+
+
 @dataclass
 class FmuLog:
     """Messages logged by FMU instances: (instance, status label, category, message)."""
@@ -159,8 +164,11 @@ class FmuInstance:
         """fmi2SetupExperiment, fmi2EnterInitializationMode, the start values, fmi2ExitInitializationMode."""
         self.call(self.slave.setupExperiment, None, float(start_time), float(stop_time))
         self.call(self.slave.enterInitializationMode)
-        self.set_values(start_values or {})
-        self.call(self.slave.exitInitializationMode)
+        try:
+            self.set_values(start_values or {})
+            self.call(self.slave.exitInitializationMode)
+        except FmuRunError as exc:
+            raise FmuSetupError(str(exc)) from exc
 
     def set_values(self, values: dict) -> None:
         """Set variables by name (FMPy's `apply_start_values`: each with the setter of its type)."""

@@ -93,13 +93,13 @@ def test_campaign_runs_every_run_and_records_the_failing_one(campaign):
                                   "plant_guid", "estimator_guid"}
     ok, failed = table[table.status == "ok"], table[table.status == "failed"]
     assert len(ok) == 8 and (ok.attempts == 1).all() and ok.worker.nunique() == 2  # both workers ran runs
-    assert list(failed.variant) == ["mass out of range"] * 2 and (failed.attempts == 2).all()  # retried once
+    assert list(failed.variant) == ["mass out of range"] * 2 and (failed.attempts == 1).all()  # refused: not retried
     for message in failed.message:
         assert "fmi2ExitInitializationMode failed" in message
         assert "parameter 'm' = 1.8e+08 kg is out of range: total mass must be >= 500 kg and <= 1e+06 kg" in message
     assert failed[[f"{f}.rms_error_N" for f in FORCE_NAMES]].isna().all().all()
-    assert re.search(r"run \w+ \(step_steer, road_truck_18t, mass out of range\) failed, retrying", result.stderr)
-    assert re.search(r"10/10 runs, 2 failed, 2 retried", result.stderr)
+    assert "failed, retrying" not in result.stderr  # the FMU refuses the same parameter every time
+    assert re.search(r"10/10 runs, 2 failed, 0 retried", result.stderr)
     summary = (out / "summary.md").read_text()
     assert "| mass x1.2 | road_truck_18t |" in summary and "## Failed runs" in summary
     assert (out / "error_vs_variant.png").stat().st_size > 10_000

@@ -7,7 +7,9 @@ perturbations, every column of `harness.metrics.error_table` for every force (as
 `<force>.<column>`), its status and wall time, and the GUIDs of the FMUs it ran. A run that
 fails (an FMU error, an exception in the task, a worker lost) comes back as a row with status
 `failed` and the message; it is submitted once more, and recorded with the second attempt's
-outcome. Finished rows go to the `ResultStore` at once, so an interrupted campaign keeps them.
+outcome, unless an FMU refused its set-up (a parameter out of range: `FmuSetupError`), which fails
+the same way every time. Finished rows go to the `ResultStore` at once, so an interrupted campaign
+keeps them.
 
 The cluster: `--scheduler ADDRESS` connects to a running one (its workers must have this project
 installed and read the FMUs at the same paths); otherwise a `LocalCluster` of `workers` worker
@@ -30,12 +32,13 @@ import psutil
 from truck_contract.codes import SensorProfile
 from truck_contract.signals import FORCE_NAMES
 
-from ..fmu_runner import FmuLog
+from ..fmu_runner import FmuInputError, FmuLog, FmuSetupError
 from .progress import Progress
 from .results import ResultStore, series_path
 from .spec import Campaign, Run
 
 RETRIES = 1  # a failed run is submitted once more
+REPEATABLE = "_repeatable"  # a row's marker (not stored): the failure would repeat, no retry
 
 
 def _message(exc: BaseException, log: FmuLog) -> str:
@@ -84,6 +87,7 @@ def run_task(run: Run, plant_fmu: str, estimator_fmu: str, guids: tuple[str, str
             frame.to_parquet(series_path(Path(series_dir), run.key), index=False)
     except Exception as exc:  # an FMU error or any other: recorded, the campaign goes on
         row.update(status="failed", message=_message(exc, log))
+        row[REPEATABLE] = isinstance(exc, (FmuSetupError, FmuInputError))
     row["plant_guid"], row["estimator_guid"] = guids
     row["wall_time_s"] = time.perf_counter() - started
     row["worker_rss_MB"] = psutil.Process().memory_info().rss / 1e6  # the worker's memory after the run
@@ -160,10 +164,11 @@ def run_campaign(campaign: Campaign, store: ResultStore, workers: int, scheduler
             except Exception as exc:  # the task did not return: a worker lost, a task killed
                 row = _failed_row(run, exc, guids)
             future.release()
-            if row["status"] != "ok" and attempt <= RETRIES:
+            if row["status"] != "ok" and attempt <= RETRIES and not row.pop(REPEATABLE, False):
                 progress.retry(run, row["message"])
                 stream.add(submit(run, attempt + 1, f"attempt {attempt} failed: {row['message']}"))
                 continue
+            row.pop(REPEATABLE, None)
             if row["status"] == "ok" and earlier:
                 row["message"] = earlier  # why it took another attempt
             row["attempts"] = attempt
