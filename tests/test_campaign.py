@@ -199,6 +199,11 @@ def test_a_campaign_file_with_a_mistake_is_refused_in_one_line(tmp_path, plant_f
 
 def test_the_command_refuses_a_bad_file_with_exit_status_2_and_no_traceback(tmp_path, plant_fmu, estimator_fmu):
     file = tmp_path / "small.toml"
+    file.write_bytes("description = 'Fahrzeug \xe4'\n".encode("latin-1"))  # not UTF-8
+    result = harness("campaign", str(file), "--plant", str(plant_fmu), "--fmu", str(estimator_fmu),
+                     "--out", str(tmp_path / "out"))
+    assert result.returncode == 2 and result.stdout == "" and result.stderr.count("\n") == 1, result.stderr
+    assert "small.toml is not UTF-8 text (byte 24: b'\\xe4')" in result.stderr and "internal error" not in result.stderr
     file.write_text("[axes]\nvehicles = ['bus']\n")
     result = harness("campaign", str(file), "--plant", str(plant_fmu), "--fmu", str(estimator_fmu),
                      "--out", str(tmp_path / "out"))

@@ -281,6 +281,9 @@ def load_campaign(path: Path, plant_fmu: Path, estimator_fmu: Path) -> Campaign:
         raise CampaignError(f"cannot read {path}: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise CampaignError(f"{Path(path).name} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:  # TOML is UTF-8
+        raise CampaignError(f"{Path(path).name} is not UTF-8 text (byte {exc.start}: {exc.object[exc.start:exc.start + 1]!r}); "
+                            "TOML files are UTF-8") from None
     path = Path(path)
     plant, estimator = FmuFacts.read(plant_fmu), FmuFacts.read(estimator_fmu)
     _check_keys(data, TOP_KEYS, path.name)
