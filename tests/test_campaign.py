@@ -301,3 +301,26 @@ def test_the_campaign_help_shows_every_default():
     for option in ("--plant", "--fmu", "--workers", "--scheduler", "--out", "--keep-series"):
         entry = body.split(f"  {option}", 1)[1].split("\n  --", 1)[0]
         assert "default" in entry, f"{option} shows no default:\n{entry}"
+
+
+def test_a_campaign_reads_each_scenario_observer_and_truck_file_once(tmp_path, plant_fmu, estimator_fmu, monkeypatch):
+    # thousands of runs share a few files: resolving them must not read each file per run
+    # (benchmarks/campaign_resolution.py measures the cost per run)
+    from harness.campaign import spec
+    calls = {"manoeuvre": 0, "observers": 0, "truck": 0}
+
+    def counting(name, function):
+        def call(*args, **kwargs):
+            calls[name] += 1
+            return function(*args, **kwargs)
+        return call
+
+    monkeypatch.setattr(spec, "load_manoeuvre", counting("manoeuvre", spec.load_manoeuvre))
+    monkeypatch.setattr(spec, "load_observers", counting("observers", spec.load_observers))
+    monkeypatch.setattr(spec, "load_truck", counting("truck", spec.load_truck))
+    file = tmp_path / "seeds.toml"
+    file.write_text("[axes]\nscenarios = ['step_steer', 'double_lane_change']\nvehicles = ['road_truck_18t']\n"
+                    f"sensor_seeds = [{', '.join(str(s) for s in range(1, 301))}]\n")
+    campaign = spec.load_campaign(file, plant_fmu, estimator_fmu)
+    assert len(campaign.runs) == 600 and len({run.key for run in campaign.runs}) == 600
+    assert calls["manoeuvre"] == 2 and calls["truck"] == 1 and calls["observers"] <= 2

@@ -31,6 +31,7 @@ FMU refuses it at initialisation and the run is recorded as failed with the FMU'
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -232,18 +233,29 @@ def _nominal_value(parameter: str, observer_values: dict, vehicle_values: dict, 
     return float(estimator.variables[parameter].start)
 
 
+class _Files:
+    """The scenario, observer and truck files a campaign's runs use, each read once per campaign
+    (thousands of runs share a few of them)."""
+
+    def __init__(self) -> None:
+        self.manoeuvre = functools.lru_cache(maxsize=None)(load_manoeuvre)
+        self.observers = functools.lru_cache(maxsize=None)(load_observers)
+        self.vehicle_values = functools.lru_cache(maxsize=None)(
+            lambda vehicle: dataclasses.asdict(load_truck(vehicle).vehicle))
+
+
 def _resolve(point: dict, variant: Variant, duration: float | None, estimator: FmuFacts, units: dict,
-             where: str) -> Run:
+             where: str, files: _Files) -> Run:
     try:
-        manoeuvre = load_manoeuvre(point["scenario"], point["vehicle"])
+        manoeuvre = files.manoeuvre(point["scenario"], point["vehicle"])
     except ScenarioError as exc:
         raise CampaignError(f"{where}: {exc}") from None
     length = manoeuvre.duration if duration is None else duration
     if length <= manoeuvre.settle_time:
         raise CampaignError(f"{where}: duration {length:g} s is not longer than the settling time of "
                             f"{point['scenario']} ({manoeuvre.settle_time:g} s), after which errors are measured")
-    observer_values = dict(load_observers()[point["observer"]]["parameters"])
-    vehicle_values = dataclasses.asdict(load_truck(point["vehicle"]).vehicle)
+    observer_values = dict(files.observers()[point["observer"]]["parameters"])
+    vehicle_values = files.vehicle_values(point["vehicle"])  # read only
     values, perturbation = dict(observer_values), {}
     for parameter, change in variant.estimator.items():
         nominal = _nominal_value(parameter, observer_values, vehicle_values, estimator)
@@ -310,10 +322,10 @@ def load_campaign(path: Path, plant_fmu: Path, estimator_fmu: Path) -> Campaign:
     points = _points(data.get("runs"), axes, path, variants)
     units = {"step_s": "s", "duration_s": "s"}
     units.update({f"plant.{n}": plant.variables[n].unit or "" for v in variants.values() for n in v.plant})
-    runs, seen = [], set()
+    runs, seen, files = [], set(), _Files()
     for k, point in enumerate(points, 1):
         run = _resolve(point, variants[point["variant"]], duration, estimator, units,
-                       _where(path, f"run {k} ({point['scenario']}, {point['vehicle']})"))
+                       _where(path, f"run {k} ({point['scenario']}, {point['vehicle']})"), files)
         run = dataclasses.replace(run, key=run_key(run, plant, estimator))
         if run.key in seen:
             raise CampaignError(_where(path, f"run {k} is the same run as an earlier one"))
