@@ -26,6 +26,7 @@ CasADi is needed at build time only; the generated C is plain C99.
 
 from __future__ import annotations
 
+import functools
 import inspect
 import sys
 from dataclasses import dataclass
@@ -172,8 +173,10 @@ def traced() -> list[tuple[Generated, object, list]]:
     return [(entry, *_trace(entry, casadi)) for entry in GENERATED]
 
 
+@functools.lru_cache(maxsize=1)
 def generate() -> dict[str, str]:
-    """{file name: text} of the generated C source and header."""
+    """{file name: text} of the generated C source and header (traced once per process: the build
+    needs them for the GUID and for sources/)."""
     casadi = _casadi()
     traced_entries = traced()
     generator = casadi.CodeGenerator(SOURCE_NAME, {"with_header": False, "with_export": False,

@@ -164,11 +164,11 @@ def run_campaign(campaign: Campaign, store: ResultStore, workers: int, scheduler
             except Exception as exc:  # the task did not return: a worker lost, a task killed
                 row = _failed_row(run, exc, guids)
             future.release()
-            if row["status"] != "ok" and attempt <= RETRIES and not row.pop(REPEATABLE, False):
+            repeatable = row.pop(REPEATABLE, False)
+            if row["status"] != "ok" and attempt <= RETRIES and not repeatable:
                 progress.retry(run, row["message"])
                 stream.add(submit(run, attempt + 1, f"attempt {attempt} failed: {row['message']}"))
                 continue
-            row.pop(REPEATABLE, None)
             if row["status"] == "ok" and earlier:
                 row["message"] = earlier  # why it took another attempt
             row["attempts"] = attempt
