@@ -2,22 +2,121 @@
 
 The estimator's equations run on floats in the Python FMU, on numpy arrays in studies, and are
 traced through CasADi's symbolic type at build time to generate the native FMU's C
-(`fmu_build/equations.py`). A Python `if` cannot branch on a symbol: a branch the C must take at
-run time is written `select(condition, if_true, if_false)`. Both branches are evaluated, so
-each must be defined whatever the condition (no `math.sqrt` of a negative in the branch not
-taken). In the generated C a selected -0.0 becomes +0.0; nothing else differs from the float.
+(`fmu_build/equations.py`). A Python `if` cannot branch on a symbol, so a choice the C must make
+at run time is written with one of two functions:
+
+- `select(condition, if_true, if_false)` for values (both already computed);
+- `branch(condition, if_true, if_false)` for computations: `if_true` and `if_false` are
+  functions of no argument. On a float condition only the one taken runs, as an `if` would;
+  while tracing, both run and their results are selected element by element.
+
+Results may be floats or (named) tuples of them, such as a filter's state. Traced, both sides of
+a choice are evaluated, so each must be defined whatever the condition holds (no division by a
+constant zero, no `math` call on a symbol: use this module's `sqrt`, `exp`, `fmax`, ...). In the
+generated C a selected -0.0 becomes +0.0; nothing else differs from the float.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+_CONCRETE = (bool, int, float, np.bool_, np.floating, np.integer)
+
+
+def _elementwise(pick, if_true, if_false):
+    if isinstance(if_true, tuple):
+        values = [_elementwise(pick, a, b) for a, b in zip(if_true, if_false, strict=True)]
+        return type(if_true)(*values) if hasattr(if_true, "_fields") else tuple(values)
+    return pick(if_true, if_false)
+
+
+def _symbolic_pick(condition):
+    import casadi  # a symbolic condition: only while the C generator traces the equations
+    return lambda a, b: casadi.if_else(condition, a, b)
 
 
 def select(condition, if_true, if_false):
-    """`if_true` where `condition` holds, else `if_false`."""
-    if isinstance(condition, (bool, np.bool_)):
+    """`if_true` where `condition` holds, else `if_false` (floats, arrays, symbols, or tuples of them)."""
+    if isinstance(condition, _CONCRETE):
         return if_true if condition else if_false
     if isinstance(condition, np.ndarray):
-        return np.where(condition, if_true, if_false)
-    import casadi  # a symbolic condition: only while the C generator traces the equations
-    return casadi.if_else(condition, if_true, if_false)
+        return _elementwise(lambda a, b: np.where(condition, a, b), if_true, if_false)
+    return _elementwise(_symbolic_pick(condition), if_true, if_false)
+
+
+def branch(condition, if_true, if_false):
+    """`if_true()` if `condition` holds, else `if_false()`; on arrays or symbols both run, then `select`."""
+    if isinstance(condition, _CONCRETE):
+        return if_true() if condition else if_false()
+    return select(condition, if_true(), if_false())
+
+
+def flag(condition):
+    """1.0 where `condition` holds, else 0.0: a condition kept in a state vector."""
+    return select(condition, 1.0, 0.0)
+
+
+def _concrete(value) -> bool:
+    return isinstance(value, _CONCRETE)
+
+
+def sqrt(v):
+    return math.sqrt(v) if _concrete(v) else np.sqrt(v)
+
+
+def exp(v):
+    return math.exp(v) if _concrete(v) else np.exp(v)
+
+
+def sin_cos(angle):
+    """(sin, cos) of a float with `math` (fast in the per-step path), else with numpy (arrays, symbols)."""
+    if _concrete(angle):
+        return math.sin(angle), math.cos(angle)
+    return np.sin(angle), np.cos(angle)
+
+
+def sign(v):
+    """1, -1 or 0 as v is positive, negative or zero (or NaN)."""
+    return select(v > 0.0, 1.0, select(v < 0.0, -1.0, 0.0))
+
+
+def fmax(a, b):
+    """The larger of a and b (`a` when they compare equal)."""
+    return select(a >= b, a, b)
+
+
+def fmin(a, b):
+    """The smaller of a and b (`a` when they compare equal)."""
+    return select(a <= b, a, b)
+
+
+def copysign(magnitude, sign_source):
+    """|magnitude| with the sign of `sign_source` (of its sign bit, as math.copysign)."""
+    if _concrete(magnitude) and _concrete(sign_source):
+        return math.copysign(magnitude, sign_source)
+    import casadi
+    return casadi.copysign(magnitude, sign_source)
+
+
+def logical_and(a, b):
+    """a and b, for conditions that may be symbols (Python's `and` needs a truth value)."""
+    if _concrete(a) and _concrete(b):
+        return bool(a) and bool(b)
+    import casadi
+    return casadi.logic_and(a, b)
+
+
+def logical_or(a, b):
+    if _concrete(a) and _concrete(b):
+        return bool(a) or bool(b)
+    import casadi
+    return casadi.logic_or(a, b)
+
+
+def logical_not(a):
+    if _concrete(a):
+        return not a
+    import casadi
+    return casadi.logic_not(a)
