@@ -83,13 +83,13 @@ def sign(v):
 
 
 def fmax(a, b):
-    """The larger of a and b (`a` when they compare equal)."""
-    return select(a >= b, a, b)
+    """Python's max(a, b): b if b > a, else a (so `a` when they compare equal or either is NaN)."""
+    return select(b > a, b, a)
 
 
 def fmin(a, b):
-    """The smaller of a and b (`a` when they compare equal)."""
-    return select(a <= b, a, b)
+    """Python's min(a, b): b if b < a, else a."""
+    return select(b < a, b, a)
 
 
 def copysign(magnitude, sign_source):
