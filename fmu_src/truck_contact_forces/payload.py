@@ -21,7 +21,9 @@ steady sample the values are the parameters'. A sample whose spring forces canno
 
 from __future__ import annotations
 
-from truck_contract.algebra import select
+from typing import Annotated, NamedTuple
+
+from truck_contract.algebra import branch, fmax, fmin, logical_and, select
 from truck_contract.constants import GRAVITY
 from truck_contract.vehicle import VehicleParameters
 from truck_contract.vehicle_model import payload_changed_body, payload_changed_pitch_inertia
@@ -49,68 +51,70 @@ def payload_roll_lever(vehicle: VehicleParameters, m: float) -> float:
     return select(change == 0.0, v.roll_lever, select(lever > 0.0, lever, 0.0))
 
 
-class PayloadAdaptation:
-    """m, l_f, l_r, I_z of the body (attributes, SI units) adapted to the measured spring forces."""
+class PayloadState(NamedTuple):
+    """The body parameters the reconstruction uses, adapted to the measured spring forces (section 5.5);
+    `payload_start` gives the state before the first sample."""
 
-    def __init__(self, vehicle: VehicleParameters, time_constant: float, a_x_max: float) -> None:
-        self.vehicle = vehicle
-        self.time_constant = time_constant  # s
-        self.a_x_max = a_x_max              # m/s2
-        self.reset()
+    m: Annotated[float, "kg"] = 0.0
+    l_f: Annotated[float, "m"] = 0.0
+    l_r: Annotated[float, "m"] = 0.0
+    I_z: Annotated[float, "kg.m2"] = 0.0
+    spring_front: Annotated[float, "N"] = 0.0   # averaged front spring force sum
+    spring_rear: Annotated[float, "N"] = 0.0    # averaged rear spring force sum
+    averaged_time: Annotated[float, "s"] = 0.0  # steady driving averaged so far (at most the time constant)
 
-    def reset(self) -> None:
-        """Back to the parameters' values."""
-        v = self.vehicle
-        self.m, self.l_f, self.l_r, self.I_z = v.m, v.l_f, v.l_r, v.I_z  # kg, m, m, kg.m2
-        self.spring_front, self.spring_rear = static_spring_loads(v)  # N, average front and rear spring forces
-        self.averaged_time = 0.0  # s, steady driving averaged so far (at most time_constant)
 
-    def get_state(self) -> tuple:
-        return (self.m, self.l_f, self.l_r, self.I_z, self.spring_front, self.spring_rear, self.averaged_time)
+def payload_start(vehicle: VehicleParameters) -> PayloadState:
+    """The parameters' values, before anything is weighed."""
+    v = vehicle
+    return PayloadState(v.m, v.l_f, v.l_r, v.I_z, *static_spring_loads(v), 0.0)
 
-    def set_state(self, state: tuple) -> None:
-        (self.m, self.l_f, self.l_r, self.I_z, self.spring_front, self.spring_rear, self.averaged_time) = state
 
-    def axle_loads(self) -> tuple[float, float]:
-        """The front and rear axle loads [N] as weighed: the averaged spring forces plus the axles' weight."""
-        v = self.vehicle
-        return self.spring_front + v.m_a_f * GRAVITY, self.spring_rear + v.m_a_r * GRAVITY
+def payload_axle_loads(b: PayloadState, vehicle: VehicleParameters) -> tuple[float, float]:
+    """The front and rear axle loads [N] as weighed: the averaged spring forces plus the axles' weight."""
+    return b.spring_front + vehicle.m_a_f * GRAVITY, b.spring_rear + vehicle.m_a_r * GRAVITY
 
-    def update(self, h: float, a_x: float, spring_front: float, spring_rear: float) -> None:
-        """One sample h [s] after the last: a_x [m/s2], the front and rear spring force sums [N]."""
-        v = self.vehicle
-        if not (h > 0.0 and abs(a_x) <= self.a_x_max and spring_front > 0.0 and spring_rear > 0.0):
-            return
-        mass = (spring_front + spring_rear) / GRAVITY + v.m_a_f + v.m_a_r
-        if not MASS_RANGE[0] * v.m <= mass <= MASS_RANGE[1] * v.m:
-            return
-        self.averaged_time = min(self.averaged_time + h, self.time_constant)
-        weight = h / self.averaged_time
-        self.spring_front += weight * (spring_front - self.spring_front)
-        self.spring_rear += weight * (spring_rear - self.spring_rear)
-        front_load, rear_load = self.axle_loads()  # N
+
+def payload_update(b: PayloadState, h: float, a_x: float, spring_front: float, spring_rear: float,
+                   vehicle: VehicleParameters, settings) -> PayloadState:
+    """One sample h [s] after the last: a_x [m/s2], the front and rear spring force sums [N]; the averaging
+    time constant and the steady-driving bound are `settings.payload_time_constant` [s] and
+    `settings.payload_a_x_max` [m/s2]."""
+    v = vehicle
+    mass = (spring_front + spring_rear) / GRAVITY + v.m_a_f + v.m_a_r  # kg, this sample's weighing
+
+    def averaged():
+        averaged_time = fmin(b.averaged_time + h, settings.payload_time_constant)
+        weight = h / averaged_time
+        front = b.spring_front + weight * (spring_front - b.spring_front)
+        rear = b.spring_rear + weight * (spring_rear - b.spring_rear)
+        front_load, rear_load = front + v.m_a_f * GRAVITY, rear + v.m_a_r * GRAVITY  # N
         total = front_load + rear_load             # N
         wheelbase = v.l_f + v.l_r
-        self.m = total / GRAVITY
-        self.l_f = wheelbase * rear_load / total
-        self.l_r = wheelbase - self.l_f
-        mass_change = self.m - v.m
-        offset = self.m * (self.l_f - v.l_f) / mass_change if mass_change != 0.0 else 0.0
-        offset = max(-OFFSET_LIMIT * wheelbase, min(OFFSET_LIMIT * wheelbase, offset))
+        m = total / GRAVITY
+        l_f = wheelbase * rear_load / total
+        mass_change = m - v.m
+        offset = branch(mass_change != 0.0, lambda: m * (l_f - v.l_f) / mass_change, lambda: 0.0)
+        offset = fmax(-OFFSET_LIMIT * wheelbase, fmin(OFFSET_LIMIT * wheelbase, offset))
         inertia = payload_changed_body(v.m, v.l_f, v.I_z, mass_change, v.l_f + offset, v.payload_gyration_radius)[2]
-        self.I_z = max(inertia, INERTIA_FLOOR * v.I_z)
+        return PayloadState(m, l_f, wheelbase - l_f, fmax(inertia, INERTIA_FLOOR * v.I_z), front, rear, averaged_time)
 
-    def roll_lever(self) -> float:
-        """The sprung CG's height above the roll axis [m] at the adapted payload (section 5.5): `roll_lever` with the
-        weighed payload change dm at `payload_roll_lever`, (m_s h_s + dm h_p) / (m_s + dm), m_s the parameters'
-        sprung mass; at least 0; the parameter itself while nothing is weighed (dm = 0)."""
-        return payload_roll_lever(self.vehicle, self.m)
+    steady = logical_and(logical_and(h > 0.0, abs(a_x) <= settings.payload_a_x_max),
+                         logical_and(spring_front > 0.0, spring_rear > 0.0))
+    plausible = logical_and(MASS_RANGE[0] * v.m <= mass, mass <= MASS_RANGE[1] * v.m)
+    return branch(logical_and(steady, plausible), averaged, lambda: b)
 
-    def pitch_inertia(self) -> float:
-        """The sprung body's pitch inertia [kg.m2] at the adapted payload (section 5.7): `I_y_s`, changed as I_z
-        is (`payload_changed_pitch_inertia`), at least INERTIA_FLOOR of it; 0 if `I_y_s` is 0 (the body's pitch
-        left out)."""
-        v = self.vehicle
-        if not v.I_y_s > 0.0:
-            return 0.0
-        return max(payload_changed_pitch_inertia(v.I_y_s, v.I_z, self.I_z), INERTIA_FLOOR * v.I_y_s)
+
+def payload_lever(b: PayloadState, vehicle: VehicleParameters) -> float:
+    """The sprung CG's height above the roll axis [m] at the adapted payload (section 5.5): `payload_roll_lever`
+    at the weighed mass."""
+    return payload_roll_lever(vehicle, b.m)
+
+
+def payload_pitch_inertia(b: PayloadState, vehicle: VehicleParameters) -> float:
+    """The sprung body's pitch inertia [kg.m2] at the adapted payload (section 5.7): `I_y_s`, changed as I_z
+    is (`payload_changed_pitch_inertia`), at least INERTIA_FLOOR of it; 0 if `I_y_s` is 0 (the body's pitch
+    left out)."""
+    v = vehicle
+    return select(v.I_y_s > 0.0, fmax(payload_changed_pitch_inertia(v.I_y_s, v.I_z, b.I_z), INERTIA_FLOOR * v.I_y_s),
+                  0.0)

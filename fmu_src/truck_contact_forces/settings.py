@@ -13,6 +13,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from truck_contract.algebra import select, sqrt
 from truck_contract.codes import Discretisation, LateralMode, Observer
 from truck_contract.parameter_fields import ParameterError, check_fields, choice, count, quantity, switch
 
@@ -149,14 +150,19 @@ class ObserverSettings:
     @property
     def alpha(self) -> tuple[float, float, float]:
         """The super-twisting alpha per channel [rad/s3]: the parameter, or 1.1 L where it is 0."""
-        return tuple(a if a > 0.0 else LEVANT_ALPHA * L
+        return tuple(select(a > 0.0, a, LEVANT_ALPHA * L)
                      for a, L in zip((self.alpha_r, self.alpha_wf, self.alpha_wr), self.L))
 
     @property
     def lambda_(self) -> tuple[float, float, float]:
         """The super-twisting lambda per channel [(rad/s)^(1/2)/s]: the parameter, or 1.5 sqrt(L) where it is 0."""
-        return tuple(lam if lam > 0.0 else LEVANT_LAMBDA * math.sqrt(L)
+        return tuple(select(lam > 0.0, lam, LEVANT_LAMBDA * sqrt(L))
                      for lam, L in zip((self.lambda_r, self.lambda_wf, self.lambda_wr), self.L))
+
+
+def super_twisting_gains(settings: ObserverSettings) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(alpha [rad/s3], lambda [(rad/s)^(1/2)/s]) per channel, as the observers take them (what the FMUs log)."""
+    return settings.alpha, settings.lambda_
 
 
 def levant_bound(alpha: float, lambda_: float) -> float:
