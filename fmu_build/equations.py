@@ -9,8 +9,9 @@ in the Python FMU, operation by operation; a choice made at run time is `algebra
 
 - `estimator_equations_impl.h`: CasADi's C, one function `eq_<name>(arg, res, iw, w, mem)` per
   entry (hidden from the FMU's exports);
-- `estimator_equations.h`: includes it, the length and the offset of each field of the states
-  (`ESTIMATOR_STATE_LENGTH`, `X_FORCES`, ...), and a typed C wrapper per entry, named as the Python
+- `estimator_state.h`: the length and the offset of each field of the states (`X_LENGTH`,
+  `X_FORCES`, ...), for the driver and the FMI layer;
+- `estimator_equations.h`: includes the implementation and gives a typed C wrapper per entry, named as the Python
   function, with its Python arguments in their order: a state (a NamedTuple) or a vector is a
   `const double *` to its flat values, the vehicle parameters and the settings are pointers to the C
   structs of the contract (`model_parameters.h`), whose fields are read by the names the Python code
@@ -44,7 +45,7 @@ from truck_contract.signals import INPUT_NAMES  # noqa: E402
 from truck_contract.state_vector import flatten, length, slots, unflatten  # noqa: E402
 from truck_contract.vehicle import VehicleParameters  # noqa: E402
 
-SOURCE_NAME, HEADER_NAME = "estimator_equations_impl.h", "estimator_equations.h"
+SOURCE_NAME, HEADER_NAME, LAYOUT_NAME = "estimator_equations_impl.h", "estimator_equations.h", "estimator_state.h"
 OBJECT_TYPES = {"VehicleParameters": VehicleParameters, "ObserverSettings": settings_module.ObserverSettings}
 
 
@@ -66,6 +67,7 @@ GENERATED = (
     Generated(estimator.estimator_substep, ("x_next",)),
     Generated(estimator.estimator_finish, ("x_next",)),
     Generated(settings_module.super_twisting_gains, ("alpha", "lambda_")),
+    Generated(settings_module.levant_bound, ("bound",)),
     Generated(springs.static_roll_damping_ratio, ("zeta",)),
 )
 
@@ -212,7 +214,6 @@ def layout_macros() -> list[str]:
         lines.append(f"#define {prefix}_LENGTH {length(template)}")
         seen = set()
         for offset, (slot, unit) in enumerate(slots(template, prefix)):
-            base = slot.split("[")[0] if slot.endswith("]") and "[" in slot else slot
             base = slot[:slot.rfind("[")] if slot.endswith("]") else slot
             macro = _macro(base)
             if macro not in seen:
@@ -257,10 +258,13 @@ def generate() -> dict[str, str]:
     wrappers = "\n".join(_wrapper(entry, function, arguments, sizes)
                          for entry, function, arguments, sizes in traced_entries)
     header = (_banner() + "#ifndef ESTIMATOR_EQUATIONS_H\n#define ESTIMATOR_EQUATIONS_H\n\n"
-              "/* the types of the object arguments (VehicleParameters, ObserverSettings) come before this header */\n"
-              + "\n".join(layout_macros()) + "\n\n"
-              f'#include "{SOURCE_NAME}"\n\n' + declarations + "\n" + wrappers + "\n#endif\n")
-    return {SOURCE_NAME: source, HEADER_NAME: header}
+              "/* the types of the object arguments (VehicleParameters, ObserverSettings) come before this header;\n"
+              " * one translation unit includes it (the driver) */\n"
+              f'#include "{LAYOUT_NAME}"\n#include "{SOURCE_NAME}"\n\n' + declarations + "\n" + wrappers
+              + "\n#endif\n")
+    layout = (_banner() + "#ifndef ESTIMATOR_STATE_H\n#define ESTIMATOR_STATE_H\n\n" + "\n".join(layout_macros())
+              + "\n\n#endif\n")
+    return {SOURCE_NAME: source, HEADER_NAME: header, LAYOUT_NAME: layout}
 
 
 def write_equations(folder: Path) -> list[Path]:

@@ -31,7 +31,8 @@ from truck_contract import __version__
 
 from . import FMU_SRC, BuildError
 from .model_description import _model_structure, _unit_definitions, type_attributes, value_text
-from .equations import HEADER_NAME as EQUATIONS_H, SOURCE_NAME as EQUATIONS_IMPLEMENTATION, generate as generate_equations
+from .equations import (HEADER_NAME as EQUATIONS_H, LAYOUT_NAME as STATE_LAYOUT_H, SOURCE_NAME as EQUATIONS_IMPLEMENTATION,
+                        generate as generate_equations)
 from .native_tables import model_parameters_h, model_variables_h
 from .recipes import ESTIMATOR
 
@@ -40,7 +41,7 @@ NATIVE_SOURCE = FMU_SRC / "native_estimator"
 HAND_WRITTEN = ("estimator_core.c", "fmi2_estimator.c")  # in fmu_src/native_estimator/
 C_FILES = HAND_WRITTEN                                  # compiled (the core includes the equations)
 HEADERS = ("estimator_core.h",)
-GENERATED_HEADERS = ("model_parameters.h", "model_variables.h", EQUATIONS_H, EQUATIONS_IMPLEMENTATION)
+GENERATED_HEADERS = ("model_parameters.h", "model_variables.h", STATE_LAYOUT_H, EQUATIONS_H, EQUATIONS_IMPLEMENTATION)
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 # -fno-builtin-sin/-cos: GCC would merge a sin and a cos of one angle into one sincos call, which a libm need
 # not round as it rounds sin and cos (the Python core calls sin and cos)

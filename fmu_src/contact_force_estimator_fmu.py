@@ -52,39 +52,6 @@ _INITIAL_OUTPUT = {"Real": 0.0, "Integer": 0, "Boolean": False}
 _REAL_OUTPUT_NAMES = FORCE_NAMES + DERIVATIVE_NAMES + ADAPTED_NAMES
 
 
-_CONFIGURATION = ("n_channels", "implicit", "n_substeps", "lead_compensation", "K", "tau_eq", "alpha", "lambda_",
-                  "use_known_input", "q", "noise", "hold_max", "time_constant", "a_x_max", "vehicle")
-
-
-def _configuration(part) -> tuple:
-    """What configures an observer (and the observers inside it) or the payload adaptation: its
-    class and settings, not its state."""
-    inner = tuple(_configuration(getattr(part, name)) for name in ("super_twisting", "yaw") if hasattr(part, name))
-    return (type(part), tuple(getattr(part, name, None) for name in _CONFIGURATION), inner)
-
-
-_SPRINGS_CONFIGURATION = ("intensities", "ratios", "damper_time_constants", "static_spring_loads", "vehicle",
-                          "_roll_reference")
-_SPRINGS_FILTERS = ("sums", "differences", "body_differences")
-_SPRING_FILTER_CONFIGURATION = ("noise", "hold_max", "input_error", "unmodelled_error")  # the rest is set each step
-
-
-def _springs_configuration(tracker) -> tuple:
-    """What configures the spring tracking (its class, settings, the parameters' roll reference and each of its
-    filters: class, noise, hold_max, the modes' errors), not its state."""
-    filters = []
-    for name in _SPRINGS_FILTERS:
-        group = getattr(tracker, name, None)
-        filters.append(tuple((type(f),) + tuple(getattr(f, field, None) for field in _SPRING_FILTER_CONFIGURATION)
-                             for f in group) if isinstance(group, list) else None)
-    return (type(tracker),) + tuple(getattr(tracker, name, None) for name in _SPRINGS_CONFIGURATION) + tuple(filters)
-
-
-def _filters_configuration(filters) -> tuple | None:
-    """`_configuration` of each filter of a list (the lateral force filters); None if it is no list."""
-    return tuple(map(_configuration, filters)) if isinstance(filters, list) else None
-
-
 class ContactForceEstimator(TableSlave):
     author = "truck-contact-forces project"
     version = __version__
@@ -93,8 +60,9 @@ class ContactForceEstimator(TableSlave):
                    "accelerometers, by sliding-mode unknown-input observers (Khemoudj, Imine, Djemai, "
                    "IEEE CCA 2009)")
     MODULE_SCOPE = _MODULES
-    STATE_ATTRIBUTES = ("_inputs", "_outputs", "_values", "_core", "_time", "_dirty", "_committed_status",
-                        "_committed_bad_inputs")
+    # the estimator's state last: restoring it rebuilds the estimator from the parameter values before it
+    STATE_ATTRIBUTES = ("_inputs", "_outputs", "_values", "_time", "_dirty", "_committed_status",
+                        "_committed_bad_inputs", "_estimator_state")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -120,24 +88,38 @@ class ContactForceEstimator(TableSlave):
         self._output_position = {vr_of[name]: i for i, name in enumerate(_REAL_OUTPUT_NAMES)}
         self._input_vrs, self._output_vrs = frozenset(self._input_position), frozenset(self._output_position)
 
+    @property
+    def _estimator_state(self):
+        """The estimator's flat state (`ContactForceEstimator.get_state`, a list of floats); None before
+        fmi2ExitInitializationMode or with parameters out of range."""
+        return None if self._core is None else self._core.get_state()
+
+    @_estimator_state.setter
+    def _estimator_state(self, values):
+        if values is None:
+            self._core = None
+            return
+        self._core = EstimatorCore(*parameters_from_fmu_values(self._values))
+        self._core.set_state(values)
+
     @classmethod
     def check_restored_attributes(cls, attributes):
-        """A decoded state's core must be the one its parameter values build (TableSlave)."""
-        core = attributes["_core"]
-        if core is None:
-            return
-        try:
-            fresh = EstimatorCore(*parameters_from_fmu_values(attributes["_values"]))
-        except (ParameterError, KeyError, TypeError, ValueError) as exc:
-            raise StateFormatError(f"the state's parameter values do not build an estimator: {exc}") from None
-        if type(core) is not type(fresh) or (core.vehicle, core.settings) != (fresh.vehicle, fresh.settings) \
-                or _configuration(getattr(core, "observer", None)) != _configuration(fresh.observer) \
-                or _configuration(getattr(core, "payload", None)) != _configuration(fresh.payload) \
-                or _filters_configuration(getattr(core, "lateral", None)) != _filters_configuration(fresh.lateral) \
-                or _springs_configuration(getattr(core, "springs", None)) != _springs_configuration(fresh.springs):
-            raise StateFormatError("the state's estimator is not the one its parameter values configure")
+        """A decoded state's estimator state must be one the estimator its parameter values build can take."""
+        values = attributes["_estimator_state"]
         if len(attributes["_inputs"]) != len(INPUT_NAMES) or len(attributes["_outputs"]) != len(_REAL_OUTPUT_NAMES):
             raise StateFormatError("the state's inputs or outputs are not those of this FMU")
+        if values is None:
+            return
+        try:
+            core = EstimatorCore(*parameters_from_fmu_values(attributes["_values"]))
+        except (ParameterError, KeyError, TypeError, ValueError) as exc:
+            raise StateFormatError(f"the state's parameter values do not build an estimator: {exc}") from None
+        if not isinstance(values, list) or not all(type(v) is float and v == v for v in values):
+            raise StateFormatError("the state's estimator state is not a list of numbers")
+        try:
+            core.set_state(values)
+        except ValueError as exc:
+            raise StateFormatError(f"the state's estimator state does not fit: {exc}") from None
 
     def _getter(self, var):
         if var.causality == "input":

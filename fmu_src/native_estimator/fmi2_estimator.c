@@ -152,13 +152,13 @@ static fmi2Status evaluate(Instance *in, double t, const char *function) {
     for (i = 0; i < INPUT_COUNT; i++) inputs[i] = in->s.value[INPUT_VR[i]];
     if (estimator_update(&in->s.core, t, inputs) != 0)
         return fail(in, "%s: sample time %.17g s is before the previous sample at %.17g s", function, t,
-                    in->s.core.now.t_last);
-    for (i = 0; i < FORCE_COUNT; i++) in->s.value[FORCE_VR[i]] = in->s.core.now.forces[i];
-    for (i = 0; i < DERIVATIVE_COUNT; i++) in->s.value[DERIVATIVE_VR[i]] = in->s.core.now.observer.derivative[i];
-    in->s.value[VR_m_est] = in->s.core.now.payload.m;
-    in->s.value[VR_l_f_est] = in->s.core.now.payload.l_f;
-    in->s.value[VR_I_z_est] = in->s.core.now.payload.I_z;
-    status = in->s.core.now.status;
+                    in->s.core.state.t_last);
+    for (i = 0; i < FORCE_COUNT; i++) in->s.value[FORCE_VR[i]] = in->s.core.state.x[X_FORCES + i];
+    for (i = 0; i < DERIVATIVE_COUNT; i++) in->s.value[DERIVATIVE_VR[i]] = in->s.core.state.x[X_DERIVATIVE + i];
+    in->s.value[VR_m_est] = in->s.core.state.x[X_PAYLOAD_M];
+    in->s.value[VR_l_f_est] = in->s.core.state.x[X_PAYLOAD_L_F];
+    in->s.value[VR_I_z_est] = in->s.core.state.x[X_PAYLOAD_I_Z];
+    status = (int)in->s.core.state.x[X_STATUS];
     in->s.value[VR_estimator_status] = status;
     in->s.value[VR_estimate_valid] = (status & STATUS_INVALID) == 0;
     in->s.dirty = 0;
@@ -260,11 +260,9 @@ static int parameter_errors(const InstanceState *s, char *message, size_t size) 
     return count;
 }
 
-/* Levant (1998): the largest Lipschitz constant L of dx/dt that (alpha, lambda) cover (settings.py). */
-static double levant_bound(double alpha, double lambda) {
-    double b = 4.0 * alpha + pow(lambda, 2.0);
-    double root = (-b + sqrt(b * b + 16.0 * pow(lambda, 2.0) * alpha)) / 8.0;
-    return root < alpha ? root : alpha;
+/* The bad inputs of the last sample, bit i for input i. */
+static unsigned bad_inputs(const EstimatorCore *core) {
+    return (unsigned)core->state.x[X_BAD_INPUTS];
 }
 
 /* -- the log of status changes --------------------------------------------------------------------- */
@@ -277,7 +275,7 @@ static void condition_detail(const Instance *in, int bit, char *text, size_t siz
     text[0] = '\0';
     if (bit == STATUS_INPUT_NOT_FINITE) {
         for (i = 0; i < INPUT_COUNT; i++)
-            if ((in->s.core.now.bad_inputs >> i) & 1u && used < size)
+            if ((bad_inputs(&in->s.core) >> i) & 1u && used < size)
                 used += (size_t)snprintf(text + used, size - used, "%s%s = %g %s, limit %g", used ? ", " : "",
                                          INPUT_NAMES[i], value[INPUT_VR[i]], INPUT_UNITS[i], INPUT_LIMITS[i]);
     } else if (bit == STATUS_STEERING_OUT_OF_RANGE) {
@@ -291,8 +289,8 @@ static void condition_detail(const Instance *in, int bit, char *text, size_t siz
 }
 
 static void log_status_changes(Instance *in, double t) {
-    int previous = in->s.committed_status, current = in->s.core.now.status, k;
-    unsigned bad = in->s.core.now.bad_inputs;
+    int previous = in->s.committed_status, current = (int)in->s.core.state.x[X_STATUS], k;
+    unsigned bad = bad_inputs(&in->s.core);
     if (current == previous && bad == in->s.committed_bad_inputs) return;  /* nothing started or ended */
     for (k = 0; k < STATUS_LOGGED_COUNT; k++) {
         int bit = STATUS_LOGGED[k], position = 0;
@@ -444,16 +442,16 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
                      settings.q_wheel_model_bias, settings.noise_T, settings.noise_omega);
         else
             snprintf(wheels, sizeof wheels, "super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: "
-                     "omega_f %.3g rad/s3, omega_r %.3g rad/s3", levant_bound(alpha[1], lambda_[1]),
-                     levant_bound(alpha[2], lambda_[2]));
+                     "omega_f %.3g rad/s3, omega_r %.3g rad/s3", estimator_levant_bound(alpha[1], lambda_[1]),
+                     estimator_levant_bound(alpha[2], lambda_[2]));
         log_message(in, fmi2OK, "yaw rate: Kalman differentiator (q_r %g rad2/s7, noise_r %g rad/s; %s); wheel "
                     "speeds: %s", settings.q_r, settings.noise_r, model, wheels);
     } else if (settings.observer != OBSERVER_FIRST_ORDER) {
         double alpha[CHANNEL_COUNT], lambda_[CHANNEL_COUNT];
         estimator_super_twisting_gains(&settings, alpha, lambda_);
         log_message(in, fmi2OK, "super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: yaw_rate %.3g "
-                    "rad/s3, omega_f %.3g rad/s3, omega_r %.3g rad/s3", levant_bound(alpha[0], lambda_[0]),
-                    levant_bound(alpha[1], lambda_[1]), levant_bound(alpha[2], lambda_[2]));
+                    "rad/s3, omega_f %.3g rad/s3, omega_r %.3g rad/s3", estimator_levant_bound(alpha[0], lambda_[0]),
+                    estimator_levant_bound(alpha[1], lambda_[1]), estimator_levant_bound(alpha[2], lambda_[2]));
     }
     if (!settings.spring_tracking) {
         log_message(in, fmi2OK, "spring forces: read as they come (spring_tracking off)");
@@ -580,8 +578,8 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 #define STATE_MAGIC "TCFESTAT"
 /* 2: payload adaptation and Kalman differentiator states; 3: the wheel filters' last load; 4: the lateral force
  * filters; 5: the body's roll filters beside the spring forces', the modes' unmodelled mean square, the wheel
- * filters' constants in the core */
-#define STATE_FORMAT_VERSION 5u
+ * filters' constants in the core; 6: the flat state vector of the generated estimator (estimator_state.h) */
+#define STATE_FORMAT_VERSION 6u
 #define GUID_SIZE 64
 
 typedef struct {
@@ -624,8 +622,6 @@ static const char *invalid_state(const InstanceState *s) {
                                   STATE_ERROR};
     VehicleParameters vehicle;
     ObserverSettings settings;
-    RollReference reference;
-    WheelAxle wheels[2];
     char errors[64];
     int i, known = 0;
     for (i = 0; i < 5; i++) known |= (int)s->state == STATES[i];
@@ -638,8 +634,12 @@ static const char *invalid_state(const InstanceState *s) {
         if (VARIABLES[i].type == TYPE_INTEGER && !(v == floor(v) && fabs(v) <= 2147483647.0))
             return "an Integer that is not a 32-bit integer";
     }
-    if (s->committed_bad_inputs >= 1u << INPUT_COUNT || s->core.now.bad_inputs >= 1u << INPUT_COUNT
-        || s->core.before_last_sample.bad_inputs >= 1u << INPUT_COUNT) return "an input mask beyond the inputs";
+    if (s->committed_bad_inputs >= 1u << INPUT_COUNT) return "an input mask beyond the inputs";
+    for (i = 0; i < (int)(sizeof s->core.state / sizeof(double)); i++)
+        if (isnan(((const double *)&s->core.state)[i])) return "an estimator state with a NaN";
+    if (!(s->core.state.x[X_BAD_INPUTS] >= 0.0 && s->core.state.x[X_BAD_INPUTS] < (double)(1u << INPUT_COUNT)
+          && s->core.state.x[X_BAD_INPUTS] == floor(s->core.state.x[X_BAD_INPUTS])))
+        return "an input mask beyond the inputs";
     if (!s->core_ready) return NULL;
     if (parameter_errors(s, errors, sizeof errors)) return "parameters out of their ranges";
     memset(&vehicle, 0, sizeof vehicle);  /* padding too: the structs are compared byte for byte */
@@ -647,12 +647,6 @@ static const char *invalid_state(const InstanceState *s) {
     parameters_from_values(s->value, &vehicle, &settings);
     if (memcmp(&vehicle, &s->core.vehicle, sizeof vehicle) != 0 || memcmp(&settings, &s->core.settings, sizeof settings))
         return "an estimator whose parameters are not the parameter values";
-    estimator_roll_reference(&s->core.vehicle, &reference);
-    if (memcmp(&reference, &s->core.roll_reference, sizeof reference) != 0)
-        return "an estimator whose roll reference is not its parameters'";
-    estimator_wheel_constants(&s->core.vehicle, wheels);
-    if (memcmp(wheels, s->core.wheels, sizeof wheels) != 0)
-        return "an estimator whose wheel constants are not its parameters'";
     return NULL;
 }
 

@@ -29,7 +29,7 @@ from typing import Annotated, NamedTuple
 
 import numpy as np
 
-from truck_contract.algebra import branch, copysign, flag, fmax, logical_and, logical_not, logical_or, select
+from truck_contract.algebra import branch, copysign, flag, fmax, logical_and, logical_or, select
 from truck_contract.codes import LateralMode, Observer
 from truck_contract.constants import GRAVITY
 from truck_contract.signals import (ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, FRICTION_LIMIT, INPUT_LIMITS, INPUT_NAMES,

@@ -8,12 +8,11 @@ unit, meaning and admissible range once (`truck_contract.parameter_fields`). Nam
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from truck_contract.algebra import select, sqrt
+from truck_contract.algebra import fmin, select, sqrt
 from truck_contract.codes import Discretisation, LateralMode, Observer
 from truck_contract.parameter_fields import ParameterError, check_fields, choice, count, quantity, switch
 
@@ -172,8 +171,8 @@ def levant_bound(alpha: float, lambda_: float) -> float:
     holds for 4 L^2 + (4 alpha + lambda^2) L - lambda^2 alpha <= 0 [L in rad/s3].
     """
     b = 4.0 * alpha + lambda_ ** 2
-    root = (-b + math.sqrt(b * b + 16.0 * lambda_ ** 2 * alpha)) / 8.0
-    return min(root, alpha)
+    root = (-b + sqrt(b * b + 16.0 * lambda_ ** 2 * alpha)) / 8.0
+    return fmin(root, alpha)
 
 
 def available_presets() -> list[str]:

@@ -127,11 +127,11 @@ SHIM_EXPORT int core_run(const double *vehicle_values, const double *settings_va
         if (codes[k] == -1 && memcmp(&before, &core, sizeof core) != 0)
             codes[k] = -2;
         for (i = 0; i < FORCE_COUNT; ++i)
-            forces[(size_t)k * FORCE_COUNT + i] = core.now.forces[i];
+            forces[(size_t)k * FORCE_COUNT + i] = core.state.x[X_FORCES + i];
         for (i = 0; i < CHANNEL_COUNT; ++i)
-            derivatives[(size_t)k * CHANNEL_COUNT + i] = core.now.observer.derivative[i];
-        status[k] = core.now.status;
-        bad_inputs[k] = core.now.bad_inputs;
+            derivatives[(size_t)k * CHANNEL_COUNT + i] = core.state.x[X_DERIVATIVE + i];
+        status[k] = (int)core.state.x[X_STATUS];
+        bad_inputs[k] = (unsigned)core.state.x[X_BAD_INPUTS];
     }
     return 0;
 }
