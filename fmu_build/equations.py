@@ -88,6 +88,8 @@ class _Attributes:
         computed = getattr(self._class, attribute, None)
         if isinstance(computed, property):
             return computed.fget(self)
+        if isinstance(computed, functools.cached_property):
+            return computed.func(self)
         if attribute not in self.read:
             self.read[attribute] = self._casadi.SX.sym(f"{self._name}.{attribute}")
         return self.read[attribute]
@@ -103,6 +105,9 @@ def _casadi():
         casadi.GlobalOptions.setNumpyMode(-1)  # numpy's functions of a symbol give symbols, quietly
     except AttributeError:
         pass
+    # each operation as written: on the fly CasADi would simplify x + (y - x) to y, and x * 0 to 0, which
+    # floats do not (round-off, inf, NaN)
+    casadi.GlobalOptions.setSimplificationOnTheFly(False)
     return casadi
 
 

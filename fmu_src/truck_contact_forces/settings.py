@@ -8,6 +8,7 @@ unit, meaning and admissible range once (`truck_contract.parameter_fields`). Nam
 
 from __future__ import annotations
 
+import functools
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -137,22 +138,22 @@ class ObserverSettings:
     def __post_init__(self) -> None:
         check_fields(self)
 
-    @property
+    @functools.cached_property  # read at every step
     def K(self) -> tuple[float, float, float]:
         return (self.K_r, self.K_wf, self.K_wr)
 
-    @property
+    @functools.cached_property  # read at every step
     def L(self) -> tuple[float, float, float]:
         """Bounds of the channels' second derivatives [rad/s3], order yaw rate, omega_f, omega_r."""
         return (self.L_r, self.L_wf, self.L_wr)
 
-    @property
+    @functools.cached_property  # read at every step
     def alpha(self) -> tuple[float, float, float]:
         """The super-twisting alpha per channel [rad/s3]: the parameter, or 1.1 L where it is 0."""
         return tuple(select(a > 0.0, a, LEVANT_ALPHA * L)
                      for a, L in zip((self.alpha_r, self.alpha_wf, self.alpha_wr), self.L))
 
-    @property
+    @functools.cached_property  # read at every step
     def lambda_(self) -> tuple[float, float, float]:
         """The super-twisting lambda per channel [(rad/s)^(1/2)/s]: the parameter, or 1.5 sqrt(L) where it is 0."""
         return tuple(select(lam > 0.0, lam, LEVANT_LAMBDA * sqrt(L))
