@@ -44,7 +44,7 @@ from truck_contract.algebra import branch, flag, fmax, logical_and, logical_or, 
 from truck_contract.constants import GRAVITY
 from truck_contract.vehicle import VehicleParameters
 
-from .observers import HOLD_TOLERANCE
+from .observers import is_held_frame, is_outlier
 from .payload import INERTIA_FLOOR, static_spring_loads
 
 OUTLIER_LOAD_SHARE = 1.0   # -, a frame this many axle loads off its prediction is an outlier (5.6)
@@ -56,18 +56,6 @@ MEAN_SQUARE_TIME = 1.0     # s, time constant of the running mean squares of a m
 MODE_START_DEVIATION = 1e-3  # m or rad, 1 sigma of a relative deflection at the first sample (5.6)
 ROLL_COUPLING = 0.7        # -, the share of the other axle's roll mode in the body's roll an axle's mode sees (5.7)
 SUM_REGRESSORS = (1.0, 0.0)  # -, (u0, u1) of the spring-force sum's measurement S = K e + S_b (5.6)
-
-
-def is_held_frame(value: float, last_measurement: float, held_time: float, hold_max: float):
-    """`observers.is_held_frame` (section 4.5) with the `and` a symbol can take: `value` repeats the last new
-    measurement, `held_time` [s] after it, within `hold_max` [s] (and `HOLD_TOLERANCE`)."""
-    return logical_and(value == last_measurement, held_time <= hold_max + HOLD_TOLERANCE)
-
-
-def is_outlier(innovation: float, limit: float, after_outlier: float):
-    """`observers.is_outlier` (section 5.6) with `after_outlier` a flag (1.0 or 0.0): a new value further than
-    `limit` from its prediction is an outlier, unless the previous new value was one too."""
-    return logical_and(after_outlier == 0.0, abs(innovation) > limit)
 
 
 def body_roll_damping_ratio(vehicle: VehicleParameters, spring_loads, damper_time_constants,
