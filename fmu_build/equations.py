@@ -60,6 +60,7 @@ class Generated:
 
 
 GENERATED = (
+    Generated(estimator.estimator_constants, ("c",)),
     Generated(estimator.estimator_start, ("x",)),
     Generated(estimator.same_sample_time, ("same",)),
     Generated(estimator.estimator_prepare, ("x_next", "sample"), {"u": len(INPUT_NAMES)}),
@@ -72,7 +73,7 @@ GENERATED = (
 )
 
 # The states whose layout the C sees: (macro prefix, NamedTuple default instance)
-LAYOUTS = (("X", estimator.EstimatorState()), ("SAMPLE", estimator.Sample()))
+LAYOUTS = (("X", estimator.EstimatorState()), ("SAMPLE", estimator.Sample()), ("C", estimator.EstimatorConstants()))
 
 
 class _Attributes:

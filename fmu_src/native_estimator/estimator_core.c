@@ -18,6 +18,7 @@ void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const
         core->vehicle.h_rc_f = core->vehicle.h_a_f;
     if (!(core->vehicle.h_rc_r >= 0.0))
         core->vehicle.h_rc_r = core->vehicle.h_a_r;
+    estimator_constants(&core->vehicle, &core->settings, core->constants);
     estimator_reset(core);
 }
 
@@ -49,7 +50,7 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     memcpy(s->before, s->x, sizeof s->x);
     s->taken = 1.0;
     s->t_last = t;
-    estimator_prepare(s->before, t, inputs, &core->vehicle, &core->settings, s->x, sample);
+    estimator_prepare(s->before, t, inputs, core->constants, &core->vehicle, &core->settings, s->x, sample);
     count = estimator_substeps(s->x, sample, &core->settings);
     for (j = 0.0; j < count; j += 1.0) {
         estimator_substep(s->x, sample, j, &core->settings, next);

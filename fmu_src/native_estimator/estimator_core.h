@@ -29,6 +29,7 @@ typedef struct {
 typedef struct {
     VehicleParameters vehicle;   /* h_rc_f, h_rc_r resolved (not negative) */
     ObserverSettings settings;
+    double constants[C_LENGTH];  /* estimator_constants of the parameters */
     EstimatorState state;
 } EstimatorCore;
 

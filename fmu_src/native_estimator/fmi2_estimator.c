@@ -622,6 +622,7 @@ static const char *invalid_state(const InstanceState *s) {
                                   STATE_ERROR};
     VehicleParameters vehicle;
     ObserverSettings settings;
+    EstimatorCore fresh;
     char errors[64];
     int i, known = 0;
     for (i = 0; i < 5; i++) known |= (int)s->state == STATES[i];
@@ -647,6 +648,9 @@ static const char *invalid_state(const InstanceState *s) {
     parameters_from_values(s->value, &vehicle, &settings);
     if (memcmp(&vehicle, &s->core.vehicle, sizeof vehicle) != 0 || memcmp(&settings, &s->core.settings, sizeof settings))
         return "an estimator whose parameters are not the parameter values";
+    estimator_init(&fresh, &vehicle, &settings);
+    if (memcmp(fresh.constants, s->core.constants, sizeof fresh.constants) != 0)
+        return "an estimator whose constants are not its parameters'";
     return NULL;
 }
 

@@ -45,7 +45,7 @@ from .payload import (PayloadState, payload_axle_loads, payload_lever, payload_p
 from .reconstruction import (axle_loads, axle_vertical_forces, lateral_forces_lateral_mode,
                              lateral_forces_paper_mode, longitudinal_forces)
 from .settings import ObserverSettings
-from .springs import SpringTrackerState, spring_tracker_step
+from .springs import SpringConstants, SpringTrackerState, spring_constants, spring_tracker_step
 from .wheel_model import WheelFilterState, wheel_filter_load, wheel_filter_step
 from .yaw_model import YawFilterState, yaw_filter_step
 
@@ -85,6 +85,16 @@ class Sample(NamedTuple):
     kalman: Annotated[tuple, "rad/s2"] = ZEROS3   # observer 4: its yaw and wheel derivative estimates (4.5-4.7)
 
 
+class EstimatorConstants(NamedTuple):
+    """What the estimator computes once from the parameters (`estimator_constants`)."""
+
+    springs: SpringConstants = SpringConstants()
+
+
+def estimator_constants(vehicle: VehicleParameters, settings: ObserverSettings) -> EstimatorConstants:
+    return EstimatorConstants(spring_constants(vehicle, settings))
+
+
 def estimator_start(vehicle: VehicleParameters, settings: ObserverSettings) -> EstimatorState:
     """The state before the first sample."""
     return EstimatorState(payload=payload_start(vehicle))
@@ -105,7 +115,7 @@ def bad_input_bits(u) -> float:
     return bits
 
 
-def estimator_prepare(x: EstimatorState, t: float, u, vehicle: VehicleParameters,
+def estimator_prepare(x: EstimatorState, t: float, u, c: EstimatorConstants, vehicle: VehicleParameters,
                       settings: ObserverSettings) -> tuple[EstimatorState, Sample]:
     """The sample `u` at `t` [s] up to the observers' sub-steps: the input checks, the spring tracking (5.6),
     the axle loads (5.1) and observer 4's Kalman filters (4.5-4.7)."""
@@ -122,7 +132,7 @@ def estimator_prepare(x: EstimatorState, t: float, u, vehicle: VehicleParameters
         lever = payload_lever(x.payload, p)
         springs, tracked, dampers, roll_acceleration, pitch_acceleration = branch(
             s.spring_tracking != 0.0,
-            lambda: spring_tracker_step(x.springs, h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y,
+            lambda: spring_tracker_step(x.springs, c.springs, h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y,
                                         (a_z_f, a_z_r, a_phi_f, a_phi_r), loads,
                                         (x.payload.spring_front, x.payload.spring_rear),
                                         payload_pitch_inertia(x.payload, p), lever, p, s),
@@ -299,10 +309,11 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
     return branch(abs(delta) >= s.delta_max, out_of_range, in_range)
 
 
-def estimator_step(x: EstimatorState, t: float, u, vehicle: VehicleParameters,
+def estimator_step(x: EstimatorState, t: float, u, c: EstimatorConstants, vehicle: VehicleParameters,
                    settings: ObserverSettings) -> EstimatorState:
-    """One sample: `estimator_prepare`, the sliding-mode observer's sub-steps, `estimator_finish`."""
-    state, sample = estimator_prepare(x, t, u, vehicle, settings)
+    """One sample: `estimator_prepare`, the sliding-mode observer's sub-steps, `estimator_finish`; `c` is
+    `estimator_constants(vehicle, settings)`."""
+    state, sample = estimator_prepare(x, t, u, c, vehicle, settings)
     for j in range(int(estimator_substeps(state, sample, settings))):
         state = estimator_substep(state, sample, float(j), settings)
     return estimator_finish(x, state, sample, t, vehicle, settings)
@@ -315,6 +326,7 @@ class ContactForceEstimator:
     def __init__(self, vehicle: VehicleParameters, settings: ObserverSettings | None = None) -> None:
         self.vehicle = vehicle
         self.settings = settings if settings is not None else ObserverSettings()
+        self.constants = estimator_constants(self.vehicle, self.settings)
         self.start = estimator_start(self.vehicle, self.settings)
         self.reset()
 
@@ -385,7 +397,8 @@ class ContactForceEstimator:
             raise ValueError(f"sample time {t} s is before the previous sample at {self.t_last} s")
         self.before_last_sample = self.state
         self.t_last = t
-        self.state = estimator_step(self.state, t, tuple(map(float, inputs)), self.vehicle, self.settings)
+        self.state = estimator_step(self.state, t, tuple(map(float, inputs)), self.constants, self.vehicle,
+                                    self.settings)
         return self.state.forces
 
     def run(self, times, inputs) -> dict[str, np.ndarray]:
