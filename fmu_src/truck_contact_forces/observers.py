@@ -305,41 +305,6 @@ def is_outlier(innovation: float, limit: float, after_outlier: bool) -> bool:
     return not after_outlier and abs(innovation) > limit
 
 
-class FullCovarianceFilter:
-    """What a Kalman filter of `STATE_COUNT` states with a full covariance and held-frame detection
-    keeps (the C port's YawFilterState, WheelFilterState): its states `x`, P as a flat list of the
-    full matrix row by row, the last new measurement and the time since it.
-    `yaw_model.SingleTrackYawFilter` and `wheel_model.WheelTyreFilter`."""
-
-    STATE_COUNT = 0  # set by the subclass
-
-    def reset(self) -> None:
-        self.initialised = False
-        self.x = [0.0] * self.STATE_COUNT
-        self.P = [0.0] * (self.STATE_COUNT * self.STATE_COUNT)
-        self.last_measurement = 0.0  # last new value [unit of the measurement]
-        self.held_time = 0.0         # s since the last new value
-
-    def get_state(self) -> tuple:
-        return self.initialised, tuple(self.x), tuple(self.P), self.last_measurement, self.held_time
-
-    def set_state(self, state: tuple) -> None:
-        initialised, x, P, self.last_measurement, self.held_time = state
-        self.initialised, self.x, self.P = initialised, list(x), list(P)
-
-    def _correct(self, PH: list, s: float, innovation: float) -> None:
-        """The update of a scalar measurement with P H^T = `PH`, H P H^T + noise^2 = `s` and the
-        innovation: x += PH / s innovation, P -= (PH / s) PH^T (upper triangle, mirrored); one division."""
-        n, x, P = self.STATE_COUNT, self.x, self.P
-        inverse = 1.0 / s
-        for i in range(n):
-            gain = PH[i] * inverse
-            x[i] += gain * innovation
-            for j in range(i, n):
-                P[i * n + j] -= gain * PH[j]
-                P[j * n + i] = P[i * n + j]
-
-
 class ThreeStateFilter:
     """What a three-state Kalman filter with held-frame detection keeps: its states `x`, the six upper
     entries of P, the last new measurement, the time since it and whether it was an outlier.

@@ -1,6 +1,6 @@
 """The yaw acceleration from the yaw rate and the single-track model (docs/method.md section 4.6).
 
-`SingleTrackYawFilter` is the Kalman differentiator of section 4.5 on the yaw rate (states r,
+The yaw filter is the Kalman differentiator of section 4.5 on the yaw rate (states r,
 dr/dt, d2r/dt2, constant-jerk model) with four more states, the weights and offset of the single-track
 relation
 
@@ -12,23 +12,23 @@ the tyres' first-order relaxation over RELAXATION_RADII wheel radii, L [m] the w
 offset are random walks the filter learns from the yaw rate itself; each new
 CAN frame of the yaw rate at a speed of at least MODEL_MIN_SPEED gives, after the yaw-rate
 measurement, a second scalar measurement: 0 = dr/dt - (w . regressors) - b, with the model's error
-`noise_model` [rad/s2]. No tyre parameter is needed. The steering angle and a_y come in the same
-VDC2 frame as the yaw rate. `KalmanYawObserver` is observer 4: this filter on the yaw rate, the
-wheel and tyre filters of section 4.7 (or the super-twisting differentiator of section 4.2) on the
-wheel speeds.
+`noise_yaw_model` [rad/s2]. No tyre parameter is needed. The steering angle and a_y come in the same
+VDC2 frame as the yaw rate. Observer 4 is this filter on the yaw rate, the wheel and tyre filters
+of section 4.7 (or the super-twisting differentiator of section 4.2) on the wheel speeds.
 
-P is held as a flat list of the full 7 x 7 matrix, kept symmetric (each step computes the upper
-triangle and mirrors it). Scalar arithmetic, in the order the C port repeats (estimator_core.c
-yaw_filter_step).
+`yaw_filter_step` takes a `YawFilterState` and returns the next one. P is held as the upper
+triangle of the symmetric 7 x 7 matrix, row by row (`kalman.packed_index`). Scalar arithmetic,
+plain floats in the Python FMU; the native FMU's C is generated from it.
 """
 
 from __future__ import annotations
 
-import math
-from typing import Sequence
+from typing import Annotated, NamedTuple
 
-from .observers import FullCovarianceFilter, KalmanDifferentiator, SuperTwistingDifferentiator, is_held_frame
-from .wheel_model import WheelTyreFilter
+from truck_contract.algebra import branch, exp, logical_and
+
+from .kalman import kalman_scalar_measurement, packed_columns
+from .observers import KalmanDifferentiator, is_held_frame
 
 STATE_COUNT = 7  # r [rad/s], dr/dt [rad/s2], d2r/dt2 [rad/s3], w_kinematic, w_relaxed [1/s2], w_a_y [rad/m], b [rad/s2]
 RELAXATION_RADII = 2.0   # -, the relaxed slip difference lags over this many mean wheel radii (4.6)
@@ -38,171 +38,94 @@ MODEL_MIN_SPEED = 5.0    # m/s, below it the single-track measurement is not tak
 # trucks (0-3, 8-17 and 0.01-0.03) and the 0.11 rad/s2 of a 0.5 deg steering offset
 INITIAL_VARIANCES = (KalmanDifferentiator.INITIAL_DERIVATIVE_VARIANCE, KalmanDifferentiator.INITIAL_RATE_VARIANCE,
                      100.0, 100.0, 1.0, 0.1)
+_COLUMNS = packed_columns(STATE_COUNT)  # each column's positions in the packed P
 
 
-class SingleTrackYawFilter(FullCovarianceFilter):
-    """Observer 4's filter of the yaw rate, section 4.6 (with `model` False: section 4.5's
-    constant-jerk differentiator alone)."""
+class YawFilterState(NamedTuple):
+    """Observer 4's filter of the yaw rate, section 4.6 (with `settings.yaw_model` off: section 4.5's
+    constant-jerk differentiator alone); the default is the state before the first sample."""
 
-    STATE_COUNT = STATE_COUNT
-
-    def __init__(self, q: float, noise: float, hold_max: float, model: bool, noise_model: float,
-                 q_slip: float, q_a_y: float, q_bias: float, wheelbase: float, relaxation_length: float) -> None:
-        """q [rad2/s7], noise [rad/s], hold_max [s] as section 4.5; noise_model [rad/s2]; q_slip
-        [1/s5], q_a_y [rad2/(m2 s)] and q_bias [rad2/s5] the random walks of the weights and the offset;
-        wheelbase, relaxation_length [m]."""
-        if not (q > 0.0 and noise > 0.0 and hold_max >= 0.0 and noise_model > 0.0 and q_slip > 0.0
-                and q_a_y > 0.0 and q_bias > 0.0 and wheelbase > 0.0 and relaxation_length > 0.0):
-            raise ValueError("single-track yaw filter: every setting must be > 0 (hold_max >= 0)")
-        self.q, self.noise, self.hold_max = float(q), float(noise), float(hold_max)
-        self.model, self.noise_model = bool(model), float(noise_model)
-        self.q_slip, self.q_a_y, self.q_bias = float(q_slip), float(q_a_y), float(q_bias)
-        self.wheelbase, self.relaxation_length = float(wheelbase), float(relaxation_length)
-        self.reset()
-
-    def reset(self) -> None:
-        super().reset()
-        self.relaxed, self.model_started = 0.0, False  # s_relaxed [rad]; False below MODEL_MIN_SPEED
-
-    def get_state(self) -> tuple:
-        return super().get_state() + (self.relaxed, self.model_started)
-
-    def set_state(self, state: tuple) -> None:
-        super().set_state(state[:-2])
-        self.relaxed, self.model_started = state[-2:]
-
-    def step(self, h: float, yaw_rate: float, delta: float, a_y: float, speed: float) -> float:
-        """Take the sample measured h [s] after the previous one: yaw_rate [rad/s], delta [rad],
-        a_y [m/s2], speed [m/s]. Return the estimate of dr/dt [rad/s2]."""
-        n, x, P = STATE_COUNT, self.x, self.P
-        if not self.initialised:
-            self.initialised = True
-            x[0] = yaw_rate
-            P[0] = self.noise * self.noise
-            for i, variance in enumerate(INITIAL_VARIANCES, start=1):
-                P[i * n + i] = variance
-            self.last_measurement, self.held_time = yaw_rate, 0.0
-            return x[1]
-        if not h > 0.0:
-            return x[1]
-        self._predict(h)
-        self.held_time += h
-        if is_held_frame(yaw_rate, self.last_measurement, self.held_time, self.hold_max):
-            return x[1]  # a held frame (section 4.5)
-        frame_time = self.held_time
-        self.last_measurement, self.held_time = yaw_rate, 0.0
-        self._update((0,), (1.0,), yaw_rate, self.noise * self.noise)
-        if not (self.model and speed >= MODEL_MIN_SPEED):
-            self.model_started = False
-            return x[1]
-        slip = delta - self.wheelbase * yaw_rate / speed
-        if self.model_started:
-            self.relaxed += (slip - self.relaxed) * (1.0 - math.exp(-speed * frame_time / self.relaxation_length))
-        else:
-            self.relaxed, self.model_started = slip, True
-        self._update((1, 3, 4, 5, 6), (1.0, -slip, -self.relaxed, a_y, -1.0), 0.0, self.noise_model * self.noise_model)
-        return x[1]
-
-    def _predict(self, h: float) -> None:
-        """x = F x, P = F P F^T + Q: F the constant-jerk block on (r, dr/dt, d2r/dt2), the weights
-        random walks."""
-        n, x, P = STATE_COUNT, self.x, self.P
-        a, b = h, 0.5 * h * h
-        x[0] = x[0] + a * x[1] + b * x[2]
-        x[1] = x[1] + a * x[2]
-        for j in range(n):  # M = F P: rows 0 and 1
-            P[j] = P[j] + a * P[n + j] + b * P[2 * n + j]
-            P[n + j] = P[n + j] + a * P[2 * n + j]
-        # F P F^T = M F^T: columns 0 and 1 change; their upper entries (0, 0), (0, 1), (1, 1)
-        P[0] = P[0] + a * P[1] + b * P[2]
-        P[1] = P[1] + a * P[2]
-        P[n + 1] = P[n + 1] + a * P[n + 2]
-        for i in range(n):
-            for j in range(i):
-                P[i * n + j] = P[j * n + i]
-        h2 = h * h
-        h3 = h2 * h
-        q = self.q
-        P[0] += q * (h3 * h2 / 20.0)
-        P[1] += q * (h2 * h2 / 8.0)
-        P[2] += q * (h3 / 6.0)
-        P[n + 1] += q * (h3 / 3.0)
-        P[n + 2] += q * (h2 / 2.0)
-        P[2 * n + 2] += q * h
-        P[3 * n + 3] += self.q_slip * h
-        P[4 * n + 4] += self.q_slip * h
-        P[5 * n + 5] += self.q_a_y * h
-        P[6 * n + 6] += self.q_bias * h
-        P[n], P[2 * n], P[2 * n + 1] = P[1], P[2], P[n + 2]
-
-    def _update(self, index: tuple, H: tuple, z: float, noise_variance: float) -> None:
-        """The scalar measurement z = sum(H[k] x[index[k]]) + noise."""
-        n, x, P = STATE_COUNT, self.x, self.P
-        PH = [0.0] * n
-        predicted = 0.0
-        for k, j in enumerate(index):
-            predicted += H[k] * x[j]
-            for i in range(n):
-                PH[i] += P[i * n + j] * H[k]
-        s = noise_variance
-        for k, j in enumerate(index):
-            s += H[k] * PH[j]
-        self._correct(PH, s, z - predicted)
+    initialised: Annotated[float, "-"] = 0.0  # 1.0 once the first sample was taken
+    x: Annotated[tuple, "rad/s, rad/s2, rad/s3, 1/s2, 1/s2, rad/m, rad/s2"] = (0.0,) * STATE_COUNT
+    # r, dr/dt, d2r/dt2, w_kinematic, w_relaxed, w_a_y, b
+    P: Annotated[tuple, "products of x's units"] = (0.0,) * (STATE_COUNT * (STATE_COUNT + 1) // 2)
+    # covariance of x, upper triangle row by row
+    last_measurement: Annotated[float, "rad/s"] = 0.0  # the last new yaw rate
+    held_time: Annotated[float, "s"] = 0.0             # since the last new yaw rate
+    relaxed: Annotated[float, "rad"] = 0.0             # s_relaxed
+    model_started: Annotated[float, "-"] = 0.0         # 1.0 once the model was measured; 0.0 below MODEL_MIN_SPEED
 
 
-class KalmanYawObserver:
-    """Observer 4, sections 4.5 to 4.7: the Kalman filter of the yaw rate (channel 0), with the
-    single-track model as its second measurement (`SingleTrackYawFilter`), and on the wheel speeds
-    (channels 1 and 2) the wheel and tyre filters of section 4.7 (`wheel_model.WheelTyreFilter`)
-    or, without them, the super-twisting differentiator of section 4.2 (as observer 2).
+def yaw_filter_predict(x: tuple, P: tuple, h: float, settings) -> tuple[tuple, tuple]:
+    """x = F x, P = F P F^T + Q over h [s]: F the constant-jerk block on (r, dr/dt, d2r/dt2), the weights
+    and the offset random walks; settings.q_r [rad2/s7], q_yaw_model_slip [1/s5], q_yaw_model_a_y
+    [rad2/(m2 s)] and q_yaw_model_bias [rad2/s5] their intensities."""
+    a, b = h, 0.5 * h * h
+    x0, x1, x2 = x[0], x[1], x[2]
+    x = ((x0 + a * x1) + b * x2, x1 + a * x2) + x[2:]
+    row0, row1, row2 = P[0:7], (P[1],) + P[7:13], (P[2], P[8]) + P[13:18]  # rows 0, 1, 2 of P, whole
+    m0 = [(p0 + a * p1) + b * p2 for p0, p1, p2 in zip(row0, row1, row2)]  # row 0 of M = F P
+    m1 = [p1 + a * p2 for p1, p2 in zip(row1[1:], row2[1:])]              # row 1 of M, from column 1
+    # F P F^T = M F^T: of the upper triangle, (0, 0), (0, 1), (1, 1) change; rows 0 and 1 are M's
+    h2 = h * h
+    h3 = h2 * h
+    q, q_slip = settings.q_r, settings.q_yaw_model_slip
+    P = (((m0[0] + a * m0[1]) + b * m0[2]) + q * (h3 * h2 / 20.0), (m0[1] + a * m0[2]) + q * (h2 * h2 / 8.0),
+         m0[2] + q * (h3 / 6.0), m0[3], m0[4], m0[5], m0[6],
+         (m1[0] + a * m1[1]) + q * (h3 / 3.0), m1[1] + q * (h2 / 2.0), m1[2], m1[3], m1[4], m1[5],
+         P[13] + q * h, P[14], P[15], P[16], P[17],
+         P[18] + q_slip * h, P[19], P[20], P[21],
+         P[22] + q_slip * h, P[23], P[24],
+         P[25] + settings.q_yaw_model_a_y * h, P[26],
+         P[27] + settings.q_yaw_model_bias * h)
+    return x, P
 
-    Without the wheel filters the super-twisting differentiator runs on all three channels, so
-    that on the wheels it is observer 2 unchanged; its yaw estimate is replaced by the Kalman
-    filter's. With them it does not run. A channel of a Kalman filter counts as converged once
-    the filter has taken a step.
-    """
 
-    def __init__(self, super_twisting: SuperTwistingDifferentiator, yaw: SingleTrackYawFilter,
-                 wheels: tuple[WheelTyreFilter, WheelTyreFilter] | None = None) -> None:
-        self.super_twisting, self.yaw, self.wheels = super_twisting, yaw, wheels
-        self.reset()
+def yaw_filter_step(k: YawFilterState, h: float, yaw_rate: float, delta: float, a_y: float, speed: float,
+                    vehicle, settings) -> tuple[YawFilterState, float]:
+    """Take the sample measured h [s] after the previous one: yaw_rate [rad/s], delta [rad], a_y [m/s2],
+    speed [m/s]. `vehicle` gives the wheelbase l_f + l_r [m] and the relaxation length RELAXATION_RADII
+    mean wheel radii (r_w_f, r_w_r [m]); `settings` q_r [rad2/s7], noise_r [rad/s], hold_max [s] as
+    section 4.5, yaw_model (the single-track measurement on or off), noise_yaw_model [rad/s2] and the
+    intensities of `yaw_filter_predict`. Returns the next state and the estimate of dr/dt [rad/s2]."""
+    noise_variance = settings.noise_r * settings.noise_r
 
-    def reset(self) -> None:
-        self.super_twisting.reset()
-        self.yaw.reset()
-        for wheel in self.wheels or ():
-            wheel.reset()
-        self.derivative = (0.0,) * self.super_twisting.n_channels
-        self.sliding = (False,) * self.super_twisting.n_channels
+    def started():
+        """x = (yaw_rate, 0, ...), P diagonal: noise_r^2 and INITIAL_VARIANCES."""
+        P = [0.0] * len(k.P)
+        P[0] = noise_variance
+        for i, variance in enumerate(INITIAL_VARIANCES, start=1):
+            P[_COLUMNS[i][i]] = variance
+        return YawFilterState(1.0, (yaw_rate,) + (0.0,) * (STATE_COUNT - 1), tuple(P), yaw_rate, 0.0,
+                              k.relaxed, k.model_started)
 
-    def get_state(self) -> tuple:
-        wheels = tuple(wheel.get_state() for wheel in self.wheels or ())
-        return self.super_twisting.get_state(), self.yaw.get_state(), wheels, self.derivative, self.sliding
+    def predicted():
+        x, P = yaw_filter_predict(k.x, k.P, h, settings)
+        held_time = k.held_time + h
+        return branch(is_held_frame(yaw_rate, k.last_measurement, held_time, settings.hold_max),
+                      lambda: k._replace(x=x, P=P, held_time=held_time),  # a held frame (section 4.5)
+                      lambda: measured(x, P, held_time))
 
-    def set_state(self, state: tuple) -> None:
-        super_twisting, yaw, wheels, self.derivative, self.sliding = state
-        self.super_twisting.set_state(super_twisting)
-        self.yaw.set_state(yaw)
-        for wheel, wheel_state in zip(self.wheels or (), wheels):
-            wheel.set_state(wheel_state)
+    def measured(x, P, frame_time):
+        """The measurement yaw_rate = r + noise (section 4.5), then the model's if it is on and v >= MODEL_MIN_SPEED."""
+        x, P = kalman_scalar_measurement(x, P, _COLUMNS, (0,), (1.0,), yaw_rate, noise_variance)
+        return branch(logical_and(settings.yaw_model, speed >= MODEL_MIN_SPEED),
+                      lambda: modelled(x, P, frame_time),
+                      lambda: YawFilterState(1.0, x, P, yaw_rate, 0.0, k.relaxed, 0.0))
 
-    def step(self, h: float, x: Sequence[float], f_known: Sequence[float] | None = None,
-             single_track: tuple[float, float, float] = (0.0, 0.0, 0.0),
-             wheel_signals: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)) -> tuple:
-        """As the sliding-mode observers' step; `single_track` is (delta [rad], a_y [m/s2], speed [m/s]),
-        `wheel_signals` (T_f, T_r [N.m], a_x [m/s2], front and rear axle loads [N])."""
-        first = not self.yaw.initialised
-        yaw_acceleration = self.yaw.step(h, float(x[0]), *single_track)
-        if self.wheels is None:
-            wheels = self.super_twisting.step(h, x, f_known)[1:]
-            sliding = self.super_twisting.sliding[1:]
-        else:
-            T_f, T_r, a_x, load_f, load_r = wheel_signals
-            speed = single_track[2]
-            front, rear = self.wheels
-            wheels = (front.step(h, float(x[1]), T_f, a_x, load_f, speed),
-                      rear.step(h, float(x[2]), T_r, a_x, load_r, speed))
-            sliding = (not first, not first)
-        self.derivative = (yaw_acceleration,) + tuple(wheels)
-        self.sliding = (not first,) + tuple(sliding)
-        return self.derivative
+    def modelled(x, P, frame_time):
+        """The second measurement 0 = dr/dt - (w . regressors) - b (section 4.6)."""
+        wheelbase = vehicle.l_f + vehicle.l_r
+        relaxation_length = RELAXATION_RADII * 0.5 * (vehicle.r_w_f + vehicle.r_w_r)
+        slip = delta - wheelbase * yaw_rate / speed
+        # s through the tyres' first-order relaxation over the frame's travel v dt (from s itself at the start)
+        relaxed = branch(k.model_started != 0.0,
+                         lambda: k.relaxed + (slip - k.relaxed) * (1.0 - exp(-speed * frame_time / relaxation_length)),
+                         lambda: slip)
+        # 0 = dr/dt - w_kinematic s - w_relaxed s_relaxed + w_a_y a_y - b
+        x, P = kalman_scalar_measurement(x, P, _COLUMNS, (1, 3, 4, 5, 6), (1.0, -slip, -relaxed, a_y, -1.0), 0.0,
+                                         settings.noise_yaw_model * settings.noise_yaw_model)
+        return YawFilterState(1.0, x, P, yaw_rate, 0.0, relaxed, 1.0)
+
+    state = branch(k.initialised != 0.0, lambda: branch(h > 0.0, predicted, lambda: k), started)
+    return state, state.x[1]
