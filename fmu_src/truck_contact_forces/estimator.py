@@ -29,7 +29,7 @@ from typing import Annotated, NamedTuple
 
 import numpy as np
 
-from truck_contract.algebra import branch, copysign, flag, fmax, logical_and, logical_or, select
+from truck_contract.algebra import branch, flag, fmax, logical_and, logical_or, select
 from truck_contract.codes import LateralMode, Observer
 from truck_contract.constants import GRAVITY
 from truck_contract.signals import (ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, FRICTION_LIMIT, INPUT_LIMITS, INPUT_NAMES,
@@ -248,6 +248,12 @@ def plausible(forces, vehicle: VehicleParameters):
     return result
 
 
+def rolling_load(load, omega):
+    """The axle load [N] with the sign of the wheel speed omega [rad/s] (rolling backwards: against the
+    rolling resistance's direction, section 5.1); a zero speed counts as forwards, whatever its sign bit."""
+    return select(omega < 0.0, -load, load)
+
+
 def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadState, vehicle: VehicleParameters,
                 settings: ObserverSettings):
     """Sections 5 and 3.2 for one sample, with the bad-input rules of section 5.4: (forces, status bits, the
@@ -268,7 +274,7 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
         return body.m * a_x * front_share, body.m * a_x * (1.0 - front_share)
     F_x_f, F_x_r = branch(standstill, held_brake,
                           lambda: longitudinal_forces(p, T_f, T_r, omega_f_dot, omega_r_dot,
-                                                      copysign(F_z_front, omega_f), copysign(F_z_rear, omega_r)))
+                                                      rolling_load(F_z_front, omega_f), rolling_load(F_z_rear, omega_r)))
     status = select(standstill, float(Status.STANDSTILL), 0.0)
 
     def out_of_range():

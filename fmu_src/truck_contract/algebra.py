@@ -13,7 +13,8 @@ at run time is written with one of two functions:
 Results may be floats or (named) tuples of them, such as a filter's state. Traced, both sides of
 a choice are evaluated, so each must be defined whatever the condition holds (no division by a
 constant zero, no `math` call on a symbol: use this module's `sqrt`, `exp`, `fmax`, ...). In the
-generated C a selected -0.0 becomes +0.0; nothing else differs from the float.
+generated C a selected -0.0 becomes +0.0; nothing else differs from the float, so no equation may depend
+on the sign of a zero (compare with 0.0 instead of copying a sign).
 """
 
 from __future__ import annotations
@@ -90,14 +91,6 @@ def fmax(a, b):
 def fmin(a, b):
     """Python's min(a, b): b if b < a, else a."""
     return select(b < a, b, a)
-
-
-def copysign(magnitude, sign_source):
-    """|magnitude| with the sign of `sign_source` (of its sign bit, as math.copysign)."""
-    if _concrete(magnitude) and _concrete(sign_source):
-        return math.copysign(magnitude, sign_source)
-    import casadi
-    return casadi.copysign(magnitude, sign_source)
 
 
 def logical_and(a, b):
