@@ -9,10 +9,9 @@
  *
  * estimator_init copies the parameters and resets; estimator_update only records the sample time
  * (with the sample semantics the FMI layer relies on: a sample before the last one is refused with
- * -1, one at the same time replaces it) and sets the forces and the status to 0 (the derivative
- * estimates stay at the 0 of the reset). No observer, no reconstruction.
+ * -1, one at exactly the same time replaces it) and leaves the state vector at the zeros of the
+ * reset (forces, status, derivative estimates). No generated equation, no observer, no reconstruction.
  */
-#include <math.h>
 #include <string.h>
 
 #include "estimator_core.h"
@@ -27,8 +26,7 @@ void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const
 
 void estimator_reset(EstimatorCore *core)
 {
-    memset(&core->now, 0, sizeof core->now);
-    memcpy(&core->before_last_sample, &core->now, sizeof core->now);
+    memset(&core->state, 0, sizeof core->state);
 }
 
 void estimator_super_twisting_gains(const ObserverSettings *settings, double alpha[CHANNEL_COUNT],
@@ -43,39 +41,29 @@ void estimator_super_twisting_gains(const ObserverSettings *settings, double alp
     lambda_[2] = settings->lambda_wr;
 }
 
+double estimator_levant_bound(double alpha, double lambda_)
+{
+    (void)lambda_;  /* only the log at initialisation asks */
+    return alpha;
+}
+
 double estimator_static_roll_damping_ratio(const VehicleParameters *vehicle)
 {
     (void)vehicle;  /* only the log at initialisation asks */
     return 0.0;
 }
 
-void estimator_roll_reference(const VehicleParameters *vehicle, RollReference *reference)
-{
-    (void)vehicle;  /* only a restored state's check asks: estimator_init leaves it zero, so is it */
-    memset(reference, 0, sizeof *reference);
-}
-
-void estimator_wheel_constants(const VehicleParameters *vehicle, WheelAxle wheels[2])
-{
-    (void)vehicle;  /* only a restored state's check asks: estimator_init leaves them zero, so are they */
-    memset(wheels, 0, 2 * sizeof *wheels);
-}
-
 int estimator_has_sample_at(const EstimatorCore *core, double t)
 {
-    return core->now.has_t_last && fabs(t - core->now.t_last) <= (1e-9 + (1e-12 * fabs(t)));
+    return core->state.taken != 0.0 && t == core->state.t_last;
 }
 
 int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_COUNT])
 {
-    int i;
     (void)inputs;
-    if (!estimator_has_sample_at(core, t) && core->now.has_t_last && t < core->now.t_last)
+    if (!estimator_has_sample_at(core, t) && core->state.taken != 0.0 && t < core->state.t_last)
         return -1;
-    core->now.has_t_last = 1;
-    core->now.t_last = t;
-    for (i = 0; i < FORCE_COUNT; ++i)
-        core->now.forces[i] = 0.0;
-    core->now.status = 0;
+    core->state.taken = 1.0;
+    core->state.t_last = t;
     return 0;
 }

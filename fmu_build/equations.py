@@ -22,7 +22,7 @@ The driver (`estimator_core.c`) includes the header, so the equations are compil
 translation unit. Nothing here is committed: `python build_fmu.py` writes both files into the FMU's
 `sources/` (and the tests into their build folders). CasADi evaluates each operation as written
 (no reassociation, no contraction), so the C gives the Python's values bitwise on linux64, where
-both use the same libm (a selected -0.0 becomes +0.0). CasADi is needed at build time only; the
+both use the same libm, signs of zero included (`_exact_selects`). CasADi is needed at build time only; the
 generated C is plain C99.
 """
 
@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import re
 import sys
 import typing
 from dataclasses import dataclass, field
@@ -228,6 +229,19 @@ def layout_macros() -> list[str]:
     return lines
 
 
+_SELECTED = re.compile(r"\?([^:()]+):0\)")
+
+
+def _exact_selects(code: str) -> str:
+    """CasADi writes a choice `if_else(c, a, b)` as `(c?a:0) + (!c?b:0)`, which turns a selected -0.0
+    into +0.0; with -0.0, the additive identity of IEEE 754, in place of each 0 the sum is the selected
+    value bit for bit, its sign of zero too."""
+    exact, count = _SELECTED.subn(r"?\1:-0.0)", code)
+    if count == 0:  # the estimator has choices: their code is not the one this expects
+        raise BuildError("CasADi's code for a choice changed: fmu_build/equations.py must be revisited")
+    return exact
+
+
 def _banner() -> str:
     sources = sorted({inspect.getsourcefile(m) for m in (estimator, settings_module, springs)})
     listed = ", ".join(Path(s).relative_to(FMU_SRC.parent).as_posix() for s in sources)
@@ -258,7 +272,7 @@ def generate() -> dict[str, str]:
     pragmas = ("#include <math.h>\n#if defined(__GNUC__)\n#pragma GCC diagnostic ignored \"-Wunused-parameter\"\n"
                "#pragma GCC diagnostic ignored \"-Wunused-variable\"\n#endif\n"
                "#if defined(__GNUC__) && !defined(_WIN32)\n#pragma GCC visibility push(hidden)\n#endif\n")
-    source = _banner() + pragmas + generator.dump()
+    source = _banner() + pragmas + _exact_selects(generator.dump())
     declarations = "".join(f"int {function.name()}(const double **arg, double **res, long long int *iw, double *w, "
                            "int mem);\n" for _, function, _, _ in traced_entries)
     wrappers = "\n".join(_wrapper(entry, function, arguments, sizes)

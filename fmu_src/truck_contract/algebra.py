@@ -13,8 +13,7 @@ at run time is written with one of two functions:
 Results may be floats or (named) tuples of them, such as a filter's state. Traced, both sides of
 a choice are evaluated, so each must be defined whatever the condition holds (no division by a
 constant zero, no `math` call on a symbol: use this module's `sqrt`, `exp`, `fmax`, ...). In the
-generated C a selected -0.0 becomes +0.0; nothing else differs from the float, so no equation may depend
-on the sign of a zero (compare with 0.0 instead of copying a sign).
+generated C each choice gives what the float gives, bit for bit.
 """
 
 from __future__ import annotations
