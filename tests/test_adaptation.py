@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from truck_contact_forces import ContactForceEstimator, ObserverSettings
-from truck_contact_forces.observers import KalmanDifferentiator
-from truck_contact_forces.payload import PayloadAdaptation
-from truck_contact_forces.springs import SpringForceTracker
+from truck_contact_forces.observers import KalmanDifferentiatorState, kalman_differentiator_step
+from truck_contact_forces.payload import (PayloadState, payload_lever, payload_pitch_inertia, payload_start,
+                                          payload_update, static_spring_loads)
+from truck_contact_forces.springs import roll_frequency, spring_constants
 from truck_contract.constants import GRAVITY
 from truck_contract.parameter_fields import ParameterError
 from truck_contract.signals import INPUT_NAMES
@@ -21,6 +22,24 @@ from truck_contract.vehicle_model import payload_changed_body
 from truck_plant.parameters import load_truck, with_payload
 
 ROAD = load_vehicle_parameters("road_truck_18t")
+
+
+class Differentiator:
+    """`kalman_differentiator_step` with its q, noise and hold_max; `state` its `KalmanDifferentiatorState` after
+    the last sample."""
+
+    def __init__(self, q, noise, hold_max):
+        self.q, self.noise, self.hold_max = q, noise, hold_max
+        self.state = KalmanDifferentiatorState()
+
+    def step(self, h, z):
+        self.state, estimate = kalman_differentiator_step(self.state, h, z, self.q, self.noise, self.hold_max)
+        return estimate
+
+
+def adaptation_settings(time_constant, a_x_max):
+    """The payload adaptation's settings: its averaging time constant [s] and the steady-driving bound [m/s2]."""
+    return ObserverSettings(payload_time_constant=time_constant, payload_a_x_max=a_x_max)
 
 
 # -- 4.4 gains from the signal bounds ------------------------------------------------------------
@@ -44,13 +63,13 @@ def test_a_gain_between_zero_and_its_minimum_is_refused_with_the_rule_named(valu
 def test_kalman_differentiator_is_exact_on_a_quadratic_without_noise():
     # x = 0.3 + 0.2 t + 0.5 t^2: its model (constant second derivative) holds, so the filter's
     # estimate of dx/dt converges to 0.2 + t whatever the small noise level it assumes
-    kf = KalmanDifferentiator(q=1.0, noise=1e-4, hold_max=0.1)
+    kf = Differentiator(q=1.0, noise=1e-4, hold_max=0.1)
     h = 0.01
     for k in range(1001):
         t = k * h
         estimate = kf.step(h, 0.3 + 0.2 * t + 0.5 * t * t)
     assert estimate == pytest.approx(0.2 + 10.0, abs=1e-6)
-    assert kf.x[2] == pytest.approx(1.0, abs=1e-6)
+    assert kf.state.x[2] == pytest.approx(1.0, abs=1e-6)
 
 
 def test_kalman_differentiator_filters_white_noise_by_its_noise_level():
@@ -60,7 +79,7 @@ def test_kalman_differentiator_filters_white_noise_by_its_noise_level():
     truth = 0.1 * np.sin(2 * math.pi * 0.5 * t)
     derivative = 0.1 * 2 * math.pi * 0.5 * np.cos(2 * math.pi * 0.5 * t)
     measured = truth + sigma * rng.standard_normal(n)
-    kf = KalmanDifferentiator(q=1.0, noise=sigma, hold_max=0.1)
+    kf = Differentiator(q=1.0, noise=sigma, hold_max=0.1)
     estimates = np.array([kf.step(h, z) for z in measured])
     raw = np.diff(measured) / h  # a backward difference: noise sqrt(2) sigma / h = 0.28 rad/s2
     rms = lambda e: float(np.sqrt(np.mean(e[500:] ** 2)))
@@ -68,11 +87,11 @@ def test_kalman_differentiator_filters_white_noise_by_its_noise_level():
 
 
 def test_a_held_frame_is_predicted_not_measured_until_hold_max():
-    kf = KalmanDifferentiator(q=1.0, noise=0.002, hold_max=0.025)
+    kf = Differentiator(q=1.0, noise=0.002, hold_max=0.025)
     h = 0.01
     for k in range(200):  # a ramp of slope 0.5: the filter has learnt it
         kf.step(h, 0.5 * k * h)
-    value = kf.last_measurement
+    value = kf.state.last_measurement
     before = kf.step(h, value)  # the frame is held: prediction only, the slope estimate stays
     assert before == pytest.approx(0.5, rel=1e-3)
     kf.step(h, value)
@@ -94,7 +113,7 @@ def test_observer_4_without_the_wheel_model_is_the_yaw_kalman_filter_and_super_t
     four = ContactForceEstimator(ROAD, settings).run(times, inputs)
     two = ContactForceEstimator(ROAD, ObserverSettings(observer=2)).run(times, inputs)
     np.testing.assert_array_equal(four["omega_f_dot_est"], two["omega_f_dot_est"])
-    kf = KalmanDifferentiator(settings.q_r, 0.002, 0.1)
+    kf = Differentiator(settings.q_r, 0.002, 0.1)
     steps = np.diff(times, prepend=times[0])  # the estimator's h: the time since the previous sample
     np.testing.assert_allclose(four["yaw_acceleration_est"],
                                [kf.step(h, z) for h, z in zip(steps, inputs[:, INPUT_NAMES.index("yaw_rate")])],
@@ -145,20 +164,23 @@ def _static_springs(vehicle):
 def test_the_adaptation_recovers_the_empty_truck_from_its_static_spring_forces():
     empty = with_payload(load_truck("road_truck_18t"), 0.0).vehicle
     front, rear = _static_springs(empty)
-    adaptation = PayloadAdaptation(ROAD, time_constant=5.0, a_x_max=0.5)
-    assert (adaptation.m, adaptation.l_f, adaptation.I_z) == (ROAD.m, ROAD.l_f, ROAD.I_z)  # the parameters first
-    adaptation.update(0.01, 0.0, front, rear)  # the first steady sample is taken whole
+    settings = adaptation_settings(time_constant=5.0, a_x_max=0.5)
+    start = payload_start(ROAD)
+    assert (start.m, start.l_f, start.I_z) == (ROAD.m, ROAD.l_f, ROAD.I_z)  # the parameters first
+    adaptation = payload_update(start, 0.01, 0.0, front, rear, ROAD, settings)  # the first steady sample: whole
+    assert isinstance(adaptation, PayloadState)
     assert adaptation.m == pytest.approx(empty.m, rel=1e-12)
     assert adaptation.l_f == pytest.approx(empty.l_f, rel=1e-12)
     assert adaptation.l_r == pytest.approx(empty.l_r, rel=1e-12)
     # the payload's position and gyration radius are those the plant used: I_z exactly
     assert adaptation.I_z == pytest.approx(empty.I_z, rel=1e-9)
     # and the sprung body's pitch inertia changes as I_z does (section 5.7), the plant's rule
-    assert adaptation.pitch_inertia() == pytest.approx(empty.I_y_s, rel=1e-9)
-    assert PayloadAdaptation(dataclasses.replace(ROAD, I_y_s=0.0), 5.0, 0.5).pitch_inertia() == 0.0  # left out
+    assert payload_pitch_inertia(adaptation, ROAD) == pytest.approx(empty.I_y_s, rel=1e-9)
+    no_pitch = dataclasses.replace(ROAD, I_y_s=0.0)
+    assert payload_pitch_inertia(payload_start(no_pitch), no_pitch) == 0.0  # left out
     # the sprung CG's lever above the roll axis moves with the payload at payload_roll_lever (section 5.5)
-    assert adaptation.roll_lever() == pytest.approx(empty.roll_lever, rel=0.01)
-    assert PayloadAdaptation(ROAD, 5.0, 0.5).roll_lever() == ROAD.roll_lever  # nothing weighed yet
+    assert payload_lever(adaptation, ROAD) == pytest.approx(empty.roll_lever, rel=0.01)
+    assert payload_lever(start, ROAD) == ROAD.roll_lever  # nothing weighed yet
 
 
 @pytest.mark.parametrize("truck", ["road_truck_18t", "mining_truck_76t"])
@@ -168,26 +190,36 @@ def test_the_bodys_roll_frequency_follows_the_weighed_payload(truck, parameters_
     plant's, sqrt((K - m_s g h_s) / I), method 9.2), within the roll lever's 1 %; the set's own at its own loads."""
     laden, empty = (with_payload(load_truck(truck), share).vehicle for share in (1.0, 0.0))
     parameters, truth = (laden, empty) if parameters_laden else (empty, laden)
-    tracker = SpringForceTracker(parameters, 70.0, 1.0, 1.0, 1.0, 1.0, 0.1)
-    adaptation = PayloadAdaptation(parameters, time_constant=5.0, a_x_max=0.5)
-    adaptation.update(0.01, 0.0, *_static_springs(truth))
-    frequency = tracker.roll_frequency((adaptation.spring_front, adaptation.spring_rear), adaptation.roll_lever())
+    settings = ObserverSettings(noise_F_s=70.0, q_F_s_sum=1.0, q_F_s_gain=1.0, q_F_s_level=1.0, q_F_s_rate=1.0,
+                                hold_max=0.1, payload_time_constant=5.0, payload_a_x_max=0.5)
+    constants = spring_constants(parameters, settings)  # what the spring tracking takes the roll frequency from
+    adaptation = payload_update(payload_start(parameters), 0.01, 0.0, *_static_springs(truth), parameters, settings)
+    weighed = (adaptation.spring_front, adaptation.spring_rear)
+    frequency = roll_frequency(parameters, weighed, payload_lever(adaptation, parameters), constants=constants)
     assert frequency == pytest.approx(truth.body_roll_frequency, rel=0.005)
     assert abs(frequency / parameters.body_roll_frequency - 1.0) > 0.01  # the payloads' frequencies differ
-    assert tracker.roll_frequency(tracker.static_spring_loads, parameters.roll_lever) == parameters.body_roll_frequency
+    assert roll_frequency(parameters, weighed, payload_lever(adaptation, parameters)) == frequency  # the same uncached
+    assert constants.static_spring_loads == static_spring_loads(parameters)
+    assert roll_frequency(parameters, constants.static_spring_loads, parameters.roll_lever,
+                          constants=constants) == parameters.body_roll_frequency
 
 
 def test_the_adaptation_averages_only_while_the_truck_drives_steadily():
-    adaptation = PayloadAdaptation(ROAD, time_constant=1.0, a_x_max=0.5)
+    settings = adaptation_settings(time_constant=1.0, a_x_max=0.5)
+    adaptation = payload_start(ROAD)
     front, rear = _static_springs(ROAD)
-    adaptation.update(0.01, 2.0, 0.5 * front, 0.5 * rear)  # braking: not read
+
+    def update(b, a_x, spring_front, spring_rear):
+        return payload_update(b, 0.01, a_x, spring_front, spring_rear, ROAD, settings)
+    adaptation = update(adaptation, 2.0, 0.5 * front, 0.5 * rear)  # braking: not read
     assert adaptation.m == ROAD.m
-    adaptation.update(0.01, 0.0, -1.0, rear)  # a spring pulling: not a truck's
-    adaptation.update(0.01, 0.0, 100.0 * front, 100.0 * rear)  # 100 times the weight: not used
+    adaptation = update(adaptation, 0.0, -1.0, rear)  # a spring pulling: not a truck's
+    adaptation = update(adaptation, 0.0, 100.0 * front, 100.0 * rear)  # 100 times the weight: not used
     assert adaptation.m == ROAD.m and adaptation.averaged_time == 0.0
+    assert adaptation == payload_start(ROAD)  # none of the three changed anything
     for _ in range(300):  # 3 s of the laden truck's springs, then one sample 10 % lighter
-        adaptation.update(0.01, 0.1, front, rear)
-    adaptation.update(0.01, 0.1, 0.9 * front, 0.9 * rear)
+        adaptation = update(adaptation, 0.1, front, rear)
+    adaptation = update(adaptation, 0.1, 0.9 * front, 0.9 * rear)
     sprung_weight = front + rear
     expected = ROAD.m - 0.1 * sprung_weight * 0.01 / 1.0 / GRAVITY  # weight h / T with T = the time constant
     assert adaptation.m == pytest.approx(expected, rel=1e-9)

@@ -1,4 +1,6 @@
-"""Closed-form checks of the spring forces tracked between their CAN frames (method section 5.6)."""
+"""Closed-form checks of the spring forces tracked between their CAN frames (method section 5.6): the pure
+functions of `truck_contact_forces.springs` (`spring_tracker_step`, `spring_difference_step`, `body_roll_model_step`,
+...) stepped from their NamedTuple states."""
 
 from __future__ import annotations
 
@@ -7,13 +9,18 @@ import math
 import numpy as np
 import pytest
 
+import dataclasses
+import inspect
+
 from truck_contact_forces import ContactForceEstimator, ObserverSettings
+from truck_contact_forces import springs as springs_module
 from truck_contact_forces.payload import static_spring_loads
-from truck_contact_forces.springs import (BodyRollModel, SpringDifferenceFilter, SpringForceTracker,
-                                         body_roll_damping_ratio, oscillator_step)
+from truck_contact_forces.springs import (BodyRollState, ModeFilterState, SpringTrackerState, body_roll_damping_ratio,
+                                         body_roll_model_step, damper_time_constants_at, mode_value, oscillator_step,
+                                         spring_constants, spring_difference_step, spring_stiffnesses,
+                                         spring_tracker_step)
 from truck_contract.constants import GRAVITY
 from truck_contract.signals import INPUT_NAMES
-import dataclasses
 
 from truck_contract.vehicle import load_vehicle_parameters
 
@@ -34,24 +41,63 @@ NO_AXLES = (0.0, 0.0, 0.0, 0.0)  # the axle accelerometers (a_z_f, a_z_r, a_phi_
 
 
 class Regression:
-    """The spring-force difference filter with its roll mode off (stiffness 0): D = G y + r alone."""
+    """The spring-force difference filter (`spring_difference_step`) with its roll mode off (stiffness 0): D = G y + r
+    alone, no outlier limit; `state` its `ModeFilterState` after the last sample."""
 
     def __init__(self, noise=1.0, hold_max=0.1, q_gain=1.0, q_level=1e-6, q_rate=1e-6):
-        self.filter = SpringDifferenceFilter(noise, hold_max)
-        self.filter.q_gain, self.filter.q_level, self.filter.q_rate = q_gain, q_level, q_rate
-        self.filter.extras_start = (1e8, noise * noise, 1e4)
+        self.noise, self.hold_max = noise, hold_max
+        self.q_gain, self.q_level, self.q_rate = q_gain, q_level, q_rate
+        self.extras_start = (1e8, noise * noise, 1e4)
+        self.state = ModeFilterState()
 
     def step(self, h, z, y):
-        return self.filter.step(h, z, 0.0, 0.0, 0.0, 0.0, (y, 1.0))
+        self.state, value = spring_difference_step(self.state, h, z, 0.0, 0.0, 0.0, 0.0, y, 0.0, self.q_gain,
+                                                   self.q_level, self.q_rate, self.extras_start, self.noise,
+                                                   self.hold_max, math.inf)
+        return value
 
 
 def regression(**settings):
     return Regression(**settings)
 
 
+def tracker_settings(noise, q_sum, q_gain, q_level, q_rate, hold_max):
+    """The settings of the spring tracking: the noise of one spring force [N], the intensities per squared load of
+    section 5.6 and hold_max [s]."""
+    return ObserverSettings(noise_F_s=noise, q_F_s_sum=q_sum, q_F_s_gain=q_gain, q_F_s_level=q_level,
+                            q_F_s_rate=q_rate, hold_max=hold_max)
+
+
+class Tracker:
+    """`spring_tracker_step` of a vehicle and settings, `state` its `SpringTrackerState` after the last sample."""
+
+    def __init__(self, vehicle, noise, q_sum, q_gain, q_level, q_rate, hold_max):
+        self.vehicle = vehicle
+        self.settings = tracker_settings(noise, q_sum, q_gain, q_level, q_rate, hold_max)
+        self.constants = spring_constants(vehicle, self.settings)
+        self.state = SpringTrackerState()
+
+    def step(self, h, springs, a_y, axle_accelerations, loads, spring_loads, pitch_inertia=0.0, roll_lever=None):
+        """The tracked springs, the dampers' forces, the body's roll and pitch accelerations of one sample."""
+        self.state, *out = spring_tracker_step(self.state, self.constants, h, springs, a_y, axle_accelerations,
+                                               loads, spring_loads, pitch_inertia, roll_lever, self.vehicle,
+                                               self.settings)
+        return tuple(out)
+
+
 def tracked(tracker, h, springs, a_y=0.0, axles=NO_AXLES, loads=LOADS, spring_loads=SPRING_LOADS):
     """The tracker's spring forces of one sample."""
     return tracker.step(h, springs, a_y, axles, loads, spring_loads)[0]
+
+
+def roll_responses(frequency, h, a_y, zeta):
+    """(y, dy/dt) of `body_roll_model_step` at each sample of a_y, the first at h = 0, the others h [s] apart, from
+    the state before the first sample, with the roll mode at `frequency` [Hz] and the damping ratio zeta [-]."""
+    state, out = BodyRollState(), []
+    for k, a in enumerate(a_y):
+        state, y, rate = body_roll_model_step(state, h if k else 0.0, a, 2.0 * math.pi * frequency, zeta)
+        out.append((y, rate))
+    return np.array(out)
 
 
 def test_the_regression_learns_the_roll_gain_and_follows_a_y_between_frames():
@@ -65,7 +111,7 @@ def test_the_regression_learns_the_roll_gain_and_follows_a_y_between_frames():
     out = np.array([f.step(STEP if k else 0.0, z, a) for k, (z, a) in enumerate(zip(held, a_y))])
     late = times > 10.0
     truth = gain * a_y
-    assert f.filter.x[2] == pytest.approx(gain, rel=1e-3)
+    assert f.state.x[2] == pytest.approx(gain, rel=1e-3)
     assert np.max(np.abs(out[late] - truth[late])) < 2.0           # N, of a 1700 N amplitude
     assert np.max(np.abs(held[late] - truth[late])) > 400.0        # what the held frames would give
 
@@ -86,18 +132,18 @@ def test_a_repeated_value_within_hold_max_is_a_held_frame():
     f = regression(hold_max=0.1)
     f.step(0.0, 100.0, 1.0)
     f.step(STEP, 300.0, 1.0)        # a new frame: measured
-    measured = f.filter.get_state()
+    measured = f.state
     f.step(STEP, 300.0, 1.0)        # held: only predicted, the last measurement stays
-    assert f.filter.last_measurement == 300.0 and f.filter.held_time == pytest.approx(STEP)
-    assert f.filter.P[12] > measured[2][12]  # the variance of r grew: no update
+    assert f.state.last_measurement == 300.0 and f.state.held_time == pytest.approx(STEP)
+    assert f.state.P[12] > measured.P[12]  # the variance of r grew: no update
     for _ in range(10):
         f.step(STEP, 300.0, 1.0)
-    assert f.filter.held_time == 0.0       # beyond hold_max the constant value is measured
+    assert f.state.held_time == 0.0       # beyond hold_max the constant value is measured
 
 
 def test_constant_spring_forces_pass_through_bit_for_bit():
     # a truck at rest or driving straight on a flat road: nothing to track, nothing changed
-    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
+    tracker = Tracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
     springs = (61234.5, 58765.25, 43000.0, 44000.125)
     for k in range(200):
         assert tracked(tracker, STEP if k else 0.0, springs) == springs
@@ -106,7 +152,7 @@ def test_constant_spring_forces_pass_through_bit_for_bit():
 def test_the_sum_is_carried_forward_between_frames():
     # the axle's load rising at 20 kN/s (braking): the held frames lag by up to 2 kN, the tracked
     # sum follows the ramp (the constant-jerk model holds it exactly once converged)
-    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
+    tracker = Tracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
     times = np.arange(0.0, 5.0, STEP)
     ramp = lambda t: 60000.0 + 20000.0 * t
     held = frames(ramp, times)
@@ -118,20 +164,39 @@ def test_the_sum_is_carried_forward_between_frames():
     assert np.max(np.abs(held[late] - ramp(times[late]))) >= 1790.0
 
 
-def test_the_tracker_scales_with_the_axle_loads_and_the_anti_roll_bars():
-    tracker = SpringForceTracker(ROAD, 70.0, 2.0, 3.0, 5.0, 7.0, 0.1)
+def recording(monkeypatch, name):
+    """The arguments (by name) of each call `spring_tracker_step` makes to springs.`name`, which still runs."""
+    function = getattr(springs_module, name)
+    signature, calls = inspect.signature(function), []
+
+    def recorded(*args, **kwargs):
+        bound = signature.bind(*args, **kwargs)
+        bound.apply_defaults()
+        calls.append(bound.arguments)
+        return function(*args, **kwargs)
+    monkeypatch.setattr(springs_module, name, recorded)
+    return calls
+
+
+def test_the_tracker_scales_with_the_axle_loads_and_the_anti_roll_bars(monkeypatch):
+    # what the tracker gives its filters at each step: the sums' and differences' intensities, noise and outlier
+    # limits for the axle loads of that step (the filters' parameters are no state: they are arguments)
+    sums, differences = recording(monkeypatch, "spring_sum_step"), recording(monkeypatch, "spring_difference_step")
+    tracker = Tracker(ROAD, 70.0, 2.0, 3.0, 5.0, 7.0, 0.1)
     springs = (0.45 * LOADS[0], 0.45 * LOADS[0], 0.45 * LOADS[1], 0.45 * LOADS[1])
     for loads in (LOADS, (0.6 * LOADS[0], 2.0 * LOADS[1])):  # empty, laden: the payload adaptation's loads
+        del sums[:], differences[:]
         tracked(tracker, STEP, springs, loads=loads)
+        assert len(sums) == 2 and len(differences) == 4  # per axle: the sum, the forces' and the body's difference
         front, rear = loads
         roll_front = front / (1.0 + ROAD.roll_stiffness_ratio_f)
-        assert tracker.sums[0].q == pytest.approx(2.0 * front ** 2)
-        assert tracker.sums[0].noise == pytest.approx(math.sqrt(2.0) * 70.0)
-        assert tracker.sums[1].outlier_limit == pytest.approx(rear)
-        d = tracker.differences[0]
-        assert (d.q_gain, d.q_level, d.q_rate) == pytest.approx((3.0 * roll_front ** 2, 5.0 * roll_front ** 2,
-                                                                7.0 * roll_front ** 2))
-        assert tracker.differences[1].q_level == pytest.approx(5.0 * (rear / (1.0 + ROAD.roll_stiffness_ratio_r)) ** 2)
+        assert sums[0]["q"] == pytest.approx(2.0 * front ** 2)
+        assert sums[0]["noise"] == pytest.approx(math.sqrt(2.0) * 70.0)
+        assert sums[1]["outlier_limit"] == pytest.approx(rear)
+        d = differences[0]  # the front axle's forces' filter
+        assert (d["q_gain"], d["q_level"], d["q_rate"]) == pytest.approx((3.0 * roll_front ** 2, 5.0 * roll_front ** 2,
+                                                                         7.0 * roll_front ** 2))
+        assert differences[2]["q_level"] == pytest.approx(5.0 * (rear / (1.0 + ROAD.roll_stiffness_ratio_r)) ** 2)
 
 
 def test_the_estimator_uses_the_tracked_springs_unless_switched_off():
@@ -143,8 +208,7 @@ def test_the_estimator_uses_the_tracked_springs_unless_switched_off():
     vehicle = dataclasses.replace(ROAD, damper_time_constant_f=0.0, damper_time_constant_r=0.0)
     times = np.arange(0.0, 24.0, STEP)
     a_y = 1.0 - np.cos(2.0 * math.pi * times / 8.0)
-    roll = BodyRollModel(vehicle.body_roll_frequency)  # no dampers: undamped
-    y = np.array([roll.step(STEP if k else 0.0, a, 0.0)[0] for k, a in enumerate(a_y)])
+    y = roll_responses(vehicle.body_roll_frequency, STEP, a_y, 0.0)[:, 0]  # no dampers: undamped
     inputs = np.zeros((times.size, len(INPUT_NAMES)))
     inputs[:, INPUT_NAMES.index("omega_f")] = 10.0 / ROAD.r_w_f
     inputs[:, INPUT_NAMES.index("omega_r")] = 10.0 / ROAD.r_w_r
@@ -169,14 +233,14 @@ def test_the_estimator_uses_the_tracked_springs_unless_switched_off():
 
 
 def test_one_reading_an_axle_load_off_is_an_outlier_two_in_a_row_are_a_real_change():
-    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
+    tracker = Tracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
     front_load = LOADS[0]
     springs = (0.45 * front_load, 0.45 * front_load, 43000.0, 44000.0)
     for k in range(50):
         tracked(tracker, STEP if k else 0.0, springs)
     spike = (springs[0] + 1.2 * front_load,) + springs[1:]   # beyond one axle load from the prediction
     assert tracked(tracker, STEP, spike) == pytest.approx(springs, abs=1e-6)
-    assert tracker.sums[0].after_outlier and tracker.differences[0].after_outlier
+    assert tracker.state.sums[0].after_outlier and tracker.state.differences[0].after_outlier
     back = tracked(tracker, STEP, springs)                   # the next reading is measured again
     assert back == pytest.approx(springs, abs=1e-6)
     tracked(tracker, STEP, spike)                            # a real change: an outlier once,
@@ -188,7 +252,7 @@ def test_the_dampers_force_difference_follows_the_rate_of_the_spring_force_diffe
     # the body rolling steadily against the rear axle, its spring-force difference falling at
     # 3 kN/s with a_y = 0 (the remainder r of the regression): the dampers at the spring line add
     # tau dD/dt = tau (-3 kN/s), which the tracker gives from its state dr/dt once converged
-    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
+    tracker = Tracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
     times = np.arange(0.0, 6.0, STEP)
     difference = lambda t: 2000.0 - 3000.0 * t
     held = frames(difference, times)
@@ -200,8 +264,8 @@ def test_the_dampers_force_difference_follows_the_rate_of_the_spring_force_diffe
     assert rear == pytest.approx(ROAD.damper_time_constant_r * -3000.0, rel=0.02)
     assert abs(front) < 1.0  # N: the front axle does not roll
     assert (sum_front, sum_rear) == (0.0, 0.0)  # N: the axles at rest, no heave
-    paper = SpringForceTracker(load_vehicle_parameters("road_truck_18t"), 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
-    paper.damper_time_constants = (0.0, 0.0)  # the paper's model: no dampers
+    paper = Tracker(dataclasses.replace(ROAD, damper_time_constant_f=0.0, damper_time_constant_r=0.0),
+                    70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)  # the paper's model: no dampers
     _, dampers, _, _ = paper.step(STEP, (44000.0, 44000.0, 45000.0, 43000.0), 0.0, (1.0, -2.0, 3.0, 0.5), LOADS,
                                SPRING_LOADS)
     assert dampers == (0.0, 0.0, 0.0, 0.0)
@@ -210,10 +274,11 @@ def test_the_dampers_force_difference_follows_the_rate_of_the_spring_force_diffe
 def test_the_damper_time_constants_go_with_the_inverse_square_root_of_the_spring_loads():
     # springs levelled to half the parameters' load (an emptied truck): k_s halves, the dampers
     # keep their damping ratio (c_s by 1/sqrt(2)), so tau = c_s / k_s grows by sqrt(2)
-    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)
-    static = tracker.static_spring_loads
-    assert tracker.damper_time_constants_at(static) == (ROAD.damper_time_constant_f, ROAD.damper_time_constant_r)
-    half = tracker.damper_time_constants_at((0.5 * static[0], 0.5 * static[1]))
+    static = spring_constants(ROAD, tracker_settings(70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)).static_spring_loads
+    assert static == static_spring_loads(ROAD)
+    assert damper_time_constants_at(ROAD, static) == (ROAD.damper_time_constant_f, ROAD.damper_time_constant_r)
+    assert damper_time_constants_at(ROAD, static, static) == (ROAD.damper_time_constant_f, ROAD.damper_time_constant_r)
+    half = damper_time_constants_at(ROAD, (0.5 * static[0], 0.5 * static[1]), static)
     assert half == pytest.approx((math.sqrt(2.0) * ROAD.damper_time_constant_f,
                                   math.sqrt(2.0) * ROAD.damper_time_constant_r), rel=1e-12)
 
@@ -223,9 +288,7 @@ def test_the_body_roll_model_is_the_damped_oscillator_in_closed_form():
     # w = 2 pi 1.7 Hz, zeta 0.075 (the road truck's), w_d = w sqrt(1 - zeta^2); the trapezoidal rule
     # at 1 ms is within 1e-3 of it (the step's ramp over the first millisecond included)
     frequency, zeta, step = 1.7, 0.075, 1e-3
-    model = BodyRollModel(frequency)
-    model.step(0.0, 0.0, zeta)
-    out = np.array([model.step(step, 1.0, zeta) for _ in range(3000)])
+    out = roll_responses(frequency, step, [0.0] + [1.0] * 3000, zeta)[1:]
     times = np.arange(1, 3001) * step - 0.5 * step  # the ramp of the first step is a step half a step late
     w = 2.0 * math.pi * frequency
     w_d = w * math.sqrt(1.0 - zeta ** 2)
@@ -238,15 +301,20 @@ def test_the_body_roll_model_is_the_damped_oscillator_in_closed_form():
 
 
 def test_the_body_roll_model_has_unit_static_gain_and_is_stable_for_any_step():
-    model = BodyRollModel(1.7)  # no damping, steps far beyond the period: bounded all the same
-    model.step(0.0, 2.0, 0.0)
-    assert model.step(0.01, 2.0, 0.0) == (2.0, 0.0)  # at rest at a steady a_y
+    omega = 2.0 * math.pi * 1.7  # no damping, steps far beyond the period: bounded all the same
+    state, _, _ = body_roll_model_step(BodyRollState(), 0.0, 2.0, omega, 0.0)
+    state, y, rate = body_roll_model_step(state, 0.01, 2.0, omega, 0.0)
+    assert (y, rate) == (2.0, 0.0)  # at rest at a steady a_y
     for h in (0.001, 0.1, 10.0, 1e6):
-        model.step(h, -3.0, 0.0)
-        assert abs(model.y + 3.0) <= 5.0 + 1e-9
-    off = BodyRollModel(0.0)  # no roll mode: the regression on a_y itself, bit for bit
+        state, _, _ = body_roll_model_step(state, h, -3.0, omega, 0.0)
+        assert abs(state.y + 3.0) <= 5.0 + 1e-9
+    off = BodyRollState()  # no roll mode (w = 0): the regression on a_y itself, bit for bit
     samples = ((0.0, 1.25), (0.01, -0.3), (0.01, 7.0))
-    assert [off.step(h, a, 0.5) for h, a in samples] == [(1.25, 0.0), (-0.3, 0.0), (7.0, 0.0)]
+    out = []
+    for h, a in samples:
+        off, y, rate = body_roll_model_step(off, h, a, 0.0, 0.5)
+        out.append((y, rate))
+    assert out == [(1.25, 0.0), (-0.3, 0.0), (7.0, 0.0)]
 
 
 def test_the_roll_damping_ratio_is_pi_f_times_damping_over_stiffness():
@@ -262,12 +330,11 @@ def test_the_roll_damping_ratio_is_pi_f_times_damping_over_stiffness():
 def test_the_roll_damping_follows_the_payload_as_the_dampers_do():
     # the tracker's damping ratio at the parameters' static spring loads is the parameters', and at
     # a quarter of them (the dampers' time constants twice as long, section 5.6) twice that
-    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
-    static = tracker.static_spring_loads
-    zeta = body_roll_damping_ratio(ROAD, static, tracker.damper_time_constants_at(static))
+    static = spring_constants(ROAD, tracker_settings(70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)).static_spring_loads
+    zeta = body_roll_damping_ratio(ROAD, static, damper_time_constants_at(ROAD, static, static))
     assert zeta == pytest.approx(0.055, abs=0.005)  # the laden road truck's, as its plant has it: 0.058
     quarter = (0.25 * static[0], 0.25 * static[1])
-    assert body_roll_damping_ratio(ROAD, quarter, tracker.damper_time_constants_at(quarter)) == pytest.approx(
+    assert body_roll_damping_ratio(ROAD, quarter, damper_time_constants_at(ROAD, quarter, static)) == pytest.approx(
         2.0 * zeta, rel=1e-12)
 
 
@@ -278,17 +345,16 @@ def test_the_regression_on_the_roll_mode_follows_the_roll_overshoot_that_a_y_alo
     times = np.arange(0.0, 40.0, STEP)
     phase = np.mod(times, 8.0)
     a_y = 3.0 * np.where(phase < 4.0, np.clip(phase / 0.5, 0.0, 1.0), np.clip((4.5 - phase) / 0.5, 0.0, 1.0))
-    truth_model = BodyRollModel(frequency)
-    truth = np.array([gain * truth_model.step(STEP if k else 0.0, a, zeta)[0] for k, a in enumerate(a_y)])
+    truth = gain * roll_responses(frequency, STEP, a_y, zeta)[:, 0]
     rng = np.random.default_rng(4)
     index = np.floor(times / FRAME + 1e-6).astype(int)
     noise = rng.normal(0.0, 100.0, index[-1] + 1)
     held = truth[(index * round(FRAME / STEP)).clip(max=len(times) - 1)] + noise[index]
     errors = {}
     for label, f in (("roll mode", frequency), ("a_y alone", 0.0)):
-        model, filt = BodyRollModel(f), regression(noise=100.0, q_gain=1e-2, q_level=1e-1, q_rate=1e2)
-        out = np.array([filt.step(STEP if k else 0.0, z, model.step(STEP if k else 0.0, a, zeta)[0])
-                        for k, (z, a) in enumerate(zip(held, a_y))])
+        y, filt = roll_responses(f, STEP, a_y, zeta)[:, 0], regression(noise=100.0, q_gain=1e-2, q_level=1e-1,
+                                                                       q_rate=1e2)
+        out = np.array([filt.step(STEP if k else 0.0, z, y[k]) for k, z in enumerate(held)])
         late = times > 16.0
         errors[label] = np.sqrt(np.mean((out[late] - truth[late]) ** 2))
     assert errors["roll mode"] < 40.0                 # N RMS, of 100 N per frame
@@ -319,8 +385,8 @@ def test_the_sum_follows_the_axles_heave_between_frames_and_gives_the_heave_damp
     # the front axle hopping at 8 Hz (10 m/s2) under a body at rest on springs at 1.13 Hz: the springs' sum
     # is S_0 + K e, e the relative deflection, on 100 ms frames that alias the 8 Hz; between the frames the
     # tracker takes e from the axle accelerometer, and the dampers' force tau K de/dt
-    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
-    heave_k = tracker.spring_stiffnesses(SPRING_LOADS)[0]  # N/m, both front springs
+    tracker = Tracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
+    heave_k = spring_stiffnesses(ROAD, SPRING_LOADS)[0]  # N/m, both front springs
     omega = 2.0 * math.pi * ROAD.spring_frequency_f
     zeta = math.pi * ROAD.spring_frequency_f * ROAD.damper_time_constant_f
     times = np.arange(0.0, 20.0, STEP)
@@ -349,8 +415,8 @@ def coupled_heave_response(tracker, pitch_inertia, amplitude, frequency, times):
     body in heave and pitch on both axles' springs and dampers (section 5.7) when the front axle heaves at
     amplitude sin(2 pi frequency t) [m/s2] and the rear axle is at rest, in steady state (closed form): z_b'' = A (K + C d/dt)(z_a - z_b) at each axle, A the body's
     compliance at the axles, A_ii = 1 / m_s + d_i^2 / I_y, A_fr = 1 / m_s - d_f d_r / I_y."""
-    heave_k = np.array(tracker.spring_stiffnesses(SPRING_LOADS))
-    taus = np.array(tracker.damper_time_constants_at(SPRING_LOADS))
+    heave_k = np.array(spring_stiffnesses(tracker.vehicle, SPRING_LOADS))
+    taus = np.array(damper_time_constants_at(tracker.vehicle, SPRING_LOADS, tracker.constants.static_spring_loads))
     total = sum(SPRING_LOADS)
     m_s, d_f = total / GRAVITY, ROAD.wheelbase * SPRING_LOADS[1] / total
     d_r = ROAD.wheelbase - d_f
@@ -377,7 +443,7 @@ def test_the_sums_follow_the_bodys_heave_and_pitch_on_both_axles():
     times = np.arange(0.0, 20.0, STEP)
     errors, pitch_errors = {}, {}
     for inertia in (pitch_inertia, 0.0):
-        tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
+        tracker = Tracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
         changes, pitch_truth = coupled_heave_response(tracker, pitch_inertia, amplitude, frequency, times)
         truth = np.array(SPRING_LOADS)[None, :] + changes
         frame = np.floor(times / FRAME + 1e-6).astype(int) * round(FRAME / STEP)
@@ -405,11 +471,12 @@ def test_the_sums_follow_the_bodys_heave_and_pitch_on_both_axles():
 def roll_mode_setup():
     """The road truck's tracker at its static loads, the springs' roll stiffness kappa (front, rear) [N/rad], the
     body's roll mode w [rad/s] and zeta [-], and 30 s of 10 ms steps [s]."""
-    tracker = SpringForceTracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
-    heave_k = tracker.spring_stiffnesses(SPRING_LOADS)
+    tracker = Tracker(ROAD, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
+    heave_k = spring_stiffnesses(ROAD, SPRING_LOADS)
     roll_k = (heave_k[0] * ROAD.l_s_f, heave_k[1] * ROAD.l_s_r)  # N/rad
     omega = 2.0 * math.pi * ROAD.body_roll_frequency
-    zeta = body_roll_damping_ratio(ROAD, SPRING_LOADS, tracker.damper_time_constants_at(SPRING_LOADS))
+    zeta = body_roll_damping_ratio(ROAD, SPRING_LOADS,
+                                   damper_time_constants_at(ROAD, SPRING_LOADS, tracker.constants.static_spring_loads))
     return tracker, roll_k, omega, zeta, np.arange(0.0, 30.0, STEP)
 
 
@@ -455,7 +522,7 @@ def test_the_body_rolling_with_the_lateral_acceleration_gives_its_roll_accelerat
     error = np.sqrt(np.mean(np.square(np.array(out)[late] - truth[late])))
     assert np.max(np.abs(truth)) > 0.2           # rad/s2
     assert error < 0.1 * np.max(np.abs(truth)), (error, np.max(np.abs(truth)))
-    gains = [tracker.body_differences[axle].x[2] / (roll_k[axle] * roll_per_y) for axle in (0, 1)]
+    gains = [tracker.state.body_differences[axle].x[2] / (roll_k[axle] * roll_per_y) for axle in (0, 1)]
     assert np.allclose(gains, 1.0, atol=0.05), gains
 
 
@@ -464,10 +531,10 @@ def test_the_mode_noise_grows_with_what_the_mode_does_not_take_as_input():
     # are a^2 and b^2, and one prediction (a held frame) adds q_b h^3/3, q_b h^2/2, q_b h to P_ee, P_ee', P_e'e',
     # q_b = eps_b^2 b^2 / w, beside what the same filter predicts without b
     def predicted(unmodelled):
-        f = SpringDifferenceFilter(1.0, 0.1, 0.3, 0.5)
-        f.q_gain, f.q_level, f.q_rate, f.extras_start = 1.0, 1.0, 1.0, (1.0, 1.0, 1.0)
+        f = ModeFilterState()  # noise 1, hold_max 0.1, eps_a 0.3, eps_b 0.5, no outlier limit
         for h in (0.0, STEP):  # the first sample, then a held frame: predicted only
-            f.step(h, 100.0, 2.0, 5e4, 10.0, 0.1, (0.0, 1.0), unmodelled)
+            f, _ = spring_difference_step(f, h, 100.0, 2.0, 5e4, 10.0, 0.1, 0.0, unmodelled, 1.0, 1.0, 1.0,
+                                          (1.0, 1.0, 1.0), 1.0, 0.1, math.inf, 0.3, 0.5)
         return f
     with_b, without_b = predicted(4.0), predicted(0.0)
     q_b = 0.5 ** 2 * 4.0 ** 2 / 10.0  # rad2/s3
@@ -497,7 +564,7 @@ def test_the_spring_forces_follow_the_axles_roll_between_noisy_frames():
                                                     48000.0 + 0.5 * d_r + n[2], 48000.0 - 0.5 * d_r + n[3]),
                       axles=(0.0, 0.0, a_phi[k], a_phi[k]))
         forces.append(out[2] - out[3])
-        body.append(tracker.body_differences[1].value(roll_k[1], (0.0, 1.0)))
+        body.append(mode_value(tracker.state.body_differences[1], roll_k[1], (0.0, 1.0)))
     late = times > 10.0
     truth = roll_k[1] * e[late]  # N, the rear difference
 
@@ -516,7 +583,7 @@ def test_without_spring_frequencies_the_axle_accelerometers_change_nothing():
     axles = 20.0 * rng.standard_normal((300, 4))
     results = []
     for accelerations in (np.zeros_like(axles), axles):
-        tracker = SpringForceTracker(vehicle, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
+        tracker = Tracker(vehicle, 70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)
         results.append([tracker.step(STEP if k else 0.0, tuple(springs[k // 10 * 10]), 0.5, tuple(a), LOADS,
                                      SPRING_LOADS) for k, a in enumerate(accelerations)])
     assert results[0] == results[1]
