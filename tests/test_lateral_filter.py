@@ -1,4 +1,8 @@
-"""The lateral force filter (docs/method.md section 5.8) on closed-form cases."""
+"""The lateral force filter (docs/method.md section 5.8) on closed-form cases.
+
+The filter is `lateral_filter.lateral_filter_step` (and `lateral_filter_predict`) on a `LateralFilterState`;
+the estimator keeps one per axle in its state's `lateral`.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +13,8 @@ import pytest
 from scipy.linalg import solve_discrete_are
 
 from truck_contact_forces import ContactForceEstimator
-from truck_contact_forces.lateral_filter import START_RATE_DEVIATION, LateralForceFilter
+from truck_contact_forces.lateral_filter import (START_RATE_DEVIATION, LateralFilterState, lateral_filter_predict,
+                                                 lateral_filter_step)
 from truck_contact_forces.reconstruction import lateral_forces_lateral_mode
 from truck_contact_forces.settings import ObserverSettings
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
@@ -28,38 +33,37 @@ def transition() -> tuple[np.ndarray, np.ndarray]:
     return F, Qd
 
 
-def covariance(k: LateralForceFilter) -> np.ndarray:
+def covariance(k: LateralFilterState) -> np.ndarray:
     p00, p01, p11 = k.P
     return np.array([[p00, p01], [p01, p11]])
 
 
 def test_prediction_is_the_constant_rate_model():
-    k = LateralForceFilter(Q)
-    k.step(0.0, RATIO * LOAD, LOAD, NOISE)
-    k.ratio, k.rate, k.P = 0.1, 0.5, (1e-4, 2e-5, 0.3)
+    k, _ = lateral_filter_step(LateralFilterState(), 0.0, RATIO * LOAD, LOAD, NOISE, Q)
+    k = k._replace(ratio=0.1, rate=0.5, P=(1e-4, 2e-5, 0.3))
     before = covariance(k)
-    k.predict(H)
+    k = lateral_filter_predict(k, H, Q)
     F, Qd = transition()
     assert k.ratio == pytest.approx(0.1 + H * 0.5, rel=1e-15)
     np.testing.assert_allclose(covariance(k), F @ before @ F.T + Qd, rtol=1e-12)
 
 
 def test_first_sample_passes_through_with_the_start_variances():
-    k = LateralForceFilter(Q)
-    assert k.step(0.0, 1234.0, LOAD, NOISE) == 1234.0
+    k, out = lateral_filter_step(LateralFilterState(), 0.0, 1234.0, LOAD, NOISE, Q)
+    assert out == 1234.0
     assert k.ratio == 1234.0 / LOAD and k.rate == 0.0
     assert k.P == pytest.approx(((NOISE / LOAD) ** 2, 0.0, START_RATE_DEVIATION ** 2))
-    k.predict(0.0)  # no time, no change
+    k = lateral_filter_predict(k, 0.0, Q)  # no time, no change
     assert k.P == pytest.approx(((NOISE / LOAD) ** 2, 0.0, START_RATE_DEVIATION ** 2))
 
 
 def test_steady_state_covariance_is_the_riccati_equations():
     """At a constant load the filter's covariance converges to the discrete algebraic Riccati equation's
     solution for z = W mu + noise (the prior), and its update (the posterior)."""
-    k = LateralForceFilter(Q)
+    k = LateralFilterState()
     rng = np.random.default_rng(1)
     for i in range(5000):
-        k.step(H, RATIO * LOAD + NOISE * rng.standard_normal(), LOAD, NOISE)
+        k, _ = lateral_filter_step(k, H, RATIO * LOAD + NOISE * rng.standard_normal(), LOAD, NOISE, Q)
     F, Qd = transition()
     Hm = np.array([[LOAD, 0.0]])
     prior = solve_discrete_are(F.T, Hm.T, Qd, np.array([[NOISE ** 2]]))
@@ -70,9 +74,11 @@ def test_steady_state_covariance_is_the_riccati_equations():
 
 def test_a_ramp_of_the_ratio_is_followed_without_lag():
     """The constant-rate model follows mu = mu0 + c t with no error in the steady state."""
-    k = LateralForceFilter(Q)
+    k, out = LateralFilterState(), []
     rate = 0.2  # 1/s
-    out = [k.step(H if i else 0.0, (RATIO + rate * i * H) * LOAD, LOAD, NOISE) for i in range(3000)]
+    for i in range(3000):
+        k, force = lateral_filter_step(k, H if i else 0.0, (RATIO + rate * i * H) * LOAD, LOAD, NOISE, Q)
+        out.append(force)
     truth = (RATIO + rate * np.arange(3000) * H) * LOAD
     assert abs(out[-1] - truth[-1]) < 1e-6 * truth[-1]
     assert k.rate == pytest.approx(rate, rel=1e-6)
@@ -87,10 +93,10 @@ def run_swing(filter_load: bool, seed: int) -> tuple[float, float, float, float]
     load = LOAD * (1.0 + 0.3 * np.sin(2.0 * math.pi * 10.0 * t))
     truth = RATIO * load
     raw = truth + NOISE * rng.standard_normal(t.size)
-    k = LateralForceFilter(Q)
+    k = LateralFilterState()
     out, predicted = np.empty(t.size), np.empty(t.size)
     for i in range(t.size):
-        out[i] = k.step(H if i else 0.0, raw[i], load[i] if filter_load else LOAD, NOISE)
+        k, out[i] = lateral_filter_step(k, H if i else 0.0, raw[i], load[i] if filter_load else LOAD, NOISE, Q)
         predicted[i] = load[i] * math.sqrt(k.P[0])
     rms = lambda x: float(np.sqrt(np.mean(x[1000:] ** 2)))
     return rms(out - truth), rms(predicted), rms(raw - truth), float(np.std(truth[1000:]))
@@ -153,8 +159,9 @@ def test_the_state_round_trip_includes_the_filters(road_truck):
     for i in range(20):
         est.update(i * H, u)
     state = est.get_state()
-    ratios = [f.get_state() for f in est.lateral]
+    ratios = est.state.lateral  # the two LateralFilterStates
+    assert all(isinstance(f, LateralFilterState) and f.initialised == 1.0 for f in ratios)
     est.update(20 * H, u * 1.5)  # a different sample moves the filters
-    assert [f.get_state() for f in est.lateral] != ratios
+    assert est.state.lateral != ratios
     est.set_state(state)
-    assert [f.get_state() for f in est.lateral] == ratios
+    assert est.state.lateral == ratios

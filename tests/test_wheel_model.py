@@ -1,28 +1,52 @@
-"""The wheel and tyre filter of observer 4 (docs/method.md section 4.7) on closed-form cases."""
+"""The wheel and tyre filter of observer 4 (docs/method.md section 4.7) on closed-form cases.
+
+The filter is `wheel_model.wheel_filter_step` on a `WheelFilterState` of one axle (here the rear, axle 1);
+its settings come from an `ObserverSettings` (the defaults unless a test changes one), the wheel and
+tyre from the vehicle.
+"""
 
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from truck_contact_forces.observers import SuperTwistingDifferentiator
+from truck_contact_forces.kalman import packed_index
+from truck_contact_forces.observers import SlidingModeState, sliding_mode_step
 from truck_contact_forces.settings import ObserverSettings
-from truck_contact_forces.wheel_model import MIN_LOAD_SHARE, WheelTyreFilter, wheel_filter_load
+from truck_contact_forces.wheel_model import (MIN_LOAD_SHARE, STATE_COUNT, WheelFilterState, wheel_filter_load,
+                                              wheel_filter_step)
+from truck_contract.codes import Observer
+from truck_contract.parameter_fields import ParameterError
+from truck_contract.state_vector import flatten, unflatten
 
 I_W, R_W = 80.0, 0.51               # kg.m2, m: the road truck's rear axle
 SLIP_STIFFNESS, SIGMA = 6.0, 0.4    # -, m
 LOAD = 1.0e5                        # N
 SPEED = 14.0                        # m/s
+REAR = 1                            # the axle `wheel_filter_step` takes of VEHICLE
+# what the filter reads of a vehicle for the rear axle (`wheel_model.wheel_axle`)
+VEHICLE = SimpleNamespace(I_w_r=I_W, r_w_r=R_W, tyre_slip_stiffness_r=SLIP_STIFFNESS, tyre_relaxation_length_r=SIGMA)
 
 
-def make_filter(**changes) -> WheelTyreFilter:
-    s = ObserverSettings()
-    options = dict(q=s.q_wheel_model, q_offset=s.q_wheel_model_bias, noise_torque=s.noise_T,
-                   noise_speed=s.noise_omega, hold_max=s.hold_max)
-    options.update(changes)
-    return WheelTyreFilter(I_W, R_W, SLIP_STIFFNESS, SIGMA, **options)
+class Wheel:
+    """The tests' handle on one filter: its `WheelFilterState` (`state`) and settings, stepped by
+    `wheel_filter_step`."""
+
+    def __init__(self, settings: ObserverSettings, state: WheelFilterState = WheelFilterState()) -> None:
+        self.settings, self.state = settings, state
+
+    def step(self, h, omega, torque, a_x, load, speed) -> float:
+        self.state, rate = wheel_filter_step(self.state, h, omega, torque, a_x, load, speed, VEHICLE,
+                                             self.settings, REAR)
+        return rate
+
+
+def make_filter(**changes) -> Wheel:
+    """A filter before its first sample with the default settings but `changes` (ObserverSettings' names)."""
+    return Wheel(ObserverSettings(**changes))
 
 
 def tyre_mode() -> tuple[float, float]:
@@ -34,7 +58,7 @@ def tyre_mode() -> tuple[float, float]:
 def test_without_measurements_a_torque_step_follows_the_tyre_mode_in_closed_form():
     """F after a torque step, the wheel speed held (no measurement): the damped second-order
     response F = u + (F0 - u) exp(-zeta w_n t) (cos w_d t + zeta w_n / w_d sin w_d t)."""
-    wheel = make_filter(hold_max=1e9)
+    wheel = make_filter(hold_max=1.0)  # every frame of the 0.6 s held (the settings take at most 10 s)
     h, torque = 1e-3, -10000.0
     wheel.step(0.0, 30.0, 0.0, 0.0, LOAD, SPEED)       # F0 = 0
     w_n, zeta = tyre_mode()
@@ -45,10 +69,10 @@ def test_without_measurements_a_torque_step_follows_the_tyre_mode_in_closed_form
         wheel.step(h, 30.0, torque, 0.0, LOAD, SPEED)   # the same speed again: a held frame
         t = k * h
         exact = u - u * math.exp(-zeta * w_n * t) * (math.cos(w_d * t) + zeta * w_n / w_d * math.sin(w_d * t))
-        errors.append(abs(wheel.x[1] - exact))
+        errors.append(abs(wheel.state.x[1] - exact))
     assert 0.1 < zeta < 1.0  # the case is the lightly damped one of the bundled trucks
     assert max(errors) < 0.01 * abs(u)
-    assert wheel.x[1] == pytest.approx(u, rel=1e-3)  # settled after 0.6 s
+    assert wheel.state.x[1] == pytest.approx(u, rel=1e-3)  # settled after 0.6 s
 
 
 def test_at_a_steady_acceleration_it_gives_the_quasi_static_force():
@@ -63,7 +87,7 @@ def test_at_a_steady_acceleration_it_gives_the_quasi_static_force():
         t = k * h
         omega = omega0 + a_x / R_W * math.floor(t / 0.02 + 1e-9) * 0.02  # 20 ms frames, held between
         rate = wheel.step(h, omega, torque, a_x, LOAD, SPEED)
-    assert wheel.x[1] == pytest.approx(F, rel=1e-3)
+    assert wheel.state.x[1] == pytest.approx(F, rel=1e-3)
     assert rate == pytest.approx(a_x / R_W, rel=1e-2)
 
 
@@ -78,8 +102,8 @@ def test_an_accelerometer_offset_is_learnt_as_the_model_offset():
     for k in range(1, 1001):
         omega = omega0 + a_x / R_W * math.floor(k * h / 0.02 + 1e-9) * 0.02
         wheel.step(h, omega, torque, a_x + offset, LOAD, SPEED)
-    assert wheel.x[1] == pytest.approx(F, rel=1e-3)
-    assert wheel.x[3] == pytest.approx(I_W * offset / R_W ** 2, rel=2e-2)
+    assert wheel.state.x[1] == pytest.approx(F, rel=1e-3)
+    assert wheel.state.x[3] == pytest.approx(I_W * offset / R_W ** 2, rel=2e-2)
 
 
 def simulate_wheel(times: np.ndarray, torque: np.ndarray, dt: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
@@ -107,14 +131,17 @@ def test_after_a_torque_step_it_tracks_the_force_the_differentiator_lags():
     step = 1.0 / 256.0 / 3.6 / R_W    # rad/s, the CAN resolution
     frames = np.round(omega[(np.arange(times.size) // 2) * 2] / step) * step
     wheel = make_filter()
-    s = ObserverSettings()
-    differentiator = SuperTwistingDifferentiator(s.alpha[2:], s.lambda_[2:], lead_compensation=True)
+    # the default settings' gains and lead, the rear wheel's channel
+    differentiator_settings = ObserverSettings(observer=Observer.SUPER_TWISTING, lead_compensation=True)
+    differentiator = SlidingModeState()
     filtered, differentiated, h = [], [], 0.0
     for k, t in enumerate(times):
         h = 0.0 if k == 0 else t - times[k - 1]
         rate = wheel.step(h, frames[k], torque[k], 0.0, LOAD, SPEED)
         filtered.append((torque[k] - I_W * rate) / R_W)
-        differentiated.append((torque[k] - I_W * differentiator.step(h, (frames[k],))[0]) / R_W)
+        differentiator = sliding_mode_step(differentiator, h, (0.0, 0.0, frames[k]), (0.0, 0.0, 0.0),
+                                           differentiator_settings)
+        differentiated.append((torque[k] - I_W * differentiator.derivative[2]) / R_W)
     after = times >= 0.5
     filter_error = np.sqrt(np.mean((np.array(filtered) - force)[after] ** 2))
     differentiator_error = np.sqrt(np.mean((np.array(differentiated) - force)[after] ** 2))
@@ -127,32 +154,39 @@ def test_a_held_frame_is_predicted_not_measured():
     wheel = make_filter()
     wheel.step(0.0, 20.0, 1000.0, 0.0, LOAD, SPEED)
     wheel.step(0.01, 20.01, 1000.0, 0.0, LOAD, SPEED)
-    P_after_measurement = wheel.P[0]
+    P_after_measurement = wheel.state.P[0]
     wheel.step(0.01, 20.01, 1000.0, 0.0, LOAD, SPEED)  # repeated: held
-    assert wheel.P[0] > P_after_measurement  # grown by the prediction, no measurement taken
-    assert wheel.held_time == pytest.approx(0.01)
+    assert wheel.state.P[0] > P_after_measurement  # grown by the prediction, no measurement taken
+    assert wheel.state.held_time == pytest.approx(0.01)
 
 
 def test_state_round_trip_continues_identically():
-    a, b = make_filter(), make_filter()
+    """The state is all there is: saved as its flat vector of floats (what the FMUs serialise) and
+    restored into a second filter, it continues exactly as the first."""
+    a = make_filter()
     rng = np.random.default_rng(3)
     for k in range(50):
         a.step(0.0 if k == 0 else 0.01, 20.0 + 0.01 * rng.standard_normal(), 2000.0, 0.3, LOAD, SPEED)
-    b.set_state(a.get_state())
+    b = Wheel(a.settings, unflatten(WheelFilterState(), flatten(a.state)))
+    assert b.state == a.state
     for k in range(50):
         omega, torque = 20.0 + 0.01 * rng.standard_normal(), 2000.0 * rng.random()
         load = LOAD * (0.7 + 0.6 * rng.random())  # the last load is state too (section 4.8)
         assert a.step(0.01, omega, torque, 0.2, load, SPEED) == b.step(0.01, omega, torque, 0.2, load, SPEED)
-    assert a.get_state() == b.get_state()
+    assert flatten(a.state) == flatten(b.state)
 
 
 def test_covariance_stays_symmetric_and_positive():
+    """P is kept as its upper triangle (`kalman.packed_index`), so the whole matrix is symmetric by
+    construction; it stays positive definite."""
     wheel = make_filter()
     rng = np.random.default_rng(5)
     for k in range(2000):
         wheel.step(0.0 if k == 0 else 0.01, 20.0 + 0.01 * rng.standard_normal(), 5000.0 * rng.standard_normal(),
                    rng.standard_normal(), LOAD * (0.5 + rng.random()), 30.0 * rng.random())
-    P = np.array(wheel.P).reshape(4, 4)
+    assert len(wheel.state.P) == STATE_COUNT * (STATE_COUNT + 1) // 2  # no lower triangle to drift from the upper one
+    P = np.array([[wheel.state.P[packed_index(STATE_COUNT, i, j)] for j in range(STATE_COUNT)]
+                  for i in range(STATE_COUNT)])
     assert np.array_equal(P, P.T)
     assert np.all(np.linalg.eigvalsh(P) > 0.0)
 
@@ -165,14 +199,17 @@ def test_no_load_means_no_tyre_stiffness_and_the_filter_stays_bounded():
     wheel.step(0.0, 20.0, 1000.0, 0.0, -5.0e4, SPEED)
     for k in range(3000):
         rate = wheel.step(0.01, 20.0, 1000.0, 0.0, -5.0e4, SPEED)
-    assert all(math.isfinite(v) for v in wheel.x + wheel.P)
-    assert wheel.x[1] == pytest.approx(1000.0 / R_W, rel=1e-3)  # a constant wheel speed: F = T / r_w
+    assert all(math.isfinite(v) for v in wheel.state.x + wheel.state.P)
+    assert wheel.state.x[1] == pytest.approx(1000.0 / R_W, rel=1e-3)  # a constant wheel speed: F = T / r_w
     assert abs(rate) < 1e-3
 
 
-@pytest.mark.parametrize("bad", [dict(q=0.0), dict(noise_torque=-1.0), dict(noise_speed=0.0), dict(hold_max=-0.1)])
+@pytest.mark.parametrize("bad", [dict(q_wheel_model=0.0), dict(noise_T=-1.0), dict(noise_omega=0.0),
+                                 dict(hold_max=-0.1)])
 def test_settings_must_be_positive(bad):
-    with pytest.raises(ValueError, match="every setting must be > 0"):
+    """The settings' range check refuses each of the filter's settings <= 0 (hold_max < 0)."""
+    (name, value), = bad.items()
+    with pytest.raises(ParameterError, match=f"parameter '{name}' = {value:g} .*is out of range"):
         make_filter(**bad)
 
 
@@ -207,7 +244,7 @@ def load_following_error(h: float, frame: float, depth: float, follows: bool) ->
         wheel.step(0.0 if k == 0 else h, held_omega, torque, 0.0, wheel_load, speed)
         if t >= 1.0:
             swing.append(force - mean_force)
-            error.append(wheel.x[1] - force)
+            error.append(wheel.state.x[1] - force)
     return math.sqrt(np.mean(np.square(error))) / math.sqrt(np.mean(np.square(swing)))
 
 
