@@ -7,6 +7,7 @@ test_native_hosts.py); every case that might crash a host runs in a child proces
 from __future__ import annotations
 
 import dataclasses
+import math
 import json
 import re
 import subprocess
@@ -27,9 +28,12 @@ from harness.fmu_runner import FmuInstance, FmuLog, FmuRunError, run_estimator_f
 from harness.paper_validation import load_configuration
 from harness.scenario import SpeedDriver, available_scenarios, load_manoeuvre
 from truck_contact_forces import ContactForceEstimator
+from truck_contact_forces.estimator import EstimatorConstants, EstimatorState
 from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values
+from truck_contact_forces.settings import ObserverSettings
 from truck_contract.codes import SensorProfile
 from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
+from truck_contract.state_vector import flatten, slots
 from truck_plant.parameters import available_trucks, load_truck
 from truck_plant.prescribed_forces import PaperScenario, generate
 from conftest import LEFT_OUT_LATERAL, ROOT
@@ -524,13 +528,19 @@ def test_a_crafted_state_with_a_valid_checksum_is_refused(native_fmu, mining_tru
             return bytes(data)
 
         n_substeps = fmu.variables["n_substeps"].valueReference
-        # the front wheel filter's constants (r_w, 1 / I_w, ...) that estimator_init derives from the parameters
-        wheel = np.array([mining_truck.r_w_f, 1.0 / mining_truck.I_w_f]).tobytes()
-        assert good.count(wheel) == 1
-        wheel_at = good.index(wheel) - header + 8  # its 1 / I_w
+        # the spring tracking's pair noise sqrt(2) noise_F_s, one of the constants estimator_init derives
+        noise_F_s = ObserverSettings().noise_F_s  # the start value
+        pair_noise = np.float64(math.sqrt(2.0) * noise_F_s).tobytes()
+        assert good.count(pair_noise) == 1
+        pair_noise_at = good.index(pair_noise) - header
+        # the core's state follows its constants (EstimatorCore): whether a sample was taken, its time, the vector
+        constants = flatten(EstimatorConstants())
+        state_at = pair_noise_at + 8 * (len(constants) - 2)  # the pair noise is the constants' third entry
+        forces_at = state_at + 16 + 8 * [name for name, _ in slots(EstimatorState())].index("x.forces[0]")
         cases = {"an unknown FMI state": crafted(0, (99).to_bytes(4, "little")),
-                 "an estimator whose wheel constants are not its parameters'": crafted(
-                     wheel_at, np.float64(2.0 / mining_truck.I_w_f).tobytes()),
+                 "an estimator whose constants are not its parameters'": crafted(
+                     pair_noise_at, np.float64(3.0 * noise_F_s).tobytes()),
+                 "an estimator state with a NaN": crafted(forces_at, np.float64(math.nan).tobytes()),
                  "parameters out of their ranges": crafted(value_at + 8 * n_substeps, np.float64(2e9).tobytes()),
                  "a Boolean that is not 0 or 1": crafted(value_at + 8 * fmu.variables["estimate_valid"].valueReference,
                                                           np.float64(7.0).tobytes())}
