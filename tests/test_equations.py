@@ -92,7 +92,8 @@ def arguments_object(c_type: str, values: dict):
 
 
 def random_value(rng: random.Random) -> float:
-    return rng.choice((-1.0, 1.0)) * rng.uniform(0.1, 10.0) * 10.0 ** rng.randint(-3, 5)
+    """Mostly positive (as the parameters are), of mixed magnitudes; a negative one in five."""
+    return (-1.0 if rng.random() < 0.2 else 1.0) * rng.uniform(0.1, 10.0) * 10.0 ** rng.randint(-3, 5)
 
 
 SCALAR_ENTRIES = [i for i, (_, _, arguments, _) in enumerate(traced()) if all(a.kind != "vector" for a in arguments)]

@@ -1,8 +1,8 @@
 /*
  * fmi2_estimator.c: the FMI 2.0 Co-Simulation layer of ContactForceEstimatorNative.
  *
- * Every line of FMI is here; the equations are in estimator_core.c (docs/method.md sections 4
- * and 5) and the variable table in the generated model_variables.h, so this file knows no
+ * Every line of FMI is here; the equations (docs/method.md sections 4 and 5) are generated from the Python
+ * source, driven by estimator_core.c, and the variable table is the generated model_variables.h, so this file knows no
  * signal or parameter by name. It behaves as the Python FMU (fmu_src/contact_force_estimator_fmu.py):
  *
  *   - direct feedthrough: reading an output after new inputs evaluates the core for the current
@@ -632,7 +632,7 @@ static const char *invalid_state(const InstanceState *s) {
     for (i = 0; i < VARIABLE_COUNT; i++) {
         double v = s->value[i];
         if (VARIABLES[i].type == TYPE_BOOLEAN && v != 0.0 && v != 1.0) return "a Boolean that is not 0 or 1";
-        if (VARIABLES[i].type == TYPE_INTEGER && !(v == floor(v) && fabs(v) <= 2147483647.0))
+        if (VARIABLES[i].type == TYPE_INTEGER && !(v == floor(v) && v >= -2147483648.0 && v <= 2147483647.0))
             return "an Integer that is not a 32-bit integer";
     }
     if (s->committed_bad_inputs >= 1u << INPUT_COUNT) return "an input mask beyond the inputs";

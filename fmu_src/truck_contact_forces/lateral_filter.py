@@ -5,7 +5,7 @@ the yaw acceleration, with their noise: 0.02 m/s2 on `a_y` is 200 N on a 10 t tr
 to the 50 Hz of a 10 ms step. The force itself is a tyre's: `F_y = mu F_z`, the axle load `F_z`
 times a force-to-load ratio `mu` that the slip angle sets through the tyre's relaxation (a lag
 of sigma_y / v, some 30-50 ms), so that `mu` is smooth while on a rough road `F_z`, and `F_y`
-with it, swings at the wheel hop's 8-15 Hz. `LateralForceFilter` is a Kalman filter of `mu` on a
+with it, swings at the wheel hop's 8-15 Hz. `lateral_filter_step` is a Kalman filter of `mu` on a
 constant-rate model measured by the balance's force through the axle's dynamic load:
 
     x = (mu, dmu/dt),  d2mu/dt2 white of intensity q [1/s3],  z = F_z mu + noise (R [N2]),

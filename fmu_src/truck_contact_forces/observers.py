@@ -17,7 +17,7 @@ Beside them, section 4.5: `kalman_differentiator_step`, a linear Kalman filter o
 constant-jerk model, whose gains follow from the noise level, the model's intensity and the
 actual step. Observer 4, a Kalman filter on the yaw rate that adds the single-track model
 (section 4.6) and on the wheel speeds the wheel and tyre filters of section 4.7 (or this module's
-super-twisting differentiator), is `yaw_model.KalmanYawObserver`.
+super-twisting differentiator), is put together in `estimator.py` from `yaw_model` and `wheel_model`.
 
 Discretisation (section 4.3). Between two samples the measurement is interpolated linearly and
 the interval may be split into `n_substeps`. Two schemes per sub-step of length h:
