@@ -41,7 +41,7 @@ from . import FMU_SRC, BuildError
 if str(FMU_SRC) not in sys.path:  # the cores, when the project is not installed
     sys.path.insert(0, str(FMU_SRC))
 
-from truck_contact_forces import estimator, settings as settings_module, springs  # noqa: E402
+from truck_contact_forces import estimator, fmu_state, settings as settings_module, springs  # noqa: E402
 from truck_contract.signals import INPUT_NAMES  # noqa: E402
 from truck_contract.state_vector import flatten, length, slots, unflatten  # noqa: E402
 from truck_contract.vehicle import VehicleParameters  # noqa: E402
@@ -226,6 +226,11 @@ def layout_macros() -> list[str]:
             if macro not in seen:
                 seen.add(macro)
                 lines.append(f"#define {macro} {offset}  /* {slot} [{unit or '-'}] */")
+    lines += ["/* the FMUs' saved state as bytes (truck_contact_forces/fmu_state.py) */",
+              f'#define FMU_STATE_MAGIC "{fmu_state.MAGIC.decode()}"',
+              f"#define FMU_STATE_VERSION {fmu_state.VERSION}u",
+              f"#define FMU_STATE_VALUE_COUNT {fmu_state.value_count()}",
+              f"#define FMU_STATE_LAYOUT_HASH 0x{fmu_state.layout_hash():016x}ull"]
     return lines
 
 

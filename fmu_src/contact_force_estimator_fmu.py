@@ -29,13 +29,14 @@ through the registered accessors. benchmarks/step_cost.py measures the step.
 
 from __future__ import annotations
 
+import functools
 import math
 
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 
-from fmu_slave_base import ModuleScope, TableSlave
-from fmu_state_format import StateFormatError
+from fmu_slave_base import ModuleScope, TableSlave, _reporting_errors
+from fmu_state_format import RefusedState
 
 _MODULES = ModuleScope.of(__file__)
 with _MODULES.active():  # this FMU's own copy of the project's packages
@@ -43,6 +44,7 @@ with _MODULES.active():  # this FMU's own copy of the project's packages
     from truck_contract.codes import LateralMode, Observer
     from truck_contract.parameter_fields import ParameterError
     from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
+    from truck_contact_forces import fmu_state
     from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore
     from truck_contact_forces.springs import static_roll_damping_ratio
     from truck_contact_forces.interface import DEFAULT_EXPERIMENT, estimator_variables, parameters_from_fmu_values
@@ -60,9 +62,7 @@ class ContactForceEstimator(TableSlave):
                    "accelerometers, by sliding-mode unknown-input observers (Khemoudj, Imine, Djemai, "
                    "IEEE CCA 2009)")
     MODULE_SCOPE = _MODULES
-    # the estimator's state last: restoring it rebuilds the estimator from the parameter values before it
-    STATE_ATTRIBUTES = ("_inputs", "_outputs", "_values", "_time", "_dirty", "_committed_status",
-                        "_committed_bad_inputs", "_estimator_state")
+    # fmi2GetFMUstate saves the flat values of truck_contact_forces.fmu_state (the native FMU's format)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -82,44 +82,94 @@ class ContactForceEstimator(TableSlave):
             elif var.name not in _REAL_OUTPUT_NAMES:
                 self._values[var.name] = _INITIAL_OUTPUT[var.type] if var.causality == "output" else var.start
         self.register_table(variables, self._getter, self._setter)
+        self._variables = variables  # by value reference
         # For the fast paths: value reference -> position in _inputs, and in _outputs.
         vr_of = {var.name: vr for vr, var in self.vars.items()}
         self._input_position = {vr_of[name]: i for i, name in enumerate(INPUT_NAMES)}
         self._output_position = {vr_of[name]: i for i, name in enumerate(_REAL_OUTPUT_NAMES)}
         self._input_vrs, self._output_vrs = frozenset(self._input_position), frozenset(self._output_position)
 
-    @property
-    def _estimator_state(self):
-        """The estimator's flat state (`ContactForceEstimator.get_state`, a list of floats); None before
-        fmi2ExitInitializationMode or with parameters out of range."""
-        return None if self._core is None else self._core.get_state()
+    # FMU state: the flat values of truck_contact_forces.fmu_state, the native FMU's format --------------
 
-    @_estimator_state.setter
-    def _estimator_state(self, values):
-        if values is None:
-            self._core = None
-            return
-        self._core = EstimatorCore(*parameters_from_fmu_values(self._values))
-        self._core.set_state(values)
+    def _state_values(self) -> list[float]:
+        """This instance's state as the values of `fmu_state.slots()`."""
+        values = [float(self._time)]
+        for var in self._variables:
+            if var.causality == "input":
+                values.append(float(self._inputs[INPUT_NAMES.index(var.name)]))
+            elif var.name in _REAL_OUTPUT_NAMES:
+                values.append(float(self._outputs[_REAL_OUTPUT_NAMES.index(var.name)]))
+            else:
+                values.append(float(self._values[var.name]))
+        bad = sum(1 << INPUT_NAMES.index(name) for name in self._committed_bad_inputs)
+        values += [float(self._dirty), float(self._core is not None), float(self._committed_status), float(bad)]
+        n = fmu_state.value_count() - len(values)
+        return values + (self._core.get_state() if self._core is not None else [0.0] * n)
 
     @classmethod
-    def check_restored_attributes(cls, attributes):
-        """A decoded state's estimator state must be one the estimator its parameter values build can take."""
-        values = attributes["_estimator_state"]
-        if len(attributes["_inputs"]) != len(INPUT_NAMES) or len(attributes["_outputs"]) != len(_REAL_OUTPUT_NAMES):
-            raise StateFormatError("the state's inputs or outputs are not those of this FMU")
-        if values is None:
-            return
+    def _restored(cls, values: list[float]) -> dict:
+        """The attributes the state `values` sets, checked: StateBytesError names what is wrong."""
+        variables, position = estimator_variables(), 1
+        inputs, outputs, named = [0.0] * len(INPUT_NAMES), [0.0] * len(_REAL_OUTPUT_NAMES), {}
+        for var, value in zip(variables, values[1:]):
+            if var.type == "Boolean" and value not in (0.0, 1.0):
+                raise fmu_state.StateBytesError(f"{var.name} = {value!r}, a Boolean that is not 0 or 1")
+            if var.type == "Integer" and not (value == int(value) and -2 ** 31 <= value < 2 ** 31):
+                raise fmu_state.StateBytesError(f"{var.name} = {value!r}, an Integer that is not a 32-bit integer")
+            value = {"Boolean": bool, "Integer": int}.get(var.type, float)(value)
+            if var.causality == "input":
+                inputs[INPUT_NAMES.index(var.name)] = value
+            elif var.name in _REAL_OUTPUT_NAMES:
+                outputs[_REAL_OUTPUT_NAMES.index(var.name)] = value
+            else:
+                named[var.name] = value
+        position += len(variables)
+        dirty, core_ready, status, bad = values[position:position + 4]
+        if dirty not in (0.0, 1.0) or core_ready not in (0.0, 1.0):
+            raise fmu_state.StateBytesError("a flag that is not 0 or 1")
+        if not (status == int(status) and 0 <= status < 2 ** 31 and bad == int(bad) and 0 <= bad < 2 ** len(INPUT_NAMES)):
+            raise fmu_state.StateBytesError("a status or an input mask that is not one of this FMU")
+        core = None
+        if core_ready:
+            try:
+                core = EstimatorCore(*parameters_from_fmu_values(named))
+            except ParameterError as exc:
+                raise fmu_state.StateBytesError(f"parameters out of their ranges: {exc}") from None
+            core.set_state(values[position + 4:])
+        return {"_time": values[0], "_inputs": inputs, "_outputs": tuple(outputs), "_values": named,
+                "_dirty": bool(dirty), "_core": core, "_committed_status": int(status),
+                "_committed_bad_inputs": tuple(n for i, n in enumerate(INPUT_NAMES) if int(bad) >> i & 1)}
+
+    @functools.partial(_reporting_errors, fallback=None)
+    def _get_fmu_state(self) -> list[float]:
+        return self._state_values()
+
+    @functools.partial(_reporting_errors, fallback=None)
+    def _set_fmu_state(self, state) -> None:
+        if isinstance(state, RefusedState):  # bytes fmi2DeSerializeFMUstate refused
+            raise ValueError(f"fmi2SetFMUstate: the state from fmi2DeSerializeFMUstate was refused: {state.reason}")
+        for name, value in self._restored(state).items():
+            setattr(self, name, value)
+
+    @classmethod
+    def _fmu_state_to_bytes(cls, state) -> bytes:
         try:
-            core = EstimatorCore(*parameters_from_fmu_values(attributes["_values"]))
-        except (ParameterError, KeyError, TypeError, ValueError) as exc:
-            raise StateFormatError(f"the state's parameter values do not build an estimator: {exc}") from None
-        if not isinstance(values, list) or not all(type(v) is float and v == v for v in values):
-            raise StateFormatError("the state's estimator state is not a list of numbers")
+            return fmu_state.pack(state)
+        except Exception as exc:
+            cls._report(f"fmi2SerializeFMUstate: the state cannot be serialised: {exc}")
+            return b""
+
+    @classmethod
+    def _fmu_state_from_bytes(cls, data: bytes):
         try:
-            core.set_state(values)
-        except ValueError as exc:
-            raise StateFormatError(f"the state's estimator state does not fit: {exc}") from None
+            values = fmu_state.unpack(data)
+            cls._restored(values)  # checked now, so that fmi2DeSerializeFMUstate refuses bad bytes
+            return values
+        except Exception as exc:
+            reason = str(exc) if isinstance(exc, fmu_state.StateBytesError) else \
+                f"the bytes do not decode: {type(exc).__name__}: {exc}"
+            cls._report(f"fmi2DeSerializeFMUstate: refused: {reason}")
+            return RefusedState(reason)
 
     def _getter(self, var):
         if var.causality == "input":

@@ -1,7 +1,9 @@
-"""The byte form of the Python FMUs' state (fmi2SerializeFMUstate / fmi2DeSerializeFMUstate):
-data only, checked when read back (fmu_src/fmu_state_format.py).
+"""The byte form of the plant FMU's state (fmi2SerializeFMUstate / fmi2DeSerializeFMUstate):
+data only, checked when read back (fmu_src/fmu_state_format.py). The estimator FMUs save their flat
+state vector in a format of their own (tests/test_estimator_state_bytes.py); here they only refuse
+what is not that, pickles included.
 
-A state from bytes replays exactly (observers mid-run; plant integrator, rough road and sensor
+A state from bytes replays exactly (plant integrator, rough road and sensor
 noise). Bytes that are not such a state are refused at fmi2DeSerializeFMUstate with fmi2Error
 and the reason in the log: pickles (which would run a command: tried in a child process),
 random, truncated or bit-flipped bytes, the other FMU's state, another format version, JSON
@@ -115,25 +117,6 @@ def plant_mid_run(plant_fmu):
 
 
 # -- 1. round trip ------------------------------------------------------------------------------------
-
-def test_estimator_bytes_replay_the_observers_in_a_new_instance(estimator_fmu, mining_truck, signals,
-                                                                estimator_mid_run):
-    serialized, ahead = estimator_mid_run
-    guard, model, version, payload = split(serialized)
-    assert (model, version) == ("ContactForceEstimator", 1)
-    assert b"pickle" not in payload and isinstance(json.loads(payload), dict)  # numbers and names only
-    fmu = FmuInstance(estimator_fmu, "estimator from bytes")
-    try:
-        start(fmu, dataclasses.asdict(mining_truck))
-        fresh = drive_estimator(fmu, signals, 0, 60)  # this instance elsewhere: the bytes must carry it all
-        fmu.call(fmu.slave.setFMUstate, fmu.call(fmu.slave.deSerializeFMUstate, serialized))
-        from_bytes = drive_estimator(fmu, signals, 100, 160)
-        assert not fmu.log.errors()
-    finally:
-        fmu.close()
-    np.testing.assert_array_equal(from_bytes, ahead)
-    assert np.abs(ahead[-1] - ahead[0]).max() > 1.0 and np.abs(fresh - ahead).max() > 1.0
-
 
 def test_plant_bytes_replay_the_integrator_road_and_sensor_noise(plant_fmu, plant_mid_run):
     serialized, ahead = plant_mid_run
@@ -317,7 +300,9 @@ def test_a_pickle_that_runs_a_command_is_refused(which, estimator_fmu, plant_fmu
         assert outcome["deserialize"] == "error", (name, outcome)
         assert outcome["usable_after"]
         log = "\n".join(outcome["log"])
-        if "valid header" in name:
+        if which == "estimator":  # the flat format: not its magic
+            assert "not a state of the estimator FMUs" in log, (name, log)
+        elif "valid header" in name:
             assert "the payload is not valid JSON" in log, (name, log)
         else:
             assert "not a state of this FMU" in log, (name, log)
@@ -325,13 +310,13 @@ def test_a_pickle_that_runs_a_command_is_refused(which, estimator_fmu, plant_fmu
 
 # -- 3. damaged and foreign bytes ---------------------------------------------------------------------
 
-def test_damaged_bytes_are_refused_with_the_reason(estimator_fmu, mining_truck, signals, estimator_mid_run):
-    serialized, ahead = estimator_mid_run
+def test_damaged_bytes_are_refused_with_the_reason(plant_fmu, plant_mid_run):
+    serialized, ahead = plant_mid_run
     guard, model, _, payload = split(serialized)
     name_end = GUARD_HEADER + 12 + len(model)
-    fmu = FmuInstance(estimator_fmu, "damaged")
+    fmu = FmuInstance(plant_fmu, "damaged")
     try:
-        start(fmu, dataclasses.asdict(mining_truck))
+        start(fmu, PLANT_START)
         good = fmu.call(fmu.slave.deSerializeFMUstate, serialized)
         rng = random.Random(2024)
 
@@ -361,13 +346,13 @@ def test_damaged_bytes_are_refused_with_the_reason(estimator_fmu, mining_truck, 
                 fmu.call(fmu.slave.deSerializeFMUstate, bytes(flipped))
             logged = errors_since(fmu, mark)
             reasons = ("checksum does not match", "not a state of this FMU", "size does not match", "truncated",
-                       "FMU, not of a ContactForceEstimator FMU", "state format version",
-                       "the bytes are not a state of ContactForceEstimator")  # the guard's header
+                       "FMU, not of a TruckPlant FMU", "state format version",
+                       "the bytes are not a state of TruckPlant")  # the guard's header
             assert any(reason in logged for reason in reasons), (position, logged)
             if position >= name_end + 40:
                 assert "checksum does not match" in logged, (position, logged)
             fmu.call(fmu.slave.setFMUstate, good)
-        after = drive_estimator(fmu, signals, 100, 160)
+        after = drive_plant(fmu, 50, 90)
     finally:
         fmu.close()
     np.testing.assert_array_equal(after, ahead)
@@ -384,34 +369,15 @@ def test_the_other_fmus_state_and_another_version_are_refused(estimator_fmu, pla
     try:
         start(estimator, dataclasses.asdict(mining_truck))
         start(plant, PLANT_START)
-        assert "a state of a TruckPlant FMU, not of a ContactForceEstimator FMU" in \
-            refused_at_deserialize(estimator, plant_bytes)
-        assert "a state of a ContactForceEstimator FMU, not of a TruckPlant FMU" in \
-            refused_at_deserialize(plant, estimator_bytes)
-        # the plant's payload under the estimator's name (a correct checksum): the estimator has no
-        # truck_plant package, so the plant's classes are not in its allow-list
-        assert "class 'truck_plant.plant.ReferencePlant' is not allowed in a state" in refused_at_deserialize(
-            estimator, pack(guard, "ContactForceEstimator", payload))
-        # the estimator's own payload, changed: the shape is checked
-        own_guard, own_model, _, own_payload = split(estimator_bytes)
-        changed = json.loads(own_payload)
-        changed["items"]["class"] = "TruckPlant"
-        assert "not the expected structure: a state of 'TruckPlant'" in refused_at_deserialize(
-            estimator, pack(own_guard, own_model, json.dumps(changed).encode()))
-        changed = json.loads(own_payload)
-        del changed["items"]["attributes"]["items"]["_core"]
-        assert "not the expected structure: attributes" in refused_at_deserialize(
-            estimator, pack(own_guard, own_model, json.dumps(changed).encode()))
-        changed = json.loads(own_payload)
-        changed["items"]["attributes"]["items"]["log_queue"] = None  # not a state attribute
-        assert "not the expected structure: attributes" in refused_at_deserialize(
-            estimator, pack(own_guard, own_model, json.dumps(changed).encode()))
-        assert "not the expected structure at state" in refused_at_deserialize(
-            estimator, pack(own_guard, own_model, b"[1, 2, 3]"))
+        assert "not a state of the estimator FMUs" in refused_at_deserialize(estimator, plant_bytes)
+        assert "not a state of this FMU" in refused_at_deserialize(plant, estimator_bytes)
+        # the estimator's payload under the plant's name (a correct checksum): not the plant's JSON
         assert "the payload is not valid JSON" in refused_at_deserialize(
-            estimator, pack(own_guard, own_model, own_payload[:-1]))
-        assert "the payload is not valid JSON" in refused_at_deserialize(
-            estimator, pack(own_guard, own_model, b'{"$": "float", "bits": NaN}'))
+            plant, pack(guard, model, estimator_bytes[GUARD_HEADER:]))
+        # an estimator class in the plant's JSON: the plant has no truck_contact_forces package
+        assert "is not allowed in a state" in refused_at_deserialize(plant, pack(guard, model, json.dumps(
+                {"$": "object", "class": "truck_contact_forces.estimator.EstimatorState", "id": 1,
+                 "fields": {}}).encode()))
         for version in (0, 2, 65535):
             assert f"state format version {version}; this FMU reads version 1 only" in \
                 refused_at_deserialize(plant, pack(guard, model, payload, version))
@@ -463,12 +429,8 @@ def _replace_first_object(tree, replacement: dict):
     return tree
 
 
-@pytest.mark.parametrize("which", ["estimator", "plant"])
-def test_json_naming_a_class_outside_the_allow_list_is_refused(which, estimator_fmu, plant_fmu, mining_truck,
-                                                               estimator_mid_run, plant_mid_run, tmp_path):
-    fmu_path, serialized, start_values = {
-        "estimator": (estimator_fmu, estimator_mid_run[0], dataclasses.asdict(mining_truck)),
-        "plant": (plant_fmu, plant_mid_run[0], PLANT_START)}[which]
+def test_json_naming_a_class_outside_the_allow_list_is_refused(plant_fmu, plant_mid_run, tmp_path):
+    fmu_path, serialized, start_values = plant_fmu, plant_mid_run[0], PLANT_START
     guard, model, _, payload = split(serialized)
     pwned = tmp_path / "pwned"
     command = ["touch", str(pwned)]
@@ -547,52 +509,6 @@ def _attribute(name: str, value):
     return change
 
 
-SETTINGS = "truck_contact_forces.settings.ObserverSettings"
-CORE = "truck_contact_forces.estimator.ContactForceEstimator"
-
-# case: (change of the payload, what the refusal says)
-ESTIMATOR_CASES = {
-    "n_substeps 10**12": (_set_field(SETTINGS, "n_substeps", 10 ** 12),
-                          "parameter 'n_substeps' = 1000000000000 is out of range"),
-    "the observer's own n_substeps 10**12": (
-        _set_field("truck_contact_forces.observers.SuperTwistingDifferentiator", "n_substeps", 10 ** 12),
-        "the state's estimator is not the one its parameter values configure"),
-    "a spring filter's mode error": (
-        _set_field("truck_contact_forces.springs.SpringDifferenceFilter", "input_error", 0.5),
-        "the state's estimator is not the one its parameter values configure"),
-    "a spring tracking without the body's roll filters (an older state)": (
-        lambda tree: _object_node(tree, "truck_contact_forces.springs.SpringForceTracker")["fields"].pop(
-            "body_differences") and None,
-        "the state's estimator is not the one its parameter values configure"),
-    "a parameter value the core does not run with": (
-        lambda tree: tree["items"]["attributes"]["items"]["_values"]["items"].__setitem__("m", 20000.0),
-        "the state's estimator is not the one its parameter values configure"),
-    "observer 'x'": (_set_field(SETTINGS, "observer", "x"),
-                     "state['attributes']['_core'].settings.observer: a str where the field of "
-                     "truck_contact_forces.settings.ObserverSettings is a int"),
-    "observer 7": (_set_field(SETTINGS, "observer", 7), "parameter 'observer' = 7 is out of range"),
-    "NaN gain": (_set_field(SETTINGS, "K_r", NAN_BITS), "parameter 'K_r' = nan rad/s2 is not a finite number"),
-    "bool gain": (_set_field(SETTINGS, "alpha_r", True), "a bool where the field"),
-    "unknown field": (_set_field(SETTINGS, "zzz", 1), "field(s) ['zzz']: not fields of the dataclass"),
-    "method name as field": (_set_field(CORE, "update", 1),
-                             "field 'update' is an attribute of the class "
-                             "truck_contact_forces.estimator.ContactForceEstimator"),
-    "property name as field": (_set_field(SETTINGS, "K", 1), "field(s) ['K']: not fields of the dataclass"),
-    "missing field": (lambda tree: _object_node(tree, SETTINGS)["fields"].pop("K_wf") and None,
-                      "ObserverSettings without its field(s) ['K_wf']"),
-    "depth 1000": (_attribute("_time", "@deep 1000"), "nested too deeply"),
-    "depth 100": (_attribute("_time", "@deep 100"), "nested too deeply: values more than 64 deep"),
-    "huge array shape": (_attribute("_time", {"$": "ndarray", "id": 10 ** 6, "dtype": "<f8", "shape": [0, 2 ** 62],
-                                              "data": "", "fortran": False, "writeable": True}),
-                         "shape [0, 4611686018427387904]"),
-    "project object as a dict key": (lambda tree: _attribute("_time", {"$": "dict", "id": 10 ** 6, "pairs": [
-        [{**_object_node(tree, SETTINGS), "id": 10 ** 6 + 1}, 1]]})(tree),
-        "a ObserverSettings as a dict key or set member"),
-    "project object as a set member": (lambda tree: _attribute("_time", {"$": "frozenset", "items": [
-        {"$": "object", "class": "truck_contract.signals.Status", "id": 10 ** 6, "fields": {}}]})(tree),
-        "a Status as a dict key or set member"),
-}
-
 PLANT_CASES = {
     "max_substep 1e-12": (_set_field("truck_plant.settings.PlantSettings", "max_substep", 1e-12),
                           "parameter 'max_substep' = 1e-12 s is out of range"),
@@ -610,15 +526,11 @@ PLANT_CASES = {
 }
 
 
-@pytest.mark.parametrize("which", ["estimator", "plant"])
-def test_crafted_states_with_a_correct_checksum_are_refused(which, estimator_fmu, plant_fmu, mining_truck,
-                                                             estimator_mid_run, plant_mid_run, tmp_path):
+def test_crafted_states_with_a_correct_checksum_are_refused(plant_fmu, plant_mid_run, tmp_path):
     """Out-of-range settings, unknown, method and missing fields, deep nesting, huge shapes, project
     objects as keys: each refused at fmi2DeSerializeFMUstate with its reason; the FMU usable after;
     a child process with a timeout, should a state be accepted and hang a step."""
-    fmu_path, serialized, start_values, crafted = {
-        "estimator": (estimator_fmu, estimator_mid_run[0], dataclasses.asdict(mining_truck), ESTIMATOR_CASES),
-        "plant": (plant_fmu, plant_mid_run[0], PLANT_START, PLANT_CASES)}[which]
+    fmu_path, serialized, start_values, crafted = plant_fmu, plant_mid_run[0], PLANT_START, PLANT_CASES
     guard, model, _, payload = split(serialized)
     cases = {"start": start_values}
     for name, (change, _) in crafted.items():
@@ -632,16 +544,14 @@ def test_crafted_states_with_a_correct_checksum_are_refused(which, estimator_fmu
         assert outcome["usable_after"]
 
 
-def test_a_long_key_repeated_at_depth_is_refused_fast(estimator_fmu, mining_truck, tmp_path):
+def test_a_long_key_repeated_at_depth_is_refused_fast(plant_fmu, tmp_path):
     """A 200 000-character key at each of 70 levels (14 MB, within the size cap): refused by the
     depth cap without a path string per level (which took L * depth^2 / 2 bytes: 490 MB);
     a 100 000-character key at 300 levels (30 MB): refused by the size cap before it is parsed."""
-    cases = {"start": dataclasses.asdict(mining_truck),
-             "within the size cap": {"nest_key": 200_000, "depth": 70, "form": "header",
-                                     "model": "ContactForceEstimator"},
-             "beyond the size cap": {"nest_key": 100_000, "depth": 300, "form": "header",
-                                     "model": "ContactForceEstimator"}}
-    results = run_child(estimator_fmu, cases, tmp_path, timeout=180)
+    cases = {"start": PLANT_START,
+             "within the size cap": {"nest_key": 200_000, "depth": 70, "form": "header", "model": "TruckPlant"},
+             "beyond the size cap": {"nest_key": 100_000, "depth": 300, "form": "header", "model": "TruckPlant"}}
+    results = run_child(plant_fmu, cases, tmp_path, timeout=180)
     reasons = {"within the size cap": "nested too deeply: values more than 64 deep",
                "beyond the size cap": "the state is 30010391 bytes, more than this FMU reads (16777216 bytes"}
     for name, outcome in results.items():
@@ -679,7 +589,7 @@ def test_decoding_checks_keys_shapes_and_generators_in_process():
             "inc": 1}}}}}, "not a state of a PCG64 bit generator")
     refused({"$": "dict", "id": 0, "pairs": [[{"$": "list", "id": 1, "items": []}, 1]]},
             "a list as a dict key or set member")
-    refused({"$": "object", "class": SETTINGS, "id": 0, "fields": {"__dict__": {}}}, "field name '__dict__'")
+    refused({"$": "object", "class": "truck_contact_forces.settings.ObserverSettings", "id": 0, "fields": {"__dict__": {}}}, "field name '__dict__'")
     with pytest.raises(F.StateFormatError, match="more than this FMU reads"):
         F.unpack(F.pack("M", b" " * (F.MAX_PAYLOAD + 1)), "M")
     # plain keys still come back: enum members, tuples, frozensets, floats
@@ -720,43 +630,3 @@ def test_a_value_that_is_not_data_cannot_be_serialised(tmp_path):
     assert type(back["n"]) is np.float64 and type(back["i"]) is np.int32 and back["i"] == -3
     np.testing.assert_array_equal(back["a"], value["a"])
     assert back["a"].flags.f_contiguous
-
-
-# -- the Python side alone, in a child process: the refusal marker and the serialising error -----
-
-SLAVE_CHILD = textwrap.dedent("""
-    import json, sys
-    sys.path[:0] = [{fmu_src!r}]
-    import contact_force_estimator_fmu as script
-    import fmu_state_format
-    cls = script.ContactForceEstimator
-    out = {{}}
-    # no live instance: nothing to log through; the marker carries the reason
-    refused = cls._fmu_state_from_bytes(b"junk")
-    out["marker"] = [type(refused).__name__, refused.reason]
-    slave = cls(instance_name="in process", resources=".")
-    refused = cls._fmu_state_from_bytes(b"TCFSTATE\\x00\\x01\\x00")
-    slave._set_fmu_state(refused)  # fmi2SetFMUstate given the marker: refused with its reason
-    # a value that is not data in the state: fmi2SerializeFMUstate logs an error and gives no bytes
-    slave._core = {{"callback": print}}
-    out["bytes"] = len(cls._fmu_state_to_bytes(slave._get_fmu_state()))
-    out["log"] = [[m.status.name, m.msg] for m in slave.log_queue]
-    print("RESULTS " + json.dumps(out))
-""")
-
-
-def test_the_refusal_marker_and_the_serialising_error(tmp_path):
-    script = tmp_path / "slave_child.py"
-    script.write_text(SLAVE_CHILD.format(fmu_src=str(ROOT / "fmu_src")))
-    done = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stdout + done.stderr
-    out = json.loads(next(line for line in done.stdout.splitlines() if line.startswith("RESULTS "))[8:])
-    assert out["marker"][0] == "RefusedState" and "not a state of this FMU" in out["marker"][1]
-    log = {message: status for status, message in out["log"]}
-    assert log.get("fmi2DeSerializeFMUstate: refused: truncated: 11 bytes, shorter than the state header") == "error"
-    assert any(m.startswith("_set_fmu_state failed: ValueError: fmi2SetFMUstate: the state from "
-                            "fmi2DeSerializeFMUstate was refused: truncated") and s == "error"
-               for m, s in log.items()), log
-    assert out["bytes"] == 0
-    assert any(s == "error" and m.startswith("fmi2SerializeFMUstate: the state cannot be serialised: "
-                                             "state['attributes']['_core']['callback']") for m, s in log.items()), log

@@ -7,7 +7,6 @@ test_native_hosts.py); every case that might crash a host runs in a child proces
 from __future__ import annotations
 
 import dataclasses
-import math
 import json
 import re
 import subprocess
@@ -28,12 +27,9 @@ from harness.fmu_runner import FmuInstance, FmuLog, FmuRunError, run_estimator_f
 from harness.paper_validation import load_configuration
 from harness.scenario import SpeedDriver, available_scenarios, load_manoeuvre
 from truck_contact_forces import ContactForceEstimator
-from truck_contact_forces.estimator import EstimatorConstants, EstimatorState
 from truck_contact_forces.interface import estimator_variables, parameters_from_fmu_values
-from truck_contact_forces.settings import ObserverSettings
 from truck_contract.codes import SensorProfile
 from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, Status
-from truck_contract.state_vector import flatten, slots
 from truck_plant.parameters import available_trucks, load_truck
 from truck_plant.prescribed_forces import PaperScenario, generate
 from conftest import LEFT_OUT_LATERAL, ROOT
@@ -390,9 +386,9 @@ def test_state_save_restore_serialise_and_corrupt_bytes(native_fmu, mining_truck
         np.testing.assert_array_equal(drive(fmu, rows, times, 100, 200), first)
         corrupt = bytearray(data)
         corrupt[len(corrupt) // 2] ^= 0x40
-        cases = {"checksum is wrong": bytes(corrupt), "bytes, a state of this FMU has": data[:-8],
-                 "not a ContactForceEstimatorNative state": b"x" * len(data),
-                 "state format 99": data[:8] + (99).to_bytes(4, "little") + data[12:]}
+        cases = {"checksum does not match": bytes(corrupt), "(truncated or extended)": data[:-8],
+                 "not a state of the estimator FMUs": b"x" * len(data),
+                 "state format version 99": data[:16] + (99).to_bytes(4, "little") + data[20:]}
         for message, raw in cases.items():
             with pytest.raises(FmuRunError, match=re.escape(message)):
                 fmu.call(fmu.slave.deSerializeFMUstate, raw)
@@ -500,58 +496,6 @@ def test_null_components_large_requests_and_foreign_state_pointers_never_crash(n
         if name.endswith("NULL component") or name in ("set a foreign state", "free a state twice"):
             assert status == 3, (name, status)  # fmi2Error
     assert results["71 reads of one Integer"] is True
-
-
-def _fnv1a(data: bytes) -> int:
-    value = 14695981039346656037
-    for byte in data:
-        value = ((value ^ byte) * 1099511628211) % 2 ** 64
-    return value
-
-
-def test_a_crafted_state_with_a_valid_checksum_is_refused(native_fmu, mining_truck):
-    # the checksum guards against accidents only (anyone can recompute it): the contents are checked too
-    import platform
-    if platform.machine() not in ("x86_64", "AMD64"):
-        pytest.skip("the offsets below are those of x86-64")
-    header, checksum_at, value_at = 88, 80, 16  # StateHeader size; InstanceState: state, pad, time, value[]
-    fmu = FmuInstance(native_fmu, "crafted")
-    try:
-        fmu.initialise(0.0, 1.0, dataclasses.asdict(mining_truck))
-        state = fmu.call(fmu.slave.getFMUstate)
-        good = bytes(fmu.call(fmu.slave.serializeFMUstate, state))
-
-        def crafted(offset: int, raw: bytes) -> bytes:
-            data = bytearray(good)
-            data[header + offset:header + offset + len(raw)] = raw
-            data[checksum_at:checksum_at + 8] = _fnv1a(bytes(data[header:])).to_bytes(8, "little")
-            return bytes(data)
-
-        n_substeps = fmu.variables["n_substeps"].valueReference
-        # the spring tracking's pair noise sqrt(2) noise_F_s, one of the constants estimator_init derives
-        noise_F_s = ObserverSettings().noise_F_s  # the start value
-        pair_noise = np.float64(math.sqrt(2.0) * noise_F_s).tobytes()
-        assert good.count(pair_noise) == 1
-        pair_noise_at = good.index(pair_noise) - header
-        # the core's state follows its constants (EstimatorCore): whether a sample was taken, its time, the vector
-        constants = flatten(EstimatorConstants())
-        state_at = pair_noise_at + 8 * (len(constants) - 2)  # the pair noise is the constants' third entry
-        forces_at = state_at + 16 + 8 * [name for name, _ in slots(EstimatorState())].index("x.forces[0]")
-        cases = {"an unknown FMI state": crafted(0, (99).to_bytes(4, "little")),
-                 "an estimator whose constants are not its parameters'": crafted(
-                     pair_noise_at, np.float64(3.0 * noise_F_s).tobytes()),
-                 "an estimator state with a NaN": crafted(forces_at, np.float64(math.nan).tobytes()),
-                 "parameters out of their ranges": crafted(value_at + 8 * n_substeps, np.float64(2e9).tobytes()),
-                 "a Boolean that is not 0 or 1": crafted(value_at + 8 * fmu.variables["estimate_valid"].valueReference,
-                                                          np.float64(7.0).tobytes())}
-        for reason, data in cases.items():
-            with pytest.raises(FmuRunError, match=re.escape(f"not a state this FMU can be in ({reason})")):
-                fmu.call(fmu.slave.deSerializeFMUstate, data)
-            fmu.call(fmu.slave.setFMUstate, state)  # a good state leaves the error state
-        fmu.call(fmu.slave.setFMUstate, fmu.call(fmu.slave.deSerializeFMUstate, good))
-        fmu.call(fmu.slave.freeFMUstate, state)
-    finally:
-        fmu.close()
 
 
 def test_every_parameter_out_of_range_is_named_in_one_whole_message(estimator_fmu, native_fmu):

@@ -575,20 +575,40 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 /* -- FMU state ----------------------------------------------------------------------------------------- */
 
-#define STATE_MAGIC "TCFESTAT"
-/* 2: payload adaptation and Kalman differentiator states; 3: the wheel filters' last load; 4: the lateral force
- * filters; 5: the body's roll filters beside the spring forces', the modes' unmodelled mean square, the wheel
- * filters' constants in the core; 6: the flat state vector of the generated estimator (estimator_state.h) */
-#define STATE_FORMAT_VERSION 6u
-#define GUID_SIZE 64
+/* The bytes: the Python FMUs' binary's header (GUARD_MAGIC and the state machine's state as one byte), then the
+ * values of truck_contact_forces/fmu_state.py (FMU_STATE_MAGIC, version, count, layout hash, the values as
+ * little-endian float64, an FNV-1a checksum), so that the Python and the native FMU read each other's states. */
+#define GUARD_MAGIC "TGSTATE"
+#define GUARD_HEADER 8
+#define VALUES_AT (GUARD_HEADER + 24)
+#define STATE_BYTES (VALUES_AT + 8 * FMU_STATE_VALUE_COUNT + 8)
+/* time, the variables, 4 flags, the core's state: the count the layout gives */
+typedef char state_layout_is_the_pythons[(1 + VARIABLE_COUNT + 4 + 2 + 2 * X_LENGTH == FMU_STATE_VALUE_COUNT) ? 1 : -1];
 
-typedef struct {
-    char magic[8];
-    uint32_t format_version;
-    uint32_t payload_size;
-    char guid[GUID_SIZE];
-    uint64_t checksum;  /* FNV-1a of the payload */
-} StateHeader;
+static void put_u64(unsigned char *p, uint64_t v, int n) {
+    int i;
+    for (i = 0; i < n; i++) p[i] = (unsigned char)(v >> (8 * i));
+}
+
+static uint64_t get_u64(const unsigned char *p, int n) {
+    uint64_t v = 0;
+    int i;
+    for (i = 0; i < n; i++) v |= (uint64_t)p[i] << (8 * i);
+    return v;
+}
+
+static void put_f64(unsigned char *p, double value) {
+    uint64_t bits;
+    memcpy(&bits, &value, sizeof bits);
+    put_u64(p, bits, 8);
+}
+
+static double get_f64(const unsigned char *p) {
+    uint64_t bits = get_u64(p, 8);
+    double value;
+    memcpy(&value, &bits, sizeof value);
+    return value;
+}
 
 static uint64_t fnv1a(const unsigned char *bytes, size_t size) {
     uint64_t hash = 14695981039346656037ull;
@@ -696,58 +716,130 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
     if (refused(in, "fmi2SerializedFMUstateSize", ANY_STATE)) return fmi2Error;
     if (size == NULL) return fail(in, "fmi2SerializedFMUstateSize: NULL size");
     if (saved_state(in, "fmi2SerializedFMUstateSize", FMUstate) == NULL) return fmi2Error;
-    *size = sizeof(StateHeader) + sizeof(InstanceState);
+    *size = STATE_BYTES;
     return fmi2OK;
+}
+
+/* The values of fmu_state.slots() of an instance state. */
+static void state_values(const InstanceState *s, double values[FMU_STATE_VALUE_COUNT]) {
+    int i, k = 0;
+    values[k++] = s->time;
+    for (i = 0; i < VARIABLE_COUNT; i++) values[k++] = s->value[i];
+    values[k++] = s->dirty;
+    values[k++] = s->core_ready;
+    values[k++] = s->committed_status;
+    values[k++] = s->committed_bad_inputs;
+    values[k++] = s->core.state.taken;
+    values[k++] = s->core.state.t_last;
+    for (i = 0; i < X_LENGTH; i++) values[k++] = s->core.state.x[i];
+    for (i = 0; i < X_LENGTH; i++) values[k++] = s->core.state.before[i];
+}
+
+static int is_flag(double v) { return v == 0.0 || v == 1.0; }
+
+/* The instance state of `values` (machine state `machine`), or NULL and what is wrong: the checks of the Python
+ * FMU's (contact_force_estimator_fmu.py _restored), then invalid_state's. */
+static const char *state_of_values(const double values[FMU_STATE_VALUE_COUNT], int machine, InstanceState *s) {
+    static char wrong[160];
+    VehicleParameters vehicle;
+    ObserverSettings settings;
+    int i, k = 0;
+    for (i = 0; i < FMU_STATE_VALUE_COUNT; i++)
+        if (!isfinite(values[i])) return "a value that is not finite";
+    memset(s, 0, sizeof *s);
+    s->state = (ModelState)machine;
+    s->time = values[k++];
+    for (i = 0; i < VARIABLE_COUNT; i++) s->value[i] = values[k++];
+    if (!is_flag(values[k]) || !is_flag(values[k + 1])) return "a flag that is not 0 or 1";
+    if (!(values[k + 2] == floor(values[k + 2]) && values[k + 2] >= 0.0 && values[k + 2] < 2147483648.0
+          && values[k + 3] == floor(values[k + 3]) && values[k + 3] >= 0.0 && values[k + 3] < (double)(1u << INPUT_COUNT)))
+        return "a status or an input mask that is not one of this FMU";
+    s->dirty = (int)values[k++];
+    s->core_ready = (int)values[k++];
+    s->committed_status = (int)values[k++];
+    s->committed_bad_inputs = (unsigned)values[k++];
+    if (s->core_ready) {
+        char errors[64];
+        if (parameter_errors(s, errors, sizeof errors)) return "parameters out of their ranges";
+        memset(&vehicle, 0, sizeof vehicle);  /* padding too: the structs are compared byte for byte */
+        memset(&settings, 0, sizeof settings);
+        parameters_from_values(s->value, &vehicle, &settings);
+        estimator_init(&s->core, &vehicle, &settings);
+        s->core.state.taken = values[k++];
+        s->core.state.t_last = values[k++];
+        for (i = 0; i < X_LENGTH; i++) s->core.state.x[i] = values[k++];
+        for (i = 0; i < X_LENGTH; i++) s->core.state.before[i] = values[k++];
+    }
+    {
+        const char *invalid = invalid_state(s);
+        if (invalid == NULL) return NULL;
+        snprintf(wrong, sizeof wrong, "%s", invalid);
+        return wrong;
+    }
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
     Instance *in = (Instance *)c;
-    StateHeader header;
     SavedState *saved;
+    double values[FMU_STATE_VALUE_COUNT];
+    unsigned char *bytes = (unsigned char *)serializedState;
+    int i;
     if (refused(in, "fmi2SerializeFMUstate", ANY_STATE)) return fmi2Error;
     if ((saved = saved_state(in, "fmi2SerializeFMUstate", FMUstate)) == NULL) return fmi2Error;
     if (serializedState == NULL) return fail(in, "fmi2SerializeFMUstate: NULL buffer");
-    if (size < sizeof header + sizeof(InstanceState))
-        return fail(in, "fmi2SerializeFMUstate: buffer of %zu bytes, %zu needed (fmi2SerializedFMUstateSize)", size,
-                    sizeof header + sizeof(InstanceState));
-    memset(&header, 0, sizeof header);
-    memcpy(header.magic, STATE_MAGIC, sizeof header.magic);
-    header.format_version = STATE_FORMAT_VERSION;
-    header.payload_size = (uint32_t)sizeof(InstanceState);
-    strncpy(header.guid, MODEL_GUID, GUID_SIZE - 1);
-    header.checksum = fnv1a((const unsigned char *)&saved->s, sizeof(InstanceState));
-    memcpy(serializedState, &header, sizeof header);
-    memcpy(serializedState + sizeof header, &saved->s, sizeof(InstanceState));
+    if (size < STATE_BYTES)
+        return fail(in, "fmi2SerializeFMUstate: buffer of %zu bytes, %d needed (fmi2SerializedFMUstateSize)", size,
+                    STATE_BYTES);
+    memcpy(bytes, GUARD_MAGIC, GUARD_HEADER - 1);
+    bytes[GUARD_HEADER - 1] = (unsigned char)saved->s.state;
+    memcpy(bytes + GUARD_HEADER, FMU_STATE_MAGIC, 8);
+    put_u64(bytes + GUARD_HEADER + 8, FMU_STATE_VERSION, 4);
+    put_u64(bytes + GUARD_HEADER + 12, FMU_STATE_VALUE_COUNT, 4);
+    put_u64(bytes + GUARD_HEADER + 16, FMU_STATE_LAYOUT_HASH, 8);
+    state_values(&saved->s, values);
+    for (i = 0; i < FMU_STATE_VALUE_COUNT; i++) put_f64(bytes + VALUES_AT + 8 * i, values[i]);
+    put_u64(bytes + STATE_BYTES - 8, fnv1a(bytes + GUARD_HEADER, STATE_BYTES - 8 - GUARD_HEADER), 8);
     return fmi2OK;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
     Instance *in = (Instance *)c;
-    StateHeader header;
+    const unsigned char *bytes = (const unsigned char *)serializedState;
     SavedState *saved;
     InstanceState candidate;
+    double values[FMU_STATE_VALUE_COUNT];
     const char *wrong;
+    int i, machine;
     if (refused(in, "fmi2DeSerializeFMUstate", ANY_STATE)) return fmi2Error;
     if (serializedState == NULL || FMUstate == NULL) return fail(in, "fmi2DeSerializeFMUstate: NULL bytes or state");
     if (*FMUstate != NULL && saved_state(in, "fmi2DeSerializeFMUstate", *FMUstate) == NULL) return fmi2Error;
-    if (size < sizeof header) return fail(in, "fmi2DeSerializeFMUstate: %zu bytes are not a state of this FMU", size);
-    memcpy(&header, serializedState, sizeof header);
-    if (memcmp(header.magic, STATE_MAGIC, sizeof header.magic) != 0)
-        return fail(in, "fmi2DeSerializeFMUstate: the bytes are not a ContactForceEstimatorNative state");
-    if (header.format_version != STATE_FORMAT_VERSION)
-        return fail(in, "fmi2DeSerializeFMUstate: state format %u, this FMU reads format %u", header.format_version,
-                    STATE_FORMAT_VERSION);
-    header.guid[GUID_SIZE - 1] = '\0';
-    if (strcmp(header.guid, MODEL_GUID) != 0)
-        return fail(in, "fmi2DeSerializeFMUstate: the state is of the FMU %s, this is %s", header.guid, MODEL_GUID);
-    if (header.payload_size != sizeof(InstanceState) || size != sizeof header + sizeof(InstanceState))
-        return fail(in, "fmi2DeSerializeFMUstate: %zu bytes, a state of this FMU has %zu", size,
-                    sizeof header + sizeof(InstanceState));
-    if (fnv1a((const unsigned char *)serializedState + sizeof header, sizeof(InstanceState)) != header.checksum)
-        return fail(in, "fmi2DeSerializeFMUstate: the state's checksum is wrong (the bytes were changed)");
-    memcpy(&candidate, serializedState + sizeof header, sizeof candidate);
-    if ((wrong = invalid_state(&candidate)) != NULL)
+    if (size < GUARD_HEADER || memcmp(bytes, GUARD_MAGIC, GUARD_HEADER - 1) != 0)
+        return fail(in, "fmi2DeSerializeFMUstate: refused: not a state of the estimator FMUs (%zu bytes without the "
+                    "FMU's header)", size);
+    machine = bytes[GUARD_HEADER - 1];
+    if (!(machine & ANY_STATE) || (machine & (machine - 1)) != 0)
+        return fail(in, "fmi2DeSerializeFMUstate: refused: state machine code %d", machine);
+    if (size < VALUES_AT + 8)
+        return fail(in, "fmi2DeSerializeFMUstate: refused: truncated: %zu bytes, shorter than a state's header",
+                    size - GUARD_HEADER);
+    if (memcmp(bytes + GUARD_HEADER, FMU_STATE_MAGIC, 8) != 0)
+        return fail(in, "fmi2DeSerializeFMUstate: refused: not a state of the estimator FMUs (the bytes do not start "
+                    "with %s)", FMU_STATE_MAGIC);
+    if (get_u64(bytes + GUARD_HEADER + 8, 4) != FMU_STATE_VERSION)
+        return fail(in, "fmi2DeSerializeFMUstate: refused: state format version %u; this FMU reads version %u",
+                    (unsigned)get_u64(bytes + GUARD_HEADER + 8, 4), FMU_STATE_VERSION);
+    if (get_u64(bytes + GUARD_HEADER + 16, 8) != FMU_STATE_LAYOUT_HASH
+        || get_u64(bytes + GUARD_HEADER + 12, 4) != FMU_STATE_VALUE_COUNT)
+        return fail(in, "fmi2DeSerializeFMUstate: refused: a state of another build of the estimator");
+    if (size != STATE_BYTES)
+        return fail(in, "fmi2DeSerializeFMUstate: refused: %zu bytes, a state has %d (truncated or extended)",
+                    size - GUARD_HEADER, STATE_BYTES - GUARD_HEADER);
+    if (fnv1a(bytes + GUARD_HEADER, STATE_BYTES - 8 - GUARD_HEADER) != get_u64(bytes + STATE_BYTES - 8, 8))
+        return fail(in, "fmi2DeSerializeFMUstate: refused: checksum does not match: the bytes were changed after "
+                    "fmi2SerializeFMUstate");
+    for (i = 0; i < FMU_STATE_VALUE_COUNT; i++) values[i] = get_f64(bytes + VALUES_AT + 8 * i);
+    if ((wrong = state_of_values(values, machine, &candidate)) != NULL)
         return fail(in, "fmi2DeSerializeFMUstate: the bytes are not a state this FMU can be in (%s)", wrong);
     saved = *FMUstate != NULL ? (SavedState *)*FMUstate : (SavedState *)malloc(sizeof *saved);
     if (saved == NULL) return fail(in, "fmi2DeSerializeFMUstate: out of memory");

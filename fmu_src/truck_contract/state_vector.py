@@ -11,7 +11,7 @@ vector both FMUs serialise and the generated C steps (`slots` names each entry).
 
 from __future__ import annotations
 
-import typing
+import re
 
 
 def flatten(state) -> list:
@@ -47,9 +47,22 @@ def length(template) -> int:
     return len(flatten(template))
 
 
+_UNIT = re.compile(r"""Annotated\[.*?,\s*(["'])(.*)\1\]\s*$""")
+
+
 def _units(cls) -> dict[str, str]:
-    hints = typing.get_type_hints(cls, include_extras=True)
-    return {name: (hint.__metadata__[0] if hasattr(hint, "__metadata__") else "") for name, hint in hints.items()}
+    """The unit of each field from its annotation `Annotated[..., "unit"]`, read from the annotation's text
+    (the modules use `from __future__ import annotations`; evaluating it would need the module's names)
+    or from the type itself; "" without one."""
+    units = {}
+    for name, hint in cls.__annotations__.items():
+        hint = getattr(hint, "__forward_arg__", hint)  # a NamedTuple keeps a text annotation as a ForwardRef
+        if isinstance(hint, str):
+            found = _UNIT.match(hint)
+            units[name] = found.group(2) if found else ""
+        else:
+            units[name] = hint.__metadata__[0] if hasattr(hint, "__metadata__") else ""
+    return units
 
 
 def slots(template, name: str = "x", unit: str = "") -> list[tuple[str, str]]:
