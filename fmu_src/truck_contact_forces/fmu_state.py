@@ -27,7 +27,7 @@ import math
 import struct
 from functools import lru_cache
 
-from truck_contract.state_vector import flatten, slots as state_slots
+from truck_contract.state_vector import slots as state_slots
 
 from .estimator import EstimatorState
 from .interface import estimator_variables
