@@ -21,6 +21,8 @@ from typing import Annotated, NamedTuple
 
 from truck_contract.algebra import branch
 
+from .kalman import ONE, identity_row, kalman_predict, kalman_scalar_measurement, packed_columns
+
 START_RATE_DEVIATION = 1.0  # 1/s, 1 sigma of dmu/dt at the first sample (5.8)
 
 
@@ -34,15 +36,18 @@ class LateralFilterState(NamedTuple):
     P: Annotated[tuple, "1, 1/s, 1/s2"] = (0.0, 0.0, 0.0)  # covariance, upper entries (P00, P01, P11)
 
 
+_COLUMNS = packed_columns(2)
+
+
 def lateral_filter_predict(k: LateralFilterState, h: float, q: float) -> LateralFilterState:
     """Advance the ratio over h [s] without a measurement (the balance not computed: section 5.4); q [1/s3]
-    is the intensity of the white d2mu/dt2."""
+    is the intensity of the white d2mu/dt2: x = F x, P = F P F^T + Q, F = [[1, h], [0, 1]],
+    Q = q [[h^3/3, h^2/2], [h^2/2, h]]."""
     def predicted():
-        p00, p01, p11 = k.P
         h2 = h * h
-        return LateralFilterState(1.0, k.ratio + h * k.rate, k.rate,
-                                  (((p00 + (2.0 * h) * p01) + h2 * p11) + q * (h2 * h / 3.0),
-                                   (p01 + h * p11) + q * (h2 / 2.0), p11 + q * h))
+        (ratio, rate), P = kalman_predict((k.ratio, k.rate), k.P, (((0, ONE), (1, h)), identity_row(1)),
+                                          ((0, q * (h2 * h / 3.0)), (1, q * (h2 / 2.0)), (2, q * h)))
+        return LateralFilterState(1.0, ratio, rate, P)
     return branch(k.initialised != 0.0, lambda: branch(h > 0.0, predicted, lambda: k), lambda: k)
 
 
@@ -59,15 +64,8 @@ def lateral_filter_step(k: LateralFilterState, h: float, force: float, load: flo
 
     def updated():
         p = lateral_filter_predict(k, h, q)
-        p00, p01, p11 = p.P
-        # update with z = load mu: n = P H^T, s = H P H^T + noise^2, gains k = n / s
-        n0, n1 = load * p00, load * p01
-        s = load * n0 + r
-        inverse = 1.0 / s
-        k0, k1 = n0 * inverse, n1 * inverse
-        innovation = force - load * p.ratio
-        ratio = p.ratio + k0 * innovation
-        return LateralFilterState(1.0, ratio, p.rate + k1 * innovation,
-                                  (p00 - k0 * n0, p01 - k0 * n1, p11 - k1 * n1)), load * ratio
+        # the measurement z = load mu + noise
+        (ratio, rate), P = kalman_scalar_measurement((p.ratio, p.rate), p.P, _COLUMNS, (0,), (load,), force, r)
+        return LateralFilterState(1.0, ratio, rate, P), load * ratio
 
     return branch(k.initialised != 0.0, lambda: branch(h > 0.0, updated, lambda: (k, load * k.ratio)), started)

@@ -64,6 +64,8 @@ from typing import Annotated, NamedTuple
 from truck_contract.algebra import branch, exp, flag, logical_and, logical_not, logical_or, select, sign, sqrt
 from truck_contract.codes import Discretisation, Observer
 
+from .kalman import ONE, identity_row, kalman_innovation, kalman_predict, kalman_scalar_update, packed_columns
+
 THREE = (0.0, 0.0, 0.0)  # one value per channel: yaw_rate, omega_f, omega_r
 
 
@@ -283,6 +285,9 @@ class KalmanDifferentiatorState(NamedTuple):
     after_outlier: Annotated[float, "-"] = 0.0        # 1.0: the last new value was an outlier
 
 
+_COLUMNS3 = packed_columns(3)
+
+
 def kalman_differentiator_step(k: KalmanDifferentiatorState, h: float, z: float, q: float, noise: float,
                                hold_max: float, outlier_limit: float = math.inf,
                                initial_variances: tuple[float, float] = (INITIAL_DERIVATIVE_VARIANCE,
@@ -311,39 +316,27 @@ def kalman_differentiator_step(k: KalmanDifferentiatorState, h: float, z: float,
                           last_measurement=z, held_time=0.0), 0.0
 
     def stepped():
-        x0, x1, x2 = k.x
-        p00, p01, p02, p11, p12, p22 = k.P
         a, b = h, 0.5 * h * h
-        # predict: x = F x, P = F P F^T + q Q(h), with M = F P
-        x0, x1 = x0 + a * x1 + b * x2, x1 + a * x2
-        m00, m01, m02 = p00 + a * p01 + b * p02, p01 + a * p11 + b * p12, p02 + a * p12 + b * p22
-        m11, m12 = p11 + a * p12, p12 + a * p22
         h2 = h * h
         h3 = h2 * h
-        p00 = m00 + a * m01 + b * m02 + q * (h3 * h2 / 20.0)
-        p01 = m01 + a * m02 + q * (h2 * h2 / 8.0)
-        p02 = m02 + q * (h3 / 6.0)
-        p11 = m11 + a * m12 + q * (h3 / 3.0)
-        p12 = m12 + q * (h2 / 2.0)
-        p22 = p22 + q * h
+        # predict: x = F x, P = F P F^T + q Q(h)
+        F = (((0, ONE), (1, a), (2, b)), ((1, ONE), (2, a)), identity_row(2))
+        Q = ((0, q * (h3 * h2 / 20.0)), (1, q * (h2 * h2 / 8.0)), (2, q * (h3 / 6.0)), (3, q * (h3 / 3.0)),
+             (4, q * (h2 / 2.0)), (5, q * h))
+        x, P = kalman_predict(k.x, k.P, F, Q)
         held_time = k.held_time + h
-        predicted = KalmanDifferentiatorState(1.0, (x0, x1, x2), (p00, p01, p02, p11, p12, p22),
-                                              k.last_measurement, held_time, k.after_outlier)
+        predicted = KalmanDifferentiatorState(1.0, x, P, k.last_measurement, held_time, k.after_outlier)
 
         def new_value():
             # update with the scalar measurement z of x
-            s = p00 + r
-            innovation = z - x0
+            PH, s, innovation = kalman_innovation(x, P, _COLUMNS3, (0,), (ONE,), z, r)
             outlier = is_outlier(innovation, outlier_limit, k.after_outlier != 0.0)
 
             def updated():
-                k0, k1, k2 = p00 / s, p01 / s, p02 / s
-                return ((x0 + k0 * innovation, x1 + k1 * innovation, x2 + k2 * innovation),
-                        (p00 - k0 * p00, p01 - k0 * p01, p02 - k0 * p02, p11 - k1 * p01, p12 - k1 * p02,
-                         p22 - k2 * p02))
+                return kalman_scalar_update(x, P, PH, s, innovation)
 
-            x, P = branch(outlier, lambda: (predicted.x, predicted.P), updated)
-            return KalmanDifferentiatorState(1.0, x, P, z, 0.0, flag(outlier))
+            x_new, P_new = branch(outlier, lambda: (x, P), updated)
+            return KalmanDifferentiatorState(1.0, x_new, P_new, z, 0.0, flag(outlier))
 
         state = branch(is_held_frame(z, k.last_measurement, held_time, hold_max), lambda: predicted, new_value)
         return state, state.x[1]

@@ -44,6 +44,7 @@ from truck_contract.algebra import branch, flag, fmax, logical_and, logical_or, 
 from truck_contract.constants import GRAVITY
 from truck_contract.vehicle import VehicleParameters
 
+from .kalman import ONE, identity_row, kalman_innovation, kalman_predict, kalman_scalar_update, packed_columns
 from .observers import is_held_frame, is_outlier
 from .payload import INERTIA_FLOOR, static_spring_loads
 
@@ -156,6 +157,9 @@ class ModeFilterState(NamedTuple):
     unmodelled_mean_square: Annotated[float, "(m/s2)2 | (rad/s2)2"] = 0.0  # <b^2>
 
 
+_COLUMNS = packed_columns(5)
+
+
 def mode_value(state: ModeFilterState, stiffness: float, regressors: tuple[float, float]) -> float:
     """k e + u0 c0 + u1 c1 [N] at the state."""
     x = state.x
@@ -202,76 +206,42 @@ def suspension_mode_step(state: ModeFilterState, h: float, z: float, a: float, s
                                z, 0.0, 0.0, a, a * a, unmodelled * unmodelled)
 
     def advanced():
-        e, rate, c0, c1, c2 = state.x
-        (p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44) = state.P
         weight = h / (MEAN_SQUARE_TIME + h)
         mean_square = state.mean_square + (a * a - state.mean_square) * weight
         unmodelled_mean_square = state.unmodelled_mean_square + (
             unmodelled * unmodelled - state.unmodelled_mean_square) * weight
+        fa, fb, fc = transition
+        q22, q23, q24, q33, q34, q44 = process_noise
+        extras = (((2, ONE), (3, fa), (4, fb)), ((3, ONE), (4, fc)), identity_row(4))  # Fe on the c states
+        extras_noise = ((9, q22), (10, q23), (11, q24), (12, q33), (13, q34), (14, q44))
+        e, rate, c0, c1, c2 = state.x
+        moved_extras = ((c0 + fa * c1) + fb * c2, c1 + fc * c2, c2)
 
-        def mode_predicted():
-            # the mode: (e, de/dt) = M (e, de/dt) + g a_mean; P11 = M P11 M^T + Q11, P12 = M P12 (below Fe^T)
+        def with_mode():
+            # the mode: (e, de/dt) = M (e, de/dt) + g a_mean, a_mean the input's mean over the step
             m00, m01, m10, m11, g0, g1 = oscillator_step(h, omega, zeta)
             a_mean = 0.5 * (state.input_last + a)
             q = ((input_error * input_error) * mean_square
                  + (unmodelled_error * unmodelled_error) * unmodelled_mean_square) / omega
-            a00, a01 = m00 * p00 + m01 * p01, m00 * p01 + m01 * p11
-            a10, a11 = m10 * p00 + m11 * p01, m10 * p01 + m11 * p11
             h2 = h * h
-            return ((m00 * e + m01 * rate) + g0 * a_mean, (m10 * e + m11 * rate) + g1 * a_mean,
-                    (a00 * m00 + a01 * m01) + q * (h2 * h / 3.0),
-                    (a00 * m10 + a01 * m11) + q * (h2 / 2.0),
-                    (a10 * m10 + a11 * m11) + q * h,
-                    m00 * p02 + m01 * p12, m00 * p03 + m01 * p13, m00 * p04 + m01 * p14,
-                    m10 * p02 + m11 * p12, m10 * p03 + m11 * p13, m10 * p04 + m11 * p14)
+            F = (((0, m00), (1, m01)), ((0, m10), (1, m11))) + extras
+            Q = ((0, q * (h2 * h / 3.0)), (1, q * (h2 / 2.0)), (5, q * h)) + extras_noise
+            moved = ((m00 * e + m01 * rate) + g0 * a_mean, (m10 * e + m11 * rate) + g1 * a_mean) + moved_extras
+            return kalman_predict(state.x, state.P, F, Q, moved)
 
-        e, rate, p00, p01, p11, p02, p03, p04, p12, p13, p14 = branch(
-            logical_and(omega > 0.0, stiffness != 0.0), mode_predicted,
-            lambda: (e, rate, p00, p01, p11, p02, p03, p04, p12, p13, p14))
-        fa, fb, fc = transition
-        q22, q23, q24, q33, q34, q44 = process_noise
-        # the c states: c = Fe c; P12 = P12 Fe^T; P22 = Fe P22 Fe^T + Q22
-        c0, c1 = (c0 + fa * c1) + fb * c2, c1 + fc * c2
-        p02, p03 = (p02 + fa * p03) + fb * p04, p03 + fc * p04
-        p12, p13 = (p12 + fa * p13) + fb * p14, p13 + fc * p14
-        b22, b23, b24 = (p22 + fa * p23) + fb * p24, (p23 + fa * p33) + fb * p34, (p24 + fa * p34) + fb * p44
-        b33, b34 = p33 + fc * p34, p34 + fc * p44
-        p22 = ((b22 + fa * b23) + fb * b24) + q22
-        p23 = (b23 + fc * b24) + q23
-        p24 = b24 + q24
-        p33 = (b33 + fc * b34) + q33
-        p34 = b34 + q34
-        p44 = p44 + q44
+        def without_mode():  # w = 0 or k = 0: e and de/dt kept as they are
+            return kalman_predict(state.x, state.P, (identity_row(0), identity_row(1)) + extras, extras_noise,
+                                  (e, rate) + moved_extras)
+
+        x, P = branch(logical_and(omega > 0.0, stiffness != 0.0), with_mode, without_mode)
         held_time = state.held_time + h
-        x = (e, rate, c0, c1, c2)
-        P = (p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44)
 
         def measured():
-            # update with z = k e + u0 c0 + u1 c1: n = P H^T, s = H P H^T + noise^2
-            k = stiffness
-            u0, u1 = regressors
-            n0 = (k * p00 + u0 * p02) + u1 * p03
-            n1 = (k * p01 + u0 * p12) + u1 * p13
-            n2 = (k * p02 + u0 * p22) + u1 * p23
-            n3 = (k * p03 + u0 * p23) + u1 * p33
-            n4 = (k * p04 + u0 * p24) + u1 * p34
-            s = ((k * n0 + u0 * n2) + u1 * n3) + noise * noise
-            innovation = z - ((k * e + u0 * c0) + u1 * c1)
+            # the measurement z = k e + u0 c0 + u1 c1 + noise
+            PH, s, innovation = kalman_innovation(x, P, _COLUMNS, (0, 2, 3), (stiffness,) + tuple(regressors), z,
+                                                  noise * noise)
             outlier = is_outlier(innovation, outlier_limit, state.after_outlier)
-
-            def corrected():
-                # the gains k = n / s and the state's gain innovation / s: one division
-                inverse = 1.0 / s
-                g = innovation * inverse
-                k0, k1, k2, k3, k4 = n0 * inverse, n1 * inverse, n2 * inverse, n3 * inverse, n4 * inverse
-                # P -= k n^T
-                return ((e + n0 * g, rate + n1 * g, c0 + n2 * g, c1 + n3 * g, c2 + n4 * g),
-                        (p00 - k0 * n0, p01 - k0 * n1, p02 - k0 * n2, p03 - k0 * n3, p04 - k0 * n4,
-                         p11 - k1 * n1, p12 - k1 * n2, p13 - k1 * n3, p14 - k1 * n4,
-                         p22 - k2 * n2, p23 - k2 * n3, p24 - k2 * n4,
-                         p33 - k3 * n3, p34 - k3 * n4, p44 - k4 * n4))
-
-            x_new, P_new = branch(outlier, lambda: (x, P), corrected)
+            x_new, P_new = branch(outlier, lambda: (x, P), lambda: kalman_scalar_update(x, P, PH, s, innovation))
             return x_new, P_new, z, 0.0, flag(outlier)
 
         x, P, last_measurement, held_time, after_outlier = branch(

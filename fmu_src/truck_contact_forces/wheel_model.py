@@ -43,7 +43,7 @@ from typing import Annotated, NamedTuple
 
 from truck_contract.algebra import branch, fmax, logical_and, select
 
-from .kalman import kalman_scalar_update
+from .kalman import ONE, identity_row, kalman_predict, kalman_scalar_update
 from .observers import is_held_frame
 
 STATE_COUNT = 4           # omega [rad/s], F [N], dF/dt [N/s], the offset b [N]
@@ -131,33 +131,19 @@ def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float
     f1, f2, f3 = -k * (1.0 + a), -k * c, -k * a_b
     deviation = x[1] - (quasi_static_force(torque, a_x, constants) + x[3])
     force = (x[1] - deviation) + (a * deviation + c * x[2])
-    x = ((x[0] + (h * torque) * inverse_inertia) - k * (x[1] + force), force, e * deviation + b * x[2], x[3])
-    # M = Phi P (the entries Phi P Phi^T needs), then the upper triangle of M Phi^T
-    p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = P
-    m00 = ((p00 + f1 * p01) + f2 * p02) + f3 * p03
-    m01 = ((p01 + f1 * p11) + f2 * p12) + f3 * p13
-    m02 = ((p02 + f1 * p12) + f2 * p22) + f3 * p23
-    m03 = ((p03 + f1 * p13) + f2 * p23) + f3 * p33
-    m11 = (a * p11 + c * p12) + a_b * p13
-    m12 = (a * p12 + c * p22) + a_b * p23
-    m13 = (a * p13 + c * p23) + a_b * p33
-    m21 = (e * p11 + b * p12) - e * p13
-    m22 = (e * p12 + b * p22) - e * p23
-    m23 = (e * p13 + b * p23) - e * p33
+    moved = ((x[0] + (h * torque) * inverse_inertia) - k * (x[1] + force), force, e * deviation + b * x[2], x[3])
     # the step's sensitivity to the torque [per N.m]: its noise enters as process noise
     g1 = a_b * inverse_radius
     g0, g2 = h * inverse_inertia - k * g1, -e * inverse_radius
     torque_variance = settings.noise_T * settings.noise_T
     q = (settings.q_wheel_model * load) * load                 # white d2F/dt2 [N2/s3]
     q_offset = (settings.q_wheel_model_bias * load) * load     # random walk of the offset [N2/s]
-    p00 = (((m00 + f1 * m01) + f2 * m02) + f3 * m03) + torque_variance * (g0 * g0)
-    p01 = ((a * m01 + c * m02) + a_b * m03) + torque_variance * (g0 * g1)
-    p02 = ((e * m01 + b * m02) - e * m03) + torque_variance * (g0 * g2)
-    p11 = (((a * m11 + c * m12) + a_b * m13) + torque_variance * (g1 * g1)) + q * ((h * h) * h / 3.0)
-    p12 = (((e * m11 + b * m12) - e * m13) + torque_variance * (g1 * g2)) + q * (h * h / 2.0)
-    p22 = (((e * m21 + b * m22) - e * m23) + torque_variance * (g2 * g2)) + q * h
-    p33 = p33 + q_offset * h
-    return x, (p00, p01, p02, m03, p11, p12, m13, p22, m23, p33)
+    Phi = (((0, ONE), (1, f1), (2, f2), (3, f3)), ((1, a), (2, c), (3, a_b)), ((1, e), (2, b), (3, -e)),
+           identity_row(3))
+    Q = ((0, torque_variance * (g0 * g0)), (1, torque_variance * (g0 * g1)), (2, torque_variance * (g0 * g2)),
+         (4, torque_variance * (g1 * g1)), (4, q * ((h * h) * h / 3.0)), (5, torque_variance * (g1 * g2)),
+         (5, q * (h * h / 2.0)), (7, torque_variance * (g2 * g2)), (7, q * h), (9, q_offset * h))
+    return kalman_predict(x, P, Phi, Q, moved)
 
 
 def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float, a_x: float, load: float,

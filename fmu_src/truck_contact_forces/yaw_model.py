@@ -27,7 +27,7 @@ from typing import Annotated, NamedTuple
 
 from truck_contract.algebra import branch, exp, logical_and
 
-from .kalman import kalman_scalar_measurement, packed_columns
+from .kalman import ONE, identity_row, kalman_predict, kalman_scalar_measurement, packed_columns
 from .observers import INITIAL_DERIVATIVE_VARIANCE, INITIAL_RATE_VARIANCE, is_held_frame
 
 STATE_COUNT = 7  # r [rad/s], dr/dt [rad/s2], d2r/dt2 [rad/s3], w_kinematic, w_relaxed [1/s2], w_a_y [rad/m], b [rad/s2]
@@ -60,24 +60,14 @@ def yaw_filter_predict(x: tuple, P: tuple, h: float, settings) -> tuple[tuple, t
     and the offset random walks; settings.q_r [rad2/s7], q_yaw_model_slip [1/s5], q_yaw_model_a_y
     [rad2/(m2 s)] and q_yaw_model_bias [rad2/s5] their intensities."""
     a, b = h, 0.5 * h * h
-    x0, x1, x2 = x[0], x[1], x[2]
-    x = ((x0 + a * x1) + b * x2, x1 + a * x2) + x[2:]
-    row0, row1, row2 = P[0:7], (P[1],) + P[7:13], (P[2], P[8]) + P[13:18]  # rows 0, 1, 2 of P, whole
-    m0 = [(p0 + a * p1) + b * p2 for p0, p1, p2 in zip(row0, row1, row2)]  # row 0 of M = F P
-    m1 = [p1 + a * p2 for p1, p2 in zip(row1[1:], row2[1:])]              # row 1 of M, from column 1
-    # F P F^T = M F^T: of the upper triangle, (0, 0), (0, 1), (1, 1) change; rows 0 and 1 are M's
     h2 = h * h
     h3 = h2 * h
     q, q_slip = settings.q_r, settings.q_yaw_model_slip
-    P = (((m0[0] + a * m0[1]) + b * m0[2]) + q * (h3 * h2 / 20.0), (m0[1] + a * m0[2]) + q * (h2 * h2 / 8.0),
-         m0[2] + q * (h3 / 6.0), m0[3], m0[4], m0[5], m0[6],
-         (m1[0] + a * m1[1]) + q * (h3 / 3.0), m1[1] + q * (h2 / 2.0), m1[2], m1[3], m1[4], m1[5],
-         P[13] + q * h, P[14], P[15], P[16], P[17],
-         P[18] + q_slip * h, P[19], P[20], P[21],
-         P[22] + q_slip * h, P[23], P[24],
-         P[25] + settings.q_yaw_model_a_y * h, P[26],
-         P[27] + settings.q_yaw_model_bias * h)
-    return x, P
+    F = (((0, ONE), (1, a), (2, b)), ((1, ONE), (2, a))) + tuple(identity_row(i) for i in range(2, STATE_COUNT))
+    Q = ((0, q * (h3 * h2 / 20.0)), (1, q * (h2 * h2 / 8.0)), (2, q * (h3 / 6.0)), (7, q * (h3 / 3.0)),
+         (8, q * (h2 / 2.0)), (13, q * h), (18, q_slip * h), (22, q_slip * h),
+         (25, settings.q_yaw_model_a_y * h), (27, settings.q_yaw_model_bias * h))
+    return kalman_predict(x, P, F, Q)
 
 
 def yaw_filter_step(k: YawFilterState, h: float, yaw_rate: float, delta: float, a_y: float, speed: float,
