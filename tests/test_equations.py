@@ -58,7 +58,7 @@ def test_no_hand_written_c_computes_with_a_math_function():
 
 def test_the_c_layout_is_the_python_state_layout():
     entries = slots(EstimatorState(), "X")
-    macros = dict(re.match(r"#define (\w+) (\d+)", line).groups() for line in layout_macros())
+    macros = dict(found.groups() for found in map(re.compile(r"#define (\w+) (\d+)\b").match, layout_macros()) if found)
     assert int(macros["X_LENGTH"]) == len(flatten(EstimatorState())) == len(entries)
     for name, offset in (("X_FORCES", "X.forces[0]"), ("X_STATUS", "X.status"), ("X_PAYLOAD_M", "X.payload.m"),
                          ("X_DERIVATIVE", "X.derivative[0]"), ("X_BAD_INPUTS", "X.bad_inputs")):
