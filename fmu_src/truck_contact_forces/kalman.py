@@ -9,14 +9,16 @@ s = H P H^T + R updates
 
     x = x + (PH / s) (z - H x),      P = P - (PH / s) PH^T,
 
-with one division. The prediction over a step, x = F x and P = F P F^T + Q, takes F as its rows,
-each the (column, coefficient) pairs of its non-zero entries in the order they are summed (a
-coefficient 1.0 is no multiplication), and Q as (packed position, value) pairs: F P first (M),
-then M F^T, each sum in the order of F's entries. Scalar arithmetic on floats (the Python FMU) or
+with one division. The prediction over a step, x = F x and P = F P F^T + Q, takes F as its shape
+(`TransitionShape`: the non-zero entries of the rows that move, made once per model) and the
+coefficients of the step (ONE, a 1, is no multiplication), and Q as (packed position, value) pairs:
+F P first, then (F P) F^T, each sum in the order of F's entries. Scalar arithmetic on floats (the Python FMU) or
 symbols (the native FMU's C is generated from this code).
 """
 
 from __future__ import annotations
+
+import functools
 
 
 def packed_index(n: int, i: int, j: int) -> int:
@@ -26,6 +28,7 @@ def packed_index(n: int, i: int, j: int) -> int:
     return i * n - (i * (i - 1)) // 2 + (j - i)
 
 
+@functools.lru_cache(maxsize=None)
 def packed_columns(n: int) -> tuple[tuple[int, ...], ...]:
     """For each column j, the positions of P[0][j], ..., P[n-1][j] in the packed upper triangle."""
     return tuple(tuple(packed_index(n, i, j) for i in range(n)) for j in range(n))
@@ -57,11 +60,11 @@ def kalman_innovation(x: tuple, P: tuple, columns, index: tuple, H: tuple, z, no
     """For the measurement z = sum_k H[k] x[index[k]] + noise of variance `noise_variance` (`columns` is
     `packed_columns(len(x))`): (P H^T, s = noise_variance + H P H^T, the innovation z - H x), each sum in
     the order of H."""
-    PH = [_weighted_sum((weight, P[column[j]]) for j, weight in zip(index, H)) for column in columns]
+    PH = [_dot(H, [P[column[j]] for j in index]) for column in columns]
     s = noise_variance
     for j, weight in zip(index, H):
         s += weight * PH[j]
-    return PH, s, z - _weighted_sum((weight, x[j]) for j, weight in zip(index, H))
+    return PH, s, z - _dot(H, [x[j] for j in index])
 
 
 def kalman_scalar_measurement(x: tuple, P: tuple, columns, index: tuple, H: tuple, z, noise_variance
@@ -71,49 +74,100 @@ def kalman_scalar_measurement(x: tuple, P: tuple, columns, index: tuple, H: tupl
     return kalman_scalar_update(x, P, *kalman_innovation(x, P, columns, index, H, z, noise_variance))
 
 
-def _weighted_sum(terms):
-    """sum of coefficient * value over (coefficient, value) pairs, left to right; 1.0 multiplies nothing."""
-    total = None
-    for coefficient, value in terms:
-        term = value if coefficient is ONE else coefficient * value
-        total = term if total is None else total + term
-    return 0.0 if total is None else total
-
-
 ONE = 1.0  # the coefficient of an identity entry of F: taken as it is, not multiplied
 
 
-def identity_row(i: int) -> tuple:
-    """Row i of F for a state the prediction keeps (a random walk, a held value)."""
-    return ((i, ONE),)
+class TransitionShape:
+    """Which entries of a model's F are not zero: `moving` maps each row that is not the identity's to its
+    columns, in the order their terms are summed; every other row keeps its state (a random walk, a held
+    value). Made once per model; `kalman_predict` takes it with the coefficients of each step. It also
+    holds the plan of the sums F P F^T takes, so that only the entries it needs are computed."""
+
+    def __init__(self, n: int, moving: dict[int, tuple[int, ...]]) -> None:
+        self.n, self.rows = n, tuple(sorted(moving))
+        self.columns = tuple(tuple(moving[i]) for i in self.rows)
+        row_of = {i: r for r, i in enumerate(self.rows)}
+        positions = packed_columns(n)
+        needed = {r: set() for r in range(len(self.rows))}
+        plan = []
+        for position, (i, j) in enumerate(zip(*upper_triangle(n))):
+            if i not in row_of and j not in row_of:
+                plan.append((0, position, 0, ()))
+            elif j not in row_of:  # (F P F^T)[i][j] = (F P)[i][j]
+                needed[row_of[i]].add(j)
+                plan.append((1, row_of[i], j, ()))
+            elif i not in row_of:  # = (F P)[j][i], by symmetry
+                needed[row_of[j]].add(i)
+                plan.append((1, row_of[j], i, ()))
+            else:  # sum over row j of F of (F P)[i][l]
+                needed[row_of[i]].update(self.columns[row_of[j]])
+                plan.append((2, row_of[i], row_of[j], self.columns[row_of[j]]))
+        self.plan = tuple(plan)
+        # (F P)[i][l] = sum over row i of F of P[k][l]: the positions of those P[k][l]
+        self.products = tuple(tuple((l, tuple(positions[l][k] for k in self.columns[r])) for l in sorted(needed[r]))
+                              for r in range(len(self.rows)))
+        self._compiled = {}
 
 
-def kalman_predict(x: tuple, P: tuple, F: tuple, Q: tuple = (), moved: tuple | None = None) -> tuple[tuple, tuple]:
-    """x = F x, P = F P F^T + Q over one step, P packed (upper triangle row by row); F its rows of
-    (column, coefficient) pairs, Q its (packed position, value) pairs, added in their order (a position
-    may come twice). `moved`: the predicted x when the model computes it itself (with its inputs), else
-    F x. A row of F that is `identity_row` leaves its row of F P as P's, and an entry of F P F^T
-    between two such rows is P's."""
-    n = len(x)
-    columns = packed_columns(n)
-    kept = [len(row) == 1 and row[0][1] is ONE and row[0][0] == i for i, row in enumerate(F)]
-    x_new = moved if moved is not None else tuple(
-        [x[i] if kept[i] else _weighted_sum((c, x[j]) for j, c in row) for i, row in enumerate(F)])
-    # M = F P, row by row: M[i][l] = sum_k F[i][k] P[k][l]
-    M = [None if kept[i] else [_weighted_sum((c, P[columns[l][k]]) for k, c in row) for l in range(n)]
-         for i, row in enumerate(F)]
-    rows, cols = upper_triangle(n)
-    P_new = []
-    for position, (i, j) in enumerate(zip(rows, cols)):
-        if kept[i] and kept[j]:
-            value = P[position]
-        elif kept[j]:  # (F P F^T)[i][j] = M[i][j] when row j of F is the identity's
-            value = M[i][j]
-        elif kept[i]:  # = (F P)[j][i] by symmetry
-            value = M[j][i]
+    def compiled(self, ones: tuple[bool, ...]):
+        """The prediction as straight-line Python for coefficients that are ONE where `ones` says (written
+        once per pattern from the plan below, so that each step is the plan's sums without loops)."""
+        if ones not in self._compiled:
+            self._compiled[ones] = _compile(self, ones)
+        return self._compiled[ones]
+
+
+def _sum(terms: list[str]) -> str:
+    return " + ".join(terms) if terms else "0.0"
+
+
+def _compile(shape: TransitionShape, ones: tuple[bool, ...]):
+    flags, position = [], 0
+    for columns in shape.columns:
+        flags.append(ones[position:position + len(columns)])
+        position += len(columns)
+
+    def term(r: int, t: int, value: str) -> str:
+        return value if flags[r][t] else f"(c[{r}][{t}] * {value})"
+
+    lines = ["def predict(x, P, c, Q, moved):", "    if moved is None:", "        x_new = list(x)"]
+    for r, (i, columns) in enumerate(zip(shape.rows, shape.columns)):
+        lines.append(f"        x_new[{i}] = " + _sum([term(r, t, f"x[{k}]") for t, k in enumerate(columns)]))
+    lines.append("        moved = tuple(x_new)")
+    for r, products in enumerate(shape.products):  # F P: fp_<row>_<column>
+        for l, positions in products:
+            lines.append(f"    fp_{r}_{l} = " + _sum([term(r, t, f"P[{k}]") for t, k in enumerate(positions)]))
+    entries = []
+    for kind, a, b, columns in shape.plan:
+        if kind == 0:
+            entries.append(f"P[{a}]")
+        elif kind == 1:
+            entries.append(f"fp_{a}_{b}")
         else:
-            value = _weighted_sum((c, M[i][l]) for l, c in F[j])
-        P_new.append(value)
-    for position, value in Q:
-        P_new[position] = P_new[position] + value
-    return x_new, tuple(P_new)
+            entries.append(_sum([term(b, t, f"fp_{a}_{l}") for t, l in enumerate(columns)]))
+    lines.append("    P_new = [" + ", ".join(entries) + "]")
+    lines += ["    for position, value in Q:", "        P_new[position] = P_new[position] + value",
+              "    return moved, tuple(P_new)"]
+    namespace = {}
+    exec("\n".join(lines), namespace)  # noqa: S102 (code written here from the shape's plan, no input)
+    return namespace["predict"]
+
+
+def _dot(coefficients, values):
+    """sum of c v over the pairs, left to right; a coefficient ONE multiplies nothing."""
+    total = None
+    for c, v in zip(coefficients, values):
+        term = v if c is ONE else c * v
+        total = term if total is None else total + term
+    return total
+
+
+def kalman_predict(x: tuple, P: tuple, shape: TransitionShape, coefficients: tuple, Q: tuple = (),
+                   moved: tuple | None = None) -> tuple[tuple, tuple]:
+    """x = F x, P = F P F^T + Q over one step, P packed (upper triangle row by row): F of `shape`, its
+    moving rows' coefficients `coefficients` (in the order of `shape`'s columns; ONE for a 1), Q its
+    (packed position, value) pairs, added in their order (a position may come twice). `moved`: the
+    predicted x when the model computes it itself (with its inputs), else F x. F P first, then
+    (F P) F^T, each sum in the order of F's entries (`TransitionShape.compiled`)."""
+    ones = tuple([value is ONE for row in coefficients for value in row])
+    return shape.compiled(ones)(x, P, coefficients, Q, moved)

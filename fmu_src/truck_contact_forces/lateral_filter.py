@@ -21,7 +21,7 @@ from typing import Annotated, NamedTuple
 
 from truck_contract.algebra import branch
 
-from .kalman import ONE, identity_row, kalman_predict, kalman_scalar_measurement, packed_columns
+from .kalman import ONE, TransitionShape, kalman_predict, kalman_scalar_measurement, packed_columns
 
 START_RATE_DEVIATION = 1.0  # 1/s, 1 sigma of dmu/dt at the first sample (5.8)
 
@@ -37,6 +37,7 @@ class LateralFilterState(NamedTuple):
 
 
 _COLUMNS = packed_columns(2)
+_TRANSITION = TransitionShape(2, {0: (0, 1)})  # F = [[1, h], [0, 1]]
 
 
 def lateral_filter_predict(k: LateralFilterState, h: float, q: float) -> LateralFilterState:
@@ -45,7 +46,7 @@ def lateral_filter_predict(k: LateralFilterState, h: float, q: float) -> Lateral
     Q = q [[h^3/3, h^2/2], [h^2/2, h]]."""
     def predicted():
         h2 = h * h
-        (ratio, rate), P = kalman_predict((k.ratio, k.rate), k.P, (((0, ONE), (1, h)), identity_row(1)),
+        (ratio, rate), P = kalman_predict((k.ratio, k.rate), k.P, _TRANSITION, ((ONE, h),),
                                           ((0, q * (h2 * h / 3.0)), (1, q * (h2 / 2.0)), (2, q * h)))
         return LateralFilterState(1.0, ratio, rate, P)
     return branch(k.initialised != 0.0, lambda: branch(h > 0.0, predicted, lambda: k), lambda: k)

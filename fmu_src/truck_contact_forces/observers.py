@@ -64,7 +64,7 @@ from typing import Annotated, NamedTuple
 from truck_contract.algebra import branch, exp, flag, logical_and, logical_not, logical_or, select, sign, sqrt
 from truck_contract.codes import Discretisation, Observer
 
-from .kalman import ONE, identity_row, kalman_innovation, kalman_predict, kalman_scalar_update, packed_columns
+from .kalman import ONE, TransitionShape, kalman_innovation, kalman_predict, kalman_scalar_update, packed_columns
 
 THREE = (0.0, 0.0, 0.0)  # one value per channel: yaw_rate, omega_f, omega_r
 
@@ -286,6 +286,7 @@ class KalmanDifferentiatorState(NamedTuple):
 
 
 _COLUMNS3 = packed_columns(3)
+_CONSTANT_JERK = TransitionShape(3, {0: (0, 1, 2), 1: (1, 2)})  # F = [[1, h, h^2/2], [0, 1, h], [0, 0, 1]]
 
 
 def kalman_differentiator_step(k: KalmanDifferentiatorState, h: float, z: float, q: float, noise: float,
@@ -320,10 +321,9 @@ def kalman_differentiator_step(k: KalmanDifferentiatorState, h: float, z: float,
         h2 = h * h
         h3 = h2 * h
         # predict: x = F x, P = F P F^T + q Q(h)
-        F = (((0, ONE), (1, a), (2, b)), ((1, ONE), (2, a)), identity_row(2))
         Q = ((0, q * (h3 * h2 / 20.0)), (1, q * (h2 * h2 / 8.0)), (2, q * (h3 / 6.0)), (3, q * (h3 / 3.0)),
              (4, q * (h2 / 2.0)), (5, q * h))
-        x, P = kalman_predict(k.x, k.P, F, Q)
+        x, P = kalman_predict(k.x, k.P, _CONSTANT_JERK, ((ONE, a, b), (ONE, a)), Q)
         held_time = k.held_time + h
         predicted = KalmanDifferentiatorState(1.0, x, P, k.last_measurement, held_time, k.after_outlier)
 

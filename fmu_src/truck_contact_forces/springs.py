@@ -44,7 +44,7 @@ from truck_contract.algebra import branch, flag, fmax, logical_and, logical_or, 
 from truck_contract.constants import GRAVITY
 from truck_contract.vehicle import VehicleParameters
 
-from .kalman import ONE, identity_row, kalman_innovation, kalman_predict, kalman_scalar_update, packed_columns
+from .kalman import ONE, TransitionShape, kalman_innovation, kalman_predict, kalman_scalar_update, packed_columns
 from .observers import is_held_frame, is_outlier
 from .payload import INERTIA_FLOOR, static_spring_loads
 
@@ -158,6 +158,9 @@ class ModeFilterState(NamedTuple):
 
 
 _COLUMNS = packed_columns(5)
+# F: the mode's step M on (e, de/dt), Fe = [[1, fa, fb], [0, 1, fc], [0, 0, 1]] on c; or Fe alone
+_WITH_MODE = TransitionShape(5, {0: (0, 1), 1: (0, 1), 2: (2, 3, 4), 3: (3, 4)})
+_WITHOUT_MODE = TransitionShape(5, {2: (2, 3, 4), 3: (3, 4)})
 
 
 def mode_value(state: ModeFilterState, stiffness: float, regressors: tuple[float, float]) -> float:
@@ -212,7 +215,7 @@ def suspension_mode_step(state: ModeFilterState, h: float, z: float, a: float, s
             unmodelled * unmodelled - state.unmodelled_mean_square) * weight
         fa, fb, fc = transition
         q22, q23, q24, q33, q34, q44 = process_noise
-        extras = (((2, ONE), (3, fa), (4, fb)), ((3, ONE), (4, fc)), identity_row(4))  # Fe on the c states
+        extras = ((ONE, fa, fb), (ONE, fc))  # Fe on the c states
         extras_noise = ((9, q22), (10, q23), (11, q24), (12, q33), (13, q34), (14, q44))
         e, rate, c0, c1, c2 = state.x
         moved_extras = ((c0 + fa * c1) + fb * c2, c1 + fc * c2, c2)
@@ -224,14 +227,12 @@ def suspension_mode_step(state: ModeFilterState, h: float, z: float, a: float, s
             q = ((input_error * input_error) * mean_square
                  + (unmodelled_error * unmodelled_error) * unmodelled_mean_square) / omega
             h2 = h * h
-            F = (((0, m00), (1, m01)), ((0, m10), (1, m11))) + extras
             Q = ((0, q * (h2 * h / 3.0)), (1, q * (h2 / 2.0)), (5, q * h)) + extras_noise
             moved = ((m00 * e + m01 * rate) + g0 * a_mean, (m10 * e + m11 * rate) + g1 * a_mean) + moved_extras
-            return kalman_predict(state.x, state.P, F, Q, moved)
+            return kalman_predict(state.x, state.P, _WITH_MODE, ((m00, m01), (m10, m11)) + extras, Q, moved)
 
         def without_mode():  # w = 0 or k = 0: e and de/dt kept as they are
-            return kalman_predict(state.x, state.P, (identity_row(0), identity_row(1)) + extras, extras_noise,
-                                  (e, rate) + moved_extras)
+            return kalman_predict(state.x, state.P, _WITHOUT_MODE, extras, extras_noise, (e, rate) + moved_extras)
 
         x, P = branch(logical_and(omega > 0.0, stiffness != 0.0), with_mode, without_mode)
         held_time = state.held_time + h

@@ -43,7 +43,7 @@ from typing import Annotated, NamedTuple
 
 from truck_contract.algebra import branch, fmax, logical_and, select
 
-from .kalman import ONE, identity_row, kalman_predict, kalman_scalar_update
+from .kalman import ONE, TransitionShape, kalman_predict, kalman_scalar_update
 from .observers import is_held_frame
 
 STATE_COUNT = 4           # omega [rad/s], F [N], dF/dt [N/s], the offset b [N]
@@ -110,6 +110,10 @@ def wheel_filter_follow_load(x: tuple, P: tuple, load: float, last_load: float) 
              p23 * ratio, p33))
 
 
+# Phi, row by row: (1, f1, f2, f3), (0, a, c, a_b), (0, e, b, -e), (0, 0, 0, 1)
+_TRANSITION = TransitionShape(STATE_COUNT, {0: (0, 1, 2, 3), 1: (1, 2, 3), 2: (1, 2, 3)})
+
+
 def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float, load: float, speed: float,
                          constants: tuple, settings) -> tuple[tuple, tuple]:
     """x = Phi x + (input), P = Phi P Phi^T + Q, the trapezoidal rule over h [s] at the axle's torque
@@ -138,12 +142,10 @@ def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float
     torque_variance = settings.noise_T * settings.noise_T
     q = (settings.q_wheel_model * load) * load                 # white d2F/dt2 [N2/s3]
     q_offset = (settings.q_wheel_model_bias * load) * load     # random walk of the offset [N2/s]
-    Phi = (((0, ONE), (1, f1), (2, f2), (3, f3)), ((1, a), (2, c), (3, a_b)), ((1, e), (2, b), (3, -e)),
-           identity_row(3))
     Q = ((0, torque_variance * (g0 * g0)), (1, torque_variance * (g0 * g1)), (2, torque_variance * (g0 * g2)),
          (4, torque_variance * (g1 * g1)), (4, q * ((h * h) * h / 3.0)), (5, torque_variance * (g1 * g2)),
          (5, q * (h * h / 2.0)), (7, torque_variance * (g2 * g2)), (7, q * h), (9, q_offset * h))
-    return kalman_predict(x, P, Phi, Q, moved)
+    return kalman_predict(x, P, _TRANSITION, ((ONE, f1, f2, f3), (a, c, a_b), (e, b, -e)), Q, moved)
 
 
 def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float, a_x: float, load: float,

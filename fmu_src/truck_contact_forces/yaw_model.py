@@ -27,7 +27,7 @@ from typing import Annotated, NamedTuple
 
 from truck_contract.algebra import branch, exp, logical_and
 
-from .kalman import ONE, identity_row, kalman_predict, kalman_scalar_measurement, packed_columns
+from .kalman import ONE, TransitionShape, kalman_predict, kalman_scalar_measurement, packed_columns
 from .observers import INITIAL_DERIVATIVE_VARIANCE, INITIAL_RATE_VARIANCE, is_held_frame
 
 STATE_COUNT = 7  # r [rad/s], dr/dt [rad/s2], d2r/dt2 [rad/s3], w_kinematic, w_relaxed [1/s2], w_a_y [rad/m], b [rad/s2]
@@ -55,6 +55,10 @@ class YawFilterState(NamedTuple):
     model_started: Annotated[float, "-"] = 0.0         # 1.0 once the model was measured; 0.0 below MODEL_MIN_SPEED
 
 
+# F: the constant-jerk block [[1, h, h^2/2], [0, 1, h]] on (r, dr/dt, d2r/dt2); the rest random walks
+_TRANSITION = TransitionShape(STATE_COUNT, {0: (0, 1, 2), 1: (1, 2)})
+
+
 def yaw_filter_predict(x: tuple, P: tuple, h: float, settings) -> tuple[tuple, tuple]:
     """x = F x, P = F P F^T + Q over h [s]: F the constant-jerk block on (r, dr/dt, d2r/dt2), the weights
     and the offset random walks; settings.q_r [rad2/s7], q_yaw_model_slip [1/s5], q_yaw_model_a_y
@@ -63,11 +67,10 @@ def yaw_filter_predict(x: tuple, P: tuple, h: float, settings) -> tuple[tuple, t
     h2 = h * h
     h3 = h2 * h
     q, q_slip = settings.q_r, settings.q_yaw_model_slip
-    F = (((0, ONE), (1, a), (2, b)), ((1, ONE), (2, a))) + tuple(identity_row(i) for i in range(2, STATE_COUNT))
     Q = ((0, q * (h3 * h2 / 20.0)), (1, q * (h2 * h2 / 8.0)), (2, q * (h3 / 6.0)), (7, q * (h3 / 3.0)),
          (8, q * (h2 / 2.0)), (13, q * h), (18, q_slip * h), (22, q_slip * h),
          (25, settings.q_yaw_model_a_y * h), (27, settings.q_yaw_model_bias * h))
-    return kalman_predict(x, P, F, Q)
+    return kalman_predict(x, P, _TRANSITION, ((ONE, a, b), (ONE, a)), Q)
 
 
 def yaw_filter_step(k: YawFilterState, h: float, yaw_rate: float, delta: float, a_y: float, speed: float,

@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 _CONCRETE = (bool, int, float, np.bool_, np.floating, np.integer)
+_PLAIN = frozenset({bool, int, float})  # the float path's types, tested first: a set lookup is cheaper
 
 
 def _elementwise(pick, if_true, if_false):
@@ -39,7 +40,7 @@ def _symbolic_pick(condition):
 
 def select(condition, if_true, if_false):
     """`if_true` where `condition` holds, else `if_false` (floats, arrays, symbols, or tuples of them)."""
-    if isinstance(condition, _CONCRETE):
+    if condition.__class__ in _PLAIN or isinstance(condition, _CONCRETE):
         return if_true if condition else if_false
     if isinstance(condition, np.ndarray):
         return _elementwise(lambda a, b: np.where(condition, a, b), if_true, if_false)
@@ -48,7 +49,7 @@ def select(condition, if_true, if_false):
 
 def branch(condition, if_true, if_false):
     """`if_true()` if `condition` holds, else `if_false()`; on arrays or symbols both run, then `select`."""
-    if isinstance(condition, _CONCRETE):
+    if condition.__class__ in _PLAIN or isinstance(condition, _CONCRETE):
         return if_true() if condition else if_false()
     return select(condition, if_true(), if_false())
 
@@ -59,7 +60,7 @@ def flag(condition):
 
 
 def _concrete(value) -> bool:
-    return isinstance(value, _CONCRETE)
+    return value.__class__ in _PLAIN or isinstance(value, _CONCRETE)
 
 
 def sqrt(v):
@@ -94,7 +95,7 @@ def fmin(a, b):
 
 def logical_and(a, b):
     """a and b, for conditions that may be symbols (Python's `and` needs a truth value)."""
-    if _concrete(a) and _concrete(b):
+    if (a.__class__ in _PLAIN or isinstance(a, _CONCRETE)) and (b.__class__ in _PLAIN or isinstance(b, _CONCRETE)):
         return bool(a) and bool(b)
     import casadi
     return casadi.logic_and(a, b)
