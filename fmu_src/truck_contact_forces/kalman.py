@@ -49,22 +49,47 @@ def kalman_scalar_update(x: tuple, P: tuple, PH, s, innovation) -> tuple[tuple, 
     """The update of a scalar measurement with P H^T = `PH` (n entries), H P H^T + R = `s` and the
     innovation z - H x: returns (x + gain innovation, P - gain PH^T), gain = PH / s, P packed (upper
     triangle row by row)."""
-    inverse = 1.0 / s
-    gains = [ph * inverse for ph in PH]
-    rows, columns = upper_triangle(len(gains))
-    return (tuple([value + gain * innovation for value, gain in zip(x, gains)]),
-            tuple([p - gains[i] * PH[j] for p, i, j in zip(P, rows, columns)]))
+    return _compiled_update(len(x))(x, P, PH, s, innovation)
 
 
 def kalman_innovation(x: tuple, P: tuple, columns, index: tuple, H: tuple, z, noise_variance):
     """For the measurement z = sum_k H[k] x[index[k]] + noise of variance `noise_variance` (`columns` is
     `packed_columns(len(x))`): (P H^T, s = noise_variance + H P H^T, the innovation z - H x), each sum in
-    the order of H."""
-    PH = [_dot(H, [P[column[j]] for j in index]) for column in columns]
-    s = noise_variance
-    for j, weight in zip(index, H):
-        s += weight * PH[j]
-    return PH, s, z - _dot(H, [x[j] for j in index])
+    the order of H (a weight ONE multiplies nothing)."""
+    ones = tuple([weight is ONE for weight in H])
+    return _compiled_innovation(len(x), tuple(index), ones)(x, P, H, z, noise_variance)
+
+
+# The two as straight-line Python, written once per size (and measured states): the same sums in the same
+# order as the loops they stand for, without the loops' cost at every step.
+
+@functools.lru_cache(maxsize=None)
+def _compiled_update(n: int):
+    rows, columns = upper_triangle(n)
+    lines = ["def update(x, P, PH, s, innovation):", "    inverse = 1.0 / s"]
+    lines += [f"    g{i} = PH[{i}] * inverse" for i in range(n)]
+    lines.append("    return ((" + ", ".join(f"x[{i}] + g{i} * innovation" for i in range(n)) + ",), (" +
+                 ", ".join(f"P[{k}] - g{i} * PH[{j}]" for k, (i, j) in enumerate(zip(rows, columns))) + ",))")
+    return _function(lines, "update")
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled_innovation(n: int, index: tuple, ones: tuple):
+    columns = packed_columns(n)
+    weighted = lambda t, value: value if ones[t] else f"(H[{t}] * {value})"  # noqa: E731
+    lines = ["def innovation(x, P, H, z, noise_variance):"]
+    for i in range(n):
+        lines.append(f"    ph{i} = " + " + ".join(weighted(t, f"P[{columns[i][j]}]") for t, j in enumerate(index)))
+    lines.append("    s = " + " + ".join(["noise_variance"] + [weighted(t, f"ph{j}") for t, j in enumerate(index)]))
+    lines.append("    return [" + ", ".join(f"ph{i}" for i in range(n)) + "], s, z - ("
+                 + " + ".join(weighted(t, f"x[{j}]") for t, j in enumerate(index)) + ")")
+    return _function(lines, "innovation")
+
+
+def _function(lines: list[str], name: str):
+    namespace = {}
+    exec("\n".join(lines), namespace)  # noqa: S102 (code written here from sizes and indices, no input)
+    return namespace[name]
 
 
 def kalman_scalar_measurement(x: tuple, P: tuple, columns, index: tuple, H: tuple, z, noise_variance
