@@ -45,25 +45,45 @@ def upper_triangle(n: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
 _UPPER_TRIANGLES: dict[int, tuple[tuple[int, ...], tuple[int, ...]]] = {}
 
 
+class Measurement:
+    """A scalar measurement z = sum_k H[k] x[index[k]] + noise of a filter of n states: which states it
+    reads (`index`) and which of its weights are 1 (`ones`, positions in `index`; the weights hold ONE
+    there). Made once per model; its innovation is straight-line Python written from it."""
+
+    def __init__(self, n: int, index: tuple[int, ...], ones: tuple[int, ...] = ()) -> None:
+        self.n, self.index = n, tuple(index)
+        self.innovation = _compiled_innovation(n, self.index, tuple(t in ones for t in range(len(self.index))))
+
+
+def kalman_innovation(x: tuple, P: tuple, measurement: Measurement, H: tuple, z, noise_variance):
+    """(P H^T, s = noise_variance + H P H^T, the innovation z - H x) of `measurement` with the weights H at
+    this step, each sum in the order of H."""
+    return measurement.innovation(x, P, H, z, noise_variance)
+
+
 def kalman_scalar_update(x: tuple, P: tuple, PH, s, innovation) -> tuple[tuple, tuple]:
     """The update of a scalar measurement with P H^T = `PH` (n entries), H P H^T + R = `s` and the
     innovation z - H x: returns (x + gain innovation, P - gain PH^T), gain = PH / s, P packed (upper
     triangle row by row)."""
-    return _compiled_update(len(x))(x, P, PH, s, innovation)
+    update = _UPDATES.get(len(x))
+    if update is None:
+        update = _UPDATES[len(x)] = _compiled_update(len(x))
+    return update(x, P, PH, s, innovation)
 
 
-def kalman_innovation(x: tuple, P: tuple, columns, index: tuple, H: tuple, z, noise_variance):
-    """For the measurement z = sum_k H[k] x[index[k]] + noise of variance `noise_variance` (`columns` is
-    `packed_columns(len(x))`): (P H^T, s = noise_variance + H P H^T, the innovation z - H x), each sum in
-    the order of H (a weight ONE multiplies nothing)."""
-    ones = tuple([weight is ONE for weight in H])
-    return _compiled_innovation(len(x), tuple(index), ones)(x, P, H, z, noise_variance)
+def kalman_scalar_measurement(x: tuple, P: tuple, measurement: Measurement, H: tuple, z, noise_variance
+                              ) -> tuple[tuple, tuple]:
+    """The update of `measurement` z with the weights H and the noise variance `noise_variance`: the
+    updated (x, P)."""
+    return kalman_scalar_update(x, P, *measurement.innovation(x, P, H, z, noise_variance))
 
 
-# The two as straight-line Python, written once per size (and measured states): the same sums in the same
-# order as the loops they stand for, without the loops' cost at every step.
+# The update and the innovation as straight-line Python, written once per size and measurement: the same
+# sums in the same order as the loops they stand for, without the loops' cost at every step.
 
-@functools.lru_cache(maxsize=None)
+_UPDATES: dict = {}
+
+
 def _compiled_update(n: int):
     rows, columns = upper_triangle(n)
     lines = ["def update(x, P, PH, s, innovation):", "    inverse = 1.0 / s"]
@@ -73,7 +93,6 @@ def _compiled_update(n: int):
     return _function(lines, "update")
 
 
-@functools.lru_cache(maxsize=None)
 def _compiled_innovation(n: int, index: tuple, ones: tuple):
     columns = packed_columns(n)
     weighted = lambda t, value: value if ones[t] else f"(H[{t}] * {value})"  # noqa: E731
@@ -92,13 +111,6 @@ def _function(lines: list[str], name: str):
     return namespace[name]
 
 
-def kalman_scalar_measurement(x: tuple, P: tuple, columns, index: tuple, H: tuple, z, noise_variance
-                              ) -> tuple[tuple, tuple]:
-    """The update of the measurement z = sum_k H[k] x[index[k]] + noise of variance `noise_variance`;
-    `columns` is `packed_columns(len(x))`. Returns the updated (x, P)."""
-    return kalman_scalar_update(x, P, *kalman_innovation(x, P, columns, index, H, z, noise_variance))
-
-
 ONE = 1.0  # the coefficient of an identity entry of F: taken as it is, not multiplied
 
 
@@ -108,7 +120,8 @@ class TransitionShape:
     value). Made once per model; `kalman_predict` takes it with the coefficients of each step. It also
     holds the plan of the sums F P F^T takes, so that only the entries it needs are computed."""
 
-    def __init__(self, n: int, moving: dict[int, tuple[int, ...]]) -> None:
+    def __init__(self, n: int, moving: dict[int, tuple[int, ...]], ones: tuple[tuple[int, int], ...] = ()) -> None:
+        """`ones`: the (row, column) entries that are 1 (taken as they are; the coefficients hold ONE there)."""
         self.n, self.rows = n, tuple(sorted(moving))
         self.columns = tuple(tuple(moving[i]) for i in self.rows)
         row_of = {i: r for r, i in enumerate(self.rows)}
@@ -131,15 +144,9 @@ class TransitionShape:
         # (F P)[i][l] = sum over row i of F of P[k][l]: the positions of those P[k][l]
         self.products = tuple(tuple((l, tuple(positions[l][k] for k in self.columns[r])) for l in sorted(needed[r]))
                               for r in range(len(self.rows)))
-        self._compiled = {}
-
-
-    def compiled(self, ones: tuple[bool, ...]):
-        """The prediction as straight-line Python for coefficients that are ONE where `ones` says (written
-        once per pattern from the plan below, so that each step is the plan's sums without loops)."""
-        if ones not in self._compiled:
-            self._compiled[ones] = _compile(self, ones)
-        return self._compiled[ones]
+        # the prediction as straight-line Python, written once from the plan: each step is its sums, no loop
+        self.predict = _compile(self, tuple((i, k) in ones for i, columns in zip(self.rows, self.columns)
+                                            for k in columns))
 
 
 def _sum(terms: list[str]) -> str:
@@ -193,6 +200,5 @@ def kalman_predict(x: tuple, P: tuple, shape: TransitionShape, coefficients: tup
     moving rows' coefficients `coefficients` (in the order of `shape`'s columns; ONE for a 1), Q its
     (packed position, value) pairs, added in their order (a position may come twice). `moved`: the
     predicted x when the model computes it itself (with its inputs), else F x. F P first, then
-    (F P) F^T, each sum in the order of F's entries (`TransitionShape.compiled`)."""
-    ones = tuple([value is ONE for row in coefficients for value in row])
-    return shape.compiled(ones)(x, P, coefficients, Q, moved)
+    (F P) F^T, each sum in the order of F's entries (`TransitionShape.predict`)."""
+    return shape.predict(x, P, coefficients, Q, moved)

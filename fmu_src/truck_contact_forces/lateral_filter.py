@@ -21,7 +21,7 @@ from typing import Annotated, NamedTuple
 
 from truck_contract.algebra import branch
 
-from .kalman import ONE, TransitionShape, kalman_predict, kalman_scalar_measurement, packed_columns
+from .kalman import ONE, Measurement, TransitionShape, kalman_predict, kalman_scalar_measurement
 
 START_RATE_DEVIATION = 1.0  # 1/s, 1 sigma of dmu/dt at the first sample (5.8)
 
@@ -36,8 +36,8 @@ class LateralFilterState(NamedTuple):
     P: Annotated[tuple, "1, 1/s, 1/s2"] = (0.0, 0.0, 0.0)  # covariance, upper entries (P00, P01, P11)
 
 
-_COLUMNS = packed_columns(2)
-_TRANSITION = TransitionShape(2, {0: (0, 1)})  # F = [[1, h], [0, 1]]
+_TRANSITION = TransitionShape(2, {0: (0, 1)}, ones=((0, 0),))  # F = [[1, h], [0, 1]]
+_FORCE = Measurement(2, (0,))  # z = F_z mu + noise
 
 
 def lateral_filter_predict(k: LateralFilterState, h: float, q: float) -> LateralFilterState:
@@ -66,7 +66,7 @@ def lateral_filter_step(k: LateralFilterState, h: float, force: float, load: flo
     def updated():
         p = lateral_filter_predict(k, h, q)
         # the measurement z = load mu + noise
-        (ratio, rate), P = kalman_scalar_measurement((p.ratio, p.rate), p.P, _COLUMNS, (0,), (load,), force, r)
+        (ratio, rate), P = kalman_scalar_measurement((p.ratio, p.rate), p.P, _FORCE, (load,), force, r)
         return LateralFilterState(1.0, ratio, rate, P), load * ratio
 
     return branch(k.initialised != 0.0, lambda: branch(h > 0.0, updated, lambda: (k, load * k.ratio)), started)

@@ -64,7 +64,7 @@ from typing import Annotated, NamedTuple
 from truck_contract.algebra import branch, exp, flag, logical_and, logical_not, logical_or, select, sign, sqrt
 from truck_contract.codes import Discretisation, Observer
 
-from .kalman import ONE, TransitionShape, kalman_innovation, kalman_predict, kalman_scalar_update, packed_columns
+from .kalman import ONE, Measurement, TransitionShape, kalman_innovation, kalman_predict, kalman_scalar_update
 
 THREE = (0.0, 0.0, 0.0)  # one value per channel: yaw_rate, omega_f, omega_r
 
@@ -285,8 +285,9 @@ class KalmanDifferentiatorState(NamedTuple):
     after_outlier: Annotated[float, "-"] = 0.0        # 1.0: the last new value was an outlier
 
 
-_COLUMNS3 = packed_columns(3)
-_CONSTANT_JERK = TransitionShape(3, {0: (0, 1, 2), 1: (1, 2)})  # F = [[1, h, h^2/2], [0, 1, h], [0, 0, 1]]
+# F = [[1, h, h^2/2], [0, 1, h], [0, 0, 1]]; the measurement z = x + noise
+_CONSTANT_JERK = TransitionShape(3, {0: (0, 1, 2), 1: (1, 2)}, ones=((0, 0), (1, 1)))
+_VALUE = Measurement(3, (0,), ones=(0,))
 
 
 def kalman_differentiator_step(k: KalmanDifferentiatorState, h: float, z: float, q: float, noise: float,
@@ -329,7 +330,7 @@ def kalman_differentiator_step(k: KalmanDifferentiatorState, h: float, z: float,
 
         def new_value():
             # update with the scalar measurement z of x
-            PH, s, innovation = kalman_innovation(x, P, _COLUMNS3, (0,), (ONE,), z, r)
+            PH, s, innovation = kalman_innovation(x, P, _VALUE, (ONE,), z, r)
             outlier = is_outlier(innovation, outlier_limit, k.after_outlier != 0.0)
 
             def updated():

@@ -44,7 +44,7 @@ from truck_contract.algebra import branch, flag, fmax, logical_and, logical_or, 
 from truck_contract.constants import GRAVITY
 from truck_contract.vehicle import VehicleParameters
 
-from .kalman import ONE, TransitionShape, kalman_innovation, kalman_predict, kalman_scalar_update, packed_columns
+from .kalman import ONE, Measurement, TransitionShape, kalman_innovation, kalman_predict, kalman_scalar_update
 from .observers import is_held_frame, is_outlier
 from .payload import INERTIA_FLOOR, static_spring_loads
 
@@ -157,10 +157,10 @@ class ModeFilterState(NamedTuple):
     unmodelled_mean_square: Annotated[float, "(m/s2)2 | (rad/s2)2"] = 0.0  # <b^2>
 
 
-_COLUMNS = packed_columns(5)
 # F: the mode's step M on (e, de/dt), Fe = [[1, fa, fb], [0, 1, fc], [0, 0, 1]] on c; or Fe alone
-_WITH_MODE = TransitionShape(5, {0: (0, 1), 1: (0, 1), 2: (2, 3, 4), 3: (3, 4)})
-_WITHOUT_MODE = TransitionShape(5, {2: (2, 3, 4), 3: (3, 4)})
+_WITH_MODE = TransitionShape(5, {0: (0, 1), 1: (0, 1), 2: (2, 3, 4), 3: (3, 4)}, ones=((2, 2), (3, 3)))
+_WITHOUT_MODE = TransitionShape(5, {2: (2, 3, 4), 3: (3, 4)}, ones=((2, 2), (3, 3)))
+_SPRINGS = Measurement(5, (0, 2, 3))  # z = k e + u0 c0 + u1 c1 + noise
 
 
 def mode_value(state: ModeFilterState, stiffness: float, regressors: tuple[float, float]) -> float:
@@ -239,7 +239,7 @@ def suspension_mode_step(state: ModeFilterState, h: float, z: float, a: float, s
 
         def measured():
             # the measurement z = k e + u0 c0 + u1 c1 + noise
-            PH, s, innovation = kalman_innovation(x, P, _COLUMNS, (0, 2, 3), (stiffness,) + tuple(regressors), z,
+            PH, s, innovation = kalman_innovation(x, P, _SPRINGS, (stiffness,) + tuple(regressors), z,
                                                   noise * noise)
             outlier = is_outlier(innovation, outlier_limit, state.after_outlier)
             x_new, P_new = branch(outlier, lambda: (x, P), lambda: kalman_scalar_update(x, P, PH, s, innovation))

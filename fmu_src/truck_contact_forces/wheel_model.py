@@ -111,7 +111,7 @@ def wheel_filter_follow_load(x: tuple, P: tuple, load: float, last_load: float) 
 
 
 # Phi, row by row: (1, f1, f2, f3), (0, a, c, a_b), (0, e, b, -e), (0, 0, 0, 1)
-_TRANSITION = TransitionShape(STATE_COUNT, {0: (0, 1, 2, 3), 1: (1, 2, 3), 2: (1, 2, 3)})
+_TRANSITION = TransitionShape(STATE_COUNT, {0: (0, 1, 2, 3), 1: (1, 2, 3), 2: (1, 2, 3)}, ones=((0, 0),))
 
 
 def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float, load: float, speed: float,

@@ -27,7 +27,7 @@ from typing import Annotated, NamedTuple
 
 from truck_contract.algebra import branch, exp, logical_and
 
-from .kalman import ONE, TransitionShape, kalman_predict, kalman_scalar_measurement, packed_columns
+from .kalman import ONE, Measurement, TransitionShape, kalman_predict, kalman_scalar_measurement, packed_columns
 from .observers import INITIAL_DERIVATIVE_VARIANCE, INITIAL_RATE_VARIANCE, is_held_frame
 
 STATE_COUNT = 7  # r [rad/s], dr/dt [rad/s2], d2r/dt2 [rad/s3], w_kinematic, w_relaxed [1/s2], w_a_y [rad/m], b [rad/s2]
@@ -56,7 +56,10 @@ class YawFilterState(NamedTuple):
 
 
 # F: the constant-jerk block [[1, h, h^2/2], [0, 1, h]] on (r, dr/dt, d2r/dt2); the rest random walks
-_TRANSITION = TransitionShape(STATE_COUNT, {0: (0, 1, 2), 1: (1, 2)})
+_TRANSITION = TransitionShape(STATE_COUNT, {0: (0, 1, 2), 1: (1, 2)}, ones=((0, 0), (1, 1)))
+# the yaw rate r + noise, and the single-track relation 0 = dr/dt - (w . regressors) - b + noise
+_YAW_RATE = Measurement(STATE_COUNT, (0,))
+_SINGLE_TRACK = Measurement(STATE_COUNT, (1, 3, 4, 5, 6))
 
 
 def yaw_filter_predict(x: tuple, P: tuple, h: float, settings) -> tuple[tuple, tuple]:
@@ -100,7 +103,7 @@ def yaw_filter_step(k: YawFilterState, h: float, yaw_rate: float, delta: float, 
 
     def measured(x, P, frame_time):
         """The measurement yaw_rate = r + noise (section 4.5), then the model's if it is on and v >= MODEL_MIN_SPEED."""
-        x, P = kalman_scalar_measurement(x, P, _COLUMNS, (0,), (1.0,), yaw_rate, noise_variance)
+        x, P = kalman_scalar_measurement(x, P, _YAW_RATE, (1.0,), yaw_rate, noise_variance)
         return branch(logical_and(settings.yaw_model, speed >= MODEL_MIN_SPEED),
                       lambda: modelled(x, P, frame_time),
                       lambda: YawFilterState(1.0, x, P, yaw_rate, 0.0, k.relaxed, 0.0))
@@ -115,7 +118,7 @@ def yaw_filter_step(k: YawFilterState, h: float, yaw_rate: float, delta: float, 
                          lambda: k.relaxed + (slip - k.relaxed) * (1.0 - exp(-speed * frame_time / relaxation_length)),
                          lambda: slip)
         # 0 = dr/dt - w_kinematic s - w_relaxed s_relaxed + w_a_y a_y - b
-        x, P = kalman_scalar_measurement(x, P, _COLUMNS, (1, 3, 4, 5, 6), (1.0, -slip, -relaxed, a_y, -1.0), 0.0,
+        x, P = kalman_scalar_measurement(x, P, _SINGLE_TRACK, (1.0, -slip, -relaxed, a_y, -1.0), 0.0,
                                          settings.noise_yaw_model * settings.noise_yaw_model)
         return YawFilterState(1.0, x, P, yaw_rate, 0.0, relaxed, 1.0)
 

@@ -40,6 +40,10 @@ def _symbolic_pick(condition):
 
 def select(condition, if_true, if_false):
     """`if_true` where `condition` holds, else `if_false` (floats, arrays, symbols, or tuples of them)."""
+    if condition is True:  # a comparison of floats: the float path, tested first
+        return if_true
+    if condition is False:
+        return if_false
     if condition.__class__ in _PLAIN or isinstance(condition, _CONCRETE):
         return if_true if condition else if_false
     if isinstance(condition, np.ndarray):
@@ -49,6 +53,10 @@ def select(condition, if_true, if_false):
 
 def branch(condition, if_true, if_false):
     """`if_true()` if `condition` holds, else `if_false()`; on arrays or symbols both run, then `select`."""
+    if condition is True:  # a comparison of floats: the float path, tested first
+        return if_true()
+    if condition is False:
+        return if_false()
     if condition.__class__ in _PLAIN or isinstance(condition, _CONCRETE):
         return if_true() if condition else if_false()
     return select(condition, if_true(), if_false())
@@ -95,6 +103,8 @@ def fmin(a, b):
 
 def logical_and(a, b):
     """a and b, for conditions that may be symbols (Python's `and` needs a truth value)."""
+    if (a is True or a is False) and (b is True or b is False):  # the float path, tested first
+        return a and b
     if (a.__class__ in _PLAIN or isinstance(a, _CONCRETE)) and (b.__class__ in _PLAIN or isinstance(b, _CONCRETE)):
         return bool(a) and bool(b)
     import casadi
