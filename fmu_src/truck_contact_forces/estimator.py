@@ -355,7 +355,7 @@ class ContactForceEstimator:
     def bad_inputs(self) -> tuple[str, ...]:
         """Names of the bad inputs of the last sample."""
         bits = int(self.state.bad_inputs)
-        return tuple(name for i, name in enumerate(INPUT_NAMES) if bits >> i & 1)
+        return tuple(name for i, name in enumerate(INPUT_NAMES) if bits >> i & 1) if bits else ()
 
     @property
     def derivatives(self) -> tuple[float, float, float]:

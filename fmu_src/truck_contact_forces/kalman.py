@@ -11,7 +11,7 @@ s = H P H^T + R updates
 
 with one division. The prediction over a step, x = F x and P = F P F^T + Q, takes F as its shape
 (`TransitionShape`: the non-zero entries of the rows that move, made once per model) and the
-coefficients of the step (ONE, a 1, is no multiplication), and Q as (packed position, value) pairs:
+coefficients of the step (ONE, a 1, is no multiplication), and Q as its values at positions the shape names:
 F P first, then (F P) F^T, each sum in the order of F's entries. Scalar arithmetic on floats (the Python FMU) or
 symbols (the native FMU's C is generated from this code).
 """
@@ -120,9 +120,12 @@ class TransitionShape:
     value). Made once per model; `kalman_predict` takes it with the coefficients of each step. It also
     holds the plan of the sums F P F^T takes, so that only the entries it needs are computed."""
 
-    def __init__(self, n: int, moving: dict[int, tuple[int, ...]], ones: tuple[tuple[int, int], ...] = ()) -> None:
-        """`ones`: the (row, column) entries that are 1 (taken as they are; the coefficients hold ONE there)."""
-        self.n, self.rows = n, tuple(sorted(moving))
+    def __init__(self, n: int, moving: dict[int, tuple[int, ...]], ones: tuple[tuple[int, int], ...] = (),
+                 noise: tuple[int, ...] = ()) -> None:
+        """`ones`: the (row, column) entries that are 1 (taken as they are; the coefficients hold ONE there);
+        `noise`: the packed positions of the entries of Q, in the order the prediction adds them (a position
+        may come twice)."""
+        self.n, self.rows, self.noise = n, tuple(sorted(moving)), tuple(noise)
         self.columns = tuple(tuple(moving[i]) for i in self.rows)
         row_of = {i: r for r, i in enumerate(self.rows)}
         positions = packed_columns(n)
@@ -177,9 +180,9 @@ def _compile(shape: TransitionShape, ones: tuple[bool, ...]):
             entries.append(f"fp_{a}_{b}")
         else:
             entries.append(_sum([term(b, t, f"fp_{a}_{l}") for t, l in enumerate(columns)]))
-    lines.append("    P_new = [" + ", ".join(entries) + "]")
-    lines += ["    for position, value in Q:", "        P_new[position] = P_new[position] + value",
-              "    return moved, tuple(P_new)"]
+    for t, position in enumerate(shape.noise):  # + Q, in its order
+        entries[position] = f"{entries[position]} + Q[{t}]"
+    lines.append("    return moved, (" + ", ".join(entries) + ",)")
     namespace = {}
     exec("\n".join(lines), namespace)  # noqa: S102 (code written here from the shape's plan, no input)
     return namespace["predict"]
@@ -197,8 +200,8 @@ def _dot(coefficients, values):
 def kalman_predict(x: tuple, P: tuple, shape: TransitionShape, coefficients: tuple, Q: tuple = (),
                    moved: tuple | None = None) -> tuple[tuple, tuple]:
     """x = F x, P = F P F^T + Q over one step, P packed (upper triangle row by row): F of `shape`, its
-    moving rows' coefficients `coefficients` (in the order of `shape`'s columns; ONE for a 1), Q its
-    (packed position, value) pairs, added in their order (a position may come twice). `moved`: the
+    moving rows' coefficients `coefficients` (in the order of `shape`'s columns; ONE for a 1), Q the values
+    at `shape.noise`'s positions, added in that order. `moved`: the
     predicted x when the model computes it itself (with its inputs), else F x. F P first, then
     (F P) F^T, each sum in the order of F's entries (`TransitionShape.predict`)."""
     return shape.predict(x, P, coefficients, Q, moved)

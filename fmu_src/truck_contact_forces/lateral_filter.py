@@ -36,7 +36,7 @@ class LateralFilterState(NamedTuple):
     P: Annotated[tuple, "1, 1/s, 1/s2"] = (0.0, 0.0, 0.0)  # covariance, upper entries (P00, P01, P11)
 
 
-_TRANSITION = TransitionShape(2, {0: (0, 1)}, ones=((0, 0),))  # F = [[1, h], [0, 1]]
+_TRANSITION = TransitionShape(2, {0: (0, 1)}, ones=((0, 0),), noise=(0, 1, 2))  # F = [[1, h], [0, 1]], Q full
 _FORCE = Measurement(2, (0,))  # z = F_z mu + noise
 
 
@@ -47,7 +47,7 @@ def lateral_filter_predict(k: LateralFilterState, h: float, q: float) -> Lateral
     def predicted():
         h2 = h * h
         (ratio, rate), P = kalman_predict((k.ratio, k.rate), k.P, _TRANSITION, ((ONE, h),),
-                                          ((0, q * (h2 * h / 3.0)), (1, q * (h2 / 2.0)), (2, q * h)))
+                                          (q * (h2 * h / 3.0), q * (h2 / 2.0), q * h))
         return LateralFilterState(1.0, ratio, rate, P)
     return branch(k.initialised != 0.0, lambda: branch(h > 0.0, predicted, lambda: k), lambda: k)
 

@@ -286,7 +286,7 @@ class KalmanDifferentiatorState(NamedTuple):
 
 
 # F = [[1, h, h^2/2], [0, 1, h], [0, 0, 1]]; the measurement z = x + noise
-_CONSTANT_JERK = TransitionShape(3, {0: (0, 1, 2), 1: (1, 2)}, ones=((0, 0), (1, 1)))
+_CONSTANT_JERK = TransitionShape(3, {0: (0, 1, 2), 1: (1, 2)}, ones=((0, 0), (1, 1)), noise=(0, 1, 2, 3, 4, 5))
 _VALUE = Measurement(3, (0,), ones=(0,))
 
 
@@ -322,8 +322,7 @@ def kalman_differentiator_step(k: KalmanDifferentiatorState, h: float, z: float,
         h2 = h * h
         h3 = h2 * h
         # predict: x = F x, P = F P F^T + q Q(h)
-        Q = ((0, q * (h3 * h2 / 20.0)), (1, q * (h2 * h2 / 8.0)), (2, q * (h3 / 6.0)), (3, q * (h3 / 3.0)),
-             (4, q * (h2 / 2.0)), (5, q * h))
+        Q = (q * (h3 * h2 / 20.0), q * (h2 * h2 / 8.0), q * (h3 / 6.0), q * (h3 / 3.0), q * (h2 / 2.0), q * h)
         x, P = kalman_predict(k.x, k.P, _CONSTANT_JERK, ((ONE, a, b), (ONE, a)), Q)
         held_time = k.held_time + h
         predicted = KalmanDifferentiatorState(1.0, x, P, k.last_measurement, held_time, k.after_outlier)

@@ -158,8 +158,10 @@ class ModeFilterState(NamedTuple):
 
 
 # F: the mode's step M on (e, de/dt), Fe = [[1, fa, fb], [0, 1, fc], [0, 0, 1]] on c; or Fe alone
-_WITH_MODE = TransitionShape(5, {0: (0, 1), 1: (0, 1), 2: (2, 3, 4), 3: (3, 4)}, ones=((2, 2), (3, 3)))
-_WITHOUT_MODE = TransitionShape(5, {2: (2, 3, 4), 3: (3, 4)}, ones=((2, 2), (3, 3)))
+# Q: the mode's on (e, de/dt), then the c states' upper triangle
+_WITH_MODE = TransitionShape(5, {0: (0, 1), 1: (0, 1), 2: (2, 3, 4), 3: (3, 4)}, ones=((2, 2), (3, 3)),
+                             noise=(0, 1, 5, 9, 10, 11, 12, 13, 14))
+_WITHOUT_MODE = TransitionShape(5, {2: (2, 3, 4), 3: (3, 4)}, ones=((2, 2), (3, 3)), noise=(9, 10, 11, 12, 13, 14))
 _SPRINGS = Measurement(5, (0, 2, 3))  # z = k e + u0 c0 + u1 c1 + noise
 
 
@@ -216,7 +218,7 @@ def suspension_mode_step(state: ModeFilterState, h: float, z: float, a: float, s
         fa, fb, fc = transition
         q22, q23, q24, q33, q34, q44 = process_noise
         extras = ((ONE, fa, fb), (ONE, fc))  # Fe on the c states
-        extras_noise = ((9, q22), (10, q23), (11, q24), (12, q33), (13, q34), (14, q44))
+        extras_noise = (q22, q23, q24, q33, q34, q44)
         e, rate, c0, c1, c2 = state.x
         moved_extras = ((c0 + fa * c1) + fb * c2, c1 + fc * c2, c2)
 
@@ -227,7 +229,7 @@ def suspension_mode_step(state: ModeFilterState, h: float, z: float, a: float, s
             q = ((input_error * input_error) * mean_square
                  + (unmodelled_error * unmodelled_error) * unmodelled_mean_square) / omega
             h2 = h * h
-            Q = ((0, q * (h2 * h / 3.0)), (1, q * (h2 / 2.0)), (5, q * h)) + extras_noise
+            Q = (q * (h2 * h / 3.0), q * (h2 / 2.0), q * h) + extras_noise
             moved = ((m00 * e + m01 * rate) + g0 * a_mean, (m10 * e + m11 * rate) + g1 * a_mean) + moved_extras
             return kalman_predict(state.x, state.P, _WITH_MODE, ((m00, m01), (m10, m11)) + extras, Q, moved)
 

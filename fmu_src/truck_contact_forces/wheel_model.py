@@ -111,7 +111,10 @@ def wheel_filter_follow_load(x: tuple, P: tuple, load: float, last_load: float) 
 
 
 # Phi, row by row: (1, f1, f2, f3), (0, a, c, a_b), (0, e, b, -e), (0, 0, 0, 1)
-_TRANSITION = TransitionShape(STATE_COUNT, {0: (0, 1, 2, 3), 1: (1, 2, 3), 2: (1, 2, 3)}, ones=((0, 0),))
+# Q: the torque's noise through the step's sensitivity g g^T on (omega, F, dF/dt), the white d2F/dt2 on (F, dF/dt),
+# the offset's random walk
+_TRANSITION = TransitionShape(STATE_COUNT, {0: (0, 1, 2, 3), 1: (1, 2, 3), 2: (1, 2, 3)}, ones=((0, 0),),
+                              noise=(0, 1, 2, 4, 4, 5, 5, 7, 7, 9))
 
 
 def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float, load: float, speed: float,
@@ -142,9 +145,9 @@ def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float
     torque_variance = settings.noise_T * settings.noise_T
     q = (settings.q_wheel_model * load) * load                 # white d2F/dt2 [N2/s3]
     q_offset = (settings.q_wheel_model_bias * load) * load     # random walk of the offset [N2/s]
-    Q = ((0, torque_variance * (g0 * g0)), (1, torque_variance * (g0 * g1)), (2, torque_variance * (g0 * g2)),
-         (4, torque_variance * (g1 * g1)), (4, q * ((h * h) * h / 3.0)), (5, torque_variance * (g1 * g2)),
-         (5, q * (h * h / 2.0)), (7, torque_variance * (g2 * g2)), (7, q * h), (9, q_offset * h))
+    Q = (torque_variance * (g0 * g0), torque_variance * (g0 * g1), torque_variance * (g0 * g2),
+         torque_variance * (g1 * g1), q * ((h * h) * h / 3.0), torque_variance * (g1 * g2), q * (h * h / 2.0),
+         torque_variance * (g2 * g2), q * h, q_offset * h)
     return kalman_predict(x, P, _TRANSITION, ((ONE, f1, f2, f3), (a, c, a_b), (e, b, -e)), Q, moved)
 
 

@@ -56,7 +56,9 @@ class YawFilterState(NamedTuple):
 
 
 # F: the constant-jerk block [[1, h, h^2/2], [0, 1, h]] on (r, dr/dt, d2r/dt2); the rest random walks
-_TRANSITION = TransitionShape(STATE_COUNT, {0: (0, 1, 2), 1: (1, 2)}, ones=((0, 0), (1, 1)))
+# Q on (r, dr/dt, d2r/dt2)'s upper triangle, then the four random walks' variances
+_TRANSITION = TransitionShape(STATE_COUNT, {0: (0, 1, 2), 1: (1, 2)}, ones=((0, 0), (1, 1)),
+                              noise=(0, 1, 2, 7, 8, 13, 18, 22, 25, 27))
 # the yaw rate r + noise, and the single-track relation 0 = dr/dt - (w . regressors) - b + noise
 _YAW_RATE = Measurement(STATE_COUNT, (0,))
 _SINGLE_TRACK = Measurement(STATE_COUNT, (1, 3, 4, 5, 6))
@@ -70,9 +72,8 @@ def yaw_filter_predict(x: tuple, P: tuple, h: float, settings) -> tuple[tuple, t
     h2 = h * h
     h3 = h2 * h
     q, q_slip = settings.q_r, settings.q_yaw_model_slip
-    Q = ((0, q * (h3 * h2 / 20.0)), (1, q * (h2 * h2 / 8.0)), (2, q * (h3 / 6.0)), (7, q * (h3 / 3.0)),
-         (8, q * (h2 / 2.0)), (13, q * h), (18, q_slip * h), (22, q_slip * h),
-         (25, settings.q_yaw_model_a_y * h), (27, settings.q_yaw_model_bias * h))
+    Q = (q * (h3 * h2 / 20.0), q * (h2 * h2 / 8.0), q * (h3 / 6.0), q * (h3 / 3.0), q * (h2 / 2.0), q * h,
+         q_slip * h, q_slip * h, settings.q_yaw_model_a_y * h, settings.q_yaw_model_bias * h)
     return kalman_predict(x, P, _TRANSITION, ((ONE, a, b), (ONE, a)), Q)
 
 
