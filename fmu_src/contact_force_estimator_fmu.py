@@ -318,8 +318,9 @@ class ContactForceEstimator(TableSlave):
     def _evaluate(self, t):
         core = self._core
         self._outputs = core.update(t, self._inputs) + core.derivatives + core.adapted
-        self._values["estimator_status"] = core.status
-        self._values["estimate_valid"] = (core.status & Status.INVALID) == 0
+        status = core.status
+        self._values["estimator_status"] = status
+        self._values["estimate_valid"] = (status & Status.INVALID) == 0
         self._dirty = False
 
     def _log_status_changes(self, t):

@@ -107,11 +107,14 @@ def same_sample_time(t: float, t_last: float) -> bool:
     return abs(t - t_last) <= 1e-9 + 1e-12 * abs(t)
 
 
+_INPUT_BITS = tuple(float(1 << i) for i in range(len(INPUT_NAMES)))  # bit i of input i, as a float
+
+
 def bad_input_bits(u) -> float:
     """Bit i set for each input i that is NaN, infinite or beyond its limit (`signals.INPUT_LIMITS`)."""
     bits = 0.0
-    for i, (value, limit) in enumerate(zip(u, INPUT_LIMITS)):
-        bits = bits + select(abs(value) <= limit, 0.0, float(1 << i))  # NaN fails the comparison
+    for value, limit, bit in zip(u, INPUT_LIMITS, _INPUT_BITS):
+        bits = bits + select(abs(value) <= limit, 0.0, bit)  # NaN fails the comparison
     return bits
 
 
