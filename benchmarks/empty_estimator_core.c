@@ -9,9 +9,10 @@
  *
  * estimator_init copies the parameters and resets; estimator_update only records the sample time
  * (with the sample semantics the FMI layer relies on: a sample before the last one is refused with
- * -1, one at exactly the same time replaces it) and leaves the state vector at the zeros of the
+ * -1, one at the same time, within the round-off of estimator.same_sample_time, replaces it) and leaves the state vector at the zeros of the
  * reset (forces, status, derivative estimates). No generated equation, no observer, no reconstruction.
  */
+#include <math.h>
 #include <string.h>
 
 #include "estimator_core.h"
@@ -55,7 +56,8 @@ double estimator_static_roll_damping_ratio(const VehicleParameters *vehicle)
 
 int estimator_has_sample_at(const EstimatorCore *core, double t)
 {
-    return core->state.taken != 0.0 && t == core->state.t_last;
+    /* the tolerance of estimator.same_sample_time, which the real core's generated C computes */
+    return core->state.taken != 0.0 && fabs(t - core->state.t_last) <= 1e-9 + 1e-12 * fabs(t);
 }
 
 int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_COUNT])
