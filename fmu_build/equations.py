@@ -29,6 +29,7 @@ generated C is plain C99.
 from __future__ import annotations
 
 import functools
+import dataclasses
 import inspect
 import re
 import sys
@@ -42,6 +43,7 @@ if str(FMU_SRC) not in sys.path:  # the cores, when the project is not installed
     sys.path.insert(0, str(FMU_SRC))
 
 from truck_contact_forces import estimator, fmu_state, settings as settings_module, springs  # noqa: E402
+from truck_contract.algebra import select  # noqa: E402
 from truck_contract.signals import INPUT_NAMES  # noqa: E402
 from truck_contract.state_vector import flatten, length, slots, unflatten  # noqa: E402
 from truck_contract.vehicle import VehicleParameters  # noqa: E402
@@ -53,11 +55,35 @@ OBJECT_TYPES = {"VehicleParameters": VehicleParameters, "ObserverSettings": sett
 @dataclass(frozen=True)
 class Generated:
     """One Python function generated in C: `outputs` names its results; `vectors` gives the length of each
-    argument that is a plain tuple of floats (a state argument's length comes from its NamedTuple type)."""
+    argument that is a plain tuple of floats (a state argument's length comes from its NamedTuple type).
+    `variant` "default": traced with the settings' structural choices (`STRUCTURAL`) fixed at their
+    defaults, so that the C computes only the branches they take; its C name ends in `_default`."""
 
     function: object
     outputs: tuple[str, ...]
     vectors: dict = field(default_factory=dict)
+    variant: str = ""
+
+    @property
+    def name(self) -> str:
+        return self.function.__name__ + (f"_{self.variant}" if self.variant else "")
+
+
+# The settings that choose the estimator's structure (observer kind, discretisation, each addition on or
+# off): C of both sides of a choice on them costs the native FMU what the parameters never ask for, so the
+# step is generated twice, for any structure and for the default one, which the driver picks at
+# instantiation (`has_default_structure`).
+STRUCTURAL = tuple(f.name for f in dataclasses.fields(settings_module.ObserverSettings)
+                   if f.metadata["kind"] in ("choice", "switch"))
+DEFAULT_SETTINGS = settings_module.ObserverSettings()
+
+
+def has_default_structure(settings: settings_module.ObserverSettings):
+    """1.0 if `settings` make the default structural choices (`STRUCTURAL`), else 0.0."""
+    same = 1.0
+    for name in STRUCTURAL:
+        same = same * select(getattr(settings, name) == getattr(DEFAULT_SETTINGS, name), 1.0, 0.0)
+    return same
 
 
 GENERATED = (
@@ -68,6 +94,11 @@ GENERATED = (
     Generated(estimator.estimator_substeps, ("count",)),
     Generated(estimator.estimator_substep, ("x_next",)),
     Generated(estimator.estimator_finish, ("x_next",)),
+    Generated(estimator.estimator_prepare, ("x_next", "sample"), {"u": len(INPUT_NAMES)}, "default"),
+    Generated(estimator.estimator_substeps, ("count",), variant="default"),
+    Generated(estimator.estimator_substep, ("x_next",), variant="default"),
+    Generated(estimator.estimator_finish, ("x_next",), variant="default"),
+    Generated(has_default_structure, ("same",)),
     Generated(settings_module.super_twisting_gains, ("alpha", "lambda_")),
     Generated(settings_module.levant_bound, ("bound",)),
     Generated(springs.static_roll_damping_ratio, ("zeta",)),
@@ -81,12 +112,14 @@ class _Attributes:
     """An object argument while tracing: each field the code reads becomes a symbol; a property of its
     Python class is evaluated on those symbols."""
 
-    def __init__(self, name: str, casadi, python_class):
-        self._name, self._casadi, self._class, self.read = name, casadi, python_class, {}
+    def __init__(self, name: str, casadi, python_class, fixed: dict | None = None):
+        self._name, self._casadi, self._class, self.read, self._fixed = name, casadi, python_class, {}, fixed or {}
 
     def __getattr__(self, attribute: str):
         if attribute.startswith("_"):
             raise AttributeError(attribute)
+        if attribute in self._fixed:  # a structural choice of a variant: a constant, not an input
+            return self._fixed[attribute]
         computed = getattr(self._class, attribute, None)
         if isinstance(computed, property):
             return computed.fget(self)
@@ -133,7 +166,9 @@ def _arguments(entry: Generated, casadi):
         hint = hints.get(name)
         if isinstance(hint, type) and hint.__name__ in OBJECT_TYPES:
             argument = Argument(name, "object", c_type=hint.__name__)
-            value = _Attributes(name, casadi, OBJECT_TYPES[hint.__name__])
+            fixed = ({f: getattr(DEFAULT_SETTINGS, f) for f in STRUCTURAL}
+                     if entry.variant == "default" and hint.__name__ == "ObserverSettings" else None)
+            value = _Attributes(name, casadi, OBJECT_TYPES[hint.__name__], fixed)
             argument.attributes = value.read
         elif isinstance(hint, type) and issubclass(hint, tuple) and hasattr(hint, "_fields"):
             template = hint()
@@ -169,12 +204,12 @@ def _trace(entry: Generated, casadi):
         else:
             inputs.append(argument.symbol)
             names.append(argument.name)
-    function = casadi.Function(f"eq_{entry.function.__name__}", inputs, outputs, names, list(entry.outputs))
+    function = casadi.Function(f"eq_{entry.name}", inputs, outputs, names, list(entry.outputs))
     return function, arguments, [o.numel() for o in outputs]
 
 
 def _wrapper(entry: Generated, function, arguments, sizes) -> str:
-    name = entry.function.__name__
+    name = entry.name
     parameters, pointers, locals_ = [], [], []
     for argument in arguments:
         if argument.kind == "scalar":

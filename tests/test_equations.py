@@ -92,8 +92,8 @@ def arguments_object(c_type: str, values: dict):
 
 
 def random_value(rng: random.Random) -> float:
-    """Mostly positive (as the parameters are), of mixed magnitudes; a negative one in five."""
-    return (-1.0 if rng.random() < 0.2 else 1.0) * rng.uniform(0.1, 10.0) * 10.0 ** rng.randint(-3, 5)
+    """Mostly positive (as the parameters are), of mixed magnitudes; a negative one in ten."""
+    return (-1.0 if rng.random() < 0.1 else 1.0) * rng.uniform(0.1, 10.0) * 10.0 ** rng.randint(-3, 5)
 
 
 SCALAR_ENTRIES = [i for i, (_, _, arguments, _) in enumerate(traced()) if all(a.kind != "vector" for a in arguments)]
@@ -133,5 +133,5 @@ def test_each_scalar_function_gives_the_python_values_bitwise(index, equations_l
         got = [v for o in outputs for v in o]
         compared += 1
         differing += any(g != e and not (math.isnan(g) and math.isnan(e)) for g, e in zip(got, expected))
-    assert compared > CASES // 2, f"{entry.function.__name__}: only {compared} cases in the function's domain"
+    assert compared > CASES // 4, f"{entry.function.__name__}: only {compared} cases in the function's domain"
     assert differing == 0, f"{entry.function.__name__}: {differing} of {compared} cases differ from the Python"

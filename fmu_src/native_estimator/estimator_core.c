@@ -19,6 +19,7 @@ void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const
     if (!(core->vehicle.h_rc_r >= 0.0))
         core->vehicle.h_rc_r = core->vehicle.h_a_r;
     estimator_constants(&core->vehicle, &core->settings, core->constants);
+    core->default_structure = has_default_structure(&core->settings) != 0.0;
     estimator_reset(core);
 }
 
@@ -50,13 +51,24 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     memcpy(s->before, s->x, sizeof s->x);
     s->taken = 1.0;
     s->t_last = t;
-    estimator_prepare(s->before, t, inputs, core->constants, &core->vehicle, &core->settings, s->x, sample);
-    count = estimator_substeps(s->x, sample, &core->settings);
-    for (j = 0.0; j < count; j += 1.0) {
-        estimator_substep(s->x, sample, j, &core->settings, next);
-        memcpy(s->x, next, sizeof next);
+    if (core->default_structure) {
+        estimator_prepare_default(s->before, t, inputs, core->constants, &core->vehicle, &core->settings, s->x,
+                                  sample);
+        count = estimator_substeps_default(s->x, sample, &core->settings);
+        for (j = 0.0; j < count; j += 1.0) {
+            estimator_substep_default(s->x, sample, j, &core->settings, next);
+            memcpy(s->x, next, sizeof next);
+        }
+        estimator_finish_default(s->before, s->x, sample, t, &core->vehicle, &core->settings, next);
+    } else {
+        estimator_prepare(s->before, t, inputs, core->constants, &core->vehicle, &core->settings, s->x, sample);
+        count = estimator_substeps(s->x, sample, &core->settings);
+        for (j = 0.0; j < count; j += 1.0) {
+            estimator_substep(s->x, sample, j, &core->settings, next);
+            memcpy(s->x, next, sizeof next);
+        }
+        estimator_finish(s->before, s->x, sample, t, &core->vehicle, &core->settings, next);
     }
-    estimator_finish(s->before, s->x, sample, t, &core->vehicle, &core->settings, next);
     memcpy(s->x, next, sizeof next);
     return 0;
 }

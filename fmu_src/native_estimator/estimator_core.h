@@ -6,7 +6,9 @@
  * into estimator_equations.h, over one flat state vector whose layout (X_LENGTH, X_FORCES, ...) comes
  * with them. This driver keeps that vector, the copy of it before the last sample (a sample at the same
  * time replaces the last one), and runs the sliding-mode observer's sub-step loop, whose count is a
- * parameter. No allocation, no global state: an `EstimatorCore` is a plain struct of doubles after the
+ * parameter. The step is generated twice: for any settings, and for the default structural choices
+ * (observer kind, discretisation, each addition on or off), which computes only the branches those take;
+ * estimator_init picks one. No allocation, no global state: an `EstimatorCore` is a plain struct of doubles after the
  * parameters, that may be copied (a snapshot) and compared byte for byte.
  */
 #ifndef ESTIMATOR_CORE_H
@@ -30,6 +32,7 @@ typedef struct {
     VehicleParameters vehicle;   /* h_rc_f, h_rc_r resolved (not negative) */
     ObserverSettings settings;
     double constants[C_LENGTH];  /* estimator_constants of the parameters */
+    int default_structure;       /* the settings make the default structural choices: the step generated for them */
     EstimatorState state;
 } EstimatorCore;
 

@@ -35,7 +35,13 @@ def _elementwise(pick, if_true, if_false):
 
 def _symbolic_pick(condition):
     import casadi  # a symbolic condition: only while the C generator traces the equations
-    return lambda a, b: casadi.if_else(condition, a, b)
+
+    def pick(a, b):
+        # the same value on both sides (a field a branch leaves as it is): no choice to write
+        if a is b or (type(a) is float and type(b) is float and a.hex() == b.hex()):
+            return a
+        return casadi.if_else(condition, a, b)
+    return pick
 
 
 def select(condition, if_true, if_false):
