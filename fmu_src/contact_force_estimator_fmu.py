@@ -18,8 +18,8 @@ instance in the error state until fmi2Reset. Bad signals are not errors: a non-f
 steering beyond delta_max or standstill hold the affected forces, set a bit of
 `estimator_status` and log a warning (see `truck_contract.signals.Status`).
 
-FMU state: fmi2GetFMUstate saves the observers' hidden states with the variables
-(`fmu_slave_base.TableSlave`).
+FMU state: fmi2GetFMUstate saves the variables, the flags and the estimator's flat state vector; the
+bytes are those of the native FMU (`truck_contact_forces.fmu_state`), so a state moves between them.
 
 Cost: a master calls fmi2SetReal on the inputs, fmi2GetReal on the outputs and fmi2DoStep
 every step. The first two take a fast path here (`set_real`, `get_real`: one Python call per
@@ -45,13 +45,16 @@ with _MODULES.active():  # this FMU's own copy of the project's packages
     from truck_contract.parameter_fields import ParameterError
     from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
     from truck_contact_forces import fmu_state
-    from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore
+    from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore, EstimatorState
+    from truck_contract.state_vector import slots as state_slots
     from truck_contact_forces.springs import static_roll_damping_ratio
     from truck_contact_forces.interface import DEFAULT_EXPERIMENT, estimator_variables, parameters_from_fmu_values
     from truck_contact_forces.settings import levant_bound
 
 _INITIAL_OUTPUT = {"Real": 0.0, "Integer": 0, "Boolean": False}
 _REAL_OUTPUT_NAMES = FORCE_NAMES + DERIVATIVE_NAMES + ADAPTED_NAMES
+_VECTOR_SLOTS = [name for name, _ in state_slots(EstimatorState(), "x")]
+_STATUS_AT, _BAD_INPUTS_AT = _VECTOR_SLOTS.index("x.status"), _VECTOR_SLOTS.index("x.bad_inputs")
 
 
 class ContactForceEstimator(TableSlave):
@@ -127,7 +130,12 @@ class ContactForceEstimator(TableSlave):
         dirty, core_ready, status, bad = values[position:position + 4]
         if dirty not in (0.0, 1.0) or core_ready not in (0.0, 1.0):
             raise fmu_state.StateBytesError("a flag that is not 0 or 1")
-        if not (status == int(status) and 0 <= status < 2 ** 31 and bad == int(bad) and 0 <= bad < 2 ** len(INPUT_NAMES)):
+        vector = fmu_state.value_count() - position - 6  # the state after and before the last sample
+        x, before = values[position + 6:position + 6 + vector // 2], values[position + 6 + vector // 2:]
+        codes = [(status, 2 ** 31), (bad, 2 ** len(INPUT_NAMES))] + [
+            (part[_STATUS_AT], 2 ** 31) for part in (x, before)] + [(part[_BAD_INPUTS_AT], 2 ** len(INPUT_NAMES))
+                                                                  for part in (x, before)]
+        if not all(value == int(value) and 0 <= value < end for value, end in codes):
             raise fmu_state.StateBytesError("a status or an input mask that is not one of this FMU")
         core = None
         if core_ready:

@@ -151,6 +151,8 @@ def damaged_cases(data: bytes, plant_bytes: bytes) -> dict[str, tuple[bytes, str
         "dirty 0.5": (crafted(data, set_value("dirty", 0.5)), "a flag that is not 0 or 1"),
         "an input mask of 2^16": (crafted(data, set_value("committed_bad_inputs", 2.0 ** 16)),
                                   "a status or an input mask that is not one of this FMU"),
+        "a status of 1e12 in the state vector": (crafted(data, set_value("before.status", 1e12)),
+                                                 "a status or an input mask that is not one of this FMU"),
         "n_substeps 5000": (crafted(data, set_value("value[n_substeps]", 5000.0)), "parameters out of their ranges"),
         "a Boolean of 7": (crafted(data, set_value("value[estimate_valid]", 7.0)), "a Boolean that is not 0 or 1"),
     }

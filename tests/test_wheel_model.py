@@ -16,7 +16,8 @@ import pytest
 from truck_contact_forces.kalman import packed_index
 from truck_contact_forces.observers import SlidingModeState, sliding_mode_step
 from truck_contact_forces.settings import ObserverSettings
-from truck_contact_forces.wheel_model import (MIN_LOAD_SHARE, STATE_COUNT, WheelFilterState, wheel_filter_load,
+from truck_contact_forces.wheel_model import (MIN_LOAD_SHARE, STATE_COUNT, WheelFilterState, wheel_axle_constants,
+                                              wheel_filter_load,
                                               wheel_filter_step)
 from truck_contract.codes import Observer
 from truck_contract.parameter_fields import ParameterError
@@ -39,8 +40,8 @@ class Wheel:
         self.settings, self.state = settings, state
 
     def step(self, h, omega, torque, a_x, load, speed) -> float:
-        self.state, rate = wheel_filter_step(self.state, h, omega, torque, a_x, load, speed, VEHICLE,
-                                             self.settings, REAR)
+        self.state, rate = wheel_filter_step(self.state, h, omega, torque, a_x, load, speed,
+                                             wheel_axle_constants(VEHICLE, REAR), self.settings)
         return rate
 
 

@@ -59,7 +59,8 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
             estimator_substep_default(s->x, sample, j, &core->settings, next);
             memcpy(s->x, next, sizeof next);
         }
-        estimator_finish_default(s->before, s->x, sample, t, &core->vehicle, &core->settings, next);
+        estimator_finish_default(s->before, s->x, sample, t, core->constants, &core->vehicle, &core->settings,
+                                 next);
     } else {
         estimator_prepare(s->before, t, inputs, core->constants, &core->vehicle, &core->settings, s->x, sample);
         count = estimator_substeps(s->x, sample, &core->settings);
@@ -67,7 +68,7 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
             estimator_substep(s->x, sample, j, &core->settings, next);
             memcpy(s->x, next, sizeof next);
         }
-        estimator_finish(s->before, s->x, sample, t, &core->vehicle, &core->settings, next);
+        estimator_finish(s->before, s->x, sample, t, core->constants, &core->vehicle, &core->settings, next);
     }
     memcpy(s->x, next, sizeof next);
     return 0;

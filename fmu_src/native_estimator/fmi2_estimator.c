@@ -635,45 +635,6 @@ static SavedState *saved_state(Instance *in, const char *function, fmi2FMUstate 
     return saved;
 }
 
-/* NULL if `s` is a state this FMU can be in, else what is wrong with it (checked after the checksum,
-   which anyone can recompute: a crafted state must not make a step hang or the FMU misbehave). */
-static const char *invalid_state(const InstanceState *s) {
-    static const int STATES[5] = {STATE_INSTANTIATED, STATE_INITIALIZATION, STATE_STEP_COMPLETE, STATE_TERMINATED,
-                                  STATE_ERROR};
-    VehicleParameters vehicle;
-    ObserverSettings settings;
-    EstimatorCore fresh;
-    char errors[64];
-    int i, known = 0;
-    for (i = 0; i < 5; i++) known |= (int)s->state == STATES[i];
-    if (!known) return "an unknown FMI state";
-    if ((s->dirty != 0 && s->dirty != 1) || (s->core_ready != 0 && s->core_ready != 1)) return "a flag that is not 0 or 1";
-    if (!isfinite(s->time)) return "a time that is not finite";
-    for (i = 0; i < VARIABLE_COUNT; i++) {
-        double v = s->value[i];
-        if (VARIABLES[i].type == TYPE_BOOLEAN && v != 0.0 && v != 1.0) return "a Boolean that is not 0 or 1";
-        if (VARIABLES[i].type == TYPE_INTEGER && !(v == floor(v) && v >= -2147483648.0 && v <= 2147483647.0))
-            return "an Integer that is not a 32-bit integer";
-    }
-    if (s->committed_bad_inputs >= 1u << INPUT_COUNT) return "an input mask beyond the inputs";
-    for (i = 0; i < (int)(sizeof s->core.state / sizeof(double)); i++)
-        if (isnan(((const double *)&s->core.state)[i])) return "an estimator state with a NaN";
-    if (!(s->core.state.x[X_BAD_INPUTS] >= 0.0 && s->core.state.x[X_BAD_INPUTS] < (double)(1u << INPUT_COUNT)
-          && s->core.state.x[X_BAD_INPUTS] == floor(s->core.state.x[X_BAD_INPUTS])))
-        return "an input mask beyond the inputs";
-    if (!s->core_ready) return NULL;
-    if (parameter_errors(s, errors, sizeof errors)) return "parameters out of their ranges";
-    memset(&vehicle, 0, sizeof vehicle);  /* padding too: the structs are compared byte for byte */
-    memset(&settings, 0, sizeof settings);
-    parameters_from_values(s->value, &vehicle, &settings);
-    if (memcmp(&vehicle, &s->core.vehicle, sizeof vehicle) != 0 || memcmp(&settings, &s->core.settings, sizeof settings))
-        return "an estimator whose parameters are not the parameter values";
-    estimator_init(&fresh, &vehicle, &settings);
-    if (memcmp(fresh.constants, s->core.constants, sizeof fresh.constants) != 0)
-        return "an estimator whose constants are not its parameters'";
-    return NULL;
-}
-
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Instance *in = (Instance *)c;
     SavedState *saved;
@@ -737,45 +698,53 @@ static void state_values(const InstanceState *s, double values[FMU_STATE_VALUE_C
 
 static int is_flag(double v) { return v == 0.0 || v == 1.0; }
 
-/* The instance state of `values` (machine state `machine`), or NULL and what is wrong: the checks of the Python
- * FMU's (contact_force_estimator_fmu.py _restored), then invalid_state's. */
+/* A whole number in [0, end): a status or a bit mask kept as a double. */
+static int is_code(double v, double end) { return v == floor(v) && v >= 0.0 && v < end; }
+
+/* The instance state of `values` (machine state `machine`), or NULL and what is wrong with them: the checks of the
+ * Python FMU's (contact_force_estimator_fmu.py _restored), in its order; the core is built from the parameter values,
+ * so that a crafted state cannot give it others. */
 static const char *state_of_values(const double values[FMU_STATE_VALUE_COUNT], int machine, InstanceState *s) {
-    static char wrong[160];
     VehicleParameters vehicle;
     ObserverSettings settings;
-    int i, k = 0;
+    const double *x, *before;
+    char errors[64];
+    int i, k = 1 + VARIABLE_COUNT;
     for (i = 0; i < FMU_STATE_VALUE_COUNT; i++)
         if (!isfinite(values[i])) return "a value that is not finite";
+    for (i = 0; i < VARIABLE_COUNT; i++) {
+        double v = values[1 + i];
+        if (VARIABLES[i].type == TYPE_BOOLEAN && v != 0.0 && v != 1.0) return "a Boolean that is not 0 or 1";
+        if (VARIABLES[i].type == TYPE_INTEGER && !(v == floor(v) && v >= -2147483648.0 && v <= 2147483647.0))
+            return "an Integer that is not a 32-bit integer";
+    }
+    if (!is_flag(values[k]) || !is_flag(values[k + 1])) return "a flag that is not 0 or 1";
+    if (!is_code(values[k + 2], 2147483648.0) || !is_code(values[k + 3], (double)(1u << INPUT_COUNT)))
+        return "a status or an input mask that is not one of this FMU";
+    x = values + k + 6;
+    before = x + X_LENGTH;
+    if (!is_code(x[X_STATUS], 2147483648.0) || !is_code(x[X_BAD_INPUTS], (double)(1u << INPUT_COUNT))
+        || !is_code(before[X_STATUS], 2147483648.0) || !is_code(before[X_BAD_INPUTS], (double)(1u << INPUT_COUNT)))
+        return "a status or an input mask that is not one of this FMU";
     memset(s, 0, sizeof *s);
     s->state = (ModelState)machine;
-    s->time = values[k++];
-    for (i = 0; i < VARIABLE_COUNT; i++) s->value[i] = values[k++];
-    if (!is_flag(values[k]) || !is_flag(values[k + 1])) return "a flag that is not 0 or 1";
-    if (!(values[k + 2] == floor(values[k + 2]) && values[k + 2] >= 0.0 && values[k + 2] < 2147483648.0
-          && values[k + 3] == floor(values[k + 3]) && values[k + 3] >= 0.0 && values[k + 3] < (double)(1u << INPUT_COUNT)))
-        return "a status or an input mask that is not one of this FMU";
-    s->dirty = (int)values[k++];
-    s->core_ready = (int)values[k++];
-    s->committed_status = (int)values[k++];
-    s->committed_bad_inputs = (unsigned)values[k++];
-    if (s->core_ready) {
-        char errors[64];
-        if (parameter_errors(s, errors, sizeof errors)) return "parameters out of their ranges";
-        memset(&vehicle, 0, sizeof vehicle);  /* padding too: the structs are compared byte for byte */
-        memset(&settings, 0, sizeof settings);
-        parameters_from_values(s->value, &vehicle, &settings);
-        estimator_init(&s->core, &vehicle, &settings);
-        s->core.state.taken = values[k++];
-        s->core.state.t_last = values[k++];
-        for (i = 0; i < X_LENGTH; i++) s->core.state.x[i] = values[k++];
-        for (i = 0; i < X_LENGTH; i++) s->core.state.before[i] = values[k++];
-    }
-    {
-        const char *invalid = invalid_state(s);
-        if (invalid == NULL) return NULL;
-        snprintf(wrong, sizeof wrong, "%s", invalid);
-        return wrong;
-    }
+    s->time = values[0];
+    memcpy(s->value, values + 1, sizeof s->value);
+    s->dirty = (int)values[k];
+    s->core_ready = (int)values[k + 1];
+    s->committed_status = (int)values[k + 2];
+    s->committed_bad_inputs = (unsigned)values[k + 3];
+    if (!s->core_ready) return NULL;
+    if (parameter_errors(s, errors, sizeof errors)) return "parameters out of their ranges";
+    memset(&vehicle, 0, sizeof vehicle);  /* padding too: cores compare byte for byte */
+    memset(&settings, 0, sizeof settings);
+    parameters_from_values(s->value, &vehicle, &settings);
+    estimator_init(&s->core, &vehicle, &settings);
+    s->core.state.taken = values[k + 4];
+    s->core.state.t_last = values[k + 5];
+    memcpy(s->core.state.x, x, sizeof s->core.state.x);
+    memcpy(s->core.state.before, before, sizeof s->core.state.before);
+    return NULL;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {

@@ -46,7 +46,7 @@ from .reconstruction import (axle_loads, axle_vertical_forces, lateral_forces_la
                              lateral_forces_paper_mode, longitudinal_forces)
 from .settings import ObserverSettings
 from .springs import SpringConstants, SpringTrackerState, spring_constants, spring_tracker_step
-from .wheel_model import WheelFilterState, wheel_filter_load, wheel_filter_step
+from .wheel_model import WheelAxle, WheelFilterState, wheel_axle_constants, wheel_filter_load, wheel_filter_step
 from .yaw_model import YawFilterState, yaw_filter_step
 
 ZEROS3 = (0.0, 0.0, 0.0)
@@ -89,10 +89,24 @@ class EstimatorConstants(NamedTuple):
     """What the estimator computes once from the parameters (`estimator_constants`)."""
 
     springs: SpringConstants = SpringConstants()
+    wheels: tuple = (WheelAxle(), WheelAxle())  # front, rear (section 4.7)
+    limits: Annotated[tuple, "N"] = (0.0,) * 4  # plausible in-plane forces front, rear, wheel loads front, rear (5.4)
+
+
+def plausibility_limits(vehicle: VehicleParameters) -> tuple:
+    """Section 5.4: the largest in-plane force of the front and the rear axle and the largest load of a front
+    and a rear wheel [N] the vehicle can carry, from the static axle loads."""
+    p = vehicle
+    weight = p.m * GRAVITY
+    front, rear = weight * p.front_axle_share, weight * (1.0 - p.front_axle_share)  # static axle loads [N]
+    return (FRICTION_LIMIT * LOAD_FACTOR * front, FRICTION_LIMIT * LOAD_FACTOR * rear, LOAD_FACTOR * front / 2.0,
+            LOAD_FACTOR * rear / 2.0)
 
 
 def estimator_constants(vehicle: VehicleParameters, settings: ObserverSettings) -> EstimatorConstants:
-    return EstimatorConstants(spring_constants(vehicle, settings))
+    return EstimatorConstants(spring_constants(vehicle, settings),
+                              (wheel_axle_constants(vehicle, 0), wheel_axle_constants(vehicle, 1)),
+                              plausibility_limits(vehicle))
 
 
 def estimator_start(vehicle: VehicleParameters, settings: ObserverSettings) -> EstimatorState:
@@ -152,9 +166,9 @@ def estimator_prepare(x: EstimatorState, t: float, u, c: EstimatorConstants, veh
 
             def wheel_filters():
                 front, omega_f_dot = wheel_filter_step(x.wheels[0], h, omega_f, T_f, a_x_ground, wheel_loads[0],
-                                                       speed, p, s, 0)
+                                                       speed, c.wheels[0], s)
                 rear, omega_r_dot = wheel_filter_step(x.wheels[1], h, omega_r, T_r, a_x_ground, wheel_loads[1],
-                                                      speed, p, s, 1)
+                                                      speed, c.wheels[1], s)
                 return (front, rear), (omega_f_dot, omega_r_dot)
             wheels, wheel_derivatives = branch(s.wheel_model != 0.0, wheel_filters, lambda: (x.wheels, (0.0, 0.0)))
             return yaw, wheels, (yaw_acceleration,) + wheel_derivatives
@@ -187,7 +201,7 @@ def estimator_substep(x: EstimatorState, sample: Sample, j: float, settings: Obs
                                                     settings))
 
 
-def estimator_finish(entry: EstimatorState, x: EstimatorState, sample: Sample, t: float,
+def estimator_finish(entry: EstimatorState, x: EstimatorState, sample: Sample, t: float, c: EstimatorConstants,
                      vehicle: VehicleParameters, settings: ObserverSettings) -> EstimatorState:
     """The sample after the observers' sub-steps: their estimates, the payload adaptation (5.5), the
     reconstruction (5, 3.2, 5.8), the plausibility checks (5.4); `entry` is the state before the sample,
@@ -214,7 +228,7 @@ def estimator_finish(entry: EstimatorState, x: EstimatorState, sample: Sample, t
         finite = logical_and(_all_finite(forces), _all_finite(derivative))
         status = status + select(logical_and(sliding[0] != 0.0, logical_and(sliding[1] != 0.0, sliding[2] != 0.0)),
                                  0.0, float(Status.OBSERVER_NOT_SLIDING))
-        status = status + select(plausible(forces, p), 0.0, float(Status.FORCE_IMPLAUSIBLE))
+        status = status + select(plausible(forces, c.limits), 0.0, float(Status.FORCE_IMPLAUSIBLE))
         stepped = x._replace(observer=observer, payload=payload, lateral=lateral, derivative=derivative,
                              sliding=sliding, observed=1.0, t_observed=t, forces=forces, status=status,
                              bad_inputs=0.0)
@@ -234,13 +248,9 @@ def _all_finite(values):
     return total == 0.0
 
 
-def plausible(forces, vehicle: VehicleParameters):
-    """Section 5.4: every force within what the vehicle can carry."""
-    p = vehicle
-    weight = p.m * GRAVITY
-    front, rear = weight * p.front_axle_share, weight * (1.0 - p.front_axle_share)  # static axle loads [N]
-    front_limit, rear_limit = FRICTION_LIMIT * LOAD_FACTOR * front, FRICTION_LIMIT * LOAD_FACTOR * rear
-    wheel_f, wheel_r = LOAD_FACTOR * front / 2.0, LOAD_FACTOR * rear / 2.0
+def plausible(forces, limits):
+    """Section 5.4: every force within what the vehicle can carry (`plausibility_limits`)."""
+    front_limit, rear_limit, wheel_f, wheel_r = limits
     F_x_f, F_x_r, F_y_f, F_y_r, F_z_fl, F_z_fr, F_z_rl, F_z_rr = forces
     within = (abs(F_x_f) <= front_limit, abs(F_y_f) <= front_limit, abs(F_x_r) <= rear_limit,
               abs(F_y_r) <= rear_limit, abs(F_z_fl) <= wheel_f, abs(F_z_fr) <= wheel_f, abs(F_z_rl) <= wheel_r,
@@ -325,7 +335,7 @@ def estimator_step(x: EstimatorState, t: float, u, c: EstimatorConstants, vehicl
     state, sample = estimator_prepare(x, t, u, c, vehicle, settings)
     for j in range(int(estimator_substeps(state, sample, settings))):
         state = estimator_substep(state, sample, float(j), settings)
-    return estimator_finish(x, state, sample, t, vehicle, settings)
+    return estimator_finish(x, state, sample, t, c, vehicle, settings)
 
 
 class ContactForceEstimator:

@@ -188,15 +188,6 @@ def _compile(shape: TransitionShape, ones: tuple[bool, ...]):
     return namespace["predict"]
 
 
-def _dot(coefficients, values):
-    """sum of c v over the pairs, left to right; a coefficient ONE multiplies nothing."""
-    total = None
-    for c, v in zip(coefficients, values):
-        term = v if c is ONE else c * v
-        total = term if total is None else total + term
-    return total
-
-
 def kalman_predict(x: tuple, P: tuple, shape: TransitionShape, coefficients: tuple, Q: tuple = (),
                    moved: tuple | None = None) -> tuple[tuple, tuple]:
     """x = F x, P = F P F^T + Q over one step, P packed (upper triangle row by row): F of `shape`, its

@@ -78,6 +78,25 @@ def wheel_axle(vehicle, axle: int) -> tuple:
     return vehicle.I_w_r, vehicle.r_w_r, vehicle.tyre_slip_stiffness_r, vehicle.tyre_relaxation_length_r
 
 
+class WheelAxle(NamedTuple):
+    """One axle's wheel radius and its filter's constants (`wheel_constants`), computed once from the
+    parameters (`wheel_axle_constants`)."""
+
+    r_w: Annotated[float, "m"] = 0.0
+    inverse_inertia: Annotated[float, "1/(kg.m2)"] = 0.0
+    inverse_radius: Annotated[float, "1/m"] = 0.0
+    inertia_over_radius_squared: Annotated[float, "kg"] = 0.0
+    stiffness_per_load: Annotated[float, "1/(N.s2)"] = 0.0
+    inverse_sigma: Annotated[float, "1/m"] = 0.0
+    half_radius_over_inertia: Annotated[float, "1/(kg.m)"] = 0.0
+
+
+def wheel_axle_constants(vehicle, axle: int) -> WheelAxle:
+    """The `WheelAxle` of the front (axle 0) or the rear (axle 1) axle."""
+    wheel_inertia, wheel_radius, slip_stiffness, relaxation_length = wheel_axle(vehicle, axle)
+    return WheelAxle(wheel_radius, *wheel_constants(wheel_inertia, wheel_radius, slip_stiffness, relaxation_length))
+
+
 class WheelFilterState(NamedTuple):
     """Observer 4's filter of one axle's wheel speed, section 4.7; the default is the state before the
     first sample."""
@@ -152,14 +171,13 @@ def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float
 
 
 def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float, a_x: float, load: float,
-                      speed: float, vehicle, settings, axle: int) -> tuple[WheelFilterState, float]:
+                      speed: float, axle: WheelAxle, settings) -> tuple[WheelFilterState, float]:
     """Take the sample measured h [s] after the previous one: omega [rad/s], the axle's torque [N.m],
-    a_x [m/s2], the axle's dynamic load [N] (`wheel_filter_load`) and the speed [m/s]. `axle` (0 front,
-    1 rear, fixed) picks the vehicle's wheel and tyre (`wheel_axle`); `settings` noise_omega [rad/s],
-    hold_max [s] as section 4.5, and those of `wheel_filter_predict`. Returns the next state and the
-    estimate of domega/dt [rad/s2] = (T - r_w F) / I_w at the measured torque."""
-    wheel_inertia, wheel_radius, slip_stiffness, relaxation_length = wheel_axle(vehicle, axle)
-    constants = wheel_constants(wheel_inertia, wheel_radius, slip_stiffness, relaxation_length)
+    a_x [m/s2], the axle's dynamic load [N] (`wheel_filter_load`) and the speed [m/s]; `axle` the axle's
+    wheel and tyre (`wheel_axle_constants`); `settings` noise_omega [rad/s], hold_max [s] as section 4.5,
+    and those of `wheel_filter_predict`. Returns the next state and the estimate of domega/dt [rad/s2]
+    = (T - r_w F) / I_w at the measured torque."""
+    wheel_radius, constants = axle.r_w, tuple(axle[1:])
     speed_variance = settings.noise_omega * settings.noise_omega
 
     def started():
