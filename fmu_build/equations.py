@@ -4,11 +4,11 @@ The estimator exists once, as the pure functions of `truck_contact_forces.estima
 state (`EstimatorState`, laid out by `truck_contract.state_vector`). Each function listed in
 `GENERATED` is traced through CasADi's symbolic `SX` type (the same Python code that runs on floats
 in the Python FMU, operation by operation; a choice made at run time is `algebra.branch` or
-`algebra.select`, of which the C computes both sides) and written out as C by CasADi's
-`CodeGenerator`; the native FMU's sources get the result at build time:
+`algebra.select`) and written out as C by `sx_c`, in which a choice computes only the side it takes;
+the native FMU's sources get the result at build time:
 
-- `estimator_equations_impl.h`: CasADi's C, one function `eq_<name>(arg, res, iw, w, mem)` per
-  entry (hidden from the FMU's exports);
+- `estimator_equations_impl.h`: one function `eq_<name>(arg, res)` per entry (hidden from the FMU's
+  exports);
 - `estimator_state.h`: the length and the offset of each field of the states (`X_LENGTH`,
   `X_FORCES`, ...), for the driver and the FMI layer;
 - `estimator_equations.h`: includes the implementation and gives a typed C wrapper per entry, named as the Python
@@ -16,34 +16,32 @@ in the Python FMU, operation by operation; a choice made at run time is `algebra
   `const double *` to its flat values, the vehicle parameters and the settings are pointers to the C
   structs of the contract (`model_parameters.h`), whose fields are read by the names the Python code
   reads; one scalar result is returned, other results come back through pointers (a state into a
-  `double *` array), in the order the Python function returns them.
+  `double *` array, which may be an argument's: results are written after the arguments are read), in
+  the order the Python function returns them.
 
 The driver (`estimator_core.c`) includes the header, so the equations are compiled in its
-translation unit. Nothing here is committed: `python build_fmu.py` writes both files into the FMU's
-`sources/` (and the tests into their build folders). CasADi evaluates each operation as written
-(no reassociation, no contraction), so the C gives the Python's values bitwise on linux64, where
-both use the same libm, signs of zero included (`_exact_selects`). CasADi is needed at build time only; the
-generated C is plain C99.
+translation unit. Nothing here is committed: `python build_fmu.py` writes the files into the FMU's
+`sources/` (and the tests into their build folders). Each operation is written as traced (no
+reassociation, no contraction), so the C gives the Python's values bitwise on linux64, where both use
+the same libm, signs of zero included. CasADi is needed at build time only; the generated C is plain C99.
 """
 
 from __future__ import annotations
 
 import functools
-import dataclasses
 import inspect
-import re
 import sys
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import FMU_SRC, BuildError
+from .sx_c import function_c
 
 if str(FMU_SRC) not in sys.path:  # the cores, when the project is not installed
     sys.path.insert(0, str(FMU_SRC))
 
 from truck_contact_forces import estimator, fmu_state, settings as settings_module, springs  # noqa: E402
-from truck_contract.algebra import select  # noqa: E402
 from truck_contract.signals import INPUT_NAMES  # noqa: E402
 from truck_contract.state_vector import flatten, length, slots, unflatten  # noqa: E402
 from truck_contract.vehicle import VehicleParameters  # noqa: E402
@@ -55,35 +53,15 @@ OBJECT_TYPES = {"VehicleParameters": VehicleParameters, "ObserverSettings": sett
 @dataclass(frozen=True)
 class Generated:
     """One Python function generated in C: `outputs` names its results; `vectors` gives the length of each
-    argument that is a plain tuple of floats (a state argument's length comes from its NamedTuple type).
-    `variant` "default": traced with the settings' structural choices (`STRUCTURAL`) fixed at their
-    defaults, so that the C computes only the branches they take; its C name ends in `_default`."""
+    argument that is a plain tuple of floats (a state argument's length comes from its NamedTuple type)."""
 
     function: object
     outputs: tuple[str, ...]
     vectors: dict = field(default_factory=dict)
-    variant: str = ""
 
     @property
     def name(self) -> str:
-        return self.function.__name__ + (f"_{self.variant}" if self.variant else "")
-
-
-# The settings that choose the estimator's structure (observer kind, discretisation, each addition on or
-# off): C of both sides of a choice on them costs the native FMU what the parameters never ask for, so the
-# step is generated twice, for any structure and for the default one, which the driver picks at
-# instantiation (`has_default_structure`).
-STRUCTURAL = tuple(f.name for f in dataclasses.fields(settings_module.ObserverSettings)
-                   if f.metadata["kind"] in ("choice", "switch"))
-DEFAULT_SETTINGS = settings_module.ObserverSettings()
-
-
-def has_default_structure(settings: settings_module.ObserverSettings):
-    """1.0 if `settings` make the default structural choices (`STRUCTURAL`), else 0.0."""
-    same = 1.0
-    for name in STRUCTURAL:
-        same = same * select(getattr(settings, name) == getattr(DEFAULT_SETTINGS, name), 1.0, 0.0)
-    return same
+        return self.function.__name__
 
 
 GENERATED = (
@@ -94,11 +72,6 @@ GENERATED = (
     Generated(estimator.estimator_substeps, ("count",)),
     Generated(estimator.estimator_substep, ("x_next",)),
     Generated(estimator.estimator_finish, ("x_next",)),
-    Generated(estimator.estimator_prepare, ("x_next", "sample"), {"u": len(INPUT_NAMES)}, "default"),
-    Generated(estimator.estimator_substeps, ("count",), variant="default"),
-    Generated(estimator.estimator_substep, ("x_next",), variant="default"),
-    Generated(estimator.estimator_finish, ("x_next",), variant="default"),
-    Generated(has_default_structure, ("same",)),
     Generated(settings_module.super_twisting_gains, ("alpha", "lambda_")),
     Generated(settings_module.levant_bound, ("bound",)),
     Generated(springs.static_roll_damping_ratio, ("zeta",)),
@@ -112,14 +85,12 @@ class _Attributes:
     """An object argument while tracing: each field the code reads becomes a symbol; a property of its
     Python class is evaluated on those symbols."""
 
-    def __init__(self, name: str, casadi, python_class, fixed: dict | None = None):
-        self._name, self._casadi, self._class, self.read, self._fixed = name, casadi, python_class, {}, fixed or {}
+    def __init__(self, name: str, casadi, python_class):
+        self._name, self._casadi, self._class, self.read = name, casadi, python_class, {}
 
     def __getattr__(self, attribute: str):
         if attribute.startswith("_"):
             raise AttributeError(attribute)
-        if attribute in self._fixed:  # a structural choice of a variant: a constant, not an input
-            return self._fixed[attribute]
         computed = getattr(self._class, attribute, None)
         if isinstance(computed, property):
             return computed.fget(self)
@@ -166,9 +137,7 @@ def _arguments(entry: Generated, casadi):
         hint = hints.get(name)
         if isinstance(hint, type) and hint.__name__ in OBJECT_TYPES:
             argument = Argument(name, "object", c_type=hint.__name__)
-            fixed = ({f: getattr(DEFAULT_SETTINGS, f) for f in STRUCTURAL}
-                     if entry.variant == "default" and hint.__name__ == "ObserverSettings" else None)
-            value = _Attributes(name, casadi, OBJECT_TYPES[hint.__name__], fixed)
+            value = _Attributes(name, casadi, OBJECT_TYPES[hint.__name__])
             argument.attributes = value.read
         elif isinstance(hint, type) and issubclass(hint, tuple) and hasattr(hint, "_fields"):
             template = hint()
@@ -220,6 +189,8 @@ def _wrapper(entry: Generated, function, arguments, sizes) -> str:
             pointers.append(argument.name)
         else:
             parameters.append(f"const {argument.c_type} *{argument.name}")
+            if not argument.attributes:  # a function that reads none of its fields
+                locals_.append(f"    (void){argument.name};\n")
             for attribute in argument.attributes:  # int fields (choices, switches) too: copied as doubles
                 local = f"{argument.name}_{attribute}"
                 locals_.append(f"    const double {local} = (double){argument.name}->{attribute};\n")
@@ -231,7 +202,6 @@ def _wrapper(entry: Generated, function, arguments, sizes) -> str:
     if not single:
         parameters += [f"double *{output}" for output in entry.outputs]
     results = f"&{entry.outputs[0]}" if single else ", ".join(entry.outputs)
-    work = f"double w[{max(function.sz_w(), 1)}]; long long int iw[{max(function.sz_iw(), 1)}];"
     module = inspect.getmodule(entry.function).__name__
     shapes = ", ".join(f"{o}[{n}]" if n > 1 else o for o, n in zip(entry.outputs, sizes))
     return (f"/* {module}.{name} -> ({shapes}) */\n"
@@ -240,8 +210,7 @@ def _wrapper(entry: Generated, function, arguments, sizes) -> str:
             + (f"    double {entry.outputs[0]};\n" if single else "")
             + f"    const double *arg[{max(len(pointers), 1)}] = {{{', '.join(pointers) or '0'}}};\n"
             f"    double *res[{len(entry.outputs)}] = {{{results}}};\n"
-            f"    {work}\n"
-            f"    {function.name()}(arg, res, iw, w, 0);\n"
+            f"    {function.name()}(arg, res);\n"
             + (f"    return {entry.outputs[0]};\n" if single else "") + "}\n")
 
 
@@ -269,19 +238,6 @@ def layout_macros() -> list[str]:
     return lines
 
 
-_SELECTED = re.compile(r"\?([^:()]+):0\)")
-
-
-def _exact_selects(code: str) -> str:
-    """CasADi writes a choice `if_else(c, a, b)` as `(c?a:0) + (!c?b:0)`, which turns a selected -0.0
-    into +0.0; with -0.0, the additive identity of IEEE 754, in place of each 0 the sum is the selected
-    value bit for bit, its sign of zero too."""
-    exact, count = _SELECTED.subn(r"?\1:-0.0)", code)
-    if count == 0:  # the estimator has choices: their code is not the one this expects
-        raise BuildError("CasADi's code for a choice changed: fmu_build/equations.py must be revisited")
-    return exact
-
-
 def _banner() -> str:
     sources = sorted({inspect.getsourcefile(m) for m in (estimator, settings_module, springs)})
     listed = ", ".join(Path(s).relative_to(FMU_SRC.parent).as_posix() for s in sources)
@@ -302,25 +258,19 @@ def generate() -> dict[str, str]:
     needs them for the GUID and for sources/)."""
     casadi = _casadi()
     traced_entries = traced()
-    generator = casadi.CodeGenerator(SOURCE_NAME, {"with_header": False, "with_export": False,
-                                                   "casadi_real": "double", "casadi_int": "long long int",
-                                                   "prefix": "eq_internal_"})
-    for _, function, _, _ in traced_entries:
-        generator.add(function)
-    # CasADi's calling convention passes work arrays and a memory index these functions do not use
-    # (math.h first: its functions must not be declared hidden)
-    pragmas = ("#include <math.h>\n#if defined(__GNUC__)\n#pragma GCC diagnostic ignored \"-Wunused-parameter\"\n"
-               "#pragma GCC diagnostic ignored \"-Wunused-variable\"\n#endif\n"
-               "#if defined(__GNUC__) && !defined(_WIN32)\n#pragma GCC visibility push(hidden)\n#endif\n")
-    source = _banner() + pragmas + _exact_selects(generator.dump())
-    declarations = "".join(f"int {function.name()}(const double **arg, double **res, long long int *iw, double *w, "
-                           "int mem);\n" for _, function, _, _ in traced_entries)
+    # math.h first: its functions must not be declared hidden; a variable set in one branch and read in
+    # another under the same condition is not one the compiler can prove set
+    pragmas = ("#include <math.h>\n#if defined(__GNUC__)\n#pragma GCC diagnostic ignored \"-Wmaybe-uninitialized\"\n"
+               "#pragma GCC diagnostic ignored \"-Wuninitialized\"\n"
+               "#endif\n#if defined(__GNUC__) && !defined(_WIN32)\n#pragma GCC visibility push(hidden)\n#endif\n")
+    source = _banner() + pragmas + "\n".join(function_c(function, casadi, function.name())
+                                               for _, function, _, _ in traced_entries)
     wrappers = "\n".join(_wrapper(entry, function, arguments, sizes)
                          for entry, function, arguments, sizes in traced_entries)
     header = (_banner() + "#ifndef ESTIMATOR_EQUATIONS_H\n#define ESTIMATOR_EQUATIONS_H\n\n"
               "/* the types of the object arguments (VehicleParameters, ObserverSettings) come before this header;\n"
               " * one translation unit includes it (the driver) */\n"
-              f'#include "{LAYOUT_NAME}"\n#include "{SOURCE_NAME}"\n\n' + declarations + "\n" + wrappers
+              f'#include "{LAYOUT_NAME}"\n#include "{SOURCE_NAME}"\n\n' + wrappers
               + "\n#endif\n")
     layout = (_banner() + "#ifndef ESTIMATOR_STATE_H\n#define ESTIMATOR_STATE_H\n\n" + "\n".join(layout_macros())
               + "\n\n#endif\n")

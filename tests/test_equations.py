@@ -127,9 +127,9 @@ def test_each_scalar_function_gives_the_python_values_bitwise(index, equations_l
         arg = (ctypes.POINTER(ctypes.c_double) * max(n_in, 1))(*[ctypes.pointer(v) for v in inputs])
         res = (ctypes.POINTER(ctypes.c_double) * len(sizes))(*[ctypes.cast(o, ctypes.POINTER(ctypes.c_double))
                                                                 for o in outputs])
-        work = (ctypes.c_double * max(function.sz_w(), 1))()
-        integer_work = (ctypes.c_longlong * max(function.sz_iw(), 1))()
-        assert compiled(arg, res, integer_work, work, 0) == 0
+        
+        
+        assert compiled(arg, res) == 0
         got = [v for o in outputs for v in o]
         compared += 1
         differing += any(g != e and not (math.isnan(g) and math.isnan(e)) for g, e in zip(got, expected))

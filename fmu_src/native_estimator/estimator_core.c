@@ -1,7 +1,8 @@
 /*
  * estimator_core.c: the driver of the generated estimator (estimator_core.h). It computes no equation:
  * each call below is a function generated from the Python source of the same name (estimator.py), in
- * the order of ContactForceEstimator.update and estimator_step there.
+ * the order of ContactForceEstimator.update and estimator_step there. A generated function writes its
+ * results after it has read its arguments, so a state is stepped in place.
  */
 #include "estimator_core.h"
 #include "estimator_equations.h"  /* generated from the Python source (fmu_build/equations.py) */
@@ -19,7 +20,6 @@ void estimator_init(EstimatorCore *core, const VehicleParameters *vehicle, const
     if (!(core->vehicle.h_rc_r >= 0.0))
         core->vehicle.h_rc_r = core->vehicle.h_a_r;
     estimator_constants(&core->vehicle, &core->settings, core->constants);
-    core->default_structure = has_default_structure(&core->settings) != 0.0;
     estimator_reset(core);
 }
 
@@ -40,7 +40,7 @@ int estimator_has_sample_at(const EstimatorCore *core, double t)
 int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_COUNT])
 {
     EstimatorState *s = &core->state;
-    double sample[SAMPLE_LENGTH], next[X_LENGTH], count, j;
+    double sample[SAMPLE_LENGTH], count, j;
 
     if (estimator_has_sample_at(core, t)) {
         t = s->t_last;  /* a sample at the time of the last one replaces it */
@@ -51,26 +51,11 @@ int estimator_update(EstimatorCore *core, double t, const double inputs[INPUT_CO
     memcpy(s->before, s->x, sizeof s->x);
     s->taken = 1.0;
     s->t_last = t;
-    if (core->default_structure) {
-        estimator_prepare_default(s->before, t, inputs, core->constants, &core->vehicle, &core->settings, s->x,
-                                  sample);
-        count = estimator_substeps_default(s->x, sample, &core->settings);
-        for (j = 0.0; j < count; j += 1.0) {
-            estimator_substep_default(s->x, sample, j, &core->settings, next);
-            memcpy(s->x, next, sizeof next);
-        }
-        estimator_finish_default(s->before, s->x, sample, t, core->constants, &core->vehicle, &core->settings,
-                                 next);
-    } else {
-        estimator_prepare(s->before, t, inputs, core->constants, &core->vehicle, &core->settings, s->x, sample);
-        count = estimator_substeps(s->x, sample, &core->settings);
-        for (j = 0.0; j < count; j += 1.0) {
-            estimator_substep(s->x, sample, j, &core->settings, next);
-            memcpy(s->x, next, sizeof next);
-        }
-        estimator_finish(s->before, s->x, sample, t, core->constants, &core->vehicle, &core->settings, next);
-    }
-    memcpy(s->x, next, sizeof next);
+    estimator_prepare(s->before, t, inputs, core->constants, &core->vehicle, &core->settings, s->x, sample);
+    count = estimator_substeps(s->x, sample, &core->settings);
+    for (j = 0.0; j < count; j += 1.0)
+        estimator_substep(s->x, sample, j, &core->settings, s->x);
+    estimator_finish(s->before, s->x, sample, t, core->constants, &core->vehicle, &core->settings, s->x);
     return 0;
 }
 

@@ -32,7 +32,6 @@ typedef struct {
     VehicleParameters vehicle;   /* h_rc_f, h_rc_r resolved (not negative) */
     ObserverSettings settings;
     double constants[C_LENGTH];  /* estimator_constants of the parameters */
-    int default_structure;       /* the settings make the default structural choices: the step generated for them */
     EstimatorState state;
 } EstimatorCore;
 

@@ -12,8 +12,9 @@ at run time is written with one of two functions:
 
 Results may be floats or (named) tuples of them, such as a filter's state. Traced, both sides of
 a choice are evaluated, so each must be defined whatever the condition holds (no division by a
-constant zero, no `math` call on a symbol: use this module's `sqrt`, `exp`, `fmax`, ...). In the
-generated C each choice gives what the float gives, bit for bit.
+constant zero, no `math` call on a symbol: use this module's `sqrt`, `exp`, `fmax`, ...). The
+generated C computes only the side a choice takes (`fmu_build/sx_c.py`), and gives what the float
+gives, bit for bit.
 """
 
 from __future__ import annotations
