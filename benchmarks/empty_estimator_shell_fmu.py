@@ -14,7 +14,6 @@ with _MODULES.active():
 
 class EmptyEstimatorShell(TableSlave):
     description = "Benchmark baseline: the estimator's interface without its numerics"
-    MODULE_SCOPE = _MODULES
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -261,11 +261,12 @@ def layout_macros() -> list[str]:
             if macro not in seen:
                 seen.add(macro)
                 lines.append(f"#define {macro} {offset}  /* {slot} [{unit or '-'}] */")
+    state = fmu_state.LAYOUT
     lines += ["/* the FMUs' saved state as bytes (truck_contact_forces/fmu_state.py) */",
-              f'#define FMU_STATE_MAGIC "{fmu_state.MAGIC.decode()}"',
-              f"#define FMU_STATE_VERSION {fmu_state.VERSION}u",
-              f"#define FMU_STATE_VALUE_COUNT {fmu_state.value_count()}",
-              f"#define FMU_STATE_LAYOUT_HASH 0x{fmu_state.layout_hash():016x}ull"]
+              f'#define FMU_STATE_MAGIC "{state.magic.decode()}"',
+              f"#define FMU_STATE_VERSION {state.version}u",
+              f"#define FMU_STATE_VALUE_COUNT {state.value_count}",
+              f"#define FMU_STATE_LAYOUT_HASH 0x{state.layout_hash:016x}ull"]
     return lines
 
 

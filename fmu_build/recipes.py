@@ -15,9 +15,7 @@ from truck_contact_forces.interface import estimator_variables  # noqa: E402
 from truck_contract.fmi import FmuVariable  # noqa: E402
 from truck_plant.interface import plant_variables  # noqa: E402
 
-SLAVE_BASE = FMU_SRC / "fmu_slave_base.py"
-STATE_FORMAT = FMU_SRC / "fmu_state_format.py"  # the data-only byte form of FMU states (no pickle)
-SHARED_MODULES = (SLAVE_BASE, STATE_FORMAT)     # beside each Python FMU's slave script
+SHARED_MODULES = (FMU_SRC / "fmu_slave_base.py",)  # beside each Python FMU's slave script
 CONTRACT = FMU_SRC / "truck_contract"
 
 

@@ -29,14 +29,12 @@ through the registered accessors. benchmarks/step_cost.py measures the step.
 
 from __future__ import annotations
 
-import functools
 import math
 
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 
-from fmu_slave_base import ModuleScope, TableSlave, _reporting_errors
-from fmu_state_format import RefusedState
+from fmu_slave_base import ModuleScope, TableSlave, restored_variable
 
 _MODULES = ModuleScope.of(__file__)
 with _MODULES.active():  # this FMU's own copy of the project's packages
@@ -44,6 +42,7 @@ with _MODULES.active():  # this FMU's own copy of the project's packages
     from truck_contract.codes import LateralMode, Observer
     from truck_contract.parameter_fields import ParameterError
     from truck_contract.signals import ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES, INPUT_NAMES, INPUTS, Status
+    from truck_contract.state_bytes import StateBytesError
     from truck_contact_forces import fmu_state
     from truck_contact_forces.estimator import ContactForceEstimator as EstimatorCore, EstimatorState
     from truck_contract.state_vector import slots as state_slots
@@ -64,8 +63,7 @@ class ContactForceEstimator(TableSlave):
                    "lateral, four vertical) from CAN-bus signals, air-spring forces and axle "
                    "accelerometers, by sliding-mode unknown-input observers (Khemoudj, Imine, Djemai, "
                    "IEEE CCA 2009)")
-    MODULE_SCOPE = _MODULES
-    # fmi2GetFMUstate saves the flat values of truck_contact_forces.fmu_state (the native FMU's format)
+    STATE_LAYOUT = fmu_state.LAYOUT  # the native FMU's too
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -92,10 +90,9 @@ class ContactForceEstimator(TableSlave):
         self._output_position = {vr_of[name]: i for i, name in enumerate(_REAL_OUTPUT_NAMES)}
         self._input_vrs, self._output_vrs = frozenset(self._input_position), frozenset(self._output_position)
 
-    # FMU state: the flat values of truck_contact_forces.fmu_state, the native FMU's format --------------
+    # FMU state: the values of truck_contact_forces.fmu_state, the native FMU's layout -------------------
 
     def _state_values(self) -> list[float]:
-        """This instance's state as the values of `fmu_state.slots()`."""
         values = [float(self._time)]
         for var in self._variables:
             if var.causality == "input":
@@ -106,20 +103,15 @@ class ContactForceEstimator(TableSlave):
                 values.append(float(self._values[var.name]))
         bad = sum(1 << INPUT_NAMES.index(name) for name in self._committed_bad_inputs)
         values += [float(self._dirty), float(self._core is not None), float(self._committed_status), float(bad)]
-        n = fmu_state.value_count() - len(values)
+        n = self.STATE_LAYOUT.value_count - len(values)
         return values + (self._core.get_state() if self._core is not None else [0.0] * n)
 
     @classmethod
-    def _restored(cls, values: list[float]) -> dict:
-        """The attributes the state `values` sets, checked: StateBytesError names what is wrong."""
+    def _restored(cls, values: list[float], current=None) -> dict:
         variables, position = estimator_variables(), 1
         inputs, outputs, named = [0.0] * len(INPUT_NAMES), [0.0] * len(_REAL_OUTPUT_NAMES), {}
         for var, value in zip(variables, values[1:]):
-            if var.type == "Boolean" and value not in (0.0, 1.0):
-                raise fmu_state.StateBytesError(f"{var.name} = {value!r}, a Boolean that is not 0 or 1")
-            if var.type == "Integer" and not (value == int(value) and -2 ** 31 <= value < 2 ** 31):
-                raise fmu_state.StateBytesError(f"{var.name} = {value!r}, an Integer that is not a 32-bit integer")
-            value = {"Boolean": bool, "Integer": int}.get(var.type, float)(value)
+            value = restored_variable(var, value)
             if var.causality == "input":
                 inputs[INPUT_NAMES.index(var.name)] = value
             elif var.name in _REAL_OUTPUT_NAMES:
@@ -129,55 +121,24 @@ class ContactForceEstimator(TableSlave):
         position += len(variables)
         dirty, core_ready, status, bad = values[position:position + 4]
         if dirty not in (0.0, 1.0) or core_ready not in (0.0, 1.0):
-            raise fmu_state.StateBytesError("a flag that is not 0 or 1")
-        vector = fmu_state.value_count() - position - 6  # the state after and before the last sample
+            raise StateBytesError("a flag that is not 0 or 1")
+        vector = cls.STATE_LAYOUT.value_count - position - 6  # the state after and before the last sample
         x, before = values[position + 6:position + 6 + vector // 2], values[position + 6 + vector // 2:]
         codes = [(status, 2 ** 31), (bad, 2 ** len(INPUT_NAMES))] + [
             (part[_STATUS_AT], 2 ** 31) for part in (x, before)] + [(part[_BAD_INPUTS_AT], 2 ** len(INPUT_NAMES))
                                                                   for part in (x, before)]
         if not all(value == int(value) and 0 <= value < end for value, end in codes):
-            raise fmu_state.StateBytesError("a status or an input mask that is not one of this FMU")
+            raise StateBytesError("a status or an input mask that is not one of this FMU")
         core = None
         if core_ready:
             try:
                 core = EstimatorCore(*parameters_from_fmu_values(named))
             except ParameterError as exc:
-                raise fmu_state.StateBytesError(f"parameters out of their ranges: {exc}") from None
+                raise StateBytesError(f"parameters out of their ranges: {exc}") from None
             core.set_state(values[position + 4:])
         return {"_time": values[0], "_inputs": inputs, "_outputs": tuple(outputs), "_values": named,
                 "_dirty": bool(dirty), "_core": core, "_committed_status": int(status),
                 "_committed_bad_inputs": tuple(n for i, n in enumerate(INPUT_NAMES) if int(bad) >> i & 1)}
-
-    @functools.partial(_reporting_errors, fallback=None)
-    def _get_fmu_state(self) -> list[float]:
-        return self._state_values()
-
-    @functools.partial(_reporting_errors, fallback=None)
-    def _set_fmu_state(self, state) -> None:
-        if isinstance(state, RefusedState):  # bytes fmi2DeSerializeFMUstate refused
-            raise ValueError(f"fmi2SetFMUstate: the state from fmi2DeSerializeFMUstate was refused: {state.reason}")
-        for name, value in self._restored(state).items():
-            setattr(self, name, value)
-
-    @classmethod
-    def _fmu_state_to_bytes(cls, state) -> bytes:
-        try:
-            return fmu_state.pack(state)
-        except Exception as exc:
-            cls._report(f"fmi2SerializeFMUstate: the state cannot be serialised: {exc}")
-            return b""
-
-    @classmethod
-    def _fmu_state_from_bytes(cls, data: bytes):
-        try:
-            values = fmu_state.unpack(data)
-            cls._restored(values)  # checked now, so that fmi2DeSerializeFMUstate refuses bad bytes
-            return values
-        except Exception as exc:
-            reason = str(exc) if isinstance(exc, fmu_state.StateBytesError) else \
-                f"the bytes do not decode: {type(exc).__name__}: {exc}"
-            cls._report(f"fmi2DeSerializeFMUstate: refused: {reason}")
-            return RefusedState(reason)
 
     def _getter(self, var):
         if var.causality == "input":

@@ -14,18 +14,17 @@ Shipped inside both FMUs (a resource module beside the slave script). No physics
   way: log with Fmi2Status.error;
 - FMU state (FMI 2.0 section 2.1.8, `canGetAndSetFMUstate` and `canSerializeFMUstate`):
   pythonfmu's default saves only the registered variables, not what lives behind them (the
-  observers' states, the plant's integrator state). A subclass names its state-carrying
-  attributes in `STATE_ATTRIBUTES`; fmi2GetFMUstate deep-copies them, fmi2SetFMUstate restores
-  a copy (so one saved state can be restored many times). fmi2SerializeFMUstate writes them in
-  `fmu_state_format` (shipped beside this module): a versioned header with the FMU class name,
-  the size and a SHA-256, then the values as JSON, numbers and names only; classes come back
-  only from an allow-list (the project's own), so bytes from a host can carry no code.
-  fmi2DeSerializeFMUstate refuses, with the reason, bytes that are not such a state.
+  observers' states, the plant's integrator state). A subclass gives its whole state as float64
+  values in the order of its `STATE_LAYOUT` (a `truck_contract.state_bytes.StateLayout`):
+  `_state_values` writes them and `_restored` checks them and names the attributes they set.
+  fmi2GetFMUstate keeps the values (so one saved state can be restored many times),
+  fmi2SerializeFMUstate writes them in the layout's bytes (a header, the values, a checksum: data
+  only), and fmi2DeSerializeFMUstate refuses, with the reason, bytes that are not such a state or
+  values that are not a state this FMU can be in.
 """
 
 from __future__ import annotations
 
-import copy
 import functools
 import importlib
 import math
@@ -40,11 +39,7 @@ from typing import Any, Callable, ClassVar
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-import fmu_state_format
-
 _VARIABLE_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
-_STATE_FORMAT = "truck-contact-forces FMU state 3"  # 2: the estimator keeps its Real outputs in _outputs;
-# 3: serialised as fmu_state_format (no pickle)
 
 
 PROJECT_PACKAGES = ("truck_contract", "truck_contact_forces", "truck_plant")
@@ -62,8 +57,7 @@ class ModuleScope:
     imports `truck_contact_forces`, and another FMU (or an earlier instance, unzipped into a
     folder since deleted) leaves its copy in `sys.modules`. Inside `active()` the FMU's copies
     replace them in `sys.modules`; on leaving, the host's come back. The slave script imports
-    the packages inside `active()`; serialising an FMU state (which finds classes by module name)
-    runs inside it too. The packages import nothing lazily, so nothing else needs it.
+    the packages inside `active()`; they import nothing lazily, so nothing else needs it.
     """
 
     def __init__(self) -> None:
@@ -131,11 +125,27 @@ def _fixing_parameters(method: Callable) -> Callable:
     return call
 
 
+class RefusedState:
+    """What fmi2DeSerializeFMUstate gives for bytes it refused: fmi2SetFMUstate refuses it with the reason."""
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+
+
+def restored_variable(var, value: float):
+    """The value of variable `var` (a `truck_contract.fmi.FmuVariable`, not a String) saved as the float
+    `value`; ValueError unless it is one the variable can hold."""
+    if var.type == "Boolean" and value not in (0.0, 1.0):
+        raise ValueError(f"{var.name} = {value!r}, a Boolean that is not 0 or 1")
+    if var.type == "Integer" and not (float(value).is_integer() and -2 ** 31 <= value < 2 ** 31):
+        raise ValueError(f"{var.name} = {value!r}, an Integer that is not a 32-bit integer")
+    return {"Boolean": bool, "Integer": int}.get(var.type, float)(value)
+
+
 class TableSlave(Fmi2Slave):
     """Abstract: a pythonfmu slave whose variables come from a table and whose state is complete."""
 
-    STATE_ATTRIBUTES: ClassVar[tuple[str, ...]] = ()
-    MODULE_SCOPE: ClassVar[ModuleScope]  # the slave script's scope
+    STATE_LAYOUT: ClassVar[Any]  # the values of the FMU's state (truck_contract.state_bytes.StateLayout)
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -221,21 +231,27 @@ class TableSlave(Fmi2Slave):
     def set_string(self, vrs, values):
         self._set("fmi2SetString", self._settable("fmi2SetString", super().set_string), vrs, values)
 
-    # FMU state -----------------------------------------------------------------------------
+    # FMU state: float64 values in the order of STATE_LAYOUT ------------------------------------
+
+    def _state_values(self) -> list[float]:
+        """This instance's state, as the values of `STATE_LAYOUT.slots`."""
+        raise NotImplementedError
+
+    @classmethod
+    def _restored(cls, values: list[float], current: "TableSlave | None" = None) -> dict[str, Any]:
+        """The attributes the state `values` sets, checked: a ValueError says what is wrong. `current`:
+        the instance fmi2SetFMUstate restores into, whose objects may be reused (None: only checked)."""
+        raise NotImplementedError
 
     @functools.partial(_reporting_errors, fallback=None)
-    def _get_fmu_state(self) -> dict[str, Any]:
-        return {"format": _STATE_FORMAT, "class": type(self).__name__,
-                "attributes": copy.deepcopy({name: getattr(self, name) for name in self.STATE_ATTRIBUTES})}
+    def _get_fmu_state(self) -> list[float]:
+        return self._state_values()
 
     @functools.partial(_reporting_errors, fallback=None)
-    def _set_fmu_state(self, state: dict[str, Any]) -> None:
-        if isinstance(state, fmu_state_format.RefusedState):  # bytes fmi2DeSerializeFMUstate refused
+    def _set_fmu_state(self, state) -> None:
+        if isinstance(state, RefusedState):  # bytes fmi2DeSerializeFMUstate refused
             raise ValueError(f"fmi2SetFMUstate: the state from fmi2DeSerializeFMUstate was refused: {state.reason}")
-        if not isinstance(state, dict) or state.get("format") != _STATE_FORMAT \
-                or state.get("class") != type(self).__name__:
-            raise ValueError(f"fmi2SetFMUstate: not a state of a {type(self).__name__} FMU of this version")
-        for name, value in copy.deepcopy(state["attributes"]).items():
+        for name, value in self._restored(state, self).items():
             setattr(self, name, value)
 
     # The FMU's binary calls these two on the class, not on the instance (pythonfmu's protocol).
@@ -253,53 +269,22 @@ class TableSlave(Fmi2Slave):
             instance.log(message, Fmi2Status.error)
 
     @classmethod
-    def _fmu_state_to_bytes(cls, state: dict[str, Any]) -> bytes:
+    def _fmu_state_to_bytes(cls, state) -> bytes:
         try:
-            if not isinstance(state, dict) or state.get("format") != _STATE_FORMAT \
-                    or state.get("class") != cls.__name__:
-                raise fmu_state_format.StateFormatError(f"not a state of a {cls.__name__} FMU of this version")
-            with cls.MODULE_SCOPE.active():
-                return fmu_state_format.encode_state(state, cls.__name__, PROJECT_PACKAGES)
+            return cls.STATE_LAYOUT.pack(state)
         except Exception as exc:
             cls._report(f"fmi2SerializeFMUstate: the state cannot be serialised: {exc}")
             return b""
 
     @classmethod
-    def _fmu_state_from_bytes(cls, data: bytes) -> dict[str, Any] | fmu_state_format.RefusedState:
+    def _fmu_state_from_bytes(cls, data: bytes) -> list[float] | RefusedState:
         # Only bytes this FMU serialised belong here (FMI 2.0 fmi2DeSerializeFMUstate).
         try:
-            with cls.MODULE_SCOPE.active():
-                state = fmu_state_format.decode_state(data, cls.__name__, PROJECT_PACKAGES)
-                cls._check_state_shape(state)
-                cls.check_restored_attributes(state["attributes"])
-            return state
+            values = cls.STATE_LAYOUT.unpack(data)
+            cls._restored(values)  # checked now, so that fmi2DeSerializeFMUstate refuses bad bytes
+            return values
         except Exception as exc:
-            reason = str(exc) if isinstance(exc, fmu_state_format.StateFormatError) else \
+            reason = str(exc) if isinstance(exc, ValueError) else \
                 f"the bytes do not decode: {type(exc).__name__}: {exc}"
             cls._report(f"fmi2DeSerializeFMUstate: refused: {reason}")
-            return fmu_state_format.RefusedState(reason)
-
-    @classmethod
-    def check_restored_attributes(cls, attributes: dict[str, Any]) -> None:
-        """Raise (StateFormatError) unless decoded state attributes are a state this FMU can be in.
-
-        The checksum of the bytes guards against accidents only: a subclass checks here that the
-        objects rebuilt from them agree with the parameter values (e.g. that the observer's
-        sub-step count is the settings'), so that a crafted state cannot make a step hang.
-        """
-
-    @classmethod
-    def _check_state_shape(cls, state: Any) -> None:
-        """What `_get_fmu_state` gives: format, class and exactly the class's STATE_ATTRIBUTES."""
-        def wrong(what: str):
-            raise fmu_state_format.StateFormatError(f"not the expected structure: {what}")
-        if type(state) is not dict or set(state) != {"format", "class", "attributes"}:
-            wrong("not a dict of format, class and attributes")
-        if state["format"] != _STATE_FORMAT:
-            wrong(f"format {state['format']!r}, this FMU reads {_STATE_FORMAT!r}")
-        if state["class"] != cls.__name__:
-            wrong(f"a state of {state['class']!r}, not of {cls.__name__!r}")
-        attributes = state["attributes"]
-        if type(attributes) is not dict or set(attributes) != set(cls.STATE_ATTRIBUTES):
-            names = sorted(map(str, attributes)) if type(attributes) is dict else type(attributes).__name__
-            wrong(f"attributes {names}, expected {sorted(cls.STATE_ATTRIBUTES)}")
+            return RefusedState(reason)

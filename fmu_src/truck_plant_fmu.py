@@ -6,8 +6,9 @@ fmi2DoStep(t, h) are those at t + h (no direct feedthrough).
 
 Errors: an unknown truck or a bad parameter makes fmi2ExitInitializationMode return fmi2Error
 with the reason; a state that leaves its valid range makes fmi2DoStep return fmi2Discard (the
-step is not taken: retry with a smaller step or stop). FMU state saves the plant's integrator
-state, road and sensor generators (`fmu_slave_base.TableSlave`).
+step is not taken: retry with a smaller step or stop). FMU state: the variables and the plant's
+flat state (integrator, sensor frames and noise generator) as float64 values
+(`truck_plant.fmu_state`).
 """
 
 from __future__ import annotations
@@ -17,14 +18,16 @@ import dataclasses
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
-from fmu_slave_base import ModuleScope, TableSlave
-from fmu_state_format import StateFormatError
+from fmu_slave_base import ModuleScope, TableSlave, restored_variable
 
 _MODULES = ModuleScope.of(__file__)
 with _MODULES.active():  # this FMU's own copy of the project's packages
     from truck_contract import __version__
     from truck_contract.parameter_fields import ParameterError
+    from truck_contract.state_bytes import StateBytesError
+    from truck_plant import fmu_state
     from truck_plant.interface import COMMAND_NAMES, command_errors, plant_variables
+    from truck_plant.parameters import available_trucks
     from truck_plant.plant import ReferencePlant
     from truck_plant.settings import PlantSettings
 
@@ -34,8 +37,7 @@ class TruckPlant(TableSlave):
     description = ("Reference two-axle truck for validating the contact-force estimator: planar and "
                    "wheel dynamics, Magic Formula tyres, axle and body roll, ISO 8608 road, CAN sensors")
     version = __version__
-    MODULE_SCOPE = _MODULES
-    STATE_ATTRIBUTES = ("_values", "_plant", "_start_time")
+    STATE_LAYOUT = fmu_state.LAYOUT
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -46,34 +48,54 @@ class TruckPlant(TableSlave):
         variables = plant_variables()
         for var in variables:
             self._values[var.name] = var.start if var.start is not None else 0.0
+        self._variables = variables  # by value reference
         self.register_table(variables, getter=lambda var: (lambda: self._values[var.name]),
                             setter=lambda var: None if var.causality == "output" else
                             (lambda value: self._values.__setitem__(var.name, value)))
 
+    # FMU state: the values of truck_plant.fmu_state ----------------------------------------------
+
+    def _state_values(self) -> list[float]:
+        values = [float(self._start_time)]
+        for var in self._variables:
+            value = self._values[var.name]
+            if var.type == "String":  # the vehicle
+                trucks = available_trucks()
+                if value not in trucks:
+                    raise ValueError(f"vehicle '{value}' is none of the bundled trucks ({', '.join(trucks)}): "
+                                     "a state cannot hold it")
+                value = trucks.index(value)
+            values.append(float(value))
+        values.append(float(self._plant is not None))
+        n = self.STATE_LAYOUT.value_count - len(values)
+        return values + (self._plant.get_state() if self._plant is not None else [0.0] * n)
+
     @classmethod
-    def check_restored_attributes(cls, attributes):
-        """A decoded state's plant must be the one its parameter values configure (TableSlave)."""
-        plant = attributes["_plant"]
-        if plant is None:
-            return
-        values = attributes["_values"]
-        try:
-            settings = PlantSettings(**{f.name: values[f.name] for f in dataclasses.fields(PlantSettings)})
-            fresh = ReferencePlant(settings)
-        except (ParameterError, KeyError, TypeError, ValueError) as exc:
-            raise StateFormatError(f"the state's parameter values do not build a plant: {exc}") from None
-        same = (type(plant) is ReferencePlant and plant.settings == settings and plant.mode == fresh.mode
-                and plant.truck == fresh.truck and plant.sensors.profile == fresh.sensors.profile
-                and plant.sensors.table == fresh.sensors.table)
-        if same and hasattr(fresh, "model"):
-            model, expected = getattr(plant, "model", None), fresh.model
-            same = (type(model) is type(expected) and model.max_substep == expected.max_substep
-                    and type(model.road) is type(expected.road)
-                    and (model.road.road_class, model.road.seed, model.road.n_components)
-                    == (expected.road.road_class, expected.road.seed, expected.road.n_components)
-                    and getattr(model.state, "shape", None) == expected.state.shape)
-        if not same:
-            raise StateFormatError("the state's plant is not the one its parameter values configure")
+    def _restored(cls, values: list[float], current=None) -> dict:
+        variables, named = plant_variables(), {}
+        for var, value in zip(variables, values[1:]):
+            if var.type == "String":
+                trucks = available_trucks()
+                if not (float(value).is_integer() and 0 <= value < len(trucks)):
+                    raise StateBytesError(f"vehicle = {value!r}, not the index of one of the {len(trucks)} "
+                                          "bundled trucks")
+                named[var.name] = trucks[int(value)]
+            else:
+                named[var.name] = restored_variable(var, value)
+        core_ready, plant = values[1 + len(variables)], None
+        if core_ready not in (0.0, 1.0):
+            raise StateBytesError(f"core_ready = {core_ready!r}, a flag that is not 0 or 1")
+        if core_ready:
+            try:
+                settings = PlantSettings(**{f.name: named[f.name] for f in dataclasses.fields(PlantSettings)})
+            except ParameterError as exc:
+                raise StateBytesError(f"parameters out of their ranges: {exc}") from None
+            if current is not None and current._plant is not None and current._plant.settings == settings:
+                plant = current._plant  # the same plant: its state replaced (building one reads its files)
+            else:
+                plant = ReferencePlant(settings)
+            plant.set_state(values[2 + len(variables):])
+        return {"_start_time": values[0], "_values": named, "_plant": plant}
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._start_time = float(start_time)

@@ -1,5 +1,6 @@
 """The estimator FMUs' saved state as bytes: one format for the Python and the native FMU
-(truck_contact_forces/fmu_state.py; the native FMU's fmi2_estimator.c writes the same bytes).
+(truck_contact_forces/fmu_state.py in the bytes of truck_contract/state_bytes.py; the native FMU's
+fmi2_estimator.c writes the same bytes).
 
 - a state serialised by either FMU restores in the other (and in itself) and continues bitwise
   alike, and serialises again to the same bytes: the two FMUs hold one state;
@@ -31,12 +32,14 @@ from fmu_build.equations import generate
 from harness.fmu_runner import FmuInstance
 from test_fmu_in_host import STEP, drive_estimator, start
 from truck_contact_forces import fmu_state
+from truck_contract.state_bytes import fnv1a
 from truck_contact_forces.interface import estimator_variables
 from truck_plant.prescribed_forces import PaperScenario, generate as generate_signals
 
 ROOT = Path(__file__).resolve().parents[1]
 GUARD_HEADER = 8  # b"TGSTATE" and the FMI state machine's state, before the values' header
 HEADER = struct.Struct("<8sIIQ")
+LAYOUT = fmu_state.LAYOUT
 
 
 @pytest.fixture(scope="module")
@@ -99,31 +102,28 @@ def test_the_bytes_are_the_formats_and_its_layout_the_generated_cs(saved):
     data, _ = saved["python"]
     assert data[:7] == b"TGSTATE" and data[7] == 4  # stepping (fmi2ExitInitializationMode done)
     magic, version, count, layout = HEADER.unpack_from(data, GUARD_HEADER)
-    assert (magic, version, count, layout) == (fmu_state.MAGIC, fmu_state.VERSION, fmu_state.value_count(),
-                                               fmu_state.layout_hash())
+    assert (magic, version, count, layout) == (LAYOUT.magic, LAYOUT.version, LAYOUT.value_count, LAYOUT.layout_hash)
     assert len(data) == GUARD_HEADER + HEADER.size + 8 * count + 8
-    assert fmu_state.unpack(data[GUARD_HEADER:])[0] == pytest.approx(1.0)  # the time after 100 steps of 10 ms
+    assert LAYOUT.unpack(data[GUARD_HEADER:])[0] == pytest.approx(1.0)  # the time after 100 steps of 10 ms
     layout_header = generate()["estimator_state.h"]
     assert f"#define FMU_STATE_VALUE_COUNT {count}\n" in layout_header
     assert f"#define FMU_STATE_LAYOUT_HASH 0x{layout:016x}ull\n" in layout_header
-    names = fmu_state.slots()
+    names = LAYOUT.slots
     assert names[1:1 + len(estimator_variables())] == tuple(f"value[{v.name}]" for v in estimator_variables())
 
 
-def crafted(data: bytes, change) -> bytes:
+def crafted(data: bytes, change, layout=LAYOUT) -> bytes:
     """`data` with its values changed by `change(values, index_of)`, under a correct checksum."""
-    values = fmu_state.unpack(data[GUARD_HEADER:])
-    change(values, fmu_state.slots().index)
-    body = HEADER.pack(fmu_state.MAGIC, fmu_state.VERSION, len(values), fmu_state.layout_hash())
-    body += struct.pack(f"<{len(values)}d", *values)
-    return data[:GUARD_HEADER] + body + struct.pack("<Q", fmu_state.fnv1a(body))
+    values = layout.unpack(data[GUARD_HEADER:])
+    change(values, layout.slots.index)
+    return data[:GUARD_HEADER] + layout.pack(values)
 
 
 def with_header(data: bytes, **fields) -> bytes:
     """`data` with header fields replaced (magic, version, count, layout) and a correct checksum."""
     header = dict(zip(("magic", "version", "count", "layout"), HEADER.unpack_from(data, GUARD_HEADER)), **fields)
     body = HEADER.pack(*header.values()) + data[GUARD_HEADER + HEADER.size:-8]
-    return data[:GUARD_HEADER] + body + struct.pack("<Q", fmu_state.fnv1a(body))
+    return data[:GUARD_HEADER] + body + struct.pack("<Q", fnv1a(body))
 
 
 def set_value(name: str, value: float):
@@ -143,8 +143,8 @@ def damaged_cases(data: bytes, plant_bytes: bytes) -> dict[str, tuple[bytes, str
         "the plant's state": (plant_bytes, "not a state of the estimator FMUs"),
         "two state machine states at once": (data[:7] + bytes([3]) + data[8:], "state machine code 3"),
         "another version": (with_header(data, version=2), "state format version 2; this FMU reads version 1"),
-        "another layout": (with_header(data, layout=fmu_state.layout_hash() ^ 1), "a state of another build"),
-        "another count": (with_header(data, count=fmu_state.value_count() - 1), "a state of another build"),
+        "another layout": (with_header(data, layout=LAYOUT.layout_hash ^ 1), "a state of another build"),
+        "another count": (with_header(data, count=LAYOUT.value_count - 1), "a state of another build"),
         "extended": (data + b"\0", "truncated or extended"),
         "a NaN force": (crafted(data, set_value("x.forces[3]", math.nan)), "a value that is not finite"),
         "an infinite time": (crafted(data, set_value("time", math.inf)), "a value that is not finite"),
@@ -196,6 +196,22 @@ CHILD = textwrap.dedent("""
 """)
 
 
+def deserialized_in_child(fmu_path: Path, start: dict, good: bytes, cases: dict[str, bytes],
+                          tmp_path: Path) -> dict[str, list]:
+    """{case: [outcome ("refused" or "accepted"), the error messages logged]} of fmi2DeSerializeFMUstate
+    on the bytes of each case, in a child process (a host that crashes fails the test, not the session),
+    started with `start`; after each, the state `good` is restored and a step taken."""
+    payload = {"start": start, "good": good.hex(), **{name: raw.hex() for name, raw in cases.items()}}
+    (tmp_path / "cases.json").write_text(json.dumps(payload))
+    (tmp_path / "child.py").write_text(CHILD.format(root=str(ROOT), fmu_src=str(ROOT / "fmu_src")))
+    done = subprocess.run([sys.executable, "child.py", str(fmu_path), "cases.json"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    results = json.loads(next(line for line in done.stdout.splitlines() if line.startswith("RESULTS "))[8:])
+    assert results.keys() == cases.keys()
+    return results
+
+
 @pytest.mark.parametrize("which", ["python", "native"])
 def test_bytes_that_are_no_state_are_refused_by_both_with_the_reason(which, fmus, saved, plant_fmu, mining_truck,
                                                                      tmp_path):
@@ -209,15 +225,8 @@ def test_bytes_that_are_no_state_are_refused_by_both_with_the_reason(which, fmus
     finally:
         plant.close()
     cases = damaged_cases(data, plant_bytes)
-    payload = {"start": dataclasses.asdict(mining_truck), "good": data.hex()}
-    payload.update({name: raw.hex() for name, (raw, _) in cases.items()})
-    (tmp_path / "cases.json").write_text(json.dumps(payload))
-    (tmp_path / "child.py").write_text(CHILD.format(root=str(ROOT), fmu_src=str(ROOT / "fmu_src")))
-    done = subprocess.run([sys.executable, "child.py", str(fmus[which]), "cases.json"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stdout + done.stderr
-    results = json.loads(next(line for line in done.stdout.splitlines() if line.startswith("RESULTS "))[8:])
-    assert results.keys() == cases.keys()
+    results = deserialized_in_child(fmus[which], dataclasses.asdict(mining_truck), data,
+                                    {name: raw for name, (raw, _) in cases.items()}, tmp_path)
     for name, (outcome, log) in results.items():
         assert outcome == "refused", (name, log)
         assert any(cases[name][1] in message and "fmi2DeSerializeFMUstate" in message for message in log), (name, log)
@@ -255,6 +264,6 @@ def test_the_refusal_marker_and_the_serialising_error(tmp_path):
     assert any(m.startswith("_set_fmu_state failed: ValueError: fmi2SetFMUstate: the state from "
                             "fmi2DeSerializeFMUstate was refused: truncated") and s == "error"
                for m, s in log.items()), log
-    assert out["bytes"] == 0 and out["good bytes"] == HEADER.size + 8 * fmu_state.value_count() + 8
+    assert out["bytes"] == 0 and out["good bytes"] == HEADER.size + 8 * LAYOUT.value_count + 8
     assert log.get(f"fmi2SerializeFMUstate: the state cannot be serialised: 3 values, a state has "
-                   f"{fmu_state.value_count()}") == "error", log
+                   f"{LAYOUT.value_count}") == "error", log

@@ -1,4 +1,4 @@
-"""Physics checks of the reference plant core (no FMI): statics, tyres, cornering, integrator."""
+"""Physics checks of the reference plant core (no FMI): statics, tyres, cornering, integrator; its flat state."""
 
 from __future__ import annotations
 
@@ -13,8 +13,10 @@ from truck_contract.constants import GRAVITY
 from truck_contract.signals import INPUT_NAMES
 from truck_contract.parameter_fields import ParameterError
 from truck_plant.parameters import load_truck, with_payload
+from truck_plant.plant import ReferencePlant
 from truck_plant.road import ISO8608_G0, N0, RoadProfile
-from truck_plant.sensors import SensorModel, realistic_signals
+from truck_plant.sensors import HELD_SIGNALS, SensorModel, realistic_signals
+from truck_plant.settings import PlantSettings
 
 
 @pytest.fixture(scope="module", params=["road_truck_18t", "mining_truck_76t"])
@@ -185,3 +187,22 @@ def test_the_vehicle_sets_state_the_plant_payloads_roll_lever(truck, share):
     lever = ((truck.sprung_mass * truck.vehicle.roll_lever + change * truck.vehicle.payload_roll_lever)
              / (truck.sprung_mass + change))
     assert lever == pytest.approx(changed.vehicle.roll_lever, rel=0.01)
+
+
+@pytest.mark.parametrize("mode", [1, 2])
+def test_a_restored_plant_continues_bitwise(mode):
+    """`get_state` is all the plant carries: a plant of the same settings given it continues alike (both
+    modes, realistic sensors: frames held and noise drawn after the restore), and gives it back."""
+    settings = PlantSettings(mode=mode, sensor_profile=SensorProfile.REALISTIC, sensor_seed=3, road_class=RoadClass.C)
+    commands = {"steering_cmd": 0.03, "T_drive_f": 0.0, "T_drive_r": 3000.0, "T_brake_f": 0.0, "T_brake_r": 0.0}
+    plant, restored = ReferencePlant(settings), ReferencePlant(settings)
+    for k in range(7):
+        plant.step(k * 0.01, 0.01, commands)
+        plant.outputs(commands)
+    assert set(plant.sensors._held) == set(HELD_SIGNALS)  # every signal a frame sets is in the state
+    restored.set_state(plant.get_state())
+    assert restored.get_state() == plant.get_state()
+    for k in range(7, 37):
+        plant.step(k * 0.01, 0.01, commands)
+        restored.step(k * 0.01, 0.01, commands)
+        assert restored.outputs(commands) == plant.outputs(commands)

@@ -9,6 +9,8 @@ the FMU wrappers, the build and the harness; it imports none of them. Modules:
 - `codes`: the integer codes of the FMU parameters as enums;
 - `parameter_fields`: parameters declared with unit, meaning and range, and their check;
 - `fmi`: the FMU variable record, units and display units;
+- `state_vector`: a state of named tuples of floats as one vector, each entry named with its unit;
+- `state_bytes`: an FMU's saved state as bytes (header, float64 values, checksum);
 - `constants`: gravity.
 """
 

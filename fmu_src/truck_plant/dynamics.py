@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated, NamedTuple
 
 import numpy as np
 
@@ -50,12 +51,46 @@ from truck_contract.constants import GRAVITY
 from .parameters import TruckDescription
 from .road import RoadProfile
 
-STATE_NAMES = ("X", "Y", "psi", "s", "v_x", "v_y", "r",
-               "omega_fl", "omega_fr", "omega_rl", "omega_rr",
-               "kappa_fl", "kappa_fr", "kappa_rl", "kappa_rr",
-               "alpha_fl", "alpha_fr", "alpha_rl", "alpha_rr",
-               "z_s", "w_s", "phi", "p", "theta", "q",
-               "z_af", "w_af", "phi_af", "p_af", "z_ar", "w_ar", "phi_ar", "p_ar")
+
+class MotionState(NamedTuple):
+    """The truck's integrator state (order of the RK4 vector `TruckPlantModel.state`)."""
+
+    X: Annotated[float, "m"] = 0.0           # position of the CG in the ground frame
+    Y: Annotated[float, "m"] = 0.0
+    psi: Annotated[float, "rad"] = 0.0       # heading
+    s: Annotated[float, "m"] = 0.0           # travelled distance
+    v_x: Annotated[float, "m/s"] = 0.0       # velocity of the CG in the body frame
+    v_y: Annotated[float, "m/s"] = 0.0
+    r: Annotated[float, "rad/s"] = 0.0       # yaw rate
+    omega_fl: Annotated[float, "rad/s"] = 0.0  # wheel spin speeds
+    omega_fr: Annotated[float, "rad/s"] = 0.0
+    omega_rl: Annotated[float, "rad/s"] = 0.0
+    omega_rr: Annotated[float, "rad/s"] = 0.0
+    kappa_fl: Annotated[float, "-"] = 0.0    # transient longitudinal slips
+    kappa_fr: Annotated[float, "-"] = 0.0
+    kappa_rl: Annotated[float, "-"] = 0.0
+    kappa_rr: Annotated[float, "-"] = 0.0
+    alpha_fl: Annotated[float, "-"] = 0.0    # transient lateral slips (tan of the slip angle)
+    alpha_fr: Annotated[float, "-"] = 0.0
+    alpha_rl: Annotated[float, "-"] = 0.0
+    alpha_rr: Annotated[float, "-"] = 0.0
+    z_s: Annotated[float, "m"] = 0.0         # sprung body: heave and its rate
+    w_s: Annotated[float, "m/s"] = 0.0
+    phi: Annotated[float, "rad"] = 0.0       # roll and its rate
+    p: Annotated[float, "rad/s"] = 0.0
+    theta: Annotated[float, "rad"] = 0.0     # pitch and its rate
+    q: Annotated[float, "rad/s"] = 0.0
+    z_af: Annotated[float, "m"] = 0.0        # front axle: heave, its rate, roll, its rate
+    w_af: Annotated[float, "m/s"] = 0.0
+    phi_af: Annotated[float, "rad"] = 0.0
+    p_af: Annotated[float, "rad/s"] = 0.0
+    z_ar: Annotated[float, "m"] = 0.0        # rear axle, the same four
+    w_ar: Annotated[float, "m/s"] = 0.0
+    phi_ar: Annotated[float, "rad"] = 0.0
+    p_ar: Annotated[float, "rad/s"] = 0.0
+
+
+STATE_NAMES = MotionState._fields
 _I = {name: i for i, name in enumerate(STATE_NAMES)}
 
 
@@ -63,14 +98,14 @@ def _slice(first: str, last: str) -> slice:
     return slice(_I[first], _I[last] + 1)
 
 
-# Named slices of the state vector (order of STATE_NAMES).
-PLANAR = _slice("X", "r")            # X, Y [m], psi [rad], s [m], v_x, v_y [m/s], r [rad/s]
-OMEGA = _slice("omega_fl", "omega_rr")  # wheel spin speeds fl, fr, rl, rr [rad/s]
-KAPPA = _slice("kappa_fl", "kappa_rr")  # transient longitudinal slips [-]
-ALPHA = _slice("alpha_fl", "alpha_rr")  # transient lateral slips (tan of the slip angle) [-]
-BODY = _slice("z_s", "q")            # sprung heave z_s [m], w_s [m/s], roll phi [rad], p [rad/s], pitch theta, q
-FRONT_AXLE = _slice("z_af", "p_af")  # front axle heave z_a [m], w_a [m/s], roll phi_a [rad], p_a [rad/s]
-REAR_AXLE = _slice("z_ar", "p_ar")   # rear axle, the same four
+# Named slices of the state vector (order and units of MotionState).
+PLANAR = _slice("X", "r")               # X, Y, psi, s, v_x, v_y, r
+OMEGA = _slice("omega_fl", "omega_rr")  # wheel spin speeds fl, fr, rl, rr
+KAPPA = _slice("kappa_fl", "kappa_rr")  # transient longitudinal slips
+ALPHA = _slice("alpha_fl", "alpha_rr")  # transient lateral slips
+BODY = _slice("z_s", "q")               # sprung body z_s, w_s, phi, p, theta, q
+FRONT_AXLE = _slice("z_af", "p_af")     # front axle z_a, w_a, phi_a, p_a
+REAR_AXLE = _slice("z_ar", "p_ar")      # rear axle, the same four
 BRAKE_SPEED = 0.5  # rad/s, wheel speed over which a brake torque reaches its full value (tanh)
 MAX_SUBSTEPS = 100_000  # RK4 sub-steps in one call of step(): beyond, the step is refused (a host's mistake)
 

@@ -6,21 +6,37 @@ Two modes (docs/method.md section 6.2):
 - `prescribed_forces` (2): the paper's set-up, the estimator's model with injected forces
   (`prescribed_forces.py`); the commands are ignored.
 
-In both, the estimator inputs pass through the sensor profile of `sensors.py`.
+In both, the estimator inputs pass through the sensor profile of `sensors.py`. What the plant
+carries from one step to the next is `PlantState`, a flat vector of floats (`get_state`,
+`set_state`, laid out by `truck_contract.state_vector`); the road is fixed by its seed.
 """
 
 from __future__ import annotations
 
+from typing import Annotated, NamedTuple
+
+import numpy as np
+
 from truck_contract.codes import PlantMode
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
+from truck_contract.state_vector import flatten, unflatten
 
-from .dynamics import Commands, TruckPlantModel
+from .dynamics import Commands, MotionState, TruckPlantModel
 from .interface import COMMAND_NAMES
 from .parameters import load_truck, with_payload
 from .prescribed_forces import PaperScenario, evaluate
 from .road import RoadProfile
-from .sensors import SensorModel
+from .sensors import SensorModel, SensorState
 from .settings import PlantSettings
+
+
+class PlantState(NamedTuple):
+    """Everything the plant keeps between steps."""
+
+    time: Annotated[float, "s"] = 0.0         # the current time (t + h of the last step)
+    motion: MotionState = MotionState()       # the truck's integrator state (dynamics mode; zeros otherwise)
+    motion_time: Annotated[float, "s"] = 0.0  # the integrator's clock (dynamics mode)
+    sensors: SensorState = SensorState()
 
 
 class ReferencePlant:
@@ -38,6 +54,22 @@ class ReferencePlant:
             self.model.reset(settings.initial_speed, start_time)
         else:
             self.scenario = PaperScenario(vehicle=settings.vehicle)
+
+    def get_state(self) -> list[float]:
+        """The state as the flat floats of `PlantState`."""
+        if self.mode == PlantMode.DYNAMICS:
+            motion, motion_time = MotionState(*map(float, self.model.state)), self.model.time
+        else:
+            motion, motion_time = MotionState(), 0.0
+        return flatten(PlantState(self.time, motion, motion_time, self.sensors.get_state()))
+
+    def set_state(self, values) -> None:
+        """Restore a state of `get_state` (floats as many as it has); ValueError, naming the value, if it is not one."""
+        state = unflatten(PlantState(), [float(v) for v in values])
+        self.sensors.set_state(state.sensors)
+        if self.mode == PlantMode.DYNAMICS:
+            self.model.state, self.model.time = np.array(state.motion), state.motion_time
+        self.time = state.time
 
     def step(self, t: float, h: float, commands: dict[str, float]) -> None:
         if self.mode == PlantMode.DYNAMICS:

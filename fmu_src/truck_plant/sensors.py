@@ -8,12 +8,18 @@ exact inputs plus Gaussian noise (reproducible from `seed`) through the truck's 
 the signal's range), held until the next frame, and turned back into the estimator's inputs
 with `can_mapping.estimator_inputs`, the conversion a replay of a recorded log uses. The noise
 levels below are section 8's, the only place they are written in code.
+
+What the sensor layer carries from one sample to the next is `SensorState`: the number of each
+message's last frame, each signal's value in it, and the noise generator's state (numpy's PCG64:
+its 128-bit state as four 32-bit words, which float64 holds exactly, so that a restored layer
+draws the same noise).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated, NamedTuple
 
 import numpy as np
 
@@ -68,6 +74,44 @@ def realistic_signals(truck: TruckDescription) -> dict[str, CanSignal]:
     return table
 
 
+def _record(name: str, fields) -> type:
+    """A NamedTuple of floats, one per (field, unit), each 0.0 by default."""
+    record = NamedTuple(name, [(field, Annotated[float, unit]) for field, unit in fields])
+    record.__new__.__defaults__ = (0.0,) * len(record._fields)
+    return record
+
+
+HELD_SIGNALS = tuple(dict.fromkeys(key for keys in INPUT_SIGNALS.values() for key in keys))  # (message, signal)
+MessageFrames = _record("MessageFrames", [(message.name, "-") for message in MESSAGES])
+HeldSignals = _record("HeldSignals", [(f"{message}_{signal}", MESSAGE_BY_NAME[message].signal(signal).unit)
+                                      for message, signal in HELD_SIGNALS])
+_WORD = 2 ** 32
+
+
+class NoiseGeneratorState(NamedTuple):
+    """numpy's PCG64 generator of the noise; its increment follows from the seed."""
+
+    state: Annotated[tuple, "-"] = (0.0,) * 4  # the 128-bit state, 32 bits an entry, most significant first
+    has_uint32: Annotated[float, "-"] = 0.0    # 1.0: half of a 64-bit draw is kept for the next 32-bit one
+    uinteger: Annotated[float, "-"] = 0.0      # that half
+
+
+class SensorState(NamedTuple):
+    """What the realistic profile keeps between samples (nothing is used by the ideal one)."""
+
+    sent: Annotated[float, "-"] = 0.0          # 1.0 once the first frames were sent
+    frame: MessageFrames = MessageFrames()      # the number of each message's last frame
+    held: HeldSignals = HeldSignals()           # each signal's value in its last frame [signal unit]
+    noise: NoiseGeneratorState = NoiseGeneratorState()
+
+
+def _whole(value: float, end: float, what: str) -> int:
+    """`value` as an int, if it is a whole number in [0, end); ValueError naming `what` otherwise."""
+    if not (float(value).is_integer() and 0 <= value < end):
+        raise ValueError(f"{what} = {value!r}, not a whole number in [0, {end})")
+    return int(value)
+
+
 class SensorModel:
     """Turns the plant's exact signals into what the estimator receives."""
 
@@ -108,3 +152,33 @@ class SensorModel:
         for name in self.exact_signals:
             out[name] = exact[name]
         return {name: out[name] for name in INPUT_NAMES}
+
+    def get_state(self) -> SensorState:
+        if not self._frame:
+            return SensorState(noise=self._noise_state())
+        return SensorState(1.0, MessageFrames(*(float(self._frame[m.name]) for m in MESSAGES)),
+                           HeldSignals(*(self._held[key] for key in HELD_SIGNALS)), self._noise_state())
+
+    def set_state(self, state: SensorState) -> None:
+        """Restore a state of `get_state`; ValueError, naming the value, if it is not one."""
+        sent = _whole(state.sent, 2, "sensors.sent")
+        frames = {m.name: frame for m, frame in zip(MESSAGES, state.frame)}
+        for name, frame in frames.items():
+            if not float(frame).is_integer():
+                raise ValueError(f"sensors.frame.{name} = {frame!r}, not a whole number")
+        noise = state.noise
+        words = [_whole(word, _WORD, f"sensors.noise.state[{i}]") for i, word in enumerate(noise.state)]
+        generator = dict(self.rng.bit_generator.state)
+        generator["state"] = {"state": sum(word << 32 * (3 - i) for i, word in enumerate(words)),
+                              "inc": generator["state"]["inc"]}
+        generator["has_uint32"] = _whole(noise.has_uint32, 2, "sensors.noise.has_uint32")
+        generator["uinteger"] = _whole(noise.uinteger, _WORD, "sensors.noise.uinteger")
+        self.rng.bit_generator.state = generator
+        self._frame = {name: int(frame) for name, frame in frames.items()} if sent else {}
+        self._held = dict(zip(HELD_SIGNALS, state.held)) if sent else {}
+
+    def _noise_state(self) -> NoiseGeneratorState:
+        generator = self.rng.bit_generator.state
+        state = generator["state"]["state"]
+        return NoiseGeneratorState(tuple(float(state >> 32 * (3 - i) & (_WORD - 1)) for i in range(4)),
+                                   float(generator["has_uint32"]), float(generator["uinteger"]))
