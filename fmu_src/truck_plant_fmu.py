@@ -26,8 +26,7 @@ with _MODULES.active():  # this FMU's own copy of the project's packages
     from truck_contract.parameter_fields import ParameterError
     from truck_contract.state_bytes import StateBytesError
     from truck_plant import fmu_state
-    from truck_plant.interface import COMMAND_NAMES, command_errors, plant_variables
-    from truck_plant.parameters import available_trucks
+    from truck_plant.interface import COMMAND_NAMES, command_errors
     from truck_plant.plant import ReferencePlant
     from truck_plant.settings import PlantSettings
 
@@ -45,7 +44,7 @@ class TruckPlant(TableSlave):
         self._values = {}
         self._plant = None
         self._start_time = 0.0
-        variables = plant_variables()
+        variables = fmu_state.VARIABLES
         for var in variables:
             self._values[var.name] = var.start if var.start is not None else 0.0
         self._variables = variables  # by value reference
@@ -60,11 +59,10 @@ class TruckPlant(TableSlave):
         for var in self._variables:
             value = self._values[var.name]
             if var.type == "String":  # the vehicle
-                trucks = available_trucks()
-                if value not in trucks:
-                    raise ValueError(f"vehicle '{value}' is none of the bundled trucks ({', '.join(trucks)}): "
-                                     "a state cannot hold it")
-                value = trucks.index(value)
+                if value not in fmu_state.TRUCKS:
+                    raise ValueError(f"vehicle '{value}' is none of the bundled trucks "
+                                     f"({', '.join(fmu_state.TRUCKS)}): a state cannot hold it")
+                value = fmu_state.TRUCKS.index(value)
             values.append(float(value))
         values.append(float(self._plant is not None))
         n = self.STATE_LAYOUT.value_count - len(values)
@@ -72,10 +70,9 @@ class TruckPlant(TableSlave):
 
     @classmethod
     def _restored(cls, values: list[float], current=None) -> dict:
-        variables, named = plant_variables(), {}
+        variables, trucks, named = fmu_state.VARIABLES, fmu_state.TRUCKS, {}
         for var, value in zip(variables, values[1:]):
             if var.type == "String":
-                trucks = available_trucks()
                 if not (float(value).is_integer() and 0 <= value < len(trucks)):
                     raise StateBytesError(f"vehicle = {value!r}, not the index of one of the {len(trucks)} "
                                           "bundled trucks")
@@ -86,14 +83,15 @@ class TruckPlant(TableSlave):
         if core_ready not in (0.0, 1.0):
             raise StateBytesError(f"core_ready = {core_ready!r}, a flag that is not 0 or 1")
         if core_ready:
-            try:
-                settings = PlantSettings(**{f.name: named[f.name] for f in dataclasses.fields(PlantSettings)})
-            except ParameterError as exc:
-                raise StateBytesError(f"parameters out of their ranges: {exc}") from None
-            if current is not None and current._plant is not None and current._plant.settings == settings:
+            parameters = {f.name: named[f.name] for f in dataclasses.fields(PlantSettings)}
+            if current is not None and current._plant is not None \
+                    and dataclasses.asdict(current._plant.settings) == parameters:
                 plant = current._plant  # the same plant: its state replaced (building one reads its files)
             else:
-                plant = ReferencePlant(settings)
+                try:
+                    plant = ReferencePlant(PlantSettings(**parameters))
+                except ParameterError as exc:
+                    raise StateBytesError(f"parameters out of their ranges: {exc}") from None
             plant.set_state(values[2 + len(variables):])
         return {"_start_time": values[0], "_values": named, "_plant": plant}
 

@@ -20,13 +20,15 @@ from .parameters import available_trucks
 from .plant import PlantState
 
 VERSION = 1
+VARIABLES = plant_variables()     # by value reference
+TRUCKS = tuple(available_trucks())  # the values of `vehicle`, by its index in a state
 
 
 def _variable_slot(name: str) -> str:
-    return f"value[{name}]: index in {', '.join(available_trucks())}" if name == "vehicle" else f"value[{name}]"
+    return f"value[{name}]: index in {', '.join(TRUCKS)}" if name == "vehicle" else f"value[{name}]"
 
 
-_VARIABLE_SLOTS = tuple(_variable_slot(v.name) for v in plant_variables())
+_VARIABLE_SLOTS = tuple(_variable_slot(v.name) for v in VARIABLES)
 LAYOUT = StateLayout("the plant FMU", VERSION,
                      ("start_time",) + _VARIABLE_SLOTS + ("core_ready",)
                      + tuple(name for name, _ in state_slots(PlantState(), "x")),
