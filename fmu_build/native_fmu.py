@@ -1,6 +1,7 @@
 """`ContactForceEstimatorNative.fmu`: the estimator in C, for hosts without Python (docs/method.md 6.3).
 
-The FMU holds `sources/` (the hand-written C files of `fmu_src/native_estimator/`, the FMI 2.0
+The FMU holds `sources/` (the hand-written C files of `fmu_src/native_estimator/` and the FMI
+scaffolding it shares with the Python FMUs' guard, `fmu_src/native/fmi2_scaffold.h`, the FMI 2.0
 headers, the two tables generated from the contract by `native_tables` and the equations
 generated from the Python source by `equations`), the binaries compiled from exactly
 those sources for linux64 (gcc) and win64 (Debian's mingw-w64, statically linked so that it
@@ -38,9 +39,11 @@ from .recipes import ESTIMATOR
 
 MODEL_IDENTIFIER = "ContactForceEstimatorNative"
 NATIVE_SOURCE = FMU_SRC / "native_estimator"
-HAND_WRITTEN = ("estimator_core.c", "fmi2_estimator.c")  # in fmu_src/native_estimator/
-C_FILES = HAND_WRITTEN                                  # compiled (the core includes the equations)
-HEADERS = ("estimator_core.h",)
+SCAFFOLD = FMU_SRC / "native" / "fmi2_scaffold.h"  # the state machine, refusals and logging of every FMI layer
+HAND_WRITTEN = {path.name: path for path in (NATIVE_SOURCE / "estimator_core.c", NATIVE_SOURCE / "fmi2_estimator.c",
+                                             NATIVE_SOURCE / "estimator_core.h", SCAFFOLD)}  # name in sources/: file
+C_FILES = tuple(name for name in HAND_WRITTEN if name.endswith(".c"))  # compiled (the core includes the equations)
+HEADERS = tuple(name for name in HAND_WRITTEN if name.endswith(".h"))
 GENERATED_HEADERS = ("model_parameters.h", "model_variables.h", STATE_LAYOUT_H, EQUATIONS_H, EQUATIONS_IMPLEMENTATION)
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 # -fno-builtin-sin/-cos: GCC would merge a sin and a cos of one angle into one sincos call, which a libm need
@@ -71,9 +74,8 @@ def model_guid(core: Path | None = None) -> str:
     digest = hashlib.sha256(model_parameters_h().encode())
     for text in generate_equations().values():
         digest.update(text.encode())
-    for name in HAND_WRITTEN + HEADERS:
-        path = core if core is not None and name == "estimator_core.c" else NATIVE_SOURCE / name
-        digest.update(path.read_bytes())
+    for name, path in HAND_WRITTEN.items():
+        digest.update((core if core is not None and name == "estimator_core.c" else path).read_bytes())
     digest.update(repr([(v.name, v.type, v.causality, v.unit, v.start, v.minimum, v.maximum)
                         for v in ESTIMATOR.variables]).encode())
     return "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
@@ -125,8 +127,8 @@ def write_sources(folder: Path, guid: str) -> Path:
     """sources/: the C files, their header, the FMI 2.0 headers, the two generated tables and the
     generated equations."""
     folder.mkdir(parents=True, exist_ok=True)
-    for name in HAND_WRITTEN + HEADERS:
-        shutil.copy2(NATIVE_SOURCE / name, folder / name)
+    for name, path in HAND_WRITTEN.items():
+        shutil.copy2(path, folder / name)
     for name, text in generate_equations().items():
         (folder / name).write_text(text)
     for name in FMI_HEADERS:

@@ -24,7 +24,7 @@ import pytest
 
 from fmu_build.equations import (GENERATED, HEADER_NAME, LAYOUT_NAME, OBJECT_TYPES, SOURCE_NAME, generate,
                                  layout_macros, traced, write_equations)
-from fmu_build.native_fmu import CFLAGS, HAND_WRITTEN, HEADERS, NATIVE_SOURCE
+from fmu_build.native_fmu import CFLAGS, HAND_WRITTEN
 from truck_contact_forces.estimator import EstimatorState
 from truck_contract.state_vector import flatten, slots
 
@@ -42,16 +42,16 @@ def test_the_fmu_sources_are_what_the_python_source_generates(native_fmu):
 
 def test_no_hand_written_c_defines_a_generated_equation():
     names = [entry.function.__name__ for entry in GENERATED]
-    for file in HAND_WRITTEN + HEADERS:
-        text = (NATIVE_SOURCE / file).read_text()
+    for file, path in HAND_WRITTEN.items():
+        text = path.read_text()
         for name in names:
             definition = re.search(rf"^(static\s+)?[\w\s\*]+\b{name}\s*\([^;]*\)\s*\{{", text, re.MULTILINE)
             assert definition is None, f"{file} defines {name}, which fmu_build/equations.py generates"
 
 
 def test_no_hand_written_c_computes_with_a_math_function():
-    for file in HAND_WRITTEN + HEADERS:
-        code = re.sub(r"/\*.*?\*/", "", (NATIVE_SOURCE / file).read_text(), flags=re.DOTALL)
+    for file, path in HAND_WRITTEN.items():
+        code = re.sub(r"/\*.*?\*/", "", path.read_text(), flags=re.DOTALL)
         found = MATH_CALL.findall(code)
         assert not found, f"{file} calls {sorted(set(found))}: an equation belongs in the Python source"
 

@@ -35,9 +35,11 @@
  *     fmi2Error and a message, before the slave sees it, every call the standard does not allow
  *     in that state (the instance then enters the error state, as after any fmi2Error), and
  *     fmi2DoStep with a step that is not finite and > 0 or a communication point that is not
- *     finite. fmi2Reset returns to instantiated; a saved FMU state is the slave's wrapped with
- *     the state machine's state at fmi2GetFMUstate, which fmi2SetFMUstate restores (its
- *     serialised form is the slave's bytes behind an 8-byte header that carries it).
+ *     finite; fmi2GetFMUstate also in the error state. The states, the table of where each
+ *     function is allowed, the refusals and the logging are fmi2_scaffold.h's, which the native
+ *     estimator FMU shares. fmi2Reset returns to instantiated; a saved FMU state is the
+ *     slave's wrapped with the state machine's state at fmi2GetFMUstate, which fmi2SetFMUstate
+ *     restores (its serialised form is the slave's bytes behind an 8-byte header that carries it).
  *
  * Built by build_fmu.py with -DPYTHON_SONAME=... -DPYTHON_LIBDIR=... -I<Python include>
  * -I<FMI 2.0 headers>; the Python headers give the PyConfig layout, but no Python symbol is
@@ -50,16 +52,15 @@
 #include <errno.h>
 #include <math.h>
 #include <pthread.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 
 #include "fmi2Functions.h"
+#include "fmi2_scaffold.h"
 
 #define INNER_LIBRARY "python_slave.so"
-#define MESSAGE_SIZE 4096
 
 /* The slave's FMI functions (python_slave.c), looked up when its library is loaded. */
 #define INNER_FUNCTIONS(X) \
@@ -79,28 +80,15 @@ static struct {
 #undef DECLARE
 } inner;
 
-/* FMI 2.0 Co-Simulation states, as bits so that each function says where it is allowed. */
-typedef enum {
-    STATE_INSTANTIATED = 1 << 0,
-    STATE_INITIALIZATION = 1 << 1,
-    STATE_STEP_COMPLETE = 1 << 2,
-    STATE_TERMINATED = 1 << 3,
-    STATE_ERROR = 1 << 4               /* until fmi2Reset or fmi2SetFMUstate */
-} MachineState;
-
-#define ANY_STATE (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR)
-#define GETTER_STATES (STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR)
-#define SETTER_STATES (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE)
-#define SAVE_STATES (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED)
+/* An FMU state is saved in any state but the error state: a Python slave that failed is not saved. */
+#define SAVE_STATES (ALLOWED_fmi2GetFMUstate & ~STATE_ERROR)
 
 typedef struct {
+    Fmi2Common fmu;                      /* the host's logger, loggingOn (every category), the state machine */
     fmi2Component inner;                 /* the slave's instance */
-    fmi2CallbackFunctions host;          /* the host's callbacks */
-    fmi2CallbackFunctions for_inner;     /* ours, given to the slave */
-    char *instance_name;
-    fmi2Boolean logging_on;              /* what the host asked for */
+    fmi2CallbackFunctions for_inner;     /* the host's callbacks with our logger, given to the slave */
+    char *instance_name;                 /* fmu.name */
     int error_logged;                    /* an error message arrived during the current call */
-    MachineState state;
 } Guard;
 
 /* An FMU state as the host sees it: the slave's, with the state machine's state at the time. */
@@ -115,42 +103,19 @@ typedef struct {
 #define SERIAL_MAGIC "TGSTATE"
 #define SERIAL_HEADER 8
 
-/* Log through the host's logger; without one (some hosts pass NULL), to stderr. */
-static void host_log(const fmi2CallbackFunctions *host, fmi2ComponentEnvironment env, const char *instance,
-                     fmi2Status status, const char *format, ...) {
-    char message[MESSAGE_SIZE];
-    va_list args;
-    va_start(args, format);
-    vsnprintf(message, sizeof message, format, args);
-    va_end(args);
-    if (host != NULL && host->logger != NULL) {
-        host->logger(env, instance, status, status >= fmi2Error ? "logStatusError" : "logAll", "%s", message);
-    } else {
-        fprintf(stderr, "[%s] %s\n", instance != NULL ? instance : "FMU", message);
-    }
-}
-
-#define GUARD_LOG(g, status, ...) \
-    host_log(&(g)->host, (g)->host.componentEnvironment, (g)->instance_name, status, __VA_ARGS__)
-
-/* The Python slave's messages reach the host through here (fatal, which it never sends, as error).
- * Each message is text, never formatted: a '%' in a Python message (a user's string, say) must
- * not be read as a conversion. */
+/* The Python slave's messages reach the host through here (fatal, which it never sends, as error),
+ * filtered by status only: the slave's own categories are passed on. Each message is text, never
+ * formatted: a '%' in a Python message (a user's string, say) must not be read as a conversion. */
 static void inner_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
                          fmi2String category, fmi2String message, ...) {
     Guard *g = (Guard *)env;
-    const char *text = message != NULL ? message : "";
-    if (category == NULL) category = "logAll";
+    (void)instance;  /* the slave's is the guard's */
     if (status >= fmi2Error) {
         g->error_logged = 1;
         status = fmi2Error;
     }
-    if (status < fmi2Warning && !g->logging_on) return;
-    if (g->host.logger != NULL) {
-        g->host.logger(g->host.componentEnvironment, instance, status, category, "%s", text);
-    } else {
-        fprintf(stderr, "[%s] %s\n", instance, text);
-    }
+    if (fmi2_wanted(&g->fmu, status))
+        fmi2_log_text(&g->fmu, status, category != NULL ? category : "logAll", message != NULL ? message : "");
 }
 
 /* The folder of this library, with a trailing '/'. */
@@ -165,14 +130,13 @@ static int own_folder(char *folder, size_t size) {
 }
 
 /* Load libpython (unless the host already has it) and start the interpreter. */
-static int start_python(const fmi2CallbackFunctions *host, const char *instance) {
-    fmi2ComponentEnvironment env = host != NULL ? host->componentEnvironment : NULL;
+static int start_python(const Fmi2Common *probe) {
     void *python = RTLD_DEFAULT;
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") == NULL) {
         python = dlopen(PYTHON_SONAME, RTLD_NOW | RTLD_GLOBAL);
         if (python == NULL) python = dlopen(PYTHON_LIBDIR "/" PYTHON_SONAME, RTLD_NOW | RTLD_GLOBAL);
         if (python == NULL) {
-            host_log(host, env, instance, fmi2Error,
+            fmi2_log(probe, fmi2Error,
                      "this FMU runs Python %d.%d and cannot load %s (%s). Put the folder of %s on "
                      "LD_LIBRARY_PATH or start the host with LD_PRELOAD=/path/to/%s "
                      "(documentation/externalDependencies.txt in the FMU; `truck-fmu-host env` prints it)",
@@ -182,7 +146,7 @@ static int start_python(const fmi2CallbackFunctions *host, const char *instance)
     }
     __typeof__(Py_IsInitialized) *is_initialized = dlsym(python, "Py_IsInitialized");
     if (is_initialized == NULL) {
-        host_log(host, env, instance, fmi2Error, "the loaded libpython has no Py_IsInitialized");
+        fmi2_log(probe, fmi2Error, "the loaded libpython has no Py_IsInitialized");
         return 0;
     }
     if (is_initialized()) return 1;  /* a Python host (FMPy), or another instance started it */
@@ -193,7 +157,7 @@ static int start_python(const fmi2CallbackFunctions *host, const char *instance)
     __typeof__(PyStatus_Exception) *is_exception = dlsym(python, "PyStatus_Exception");
     __typeof__(PyEval_SaveThread) *save_thread = dlsym(python, "PyEval_SaveThread");
     if (!init_config || !initialize || !clear_config || !is_exception || !save_thread) {
-        host_log(host, env, instance, fmi2Error, "the loaded libpython is not Python %d.%d",
+        fmi2_log(probe, fmi2Error, "the loaded libpython is not Python %d.%d",
                  PY_MAJOR_VERSION, PY_MINOR_VERSION);
         return 0;
     }
@@ -204,7 +168,7 @@ static int start_python(const fmi2CallbackFunctions *host, const char *instance)
     clear_config(&config);
     if (is_exception(status)) {
         const char *home = getenv("PYTHONHOME");
-        host_log(host, env, instance, fmi2Error,
+        fmi2_log(probe, fmi2Error,
                  "Python %d.%d could not start: %s%s%s (PYTHONHOME=%s). Set PYTHONHOME to the prefix "
                  "of a Python %d.%d installation (python -c \"import sys; print(sys.base_prefix)\")",
                  PY_MAJOR_VERSION, PY_MINOR_VERSION, status.func ? status.func : "",
@@ -225,23 +189,22 @@ __attribute__((destructor)) static void unload_inner(void) {
 }
 
 /* Load the slave's library from beside this one, once while this one is loaded. */
-static int load_inner(const fmi2CallbackFunctions *host, const char *instance) {
+static int load_inner(const Fmi2Common *probe) {
     if (inner_library != NULL) return 1;
-    fmi2ComponentEnvironment env = host != NULL ? host->componentEnvironment : NULL;
     char path[4096];
     if (!own_folder(path, sizeof path - strlen(INNER_LIBRARY))) {
-        host_log(host, env, instance, fmi2Error, "cannot find the FMU's binaries folder");
+        fmi2_log(probe, fmi2Error, "cannot find the FMU's binaries folder");
         return 0;
     }
     strcat(path, INNER_LIBRARY);
     void *handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (handle == NULL) {
-        host_log(host, env, instance, fmi2Error, "cannot load %s: %s", path, dlerror());
+        fmi2_log(probe, fmi2Error, "cannot load %s: %s", path, dlerror());
         return 0;
     }
 #define LOOKUP(name) \
     if ((inner.name = (name##TYPE *)dlsym(handle, #name)) == NULL) { \
-        host_log(host, env, instance, fmi2Error, "%s has no %s", path, #name); \
+        fmi2_log(probe, fmi2Error, "%s has no %s", path, #name); \
         return 0; \
     }
     INNER_FUNCTIONS(LOOKUP)
@@ -382,56 +345,40 @@ static char *model_guid(const char *file, char *why, size_t size) {
     return guid;
 }
 
-/* Refuse an fmi2Instantiate: log `format` through the host's logger, return NULL. */
-static fmi2Component refuse_instance(const fmi2CallbackFunctions *host, const char *instance, const char *format, ...) {
-    char message[MESSAGE_SIZE];
-    va_list args;
-    va_start(args, format);
-    vsnprintf(message, sizeof message, format, args);
-    va_end(args);
-    host_log(host, host != NULL ? host->componentEnvironment : NULL, instance, fmi2Error, "fmi2Instantiate: %s", message);
-    return NULL;
-}
-
 /* The resource URI for the slave ("file://" and the decoded path, malloc'd) if the location is
  * this FMU's resources folder and the GUID its model description's (when the host extracted
  * it: <resources>/../modelDescription.xml); else logged, NULL. */
-static char *checked_resources(const fmi2CallbackFunctions *host, const char *instance, fmi2String guid,
-                               fmi2String location, fmi2Boolean logging_on) {
-    char why[MESSAGE_SIZE];
+static char *checked_resources(const Fmi2Common *probe, fmi2String guid, fmi2String location) {
+    char why[FMI2_MESSAGE_SIZE];
     char *folder = uri_path(location, why, sizeof why);
-    if (folder == NULL) return refuse_instance(host, instance, "%s", why);
+    if (folder == NULL) return fmi2_refuse_instance(probe, "%s", why);
     struct stat info;
     char *real = NULL, *file = NULL, *expected = NULL, *result = NULL;
     if (stat(folder, &info) != 0) {
-        refuse_instance(host, instance, "the resource location %s is not this FMU's resources folder (%s %s)",
-                        location, folder, errno == ENOENT ? "does not exist" : strerror(errno));
+        fmi2_refuse_instance(probe, "the resource location %s is not this FMU's resources folder (%s %s)",
+                             location, folder, errno == ENOENT ? "does not exist" : strerror(errno));
         goto done;
     }
     if (!S_ISDIR(info.st_mode)) {
-        refuse_instance(host, instance, "the resource location %s is not this FMU's resources folder (%s is not a "
-                        "folder)", location, folder);
+        fmi2_refuse_instance(probe, "the resource location %s is not this FMU's resources folder (%s is not a "
+                             "folder)", location, folder);
         goto done;
     }
     real = realpath(folder, NULL);
     file = real != NULL ? malloc(strlen(real) + sizeof "/modelDescription.xml") : NULL;
     if (file == NULL) {
-        refuse_instance(host, instance, "the resource location %s: %s", location,
-                        real == NULL ? strerror(errno) : "out of memory");
+        fmi2_refuse_instance(probe, "the resource location %s: %s", location,
+                             real == NULL ? strerror(errno) : "out of memory");
         goto done;
     }
     sprintf(file, "%s/slavemodule.txt", strcmp(real, "/") == 0 ? "" : real);
     if (stat(file, &info) != 0 || !S_ISREG(info.st_mode)) {
-        refuse_instance(host, instance, "the resource location %s is not this FMU's resources folder (no "
-                        "slavemodule.txt in %s)", location, folder);
+        fmi2_refuse_instance(probe, "the resource location %s is not this FMU's resources folder (no "
+                             "slavemodule.txt in %s)", location, folder);
         goto done;
     }
 #ifdef MODEL_GUID  /* the build compiles the FMU's GUID in: checked whatever the host extracted */
-    if (guid == NULL || strcmp(guid, MODEL_GUID) != 0) {
-        refuse_instance(host, instance, "GUID %s does not match this FMU's %s (a model description of another FMU "
-                        "or build)", guid != NULL ? guid : "(NULL)", MODEL_GUID);
-        goto done;
-    }
+    if (fmi2_guid_refused(probe, guid, MODEL_GUID)) goto done;
 #endif
     char *slash = strrchr(real, '/');           /* real is absolute: the parent is before the last '/' */
     if (slash != NULL) *slash = '\0';
@@ -439,26 +386,20 @@ static char *checked_resources(const fmi2CallbackFunctions *host, const char *in
     if (stat(file, &info) != 0 && errno == ENOENT) {
         /* FMPy's simulate_fmu, for one, extracts only resources/ and binaries/: no file to check */
 #ifndef MODEL_GUID
-        if (logging_on)
-            host_log(host, host != NULL ? host->componentEnvironment : NULL, instance, fmi2OK, "fmi2Instantiate: "
-                     "GUID %s not checked: there is no %s (the host extracted only part of the FMU)",
-                     guid != NULL ? guid : "(NULL)", file);
+        fmi2_log(probe, fmi2OK, "fmi2Instantiate: GUID %s not checked: there is no %s (the host extracted only part "
+                 "of the FMU)", guid != NULL ? guid : "(NULL)", file);
 #endif
         goto accepted;
     }
     expected = model_guid(file, why, sizeof why);
     if (expected == NULL) {
-        refuse_instance(host, instance, "the resource location %s is not this FMU's resources folder (%s)", location, why);
+        fmi2_refuse_instance(probe, "the resource location %s is not this FMU's resources folder (%s)", location, why);
         goto done;
     }
-    if (guid == NULL || strcmp(guid, expected) != 0) {
-        refuse_instance(host, instance, "GUID %s does not match this FMU's %s (a model description of another FMU "
-                        "or build)", guid != NULL ? guid : "(NULL)", expected);
-        goto done;
-    }
+    if (fmi2_guid_refused(probe, guid, expected)) goto done;
 accepted:
     result = malloc(strlen(folder) + sizeof "file://");
-    if (result == NULL) refuse_instance(host, instance, "out of memory");
+    if (result == NULL) fmi2_refuse_instance(probe, "out of memory");
     else sprintf(result, "file://%s", folder);
 done:
     free(expected);
@@ -480,33 +421,28 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
     /* Checked before Python sees any of it. */
-    if (instanceName == NULL || instanceName[0] == '\0')
-        return refuse_instance(functions, model_name(), "the instance name is NULL or empty");
-    if (fmuType != fmi2CoSimulation)
-        return refuse_instance(functions, instanceName, "%s is a Co-Simulation FMU only (fmuType %d asked for)",
-                               model_name(), (int)fmuType);
-    char *resources = checked_resources(functions, instanceName, fmuGUID, fmuResourceLocation, loggingOn);
+    Fmi2Common probe = fmi2_common(functions, instanceName, model_name(), loggingOn);
+    if (fmi2_instance_refused(&probe, model_name(), instanceName, fmuType)) return NULL;
+    char *resources = checked_resources(&probe, fmuGUID, fmuResourceLocation);
     if (resources == NULL) return NULL;
     pthread_mutex_lock(&start_lock);
-    int ready = start_python(functions, instanceName) && load_inner(functions, instanceName);
+    int ready = start_python(&probe) && load_inner(&probe);
     pthread_mutex_unlock(&start_lock);
     Guard *g = ready ? calloc(1, sizeof *g) : NULL;
     if (g == NULL) {
         free(resources);
         return NULL;
     }
-    if (functions != NULL) g->host = *functions;
-    g->for_inner = g->host;
+    g->fmu = probe;
+    g->fmu.name = g->instance_name = strdup(instanceName);
+    if (functions != NULL) g->for_inner = *functions;
     g->for_inner.logger = inner_logger;
     g->for_inner.componentEnvironment = g;
-    g->instance_name = strdup(instanceName);
-    g->logging_on = loggingOn;
-    g->state = STATE_INSTANTIATED;
     g->inner = inner.fmi2Instantiate(instanceName, fmuType, fmuGUID, resources, &g->for_inner, visible, fmi2True);
     free(resources);
     if (g->inner == NULL) {
-        GUARD_LOG(g, fmi2Error, "the FMU's Python side did not start (see the messages above). Is every "
-                  "package of documentation/externalDependencies.txt importable (PYTHONPATH)?");
+        fmi2_log(&g->fmu, fmi2Error, "the FMU's Python side did not start (see the messages above). Is every "
+                 "package of documentation/externalDependencies.txt importable (PYTHONPATH)?");
         free(g->instance_name);
         free(g);
         return NULL;
@@ -528,50 +464,8 @@ static void begin_call(Guard *g) { g->error_logged = 0; }
 
 static fmi2Status checked(Guard *g, fmi2Status status, const char *function) {
     if (status != fmi2Fatal && status != fmi2Error && !g->error_logged) return status;
-    g->state = STATE_ERROR;
-    GUARD_LOG(g, fmi2Error, "%s failed (message above); this instance is in the error state: call "
-              "fmi2Reset, fmi2SetFMUstate with a state saved before, or fmi2FreeInstance", function);
-    return fmi2Error;
-}
-
-/* Log the error, enter the error state, return fmi2Error. */
-static fmi2Status fail(Guard *g, const char *format, ...) {
-    char message[MESSAGE_SIZE];
-    va_list args;
-    va_start(args, format);
-    vsnprintf(message, sizeof message, format, args);
-    va_end(args);
-    GUARD_LOG(g, fmi2Error, "%s", message);
-    g->state = STATE_ERROR;
-    return fmi2Error;
-}
-
-static const char *state_name(MachineState state) {
-    switch (state) {
-    case STATE_INSTANTIATED: return "instantiated (before fmi2EnterInitializationMode)";
-    case STATE_INITIALIZATION: return "initialization mode";
-    case STATE_STEP_COMPLETE: return "stepping (after fmi2ExitInitializationMode)";
-    case STATE_TERMINATED: return "terminated";
-    default: return "the error state";
-    }
-}
-
-/* The call not allowed in the instance's state: logged, the error state entered, 1. */
-static int refused(Guard *g, const char *function, int allowed) {
-    if (g->state & allowed) return 0;
-    if (g->state == STATE_ERROR) {
-        GUARD_LOG(g, fmi2Error, "%s refused: the instance is in the error state; call fmi2Reset, "
-                  "fmi2SetFMUstate or fmi2FreeInstance", function);
-        return 1;
-    }
-    fail(g, "%s is not allowed while the instance is %s (FMI 2.0 state machine)", function, state_name(g->state));
-    return 1;
-}
-
-/* After a call that moves the state machine: `next` unless it failed (checked() set the error state). */
-static fmi2Status moved(Guard *g, fmi2Status status, MachineState next) {
-    if (status != fmi2Error) g->state = next;
-    return status;
+    return fmi2_fail(&g->fmu, "%s failed (message above); this instance is in the error state: call fmi2Reset, "
+                     "fmi2SetFMUstate with a state saved before, or fmi2FreeInstance", function);
 }
 
 #define CALL_INNER(g, function, ...) \
@@ -582,87 +476,83 @@ static fmi2Status moved(Guard *g, fmi2Status status, MachineState next) {
     if (g == NULL) return fmi2Error
 
 /* Forwarded to the slave if the instance's state allows it. */
-#define FORWARD_IN(allowed, function, ...) \
+#define FORWARD(function, ...) \
     GUARD_OF(c); \
-    if (refused(g, #function, allowed)) return fmi2Error; \
+    if (FMI2_REFUSED(&g->fmu, function)) return fmi2Error; \
     return CALL_INNER(g, function, ##__VA_ARGS__)
 
 /* Getters and setters: also NULL arrays, which the slave would read or write through. */
-#define FORWARD_VALUES(allowed, function, vr, nvr, value) \
+#define FORWARD_VALUES(function, vr, nvr, value) \
     GUARD_OF(c); \
-    if (refused(g, #function, allowed)) return fmi2Error; \
-    if ((nvr) > 0 && ((vr) == NULL || (value) == NULL)) \
-        return fail(g, #function ": NULL value reference or value array for %zu variables", (size_t)(nvr)); \
+    if (FMI2_REFUSED(&g->fmu, function) || fmi2_arrays_refused(&g->fmu, #function, vr, nvr, value)) \
+        return fmi2Error; \
     return CALL_INNER(g, function, vr, nvr, value)
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
     GUARD_OF(c);
     /* The slave sends every message; inner_logger filters by status: warnings and errors
-     * always, the rest when asked for. */
-    g->logging_on = loggingOn;
+     * always, the rest when asked for (the categories stay all enabled). */
+    g->fmu.logging_on = loggingOn != fmi2False;
     return fmi2OK;
 }
 
-/* Only before fmi2EnterInitializationMode: later, it would move the slave's clock. */
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    FORWARD_IN(STATE_INSTANTIATED, fmi2SetupExperiment, toleranceDefined, tolerance, startTime, stopTimeDefined,
-               stopTime);
+    FORWARD(fmi2SetupExperiment, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime);
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     GUARD_OF(c);
-    if (refused(g, "fmi2EnterInitializationMode", STATE_INSTANTIATED)) return fmi2Error;
-    return moved(g, CALL_INNER(g, fmi2EnterInitializationMode), STATE_INITIALIZATION);
+    if (FMI2_REFUSED(&g->fmu, fmi2EnterInitializationMode)) return fmi2Error;
+    return fmi2_moved(&g->fmu, CALL_INNER(g, fmi2EnterInitializationMode), AFTER_fmi2EnterInitializationMode);
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     GUARD_OF(c);
-    if (refused(g, "fmi2ExitInitializationMode", STATE_INITIALIZATION)) return fmi2Error;
-    return moved(g, CALL_INNER(g, fmi2ExitInitializationMode), STATE_STEP_COMPLETE);
+    if (FMI2_REFUSED(&g->fmu, fmi2ExitInitializationMode)) return fmi2Error;
+    return fmi2_moved(&g->fmu, CALL_INNER(g, fmi2ExitInitializationMode), AFTER_fmi2ExitInitializationMode);
 }
 
-/* In the error state the instance stays there (only fmi2Reset or fmi2SetFMUstate leave it). */
 fmi2Status fmi2Terminate(fmi2Component c) {
     GUARD_OF(c);
-    if (refused(g, "fmi2Terminate", STATE_STEP_COMPLETE | STATE_ERROR)) return fmi2Error;
-    MachineState next = g->state == STATE_ERROR ? STATE_ERROR : STATE_TERMINATED;
-    return moved(g, CALL_INNER(g, fmi2Terminate), next);
+    if (FMI2_REFUSED(&g->fmu, fmi2Terminate)) return fmi2Error;
+    MachineState next = fmi2_after_terminate(g->fmu.state);
+    return fmi2_moved(&g->fmu, CALL_INNER(g, fmi2Terminate), next);
 }
 
-fmi2Status fmi2CancelStep(fmi2Component c) { FORWARD_IN(ANY_STATE, fmi2CancelStep); }
+fmi2Status fmi2CancelStep(fmi2Component c) { FORWARD(fmi2CancelStep); }
 
 /* The slave makes a new Python instance; a success leaves the error state. */
 fmi2Status fmi2Reset(fmi2Component c) {
     GUARD_OF(c);
-    g->state = STATE_INSTANTIATED;
+    g->fmu.state = AFTER_fmi2Reset;
     return CALL_INNER(g, fmi2Reset);
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    FORWARD_VALUES(GETTER_STATES, fmi2GetReal, vr, nvr, value);
+    FORWARD_VALUES(fmi2GetReal, vr, nvr, value);
 }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    FORWARD_VALUES(GETTER_STATES, fmi2GetInteger, vr, nvr, value);
+    FORWARD_VALUES(fmi2GetInteger, vr, nvr, value);
 }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    FORWARD_VALUES(GETTER_STATES, fmi2GetBoolean, vr, nvr, value);
+    FORWARD_VALUES(fmi2GetBoolean, vr, nvr, value);
 }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    FORWARD_VALUES(GETTER_STATES, fmi2GetString, vr, nvr, value);
+    FORWARD_VALUES(fmi2GetString, vr, nvr, value);
 }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    FORWARD_VALUES(SETTER_STATES, fmi2SetReal, vr, nvr, value);
+    FORWARD_VALUES(fmi2SetReal, vr, nvr, value);
 }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    FORWARD_VALUES(SETTER_STATES, fmi2SetInteger, vr, nvr, value);
+    FORWARD_VALUES(fmi2SetInteger, vr, nvr, value);
 }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    FORWARD_VALUES(SETTER_STATES, fmi2SetBoolean, vr, nvr, value);
+    FORWARD_VALUES(fmi2SetBoolean, vr, nvr, value);
 }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    FORWARD_VALUES(SETTER_STATES, fmi2SetString, vr, nvr, value);
+    FORWARD_VALUES(fmi2SetString, vr, nvr, value);
 }
 
 /* -- FMU state: the slave's, wrapped in a SavedState with the state machine's state ------------ */
@@ -671,8 +561,9 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 static SavedState *saved_state(Guard *g, const char *function, fmi2FMUstate state) {
     SavedState *saved = (SavedState *)state;
     if (saved != NULL && memcmp(saved->magic, SAVED_MAGIC, sizeof saved->magic) == 0) return saved;
-    fail(g, "%s: %s is not an FMU state of %s (one that fmi2GetFMUstate or fmi2DeSerializeFMUstate returned and "
-         "fmi2FreeFMUstate has not freed)", function, saved == NULL ? "NULL" : "the pointer", model_name());
+    fmi2_fail(&g->fmu, "%s: %s is not an FMU state of %s (one that fmi2GetFMUstate or fmi2DeSerializeFMUstate "
+              "returned and fmi2FreeFMUstate has not freed)", function, saved == NULL ? "NULL" : "the pointer",
+              model_name());
     return NULL;
 }
 
@@ -684,7 +575,7 @@ static fmi2Status store_state(Guard *g, const char *function, fmi2FMUstate *stat
         inner.fmi2FreeFMUstate(g->inner, &saved->inner);  /* FMI 2.0: a state given back is overwritten */
     } else if ((saved = calloc(1, sizeof *saved)) == NULL) {
         inner.fmi2FreeFMUstate(g->inner, &fresh);
-        return fail(g, "%s: out of memory", function);
+        return fmi2_fail(&g->fmu, "%s: out of memory", function);
     }
     memcpy(saved->magic, SAVED_MAGIC, sizeof saved->magic);
     saved->inner = fresh;
@@ -695,10 +586,10 @@ static fmi2Status store_state(Guard *g, const char *function, fmi2FMUstate *stat
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     GUARD_OF(c);
-    if (refused(g, "fmi2GetFMUstate", SAVE_STATES)) return fmi2Error;
-    if (state == NULL) return fail(g, "fmi2GetFMUstate: NULL state pointer");
+    if (fmi2_refused(&g->fmu, "fmi2GetFMUstate", SAVE_STATES)) return fmi2Error;
+    if (state == NULL) return fmi2_fail(&g->fmu, "fmi2GetFMUstate: NULL state pointer");
     if (*state != NULL && saved_state(g, "fmi2GetFMUstate", *state) == NULL) return fmi2Error;
-    MachineState machine = g->state;
+    MachineState machine = g->fmu.state;
     fmi2FMUstate fresh = NULL;
     fmi2Status status = CALL_INNER(g, fmi2GetFMUstate, &fresh);
     if (status == fmi2Error) return status;
@@ -712,7 +603,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     GUARD_OF(c);
     SavedState *saved = saved_state(g, "fmi2SetFMUstate", state);
     if (saved == NULL) return fmi2Error;
-    return moved(g, CALL_INNER(g, fmi2SetFMUstate, saved->inner), saved->state);
+    return fmi2_moved(&g->fmu, CALL_INNER(g, fmi2SetFMUstate, saved->inner), saved->state);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
@@ -731,7 +622,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_
     GUARD_OF(c);
     SavedState *saved = saved_state(g, "fmi2SerializedFMUstateSize", state);
     if (saved == NULL) return fmi2Error;
-    if (size == NULL) return fail(g, "fmi2SerializedFMUstateSize: NULL size pointer");
+    if (size == NULL) return fmi2_fail(&g->fmu, "fmi2SerializedFMUstateSize: NULL size pointer");
     size_t inner_size = 0;
     fmi2Status status = CALL_INNER(g, fmi2SerializedFMUstateSize, saved->inner, &inner_size);
     if (status != fmi2Error) *size = SERIAL_HEADER + inner_size;
@@ -742,13 +633,13 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
     GUARD_OF(c);
     SavedState *saved = saved_state(g, "fmi2SerializeFMUstate", state);
     if (saved == NULL) return fmi2Error;
-    if (bytes == NULL) return fail(g, "fmi2SerializeFMUstate: NULL buffer");
+    if (bytes == NULL) return fmi2_fail(&g->fmu, "fmi2SerializeFMUstate: NULL buffer");
     size_t inner_size = 0;
     fmi2Status status = CALL_INNER(g, fmi2SerializedFMUstateSize, saved->inner, &inner_size);
     if (status == fmi2Error) return status;
     if (size < SERIAL_HEADER + inner_size)  /* the slave would write only part of it */
-        return fail(g, "fmi2SerializeFMUstate: a buffer of %zu bytes, %zu needed (fmi2SerializedFMUstateSize)",
-                    size, SERIAL_HEADER + inner_size);
+        return fmi2_fail(&g->fmu, "fmi2SerializeFMUstate: a buffer of %zu bytes, %zu needed "
+                         "(fmi2SerializedFMUstateSize)", size, SERIAL_HEADER + inner_size);
     memcpy(bytes, SERIAL_MAGIC, SERIAL_HEADER - 1);
     bytes[SERIAL_HEADER - 1] = (fmi2Byte)saved->state;
     return CALL_INNER(g, fmi2SerializeFMUstate, saved->inner, bytes + SERIAL_HEADER, inner_size);
@@ -759,14 +650,14 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
     GUARD_OF(c);
     if (state == NULL || (bytes == NULL && size > 0))
-        return fail(g, "fmi2DeSerializeFMUstate: NULL bytes or state pointer");
+        return fmi2_fail(&g->fmu, "fmi2DeSerializeFMUstate: NULL bytes or state pointer");
     if (*state != NULL && saved_state(g, "fmi2DeSerializeFMUstate", *state) == NULL) return fmi2Error;
     MachineState machine = STATE_STEP_COMPLETE;
     if (size >= SERIAL_HEADER && memcmp(bytes, SERIAL_MAGIC, SERIAL_HEADER - 1) == 0) {
         machine = (MachineState)(unsigned char)bytes[SERIAL_HEADER - 1];
         if (!(machine & SAVE_STATES) || (machine & (machine - 1)) != 0)
-            return fail(g, "fmi2DeSerializeFMUstate: the bytes are not a state of %s (state machine code %d)",
-                        model_name(), (int)machine);
+            return fmi2_fail(&g->fmu, "fmi2DeSerializeFMUstate: the bytes are not a state of %s (state machine "
+                             "code %d)", model_name(), (int)machine);
         bytes += SERIAL_HEADER;
         size -= SERIAL_HEADER;
     }
@@ -783,41 +674,38 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference unknowns[], size_t nUnknown,
                                         const fmi2ValueReference knowns[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
-    FORWARD_IN(GETTER_STATES, fmi2GetDirectionalDerivative, unknowns, nUnknown, knowns, nKnown, dvKnown, dvUnknown);
+    FORWARD(fmi2GetDirectionalDerivative, unknowns, nUnknown, knowns, nKnown, dvKnown, dvUnknown);
 }
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
-    FORWARD_IN(SETTER_STATES, fmi2SetRealInputDerivatives, vr, nvr, order, value);
+    FORWARD(fmi2SetRealInputDerivatives, vr, nvr, order, value);
 }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
-    FORWARD_IN(STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR, fmi2GetRealOutputDerivatives, vr, nvr, order,
-               value);
+    FORWARD(fmi2GetRealOutputDerivatives, vr, nvr, order, value);
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     GUARD_OF(c);
     double t = currentCommunicationPoint, h = communicationStepSize;
-    if (refused(g, "fmi2DoStep", STATE_STEP_COMPLETE)) return fmi2Error;
-    if (!isfinite(t) || !isfinite(h) || !(h > 0.0) || !isfinite(t + h))
-        return fail(g, "fmi2DoStep: communication point %g s and step %g s: both must be finite and the step > 0", t, h);
+    if (FMI2_REFUSED(&g->fmu, fmi2DoStep) || fmi2_step_refused(&g->fmu, t, h)) return fmi2Error;
     return CALL_INNER(g, fmi2DoStep, t, h, noSetFMUStatePriorToCurrentPoint);
 }
 
 /* The slave answers these in any state (fmi2LastSuccessfulTime, fmi2Terminated; the rest is an error). */
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    FORWARD_IN(ANY_STATE, fmi2GetStatus, s, value);
+    FORWARD(fmi2GetStatus, s, value);
 }
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    FORWARD_IN(ANY_STATE, fmi2GetRealStatus, s, value);
+    FORWARD(fmi2GetRealStatus, s, value);
 }
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    FORWARD_IN(ANY_STATE, fmi2GetIntegerStatus, s, value);
+    FORWARD(fmi2GetIntegerStatus, s, value);
 }
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    FORWARD_IN(ANY_STATE, fmi2GetBooleanStatus, s, value);
+    FORWARD(fmi2GetBooleanStatus, s, value);
 }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    FORWARD_IN(ANY_STATE, fmi2GetStringStatus, s, value);
+    FORWARD(fmi2GetStringStatus, s, value);
 }

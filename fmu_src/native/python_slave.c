@@ -35,8 +35,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
-
-#define MESSAGE_SIZE 4096
+#include "fmi2_scaffold.h"
 
 typedef struct {
     fmi2CallbackFunctions host;  /* the guard's logger and environment */
@@ -49,18 +48,15 @@ typedef struct {
     int wants_to_terminate;
 } Slave;
 
+/* To the guard's logger, which takes the message as text, not as a format. */
 static void log_text(const Slave *s, fmi2Status status, const char *category, const char *text) {
     if (s->host.logger != NULL)
         s->host.logger(s->host.componentEnvironment, s->instance_name, status, category, text);
 }
 
 static void log_error(const Slave *s, const char *format, ...) {
-    char message[MESSAGE_SIZE];
-    va_list args;
-    va_start(args, format);
-    vsnprintf(message, sizeof message, format, args);
-    va_end(args);
-    log_text(s, fmi2Error, "logStatusError", message);
+    FMI2_FORMAT(message, format);
+    log_text(s, fmi2Error, CATEGORY_NAMES[CATEGORY_ERROR], message);
 }
 
 /* `text` (a str) as UTF-8 that any host can print; NULL if it is not a str. New reference. */

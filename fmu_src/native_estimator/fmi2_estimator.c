@@ -1,7 +1,8 @@
 /*
  * fmi2_estimator.c: the FMI 2.0 Co-Simulation layer of ContactForceEstimatorNative.
  *
- * Every line of FMI is here; the equations (docs/method.md sections 4 and 5) are generated from the Python
+ * Every FMI function is here; the state machine, the refusals and the logging are fmi2_scaffold.h's, which the Python
+ * FMUs' guard shares (fmu_src/native/); the equations (docs/method.md sections 4 and 5) are generated from the Python
  * source, driven by estimator_core.c, and the variable table is the generated model_variables.h, so this file knows no
  * signal or parameter by name. It behaves as the Python FMU (fmu_src/contact_force_estimator_fmu.py):
  *
@@ -16,7 +17,8 @@
  *     initialisation or a bad step returns fmi2Error with a message and puts the instance in the
  *     error state, where only getters, fmi2Terminate, fmi2Reset, fmi2SetFMUstate and
  *     fmi2FreeInstance are accepted; fmi2Reset or fmi2SetFMUstate with a state saved earlier
- *     leave it;
+ *     leave it; the functions the FMU does not provide (fmi2CancelStep, derivatives, the
+ *     asynchronous status) say so in any state;
  *   - warnings and errors are always logged; other messages only with loggingOn and when their
  *     category is enabled by fmi2SetDebugLogging;
  *   - fmi2GetFMUstate/fmi2SetFMUstate copy the whole instance state; its serialised form is a
@@ -26,34 +28,21 @@
  * C99, no allocation in fmi2DoStep, no global state (any number of instances per process).
  */
 #include <math.h>
-#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "fmi2_scaffold.h"
 #include "estimator_core.h"
 #include "model_variables.h"
 
-#define MESSAGE_SIZE 16384  /* the longest message, every parameter out of range, is about 9 kB */
+#define MODEL_NAME "ContactForceEstimatorNative"
 
-/* FMI 2.0 Co-Simulation states, as bits so that each function states where it is allowed. */
-typedef enum {
-    STATE_INSTANTIATED = 1 << 0,
-    STATE_INITIALIZATION = 1 << 1,
-    STATE_STEP_COMPLETE = 1 << 2,
-    STATE_TERMINATED = 1 << 3,
-    STATE_ERROR = 1 << 4
-} ModelState;
-
-#define ANY_STATE (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR)
-#define GETTER_STATES (STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR)
-#define SETTER_STATES (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE)
-
-/* Everything fmi2GetFMUstate saves: the instance's state apart from what the host gave it. */
+/* Everything fmi2GetFMUstate saves with the state machine's state: the instance's state apart from what the host
+ * gave it. */
 typedef struct {
-    ModelState state;
     double time;                   /* current communication point [s] */
     double value[VARIABLE_COUNT];  /* every variable by value reference (Integer, Boolean as double) */
     int dirty;                     /* inputs changed since the core was last evaluated */
@@ -64,77 +53,13 @@ typedef struct {
 } InstanceState;
 
 typedef struct {
-    fmi2CallbackLogger logger;
-    fmi2ComponentEnvironment environment;
-    char *name;
-    int logging_on;
-    int category_enabled[5];
+    Fmi2Common fmu;                /* the logger, the log settings, the state machine's state */
+    char *name;                    /* the instance name (fmu.name) */
     InstanceState s;
 } Instance;
 
-enum { CATEGORY_ALL, CATEGORY_WARNING, CATEGORY_DISCARD, CATEGORY_ERROR, CATEGORY_FATAL };
-static const char *const CATEGORIES[5] = {"logAll", "logStatusWarning", "logStatusDiscard", "logStatusError",
-                                          "logStatusFatal"};
-
-/* -- logging ------------------------------------------------------------------------------------ */
-
-static int category_of(fmi2Status status) {
-    switch (status) {
-    case fmi2Warning: return CATEGORY_WARNING;
-    case fmi2Discard: return CATEGORY_DISCARD;
-    case fmi2Error: return CATEGORY_ERROR;
-    case fmi2Fatal: return CATEGORY_FATAL;
-    default: return CATEGORY_ALL;
-    }
-}
-
-static void log_message(Instance *in, fmi2Status status, const char *format, ...) {
-    char message[MESSAGE_SIZE];
-    va_list arguments;
-    int category = category_of(status);
-    if (in == NULL || in->logger == NULL) return;
-    if (status < fmi2Warning && !(in->logging_on && in->category_enabled[category])) return;
-    va_start(arguments, format);
-    vsnprintf(message, sizeof message, format, arguments);
-    va_end(arguments);
-    in->logger(in->environment, in->name, status, CATEGORIES[category], "%s", message);  /* text, not a format */
-}
-
-/* Log the error, enter the error state, return fmi2Error. */
-static fmi2Status fail(Instance *in, const char *format, ...) {
-    char message[MESSAGE_SIZE];
-    va_list arguments;
-    if (in == NULL) return fmi2Error;  /* no instance: no logger, no state */
-    va_start(arguments, format);
-    vsnprintf(message, sizeof message, format, arguments);
-    va_end(arguments);
-    log_message(in, fmi2Error, "%s", message);
-    in->s.state = STATE_ERROR;
-    return fmi2Error;
-}
-
-static const char *state_name(ModelState state) {
-    switch (state) {
-    case STATE_INSTANTIATED: return "instantiated (before fmi2EnterInitializationMode)";
-    case STATE_INITIALIZATION: return "initialization mode";
-    case STATE_STEP_COMPLETE: return "stepping (after fmi2ExitInitializationMode)";
-    case STATE_TERMINATED: return "terminated";
-    default: return "the error state";
-    }
-}
-
-/* NULL instance, or the call not allowed in the instance's state: logged, fmi2Error. */
-static int refused(Instance *in, const char *function, int allowed) {
-    if (in == NULL) return 1;
-    if (in->s.state & allowed) return 0;
-    if (in->s.state == STATE_ERROR) {
-        log_message(in, fmi2Error, "%s refused: the instance is in the error state: call fmi2Reset, fmi2SetFMUstate "
-                    "with a state saved before, or fmi2FreeInstance", function);
-        return 1;
-    }
-    fail(in, "%s is not allowed while the instance is %s (FMI 2.0 state machine)", function, state_name(in->s.state));
-    return 1;
-}
+/* A NULL instance (fmi2Error, nothing to log through), or the call not allowed in its state (logged). */
+#define REFUSED(in, function) ((in) == NULL || FMI2_REFUSED(&(in)->fmu, function))
 
 /* -- values --------------------------------------------------------------------------------------- */
 
@@ -142,7 +67,6 @@ static void set_start_values(InstanceState *s) {
     size_t i;
     memset(s, 0, sizeof *s);
     for (i = 0; i < VARIABLE_COUNT; i++) s->value[i] = VARIABLES[i].start;
-    s->state = STATE_INSTANTIATED;
     s->dirty = 1;
 }
 
@@ -151,8 +75,8 @@ static fmi2Status evaluate(Instance *in, double t, const char *function) {
     int i, status;
     for (i = 0; i < INPUT_COUNT; i++) inputs[i] = in->s.value[INPUT_VR[i]];
     if (estimator_update(&in->s.core, t, inputs) != 0)
-        return fail(in, "%s: sample time %.17g s is before the previous sample at %.17g s", function, t,
-                    in->s.core.state.t_last);
+        return fmi2_fail(&in->fmu, "%s: sample time %.17g s is before the previous sample at %.17g s", function, t,
+                         in->s.core.state.t_last);
     for (i = 0; i < FORCE_COUNT; i++) in->s.value[FORCE_VR[i]] = in->s.core.state.x[X_FORCES + i];
     for (i = 0; i < DERIVATIVE_COUNT; i++) in->s.value[DERIVATIVE_VR[i]] = in->s.core.state.x[X_DERIVATIVE + i];
     in->s.value[VR_m_est] = in->s.core.state.x[X_PAYLOAD_M];
@@ -171,16 +95,15 @@ static int bad_references(Instance *in, const char *function, const fmi2ValueRef
                           VariableType type, const void *values, int *has_output) {
     size_t i;
     int output = 0;
-    if (nvr > 0 && (vr == NULL || values == NULL))
-        return fail(in, "%s: NULL value reference or value array for %zu variables", function, nvr), 1;
+    if (fmi2_arrays_refused(&in->fmu, function, vr, nvr, values)) return 1;
     for (i = 0; i < nvr; i++) {
         const Variable *variable;
         if (vr[i] >= VARIABLE_COUNT)
-            return fail(in, "%s: no variable has the value reference %u", function, (unsigned)vr[i]), 1;
+            return fmi2_fail(&in->fmu, "%s: no variable has the value reference %u", function, (unsigned)vr[i]), 1;
         variable = &VARIABLES[vr[i]];
         if (variable->type != type)
-            return fail(in, "%s: variable '%s' (value reference %u) is not of this type", function,
-                        variable->name, (unsigned)vr[i]), 1;
+            return fmi2_fail(&in->fmu, "%s: variable '%s' (value reference %u) is not of this type", function,
+                             variable->name, (unsigned)vr[i]), 1;
         output |= variable->causality == CAUSALITY_OUTPUT;
     }
     if (has_output != NULL) *has_output = output;
@@ -191,9 +114,9 @@ static int bad_references(Instance *in, const char *function, const fmi2ValueRef
 static fmi2Status prepare_read(Instance *in, const char *function, const fmi2ValueReference vr[], size_t nvr,
                                VariableType type, const void *out) {
     int has_output = 0;
-    if (refused(in, function, GETTER_STATES)) return fmi2Error;
+    if (in == NULL || fmi2_refused(&in->fmu, function, GETTER_STATES)) return fmi2Error;
     if (bad_references(in, function, vr, nvr, type, out, &has_output)) return fmi2Error;
-    if (has_output && in->s.dirty && in->s.core_ready && in->s.state == STATE_STEP_COMPLETE)
+    if (has_output && in->s.dirty && in->s.core_ready && in->fmu.state == STATE_STEP_COMPLETE)
         return evaluate(in, in->s.time, function);
     return fmi2OK;
 }
@@ -201,10 +124,10 @@ static fmi2Status prepare_read(Instance *in, const char *function, const fmi2Val
 static fmi2Status set_value(Instance *in, const char *function, fmi2ValueReference vr, double value) {
     const Variable *variable = &VARIABLES[vr];
     if (variable->causality == CAUSALITY_OUTPUT)
-        return fail(in, "%s: '%s' is an output: it cannot be set", function, variable->name);
-    if (variable->causality == CAUSALITY_PARAMETER && in->s.state == STATE_STEP_COMPLETE)
-        return fail(in, "%s: parameter '%s' is fixed: set it before fmi2ExitInitializationMode (or call fmi2Reset)",
-                    function, variable->name);
+        return fmi2_fail(&in->fmu, "%s: '%s' is an output: it cannot be set", function, variable->name);
+    if (variable->causality == CAUSALITY_PARAMETER && in->fmu.state == STATE_STEP_COMPLETE)
+        return fmi2_fail(&in->fmu, "%s: parameter '%s' is fixed: set it before fmi2ExitInitializationMode (or call "
+                         "fmi2Reset)", function, variable->name);
     in->s.value[vr] = value;
     if (variable->causality == CAUSALITY_INPUT) in->s.dirty = 1;
     return fmi2OK;
@@ -298,11 +221,11 @@ static void log_status_changes(Instance *in, double t) {
         while ((1 << position) != bit) position++;
         if (bit == STATUS_INPUT_NOT_FINITE && (current & bit) && bad != in->s.committed_bad_inputs) started = 1;
         if (started) {
-            char detail[MESSAGE_SIZE / 2];
+            char detail[FMI2_MESSAGE_SIZE / 2];
             condition_detail(in, bit, detail, sizeof detail);
-            log_message(in, fmi2Warning, "t = %g s: %s (%s)", t, STATUS_DESCRIPTIONS[position], detail);
+            fmi2_log(&in->fmu, fmi2Warning, "t = %g s: %s (%s)", t, STATUS_DESCRIPTIONS[position], detail);
         } else if (ended) {
-            log_message(in, fmi2OK, "t = %g s: cleared: %s", t, STATUS_DESCRIPTIONS[position]);
+            fmi2_log(&in->fmu, fmi2OK, "t = %g s: cleared: %s", t, STATUS_DESCRIPTIONS[position]);
         }
     }
     in->s.committed_status = current;
@@ -318,25 +241,20 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     Instance *in = (Instance *)c;
     size_t i;
     int k;
-    if (refused(in, "fmi2SetDebugLogging", ANY_STATE)) return fmi2Error;
-    if (nCategories > 0 && categories == NULL) return fail(in, "fmi2SetDebugLogging: NULL categories for %u names",
-                                                           (unsigned)nCategories);
-    in->logging_on = loggingOn != fmi2False;
-    for (k = 0; k < 5; k++) in->category_enabled[k] = nCategories == 0;
+    if (REFUSED(in, fmi2SetDebugLogging)) return fmi2Error;
+    if (nCategories > 0 && categories == NULL)
+        return fmi2_fail(&in->fmu, "fmi2SetDebugLogging: NULL categories for %u names", (unsigned)nCategories);
+    in->fmu.logging_on = loggingOn != fmi2False;
+    in->fmu.categories = nCategories == 0 ? ALL_CATEGORIES : 0u;
     for (i = 0; i < nCategories; i++) {
-        for (k = 0; k < 5; k++)
-            if (categories[i] != NULL && strcmp(categories[i], CATEGORIES[k]) == 0) break;
-        if (k == 5) {
-            log_message(in, fmi2Warning, "fmi2SetDebugLogging: unknown log category '%s'; the categories are logAll, "
-                        "logStatusWarning, logStatusDiscard, logStatusError, logStatusFatal",
-                        categories[i] ? categories[i] : "(NULL)");
-            continue;
-        }
-        in->category_enabled[k] = 1;
-        if (k == CATEGORY_ALL) {
-            int j;
-            for (j = 0; j < 5; j++) in->category_enabled[j] = 1;
-        }
+        for (k = 0; k < CATEGORY_COUNT; k++)
+            if (categories[i] != NULL && strcmp(categories[i], CATEGORY_NAMES[k]) == 0) break;
+        if (k == CATEGORY_COUNT)
+            fmi2_log(&in->fmu, fmi2Warning, "fmi2SetDebugLogging: unknown log category '%s'; the categories are "
+                     "logAll, logStatusWarning, logStatusDiscard, logStatusError, logStatusFatal",
+                     categories[i] ? categories[i] : "(NULL)");
+        else
+            in->fmu.categories |= k == CATEGORY_ALL ? ALL_CATEGORIES : 1u << k;
     }
     return fmi2OK;
 }
@@ -344,45 +262,24 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
-    Instance probe, *in;
-    int k;
+    Fmi2Common probe = fmi2_common(functions, instanceName, MODEL_NAME, loggingOn);
+    Instance *in;
     (void)visible;
-    memset(&probe, 0, sizeof probe);
-    if (functions == NULL || functions->logger == NULL) return NULL;  /* nothing to report through */
-    probe.logger = functions->logger;
-    probe.environment = functions->componentEnvironment;
-    probe.name = (char *)(instanceName ? instanceName : "ContactForceEstimatorNative");
-    if (instanceName == NULL || instanceName[0] == '\0') {
-        log_message(&probe, fmi2Error, "fmi2Instantiate: the instance name is NULL or empty");
-        return NULL;
-    }
-    if (fmuType != fmi2CoSimulation) {
-        log_message(&probe, fmi2Error, "fmi2Instantiate: ContactForceEstimatorNative is a Co-Simulation FMU only "
-                    "(fmuType %d asked for)", (int)fmuType);
-        return NULL;
-    }
-    if (fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0) {
-        log_message(&probe, fmi2Error, "fmi2Instantiate: GUID %s does not match this FMU's %s (a model description "
-                    "of another FMU or build)", fmuGUID ? fmuGUID : "(NULL)", MODEL_GUID);
-        return NULL;
-    }
-    if (fmuResourceLocation == NULL || strncmp(fmuResourceLocation, "file:", 5) != 0) {
-        log_message(&probe, fmi2Error, "fmi2Instantiate: the resource location %s is not a file: URI",
-                    fmuResourceLocation ? fmuResourceLocation : "(NULL)");
-        return NULL;
-    }
+    if (probe.logger == NULL) return NULL;  /* nothing to report through */
+    if (fmi2_instance_refused(&probe, MODEL_NAME, instanceName, fmuType)) return NULL;
+    if (fmi2_guid_refused(&probe, fmuGUID, MODEL_GUID)) return NULL;
+    if (fmuResourceLocation == NULL || strncmp(fmuResourceLocation, "file:", 5) != 0)
+        return fmi2_refuse_instance(&probe, "the resource location %s is not a file: URI",
+                                    fmuResourceLocation ? fmuResourceLocation : "(NULL)");
     in = (Instance *)calloc(1, sizeof *in);
     if (in != NULL) in->name = (char *)malloc(strlen(instanceName) + 1);
     if (in == NULL || in->name == NULL) {
         free(in);
-        log_message(&probe, fmi2Error, "fmi2Instantiate: out of memory");
-        return NULL;
+        return fmi2_refuse_instance(&probe, "out of memory");
     }
     strcpy(in->name, instanceName);
-    in->logger = functions->logger;
-    in->environment = functions->componentEnvironment;
-    in->logging_on = loggingOn != fmi2False;
-    for (k = 0; k < 5; k++) in->category_enabled[k] = 1;
+    in->fmu = probe;
+    in->fmu.name = in->name;
     set_start_values(&in->s);
     return in;
 }
@@ -398,18 +295,20 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     Instance *in = (Instance *)c;
     (void)toleranceDefined, (void)tolerance;
-    if (refused(in, "fmi2SetupExperiment", STATE_INSTANTIATED)) return fmi2Error;
-    if (!isfinite(startTime)) return fail(in, "fmi2SetupExperiment: start time %g s is not finite", startTime);
+    if (REFUSED(in, fmi2SetupExperiment)) return fmi2Error;
+    if (!isfinite(startTime))
+        return fmi2_fail(&in->fmu, "fmi2SetupExperiment: start time %g s is not finite", startTime);
     if (stopTimeDefined && !(stopTime >= startTime))
-        return fail(in, "fmi2SetupExperiment: stop time %g s is before the start time %g s", stopTime, startTime);
+        return fmi2_fail(&in->fmu, "fmi2SetupExperiment: stop time %g s is before the start time %g s", stopTime,
+                         startTime);
     in->s.time = startTime;
     return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     Instance *in = (Instance *)c;
-    if (refused(in, "fmi2EnterInitializationMode", STATE_INSTANTIATED)) return fmi2Error;
-    in->s.state = STATE_INITIALIZATION;
+    if (REFUSED(in, fmi2EnterInitializationMode)) return fmi2Error;
+    in->fmu.state = AFTER_fmi2EnterInitializationMode;
     return fmi2OK;
 }
 
@@ -417,12 +316,12 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Instance *in = (Instance *)c;
     VehicleParameters vehicle;
     ObserverSettings settings;
-    char errors[MESSAGE_SIZE];
-    if (refused(in, "fmi2ExitInitializationMode", STATE_INITIALIZATION)) return fmi2Error;
+    char errors[FMI2_MESSAGE_SIZE];
+    if (REFUSED(in, fmi2ExitInitializationMode)) return fmi2Error;
     if (parameter_errors(&in->s, errors, sizeof errors)) {
         in->s.value[VR_estimator_status] = STATUS_PARAMETER_ERROR;
-        return fail(in, "ContactForceEstimator cannot run: %s. Correct the parameters, then call fmi2Reset or "
-                    "instantiate again.", errors);
+        return fmi2_fail(&in->fmu, "ContactForceEstimator cannot run: %s. Correct the parameters, then call fmi2Reset "
+                         "or instantiate again.", errors);
     }
     memset(&vehicle, 0, sizeof vehicle);  /* padding too: a restored state's core is compared byte for byte */
     memset(&settings, 0, sizeof settings);
@@ -444,17 +343,17 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
             snprintf(wheels, sizeof wheels, "super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: "
                      "omega_f %.3g rad/s3, omega_r %.3g rad/s3", estimator_levant_bound(alpha[1], lambda_[1]),
                      estimator_levant_bound(alpha[2], lambda_[2]));
-        log_message(in, fmi2OK, "yaw rate: Kalman differentiator (q_r %g rad2/s7, noise_r %g rad/s; %s); wheel "
-                    "speeds: %s", settings.q_r, settings.noise_r, model, wheels);
+        fmi2_log(&in->fmu, fmi2OK, "yaw rate: Kalman differentiator (q_r %g rad2/s7, noise_r %g rad/s; %s); wheel "
+                 "speeds: %s", settings.q_r, settings.noise_r, model, wheels);
     } else if (settings.observer != OBSERVER_FIRST_ORDER) {
         double alpha[CHANNEL_COUNT], lambda_[CHANNEL_COUNT];
         estimator_super_twisting_gains(&settings, alpha, lambda_);
-        log_message(in, fmi2OK, "super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: yaw_rate %.3g "
-                    "rad/s3, omega_f %.3g rad/s3, omega_r %.3g rad/s3", estimator_levant_bound(alpha[0], lambda_[0]),
-                    estimator_levant_bound(alpha[1], lambda_[1]), estimator_levant_bound(alpha[2], lambda_[2]));
+        fmi2_log(&in->fmu, fmi2OK, "super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: yaw_rate %.3g "
+                 "rad/s3, omega_f %.3g rad/s3, omega_r %.3g rad/s3", estimator_levant_bound(alpha[0], lambda_[0]),
+                 estimator_levant_bound(alpha[1], lambda_[1]), estimator_levant_bound(alpha[2], lambda_[2]));
     }
     if (!settings.spring_tracking) {
-        log_message(in, fmi2OK, "spring forces: read as they come (spring_tracking off)");
+        fmi2_log(&in->fmu, fmi2OK, "spring forces: read as they come (spring_tracking off)");
     } else {
         const VehicleParameters *v = &in->s.core.vehicle;
         char roll[160], axles[160], pitch[160];
@@ -472,34 +371,35 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
             snprintf(pitch, sizeof pitch, "the body's heave and pitch on both axles, I_y_s %g kg.m2", v->I_y_s);
         else
             snprintf(pitch, sizeof pitch, "each axle's springs carry a body of their own (I_y_s 0)");
-        log_message(in, fmi2OK, "spring forces: tracked between their frames (noise_F_s %g N); %s; %s; %s",
-                    settings.noise_F_s, roll, axles, pitch);
+        fmi2_log(&in->fmu, fmi2OK, "spring forces: tracked between their frames (noise_F_s %g N); %s; %s; %s",
+                 settings.noise_F_s, roll, axles, pitch);
     }
     if (settings.lateral_mode == LATERAL_MODE_PAPER)
-        log_message(in, fmi2OK, "lateral forces: the paper's a_x and yaw equations (lateral_mode 1, no filter)");
+        fmi2_log(&in->fmu, fmi2OK, "lateral forces: the paper's a_x and yaw equations (lateral_mode 1, no filter)");
     else if (!settings.lateral_filter)
-        log_message(in, fmi2OK, "lateral forces: the a_y and yaw balance, as it comes (lateral_filter off)");
+        fmi2_log(&in->fmu, fmi2OK, "lateral forces: the a_y and yaw balance, as it comes (lateral_filter off)");
     else
-        log_message(in, fmi2OK, "lateral forces: the a_y and yaw balance, each axle's as its load times a smooth "
-                    "force-to-load ratio (q_lateral_filter %g 1/s3, noise_a_y %g m/s2)", settings.q_lateral_filter,
-                    settings.noise_a_y);
+        fmi2_log(&in->fmu, fmi2OK, "lateral forces: the a_y and yaw balance, each axle's as its load times a smooth "
+                 "force-to-load ratio (q_lateral_filter %g 1/s3, noise_a_y %g m/s2)", settings.q_lateral_filter,
+                 settings.noise_a_y);
     in->s.core_ready = 1;
     in->s.dirty = 1;
-    in->s.state = STATE_STEP_COMPLETE;
+    in->fmu.state = AFTER_fmi2ExitInitializationMode;
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
     Instance *in = (Instance *)c;
-    if (refused(in, "fmi2Terminate", STATE_STEP_COMPLETE | STATE_ERROR)) return fmi2Error;
-    in->s.state = STATE_TERMINATED;
+    if (REFUSED(in, fmi2Terminate)) return fmi2Error;
+    in->fmu.state = STATE_TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component c) {
     Instance *in = (Instance *)c;
-    if (refused(in, "fmi2Reset", ANY_STATE)) return fmi2Error;
+    if (REFUSED(in, fmi2Reset)) return fmi2Error;
     set_start_values(&in->s);
+    in->fmu.state = AFTER_fmi2Reset;
     return fmi2OK;
 }
 
@@ -532,14 +432,14 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
     Instance *in = (Instance *)c;
     (void)vr, (void)value;
-    if (refused(in, "fmi2GetString", GETTER_STATES)) return fmi2Error;
-    return nvr == 0 ? fmi2OK : fail(in, "fmi2GetString: the FMU has no String variables");
+    if (REFUSED(in, fmi2GetString)) return fmi2Error;
+    return nvr == 0 ? fmi2OK : fmi2_fail(&in->fmu, "fmi2GetString: the FMU has no String variables");
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     Instance *in = (Instance *)c;
     size_t i;
-    if (refused(in, "fmi2SetReal", SETTER_STATES)) return fmi2Error;
+    if (REFUSED(in, fmi2SetReal)) return fmi2Error;
     if (bad_references(in, "fmi2SetReal", vr, nvr, TYPE_REAL, value, NULL)) return fmi2Error;
     for (i = 0; i < nvr; i++)
         if (set_value(in, "fmi2SetReal", vr[i], value[i]) != fmi2OK) return fmi2Error;
@@ -549,7 +449,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
     Instance *in = (Instance *)c;
     size_t i;
-    if (refused(in, "fmi2SetInteger", SETTER_STATES)) return fmi2Error;
+    if (REFUSED(in, fmi2SetInteger)) return fmi2Error;
     if (bad_references(in, "fmi2SetInteger", vr, nvr, TYPE_INTEGER, value, NULL)) return fmi2Error;
     for (i = 0; i < nvr; i++)
         if (set_value(in, "fmi2SetInteger", vr[i], (double)value[i]) != fmi2OK) return fmi2Error;
@@ -559,7 +459,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
     Instance *in = (Instance *)c;
     size_t i;
-    if (refused(in, "fmi2SetBoolean", SETTER_STATES)) return fmi2Error;
+    if (REFUSED(in, fmi2SetBoolean)) return fmi2Error;
     if (bad_references(in, "fmi2SetBoolean", vr, nvr, TYPE_BOOLEAN, value, NULL)) return fmi2Error;
     for (i = 0; i < nvr; i++)
         if (set_value(in, "fmi2SetBoolean", vr[i], value[i] != fmi2False ? 1.0 : 0.0) != fmi2OK) return fmi2Error;
@@ -569,8 +469,8 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
     Instance *in = (Instance *)c;
     (void)vr, (void)value;
-    if (refused(in, "fmi2SetString", SETTER_STATES)) return fmi2Error;
-    return nvr == 0 ? fmi2OK : fail(in, "fmi2SetString: the FMU has no String variables");
+    if (REFUSED(in, fmi2SetString)) return fmi2Error;
+    return nvr == 0 ? fmi2OK : fmi2_fail(&in->fmu, "fmi2SetString: the FMU has no String variables");
 }
 
 /* -- FMU state ----------------------------------------------------------------------------------------- */
@@ -617,19 +517,20 @@ static uint64_t fnv1a(const unsigned char *bytes, size_t size) {
     return hash;
 }
 
-/* What fmi2GetFMUstate hands out: the instance state behind a tag, so that a pointer the FMU did
-   not make (or has freed) is refused instead of read. */
+/* What fmi2GetFMUstate hands out: the instance state and the state machine's behind a tag, so that a pointer the
+   FMU did not make (or has freed) is refused instead of read. */
 #define SAVED_TAG 0x54434645535441ull  /* "TCFESTA" */
 typedef struct {
     uint64_t tag;
+    MachineState state;
     InstanceState s;
 } SavedState;
 
 static SavedState *saved_state(Instance *in, const char *function, fmi2FMUstate state) {
     SavedState *saved = (SavedState *)state;
     if (saved == NULL || saved->tag != SAVED_TAG) {
-        fail(in, "%s: this is not an FMU state that fmi2GetFMUstate or fmi2DeSerializeFMUstate gave (or it was freed)",
-             function);
+        fmi2_fail(&in->fmu, "%s: this is not an FMU state that fmi2GetFMUstate or fmi2DeSerializeFMUstate gave (or it "
+                  "was freed)", function);
         return NULL;
     }
     return saved;
@@ -638,14 +539,15 @@ static SavedState *saved_state(Instance *in, const char *function, fmi2FMUstate 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Instance *in = (Instance *)c;
     SavedState *saved;
-    if (refused(in, "fmi2GetFMUstate", ANY_STATE)) return fmi2Error;
-    if (FMUstate == NULL) return fail(in, "fmi2GetFMUstate: NULL state pointer");
+    if (REFUSED(in, fmi2GetFMUstate)) return fmi2Error;
+    if (FMUstate == NULL) return fmi2_fail(&in->fmu, "fmi2GetFMUstate: NULL state pointer");
     if (*FMUstate != NULL) {  /* FMI 2.0: a state given back is overwritten */
         if ((saved = saved_state(in, "fmi2GetFMUstate", *FMUstate)) == NULL) return fmi2Error;
     } else if ((saved = (SavedState *)malloc(sizeof *saved)) == NULL) {
-        return fail(in, "fmi2GetFMUstate: out of memory");
+        return fmi2_fail(&in->fmu, "fmi2GetFMUstate: out of memory");
     }
     saved->tag = SAVED_TAG;
+    saved->state = in->fmu.state;
     saved->s = in->s;
     *FMUstate = saved;
     return fmi2OK;
@@ -654,8 +556,9 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     Instance *in = (Instance *)c;
     SavedState *saved;
-    if (refused(in, "fmi2SetFMUstate", ANY_STATE)) return fmi2Error;
+    if (REFUSED(in, fmi2SetFMUstate)) return fmi2Error;
     if ((saved = saved_state(in, "fmi2SetFMUstate", FMUstate)) == NULL) return fmi2Error;
+    in->fmu.state = saved->state;
     in->s = saved->s;
     return fmi2OK;
 }
@@ -663,7 +566,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Instance *in = (Instance *)c;
     SavedState *saved;
-    if (refused(in, "fmi2FreeFMUstate", ANY_STATE)) return fmi2Error;
+    if (REFUSED(in, fmi2FreeFMUstate)) return fmi2Error;
     if (FMUstate == NULL || *FMUstate == NULL) return fmi2OK;
     if ((saved = saved_state(in, "fmi2FreeFMUstate", *FMUstate)) == NULL) return fmi2Error;
     saved->tag = 0;  /* a second free is refused, not a double free */
@@ -674,8 +577,8 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     Instance *in = (Instance *)c;
-    if (refused(in, "fmi2SerializedFMUstateSize", ANY_STATE)) return fmi2Error;
-    if (size == NULL) return fail(in, "fmi2SerializedFMUstateSize: NULL size");
+    if (REFUSED(in, fmi2SerializedFMUstateSize)) return fmi2Error;
+    if (size == NULL) return fmi2_fail(&in->fmu, "fmi2SerializedFMUstateSize: NULL size");
     if (saved_state(in, "fmi2SerializedFMUstateSize", FMUstate) == NULL) return fmi2Error;
     *size = STATE_BYTES;
     return fmi2OK;
@@ -701,10 +604,10 @@ static int is_flag(double v) { return v == 0.0 || v == 1.0; }
 /* A whole number in [0, end): a status or a bit mask kept as a double. */
 static int is_code(double v, double end) { return v == floor(v) && v >= 0.0 && v < end; }
 
-/* The instance state of `values` (machine state `machine`), or NULL and what is wrong with them: the checks of the
+/* The instance state of `values`, or NULL and what is wrong with them: the checks of the
  * Python FMU's (contact_force_estimator_fmu.py _restored), in its order; the core is built from the parameter values,
  * so that a crafted state cannot give it others. */
-static const char *state_of_values(const double values[FMU_STATE_VALUE_COUNT], int machine, InstanceState *s) {
+static const char *state_of_values(const double values[FMU_STATE_VALUE_COUNT], InstanceState *s) {
     VehicleParameters vehicle;
     ObserverSettings settings;
     const double *x, *before;
@@ -727,7 +630,6 @@ static const char *state_of_values(const double values[FMU_STATE_VALUE_COUNT], i
         || !is_code(before[X_STATUS], 2147483648.0) || !is_code(before[X_BAD_INPUTS], (double)(1u << INPUT_COUNT)))
         return "a status or an input mask that is not one of this FMU";
     memset(s, 0, sizeof *s);
-    s->state = (ModelState)machine;
     s->time = values[0];
     memcpy(s->value, values + 1, sizeof s->value);
     s->dirty = (int)values[k];
@@ -753,14 +655,14 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     double values[FMU_STATE_VALUE_COUNT];
     unsigned char *bytes = (unsigned char *)serializedState;
     int i;
-    if (refused(in, "fmi2SerializeFMUstate", ANY_STATE)) return fmi2Error;
+    if (REFUSED(in, fmi2SerializeFMUstate)) return fmi2Error;
     if ((saved = saved_state(in, "fmi2SerializeFMUstate", FMUstate)) == NULL) return fmi2Error;
-    if (serializedState == NULL) return fail(in, "fmi2SerializeFMUstate: NULL buffer");
+    if (serializedState == NULL) return fmi2_fail(&in->fmu, "fmi2SerializeFMUstate: NULL buffer");
     if (size < STATE_BYTES)
-        return fail(in, "fmi2SerializeFMUstate: buffer of %zu bytes, %d needed (fmi2SerializedFMUstateSize)", size,
-                    STATE_BYTES);
+        return fmi2_fail(&in->fmu, "fmi2SerializeFMUstate: buffer of %zu bytes, %d needed (fmi2SerializedFMUstateSize)",
+                         size, STATE_BYTES);
     memcpy(bytes, GUARD_MAGIC, GUARD_HEADER - 1);
-    bytes[GUARD_HEADER - 1] = (unsigned char)saved->s.state;
+    bytes[GUARD_HEADER - 1] = (unsigned char)saved->state;
     memcpy(bytes + GUARD_HEADER, FMU_STATE_MAGIC, 8);
     put_u64(bytes + GUARD_HEADER + 8, FMU_STATE_VERSION, 4);
     put_u64(bytes + GUARD_HEADER + 12, FMU_STATE_VALUE_COUNT, 4);
@@ -775,44 +677,48 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                                    fmi2FMUstate *FMUstate) {
     Instance *in = (Instance *)c;
     const unsigned char *bytes = (const unsigned char *)serializedState;
+    Fmi2Common *fmu;
     SavedState *saved;
     InstanceState candidate;
     double values[FMU_STATE_VALUE_COUNT];
     const char *wrong;
     int i, machine;
-    if (refused(in, "fmi2DeSerializeFMUstate", ANY_STATE)) return fmi2Error;
-    if (serializedState == NULL || FMUstate == NULL) return fail(in, "fmi2DeSerializeFMUstate: NULL bytes or state");
+    if (REFUSED(in, fmi2DeSerializeFMUstate)) return fmi2Error;
+    fmu = &in->fmu;
+    if (serializedState == NULL || FMUstate == NULL)
+        return fmi2_fail(fmu, "fmi2DeSerializeFMUstate: NULL bytes or state");
     if (*FMUstate != NULL && saved_state(in, "fmi2DeSerializeFMUstate", *FMUstate) == NULL) return fmi2Error;
     if (size < GUARD_HEADER || memcmp(bytes, GUARD_MAGIC, GUARD_HEADER - 1) != 0)
-        return fail(in, "fmi2DeSerializeFMUstate: refused: not a state of the estimator FMUs (%zu bytes without the "
-                    "FMU's header)", size);
+        return fmi2_fail(fmu, "fmi2DeSerializeFMUstate: refused: not a state of the estimator FMUs (%zu bytes without "
+                         "the FMU's header)", size);
     machine = bytes[GUARD_HEADER - 1];
     if (!(machine & ANY_STATE) || (machine & (machine - 1)) != 0)
-        return fail(in, "fmi2DeSerializeFMUstate: refused: state machine code %d", machine);
+        return fmi2_fail(fmu, "fmi2DeSerializeFMUstate: refused: state machine code %d", machine);
     if (size < VALUES_AT + 8)
-        return fail(in, "fmi2DeSerializeFMUstate: refused: truncated: %zu bytes, shorter than a state's header",
-                    size - GUARD_HEADER);
+        return fmi2_fail(fmu, "fmi2DeSerializeFMUstate: refused: truncated: %zu bytes, shorter than a state's header",
+                         size - GUARD_HEADER);
     if (memcmp(bytes + GUARD_HEADER, FMU_STATE_MAGIC, 8) != 0)
-        return fail(in, "fmi2DeSerializeFMUstate: refused: not a state of the estimator FMUs (the bytes do not start "
-                    "with %s)", FMU_STATE_MAGIC);
+        return fmi2_fail(fmu, "fmi2DeSerializeFMUstate: refused: not a state of the estimator FMUs (the bytes do not "
+                         "start with %s)", FMU_STATE_MAGIC);
     if (get_u64(bytes + GUARD_HEADER + 8, 4) != FMU_STATE_VERSION)
-        return fail(in, "fmi2DeSerializeFMUstate: refused: state format version %u; this FMU reads version %u",
-                    (unsigned)get_u64(bytes + GUARD_HEADER + 8, 4), FMU_STATE_VERSION);
+        return fmi2_fail(fmu, "fmi2DeSerializeFMUstate: refused: state format version %u; this FMU reads version %u",
+                         (unsigned)get_u64(bytes + GUARD_HEADER + 8, 4), FMU_STATE_VERSION);
     if (get_u64(bytes + GUARD_HEADER + 16, 8) != FMU_STATE_LAYOUT_HASH
         || get_u64(bytes + GUARD_HEADER + 12, 4) != FMU_STATE_VALUE_COUNT)
-        return fail(in, "fmi2DeSerializeFMUstate: refused: a state of another build of the estimator");
+        return fmi2_fail(fmu, "fmi2DeSerializeFMUstate: refused: a state of another build of the estimator");
     if (size != STATE_BYTES)
-        return fail(in, "fmi2DeSerializeFMUstate: refused: %zu bytes, a state has %d (truncated or extended)",
-                    size - GUARD_HEADER, STATE_BYTES - GUARD_HEADER);
+        return fmi2_fail(fmu, "fmi2DeSerializeFMUstate: refused: %zu bytes, a state has %d (truncated or extended)",
+                         size - GUARD_HEADER, STATE_BYTES - GUARD_HEADER);
     if (fnv1a(bytes + GUARD_HEADER, STATE_BYTES - 8 - GUARD_HEADER) != get_u64(bytes + STATE_BYTES - 8, 8))
-        return fail(in, "fmi2DeSerializeFMUstate: refused: checksum does not match: the bytes were changed after "
-                    "fmi2SerializeFMUstate");
+        return fmi2_fail(fmu, "fmi2DeSerializeFMUstate: refused: checksum does not match: the bytes were changed after "
+                         "fmi2SerializeFMUstate");
     for (i = 0; i < FMU_STATE_VALUE_COUNT; i++) values[i] = get_f64(bytes + VALUES_AT + 8 * i);
-    if ((wrong = state_of_values(values, machine, &candidate)) != NULL)
-        return fail(in, "fmi2DeSerializeFMUstate: the bytes are not a state this FMU can be in (%s)", wrong);
+    if ((wrong = state_of_values(values, &candidate)) != NULL)
+        return fmi2_fail(fmu, "fmi2DeSerializeFMUstate: the bytes are not a state this FMU can be in (%s)", wrong);
     saved = *FMUstate != NULL ? (SavedState *)*FMUstate : (SavedState *)malloc(sizeof *saved);
-    if (saved == NULL) return fail(in, "fmi2DeSerializeFMUstate: out of memory");
+    if (saved == NULL) return fmi2_fail(fmu, "fmi2DeSerializeFMUstate: out of memory");
     saved->tag = SAVED_TAG;
+    saved->state = (MachineState)machine;
     saved->s = candidate;
     *FMUstate = saved;
     return fmi2OK;
@@ -823,8 +729,8 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
     Instance *in = (Instance *)c;
     (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
-    if (refused(in, "fmi2GetDirectionalDerivative", ANY_STATE)) return fmi2Error;
-    return fail(in, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative is false)");
+    if (in == NULL) return fmi2Error;
+    return fmi2_fail(&in->fmu, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative is false)");
 }
 
 /* -- Co-Simulation ---------------------------------------------------------------------------------------- */
@@ -833,16 +739,16 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
                                        const fmi2Integer order[], const fmi2Real value[]) {
     Instance *in = (Instance *)c;
     (void)vr, (void)nvr, (void)order, (void)value;
-    if (refused(in, "fmi2SetRealInputDerivatives", ANY_STATE)) return fmi2Error;
-    return fail(in, "fmi2SetRealInputDerivatives: not provided (canInterpolateInputs is false)");
+    if (in == NULL) return fmi2Error;
+    return fmi2_fail(&in->fmu, "fmi2SetRealInputDerivatives: not provided (canInterpolateInputs is false)");
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
     Instance *in = (Instance *)c;
     (void)vr, (void)nvr, (void)order, (void)value;
-    if (refused(in, "fmi2GetRealOutputDerivatives", ANY_STATE)) return fmi2Error;
-    return fail(in, "fmi2GetRealOutputDerivatives: not provided (maxOutputDerivativeOrder is 0)");
+    if (in == NULL) return fmi2Error;
+    return fmi2_fail(&in->fmu, "fmi2GetRealOutputDerivatives: not provided (maxOutputDerivativeOrder is 0)");
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
@@ -850,9 +756,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     Instance *in = (Instance *)c;
     double t = currentCommunicationPoint, h = communicationStepSize;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (refused(in, "fmi2DoStep", STATE_STEP_COMPLETE)) return fmi2Error;
-    if (!isfinite(t) || !isfinite(h) || !(h > 0.0) || !isfinite(t + h))
-        return fail(in, "fmi2DoStep: communication point %g s and step %g s: both must be finite and the step > 0", t, h);
+    if (REFUSED(in, fmi2DoStep) || fmi2_step_refused(&in->fmu, t, h)) return fmi2Error;
     if (in->s.dirty || !estimator_has_sample_at(&in->s.core, t)) {
         fmi2Status status = evaluate(in, t, "fmi2DoStep");
         if (status != fmi2OK) return status;
@@ -864,14 +768,14 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
     Instance *in = (Instance *)c;
-    if (refused(in, "fmi2CancelStep", ANY_STATE)) return fmi2Error;
-    return fail(in, "fmi2CancelStep: fmi2DoStep always completes (canRunAsynchronuously is false)");
+    if (REFUSED(in, fmi2CancelStep)) return fmi2Error;
+    return fmi2_fail(&in->fmu, "fmi2CancelStep: fmi2DoStep always completes (canRunAsynchronuously is false)");
 }
 
 static fmi2Status no_status(fmi2Component c, const char *function) {
     Instance *in = (Instance *)c;
-    if (refused(in, function, ANY_STATE)) return fmi2Error;
-    log_message(in, fmi2Warning, "%s: no asynchronous step to report on (canRunAsynchronuously is false)", function);
+    if (in == NULL) return fmi2Error;
+    fmi2_log(&in->fmu, fmi2Warning, "%s: no asynchronous step to report on (canRunAsynchronuously is false)", function);
     return fmi2Discard;
 }
 
