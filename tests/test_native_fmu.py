@@ -321,6 +321,8 @@ def test_wrong_calls_and_arguments_are_errors_with_a_message_never_a_crash(nativ
             a.reset(); a.setupExperiment(startTime=0.0); a.enterInitializationMode(); a.exitInitializationMode()
             attempt("doStep " + label, a.doStep, t, h)
         attempt("doStep in the error state", a.doStep, 0.0, 0.01)
+        attempt("terminate in the error state", a.terminate)
+        attempt("set an input after terminate in the error state", a.setReal, [0], [0.1])
         a.reset(); a.setupExperiment(startTime=0.0); a.enterInitializationMode(); a.exitInitializationMode()
         a.doStep(0.0, 0.01); a.terminate()
         attempt("set an input after terminate", a.setReal, [0], [0.1])
@@ -352,12 +354,14 @@ def test_wrong_calls_and_arguments_are_errors_with_a_message_never_a_crash(nativ
         "doStep t = nan": "both must be finite and the step > 0",
         "doStep t + h = inf": "both must be finite and the step > 0",
         "doStep in the error state": "refused: the instance is in the error state",
+        # fmi2Terminate does not leave the error state (as in the Python FMUs: fmi2_scaffold.h)
+        "set an input after terminate in the error state": "fmi2SetReal refused: the instance is in the error state",
         "set an input after terminate": "fmi2SetReal is not allowed while the instance is terminated",
     }
     for name, text in expected.items():
         status, messages = results[name]
         assert "failed with status 3" in status and any(text in m for m in messages), (name, results[name])
-    assert results["doStep after reset"][0] == "ok"
+    assert results["terminate in the error state"][0] == "ok" and results["doStep after reset"][0] == "ok"
 
 
 def drive(fmu: FmuInstance, rows: np.ndarray, times: np.ndarray, k_from: int, k_to: int) -> np.ndarray:

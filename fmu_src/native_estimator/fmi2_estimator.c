@@ -391,7 +391,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 fmi2Status fmi2Terminate(fmi2Component c) {
     Instance *in = (Instance *)c;
     if (REFUSED(in, fmi2Terminate)) return fmi2Error;
-    in->fmu.state = STATE_TERMINATED;
+    in->fmu.state = fmi2_after_terminate(in->fmu.state);
     return fmi2OK;
 }
 
