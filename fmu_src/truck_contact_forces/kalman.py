@@ -86,17 +86,19 @@ _UPDATES: dict = {}
 
 def _compiled_update(n: int):
     rows, columns = upper_triangle(n)
-    lines = ["def update(x, P, PH, s, innovation):", "    inverse = 1.0 / s"]
-    lines += [f"    g{i} = PH[{i}] * inverse" for i in range(n)]
+    lines = ["def update(x, P, PH, s, innovation):", "    inverse = 1.0 / s",
+             f"    {', '.join(f'ph{i}' for i in range(n))}, = PH"]
+    lines += [f"    g{i} = ph{i} * inverse" for i in range(n)]
     lines.append("    return ((" + ", ".join(f"x[{i}] + g{i} * innovation" for i in range(n)) + ",), (" +
-                 ", ".join(f"P[{k}] - g{i} * PH[{j}]" for k, (i, j) in enumerate(zip(rows, columns))) + ",))")
+                 ", ".join(f"P[{k}] - g{i} * ph{j}" for k, (i, j) in enumerate(zip(rows, columns))) + ",))")
     return _function(lines, "update")
 
 
 def _compiled_innovation(n: int, index: tuple, ones: tuple):
     columns = packed_columns(n)
-    weighted = lambda t, value: value if ones[t] else f"(H[{t}] * {value})"  # noqa: E731
-    lines = ["def innovation(x, P, H, z, noise_variance):"]
+    weighted = lambda t, value: value if ones[t] else f"(h{t} * {value})"  # noqa: E731
+    lines = ["def innovation(x, P, H, z, noise_variance):",
+             f"    {', '.join(f'h{t}' if not ones[t] else '_' for t in range(len(index)))}, = H"]
     for i in range(n):
         lines.append(f"    ph{i} = " + " + ".join(weighted(t, f"P[{columns[i][j]}]") for t, j in enumerate(index)))
     lines.append("    s = " + " + ".join(["noise_variance"] + [weighted(t, f"ph{j}") for t, j in enumerate(index)]))
@@ -163,9 +165,13 @@ def _compile(shape: TransitionShape, ones: tuple[bool, ...]):
         position += len(columns)
 
     def term(r: int, t: int, value: str) -> str:
-        return value if flags[r][t] else f"(c[{r}][{t}] * {value})"
+        return value if flags[r][t] else f"(c{r}_{t} * {value})"
 
-    lines = ["def predict(x, P, c, Q, moved):", "    if moved is None:", "        x_new = list(x)"]
+    lines = ["def predict(x, P, c, Q, moved):"]
+    for r, columns in enumerate(shape.columns):  # each coefficient read once
+        names = [f"c{r}_{t}" if not flags[r][t] else "_" for t in range(len(columns))]
+        lines.append(f"    {', '.join(names)}, = c[{r}]")
+    lines += ["    if moved is None:", "        x_new = list(x)"]
     for r, (i, columns) in enumerate(zip(shape.rows, shape.columns)):
         lines.append(f"        x_new[{i}] = " + _sum([term(r, t, f"x[{k}]") for t, k in enumerate(columns)]))
     lines.append("        moved = tuple(x_new)")
