@@ -79,18 +79,25 @@ def _concrete(value) -> bool:
 
 
 def sqrt(v):
-    return math.sqrt(v) if _concrete(v) else np.sqrt(v)
+    if v.__class__ is float:  # the float path, tested first
+        return _sqrt(v)
+    return _sqrt(v) if _concrete(v) else np.sqrt(v)
 
 
 def exp(v):
-    return math.exp(v) if _concrete(v) else np.exp(v)
+    if v.__class__ is float:
+        return _exp(v)
+    return _exp(v) if _concrete(v) else np.exp(v)
 
 
 def sin_cos(angle):
     """(sin, cos) of a float with `math` (fast in the per-step path), else with numpy (arrays, symbols)."""
-    if _concrete(angle):
-        return math.sin(angle), math.cos(angle)
+    if angle.__class__ is float or _concrete(angle):
+        return _sin(angle), _cos(angle)
     return np.sin(angle), np.cos(angle)
+
+
+_sqrt, _exp, _sin, _cos = math.sqrt, math.exp, math.sin, math.cos
 
 
 def sign(v):
@@ -119,6 +126,8 @@ def logical_and(a, b):
 
 
 def logical_or(a, b):
+    if (a is True or a is False) and (b is True or b is False):  # the float path, tested first
+        return a or b
     if _concrete(a) and _concrete(b):
         return bool(a) or bool(b)
     import casadi
@@ -126,6 +135,8 @@ def logical_or(a, b):
 
 
 def logical_not(a):
+    if a is True or a is False:  # the float path, tested first
+        return not a
     if _concrete(a):
         return not a
     import casadi
