@@ -7,7 +7,8 @@
   gives the Python function's values bit for bit on 2000 random argument sets (the libm being the
   same, linux64); the functions of the state are checked on whole manoeuvres by
   tests/test_native_core.py;
-- the state layout the C sees is the one `truck_contract.state_vector` gives the Python.
+- the state layout the C sees is the one `truck_contract.state_vector` gives the Python;
+- a choice computes only the side it takes (`fmu_build/sx_c.py`), and gives the Python's value bit for bit.
 """
 
 from __future__ import annotations
@@ -22,9 +23,11 @@ import zipfile
 
 import pytest
 
-from fmu_build.equations import (GENERATED, HEADER_NAME, LAYOUT_NAME, OBJECT_TYPES, SOURCE_NAME, generate,
+from fmu_build.equations import (GENERATED, HEADER_NAME, LAYOUT_NAME, OBJECT_TYPES, SOURCE_NAME, _casadi, generate,
                                  layout_macros, traced, write_equations)
 from fmu_build.native_fmu import CFLAGS, HAND_WRITTEN
+from fmu_build.sx_c import function_c
+from truck_contract.algebra import branch, exp, select, sin_cos
 from truck_contact_forces.estimator import EstimatorState
 from truck_contract.state_vector import flatten, slots
 
@@ -127,11 +130,44 @@ def test_each_scalar_function_gives_the_python_values_bitwise(index, equations_l
         arg = (ctypes.POINTER(ctypes.c_double) * max(n_in, 1))(*[ctypes.pointer(v) for v in inputs])
         res = (ctypes.POINTER(ctypes.c_double) * len(sizes))(*[ctypes.cast(o, ctypes.POINTER(ctypes.c_double))
                                                                 for o in outputs])
-        
-        
         assert compiled(arg, res) == 0
         got = [v for o in outputs for v in o]
         compared += 1
         differing += any(g != e and not (math.isnan(g) and math.isnan(e)) for g, e in zip(got, expected))
     assert compared > CASES // 4, f"{entry.function.__name__}: only {compared} cases in the function's domain"
     assert differing == 0, f"{entry.function.__name__}: {differing} of {compared} cases differ from the Python"
+
+
+def _two_sided(c, x):
+    """A choice of two computations and a choice of values whose results are used again; for x > 1 the
+    choice takes a -0.0 (computed: CasADi keeps no constant -0.0)."""
+    y = branch(c > 0.0, lambda: sin_cos(x)[0] * 3.0, lambda: exp(x) - 1.0)
+    z = select(x > 1.0, (0.0 - x) * 0.0, y)
+    return y + z, z
+
+
+def test_a_choice_computes_only_the_side_it_takes(tmp_path):
+    casadi = _casadi()
+    c, x = casadi.SX.sym("c"), casadi.SX.sym("x")
+    function = casadi.Function("two_sided", [c, x], list(_two_sided(c, x)))
+    code = function_c(function, casadi, "two_sided")
+    lines = code.splitlines()
+    sine = next(i for i, line in enumerate(lines) if "sin(" in line)
+    exponential = next(i for i, line in enumerate(lines) if "exp(" in line)
+    opening = lambda i: next(lines[k] for k in range(i, -1, -1) if lines[k].strip().startswith("if ("))  # noqa: E731
+    assert opening(sine).strip().startswith("if (v") and opening(exponential).strip().startswith("if (!v"), code
+    source = tmp_path / "two_sided.c"
+    source.write_text("#include <math.h>\n" + code)
+    library = tmp_path / "two_sided.so"
+    done = subprocess.run(["gcc", *CFLAGS, "-shared", "-fPIC", str(source), "-o", str(library), "-lm"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    compiled = ctypes.CDLL(str(library)).two_sided
+    for case in [(1.0, 0.5), (-1.0, 0.5), (1.0, 2.0), (-1.0, -0.0), (0.0, 3.0)]:
+        inputs = [ctypes.c_double(v) for v in case]
+        outputs = [ctypes.c_double(), ctypes.c_double()]
+        arg = (ctypes.POINTER(ctypes.c_double) * 2)(*[ctypes.pointer(v) for v in inputs])
+        res = (ctypes.POINTER(ctypes.c_double) * 2)(*[ctypes.pointer(v) for v in outputs])
+        assert compiled(arg, res) == 0
+        expected = _two_sided(*case)
+        assert [o.value.hex() for o in outputs] == [e.hex() for e in expected], case  # bit for bit, -0.0 too
