@@ -15,7 +15,7 @@ the native FMU's sources get the result at build time:
   function, with its Python arguments in their order: a state (a NamedTuple) or a vector is a
   `const double *` to its flat values, the vehicle parameters and the settings are pointers to the C
   structs of the contract (`model_parameters.h`), whose fields are read by the names the Python code
-  reads; one scalar result is returned, other results come back through pointers (a state into a
+  reads (a group's field, `settings.gains.K_r`, by its own name: the C struct is flat); one scalar result is returned, other results come back through pointers (a state into a
   `double *` array, which may be an argument's: results are written after the arguments are read), in
   the order the Python function returns them.
 
@@ -28,9 +28,13 @@ the same libm, signs of zero included. CasADi is needed at build time only; the 
 
 from __future__ import annotations
 
+import ast
+import dataclasses
 import functools
+import io
 import inspect
 import sys
+import tokenize
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,7 +45,7 @@ from .sx_c import function_c
 if str(FMU_SRC) not in sys.path:  # the cores, when the project is not installed
     sys.path.insert(0, str(FMU_SRC))
 
-from truck_contact_forces import estimator, fmu_state, settings as settings_module, springs  # noqa: E402
+from truck_contact_forces import estimator, fmu_state, settings as settings_module, springs, tuning  # noqa: E402
 from truck_contract.signals import INPUT_NAMES  # noqa: E402
 from truck_contract.state_vector import flatten, length, slots, unflatten  # noqa: E402
 from truck_contract.vehicle import VehicleParameters  # noqa: E402
@@ -83,10 +87,13 @@ LAYOUTS = (("X", estimator.EstimatorState()), ("SAMPLE", estimator.Sample()), ("
 
 class _Attributes:
     """An object argument while tracing: each field the code reads becomes a symbol; a property of its
-    Python class is evaluated on those symbols."""
+    Python class is evaluated on those symbols; a group of fields (a dataclass field of the class, as the
+    settings' `gains`) is an `_Attributes` of its own whose fields share `read`, so that the C reads each
+    from the flat struct under its own name (the names are unique across the groups)."""
 
-    def __init__(self, name: str, casadi, python_class):
-        self._name, self._casadi, self._class, self.read = name, casadi, python_class, {}
+    def __init__(self, name: str, casadi, python_class, read: dict | None = None):
+        self._name, self._casadi, self._class = name, casadi, python_class
+        self.read = {} if read is None else read
 
     def __getattr__(self, attribute: str):
         if attribute.startswith("_"):
@@ -96,6 +103,9 @@ class _Attributes:
             return computed.fget(self)
         if isinstance(computed, functools.cached_property):
             return computed.func(self)
+        group = getattr(self._class, "__dataclass_fields__", {}).get(attribute)
+        if group is not None and dataclasses.is_dataclass(group.default_factory):
+            return _Attributes(self._name, self._casadi, group.default_factory, self.read)
         if attribute not in self.read:
             self.read[attribute] = self._casadi.SX.sym(f"{self._name}.{attribute}")
         return self.read[attribute]
@@ -218,6 +228,22 @@ def _macro(slot_name: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in slot_name).upper().strip("_").replace("__", "_")
 
 
+def tuning_defines() -> list[str]:
+    """`#define TUNING_<NAME> <value>  /* its comment */` of each constant of `truck_contact_forces.tuning`, exactly
+    (a tuple as a C initialiser): the generated equations use the values as literals, the defines show them."""
+    source = inspect.getsource(tuning)
+    comments = {token.start[0]: token.string.lstrip("# ") for token in
+                tokenize.generate_tokens(io.StringIO(source).readline) if token.type == tokenize.COMMENT}
+    lines = ["/* the estimator's tuning constants (truck_contact_forces/tuning.py; docs/method.md section 6.5) */"]
+    for node in ast.parse(source).body:
+        if isinstance(node, ast.Assign):
+            name = node.targets[0].id
+            value = getattr(tuning, name)
+            text = "{" + ", ".join(map(repr, value)) + "}" if isinstance(value, tuple) else repr(value)
+            lines.append(f"#define TUNING_{name} {text}  /* {comments[node.end_lineno].replace('*/', '* /')} */")
+    return lines
+
+
 def layout_macros() -> list[str]:
     """`#define`s of each state's length and of the offset of each of its fields (the first entry of a tuple)."""
     lines = []
@@ -236,7 +262,7 @@ def layout_macros() -> list[str]:
               f"#define FMU_STATE_VERSION {state.version}u",
               f"#define FMU_STATE_VALUE_COUNT {state.value_count}",
               f"#define FMU_STATE_LAYOUT_HASH 0x{state.layout_hash:016x}ull"]
-    return lines
+    return lines + tuning_defines()
 
 
 def _banner() -> str:

@@ -1,7 +1,7 @@
 """The C tables of the native estimator, generated from the contract so that C and Python cannot drift.
 
 `model_parameters_h()` writes `model_parameters.h`: the parameter structs (`VehicleParameters`,
-`ObserverSettings`, one field per dataclass field, in order, with unit and meaning), the input
+`ObserverSettings`, one field per parameter, flat, under its FMU name, with unit and meaning), the input
 indices and plausibility limits, the force and derivative indices, the status bits, the codes,
 and gravity. `model_variables_h()` writes `model_variables.h`: every FMU variable of
 `truck_contact_forces.interface.estimator_variables()` with its value reference, type,
@@ -16,7 +16,7 @@ import dataclasses
 import math
 
 from truck_contact_forces.interface import estimator_variables
-from truck_contact_forces.settings import ObserverSettings
+from truck_contact_forces.settings import PARAMETER_FIELDS
 from truck_contract.codes import Discretisation, LateralMode, Observer
 from truck_contract.parameter_fields import admissible_values
 from truck_contract.signals import DERIVATIVES, FORCES, INPUTS, Status
@@ -38,12 +38,13 @@ def c_string(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def _struct(name: str, cls: type) -> list[str]:
+def _struct(name: str, fields) -> list[str]:
+    """A flat C struct of the parameter `fields`, one C field each under the FMU name."""
     lines = ["typedef struct {"]
-    for f in dataclasses.fields(cls):
+    for f in fields:
         kind = f.metadata["kind"]
         if kind not in ("quantity", "choice", "count", "switch"):
-            raise ValueError(f"{cls.__name__}.{f.name}: a {kind} parameter has no C type in the native FMU")
+            raise ValueError(f"{name}.{f.name}: a {kind} parameter has no C type in the native FMU")
         c_type = "double" if kind == "quantity" else "int"
         unit = f" [{f.metadata['unit']}]" if f.metadata["unit"] else ""
         lines.append(f"    {c_type} {f.name};  /* {f.metadata['description']}{unit} */")
@@ -59,8 +60,8 @@ def _enum(prefix: str, names, start: int = 0) -> list[str]:
 def model_parameters_h() -> str:
     """model_parameters.h: the structs, indices, limits, status bits and codes."""
     lines = [HEADER, "#ifndef MODEL_PARAMETERS_H", "#define MODEL_PARAMETERS_H", "", "#include <math.h>", ""]
-    lines += _struct("VehicleParameters", VehicleParameters) + [""]
-    lines += _struct("ObserverSettings", ObserverSettings) + [""]
+    lines += _struct("VehicleParameters", dataclasses.fields(VehicleParameters)) + [""]
+    lines += _struct("ObserverSettings", PARAMETER_FIELDS.values()) + [""]
     lines += [f"#define INPUT_COUNT {len(INPUTS)}", f"#define FORCE_COUNT {len(FORCES)}",
               f"#define DERIVATIVE_COUNT {len(DERIVATIVES)}", ""]
     lines += _enum("INPUT", [s.name for s in INPUTS]) + _enum("FORCE", [s.name for s in FORCES])
@@ -95,7 +96,8 @@ def model_parameters_h() -> str:
 
 # -- model_variables.h --------------------------------------------------------------------------
 
-_FIELDS = {f.name: f for cls in (VehicleParameters, ObserverSettings) for f in dataclasses.fields(cls)}
+# every parameter field, in the order the Python checks them (and a message lists their errors)
+_FIELDS = {f.name: f for f in dataclasses.fields(VehicleParameters)} | PARAMETER_FIELDS
 _KIND_CODE = {"quantity": "RANGE_QUANTITY", "choice": "RANGE_CHOICE", "count": "RANGE_COUNT", "switch": "RANGE_SWITCH"}
 ROLL_CENTRE_OF = {"h_rc_f": "h_a_f", "h_rc_r": "h_a_r"}  # a negative FMU value: equal to the axle's height
 
@@ -124,8 +126,8 @@ def _range_row(variable) -> str:
 def model_variables_h(guid: str) -> str:
     """model_variables.h: value references, the variable table, parameter ranges and the struct mapping."""
     variables = estimator_variables()
-    parameters = [v for v in variables if v.causality == "parameter"]
-    if [v.name for v in parameters] != list(_FIELDS):
+    parameters = {v.name: v for v in variables if v.causality == "parameter"}
+    if set(parameters) != set(_FIELDS):
         raise ValueError("the estimator's FMU parameters are not the fields of VehicleParameters and ObserverSettings")
     lines = [HEADER, "#ifndef MODEL_VARIABLES_H", "#define MODEL_VARIABLES_H", "", '#include "model_parameters.h"', "",
              f"#define MODEL_GUID {c_string(guid)}", f"#define VARIABLE_COUNT {len(variables)}", ""]
@@ -153,7 +155,7 @@ def model_variables_h(guid: str) -> str:
               f"#define PARAMETER_COUNT {len(parameters)}",
               f"#define VEHICLE_PARAMETER_COUNT {len(dataclasses.fields(VehicleParameters))}  /* the first ones */",
               "static const ParameterRange PARAMETER_RANGES[PARAMETER_COUNT] = {"]
-    lines += [_range_row(v) for v in parameters]
+    lines += [_range_row(parameters[name]) for name in _FIELDS]
     lines += ["};", "", "/* The value a parameter takes in the core: a negative roll-centre height means at the axle CG",
               "   (the paper's assumption 1), as in truck_contact_forces.interface. */",
               "static double parameter_value(const double *value, int vr) {"]
@@ -163,7 +165,7 @@ def model_variables_h(guid: str) -> str:
               "static void parameters_from_values(const double *value, VehicleParameters *v, ObserverSettings *s) {"]
     for f in dataclasses.fields(VehicleParameters):
         lines.append(f"    v->{f.name} = parameter_value(value, VR_{f.name});")
-    for f in dataclasses.fields(ObserverSettings):
+    for f in PARAMETER_FIELDS.values():
         cast = "" if f.metadata["kind"] == "quantity" else "(int)"
         lines.append(f"    s->{f.name} = {cast}parameter_value(value, VR_{f.name});")
     lines += ["}", "", "#endif", ""]

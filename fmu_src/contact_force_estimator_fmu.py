@@ -199,18 +199,19 @@ class ContactForceEstimator(TableSlave):
         settings = self._core.settings
         if settings.observer != Observer.FIRST_ORDER:
             kalman = settings.observer == Observer.KALMAN_YAW  # the yaw rate has its Kalman differentiator
+            gains, yaw, wheels, differentiator = settings.gains, settings.yaw, settings.wheels, settings.kalman
             bounds = ", ".join(f"{name} {levant_bound(a, l):.3g} rad/s3" for name, a, l in
-                               list(zip(("yaw_rate", "omega_f", "omega_r"), settings.alpha, settings.lambda_))[kalman:])
+                               list(zip(("yaw_rate", "omega_f", "omega_r"), gains.alpha, gains.lambda_))[kalman:])
             text = f"super-twisting gains satisfy Levant's condition for |d2x/dt2| up to: {bounds}"
             if kalman:
-                model = (f"single-track model, noise_yaw_model {settings.noise_yaw_model:g} rad/s2" if settings.yaw_model
+                model = (f"single-track model, noise_yaw_model {yaw.noise_yaw_model:g} rad/s2" if yaw.yaw_model
                          else "no single-track model")
-                if settings.wheel_model:
-                    text = (f"Kalman filters with the torques and a tyre model (q_wheel_model {settings.q_wheel_model:g}"
-                            f" 1/s3, q_wheel_model_bias {settings.q_wheel_model_bias:g} 1/s, noise_T "
-                            f"{settings.noise_T:g} N.m, noise_omega {settings.noise_omega:g} rad/s)")
-                text = (f"yaw rate: Kalman differentiator (q_r {settings.q_r:g} rad2/s7, noise_r {settings.noise_r:g} "
-                        f"rad/s; {model}); wheel speeds: {text}")
+                if wheels.wheel_model:
+                    text = (f"Kalman filters with the torques and a tyre model (q_wheel_model {wheels.q_wheel_model:g}"
+                            f" 1/s3, q_wheel_model_bias {wheels.q_wheel_model_bias:g} 1/s, noise_T "
+                            f"{wheels.noise_T:g} N.m, noise_omega {wheels.noise_omega:g} rad/s)")
+                text = (f"yaw rate: Kalman differentiator (q_r {differentiator.q_r:g} rad2/s7, noise_r "
+                        f"{differentiator.noise_r:g} rad/s; {model}); wheel speeds: {text}")
             self.log(text, Fmi2Status.ok)
         self.log(self._spring_tracking_text(), Fmi2Status.ok)
         self.log(self._lateral_text(), Fmi2Status.ok)
@@ -219,17 +220,18 @@ class ContactForceEstimator(TableSlave):
     def _lateral_text(self) -> str:
         """The start-up message on the lateral forces (docs/method.md sections 5.2 and 5.8)."""
         settings = self._core.settings
+        lateral = settings.lateral
         if settings.lateral_mode == LateralMode.PAPER:
             return "lateral forces: the paper's a_x and yaw equations (lateral_mode 1, no filter)"
-        if not settings.lateral_filter:
+        if not lateral.lateral_filter:
             return "lateral forces: the a_y and yaw balance, as it comes (lateral_filter off)"
         return (f"lateral forces: the a_y and yaw balance, each axle's as its load times a smooth force-to-load "
-                f"ratio (q_lateral_filter {settings.q_lateral_filter:g} 1/s3, noise_a_y {settings.noise_a_y:g} m/s2)")
+                f"ratio (q_lateral_filter {lateral.q_lateral_filter:g} 1/s3, noise_a_y {lateral.noise_a_y:g} m/s2)")
 
     def _spring_tracking_text(self) -> str:
         """The start-up message on the spring forces (docs/method.md section 5.6)."""
-        settings, vehicle = self._core.settings, self._core.vehicle
-        if not settings.spring_tracking:
+        tracking, vehicle = self._core.settings.springs, self._core.vehicle
+        if not tracking.spring_tracking:
             return "spring forces: read as they come (spring_tracking off)"
         roll = (f"body roll mode {vehicle.body_roll_frequency:g} Hz, damping ratio "
                 f"{static_roll_damping_ratio(vehicle):.3g} at the parameters' spring loads"
@@ -239,7 +241,7 @@ class ContactForceEstimator(TableSlave):
                  else "no axle accelerometers (spring frequencies 0)")
         pitch = (f"the body's heave and pitch on both axles, I_y_s {vehicle.I_y_s:g} kg.m2" if vehicle.I_y_s > 0.0
                  else "each axle's springs carry a body of their own (I_y_s 0)")
-        return (f"spring forces: tracked between their frames (noise_F_s {settings.noise_F_s:g} N); {roll}; {axles}; "
+        return (f"spring forces: tracked between their frames (noise_F_s {tracking.noise_F_s:g} N); {roll}; {axles}; "
                 f"{pitch}")
 
     def do_step(self, current_time, step_size):
@@ -261,11 +263,11 @@ class ContactForceEstimator(TableSlave):
             return ", ".join(f"{n} = {value(n)} {INPUTS[INPUT_NAMES.index(n)].unit}, limit "
                              f"{INPUTS[INPUT_NAMES.index(n)].limit:g}" for n in self._core.bad_inputs)
         if bit == Status.STEERING_OUT_OF_RANGE:
-            return f"delta = {value('delta'):.4g} rad, delta_max = {settings.delta_max:.4g} rad"
+            return f"delta = {value('delta'):.4g} rad, delta_max = {settings.limits.delta_max:.4g} rad"
         if bit == Status.STANDSTILL:
             return (f"omega_f = {value('omega_f'):.4g} rad/s, omega_r = {value('omega_r'):.4g} rad/s, "
-                    f"v_standstill = {settings.v_standstill:.4g} m/s")
-        return f"delta = {value('delta'):.4g} rad, delta_min = {settings.delta_min:.4g} rad"
+                    f"v_standstill = {settings.limits.v_standstill:.4g} m/s")
+        return f"delta = {value('delta'):.4g} rad, delta_min = {settings.limits.delta_min:.4g} rad"
 
     def _set_input(self, index, value):
         self._inputs[index] = value

@@ -12,13 +12,13 @@ lateral, vertical) and the cost per step.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from pathlib import Path
 
 import pandas as pd
 
 from truck_contact_forces import ContactForceEstimator, ObserverSettings
+from truck_contact_forces.settings import PARAMETER_FIELDS
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 from truck_contract.vehicle import load_vehicle_parameters
 from truck_plant.prescribed_forces import PaperScenario, generate
@@ -40,7 +40,7 @@ def run(steps=(0.001, 0.005, 0.01)) -> pd.DataFrame:
     config = load_configuration()
     vehicle = load_vehicle_parameters(config["vehicle"])
     observer_names = ["super_twisting", "super_twisting_observer", "first_order_implicit"]
-    settings_fields = {f.name for f in dataclasses.fields(ObserverSettings)}
+    settings_fields = set(PARAMETER_FIELDS)
     rows = []
     for step in steps:
         signals = generate(PaperScenario(), step, vehicle)
@@ -48,7 +48,7 @@ def run(steps=(0.001, 0.005, 0.01)) -> pd.DataFrame:
         for name in observer_names:
             base = {k: v for k, v in config["observers"][name]["parameters"].items() if k in settings_fields}
             for scheme, options in SCHEMES.items():
-                estimator = ContactForceEstimator(vehicle, ObserverSettings(**{**base, **options}))
+                estimator = ContactForceEstimator(vehicle, ObserverSettings.from_values(**{**base, **options}))
                 started = time.perf_counter()
                 estimate = estimator.run(signals["time"], inputs)
                 cost = (time.perf_counter() - started) / len(signals)

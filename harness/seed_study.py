@@ -32,7 +32,7 @@ PAYLOADS = {"laden": 1.0, "empty": 0.0}  # payload state -> share of the set's p
 
 def _one(task: tuple) -> dict:
     scenario, vehicle, payload, seed, parameters = task
-    table = run_core(scenario, vehicle, ObserverSettings(**parameters), frozenset(), seed=seed,
+    table = run_core(scenario, vehicle, ObserverSettings.from_values(**parameters), frozenset(), seed=seed,
                      payload_share=PAYLOADS[payload])
     return {"scenario": scenario, "vehicle": vehicle, "payload": payload, "seed": seed,
             "in_plane": 100.0 * table.loc[list(IN_PLANE), FLOOR_MEASURE].max(),

@@ -77,7 +77,7 @@ def run_core(scenario: str, vehicle: str, settings: ObserverSettings, exact: fro
 
 def run(observer: str = "fmu_defaults", vehicle: str = "road_truck_18t") -> pd.DataFrame:
     parameters = load_observers()[observer]["parameters"]
-    settings = ObserverSettings(**parameters)
+    settings = ObserverSettings.from_values(**parameters)
     rows = []
     for scenario in STUDY_SCENARIOS:
         for group, names in GROUPS.items():

@@ -39,23 +39,23 @@ class Differentiator:
 
 def adaptation_settings(time_constant, a_x_max):
     """The payload adaptation's settings: its averaging time constant [s] and the steady-driving bound [m/s2]."""
-    return ObserverSettings(payload_time_constant=time_constant, payload_a_x_max=a_x_max)
+    return ObserverSettings.from_values(payload_time_constant=time_constant, payload_a_x_max=a_x_max)
 
 
 # -- 4.4 gains from the signal bounds ------------------------------------------------------------
 
 def test_a_gain_left_at_zero_follows_levants_rule_and_a_set_gain_is_kept():
-    settings = ObserverSettings(L_r=4.0, L_wf=25.0, L_wr=100.0, alpha_wr=7.0)
-    assert settings.alpha == (1.1 * 4.0, 1.1 * 25.0, 7.0)
-    assert settings.lambda_ == (1.5 * 2.0, 1.5 * 5.0, 1.5 * 10.0)
+    settings = ObserverSettings.from_values(L_r=4.0, L_wf=25.0, L_wr=100.0, alpha_wr=7.0)
+    assert settings.gains.alpha == (1.1 * 4.0, 1.1 * 25.0, 7.0)
+    assert settings.gains.lambda_ == (1.5 * 2.0, 1.5 * 5.0, 1.5 * 10.0)
     defaults = ObserverSettings()
-    assert (defaults.L_r, defaults.L_wf, defaults.L_wr) == (2.0, 30.0, 30.0)
+    assert defaults.gains.L == (2.0, 30.0, 30.0)
 
 
 @pytest.mark.parametrize("value", [1e-4, -1.0])
 def test_a_gain_between_zero_and_its_minimum_is_refused_with_the_rule_named(value):
     with pytest.raises(ParameterError, match=r"'alpha_r' = .* must be 0 \(1.1 L_r, Levant's rule\) or >= 0.001"):
-        ObserverSettings(alpha_r=value)
+        ObserverSettings.from_values(alpha_r=value)
 
 
 # -- 4.5 the Kalman differentiator ---------------------------------------------------------------
@@ -108,12 +108,12 @@ def test_observer_4_without_the_wheel_model_is_the_yaw_kalman_filter_and_super_t
     inputs[:, INPUT_NAMES.index("omega_r")] = 40.0 + 2.0 * times
     for name in ("F_s_fl", "F_s_fr", "F_s_rl", "F_s_rr"):
         inputs[:, INPUT_NAMES.index(name)] = 3e4
-    settings = ObserverSettings(observer=4, yaw_model=False, wheel_model=False)  # the models: test_yaw_model.py,
+    settings = ObserverSettings.from_values(observer=4, yaw_model=False, wheel_model=False)  # the models: test_yaw_model.py,
     # test_wheel_model.py
     four = ContactForceEstimator(ROAD, settings).run(times, inputs)
-    two = ContactForceEstimator(ROAD, ObserverSettings(observer=2)).run(times, inputs)
+    two = ContactForceEstimator(ROAD, ObserverSettings.from_values(observer=2)).run(times, inputs)
     np.testing.assert_array_equal(four["omega_f_dot_est"], two["omega_f_dot_est"])
-    kf = Differentiator(settings.q_r, 0.002, 0.1)
+    kf = Differentiator(settings.kalman.q_r, 0.002, 0.1)
     steps = np.diff(times, prepend=times[0])  # the estimator's h: the time since the previous sample
     np.testing.assert_allclose(four["yaw_acceleration_est"],
                                [kf.step(h, z) for h, z in zip(steps, inputs[:, INPUT_NAMES.index("yaw_rate")])],
@@ -167,7 +167,7 @@ def test_the_adaptation_recovers_the_empty_truck_from_its_static_spring_forces()
     settings = adaptation_settings(time_constant=5.0, a_x_max=0.5)
     start = payload_start(ROAD)
     assert (start.m, start.l_f, start.I_z) == (ROAD.m, ROAD.l_f, ROAD.I_z)  # the parameters first
-    adaptation = payload_update(start, 0.01, 0.0, front, rear, ROAD, settings)  # the first steady sample: whole
+    adaptation = payload_update(start, 0.01, 0.0, front, rear, ROAD, settings.payload)  # the first steady sample: whole
     assert isinstance(adaptation, PayloadState)
     assert adaptation.m == pytest.approx(empty.m, rel=1e-12)
     assert adaptation.l_f == pytest.approx(empty.l_f, rel=1e-12)
@@ -190,10 +190,10 @@ def test_the_bodys_roll_frequency_follows_the_weighed_payload(truck, parameters_
     plant's, sqrt((K - m_s g h_s) / I), method 9.2), within the roll lever's 1 %; the set's own at its own loads."""
     laden, empty = (with_payload(load_truck(truck), share).vehicle for share in (1.0, 0.0))
     parameters, truth = (laden, empty) if parameters_laden else (empty, laden)
-    settings = ObserverSettings(noise_F_s=70.0, q_F_s_sum=1.0, q_F_s_gain=1.0, q_F_s_level=1.0, q_F_s_rate=1.0,
+    settings = ObserverSettings.from_values(noise_F_s=70.0, q_F_s_sum=1.0, q_F_s_gain=1.0, q_F_s_level=1.0, q_F_s_rate=1.0,
                                 hold_max=0.1, payload_time_constant=5.0, payload_a_x_max=0.5)
     constants = spring_constants(parameters, settings)  # what the spring tracking takes the roll frequency from
-    adaptation = payload_update(payload_start(parameters), 0.01, 0.0, *_static_springs(truth), parameters, settings)
+    adaptation = payload_update(payload_start(parameters), 0.01, 0.0, *_static_springs(truth), parameters, settings.payload)
     weighed = (adaptation.spring_front, adaptation.spring_rear)
     frequency = roll_frequency(parameters, weighed, payload_lever(adaptation, parameters), constants=constants)
     assert frequency == pytest.approx(truth.body_roll_frequency, rel=0.005)
@@ -210,7 +210,7 @@ def test_the_adaptation_averages_only_while_the_truck_drives_steadily():
     front, rear = _static_springs(ROAD)
 
     def update(b, a_x, spring_front, spring_rear):
-        return payload_update(b, 0.01, a_x, spring_front, spring_rear, ROAD, settings)
+        return payload_update(b, 0.01, a_x, spring_front, spring_rear, ROAD, settings.payload)
     adaptation = update(adaptation, 2.0, 0.5 * front, 0.5 * rear)  # braking: not read
     assert adaptation.m == ROAD.m
     adaptation = update(adaptation, 0.0, -1.0, rear)  # a spring pulling: not a truck's
@@ -232,7 +232,7 @@ def test_the_adaptation_is_off_when_asked_and_its_outputs_are_then_the_parameter
     for name in ("F_s_fl", "F_s_fr", "F_s_rl", "F_s_rr"):
         inputs[:, INPUT_NAMES.index(name)] = 2e4
     on = ContactForceEstimator(ROAD, ObserverSettings()).run(times, inputs)
-    off = ContactForceEstimator(ROAD, ObserverSettings(payload_adaptation=False)).run(times, inputs)
+    off = ContactForceEstimator(ROAD, ObserverSettings.from_values(payload_adaptation=False)).run(times, inputs)
     assert (off["m_est"] == ROAD.m).all() and (off["I_z_est"] == ROAD.I_z).all() and (off["l_f_est"] == ROAD.l_f).all()
     assert on["m_est"][-1] == pytest.approx(4 * 2e4 / GRAVITY + ROAD.m_a_f + ROAD.m_a_r)
     assert on["l_f_est"][-1] == pytest.approx(ROAD.wheelbase * (4e4 + ROAD.m_a_r * GRAVITY)

@@ -51,7 +51,7 @@ def test_estimator_in_the_cosimulation_equals_its_core_on_the_recorded_signals(s
     manoeuvre, frame, _ = step_steer
     vehicle = load_truck(manoeuvre.vehicle).vehicle
     for label, parameters in (("paper", PAPER), ("tuned", DEFAULTS)):
-        settings = ObserverSettings(**{k: v for k, v in parameters.items()})
+        settings = ObserverSettings.from_values(**{k: v for k, v in parameters.items()})
         core = ContactForceEstimator(vehicle, settings).run(frame.time, frame[list(INPUT_NAMES)].to_numpy())
         # to round-off: the FMU's clock is t + h, the master's k h; the difference (1e-17 s)
         # reaches the forces through 1/h in the derivative, about 1e-9 relative

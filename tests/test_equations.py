@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import functools
 import math
 import random
@@ -82,12 +83,19 @@ def equations_library(tmp_path_factory):
 
 
 def arguments_object(c_type: str, values: dict):
-    """An object argument: the fields `values`, and the properties of its Python class (computed from them)."""
-    python_class = OBJECT_TYPES[c_type]
+    """An object argument: the fields `values` (flat, by name), and the properties of its Python class (computed
+    from them); a group of fields (the settings' `gains`, ...) an object of its own."""
+    return _fields_object(OBJECT_TYPES[c_type], values)
+
+
+def _fields_object(python_class, values: dict):
     properties = {k: (property(v.func) if isinstance(v, functools.cached_property) else v)
                   for k, v in vars(python_class).items() if isinstance(v, (property, functools.cached_property))}
     instance = type("Arguments", (), properties)()
     instance.__dict__.update(values)
+    for f in dataclasses.fields(python_class):
+        if dataclasses.is_dataclass(f.default_factory):
+            setattr(instance, f.name, _fields_object(f.default_factory, values))
     return instance
 
 

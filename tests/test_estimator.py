@@ -23,7 +23,7 @@ PAPER = observer_preset("paper")["parameters"]  # the paper's set-up: its gains,
 
 
 def run_core(vehicle, signals, **settings):
-    estimator = ContactForceEstimator(vehicle, ObserverSettings(**settings))
+    estimator = ContactForceEstimator(vehicle, ObserverSettings.from_values(**settings))
     return estimator.run(signals["time"], signals[list(INPUT_NAMES)].to_numpy())
 
 
@@ -124,7 +124,7 @@ def test_standstill_takes_longitudinal_forces_from_the_body_equation(mining_truc
 
 
 def test_paper_mode_sets_lateral_forces_to_zero_when_driving_straight(mining_truck, scenario_1khz):
-    estimator = ContactForceEstimator(mining_truck, ObserverSettings(lateral_mode=1))
+    estimator = ContactForceEstimator(mining_truck, ObserverSettings.from_values(lateral_mode=1))
     u = scenario_1khz[list(INPUT_NAMES)].to_numpy()[0].copy()
     u[INPUT_NAMES.index("delta")] = 0.0
     forces = estimator.update(0.0, u)
@@ -141,7 +141,7 @@ def test_status_description():
 def test_a_force_beyond_what_the_vehicle_can_carry_is_not_valid(mining_truck, scenario_1khz):
     # an air-spring spike inside the input's plausibility limit (1e7 N), read as it is: the wheel
     # load it gives is far beyond LOAD_FACTOR times the static load, so the estimate is flagged
-    estimator = ContactForceEstimator(mining_truck, ObserverSettings(spring_tracking=False))
+    estimator = ContactForceEstimator(mining_truck, ObserverSettings.from_values(spring_tracking=False))
     rows = scenario_1khz[list(INPUT_NAMES)].to_numpy()
     for k in range(2000):
         estimator.update(k * 1e-3, rows[k])

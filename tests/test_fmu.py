@@ -83,7 +83,7 @@ def test_parameter_start_values_are_the_road_truck_set(model_description, road_t
 
 
 def core_outputs(vehicle, signals, **settings):
-    estimator = ContactForceEstimator(vehicle, ObserverSettings(**settings))
+    estimator = ContactForceEstimator(vehicle, ObserverSettings.from_values(**settings))
     return estimator.run(signals["time"], signals[list(INPUT_NAMES)].to_numpy())
 
 

@@ -13,17 +13,17 @@ import pytest
 from scipy.linalg import solve_discrete_are
 
 from truck_contact_forces import ContactForceEstimator
-from truck_contact_forces.lateral_filter import (START_RATE_DEVIATION, LateralFilterState, lateral_filter_predict,
-                                                 lateral_filter_step)
+from truck_contact_forces.lateral_filter import LateralFilterState, lateral_filter_predict, lateral_filter_step
 from truck_contact_forces.reconstruction import lateral_forces_lateral_mode
 from truck_contact_forces.settings import ObserverSettings
+from truck_contact_forces.tuning import START_RATE_DEVIATION
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 
 H = 0.01        # s, the communication step
 LOAD = 41.0e3   # N, the empty road truck's rear axle
 RATIO = 0.05    # -, F_y / F_z
 NOISE = 200.0   # N, 1 sigma: 0.02 m/s2 on 10 t
-Q = ObserverSettings().q_lateral_filter  # 1/s3
+Q = ObserverSettings().lateral.q_lateral_filter  # 1/s3
 
 
 def transition() -> tuple[np.ndarray, np.ndarray]:
@@ -133,12 +133,12 @@ def test_the_estimator_filters_only_in_the_lateral_mode_and_when_asked(road_truc
     lateral = [FORCE_NAMES.index("F_y_f"), FORCE_NAMES.index("F_y_r")]
 
     def forces(**settings):
-        est = ContactForceEstimator(road_truck, ObserverSettings(**settings))
+        est = ContactForceEstimator(road_truck, ObserverSettings.from_values(**settings))
         return np.array([est.update(t, u) for t, u in zip(times, inputs)])[:, lateral]
 
     off, on = forces(lateral_filter=False), forces()
     # the filter off: each sample's balance (no roll acceleration on flat springs, F_x_f sin(delta) small)
-    est = ContactForceEstimator(road_truck, ObserverSettings(lateral_filter=False))
+    est = ContactForceEstimator(road_truck, ObserverSettings.from_values(lateral_filter=False))
     est.update(times[0], inputs[0])
     yaw_acc = est.derivatives[0]
     F_x_f = est.forces[0]

@@ -17,7 +17,7 @@ import math
 import pytest
 from fmpy import read_model_description
 
-from truck_contact_forces.settings import ObserverSettings
+from truck_contact_forces.settings import GROUPS, PARAMETER_FIELDS, ObserverSettings
 from truck_contract.fmi import FmuVariable
 from truck_contract.parameter_fields import field_errors
 from truck_contract.signals import INPUTS, Status
@@ -42,18 +42,17 @@ def declared_range(f: dataclasses.Field) -> tuple[float | None, float | None]:
     return (lower if math.isfinite(lower) else None, meta["maximum"] if math.isfinite(meta["maximum"]) else None)
 
 
-def expected_ranges(parameter_classes, input_limits, extra=None) -> dict[str, tuple]:
+def expected_ranges(parameter_fields, input_limits, extra=None) -> dict[str, tuple]:
     ranges = {name: (-limit, limit) for name, limit in input_limits.items()}
-    for cls in parameter_classes:
-        for f in dataclasses.fields(cls):
-            lower, upper = declared_range(f)
-            ranges[f.name] = (None if f.name in ROLL_CENTRES else lower, upper)
+    for f in parameter_fields:
+        lower, upper = declared_range(f)
+        ranges[f.name] = (None if f.name in ROLL_CENTRES else lower, upper)
     return ranges | (extra or {})
 
 
-ESTIMATOR_RANGES = expected_ranges((VehicleParameters, ObserverSettings), {s.name: s.limit for s in INPUTS},
-                                   {"estimator_status": (0, sum(Status.DESCRIPTIONS))})
-PLANT_RANGES = expected_ranges((PlantSettings,), COMMAND_LIMITS)
+ESTIMATOR_RANGES = expected_ranges((*dataclasses.fields(VehicleParameters), *PARAMETER_FIELDS.values()),
+                                   {s.name: s.limit for s in INPUTS}, {"estimator_status": (0, sum(Status.DESCRIPTIONS))})
+PLANT_RANGES = expected_ranges(dataclasses.fields(PlantSettings), COMMAND_LIMITS)
 
 
 def described_ranges(fmu) -> dict[str, tuple]:
@@ -80,12 +79,15 @@ def test_native_and_python_estimators_carry_the_same_ranges(estimator_fmu, nativ
     assert any(maximum is not None for _, _, maximum in ranges(native_fmu))
 
 
-@pytest.mark.parametrize("settings", [load_vehicle_parameters("road_truck_18t"), ObserverSettings(), PlantSettings()],
+@pytest.mark.parametrize("settings", [load_vehicle_parameters("road_truck_18t"), ObserverSettings(),
+                                      *(group() for group in GROUPS.values()), PlantSettings()],
                          ids=lambda settings: type(settings).__name__)
 def test_min_and_max_are_admissible_except_where_the_description_says(settings):
     """A host that keeps a parameter within min and max is refused only at a strict bound (text
     '> minimum') and, with zero_means, between 0 and the field's minimum (text '0 (...) or >= minimum')."""
     for f in dataclasses.fields(settings):
+        if f.name in GROUPS:
+            continue  # a group of fields: a case of its own
         meta, (lower, upper) = f.metadata, declared_range(f)
 
         def refused(value):

@@ -100,7 +100,8 @@ def vehicle_values(vehicle: VehicleParameters, **override) -> np.ndarray:
 
 
 def settings_values(settings: ObserverSettings) -> np.ndarray:
-    return np.array([float(getattr(settings, name)) for name in SHIM_SETTINGS_FIELDS])
+    values = settings.values()
+    return np.array([float(values[name]) for name in SHIM_SETTINGS_FIELDS])
 
 
 def run_c(lib, vehicle, settings, times, inputs, vehicle_array=None) -> dict:
@@ -191,7 +192,7 @@ def _paper_cases():
 
 @pytest.mark.parametrize("step, name, override", list(_paper_cases()))
 def test_paper_scenario(core_lib, mining_truck, step, name, override):
-    settings = ObserverSettings(**{**paper_configurations()[name], **override})
+    settings = ObserverSettings.from_values(**{**paper_configurations()[name], **override})
     times, inputs = paper_signals(step)
     python = check(core_lib, mining_truck, settings, times, inputs, f"paper {step} s {name} {override}")
     assert python["forces"][-1, 2] != 0.0  # the run went through the lateral reconstruction
@@ -315,7 +316,7 @@ BAD_STREAM_SETTINGS = {
 
 @pytest.mark.parametrize("name", list(BAD_STREAM_SETTINGS))
 def test_bad_samples(core_lib, mining_truck, name):
-    settings = ObserverSettings(**BAD_STREAM_SETTINGS[name])
+    settings = ObserverSettings.from_values(**BAD_STREAM_SETTINGS[name])
     times, inputs = bad_stream()
     python = check(core_lib, mining_truck, settings, times, inputs, f"bad stream {name}")
     # the stream exercised what it is for
@@ -325,7 +326,7 @@ def test_bad_samples(core_lib, mining_truck, name):
     if name == "paper_mode_smallest_delta_min":  # a subnormal steering angle is a straight line
         rows = inputs[:, INPUT_NAMES.index("delta")] == 5e-318
         assert np.all(python["status"][rows] & 8)
-    if settings.v_standstill > 0.0:
+    if settings.limits.v_standstill > 0.0:
         assert np.any(status & 4)
     if settings.lateral_mode == 1:
         assert np.any(status & 8)
@@ -385,7 +386,7 @@ def random_settings(rng) -> ObserverSettings:
     for gain in ("alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf", "lambda_wr"):
         if rng.random() < 0.3:
             values[gain] = 0.0  # derived from L by Levant's rule
-    return ObserverSettings(**values)  # checks every range
+    return ObserverSettings.from_values(**values)  # checks every range
 
 
 @functools.lru_cache(maxsize=None)
@@ -448,7 +449,7 @@ def test_pitch_inertia_edges(core_lib, road_truck, pitch_inertia):
     times, inputs = noisy_signal(0)
     for adaptation in (True, False):
         check(core_lib, dataclasses.replace(road_truck, I_y_s=pitch_inertia),
-              ObserverSettings(payload_adaptation=adaptation), times, inputs,
+              ObserverSettings.from_values(payload_adaptation=adaptation), times, inputs,
               f"I_y_s {pitch_inertia}, payload_adaptation {adaptation}")
 
 
@@ -466,7 +467,7 @@ def test_roll_frequency_follows_the_payload_edges(core_lib, road_truck, case):
                                                               spring_frequency_f=0.3, spring_frequency_r=0.3),
                "no_spring_frequency": dataclasses.replace(road_truck, spring_frequency_f=0.0, spring_frequency_r=0.0),
                "tiny_frequency": dataclasses.replace(road_truck, body_roll_frequency=1e-3)}[case]
-    check(core_lib, vehicle, ObserverSettings(payload_time_constant=0.5), times, inputs, f"roll frequency {case}")
+    check(core_lib, vehicle, ObserverSettings.from_values(payload_time_constant=0.5), times, inputs, f"roll frequency {case}")
 
 
 # -- the win64 build -----------------------------------------------------------------------------

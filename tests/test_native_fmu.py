@@ -13,6 +13,7 @@ import subprocess
 import sys
 import textwrap
 import zipfile
+from xml.etree import ElementTree
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -91,6 +92,34 @@ def test_binaries_need_only_the_c_library(native_fmu, tmp_path):
     imports = re.findall(r"DLL Name: (\S+)", subprocess.run(["x86_64-w64-mingw32-objdump", "-p", str(dll)],
                                                             capture_output=True, text=True).stdout)
     assert imports and {name.lower() for name in imports} <= {"kernel32.dll", "msvcrt.dll"}, imports
+
+
+# Each estimator variable as both FMUs declared it before the settings were grouped (recorded from the built
+# modelDescription.xml): its value reference, name, type, unit, start, min and max are the public contract.
+RECORDED_VARIABLES = ROOT / "tests" / "reference_results" / "estimator_variables.csv"
+
+
+def _contract_rows(fmu) -> list[tuple]:
+    """(value reference, name, causality, variability, type, unit, start, min, max) of each variable, numbers as floats."""
+    number = lambda text: "" if text in (None, "") else text if text in ("true", "false") else float(text)
+    with zipfile.ZipFile(fmu) as archive:
+        root = ElementTree.fromstring(archive.read("modelDescription.xml"))
+    rows = []
+    for scalar in root.iter("ScalarVariable"):
+        typed = next(child for child in scalar if child.tag in ("Real", "Integer", "Boolean", "String"))
+        rows.append((int(scalar.get("valueReference")), scalar.get("name"), scalar.get("causality"),
+                     scalar.get("variability"), typed.tag, typed.get("unit", ""), number(typed.get("start")),
+                     number(typed.get("min")), number(typed.get("max"))))
+    return sorted(rows)
+
+
+def test_every_variable_keeps_its_value_reference_name_unit_start_and_range(estimator_fmu, native_fmu):
+    recorded = pd.read_csv(RECORDED_VARIABLES, dtype=str, keep_default_na=False)
+    expected = sorted((int(r.value_reference), r.name, r.causality, r.variability, r.type, r.unit,
+                       *(("" if v == "" else v if v in ("true", "false") else float(v)) for v in (r.start, r.min, r.max)))
+                      for r in recorded.itertuples())
+    for fmu in (estimator_fmu, native_fmu):
+        assert _contract_rows(fmu) == expected, fmu.name
 
 
 def test_the_two_model_descriptions_differ_only_where_they_must(estimator_fmu, native_fmu):

@@ -23,14 +23,14 @@ ZERO = (0.0, 0.0, 0.0)
 
 def super_twisting(alpha=600.0, lam=40.0, known_input=False, **options) -> ObserverSettings:
     """The super-twisting differentiator (or, `known_input`, observer), the same gains on every channel."""
-    return ObserverSettings(observer=Observer.SUPER_TWISTING_KNOWN_INPUT if known_input else Observer.SUPER_TWISTING,
+    return ObserverSettings.from_values(observer=Observer.SUPER_TWISTING_KNOWN_INPUT if known_input else Observer.SUPER_TWISTING,
                             alpha_r=alpha, alpha_wf=alpha, alpha_wr=alpha, lambda_r=lam, lambda_wf=lam,
                             lambda_wr=lam, **options)
 
 
 def first_order(K, **options) -> ObserverSettings:
     """The first-order sliding-mode observer, the same gain on every channel."""
-    return ObserverSettings(observer=Observer.FIRST_ORDER, K_r=K, K_wf=K, K_wr=K, **options)
+    return ObserverSettings.from_values(observer=Observer.FIRST_ORDER, K_r=K, K_wf=K, K_wr=K, **options)
 
 
 def differentiate(settings, h, duration=3.0, known=None):
@@ -131,7 +131,7 @@ def test_first_order_gain_below_the_unknown_bound_loses_sliding():
 def test_state_snapshot_restores_exactly():
     """The state is all there is: saved as its flat vector of floats (what the FMUs serialise) and
     restored after the observer moved on, it continues exactly as the state it was taken from."""
-    settings = ObserverSettings(observer=Observer.SUPER_TWISTING, alpha_r=600.0, alpha_wf=50.0, alpha_wr=200.0,
+    settings = ObserverSettings.from_values(observer=Observer.SUPER_TWISTING, alpha_r=600.0, alpha_wf=50.0, alpha_wr=200.0,
                                 lambda_r=40.0, lambda_wf=10.0, lambda_wr=20.0)
     state = SlidingModeState()
     for k in range(20):
@@ -150,17 +150,17 @@ def test_gains_must_be_positive():
     """The settings refuse a gain <= 0 (and one below GAIN_K's or GAIN_ALPHA's minimum); an alpha or lambda of 0
     is not a gain of 0 but Levant's rule from the bound L (section 4.4), which gives a positive one."""
     with pytest.raises(ParameterError, match="parameter 'alpha_r' = -600 rad/s3 is out of range"):
-        ObserverSettings(alpha_r=-600.0)
+        ObserverSettings.from_values(alpha_r=-600.0)
     with pytest.raises(ParameterError, match="parameter 'alpha_wf' = 0.0001 rad/s3 is out of range"):
-        ObserverSettings(alpha_wf=1e-4)
+        ObserverSettings.from_values(alpha_wf=1e-4)
     with pytest.raises(ParameterError, match="parameter 'lambda_wr' = -40 is out of range"):
-        ObserverSettings(lambda_wr=-40.0)
+        ObserverSettings.from_values(lambda_wr=-40.0)
     with pytest.raises(ParameterError, match="parameter 'K_r' = -1 rad/s2 is out of range"):
-        ObserverSettings(K_r=-1.0)
+        ObserverSettings.from_values(K_r=-1.0)
     with pytest.raises(ParameterError, match="parameter 'K_wf' = 0 rad/s2 is out of range"):
-        ObserverSettings(K_wf=0.0)
-    derived = ObserverSettings(alpha_r=0.0, lambda_r=0.0)
-    assert derived.alpha[0] > 0.0 and derived.lambda_[0] > 0.0
+        ObserverSettings.from_values(K_wf=0.0)
+    derived = ObserverSettings.from_values(alpha_r=0.0, lambda_r=0.0)
+    assert derived.gains.alpha[0] > 0.0 and derived.gains.lambda_[0] > 0.0
 
 
 def test_levant_bound_of_the_paper_gains():

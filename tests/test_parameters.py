@@ -95,7 +95,7 @@ def test_all_bad_parameters_are_listed(road_truck):
 ])
 def test_impossible_observer_settings_are_refused(change, message):
     with pytest.raises(ParameterError, match=message):
-        ObserverSettings(**change)
+        ObserverSettings.from_values(**change)
 
 
 def test_wrong_unit_in_a_file_is_refused(tmp_path):
@@ -119,7 +119,7 @@ def test_missing_parameter_and_missing_file(tmp_path):
 def test_presets_are_valid_settings_and_the_paper_preset_has_the_papers_gains():
     assert {"paper"} <= set(available_presets())
     for name in available_presets():
-        ObserverSettings(**observer_preset(name)["parameters"])
+        ObserverSettings.from_values(**observer_preset(name)["parameters"])
     paper = observer_preset("paper")["parameters"]
     assert [paper[f"alpha_{c}"] for c in ("r", "wf", "wr")] == [600.0] * 3
     assert [paper[f"lambda_{c}"] for c in ("r", "wf", "wr")] == [40.0] * 3

@@ -104,6 +104,9 @@ def test_the_methods_table_of_tuning_constants_is_the_codes():
     section = method.split("### 6.5 Tuning constants")[1].split("\n## ")[0]
     rows = [line for line in section.splitlines() if line.startswith("| `")]
     assert len(rows) >= 20
+    listed = {row.strip("|").split("|")[0].strip().strip("`") for row in rows}
+    from truck_contact_forces import tuning
+    assert {name for name in vars(tuning) if name.isupper()} <= listed  # every tuning constant
     for row in rows:
         name, value, module = [cell.strip().strip("`") for cell in row.strip("|").split("|")[:3]]
         number = value if value.startswith("(") else value.split()[0]

@@ -64,7 +64,7 @@ def regression(**settings):
 def tracker_settings(noise, q_sum, q_gain, q_level, q_rate, hold_max):
     """The settings of the spring tracking: the noise of one spring force [N], the intensities per squared load of
     section 5.6 and hold_max [s]."""
-    return ObserverSettings(noise_F_s=noise, q_F_s_sum=q_sum, q_F_s_gain=q_gain, q_F_s_level=q_level,
+    return ObserverSettings.from_values(noise_F_s=noise, q_F_s_sum=q_sum, q_F_s_gain=q_gain, q_F_s_level=q_level,
                             q_F_s_rate=q_rate, hold_max=hold_max)
 
 
@@ -219,8 +219,8 @@ def test_the_estimator_uses_the_tracked_springs_unless_switched_off():
         spring = static[j // 2] - (ROAD.m_a_f if j < 2 else ROAD.m_a_r) * GRAVITY / 2.0
         every_step[:, i] = spring + (-425.0 if j % 2 == 0 else 425.0) * y
         inputs[:, i] = every_step[frames(lambda t: np.round(t / STEP).astype(int), times), i]
-    truth = ContactForceEstimator(vehicle, ObserverSettings(spring_tracking=False)).run(times, every_step)
-    raw = ContactForceEstimator(vehicle, ObserverSettings(spring_tracking=False)).run(times, inputs)
+    truth = ContactForceEstimator(vehicle, ObserverSettings.from_values(spring_tracking=False)).run(times, every_step)
+    raw = ContactForceEstimator(vehicle, ObserverSettings.from_values(spring_tracking=False)).run(times, inputs)
     tracked = ContactForceEstimator(vehicle, ObserverSettings()).run(times, inputs)
     late = times > 8.0  # the second and third turn: G learnt in the first
     for name in ("F_z_fl", "F_z_fr", "F_z_rl", "F_z_rr"):

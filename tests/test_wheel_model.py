@@ -16,8 +16,8 @@ import pytest
 from truck_contact_forces.kalman import packed_index
 from truck_contact_forces.observers import SlidingModeState, sliding_mode_step
 from truck_contact_forces.settings import ObserverSettings
-from truck_contact_forces.wheel_model import (MIN_LOAD_SHARE, STATE_COUNT, WheelFilterState, wheel_axle_constants,
-                                              wheel_filter_load,
+from truck_contact_forces.tuning import MIN_LOAD_SHARE
+from truck_contact_forces.wheel_model import (STATE_COUNT, WheelFilterState, wheel_axle_constants, wheel_filter_load,
                                               wheel_filter_step)
 from truck_contract.codes import Observer
 from truck_contract.parameter_fields import ParameterError
@@ -47,7 +47,7 @@ class Wheel:
 
 def make_filter(**changes) -> Wheel:
     """A filter before its first sample with the default settings but `changes` (ObserverSettings' names)."""
-    return Wheel(ObserverSettings(**changes))
+    return Wheel(ObserverSettings.from_values(**changes))
 
 
 def tyre_mode() -> tuple[float, float]:
@@ -133,7 +133,7 @@ def test_after_a_torque_step_it_tracks_the_force_the_differentiator_lags():
     frames = np.round(omega[(np.arange(times.size) // 2) * 2] / step) * step
     wheel = make_filter()
     # the default settings' gains and lead, the rear wheel's channel
-    differentiator_settings = ObserverSettings(observer=Observer.SUPER_TWISTING, lead_compensation=True)
+    differentiator_settings = ObserverSettings.from_values(observer=Observer.SUPER_TWISTING, lead_compensation=True)
     differentiator = SlidingModeState()
     filtered, differentiated, h = [], [], 0.0
     for k, t in enumerate(times):

@@ -14,8 +14,8 @@ import pytest
 from truck_contact_forces.kalman import packed_index
 from truck_contact_forces.observers import KalmanDifferentiatorState, kalman_differentiator_step
 from truck_contact_forces.settings import ObserverSettings
-from truck_contact_forces.yaw_model import (MODEL_MIN_SPEED, RELAXATION_RADII, STATE_COUNT, YawFilterState,
-                                            yaw_filter_step)
+from truck_contact_forces.tuning import RELAXATION_RADII, YAW_MODEL_MIN_SPEED
+from truck_contact_forces.yaw_model import STATE_COUNT, YawFilterState, yaw_filter_step
 from truck_contract.parameter_fields import ParameterError
 from truck_contract.state_vector import flatten, unflatten
 
@@ -32,7 +32,7 @@ def settings(model: bool = True, q: float = 3.0, **changes) -> ObserverSettings:
     options = dict(q_r=q, noise_r=NOISE, hold_max=0.1, yaw_model=model, noise_yaw_model=0.01, q_yaw_model_slip=0.1,
                    q_yaw_model_a_y=1e-4, q_yaw_model_bias=1e-4)
     options.update(changes)
-    return ObserverSettings(**options)
+    return ObserverSettings.from_values(**options)
 
 
 def covariance(state: YawFilterState) -> np.ndarray:
@@ -124,7 +124,7 @@ def test_a_steering_offset_is_learnt_as_the_model_offset():
 
 def test_below_the_minimum_speed_the_model_is_not_used():
     t, r, delta, a_y, _ = single_track_truck(duration=5.0)
-    slow = 0.99 * MODEL_MIN_SPEED
+    slow = 0.99 * YAW_MODEL_MIN_SPEED
     np.testing.assert_array_equal(run(YawFilterState(), settings(), t, r, delta, a_y, slow)[1],
                                   run(YawFilterState(), settings(model=False), t, r, delta, a_y, slow)[1])
 

@@ -148,7 +148,7 @@ def estimator_prepare(x: EstimatorState, t: float, u, c: EstimatorConstants, veh
         loads = payload_axle_loads(x.payload, p)  # N, as weighed before this sample (5.5)
         lever = payload_lever(x.payload, p)
         springs, tracked, dampers, roll_acceleration, pitch_acceleration = branch(
-            s.spring_tracking != 0.0,
+            s.springs.spring_tracking != 0.0,
             lambda: spring_tracker_step(x.springs, c.springs, h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y,
                                         (a_z_f, a_z_r, a_phi_f, a_phi_r), loads,
                                         (x.payload.spring_front, x.payload.spring_rear),
@@ -170,7 +170,8 @@ def estimator_prepare(x: EstimatorState, t: float, u, c: EstimatorConstants, veh
                 rear, omega_r_dot = wheel_filter_step(x.wheels[1], h, omega_r, T_r, a_x_ground, wheel_loads[1],
                                                       speed, c.wheels[1], s)
                 return (front, rear), (omega_f_dot, omega_r_dot)
-            wheels, wheel_derivatives = branch(s.wheel_model != 0.0, wheel_filters, lambda: (x.wheels, (0.0, 0.0)))
+            wheels, wheel_derivatives = branch(s.wheels.wheel_model != 0.0, wheel_filters,
+                                               lambda: (x.wheels, (0.0, 0.0)))
             return yaw, wheels, (yaw_acceleration,) + wheel_derivatives
         yaw, wheels, kalman_derivatives = branch(s.observer == Observer.KALMAN_YAW, kalman,
                                                  lambda: (x.yaw, x.wheels, ZEROS3))
@@ -186,7 +187,7 @@ def estimator_prepare(x: EstimatorState, t: float, u, c: EstimatorConstants, veh
 
 def runs_sliding_mode(settings: ObserverSettings):
     """The sliding-mode observer runs: observers 1-3, and observer 4 on the wheels without their filters (4.7)."""
-    return logical_or(settings.observer != Observer.KALMAN_YAW, settings.wheel_model == 0.0)
+    return logical_or(settings.observer != Observer.KALMAN_YAW, settings.wheels.wheel_model == 0.0)
 
 
 def estimator_substeps(x: EstimatorState, sample: Sample, settings: ObserverSettings) -> float:
@@ -216,13 +217,13 @@ def estimator_finish(entry: EstimatorState, x: EstimatorState, sample: Sample, t
         converged = flag(entry.yaw.initialised != 0.0)  # observer 4: its filters stepped before this sample
         derivative, sliding = branch(
             s.observer == Observer.KALMAN_YAW,
-            lambda: select(s.wheel_model != 0.0,
+            lambda: select(s.wheels.wheel_model != 0.0,
                            (sample.kalman, (converged, converged, converged)),
                            ((sample.kalman[0],) + observer.derivative[1:], (converged,) + observer.sliding[1:])),
             lambda: (observer.derivative, observer.sliding))
         u = sample.u
-        payload = branch(s.payload_adaptation != 0.0,
-                         lambda: payload_update(x.payload, h, u[6], u[8] + u[9], u[10] + u[11], p, s),
+        payload = branch(s.payload.payload_adaptation != 0.0,
+                         lambda: payload_update(x.payload, h, u[6], u[8] + u[9], u[10] + u[11], p, s.payload),
                          lambda: x.payload)
         forces, status, lateral = reconstruct(x, sample, derivative, payload, p, s)
         finite = logical_and(_all_finite(forces), _all_finite(derivative))
@@ -278,7 +279,7 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
     damper_sum_f, damper_sum_r, damper_f, damper_r = sample.dampers
     F_z_front, F_z_rear = sample.F_z
     h, loads = sample.h, sample.loads
-    standstill = fmax(abs(omega_f) * p.r_w_f, abs(omega_r) * p.r_w_r) < s.v_standstill
+    standstill = fmax(abs(omega_f) * p.r_w_f, abs(omega_r) * p.r_w_r) < s.limits.v_standstill
 
     def held_brake():
         # A held brake makes T a capacity, not the torque the tyre reacts: the wheel
@@ -291,12 +292,12 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
     status = select(standstill, float(Status.STANDSTILL), 0.0)
 
     def out_of_range():
-        lateral = tuple(lateral_filter_predict(k, h, s.q_lateral_filter) for k in x.lateral)
+        lateral = tuple(lateral_filter_predict(k, h, s.lateral.q_lateral_filter) for k in x.lateral)
         return (F_x_f, F_x_r) + x.forces[2:], status + float(Status.STEERING_OUT_OF_RANGE), lateral
 
     def in_range():
         def paper_mode():
-            straight = abs(delta) < s.delta_min
+            straight = abs(delta) < s.limits.delta_min
             F_y = branch(straight, lambda: (0.0, 0.0),
                          lambda: lateral_forces_paper_mode(body, delta, F_x_f, F_x_r, a_x, yaw_acc))
             return F_y, select(straight, float(Status.STRAIGHT_LINE_PAPER_MODE), 0.0), x.lateral
@@ -308,13 +309,13 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
 
             def filtered():
                 # each axle's force as its load times a smooth force-to-load ratio (section 5.8)
-                noise = body.m * s.noise_a_y  # N, of m a_y
+                noise = body.m * s.lateral.noise_a_y  # N, of m a_y
                 front, F_y_f = lateral_filter_step(x.lateral[0], h, F_y[0], wheel_filter_load(F_z_front, loads[0]),
-                                                   noise, s.q_lateral_filter)
+                                                   noise, s.lateral.q_lateral_filter)
                 rear, F_y_r = lateral_filter_step(x.lateral[1], h, F_y[1], wheel_filter_load(F_z_rear, loads[1]),
-                                                  noise, s.q_lateral_filter)
+                                                  noise, s.lateral.q_lateral_filter)
                 return (F_y_f, F_y_r), (front, rear)
-            F_y, lateral = branch(s.lateral_filter != 0.0, filtered, lambda: (F_y, x.lateral))
+            F_y, lateral = branch(s.lateral.lateral_filter != 0.0, filtered, lambda: (F_y, x.lateral))
             return F_y, 0.0, lateral
         (F_y_f, F_y_r), mode_status, lateral = branch(s.lateral_mode == LateralMode.PAPER, paper_mode, lateral_mode)
         F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
@@ -325,7 +326,7 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
                                               damper_sum_r)
         return (F_x_f, F_x_r, F_y_f, F_y_r, F_z_fl, F_z_fr, F_z_rl, F_z_rr), status + mode_status, lateral
 
-    return branch(abs(delta) >= s.delta_max, out_of_range, in_range)
+    return branch(abs(delta) >= s.limits.delta_max, out_of_range, in_range)
 
 
 def estimator_step(x: EstimatorState, t: float, u, c: EstimatorConstants, vehicle: VehicleParameters,

@@ -22,8 +22,7 @@ from typing import Annotated, NamedTuple
 from truck_contract.algebra import branch
 
 from .kalman import ONE, Measurement, TransitionShape, kalman_predict, kalman_scalar_measurement
-
-START_RATE_DEVIATION = 1.0  # 1/s, 1 sigma of dmu/dt at the first sample (5.8)
+from .tuning import START_RATE_DEVIATION
 
 
 class LateralFilterState(NamedTuple):

@@ -65,6 +65,7 @@ from truck_contract.algebra import branch, exp, flag, logical_and, logical_not, 
 from truck_contract.codes import Discretisation, Observer
 
 from .kalman import ONE, Measurement, TransitionShape, kalman_innovation, kalman_predict, kalman_scalar_update
+from .tuning import HOLD_TOLERANCE, INITIAL_DERIVATIVE_VARIANCE, INITIAL_RATE_VARIANCE
 
 THREE = (0.0, 0.0, 0.0)  # one value per channel: yaw_rate, omega_f, omega_r
 
@@ -177,11 +178,11 @@ def sliding_mode_substep(state: SlidingModeState, j: float, h: float, x: tuple, 
     H = repeat(h_sub)
 
     def first_order():
-        K = settings.K
+        K = settings.gains.K
         x_hat, switching, sliding = zip(*branch(
             implicit, lambda: tuple(map(_implicit_first_order_channel, H, state.x_hat, x_b, f_a, f_b, K)),
             lambda: tuple(map(_explicit_first_order_channel, H, state.x_hat, x_a, x_b, f_a, K))))
-        tau_eq = settings.tau_eq
+        tau_eq = settings.gains.tau_eq
 
         def filtered():
             decay = exp(-h_sub / tau_eq)  # exact discretisation of the first-order lag
@@ -194,7 +195,7 @@ def sliding_mode_substep(state: SlidingModeState, j: float, h: float, x: tuple, 
 
     def super_twisting():
         known = settings.observer == Observer.SUPER_TWISTING_KNOWN_INPUT  # else the differentiator: no f
-        alpha, lam = settings.alpha, settings.lambda_
+        alpha, lam = settings.gains.alpha, settings.gains.lambda_
         x_hat, z, sliding = zip(*branch(
             implicit, lambda: tuple(map(implicit_super_twisting_step, H, state.x_hat, state.z, x_b,
                                         select(known, tuple(map(_mean, f_a, f_b)), THREE), alpha, lam)),
@@ -251,9 +252,6 @@ def sliding_mode_step(state: SlidingModeState, h: float, x: tuple, f: tuple, set
     return sliding_mode_finish(state, h, x, f, settings)
 
 
-HOLD_TOLERANCE = 1e-9  # s: a value repeated for hold_max and up to this longer is still a held frame
-
-
 def is_held_frame(value: float, last_measurement: float, held_time: float, hold_max: float) -> bool:
     """Section 4.5: `value` repeats the last new measurement, `held_time` [s] after it, within
     `hold_max` [s]: a held CAN frame, not a measurement. `HOLD_TOLERANCE` keeps a step size that
@@ -266,10 +264,6 @@ def is_outlier(innovation: float, limit: float, after_outlier: bool) -> bool:
     """Section 5.6: a new value further than `limit` from its prediction is an outlier, unless the
     previous new value was one too: two in a row are a real change."""
     return logical_and(logical_not(after_outlier), abs(innovation) > limit)
-
-
-INITIAL_DERIVATIVE_VARIANCE = 1.0  # (unit of x / s)^2, p11 of the Kalman differentiator at the first sample (4.5)
-INITIAL_RATE_VARIANCE = 10.0       # (unit of x / s^2)^2, p22 of the Kalman differentiator at the first sample (4.5)
 
 
 class KalmanDifferentiatorState(NamedTuple):

@@ -28,9 +28,8 @@ from truck_contract.constants import GRAVITY
 from truck_contract.vehicle import VehicleParameters
 from truck_contract.vehicle_model import payload_changed_body, payload_changed_pitch_inertia
 
-MASS_RANGE = (0.2, 5.0)      # -, admissible m_est / m
-OFFSET_LIMIT = 0.5           # -, |payload offset s| at most this share of the wheelbase
-INERTIA_FLOOR = 0.1          # -, I_z_est at least this share of I_z
+from .settings import PayloadAdaptation
+from .tuning import INERTIA_FLOOR, MASS_RANGE, OFFSET_LIMIT
 
 
 def static_spring_loads(vehicle: VehicleParameters) -> tuple[float, float]:
@@ -76,15 +75,15 @@ def payload_axle_loads(b: PayloadState, vehicle: VehicleParameters) -> tuple[flo
 
 
 def payload_update(b: PayloadState, h: float, a_x: float, spring_front: float, spring_rear: float,
-                   vehicle: VehicleParameters, settings) -> PayloadState:
+                   vehicle: VehicleParameters, adaptation: PayloadAdaptation) -> PayloadState:
     """One sample h [s] after the last: a_x [m/s2], the front and rear spring force sums [N]; the averaging
-    time constant and the steady-driving bound are `settings.payload_time_constant` [s] and
-    `settings.payload_a_x_max` [m/s2]."""
+    time constant and the steady-driving bound are `adaptation.payload_time_constant` [s] and
+    `adaptation.payload_a_x_max` [m/s2] (`settings.PayloadAdaptation`)."""
     v = vehicle
     mass = (spring_front + spring_rear) / GRAVITY + v.m_a_f + v.m_a_r  # kg, this sample's weighing
 
     def averaged():
-        averaged_time = fmin(b.averaged_time + h, settings.payload_time_constant)
+        averaged_time = fmin(b.averaged_time + h, adaptation.payload_time_constant)
         weight = h / averaged_time
         front = b.spring_front + weight * (spring_front - b.spring_front)
         rear = b.spring_rear + weight * (spring_rear - b.spring_rear)
@@ -99,7 +98,7 @@ def payload_update(b: PayloadState, h: float, a_x: float, spring_front: float, s
         inertia = payload_changed_body(v.m, v.l_f, v.I_z, mass_change, v.l_f + offset, v.payload_gyration_radius)[2]
         return PayloadState(m, l_f, wheelbase - l_f, fmax(inertia, INERTIA_FLOOR * v.I_z), front, rear, averaged_time)
 
-    steady = logical_and(logical_and(h > 0.0, abs(a_x) <= settings.payload_a_x_max),
+    steady = logical_and(logical_and(h > 0.0, abs(a_x) <= adaptation.payload_a_x_max),
                          logical_and(spring_front > 0.0, spring_rear > 0.0))
     plausible = logical_and(MASS_RANGE[0] * v.m <= mass, mass <= MASS_RANGE[1] * v.m)
     return branch(logical_and(steady, plausible), averaged, lambda: b)

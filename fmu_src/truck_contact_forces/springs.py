@@ -46,16 +46,10 @@ from truck_contract.vehicle import VehicleParameters
 
 from .kalman import ONE, Measurement, TransitionShape, kalman_innovation, kalman_predict, kalman_scalar_update
 from .observers import is_held_frame, is_outlier
-from .payload import INERTIA_FLOOR, static_spring_loads
+from .payload import static_spring_loads
+from .tuning import (FORCE_ROLL_INPUT_ERROR, FORCE_ROLL_LATERAL_ERROR, INERTIA_FLOOR, MEAN_SQUARE_TIME, MODE_INPUT_ERROR,
+                     MODE_START_DEVIATION, OUTLIER_LOAD_SHARE, ROLL_COUPLING, ROLL_GAIN_SCALE)
 
-OUTLIER_LOAD_SHARE = 1.0   # -, a frame this many axle loads off its prediction is an outlier (5.6)
-ROLL_GAIN_SCALE = 2.0      # -, start standard deviation of the roll gain G in W_roll / g (5.6)
-MODE_INPUT_ERROR = 0.3     # -, a suspension mode's error as a share of its input acceleration (5.6)
-FORCE_ROLL_INPUT_ERROR = 0.01  # -, the same for the roll modes that give the spring forces (5.7)
-FORCE_ROLL_LATERAL_ERROR = 0.3  # -, their error as a share of the body's roll acceleration with a_y (5.7)
-MEAN_SQUARE_TIME = 1.0     # s, time constant of the running mean squares of a mode's input and of b (5.6, 5.7)
-MODE_START_DEVIATION = 1e-3  # m or rad, 1 sigma of a relative deflection at the first sample (5.6)
-ROLL_COUPLING = 0.7        # -, the share of the other axle's roll mode in the body's roll an axle's mode sees (5.7)
 SUM_REGRESSORS = (1.0, 0.0)  # -, (u0, u1) of the spring-force sum's measurement S = K e + S_b (5.6)
 
 
@@ -436,7 +430,7 @@ def spring_constants(vehicle: VehicleParameters, settings) -> SpringConstants:
     """What `spring_tracker_step` takes from the parameters and the settings (`ObserverSettings`) once: the
     parameters' static spring loads, the noise sqrt(2) noise_F_s of a spring-force sum or difference and
     `roll_reference`."""
-    return SpringConstants(static_spring_loads(vehicle), math.sqrt(2.0) * settings.noise_F_s,
+    return SpringConstants(static_spring_loads(vehicle), math.sqrt(2.0) * settings.springs.noise_F_s,
                            roll_reference(vehicle))
 
 
@@ -509,11 +503,11 @@ def spring_tracker_step(state: SpringTrackerState, constants: SpringConstants, h
     and the modes' damping follow; `pitch_inertia` [kg.m2]: the sprung body's (all three the payload
     adaptation's); `roll_lever` [m]: the payload adaptation's, for the body's roll frequency (`roll_frequency`;
     None: the parameter's); `constants`: `spring_constants(vehicle, settings)`; `settings`: the
-    `ObserverSettings` (noise_F_s, q_F_s_*, hold_max). Returns the next state, the tracked spring forces
+    `ObserverSettings` (its `springs`: q_F_s_*; its `kalman`: hold_max). Returns the next state, the tracked spring forces
     (fl, fr, rl, rr) [N], the dampers' forces (sum front, sum rear, difference front, difference rear) [N], the
     body's roll acceleration [rad/s2] the roll modes and its roll with a_y give and its pitch acceleration
     [rad/s2, nose down positive] the heave modes give (section 5.7)."""
-    v, s = vehicle, settings
+    v, tracking = vehicle, settings.springs
     taus = damper_time_constants_at(v, spring_loads, constants.static_spring_loads)
     heave_stiffness = spring_stiffnesses(v, spring_loads)
     levers = (v.l_s_f, v.l_s_r)
@@ -538,7 +532,7 @@ def spring_tracker_step(state: SpringTrackerState, constants: SpringConstants, h
     heave_own = (sqrt(own_f), sqrt(own_r))  # 1 exactly without the pitch
     heave_forces_before = heave_forces(state, heave_stiffness, taus)  # N
     roll_ks = (heave_stiffness[0] * levers[0], heave_stiffness[1] * levers[1])  # N/rad, 2 k_s l_s
-    noise, hold_max = constants.pair_noise, s.hold_max
+    noise, hold_max = constants.pair_noise, settings.kalman.hold_max
     out, sums, differences = [], [], []
     next_sums, next_differences, next_body_differences = [], [], []
     for axle, frequency in enumerate((v.spring_frequency_f, v.spring_frequency_r)):
@@ -548,7 +542,8 @@ def spring_tracker_step(state: SpringTrackerState, constants: SpringConstants, h
         limit = OUTLIER_LOAD_SHARE * load        # N
         roll_square = roll_load * roll_load
         gain_deviation = ROLL_GAIN_SCALE * roll_load / GRAVITY  # N/(m/s2)
-        q_gain, q_level, q_rate = s.q_F_s_gain * roll_square, s.q_F_s_level * roll_square, s.q_F_s_rate * roll_square
+        q_gain, q_level, q_rate = (tracking.q_F_s_gain * roll_square, tracking.q_F_s_level * roll_square,
+                                   tracking.q_F_s_rate * roll_square)
         difference_start = (gain_deviation * gain_deviation, noise * noise, roll_square)
         left, right = springs[2 * axle], springs[2 * axle + 1]
         heave_k = heave_stiffness[axle]  # N/m, 2 k_s
@@ -558,7 +553,7 @@ def spring_tracker_step(state: SpringTrackerState, constants: SpringConstants, h
         heave_zeta = (math.pi * frequency * taus[axle]) * own  # -
         total_state, total = spring_sum_step(
             state.sums[axle], h, left + right, axle_accelerations[axle] - cross * heave_forces_before[1 - axle],
-            heave_k, heave_omega, heave_zeta, s.q_F_s_sum * load * load, (noise * noise, load * load, load * load),
+            heave_k, heave_omega, heave_zeta, tracking.q_F_s_sum * load * load, (noise * noise, load * load, load * load),
             noise, hold_max, limit)
         # the roll mode: the body rolls with both axles, ROLL_COUPLING of the other's share an input (its
         # mode's acceleration before this sample), the rest of the body's stiffness and damping this mode's own;

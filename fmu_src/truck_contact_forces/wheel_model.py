@@ -45,13 +45,9 @@ from truck_contract.algebra import branch, fmax, logical_and, select
 
 from .kalman import ONE, TransitionShape, kalman_predict, kalman_scalar_update
 from .observers import is_held_frame
+from .tuning import INITIAL_FORCE_RATE, INITIAL_FORCE_SHARE, INITIAL_OFFSET_SHARE, MIN_LOAD_SHARE, TYRE_MODEL_MIN_SPEED
 
 STATE_COUNT = 4           # omega [rad/s], F [N], dF/dt [N/s], the offset b [N]
-MIN_SPEED = 1.0           # m/s, the tyre model's damping v / sigma is taken at least at this speed
-INITIAL_FORCE_SHARE = 0.1     # -, 1 sigma of F at the first sample, per axle load
-INITIAL_FORCE_RATE = 10.0     # 1/s, 1 sigma of dF/dt at the first sample, per axle load
-INITIAL_OFFSET_SHARE = 0.01   # -, 1 sigma of the offset b at the first sample, per axle load
-MIN_LOAD_SHARE = 0.1          # -, the filters' dynamic axle load is taken at least at this share of the static one
 
 
 def wheel_filter_load(dynamic_load: float, static_load: float) -> float:
@@ -143,7 +139,7 @@ def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float
     `settings` noise_T [N.m], q_wheel_model [1/s3] and q_wheel_model_bias [1/s] (per squared axle load)."""
     inverse_inertia, inverse_radius, _, stiffness_per_load, inverse_sigma, half_radius_over_inertia = constants
     w = stiffness_per_load * select(load > 0.0, load, 0.0)  # w_n^2 [1/s2]; no load, no tyre stiffness
-    half_hd = (0.5 * h) * (fmax(abs(speed), MIN_SPEED) * inverse_sigma)  # h d / 2, d = 2 zeta w_n [1/s]
+    half_hd = (0.5 * h) * (fmax(abs(speed), TYRE_MODEL_MIN_SPEED) * inverse_sigma)  # h d / 2, d = 2 zeta w_n [1/s]
     hw = h * w
     hh_w = (0.25 * h) * hw
     inverse_det = 1.0 / ((1.0 + half_hd) + hh_w)
@@ -161,9 +157,9 @@ def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float
     # the step's sensitivity to the torque [per N.m]: its noise enters as process noise
     g1 = a_b * inverse_radius
     g0, g2 = h * inverse_inertia - k * g1, -e * inverse_radius
-    torque_variance = settings.noise_T * settings.noise_T
-    q = (settings.q_wheel_model * load) * load                 # white d2F/dt2 [N2/s3]
-    q_offset = (settings.q_wheel_model_bias * load) * load     # random walk of the offset [N2/s]
+    torque_variance = settings.wheels.noise_T * settings.wheels.noise_T
+    q = (settings.wheels.q_wheel_model * load) * load                 # white d2F/dt2 [N2/s3]
+    q_offset = (settings.wheels.q_wheel_model_bias * load) * load     # random walk of the offset [N2/s]
     Q = (torque_variance * (g0 * g0), torque_variance * (g0 * g1), torque_variance * (g0 * g2),
          torque_variance * (g1 * g1), q * ((h * h) * h / 3.0), torque_variance * (g1 * g2), q * (h * h / 2.0),
          torque_variance * (g2 * g2), q * h, q_offset * h)
@@ -178,7 +174,7 @@ def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float
     and those of `wheel_filter_predict`. Returns the next state and the estimate of domega/dt [rad/s2]
     = (T - r_w F) / I_w at the measured torque."""
     wheel_radius, constants = axle.r_w, tuple(axle[1:])
-    speed_variance = settings.noise_omega * settings.noise_omega
+    speed_variance = settings.wheels.noise_omega * settings.wheels.noise_omega
 
     def started():
         x = (omega, quasi_static_force(torque, a_x, constants), 0.0, 0.0)
@@ -192,7 +188,7 @@ def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float
         x, P = wheel_filter_follow_load(k.x, k.P, load, k.last_load)
         x, P = wheel_filter_predict(x, P, h, torque, a_x, load, speed, constants, settings)
         held_time = k.held_time + h
-        return branch(is_held_frame(omega, k.last_measurement, held_time, settings.hold_max),
+        return branch(is_held_frame(omega, k.last_measurement, held_time, settings.kalman.hold_max),
                       lambda: WheelFilterState(1.0, x, P, k.last_measurement, held_time, load),  # a held frame
                       lambda: measured(x, P))
 

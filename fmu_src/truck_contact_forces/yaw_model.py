@@ -10,7 +10,7 @@ where s [rad] is the kinematic slip-angle difference of the two axles, s_relaxed
 the tyres' first-order relaxation over RELAXATION_RADII wheel radii, L [m] the wheelbase and v
 [m/s] the speed, b [rad/s2] an offset (a steering-angle offset, a gyro bias). The weights and the
 offset are random walks the filter learns from the yaw rate itself; each new
-CAN frame of the yaw rate at a speed of at least MODEL_MIN_SPEED gives, after the yaw-rate
+CAN frame of the yaw rate at a speed of at least YAW_MODEL_MIN_SPEED gives, after the yaw-rate
 measurement, a second scalar measurement: 0 = dr/dt - (w . regressors) - b, with the model's error
 `noise_yaw_model` [rad/s2]. No tyre parameter is needed. The steering angle and a_y come in the same
 VDC2 frame as the yaw rate. Observer 4 is this filter on the yaw rate, the wheel and tyre filters
@@ -28,20 +28,15 @@ from typing import Annotated, NamedTuple
 from truck_contract.algebra import branch, exp, logical_and
 
 from .kalman import ONE, Measurement, TransitionShape, kalman_predict, kalman_scalar_measurement, packed_columns
-from .observers import INITIAL_DERIVATIVE_VARIANCE, INITIAL_RATE_VARIANCE, is_held_frame
+from .observers import is_held_frame
+from .tuning import RELAXATION_RADII, YAW_MODEL_INITIAL_VARIANCES, YAW_MODEL_MIN_SPEED
 
 STATE_COUNT = 7  # r [rad/s], dr/dt [rad/s2], d2r/dt2 [rad/s3], w_kinematic, w_relaxed [1/s2], w_a_y [rad/m], b [rad/s2]
-RELAXATION_RADII = 2.0   # -, the relaxed slip difference lags over this many mean wheel radii (4.6)
-MODEL_MIN_SPEED = 5.0    # m/s, below it the single-track measurement is not taken (4.6)
-# start variances of dr/dt [(rad/s2)^2], d2r/dt2 [(rad/s3)^2] (as section 4.5's), w_kinematic,
-# w_relaxed [(1/s2)^2], w_a_y [(rad/m)^2] and b [(rad/s2)^2]: wide against the weights learnt on both
-# trucks (0-3, 8-17 and 0.01-0.03) and the 0.11 rad/s2 of a 0.5 deg steering offset
-INITIAL_VARIANCES = (INITIAL_DERIVATIVE_VARIANCE, INITIAL_RATE_VARIANCE, 100.0, 100.0, 1.0, 0.1)
 _COLUMNS = packed_columns(STATE_COUNT)  # each column's positions in the packed P
 
 
 class YawFilterState(NamedTuple):
-    """Observer 4's filter of the yaw rate, section 4.6 (with `settings.yaw_model` off: section 4.5's
+    """Observer 4's filter of the yaw rate, section 4.6 (with `settings.yaw.yaw_model` off: section 4.5's
     constant-jerk differentiator alone); the default is the state before the first sample."""
 
     initialised: Annotated[float, "-"] = 0.0  # 1.0 once the first sample was taken
@@ -52,7 +47,7 @@ class YawFilterState(NamedTuple):
     last_measurement: Annotated[float, "rad/s"] = 0.0  # the last new yaw rate
     held_time: Annotated[float, "s"] = 0.0             # since the last new yaw rate
     relaxed: Annotated[float, "rad"] = 0.0             # s_relaxed
-    model_started: Annotated[float, "-"] = 0.0         # 1.0 once the model was measured; 0.0 below MODEL_MIN_SPEED
+    model_started: Annotated[float, "-"] = 0.0         # 1.0 once the model was measured; 0.0 below YAW_MODEL_MIN_SPEED
 
 
 # F: the constant-jerk block [[1, h, h^2/2], [0, 1, h]] on (r, dr/dt, d2r/dt2); the rest random walks
@@ -66,14 +61,14 @@ _SINGLE_TRACK = Measurement(STATE_COUNT, (1, 3, 4, 5, 6))
 
 def yaw_filter_predict(x: tuple, P: tuple, h: float, settings) -> tuple[tuple, tuple]:
     """x = F x, P = F P F^T + Q over h [s]: F the constant-jerk block on (r, dr/dt, d2r/dt2), the weights
-    and the offset random walks; settings.q_r [rad2/s7], q_yaw_model_slip [1/s5], q_yaw_model_a_y
+    and the offset random walks; settings.kalman.q_r [rad2/s7], q_yaw_model_slip [1/s5], q_yaw_model_a_y
     [rad2/(m2 s)] and q_yaw_model_bias [rad2/s5] their intensities."""
     a, b = h, 0.5 * h * h
     h2 = h * h
     h3 = h2 * h
-    q, q_slip = settings.q_r, settings.q_yaw_model_slip
+    q, q_slip = settings.kalman.q_r, settings.yaw.q_yaw_model_slip
     Q = (q * (h3 * h2 / 20.0), q * (h2 * h2 / 8.0), q * (h3 / 6.0), q * (h3 / 3.0), q * (h2 / 2.0), q * h,
-         q_slip * h, q_slip * h, settings.q_yaw_model_a_y * h, settings.q_yaw_model_bias * h)
+         q_slip * h, q_slip * h, settings.yaw.q_yaw_model_a_y * h, settings.yaw.q_yaw_model_bias * h)
     return kalman_predict(x, P, _TRANSITION, ((ONE, a, b), (ONE, a)), Q)
 
 
@@ -84,13 +79,13 @@ def yaw_filter_step(k: YawFilterState, h: float, yaw_rate: float, delta: float, 
     mean wheel radii (r_w_f, r_w_r [m]); `settings` q_r [rad2/s7], noise_r [rad/s], hold_max [s] as
     section 4.5, yaw_model (the single-track measurement on or off), noise_yaw_model [rad/s2] and the
     intensities of `yaw_filter_predict`. Returns the next state and the estimate of dr/dt [rad/s2]."""
-    noise_variance = settings.noise_r * settings.noise_r
+    noise_variance = settings.kalman.noise_r * settings.kalman.noise_r
 
     def started():
-        """x = (yaw_rate, 0, ...), P diagonal: noise_r^2 and INITIAL_VARIANCES."""
+        """x = (yaw_rate, 0, ...), P diagonal: noise_r^2 and YAW_MODEL_INITIAL_VARIANCES."""
         P = [0.0] * len(k.P)
         P[0] = noise_variance
-        for i, variance in enumerate(INITIAL_VARIANCES, start=1):
+        for i, variance in enumerate(YAW_MODEL_INITIAL_VARIANCES, start=1):
             P[_COLUMNS[i][i]] = variance
         return YawFilterState(1.0, (yaw_rate,) + (0.0,) * (STATE_COUNT - 1), tuple(P), yaw_rate, 0.0,
                               k.relaxed, k.model_started)
@@ -98,14 +93,15 @@ def yaw_filter_step(k: YawFilterState, h: float, yaw_rate: float, delta: float, 
     def predicted():
         x, P = yaw_filter_predict(k.x, k.P, h, settings)
         held_time = k.held_time + h
-        return branch(is_held_frame(yaw_rate, k.last_measurement, held_time, settings.hold_max),
+        return branch(is_held_frame(yaw_rate, k.last_measurement, held_time, settings.kalman.hold_max),
                       lambda: k._replace(x=x, P=P, held_time=held_time),  # a held frame (section 4.5)
                       lambda: measured(x, P, held_time))
 
     def measured(x, P, frame_time):
-        """The measurement yaw_rate = r + noise (section 4.5), then the model's if it is on and v >= MODEL_MIN_SPEED."""
+        """The measurement yaw_rate = r + noise (section 4.5), then the model's if it is on and v is at least
+        YAW_MODEL_MIN_SPEED."""
         x, P = kalman_scalar_measurement(x, P, _YAW_RATE, (1.0,), yaw_rate, noise_variance)
-        return branch(logical_and(settings.yaw_model, speed >= MODEL_MIN_SPEED),
+        return branch(logical_and(settings.yaw.yaw_model, speed >= YAW_MODEL_MIN_SPEED),
                       lambda: modelled(x, P, frame_time),
                       lambda: YawFilterState(1.0, x, P, yaw_rate, 0.0, k.relaxed, 0.0))
 
@@ -120,7 +116,7 @@ def yaw_filter_step(k: YawFilterState, h: float, yaw_rate: float, delta: float, 
                          lambda: slip)
         # 0 = dr/dt - w_kinematic s - w_relaxed s_relaxed + w_a_y a_y - b
         x, P = kalman_scalar_measurement(x, P, _SINGLE_TRACK, (1.0, -slip, -relaxed, a_y, -1.0), 0.0,
-                                         settings.noise_yaw_model * settings.noise_yaw_model)
+                                         settings.yaw.noise_yaw_model * settings.yaw.noise_yaw_model)
         return YawFilterState(1.0, x, P, yaw_rate, 0.0, relaxed, 1.0)
 
     state = branch(k.initialised != 0.0, lambda: branch(h > 0.0, predicted, lambda: k), started)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Iterable
 
 from .parameter_fields import admissible_values, fmi_range
 
@@ -90,9 +90,9 @@ def _fmi_type(value: Any) -> str:
     return "Real"
 
 
-def parameter_variables(cls: type, values: dict[str, Any],
+def parameter_variables(fields: Iterable[dataclasses.Field], values: dict[str, Any],
                         below_minimum: dict[str, str] | None = None) -> list[FmuVariable]:
-    """One fixed parameter per field of the dataclass `cls`, starting at `values[name]`.
+    """One fixed parameter per parameter field (`parameter_fields`) of `fields`, starting at `values[name]`.
 
     The description is the field's, followed by its admissible values; min and max are the
     field's (`fmi_range`). `below_minimum[name]`: what a value below the field's minimum means in
@@ -101,7 +101,7 @@ def parameter_variables(cls: type, values: dict[str, Any],
     """
     below_minimum = below_minimum or {}
     variables = []
-    for f in dataclasses.fields(cls):
+    for f in fields:
         value = values[f.name]
         description = f.metadata["description"]
         if f.metadata["kind"] != "switch":

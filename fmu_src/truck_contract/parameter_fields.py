@@ -123,9 +123,12 @@ def _is_admissible(f: dataclasses.Field, value: Any) -> bool:
 
 
 def field_errors(obj: Any) -> list[str]:
-    """One message per field of the dataclass instance `obj` outside its admissible values."""
+    """One message per parameter field (declared by the helpers above) of the dataclass instance `obj` outside its
+    admissible values; its other fields (a group of parameters in a dataclass of its own) are not checked here."""
     errors = []
     for f in dataclasses.fields(obj):
+        if "kind" not in f.metadata:
+            continue
         value = getattr(obj, f.name)
         if not _is_admissible(f, value):
             unit = f" {f.metadata['unit']}" if f.metadata["unit"] else ""
@@ -140,7 +143,7 @@ def field_errors(obj: Any) -> list[str]:
 
 
 def check_fields(obj: Any) -> None:
-    """Raise ParameterError listing every field of `obj` outside its admissible values."""
+    """Raise ParameterError listing every parameter field of `obj` outside its admissible values."""
     errors = field_errors(obj)
     if errors:
         raise ParameterError("; ".join(errors))

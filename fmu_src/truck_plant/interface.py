@@ -55,5 +55,5 @@ def plant_variables(settings: PlantSettings | None = None) -> tuple[FmuVariable,
     outputs += [FmuVariable(f"{s.name}_true", "Real", "output", "continuous", s.unit, f"True: {s.description}")
                 for s in FORCES]
     outputs += [FmuVariable(n, "Real", "output", "continuous", u, d) for n, u, d in STATES]
-    parameters = parameter_variables(PlantSettings, dataclasses.asdict(settings))
+    parameters = parameter_variables(dataclasses.fields(PlantSettings), dataclasses.asdict(settings))
     return tuple(inputs + outputs + parameters)
