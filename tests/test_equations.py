@@ -26,6 +26,7 @@ import pytest
 from fmu_build.equations import (GENERATED, HEADER_NAME, LAYOUT_NAME, OBJECT_TYPES, SOURCE_NAME, generate,
                                  layout_macros, traced, write_equations)
 from fmu_build.native_fmu import CFLAGS, HAND_WRITTEN
+from truck_contact_forces import tuning
 from truck_contact_forces.estimator import EstimatorState
 from truck_contract.state_vector import flatten, slots
 
@@ -55,6 +56,18 @@ def test_no_hand_written_c_computes_with_a_math_function():
         code = re.sub(r"/\*.*?\*/", "", path.read_text(), flags=re.DOTALL)
         found = MATH_CALL.findall(code)
         assert not found, f"{file} calls {sorted(set(found))}: an equation belongs in the Python source"
+
+
+def test_the_c_layout_lists_every_tuning_constant_with_its_value_and_origin():
+    """The generated estimator_state.h names each constant of truck_contact_forces.tuning, exactly (a C reader
+    finds there what the generated equations use as literals), with the comment that gives its origin."""
+    layout = generate()[LAYOUT_NAME]
+    defines = dict(re.findall(r"^#define TUNING_(\w+) (.+?)  /\* .*\(.*\d\.\d.*\) \*/$", layout, flags=re.M))
+    constants = {name: value for name, value in vars(tuning).items() if name.isupper()}
+    assert set(defines) == set(constants) and len(constants) >= 25
+    for name, value in constants.items():
+        expected = "{" + ", ".join(map(repr, value)) + "}" if isinstance(value, tuple) else repr(value)
+        assert defines[name] == expected, name
 
 
 def test_the_c_layout_is_the_python_state_layout():

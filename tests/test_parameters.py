@@ -7,6 +7,7 @@ import math
 
 import pytest
 
+from truck_contact_forces.interface import estimator_variables
 from truck_contact_forces.settings import ObserverSettings, available_presets, observer_preset
 from truck_contract.constants import GRAVITY
 from truck_contract.parameter_fields import ParameterError
@@ -96,6 +97,19 @@ def test_all_bad_parameters_are_listed(road_truck):
 def test_impossible_observer_settings_are_refused(change, message):
     with pytest.raises(ParameterError, match=message):
         ObserverSettings.from_values(**change)
+
+
+def test_the_settings_come_from_the_flat_fmu_names_and_give_them_back():
+    parameters = {v.name for v in estimator_variables() if v.causality == "parameter"}
+    assert set(ObserverSettings().values()) == parameters - {f.name for f in dataclasses.fields(VehicleParameters)}
+    changed = ObserverSettings.from_values(observer=2, K_r=3.0, noise_T=50.0, v_standstill=0.5)
+    assert (changed.observer, changed.gains.K_r, changed.wheels.noise_T, changed.limits.v_standstill) == (2, 3.0, 50.0, 0.5)
+    assert ObserverSettings.from_values(**changed.values()) == changed
+    with pytest.raises(ParameterError, match=r"^unknown observer settings: K_x \(no FMU parameter"):
+        ObserverSettings.from_values(K_x=1.0)
+    with pytest.raises(ParameterError, match=r"^parameter 'observer' = 9 .*; parameter 'K_r' = -1 rad/s2 .*; "
+                                             r"parameter 'noise_T' = 0 N.m is out of range"):
+        ObserverSettings.from_values(noise_T=0.0, K_r=-1.0, observer=9)  # every group's errors in one message
 
 
 def test_wrong_unit_in_a_file_is_refused(tmp_path):
