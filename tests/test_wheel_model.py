@@ -41,7 +41,8 @@ class Wheel:
 
     def step(self, h, omega, torque, a_x, load, speed) -> float:
         self.state, rate = wheel_filter_step(self.state, h, omega, torque, a_x, load, speed,
-                                             wheel_axle_constants(VEHICLE, REAR), self.settings)
+                                             wheel_axle_constants(VEHICLE, REAR), self.settings.wheels,
+                                             self.settings.kalman)
         return rate
 
 

@@ -73,7 +73,7 @@ def run(state, settings, t, r, delta, a_y, speed):
     """The samples through `yaw_filter_step` from `state`: the last state and the estimates of dr/dt."""
     out, previous = [], t[0]
     for tk, rk, dk, ak in zip(t, r, delta, a_y):
-        state, estimate = yaw_filter_step(state, tk - previous, rk, dk, ak, speed, VEHICLE, settings)
+        state, estimate = yaw_filter_step(state, tk - previous, rk, dk, ak, speed, VEHICLE, settings.yaw, settings.kalman)
         out.append(estimate)
         previous = tk
     return state, np.array(out)
@@ -134,7 +134,7 @@ def test_a_held_frame_is_predicted_over_model_and_all():
     s = settings()
     t, r, delta, a_y, _ = single_track_truck(duration=2.0)
     state, _ = run(YawFilterState(), s, t, r, delta, a_y, 15.0)
-    held_state, held = yaw_filter_step(state, STEP, state.last_measurement, 0.3, 2.0, 15.0, VEHICLE, s)
+    held_state, held = yaw_filter_step(state, STEP, state.last_measurement, 0.3, 2.0, 15.0, VEHICLE, s.yaw, s.kalman)
     x1, x2 = state.x[1], state.x[2]
     assert held == pytest.approx(x1 + STEP * x2, rel=0, abs=1e-15)
     assert held_state.x[3:] == state.x[3:]  # weights and offset untouched

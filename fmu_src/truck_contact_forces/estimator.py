@@ -162,13 +162,13 @@ def estimator_prepare(x: EstimatorState, t: float, u, c: EstimatorConstants, veh
             wheel_loads = (wheel_filter_load(F_z[0], loads[0]), wheel_filter_load(F_z[1], loads[1]))  # 4.8
             # the wheels' ground acceleration: the accelerometer above the pitch axis reads the body's pitch too (5.7)
             a_x_ground = a_x - lever * pitch_acceleration  # m/s2
-            yaw, yaw_acceleration = yaw_filter_step(x.yaw, h, yaw_rate, delta, a_y, speed, p, s)
+            yaw, yaw_acceleration = yaw_filter_step(x.yaw, h, yaw_rate, delta, a_y, speed, p, s.yaw, s.kalman)
 
             def wheel_filters():
                 front, omega_f_dot = wheel_filter_step(x.wheels[0], h, omega_f, T_f, a_x_ground, wheel_loads[0],
-                                                       speed, c.wheels[0], s)
+                                                       speed, c.wheels[0], s.wheels, s.kalman)
                 rear, omega_r_dot = wheel_filter_step(x.wheels[1], h, omega_r, T_r, a_x_ground, wheel_loads[1],
-                                                      speed, c.wheels[1], s)
+                                                      speed, c.wheels[1], s.wheels, s.kalman)
                 return (front, rear), (omega_f_dot, omega_r_dot)
             wheels, wheel_derivatives = branch(s.wheels.wheel_model != 0.0, wheel_filters,
                                                lambda: (x.wheels, (0.0, 0.0)))

@@ -45,6 +45,7 @@ from truck_contract.algebra import branch, fmax, logical_and, select
 
 from .kalman import ONE, TransitionShape, kalman_predict, kalman_scalar_update
 from .observers import is_held_frame
+from .settings import KalmanDifferentiator, WheelModel
 from .tuning import INITIAL_FORCE_RATE, INITIAL_FORCE_SHARE, INITIAL_OFFSET_SHARE, MIN_LOAD_SHARE, TYRE_MODEL_MIN_SPEED
 
 STATE_COUNT = 4           # omega [rad/s], F [N], dF/dt [N/s], the offset b [N]
@@ -133,10 +134,10 @@ _TRANSITION = TransitionShape(STATE_COUNT, {0: (0, 1, 2, 3), 1: (1, 2, 3), 2: (1
 
 
 def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float, load: float, speed: float,
-                         constants: tuple, settings) -> tuple[tuple, tuple]:
+                         constants: tuple, model: WheelModel) -> tuple[tuple, tuple]:
     """x = Phi x + (input), P = Phi P Phi^T + Q, the trapezoidal rule over h [s] at the axle's torque
     [N.m], a_x [m/s2], the axle load [N] and the speed [m/s]; `constants` from `wheel_constants`,
-    `settings` noise_T [N.m], q_wheel_model [1/s3] and q_wheel_model_bias [1/s] (per squared axle load)."""
+    `model` noise_T [N.m], q_wheel_model [1/s3] and q_wheel_model_bias [1/s] (per squared axle load)."""
     inverse_inertia, inverse_radius, _, stiffness_per_load, inverse_sigma, half_radius_over_inertia = constants
     w = stiffness_per_load * select(load > 0.0, load, 0.0)  # w_n^2 [1/s2]; no load, no tyre stiffness
     half_hd = (0.5 * h) * (fmax(abs(speed), TYRE_MODEL_MIN_SPEED) * inverse_sigma)  # h d / 2, d = 2 zeta w_n [1/s]
@@ -157,9 +158,9 @@ def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float
     # the step's sensitivity to the torque [per N.m]: its noise enters as process noise
     g1 = a_b * inverse_radius
     g0, g2 = h * inverse_inertia - k * g1, -e * inverse_radius
-    torque_variance = settings.wheels.noise_T * settings.wheels.noise_T
-    q = (settings.wheels.q_wheel_model * load) * load                 # white d2F/dt2 [N2/s3]
-    q_offset = (settings.wheels.q_wheel_model_bias * load) * load     # random walk of the offset [N2/s]
+    torque_variance = model.noise_T * model.noise_T
+    q = (model.q_wheel_model * load) * load                 # white d2F/dt2 [N2/s3]
+    q_offset = (model.q_wheel_model_bias * load) * load     # random walk of the offset [N2/s]
     Q = (torque_variance * (g0 * g0), torque_variance * (g0 * g1), torque_variance * (g0 * g2),
          torque_variance * (g1 * g1), q * ((h * h) * h / 3.0), torque_variance * (g1 * g2), q * (h * h / 2.0),
          torque_variance * (g2 * g2), q * h, q_offset * h)
@@ -167,14 +168,15 @@ def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float
 
 
 def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float, a_x: float, load: float,
-                      speed: float, axle: WheelAxle, settings) -> tuple[WheelFilterState, float]:
+                      speed: float, axle: WheelAxle, model: WheelModel,
+                      kalman: KalmanDifferentiator) -> tuple[WheelFilterState, float]:
     """Take the sample measured h [s] after the previous one: omega [rad/s], the axle's torque [N.m],
     a_x [m/s2], the axle's dynamic load [N] (`wheel_filter_load`) and the speed [m/s]; `axle` the axle's
-    wheel and tyre (`wheel_axle_constants`); `settings` noise_omega [rad/s], hold_max [s] as section 4.5,
-    and those of `wheel_filter_predict`. Returns the next state and the estimate of domega/dt [rad/s2]
+    wheel and tyre (`wheel_axle_constants`); `model` noise_omega [rad/s] and those of `wheel_filter_predict`;
+    `kalman` hold_max [s] as section 4.5. Returns the next state and the estimate of domega/dt [rad/s2]
     = (T - r_w F) / I_w at the measured torque."""
     wheel_radius, constants = axle.r_w, tuple(axle[1:])
-    speed_variance = settings.wheels.noise_omega * settings.wheels.noise_omega
+    speed_variance = model.noise_omega * model.noise_omega
 
     def started():
         x = (omega, quasi_static_force(torque, a_x, constants), 0.0, 0.0)
@@ -186,9 +188,9 @@ def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float
 
     def predicted():
         x, P = wheel_filter_follow_load(k.x, k.P, load, k.last_load)
-        x, P = wheel_filter_predict(x, P, h, torque, a_x, load, speed, constants, settings)
+        x, P = wheel_filter_predict(x, P, h, torque, a_x, load, speed, constants, model)
         held_time = k.held_time + h
-        return branch(is_held_frame(omega, k.last_measurement, held_time, settings.kalman.hold_max),
+        return branch(is_held_frame(omega, k.last_measurement, held_time, kalman.hold_max),
                       lambda: WheelFilterState(1.0, x, P, k.last_measurement, held_time, load),  # a held frame
                       lambda: measured(x, P))
 

@@ -29,6 +29,7 @@ from truck_contract.algebra import branch, exp, logical_and
 
 from .kalman import ONE, Measurement, TransitionShape, kalman_predict, kalman_scalar_measurement, packed_columns
 from .observers import is_held_frame
+from .settings import KalmanDifferentiator, YawModel
 from .tuning import RELAXATION_RADII, YAW_MODEL_INITIAL_VARIANCES, YAW_MODEL_MIN_SPEED
 
 STATE_COUNT = 7  # r [rad/s], dr/dt [rad/s2], d2r/dt2 [rad/s3], w_kinematic, w_relaxed [1/s2], w_a_y [rad/m], b [rad/s2]
@@ -36,7 +37,7 @@ _COLUMNS = packed_columns(STATE_COUNT)  # each column's positions in the packed 
 
 
 class YawFilterState(NamedTuple):
-    """Observer 4's filter of the yaw rate, section 4.6 (with `settings.yaw.yaw_model` off: section 4.5's
+    """Observer 4's filter of the yaw rate, section 4.6 (with `yaw_model` off: section 4.5's
     constant-jerk differentiator alone); the default is the state before the first sample."""
 
     initialised: Annotated[float, "-"] = 0.0  # 1.0 once the first sample was taken
@@ -59,27 +60,28 @@ _YAW_RATE = Measurement(STATE_COUNT, (0,))
 _SINGLE_TRACK = Measurement(STATE_COUNT, (1, 3, 4, 5, 6))
 
 
-def yaw_filter_predict(x: tuple, P: tuple, h: float, settings) -> tuple[tuple, tuple]:
+def yaw_filter_predict(x: tuple, P: tuple, h: float, model: YawModel,
+                       kalman: KalmanDifferentiator) -> tuple[tuple, tuple]:
     """x = F x, P = F P F^T + Q over h [s]: F the constant-jerk block on (r, dr/dt, d2r/dt2), the weights
-    and the offset random walks; settings.kalman.q_r [rad2/s7], q_yaw_model_slip [1/s5], q_yaw_model_a_y
+    and the offset random walks; kalman.q_r [rad2/s7] and the model's q_yaw_model_slip [1/s5], q_yaw_model_a_y
     [rad2/(m2 s)] and q_yaw_model_bias [rad2/s5] their intensities."""
     a, b = h, 0.5 * h * h
     h2 = h * h
     h3 = h2 * h
-    q, q_slip = settings.kalman.q_r, settings.yaw.q_yaw_model_slip
+    q, q_slip = kalman.q_r, model.q_yaw_model_slip
     Q = (q * (h3 * h2 / 20.0), q * (h2 * h2 / 8.0), q * (h3 / 6.0), q * (h3 / 3.0), q * (h2 / 2.0), q * h,
-         q_slip * h, q_slip * h, settings.yaw.q_yaw_model_a_y * h, settings.yaw.q_yaw_model_bias * h)
+         q_slip * h, q_slip * h, model.q_yaw_model_a_y * h, model.q_yaw_model_bias * h)
     return kalman_predict(x, P, _TRANSITION, ((ONE, a, b), (ONE, a)), Q)
 
 
 def yaw_filter_step(k: YawFilterState, h: float, yaw_rate: float, delta: float, a_y: float, speed: float,
-                    vehicle, settings) -> tuple[YawFilterState, float]:
+                    vehicle, model: YawModel, kalman: KalmanDifferentiator) -> tuple[YawFilterState, float]:
     """Take the sample measured h [s] after the previous one: yaw_rate [rad/s], delta [rad], a_y [m/s2],
     speed [m/s]. `vehicle` gives the wheelbase l_f + l_r [m] and the relaxation length RELAXATION_RADII
-    mean wheel radii (r_w_f, r_w_r [m]); `settings` q_r [rad2/s7], noise_r [rad/s], hold_max [s] as
-    section 4.5, yaw_model (the single-track measurement on or off), noise_yaw_model [rad/s2] and the
+    mean wheel radii (r_w_f, r_w_r [m]); `kalman` q_r [rad2/s7], noise_r [rad/s], hold_max [s] as
+    section 4.5; `model` yaw_model (the single-track measurement on or off), noise_yaw_model [rad/s2] and the
     intensities of `yaw_filter_predict`. Returns the next state and the estimate of dr/dt [rad/s2]."""
-    noise_variance = settings.kalman.noise_r * settings.kalman.noise_r
+    noise_variance = kalman.noise_r * kalman.noise_r
 
     def started():
         """x = (yaw_rate, 0, ...), P diagonal: noise_r^2 and YAW_MODEL_INITIAL_VARIANCES."""
@@ -91,9 +93,9 @@ def yaw_filter_step(k: YawFilterState, h: float, yaw_rate: float, delta: float, 
                               k.relaxed, k.model_started)
 
     def predicted():
-        x, P = yaw_filter_predict(k.x, k.P, h, settings)
+        x, P = yaw_filter_predict(k.x, k.P, h, model, kalman)
         held_time = k.held_time + h
-        return branch(is_held_frame(yaw_rate, k.last_measurement, held_time, settings.kalman.hold_max),
+        return branch(is_held_frame(yaw_rate, k.last_measurement, held_time, kalman.hold_max),
                       lambda: k._replace(x=x, P=P, held_time=held_time),  # a held frame (section 4.5)
                       lambda: measured(x, P, held_time))
 
@@ -101,7 +103,7 @@ def yaw_filter_step(k: YawFilterState, h: float, yaw_rate: float, delta: float, 
         """The measurement yaw_rate = r + noise (section 4.5), then the model's if it is on and v is at least
         YAW_MODEL_MIN_SPEED."""
         x, P = kalman_scalar_measurement(x, P, _YAW_RATE, (1.0,), yaw_rate, noise_variance)
-        return branch(logical_and(settings.yaw.yaw_model, speed >= YAW_MODEL_MIN_SPEED),
+        return branch(logical_and(model.yaw_model, speed >= YAW_MODEL_MIN_SPEED),
                       lambda: modelled(x, P, frame_time),
                       lambda: YawFilterState(1.0, x, P, yaw_rate, 0.0, k.relaxed, 0.0))
 
@@ -116,7 +118,7 @@ def yaw_filter_step(k: YawFilterState, h: float, yaw_rate: float, delta: float, 
                          lambda: slip)
         # 0 = dr/dt - w_kinematic s - w_relaxed s_relaxed + w_a_y a_y - b
         x, P = kalman_scalar_measurement(x, P, _SINGLE_TRACK, (1.0, -slip, -relaxed, a_y, -1.0), 0.0,
-                                         settings.yaw.noise_yaw_model * settings.yaw.noise_yaw_model)
+                                         model.noise_yaw_model * model.noise_yaw_model)
         return YawFilterState(1.0, x, P, yaw_rate, 0.0, relaxed, 1.0)
 
     state = branch(k.initialised != 0.0, lambda: branch(h > 0.0, predicted, lambda: k), started)
