@@ -192,7 +192,7 @@ def test_the_bodys_roll_frequency_follows_the_weighed_payload(truck, parameters_
     parameters, truth = (laden, empty) if parameters_laden else (empty, laden)
     settings = ObserverSettings.from_values(noise_F_s=70.0, q_F_s_sum=1.0, q_F_s_gain=1.0, q_F_s_level=1.0, q_F_s_rate=1.0,
                                 hold_max=0.1, payload_time_constant=5.0, payload_a_x_max=0.5)
-    constants = spring_constants(parameters, settings)  # what the spring tracking takes the roll frequency from
+    constants = spring_constants(parameters, settings.springs)  # what the spring tracking takes the roll frequency from
     adaptation = payload_update(payload_start(parameters), 0.01, 0.0, *_static_springs(truth), parameters, settings.payload)
     weighed = (adaptation.spring_front, adaptation.spring_rear)
     frequency = roll_frequency(parameters, weighed, payload_lever(adaptation, parameters), constants=constants)

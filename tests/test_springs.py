@@ -74,14 +74,14 @@ class Tracker:
     def __init__(self, vehicle, noise, q_sum, q_gain, q_level, q_rate, hold_max):
         self.vehicle = vehicle
         self.settings = tracker_settings(noise, q_sum, q_gain, q_level, q_rate, hold_max)
-        self.constants = spring_constants(vehicle, self.settings)
+        self.constants = spring_constants(vehicle, self.settings.springs)
         self.state = SpringTrackerState()
 
     def step(self, h, springs, a_y, axle_accelerations, loads, spring_loads, pitch_inertia=0.0, roll_lever=None):
         """The tracked springs, the dampers' forces, the body's roll and pitch accelerations of one sample."""
         self.state, *out = spring_tracker_step(self.state, self.constants, h, springs, a_y, axle_accelerations,
                                                loads, spring_loads, pitch_inertia, roll_lever, self.vehicle,
-                                               self.settings)
+                                               self.settings.springs, self.settings.kalman)
         return tuple(out)
 
 
@@ -274,7 +274,7 @@ def test_the_dampers_force_difference_follows_the_rate_of_the_spring_force_diffe
 def test_the_damper_time_constants_go_with_the_inverse_square_root_of_the_spring_loads():
     # springs levelled to half the parameters' load (an emptied truck): k_s halves, the dampers
     # keep their damping ratio (c_s by 1/sqrt(2)), so tau = c_s / k_s grows by sqrt(2)
-    static = spring_constants(ROAD, tracker_settings(70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1)).static_spring_loads
+    static = spring_constants(ROAD, tracker_settings(70.0, 2.25, 2.5e-7, 2.25e-6, 0.0225, 0.1).springs).static_spring_loads
     assert static == static_spring_loads(ROAD)
     assert damper_time_constants_at(ROAD, static) == (ROAD.damper_time_constant_f, ROAD.damper_time_constant_r)
     assert damper_time_constants_at(ROAD, static, static) == (ROAD.damper_time_constant_f, ROAD.damper_time_constant_r)
@@ -330,7 +330,7 @@ def test_the_roll_damping_ratio_is_pi_f_times_damping_over_stiffness():
 def test_the_roll_damping_follows_the_payload_as_the_dampers_do():
     # the tracker's damping ratio at the parameters' static spring loads is the parameters', and at
     # a quarter of them (the dampers' time constants twice as long, section 5.6) twice that
-    static = spring_constants(ROAD, tracker_settings(70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1)).static_spring_loads
+    static = spring_constants(ROAD, tracker_settings(70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1).springs).static_spring_loads
     zeta = body_roll_damping_ratio(ROAD, static, damper_time_constants_at(ROAD, static, static))
     assert zeta == pytest.approx(0.055, abs=0.005)  # the laden road truck's, as its plant has it: 0.058
     quarter = (0.25 * static[0], 0.25 * static[1])

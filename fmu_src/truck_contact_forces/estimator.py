@@ -104,7 +104,7 @@ def plausibility_limits(vehicle: VehicleParameters) -> tuple:
 
 
 def estimator_constants(vehicle: VehicleParameters, settings: ObserverSettings) -> EstimatorConstants:
-    return EstimatorConstants(spring_constants(vehicle, settings),
+    return EstimatorConstants(spring_constants(vehicle, settings.springs),
                               (wheel_axle_constants(vehicle, 0), wheel_axle_constants(vehicle, 1)),
                               plausibility_limits(vehicle))
 
@@ -152,7 +152,7 @@ def estimator_prepare(x: EstimatorState, t: float, u, c: EstimatorConstants, veh
             lambda: spring_tracker_step(x.springs, c.springs, h, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), a_y,
                                         (a_z_f, a_z_r, a_phi_f, a_phi_r), loads,
                                         (x.payload.spring_front, x.payload.spring_rear),
-                                        payload_pitch_inertia(x.payload, p), lever, p, s),
+                                        payload_pitch_inertia(x.payload, p), lever, p, s.springs, s.kalman),
             lambda: (x.springs, (F_s_fl, F_s_fr, F_s_rl, F_s_rr), (0.0, 0.0, 0.0, 0.0), 0.0, 0.0))
         F_s_fl, F_s_fr, F_s_rl, F_s_rr = tracked
         F_z = axle_loads(p, F_s_fl, F_s_fr, F_s_rl, F_s_rr, a_z_f, a_z_r, dampers[0], dampers[1])  # N (5.1)

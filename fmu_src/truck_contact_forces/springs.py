@@ -47,6 +47,7 @@ from truck_contract.vehicle import VehicleParameters
 from .kalman import ONE, Measurement, TransitionShape, kalman_innovation, kalman_predict, kalman_scalar_update
 from .observers import is_held_frame, is_outlier
 from .payload import static_spring_loads
+from .settings import KalmanDifferentiator, SpringTracking
 from .tuning import (FORCE_ROLL_INPUT_ERROR, FORCE_ROLL_LATERAL_ERROR, INERTIA_FLOOR, MEAN_SQUARE_TIME, MODE_INPUT_ERROR,
                      MODE_START_DEVIATION, OUTLIER_LOAD_SHARE, ROLL_COUPLING, ROLL_GAIN_SCALE)
 
@@ -426,11 +427,11 @@ def roll_reference(vehicle: VehicleParameters) -> RollReference:
     return branch(f0 > 0.0, with_frequency, RollReference)
 
 
-def spring_constants(vehicle: VehicleParameters, settings) -> SpringConstants:
-    """What `spring_tracker_step` takes from the parameters and the settings (`ObserverSettings`) once: the
+def spring_constants(vehicle: VehicleParameters, tracking: SpringTracking) -> SpringConstants:
+    """What `spring_tracker_step` takes from the parameters and the tracking's settings once: the
     parameters' static spring loads, the noise sqrt(2) noise_F_s of a spring-force sum or difference and
     `roll_reference`."""
-    return SpringConstants(static_spring_loads(vehicle), math.sqrt(2.0) * settings.springs.noise_F_s,
+    return SpringConstants(static_spring_loads(vehicle), math.sqrt(2.0) * tracking.noise_F_s,
                            roll_reference(vehicle))
 
 
@@ -487,12 +488,12 @@ def pitch_acceleration(vehicle: VehicleParameters, state: SpringTrackerState, sp
 
 def spring_tracker_step(state: SpringTrackerState, constants: SpringConstants, h: float, springs, a_y: float,
                         axle_accelerations, loads, spring_loads, pitch_inertia: float, roll_lever: float | None,
-                        vehicle: VehicleParameters, settings) -> tuple:
+                        vehicle: VehicleParameters, tracking: SpringTracking, kalman: KalmanDifferentiator) -> tuple:
     """The four spring forces [N] between their frames (section 5.6), per axle sum and difference, with the
     dampers' forces and the body's roll acceleration that the same states give. Each axle's difference has
     two filters of the same model (section 5.7): `differences`, which trust the measured roll of the axle between
     frames, give the spring forces and the dampers; `body_differences`, which follow the frames, the body's roll
-    acceleration. The filters' intensities (the settings' q_F_s_sum [1/s5], q_F_s_gain [s3/m2], q_F_s_level [1/s],
+    acceleration. The filters' intensities (`tracking`'s q_F_s_sum [1/s5], q_F_s_gain [s3/m2], q_F_s_level [1/s],
     q_F_s_rate [1/s3] per squared load), start variances and outlier limits scale with the axle loads given
     at each step (the payload adaptation's, section 5.5), so that one set of settings fits a truck
     empty or laden; the springs' stiffness follows the spring loads at the `spring_frequency_*`.
@@ -502,12 +503,11 @@ def spring_tracker_step(state: SpringTrackerState, constants: SpringConstants, h
     loads the filters scale with; `spring_loads` (front, rear) [N]: the spring loads the springs' stiffness
     and the modes' damping follow; `pitch_inertia` [kg.m2]: the sprung body's (all three the payload
     adaptation's); `roll_lever` [m]: the payload adaptation's, for the body's roll frequency (`roll_frequency`;
-    None: the parameter's); `constants`: `spring_constants(vehicle, settings)`; `settings`: the
-    `ObserverSettings` (its `springs`: q_F_s_*; its `kalman`: hold_max). Returns the next state, the tracked spring forces
-    (fl, fr, rl, rr) [N], the dampers' forces (sum front, sum rear, difference front, difference rear) [N], the
+    None: the parameter's); `constants`: `spring_constants(vehicle, tracking)`; `kalman`: hold_max [s] as
+    section 4.5. Returns the next state, the tracked spring forces (fl, fr, rl, rr) [N], the dampers' forces (sum front, sum rear, difference front, difference rear) [N], the
     body's roll acceleration [rad/s2] the roll modes and its roll with a_y give and its pitch acceleration
     [rad/s2, nose down positive] the heave modes give (section 5.7)."""
-    v, tracking = vehicle, settings.springs
+    v = vehicle
     taus = damper_time_constants_at(v, spring_loads, constants.static_spring_loads)
     heave_stiffness = spring_stiffnesses(v, spring_loads)
     levers = (v.l_s_f, v.l_s_r)
@@ -532,7 +532,7 @@ def spring_tracker_step(state: SpringTrackerState, constants: SpringConstants, h
     heave_own = (sqrt(own_f), sqrt(own_r))  # 1 exactly without the pitch
     heave_forces_before = heave_forces(state, heave_stiffness, taus)  # N
     roll_ks = (heave_stiffness[0] * levers[0], heave_stiffness[1] * levers[1])  # N/rad, 2 k_s l_s
-    noise, hold_max = constants.pair_noise, settings.kalman.hold_max
+    noise, hold_max = constants.pair_noise, kalman.hold_max
     out, sums, differences = [], [], []
     next_sums, next_differences, next_body_differences = [], [], []
     for axle, frequency in enumerate((v.spring_frequency_f, v.spring_frequency_r)):
