@@ -12,9 +12,9 @@ fields' order is free: the value references are `interface.VALUE_REFERENCES`. Na
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import tomllib
-import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,6 +34,8 @@ GAIN_K = dict(minimum=1e-3, strict=False, maximum=1e6)       # rad/s2
 GAIN_ALPHA = dict(minimum=1e-3, strict=False, maximum=1e8)   # rad/s3
 GAIN_LAMBDA = dict(minimum=1e-3, strict=False, maximum=1e4)  # (rad/s)^(1/2)/s
 GAIN_BOUND = dict(minimum=1e-3, strict=False, maximum=1e7)   # rad/s3, alpha = 1.1 L stays within GAIN_ALPHA
+
+
 def _settings_group(cls):
     """A feature's settings: a frozen dataclass of parameter fields, checked when it is made."""
     cls.__post_init__ = check_fields
