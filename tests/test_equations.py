@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import functools
 import math
 import random
@@ -27,6 +28,7 @@ from fmu_build.equations import (GENERATED, HEADER_NAME, LAYOUT_NAME, OBJECT_TYP
                                  layout_macros, traced, write_equations)
 from fmu_build.native_fmu import CFLAGS, HAND_WRITTEN
 from fmu_build.sx_c import function_c
+from truck_contact_forces import tuning
 from truck_contract.algebra import branch, exp, select, sin_cos
 from truck_contact_forces.estimator import EstimatorState
 from truck_contract.state_vector import flatten, slots
@@ -59,6 +61,18 @@ def test_no_hand_written_c_computes_with_a_math_function():
         assert not found, f"{file} calls {sorted(set(found))}: an equation belongs in the Python source"
 
 
+def test_the_c_layout_lists_every_tuning_constant_with_its_value_and_origin():
+    """The generated estimator_state.h names each constant of truck_contact_forces.tuning, exactly (a C reader
+    finds there what the generated equations use as literals), with the comment that gives its origin."""
+    layout = generate()[LAYOUT_NAME]
+    defines = dict(re.findall(r"^#define TUNING_(\w+) (.+?)  /\* .*\(.*\d\.\d.*\) \*/$", layout, flags=re.M))
+    constants = {name: value for name, value in vars(tuning).items() if name.isupper()}
+    assert set(defines) == set(constants) and len(constants) >= 25
+    for name, value in constants.items():
+        expected = "{" + ", ".join(map(repr, value)) + "}" if isinstance(value, tuple) else repr(value)
+        assert defines[name] == expected, name
+
+
 def test_the_c_layout_is_the_python_state_layout():
     entries = slots(EstimatorState(), "X")
     macros = dict(found.groups() for found in map(re.compile(r"#define (\w+) (\d+)\b").match, layout_macros()) if found)
@@ -85,12 +99,19 @@ def equations_library(tmp_path_factory):
 
 
 def arguments_object(c_type: str, values: dict):
-    """An object argument: the fields `values`, and the properties of its Python class (computed from them)."""
-    python_class = OBJECT_TYPES[c_type]
+    """An object argument: the fields `values` (flat, by name), and the properties of its Python class (computed
+    from them); a group of fields (the settings' `gains`, ...) an object of its own."""
+    return _fields_object(OBJECT_TYPES[c_type], values)
+
+
+def _fields_object(python_class, values: dict):
     properties = {k: (property(v.func) if isinstance(v, functools.cached_property) else v)
                   for k, v in vars(python_class).items() if isinstance(v, (property, functools.cached_property))}
     instance = type("Arguments", (), properties)()
     instance.__dict__.update(values)
+    for f in dataclasses.fields(python_class):
+        if dataclasses.is_dataclass(f.default_factory):
+            setattr(instance, f.name, _fields_object(f.default_factory, values))
     return instance
 
 

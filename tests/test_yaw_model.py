@@ -14,8 +14,8 @@ import pytest
 from truck_contact_forces.kalman import packed_index
 from truck_contact_forces.observers import KalmanDifferentiatorState, kalman_differentiator_step
 from truck_contact_forces.settings import ObserverSettings
-from truck_contact_forces.yaw_model import (MODEL_MIN_SPEED, RELAXATION_RADII, STATE_COUNT, YawFilterState,
-                                            yaw_filter_step)
+from truck_contact_forces.tuning import RELAXATION_RADII, YAW_MODEL_MIN_SPEED
+from truck_contact_forces.yaw_model import STATE_COUNT, YawFilterState, yaw_filter_step
 from truck_contract.parameter_fields import ParameterError
 from truck_contract.state_vector import flatten, unflatten
 
@@ -32,7 +32,7 @@ def settings(model: bool = True, q: float = 3.0, **changes) -> ObserverSettings:
     options = dict(q_r=q, noise_r=NOISE, hold_max=0.1, yaw_model=model, noise_yaw_model=0.01, q_yaw_model_slip=0.1,
                    q_yaw_model_a_y=1e-4, q_yaw_model_bias=1e-4)
     options.update(changes)
-    return ObserverSettings(**options)
+    return ObserverSettings.from_values(**options)
 
 
 def covariance(state: YawFilterState) -> np.ndarray:
@@ -73,7 +73,7 @@ def run(state, settings, t, r, delta, a_y, speed):
     """The samples through `yaw_filter_step` from `state`: the last state and the estimates of dr/dt."""
     out, previous = [], t[0]
     for tk, rk, dk, ak in zip(t, r, delta, a_y):
-        state, estimate = yaw_filter_step(state, tk - previous, rk, dk, ak, speed, VEHICLE, settings)
+        state, estimate = yaw_filter_step(state, tk - previous, rk, dk, ak, speed, VEHICLE, settings.yaw, settings.kalman)
         out.append(estimate)
         previous = tk
     return state, np.array(out)
@@ -124,7 +124,7 @@ def test_a_steering_offset_is_learnt_as_the_model_offset():
 
 def test_below_the_minimum_speed_the_model_is_not_used():
     t, r, delta, a_y, _ = single_track_truck(duration=5.0)
-    slow = 0.99 * MODEL_MIN_SPEED
+    slow = 0.99 * YAW_MODEL_MIN_SPEED
     np.testing.assert_array_equal(run(YawFilterState(), settings(), t, r, delta, a_y, slow)[1],
                                   run(YawFilterState(), settings(model=False), t, r, delta, a_y, slow)[1])
 
@@ -134,7 +134,7 @@ def test_a_held_frame_is_predicted_over_model_and_all():
     s = settings()
     t, r, delta, a_y, _ = single_track_truck(duration=2.0)
     state, _ = run(YawFilterState(), s, t, r, delta, a_y, 15.0)
-    held_state, held = yaw_filter_step(state, STEP, state.last_measurement, 0.3, 2.0, 15.0, VEHICLE, s)
+    held_state, held = yaw_filter_step(state, STEP, state.last_measurement, 0.3, 2.0, 15.0, VEHICLE, s.yaw, s.kalman)
     x1, x2 = state.x[1], state.x[2]
     assert held == pytest.approx(x1 + STEP * x2, rel=0, abs=1e-15)
     assert held_state.x[3:] == state.x[3:]  # weights and offset untouched
