@@ -83,6 +83,10 @@ class ModuleScope:
         with _SCOPE_LOCK:
             for gone in [name for name in cls._OF_FOLDER if not os.path.isdir(name)]:
                 del cls._OF_FOLDER[gone]  # unzipped into a folder since deleted
+                # and the importer Python made for it and for each package folder in it, which
+                # Python keeps for the life of the process (sys.path_importer_cache)
+                for path in [p for p in sys.path_importer_cache if p == gone or p.startswith(gone + os.sep)]:
+                    del sys.path_importer_cache[path]
             return cls._OF_FOLDER.setdefault(folder, cls())
 
     @contextmanager

@@ -7,9 +7,13 @@ connects them), read the estimates, record, then step every FMU from t_k to t_k+
 can feed several estimator instances (one per observer configuration), which run
 independently. Names, types and units come from the FMUs' model descriptions.
 
-`input_offsets` adds a constant to estimator inputs between the plant and the estimators (a
-sensor bias: a steering-angle offset on `delta` [rad], a gyro bias on `yaw_rate` [rad/s]); the
-recorded plant outputs stay unbiased. `plant_parameters` sets further plant parameters by name.
+`input_scales` multiplies estimator inputs between the plant and the estimators (a sensor's
+gain error: 1.02 on `yaw_rate` reads 2 % high) and `input_offsets` adds a constant to them (a
+sensor bias: a steering-angle offset on `delta` [rad], a gyro bias on `yaw_rate` [rad/s]): an
+estimator receives scale x measured + offset; the recorded plant outputs stay true.
+`plant_parameters` sets further plant parameters by name. A master of many runs gives its
+`FmuInstances` (the FMUs extracted once, instances reset between runs); without, each run makes
+its instances and closes them.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
 from truck_plant.interface import COMMAND_NAMES
 from truck_plant.parameters import load_truck, with_payload
 
-from .fmu_runner import FmuInstance, FmuLog, FmuRunError
+from .fmu_runner import FmuInstance, FmuInstances, FmuLog, FmuRunError
 from .scenario import Manoeuvre, SpeedDriver
 
 
@@ -41,7 +45,8 @@ class _Estimator:
     read_outputs: object
     outputs: list[str]
     input_positions: list[int]  # index of each input among the plant outputs
-    offsets: list[float]        # added to each input (a sensor bias), in the input's unit
+    scales: list[float]         # each input multiplied by (a gain error) [-]
+    offsets: list[float]        # then added to each input (a sensor bias), in the input's unit
 
 
 def _start_plant(plant: FmuInstance, manoeuvre: Manoeuvre, sensors: SensorProfile, sensor_seed: int,
@@ -54,18 +59,20 @@ def _start_plant(plant: FmuInstance, manoeuvre: Manoeuvre, sensors: SensorProfil
 
 
 def _start_estimator(fmu: FmuInstance, label: str, start_values: dict, plant_outputs: list[str],
-                     duration: float, input_offsets: dict[str, float]) -> _Estimator:
+                     duration: float, input_scales: dict[str, float], input_offsets: dict[str, float]) -> _Estimator:
     fmu.require("an estimator", INPUT_NAMES, FORCE_NAMES)
     inputs, outputs = fmu.names("input"), fmu.names("output")
     unconnected = [name for name in inputs if name not in plant_outputs]
     if unconnected:
         raise FmuRunError(f"the plant has no outputs for the estimator inputs {unconnected}")
-    unknown = sorted(set(input_offsets) - set(inputs))
-    if unknown:
-        raise FmuRunError(f"offsets for {unknown}, which are not estimator inputs; its inputs: {', '.join(inputs)}")
+    for what, given in (("scale factors", input_scales), ("offsets", input_offsets)):
+        unknown = sorted(set(given) - set(inputs))
+        if unknown:
+            raise FmuRunError(f"{what} for {unknown}, which are not estimator inputs; its inputs: {', '.join(inputs)}")
     fmu.initialise(0.0, duration, start_values)
     return _Estimator(label, fmu, fmu.writer(inputs), fmu.reader(outputs), outputs,
-                      [plant_outputs.index(name) for name in inputs], [input_offsets.get(name, 0.0) for name in inputs])
+                      [plant_outputs.index(name) for name in inputs], [input_scales.get(name, 1.0) for name in inputs],
+                      [input_offsets.get(name, 0.0) for name in inputs])
 
 
 def _units(plant: FmuInstance, estimators: list[_Estimator], columns: list[str]) -> dict[str, str]:
@@ -81,7 +88,8 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
                      step: float = 0.01, sensors: SensorProfile = SensorProfile.REALISTIC, sensor_seed: int = 1,
                      road_seed: int = 1, log: FmuLog | None = None,
                      plant_mode: PlantMode = PlantMode.DYNAMICS, input_offsets: dict[str, float] | None = None,
-                     plant_parameters: dict | None = None) -> pd.DataFrame:
+                     plant_parameters: dict | None = None, instances: FmuInstances | None = None,
+                     input_scales: dict[str, float] | None = None) -> pd.DataFrame:
     """Run one manoeuvre; `observers` maps a label to estimator parameter values, which come on
     top of the truck's vehicle parameters (its vehicle set, laden).
 
@@ -89,9 +97,10 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
     `plant_parameters` changes the plant's payload (`payload_share`, `payload_shift`).
 
     `plant_mode` PRESCRIBED_FORCES runs the paper's set-up (the manoeuvre then only gives the
-    truck and the duration). `input_offsets` (estimator input name: offset in its unit) biases
-    what every estimator receives; `plant_parameters` (name: value) comes on top of the plant's
-    start values.
+    truck and the duration). `input_scales` (estimator input name: factor) and `input_offsets`
+    (name: offset in its unit) change what every estimator receives (scale x measured + offset);
+    `plant_parameters` (name: value) comes on top of the plant's start values. `instances`: where the FMU instances come from and go back to (default: each made
+    for this run and closed at its end).
 
     Returns a DataFrame: `time` [s], the plant outputs (measured estimator inputs, `*_true`
     forces, states), the commands, and per observer `<label>.<output>` for every estimator
@@ -100,8 +109,9 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
     """
     log = log if log is not None else FmuLog()
     n_steps = int(round(manoeuvre.duration / step))
-    instances = [FmuInstance(plant_fmu, "plant", log)]  # every instance made, closed whatever happens
-    plant = instances[0]
+    make, release = (instances.open, instances.release) if instances is not None else (FmuInstance, FmuInstance.close)
+    opened = [make(plant_fmu, "plant", log)]  # every instance made, released whatever happens
+    plant = opened[0]
     estimators: list[_Estimator] = []
     started = clock.perf_counter()
     try:
@@ -111,9 +121,10 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
         truck = load_truck(manoeuvre.vehicle)
         vehicle_values = dataclasses.asdict(truck.vehicle)
         for label, start_values in observers.items():
-            instances.append(FmuInstance(estimator_fmu, f"estimator-{label}", log))
-            estimators.append(_start_estimator(instances[-1], label, {**vehicle_values, **start_values},
-                                               plant_outputs, manoeuvre.duration, input_offsets or {}))
+            opened.append(make(estimator_fmu, f"estimator-{label}", log))
+            estimators.append(_start_estimator(opened[-1], label, {**vehicle_values, **start_values},
+                                               plant_outputs, manoeuvre.duration, input_scales or {},
+                                               input_offsets or {}))
         payload = plant_parameters or {}
         driver = SpeedDriver(with_payload(truck, payload.get("payload_share", 1.0), payload.get("payload_shift", 0.0)))
         speed = plant_outputs.index("speed")
@@ -125,16 +136,16 @@ def run_cosimulation(plant_fmu: Path, estimator_fmu: Path, manoeuvre: Manoeuvre,
             write_commands([command[name] for name in commands])
             row = [t, *measured, *(command[name] for name in commands)]
             for estimator in estimators:
-                estimator.write_inputs([measured[i] + offset
-                                        for i, offset in zip(estimator.input_positions, estimator.offsets)])
+                estimator.write_inputs([scale * measured[i] + offset for i, scale, offset in
+                                        zip(estimator.input_positions, estimator.scales, estimator.offsets)])
                 row += estimator.read_outputs()
             rows.append(row)
             if k < n_steps:
                 for fmu in [plant] + [e.fmu for e in estimators]:
                     fmu.do_step(t, step)
     finally:
-        for fmu in instances:
-            fmu.close()
+        for fmu in opened:
+            release(fmu)
     columns = ["time", *plant_outputs, *commands]
     for estimator in estimators:
         columns += [f"{estimator.label}.{name}" for name in estimator.outputs]

@@ -6,6 +6,9 @@ native. Every FMI call goes through one checking path (`call`): a failed call ra
 `FmuRunError` with the FMU's own log messages, so a user sees why. Start values are applied
 with FMPy's `apply_start_values`.
 
+`FmuInstances` gives the instances of many runs of the same FMUs (a campaign's worker): each
+FMU extracted once, and an instance whose run is over reset (fmi2Reset) for the next run.
+
 `run_estimator_fmu` runs an estimator FMU on a table of input signals: at each sample time it
 sets the inputs, reads the outputs (direct feedthrough: the estimate for those inputs) and
 steps to the next sample time.
@@ -14,6 +17,7 @@ steps to the next sample time.
 from __future__ import annotations
 
 import shutil
+import threading
 from ctypes import byref
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,6 +76,7 @@ class FmuInstance:
         """Extract (unless `unzip_directory`) and instantiate; `resource_location` replaces
         FMPy's `file:///.../resources` URI (FMI 2.0.5 also allows `file:/...`)."""
         fmu_path = Path(fmu_path)
+        self.path, self.instance_name = fmu_path, instance_name
         if not fmu_path.is_file():
             raise FmuInputError(f"FMU not found: {fmu_path} (build it with `python build_fmu.py`)")
         try:
@@ -85,7 +90,7 @@ class FmuInstance:
         self.unzip_directory = unzip_directory or extract(str(fmu_path))
         self.log = log if log is not None else FmuLog()
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self.log)
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logged)  # to self.log, which `reset` may change
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(byref(self._callbacks))
@@ -101,6 +106,9 @@ class FmuInstance:
                 resource_location.encode(), byref(self._callbacks), fmi2False, fmi2True if logging_on else fmi2False)
         if not self.slave.component:
             raise FmuRunError(f"fmi2Instantiate returned NULL\nFMU log:\n{self.log.text()}")
+
+    def _logged(self, *message) -> None:
+        self.log(*message)
 
     # -- the one checked call path ---------------------------------------------------------------
 
@@ -179,13 +187,23 @@ class FmuInstance:
     def do_step(self, t: float, h: float) -> None:
         self.call(self.slave.doStep, float(t), float(h))
 
-    def close(self) -> None:
-        """fmi2Terminate (its failure ignored: the instance may be in the error state), fmi2FreeInstance,
-        and the extracted folder removed."""
+    def reset(self, log: FmuLog | None = None) -> None:
+        """fmi2Reset: the instance as fmi2Instantiate left it; its messages go to `log` from now on."""
+        if log is not None:
+            self.log = log
+        self.call(self.slave.reset)
+
+    def terminate(self) -> None:
+        """fmi2Terminate, its failure ignored (the instance may be in the error state)."""
         try:
             self.slave.terminate()
         except FMICallException:
             pass
+
+    def close(self) -> None:
+        """fmi2Terminate (its failure ignored: the instance may be in the error state), fmi2FreeInstance,
+        and the extracted folder removed."""
+        self.terminate()
         try:
             self.slave.freeInstance()
         finally:
@@ -199,6 +217,55 @@ class FmuInstance:
             name = self.model_description.coSimulation.modelIdentifier
             shown = ", ".join(missing[:4]) + (f" and {len(missing) - 4} more" if len(missing) > 4 else "")
             raise FmuInputError(f"{name} is not {kind} FMU: it has no variables {shown}")
+
+
+class FmuInstances:
+    """FMU instances for many runs of the same FMUs, as a campaign's worker makes them.
+
+    Each FMU file is extracted once, into `folder`; an instance whose run is over (`release`) is
+    kept and, when a run asks for the same FMU and instance name again, reset with fmi2Reset
+    rather than made anew: a new instance of a Python FMU costs 15-25 ms and a little memory that
+    stays in the process (docs/hosts.md, Known limits), a reset 4-6 ms and none. An instance that
+    cannot be reset is closed and a new one made. Safe to use from several threads.
+    """
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder)
+        self._extracted: dict[str, str] = {}                        # FMU file: its folder
+        self._kept: dict[tuple[str, str], list[FmuInstance]] = {}  # (FMU file, instance name): instances
+        self._lock = threading.Lock()
+
+    def open(self, fmu_path: str | Path, instance_name: str, log: FmuLog) -> FmuInstance:
+        """An instance of `fmu_path`, as fmi2Instantiate leaves it, logging to `log`."""
+        key = (str(fmu_path), instance_name)
+        with self._lock:
+            kept = self._kept.get(key)
+            instance = kept.pop() if kept else None
+            folder = self._extracted.get(key[0])
+            if folder is None and instance is None:
+                folder = self._extracted[key[0]] = extract(
+                    key[0], unzipdir=str(self.folder / f"{len(self._extracted)}-{Path(fmu_path).stem}"))
+        if instance is not None:
+            try:
+                instance.reset(log)
+                return instance
+            except FmuRunError:
+                instance.close()
+        return FmuInstance(fmu_path, instance_name, log, unzip_directory=folder)
+
+    def release(self, instance: FmuInstance) -> None:
+        """The run of `instance` is over: fmi2Terminate, and kept for the next run."""
+        instance.terminate()
+        with self._lock:
+            self._kept.setdefault((str(instance.path), instance.instance_name), []).append(instance)
+
+    def close(self) -> None:
+        """Free every kept instance."""
+        with self._lock:
+            kept = [instance for instances in self._kept.values() for instance in instances]
+            self._kept.clear()
+        for instance in kept:
+            instance.close()
 
 
 def run_estimator_fmu(fmu_path: str | Path, signals: pd.DataFrame, start_values: dict | None = None,

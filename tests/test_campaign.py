@@ -5,10 +5,14 @@ harness.metrics, resume, a run that fails in the FMU, and campaign files with mi
 from __future__ import annotations
 
 import dataclasses
+import io
+import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from xml.etree import ElementTree
@@ -40,7 +44,8 @@ name = "nominal"
 name = "mass x1.2"
 estimator_parameters = {{ m = {{ factor = 1.2 }}, l_f = {{ offset = 0.1 }} }}
 [[variants]]
-name = "steering offset"
+name = "sensor errors"
+sensor_scale = {{ yaw_rate = 1.05 }}
 sensor_bias = {{ delta = 0.01 }}
 [[variants]]
 name = "plant sub-step"
@@ -66,7 +71,8 @@ def campaign(tmp_path_factory, plant_fmu, estimator_fmu):
     return file, out, arguments, first
 
 
-def single_run(plant_fmu, estimator_fmu, seed: int, estimator_changes=None, input_offsets=None, plant_parameters=None):
+def single_run(plant_fmu, estimator_fmu, seed: int, estimator_changes=None, input_scales=None, input_offsets=None,
+               plant_parameters=None):
     """The error table of one run made directly with harness.cosim and harness.metrics."""
     manoeuvre = dataclasses.replace(load_manoeuvre("step_steer", "road_truck_18t"), duration=DURATION)
     values = dict(load_observers()["fmu_defaults"]["parameters"])
@@ -74,8 +80,8 @@ def single_run(plant_fmu, estimator_fmu, seed: int, estimator_changes=None, inpu
     for name, change in (estimator_changes or {}).items():
         values[name] = change(vehicle[name])
     frame = run_cosimulation(plant_fmu, estimator_fmu, manoeuvre, {"o": values}, step=0.01,
-                             sensors=SensorProfile.REALISTIC, sensor_seed=seed, input_offsets=input_offsets,
-                             plant_parameters=plant_parameters)
+                             sensors=SensorProfile.REALISTIC, sensor_seed=seed, input_scales=input_scales,
+                             input_offsets=input_offsets, plant_parameters=plant_parameters)
     truth = frame[["time"] + [f"{n}_true" for n in FORCE_NAMES]]
     return error_table(estimates_of(frame, "o"), truth, FORCE_NAMES, t_from=manoeuvre.settle_time,
                        static_axle_loads=static_axle_loads("road_truck_18t", plant_parameters))
@@ -88,7 +94,7 @@ def test_campaign_runs_every_run_and_records_the_failing_one(campaign):
     table = pd.read_parquet(out / "runs.parquet")
     assert len(table) == 10 and table["key"].is_unique
     assert set(table.columns) >= {"scenario", "vehicle", "observer", "sensors", "sensor_seed", "road_seed", "step_s",
-                                  "variant", "estimator.m.factor", "estimator.l_f.offset", "bias.delta",
+                                  "variant", "estimator.m.factor", "estimator.l_f.offset", "scale.yaw_rate", "bias.delta",
                                   "plant.max_substep", "status", "message", "attempts", "wall_time_s",
                                   "plant_guid", "estimator_guid"}
     ok, failed = table[table.status == "ok"], table[table.status == "failed"]
@@ -117,7 +123,7 @@ def test_campaign_runs_every_run_and_records_the_failing_one(campaign):
 @pytest.mark.parametrize("variant, seed, changes", [
     ("nominal", 1, {}),
     ("mass x1.2", 2, {"estimator_changes": {"m": lambda v: 1.2 * v, "l_f": lambda v: v + 0.1}}),
-    ("steering offset", 1, {"input_offsets": {"delta": 0.01}}),
+    ("sensor errors", 1, {"input_scales": {"yaw_rate": 1.05}, "input_offsets": {"delta": 0.01}}),
     ("plant sub-step", 2, {"plant_parameters": {"max_substep": 0.001}}),
 ])
 def test_campaign_table_equals_single_runs(campaign, plant_fmu, estimator_fmu, variant, seed, changes):
@@ -177,6 +183,13 @@ MISTAKES = [
      r"estimator_parameters.m: unknown key 'scale'; valid keys: factor, offset"),
     ("[[variants]]\nname = 'x'\nsensor_bias = { gyro = 0.1 }", r"sensor_bias \(inputs of .*\): unknown key 'gyro'; "
                                                                 r"valid keys: delta, T_f, T_r, yaw_rate"),
+    ("[[variants]]\nname = 'x'\nsensor_scale = { gyro = 1.1 }", r"sensor_scale \(inputs of .*\): unknown key 'gyro'; "
+                                                                  r"valid keys: delta, T_f, T_r, yaw_rate"),
+    ("[[variants]]\nname = 'x'\nsensor_scale = { yaw_rate = '2 %' }", r"sensor_scale.yaw_rate: '2 %' is not a number"),
+    ("[[variants]]\nname = 'x'\nsensor_scale = { yaw_rate = 0.0 }",
+     r"sensor_scale.yaw_rate: 0.0 is not a scale factor: it must be > 0 \(1.02: the sensor reads 2 % high\)"),
+    ("[[variants]]\nname = 'x'\nsensor_scale = { a_y = -1 }", r"sensor_scale.a_y: -1 is not a scale factor"),
+    ("[[variants]]\nname = 'x'\nsensor_scale = { a_y = inf }", r"sensor_scale.a_y: inf is not finite"),
     ("[[variants]]\nname = 'x'\nplant_parameters = { payload = 1000.0 }",
      r"plant_parameters \(parameters of .*\): unknown key 'payload'; valid keys: payload_share, payload_shift, max_substep"),
     ("[[variants]]\nname = 'x'\nplant_parameters = { sensor_seed = 3 }", r"'sensor_seed' is set by the campaign's axes"),
@@ -324,3 +337,144 @@ def test_a_campaign_reads_each_scenario_observer_and_truck_file_once(tmp_path, p
     campaign = spec.load_campaign(file, plant_fmu, estimator_fmu)
     assert len(campaign.runs) == 600 and len({run.key for run in campaign.runs}) == 600
     assert calls["manoeuvre"] == 2 and calls["truck"] == 1 and calls["observers"] <= 2
+
+
+
+# -- a cluster whose workers see none of the client's files ---------------------------------------
+
+ROOT = Path(__file__).resolve().parents[1]
+CLUSTER_RUNS = "".join(f"[[runs]]\nvariant = '{variant}'\nsensor_seed = {seed}\n"  # 4 runs of CAMPAIGN
+                       for variant, seed in [("nominal", 1), ("mass x1.2", 2), ("sensor errors", 1),
+                                             ("plant sub-step", 2)])
+# A worker: in a mount namespace of its own, an empty tmpfs over each folder it must not see, then
+# `dask worker` in its own working directory.
+HIDE_AND_START = ('for folder in "$@"; do mount -t tmpfs -o size=1m hidden "$folder" || exit 1; done; '
+                  'cd "$WORK" && exec "$PYTHON" -m dask worker --scheduler-file "$SCHEDULER_FILE" --no-nanny '
+                  '--nthreads 1 --local-directory "$WORK/local" --no-dashboard')
+
+
+def _editable_source() -> list[Path]:
+    """The folder an editable install of this project imports from (PEP 610 direct_url.json), if any."""
+    import json
+    from importlib.metadata import PackageNotFoundError, distribution
+    try:
+        url = json.loads(distribution("truck-contact-forces").read_text("direct_url.json") or "{}")
+    except PackageNotFoundError:
+        return []
+    editable = url.get("dir_info", {}).get("editable") and url.get("url", "").startswith("file://")
+    return [Path(url["url"][len("file://"):])] if editable else []
+
+
+def _install_for_workers(site: Path, scratch: Path) -> None:
+    """The project installed (not editable) into `site` from a copy of its sources: what a worker of
+    a real cluster has, the package data included and nothing else of the checkout."""
+    source = scratch / "source"
+    source.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(ROOT / name, source / name)
+    for name in ("harness", "fmu_src"):
+        shutil.copytree(ROOT / name, source / name, ignore=shutil.ignore_patterns("__pycache__"))
+    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
+                    "--no-compile", "--target", str(site), str(source)], check=True, capture_output=True, timeout=120)
+
+
+def _require_mount_namespaces(folder: Path) -> None:
+    """Fail (never skip: CI runs as root) unless this user may mount in a mount namespace of its own."""
+    try:
+        done = subprocess.run(["unshare", "--mount", "mount", "-t", "tmpfs", "-o", "size=1m", "hidden", str(folder)],
+                              capture_output=True, text=True, timeout=30)
+        problem = done.stderr.strip() if done.returncode != 0 else ""
+    except FileNotFoundError as exc:
+        problem = str(exc)
+    if problem:
+        pytest.fail(f"this test starts each Dask worker with `unshare --mount` and hides the checkout by mounting "
+                    f"a tmpfs over it, which needs root (or a user allowed mount namespaces): {problem}")
+
+
+@pytest.fixture
+def cluster_without_the_checkout(tmp_path_factory):
+    """`dask scheduler` and two `dask worker` processes, each worker in its own mount namespace in
+    which the checkout, an editable install's folder and pytest's temporary folders (the FMUs, the
+    campaign's OUT) are empty folders; the workers import the project from an installed copy.
+    Yields the scheduler's address and what each worker sees."""
+    from distributed import Client
+    scratch = Path(tempfile.mkdtemp(prefix="campaign-cluster-"))
+    hidden = [ROOT, *_editable_source(), tmp_path_factory.getbasetemp()]
+    assert not any(scratch.is_relative_to(folder) for folder in hidden)
+    processes = []
+    try:
+        _require_mount_namespaces(scratch)
+        site = scratch / "site"
+        _install_for_workers(site, scratch)
+        scheduler_file = scratch / "scheduler.json"
+        log = (scratch / "cluster.log").open("w")
+        processes.append(subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1",
+                                           "--port", "0", "--no-dashboard", "--scheduler-file", str(scheduler_file)],
+                                          cwd=scratch, stdout=log, stderr=log))
+        environment = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+        for k in (1, 2):
+            work = scratch / f"worker{k}"
+            work.mkdir()
+            processes.append(subprocess.Popen(
+                ["unshare", "--mount", "sh", "-c", HIDE_AND_START, "sh", *map(str, hidden)], stdout=log, stderr=log,
+                env={**environment, "PYTHONPATH": str(site), "WORK": str(work), "PYTHON": sys.executable,
+                     "SCHEDULER_FILE": str(scheduler_file)}))
+        deadline = time.monotonic() + 60
+        while not scheduler_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+
+        def what_a_worker_sees():  # nested: sent by value, as the workers cannot import this test
+            import harness
+            return {"harness": harness.__file__, "cwd": os.getcwd(),
+                    "visible": [str(f) for f in hidden if not os.path.isdir(f) or os.listdir(f)]}
+
+        with Client(scheduler_file=str(scheduler_file), timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+            seen = client.run(what_a_worker_sees)
+            address = client.scheduler.address
+        for worker in seen.values():
+            assert worker["harness"] == str(site / "harness" / "__init__.py") and worker["visible"] == [], worker
+            assert Path(worker["cwd"]).parent == scratch
+        yield address
+    finally:
+        for process in reversed(processes):  # the workers first, while the scheduler is there to close them
+            process.terminate()
+            try:
+                process.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                process.kill()
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def test_a_cluster_whose_workers_see_none_of_the_clients_files(campaign, cluster_without_the_checkout, plant_fmu,
+                                                               estimator_fmu, tmp_path):
+    """The FMUs go to the workers, the rows and series come back: the four runs equal the local cluster's."""
+    file = tmp_path / "small.toml"
+    file.write_text(CAMPAIGN + CLUSTER_RUNS)
+    out = tmp_path / "out"
+    result = harness("campaign", str(file), "--plant", str(plant_fmu), "--fmu", str(estimator_fmu), "--out", str(out),
+                     "--scheduler", cluster_without_the_checkout, "--keep-series")
+    assert "4 of 4 runs ok" in result.stdout and result.returncode == 0, result.stdout + result.stderr
+    varying = ["wall_time_s", "worker", "worker_rss_MB"]
+    remote = pd.read_parquet(out / "runs.parquet")
+    local_out = campaign[1]
+    local = pd.read_parquet(local_out / "runs.parquet").set_index("key").loc[remote.key].reset_index()
+    pd.testing.assert_frame_equal(remote.drop(columns=varying), local[remote.columns].drop(columns=varying))
+    assert remote.worker.nunique() == 2
+    for key in remote.key:
+        pd.testing.assert_frame_equal(pd.read_parquet(out / "series" / f"{key}.parquet"),
+                                      pd.read_parquet(local_out / "series" / f"{key}.parquet"))
+
+
+def test_resolving_a_large_campaign_shows_progress_past_a_second(tmp_path, plant_fmu, estimator_fmu):
+    # 10^5 runs take seconds to resolve before the first starts (benchmarks/campaign_resolution.py)
+    from harness.campaign.progress import Resolving
+    file = tmp_path / "seeds.toml"
+    file.write_text("[axes]\nscenarios = ['step_steer']\nvehicles = ['road_truck_18t']\n"
+                    f"sensor_seeds = [{', '.join(str(s) for s in range(1, 2001))}]\n")
+    quick, shown = io.StringIO(), io.StringIO()
+    load_campaign(file, plant_fmu, estimator_fmu, progress=Resolving(quick))  # well within a second
+    assert quick.getvalue() == ""
+    load_campaign(file, plant_fmu, estimator_fmu, progress=Resolving(shown, after_s=0.0, every_s=0.0))
+    assert shown.getvalue().splitlines() == [f"campaign: resolving the runs of the file, {k} of 2000"
+                                             for k in (1000, 2000)]

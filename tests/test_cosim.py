@@ -59,6 +59,22 @@ def test_estimator_in_the_cosimulation_equals_its_core_on_the_recorded_signals(s
             np.testing.assert_allclose(frame[f"{label}.{name}"], core[name], rtol=1e-8, atol=1e-4)
 
 
+def test_an_estimator_receives_scale_times_the_measured_value_plus_offset(plant_fmu, estimator_fmu):
+    """Sensor gain errors and biases between the plant and the estimator (a campaign's variants):
+    the estimates are the core's on the recorded (true) plant outputs scaled and offset by hand."""
+    manoeuvre = dataclasses.replace(load_manoeuvre("step_steer", "road_truck_18t"), duration=2.0)
+    scales, offsets = {"yaw_rate": 1.05, "F_s_fl": 0.9}, {"yaw_rate": 0.002, "delta": 0.01}
+    frame = run_cosimulation(plant_fmu, estimator_fmu, manoeuvre, {"tuned": DEFAULTS}, step=0.01,
+                             input_scales=scales, input_offsets=offsets)
+    received = frame[list(INPUT_NAMES)].copy()
+    for name in INPUT_NAMES:
+        received[name] = scales.get(name, 1.0) * received[name] + offsets.get(name, 0.0)
+    core = ContactForceEstimator(load_truck(manoeuvre.vehicle).vehicle, ObserverSettings()).run(
+        frame.time, received.to_numpy())
+    for name in FORCE_NAMES:  # to round-off, as above
+        np.testing.assert_allclose(frame[f"tuned.{name}"], core[name], rtol=1e-8, atol=1e-4)
+
+
 def test_paper_scenario_through_the_two_fmus(plant_fmu, estimator_fmu):
     # the plant's prescribed_forces mode is the paper's set-up: the estimator issue's floors hold
     observers = {"st": PAPER,

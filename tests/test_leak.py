@@ -68,3 +68,39 @@ def test_instantiate_free_cycles_do_not_leak(request, fixture):
     growth = json.loads(done.stdout.strip().splitlines()[-1])["growth_mb"]
     assert growth < BOUND_MB, (f"{fmu.name}: RSS grew {growth:.1f} MB over {CYCLES} instantiate/free cycles "
                                f"(bound {BOUND_MB} MB): does each instance keep a copy of the packages?")
+
+
+CACHE_CHILD = r"""
+import json, shutil, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+fmu_path = sys.argv[1]
+md = read_model_description(fmu_path)
+
+def cycle():  # as FMPy's simulate_fmu does it: extract, instantiate, free, remove the folder
+    folder = extract(fmu_path)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="cache", fmiCallLogger=None)
+    fmu.instantiate(loggingOn=False)
+    fmu.freeInstance()
+    shutil.rmtree(folder)
+
+cycle()
+before = len(sys.path_importer_cache)
+for _ in range(10):
+    cycle()
+print(json.dumps({"growth": len(sys.path_importer_cache) - before}))
+"""
+
+
+@pytest.mark.parametrize("fixture", ["estimator_fmu", "plant_fmu"])
+def test_an_fmu_extracted_anew_each_time_leaves_no_importer_behind(request, fixture):
+    # Python keeps an importer for every folder on sys.path it imported from (sys.path_importer_cache):
+    # one for the resources/ folder and one per package folder in it, for every unzip folder
+    fmu = request.getfixturevalue(fixture)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    done = subprocess.run([sys.executable, "-c", CACHE_CHILD, str(fmu)], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout.strip().splitlines()[-1])["growth"] <= 0  # 29 when each folder left three

@@ -17,7 +17,7 @@ import pandas as pd
 
 from ..junit import Case, write_junit
 from .execute import run_campaign
-from .progress import Progress, duration_text
+from .progress import Progress, Resolving, duration_text
 from .results import ResultStore
 from .spec import load_campaign
 from .summary import write_summary
@@ -25,7 +25,7 @@ from .summary import write_summary
 
 def main(file: Path, plant_fmu: Path, estimator_fmu: Path, out: Path | None, workers: int,
          scheduler: str | None, keep_series: bool, junit: Path | None = None) -> int:
-    campaign = load_campaign(file, plant_fmu, estimator_fmu)
+    campaign = load_campaign(file, plant_fmu, estimator_fmu, progress=Resolving())
     started_at = datetime.now().astimezone()
     out = out if out is not None else Path("results/campaign") / Path(file).stem
     store = ResultStore(out)

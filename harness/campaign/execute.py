@@ -1,25 +1,29 @@
 """Running a campaign on Dask: one task per run, results as they finish, a failed run retried once.
 
-Each run is a task (`run_task`) that loads the two FMUs by path in its worker process (FMPy
-extracts each instance into its own folder and removes it), co-simulates the manoeuvre
-(`harness.cosim.run_cosimulation`) and returns one row: the run's axis values, its
-perturbations, every column of `harness.metrics.error_table` for every force (as
-`<force>.<column>`), its status and wall time, and the GUIDs of the FMUs it ran. A run that
-fails (an FMU error, an exception in the task, a worker lost) comes back as a row with status
-`failed` and the message; it is submitted once more, and recorded with the second attempt's
-outcome, unless an FMU refused its set-up (a parameter out of range: `FmuSetupError`), which fails
-the same way every time. Finished rows go to the `ResultStore` at once, so an interrupted campaign
-keeps them.
+The FMUs travel with the work: the workers need this project installed and nothing of the
+client's files. Each FMU's bytes go once to each worker, as a Dask worker plugin named by their
+SHA-256 (`FmuFile`; a worker that joins later, or restarts, gets them too); the worker writes
+them into its own local directory, extracts each FMU once and keeps its instances between runs,
+resetting them (fmi2Reset) for the next (`KeptInstances`, `harness.fmu_runner.FmuInstances`).
+Each run is a task (`run_task`) that co-simulates the manoeuvre (`harness.cosim.run_cosimulation`)
+and returns one row: the run's axis values, its perturbations, every column of
+`harness.metrics.error_table` for every force (as `<force>.<column>`), its status and wall time,
+and the GUIDs of the FMUs it ran; with `--keep-series`, its time series too. The rows and series
+come back to the client, which alone writes the output folder. A run that fails (an FMU error,
+an exception in the task, a worker lost) comes back as a row with status `failed` and the
+message; it is submitted once more, and recorded with the second attempt's outcome, unless an
+FMU refused its set-up (a parameter out of range: `FmuSetupError`), which fails the same way
+every time. Finished rows go to the `ResultStore` at once, so an interrupted campaign keeps them.
 
-The cluster: `--scheduler ADDRESS` connects to a running one (its workers must have this project
-installed and read the FMUs at the same paths); otherwise a `LocalCluster` of `workers` worker
-processes with one thread each starts here and stops at the end. Workers inherit this process's
-environment (PYTHONPATH, the FMUs' Python).
+The cluster: `--scheduler ADDRESS` connects to a running one; otherwise a `LocalCluster` of
+`workers` worker processes with one thread each starts here and stops at the end. Workers inherit
+this process's environment (PYTHONPATH, the FMUs' Python).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
 import signal
 import socket
@@ -28,13 +32,14 @@ import time
 from pathlib import Path
 
 import psutil
+from distributed import WorkerPlugin
 
 from truck_contract.codes import SensorProfile
 from truck_contract.signals import FORCE_NAMES
 
-from ..fmu_runner import FmuInputError, FmuLog, FmuSetupError
+from ..fmu_runner import FmuInputError, FmuInstances, FmuLog, FmuSetupError
 from .progress import Progress
-from .results import ResultStore, series_path
+from .results import ResultStore
 from .spec import Campaign, Run
 
 RETRIES = 1  # a failed run is submitted once more
@@ -58,40 +63,87 @@ def error_columns(frame, run: Run) -> dict:
     return {f"{force}.{column}": float(value) for force, row in table.iterrows() for column, value in row.items()}
 
 
-def simulate(run: Run, plant_fmu: Path, estimator_fmu: Path, log: FmuLog | None = None):
+def simulate(run: Run, plant_fmu: Path, estimator_fmu: Path, log: FmuLog | None = None,
+             instances: FmuInstances | None = None):
     """The co-simulation of one run, exactly as a single run with `harness.cosim` would do it."""
     from ..cosim import run_cosimulation
     from ..scenario import load_manoeuvre
     manoeuvre = dataclasses.replace(load_manoeuvre(run.scenario, run.vehicle), duration=run.duration_s)
     return run_cosimulation(plant_fmu, estimator_fmu, manoeuvre, {run.observer: run.estimator_values},
                             step=run.step_s, sensors=SensorProfile[run.sensors.upper()], sensor_seed=run.sensor_seed,
-                            road_seed=run.road_seed, log=log, input_offsets=run.sensor_bias,
-                            plant_parameters=run.plant_values)
+                            road_seed=run.road_seed, log=log, input_scales=run.sensor_scale,
+                            input_offsets=run.sensor_bias, plant_parameters=run.plant_values, instances=instances)
 
 
-def run_task(run: Run, plant_fmu: str, estimator_fmu: str, guids: tuple[str, str], series_dir: str | None) -> dict:
-    """One run in a worker process; never raises for a run that fails (the row says why)."""
-    from fmpy import read_model_description
+class FmuFile(WorkerPlugin):
+    """One FMU of a campaign, as a Dask worker plugin: its bytes, sent once to each worker (the
+    plugin is named by their SHA-256, so the same FMU is sent once whatever runs it), written into
+    the worker's own local directory (`path` there)."""
+
+    idempotent = True  # registered again (a resume, another campaign), a worker keeps the file it has
+
+    def __init__(self, path: Path) -> None:
+        self.file_name = Path(path).name
+        self.data = Path(path).read_bytes()
+        self.name = f"fmu-{hashlib.sha256(self.data).hexdigest()}"  # the plugin's name
+        self.path: Path | None = None
+
+    def place(self, folder: Path) -> Path:
+        """Write the FMU into `folder`/<its hash>/ (once) and forget its bytes; returns its path."""
+        self.path = Path(folder) / self.name / self.file_name
+        if not self.path.is_file():
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            temporary = self.path.with_suffix(".tmp")
+            temporary.write_bytes(self.data)
+            os.replace(temporary, self.path)
+        self.data = b""
+        return self.path
+
+    def setup(self, worker) -> None:
+        self.place(Path(worker.local_directory) / "fmus")
+
+
+class KeptInstances(WorkerPlugin):
+    """A worker plugin: the worker's FMU instances, each FMU extracted once and its instances reset
+    between runs (`FmuInstances`), freed when the worker closes."""
+
+    name = "campaign-fmu-instances"
+    idempotent = True
+
+    def setup(self, worker) -> None:
+        self.instances = FmuInstances(Path(worker.local_directory) / "fmu-instances")
+
+    def teardown(self, worker) -> None:
+        self.instances.close()
+
+
+def run_one(run: Run, plant_fmu: Path, estimator_fmu: Path, guids: tuple[str, str], instances: FmuInstances,
+            keep_series: bool):
+    """One run in this process: its row (never raises for a run that fails: the row says why) and,
+    with `keep_series`, its time series (else None)."""
     started = time.perf_counter()
     row = {"key": run.key, **run.axis_values(), **run.perturbation, "status": "ok", "message": "",
            "worker": f"{socket.gethostname()}:{os.getpid()}"}
-    log = FmuLog()
+    log, series = FmuLog(), None
     try:
-        found = tuple(read_model_description(path).guid for path in (plant_fmu, estimator_fmu))
-        if found != tuple(guids):
-            raise RuntimeError(f"the FMUs at {plant_fmu}, {estimator_fmu} on this worker have GUIDs {found}, "
-                               f"not the campaign's {tuple(guids)}")
-        frame = simulate(run, Path(plant_fmu), Path(estimator_fmu), log)
+        frame = simulate(run, plant_fmu, estimator_fmu, log, instances)
         row.update(error_columns(frame, run))
-        if series_dir is not None:
-            frame.to_parquet(series_path(Path(series_dir), run.key), index=False)
+        series = frame if keep_series else None
     except Exception as exc:  # an FMU error or any other: recorded, the campaign goes on
         row.update(status="failed", message=_message(exc, log))
         row[REPEATABLE] = isinstance(exc, (FmuSetupError, FmuInputError))
     row["plant_guid"], row["estimator_guid"] = guids
     row["wall_time_s"] = time.perf_counter() - started
     row["worker_rss_MB"] = psutil.Process().memory_info().rss / 1e6  # the worker's memory after the run
-    return row
+    return row, series
+
+
+def run_task(run: Run, fmus: tuple[str, str], guids: tuple[str, str], keep_series: bool):
+    """One run as a Dask task, with the FMUs the worker got as the plugins named `fmus` (plant, estimator)."""
+    from distributed import get_worker
+    plugins = get_worker().plugins
+    plant, estimator = (plugins[name].path for name in fmus)
+    return run_one(run, plant, estimator, guids, plugins[KeptInstances.name].instances, keep_series)
 
 
 def _failed_row(run: Run, exc: BaseException, guids) -> dict:
@@ -111,10 +163,8 @@ def make_client(workers: int, scheduler: str | None):
     if scheduler is not None:
         return Client(scheduler, timeout="20s"), None
     # A lost worker fails its task at once; run_campaign's own retry submits it again (no third try).
-    # A worker's memory grows with every run (each run extracts the Python FMUs into new folders, and
-    # a Python FMU keeps a little of each for the life of the process: docs/hosts.md, Known limits); a paused
-    # worker would wait for ever, so it is not paused but restarted by its nanny at 95 % of its
-    # limit (its run fails and is retried once).
+    # A paused worker would wait for ever, so a worker is not paused but restarted by its nanny at
+    # 95 % of its memory limit (its run fails and is retried once).
     # The worker processes start with SIGINT ignored, so Ctrl-C stops this process alone, which
     # keeps what has finished and closes the cluster (no traceback from every worker).
     main_thread = threading.current_thread() is threading.main_thread()  # signal handlers live there
@@ -144,11 +194,13 @@ def run_campaign(campaign: Campaign, store: ResultStore, workers: int, scheduler
         progress.close()
         return counts
     guids = (campaign.plant.guid, campaign.estimator.guid)
-    series = str(store.series_dir(create=True)) if keep_series else None
-    arguments = (str(campaign.plant.path), str(campaign.estimator.path), guids, series)
+    fmus = [FmuFile(campaign.plant.path), FmuFile(campaign.estimator.path)]
+    arguments = (tuple(fmu.name for fmu in fmus), guids, keep_series)
     own = client is None
     client, cluster = make_client(workers, scheduler) if own else (client, None)
     try:
+        for plugin in (*fmus, KeptInstances()):  # to every worker, now and joining later
+            client.register_plugin(plugin)
         pending = {}
 
         def submit(run: Run, attempt: int, earlier: str = ""):
@@ -160,9 +212,9 @@ def run_campaign(campaign: Campaign, store: ResultStore, workers: int, scheduler
         for future in stream:
             run, attempt, earlier = pending.pop(future.key)
             try:
-                row = future.result()
+                row, series = future.result()
             except Exception as exc:  # the task did not return: a worker lost, a task killed
-                row = _failed_row(run, exc, guids)
+                row, series = _failed_row(run, exc, guids), None
             future.release()
             repeatable = row.pop(REPEATABLE, False)
             if row["status"] != "ok" and attempt <= RETRIES and not repeatable:
@@ -172,6 +224,8 @@ def run_campaign(campaign: Campaign, store: ResultStore, workers: int, scheduler
             if row["status"] == "ok" and earlier:
                 row["message"] = earlier  # why it took another attempt
             row["attempts"] = attempt
+            if series is not None:
+                store.write_series(run.key, series)
             store.write(row)
             counts[row["status"]] += 1
             progress.finished(row)

@@ -1,4 +1,5 @@
-"""The campaign's progress line on stderr: runs done, failed, retried, and the estimated time left.
+"""The campaign's progress on stderr: runs resolved from the file (`Resolving`), then runs done,
+failed, retried, and the estimated time left (`Progress`).
 
 On a terminal the line is redrawn in place; otherwise (a log file, a test) one line is printed
 per finished run. The time left is the mean wall time between finished runs of this invocation
@@ -67,4 +68,25 @@ class Progress:
     def close(self) -> None:
         if self.in_place:
             self.stream.write("\n")
+            self.stream.flush()
+
+
+class Resolving:
+    """The runs of a large campaign file resolved so far (`load_campaign` calls this with the count
+    done and the count of all), shown once resolving has taken `after_s` and then every `every_s`.
+
+    A file of 10^5 runs takes seconds to check and resolve before the first run starts."""
+
+    def __init__(self, stream=None, after_s: float = 1.0, every_s: float = 1.0) -> None:
+        self.stream = stream or sys.stderr
+        self.after_s, self.every_s = after_s, every_s
+        self.started = time.perf_counter()
+        self.shown_at: float | None = None
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.perf_counter()
+        due = now - self.started >= self.after_s and (self.shown_at is None or now - self.shown_at >= self.every_s)
+        if due or (done == total and self.shown_at is not None):
+            self.shown_at = now
+            self.stream.write(f"campaign: resolving the runs of the file, {done} of {total}\n")
             self.stream.flush()

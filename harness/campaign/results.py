@@ -33,8 +33,11 @@ STATUS_COLUMNS = ("status", "message", "attempts", "wall_time_s", "worker", "wor
                   "estimator_guid")
 
 
-def series_path(folder: Path, key: str) -> Path:
-    return folder / f"{key}.parquet"
+def _write_atomically(frame: pd.DataFrame, target: Path) -> None:
+    """`frame` as Parquet at `target`, under a temporary name first (a reader never sees half a file)."""
+    temporary = target.with_suffix(".parquet.tmp")
+    frame.to_parquet(temporary, index=False)
+    os.replace(temporary, target)
 
 
 class ResultStore:
@@ -45,18 +48,15 @@ class ResultStore:
         self.parts = self.folder / "parts"
         self.parts.mkdir(parents=True, exist_ok=True)
 
-    def series_dir(self, create: bool = False) -> Path:
-        folder = self.folder / "series"
-        if create:
-            folder.mkdir(parents=True, exist_ok=True)
-        return folder
-
     def write(self, row: dict) -> None:
         """One finished run, atomically (a reader never sees half a file)."""
-        target = self.parts / f"{row['key']}.parquet"
-        temporary = target.with_suffix(".parquet.tmp")
-        pd.DataFrame([row]).to_parquet(temporary, index=False)
-        os.replace(temporary, target)
+        _write_atomically(pd.DataFrame([row]), self.parts / f"{row['key']}.parquet")
+
+    def write_series(self, key: str, series: pd.DataFrame) -> None:
+        """The time series of run `key`, atomically."""
+        folder = self.folder / "series"
+        folder.mkdir(exist_ok=True)
+        _write_atomically(series, folder / f"{key}.parquet")
 
     def _read_parts(self, columns=None) -> list[pd.DataFrame]:
         frames = []
@@ -82,7 +82,7 @@ class ResultStore:
         table = table[table["key"].isin(order)]
         table = table.iloc[table["key"].map(order).argsort()].reset_index(drop=True)
         axes = [c for c in RUN_COLUMNS if c in table]
-        perturbations = [c for c in table if c.startswith(("estimator.", "bias.", "plant."))]
+        perturbations = [c for c in table if c.startswith(("estimator.", "scale.", "bias.", "plant."))]
         errors = [c for c in table if c.split(".")[0] in FORCE_NAMES]
         status = [c for c in STATUS_COLUMNS if c in table]
         rest = [c for c in table if c not in axes + perturbations + errors + status]

@@ -15,6 +15,7 @@ A campaign file (TOML; `harness/campaigns/sensitivity.toml` is one):
     [[variants]]                   # one more axis: named sets of deliberate errors
     name = "m x1.2"                # (default: one variant, "nominal", without errors)
     estimator_parameters = { m = { factor = 1.2 }, l_f = { offset = 0.1 } }
+    sensor_scale = { yaw_rate = 1.02 }   # estimator inputs multiplied by (a gain error) [-], > 0
     sensor_bias = { yaw_rate = 0.002 }   # added to estimator inputs, in the input's unit
     plant_parameters = { max_substep = 0.001 }   # plant parameters by name
     [[runs]]                       # optional: a listed subset instead of the product
@@ -39,6 +40,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from fmpy import read_model_description
 
@@ -55,7 +57,7 @@ AXES = {  # axis in [axes]: (key in [[runs]], default values)
     "scenarios": ("scenario", None), "vehicles": ("vehicle", None), "observers": ("observer", ["fmu_defaults"]),
     "sensors": ("sensors", ["realistic"]), "sensor_seeds": ("sensor_seed", [1]), "road_seeds": ("road_seed", [1]),
     "steps": ("step", [0.01]), "variants": ("variant", None)}
-VARIANT_KEYS = ("name", "estimator_parameters", "sensor_bias", "plant_parameters")
+VARIANT_KEYS = ("name", "estimator_parameters", "sensor_scale", "sensor_bias", "plant_parameters")
 NOMINAL = "nominal"
 # plant parameters the campaign sets itself (axes, the scenario, the co-simulation's mode)
 PLANT_SET_BY_CAMPAIGN = ("vehicle", "mode", "sensor_profile", "sensor_seed", "road_class", "road_seed",
@@ -68,10 +70,12 @@ class CampaignError(ValueError):
 
 @dataclass(frozen=True)
 class Variant:
-    """Deliberate errors of one run: estimator parameters off, sensor biases, plant parameters."""
+    """Deliberate errors of one run: estimator parameters off, sensor gain errors and biases, plant
+    parameters. An estimator input receives scale x measured + bias."""
 
     name: str
     estimator: dict = field(default_factory=dict)    # parameter: {"factor": f} or {"offset": o [its unit]}
+    sensor_scale: dict = field(default_factory=dict)  # estimator input: factor [-]
     sensor_bias: dict = field(default_factory=dict)  # estimator input: offset [its unit]
     plant: dict = field(default_factory=dict)        # plant parameter: value [its unit]
 
@@ -91,6 +95,7 @@ class Run:
     duration_s: float
     settle_time_s: float
     estimator_values: dict  # the observer's parameters and the perturbed ones (on top of the vehicle set)
+    sensor_scale: dict
     sensor_bias: dict
     plant_values: dict
     perturbation: dict      # column name: value (factors, offsets, biases, plant values)
@@ -191,8 +196,15 @@ def _variant(entry, where: str, estimator: FmuFacts, plant: FmuFacts) -> Variant
         if len(change) != 1:
             raise CampaignError(f"{where}, estimator_parameters.{parameter}: give one of factor or offset")
         _number(next(iter(change.values())), f"{where}, estimator_parameters.{parameter}")
+    inputs = estimator.names("input", ("Real",))
+    scales = entry.get("sensor_scale", {})
+    _check_keys(scales, inputs, f"{where}, sensor_scale (inputs of {estimator.path.name})")
+    for name_, scale in scales.items():
+        if _number(scale, f"{where}, sensor_scale.{name_}") <= 0:
+            raise CampaignError(f"{where}, sensor_scale.{name_}: {scale!r} is not a scale factor: it must be > 0 "
+                                "(1.02: the sensor reads 2 % high)")
     biases = entry.get("sensor_bias", {})
-    _check_keys(biases, estimator.names("input", ("Real",)), f"{where}, sensor_bias (inputs of {estimator.path.name})")
+    _check_keys(biases, inputs, f"{where}, sensor_bias (inputs of {estimator.path.name})")
     for name_, offset in biases.items():
         _number(offset, f"{where}, sensor_bias.{name_}")
     plant_values = entry.get("plant_parameters", {})
@@ -208,7 +220,7 @@ def _variant(entry, where: str, estimator: FmuFacts, plant: FmuFacts) -> Variant
             raise CampaignError(f"{where}, plant_parameters.{parameter}: {value!r} is not a {kind.lower()}")
         if kind in ("Real", "Integer"):
             _number(value, f"{where}, plant_parameters.{parameter}", integer=kind == "Integer")
-    return Variant(name, dict(perturbed), dict(biases), dict(plant_values))
+    return Variant(name, dict(perturbed), dict(scales), dict(biases), dict(plant_values))
 
 
 def _variants(entries, path: Path, estimator: FmuFacts, plant: FmuFacts) -> dict[str, Variant]:
@@ -267,6 +279,9 @@ def _resolve(point: dict, variant: Variant, duration: float | None, estimator: F
             values[parameter] = nominal + change["offset"]
             perturbation[f"estimator.{parameter}.offset"] = float(change["offset"])
             units[f"estimator.{parameter}.offset"] = estimator.variables[parameter].unit or ""
+    for name, scale in variant.sensor_scale.items():
+        perturbation[f"scale.{name}"] = float(scale)
+        units[f"scale.{name}"] = ""
     for name, offset in variant.sensor_bias.items():
         perturbation[f"bias.{name}"] = float(offset)
         units[f"bias.{name}"] = estimator.variables[name].unit or ""
@@ -274,7 +289,7 @@ def _resolve(point: dict, variant: Variant, duration: float | None, estimator: F
         perturbation[f"plant.{name}"] = value
     return Run(point["scenario"], point["vehicle"], point["observer"], point["sensors"], point["sensor_seed"],
                point["road_seed"], point["step"], variant.name, float(length), manoeuvre.settle_time, values,
-               dict(variant.sensor_bias), dict(variant.plant), perturbation)
+               dict(variant.sensor_scale), dict(variant.sensor_bias), dict(variant.plant), perturbation)
 
 
 def run_key(run: Run, plant: FmuFacts, estimator: FmuFacts) -> str:
@@ -284,8 +299,15 @@ def run_key(run: Run, plant: FmuFacts, estimator: FmuFacts) -> str:
     return hashlib.sha256(json.dumps(configuration, sort_keys=True).encode()).hexdigest()[:20]
 
 
-def load_campaign(path: Path, plant_fmu: Path, estimator_fmu: Path) -> Campaign:
-    """Read and check a campaign file against the FMUs; CampaignError (one line) on any mistake."""
+REPORT_EVERY = 1000  # runs resolved between two calls of `load_campaign`'s `progress`
+
+
+def load_campaign(path: Path, plant_fmu: Path, estimator_fmu: Path,
+                  progress: Callable[[int, int], None] | None = None) -> Campaign:
+    """Read and check a campaign file against the FMUs; CampaignError (one line) on any mistake.
+
+    `progress(resolved, total)` is called every `REPORT_EVERY` runs resolved and at the end
+    (`progress.Resolving` shows it once resolving takes a second)."""
     try:
         with Path(path).open("rb") as stream:
             data = tomllib.load(stream)
@@ -331,6 +353,8 @@ def load_campaign(path: Path, plant_fmu: Path, estimator_fmu: Path) -> Campaign:
             raise CampaignError(_where(path, f"run {k} is the same run as an earlier one"))
         seen.add(run.key)
         runs.append(run)
+        if progress is not None and (k % REPORT_EVERY == 0 or k == len(points)):
+            progress(k, len(points))
     return Campaign(path, description, runs, variants, plant, estimator, units)
 
 

@@ -37,7 +37,8 @@ def worst_errors(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def nominal_variants(campaign: Campaign) -> list[str]:
-    return [v.name for v in campaign.variants.values() if not (v.estimator or v.sensor_bias or v.plant)]
+    return [v.name for v in campaign.variants.values()
+            if not (v.estimator or v.sensor_scale or v.sensor_bias or v.plant)]
 
 
 def sensitivity_table(table: pd.DataFrame, campaign: Campaign) -> pd.DataFrame:
