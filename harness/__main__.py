@@ -384,8 +384,8 @@ def parser() -> CommandLine:
                                "cores, %(default)s)")
     campaign.add_argument("--scheduler", default=None, metavar="ADDRESS",
                           help="run on the Dask cluster at this scheduler address (e.g. tcp://10.0.0.5:8786; its "
-                               "workers need this project installed and the FMUs at the same paths) instead of a "
-                               "local cluster (default: a local cluster)")
+                               "workers need this project installed, and are sent the FMUs) instead of a local "
+                               "cluster (default: a local cluster)")
     campaign.add_argument("--out", type=output_folder, default=None,
                           help="output folder (default: results/campaign/<file name>)")
     campaign.add_argument("--keep-series", action="store_true",
