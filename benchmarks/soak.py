@@ -15,8 +15,9 @@ one unzip folder, from a folder extracted anew each time (as FMPy's `simulate_fm
 one instance reset with fmi2Reset (as a campaign's worker does). Each is measured over three
 windows of `--cycles`; the first includes the rise of Python's allocator to its working size
 (the packages the FMU imports for each new folder; it does not recur), the floor (RSS growth
-below 6 MB over `--cycles` cycles) applies to the last, a leak showing in every window. Not part
-of the test suite (it takes minutes).
+below 6 MB over `--cycles` cycles) applies to the last, a leak showing in every window; and the
+wall time of a cycle (instantiate or reset, initialise, 3 steps, free). Not part of the test
+suite (it takes minutes).
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ CYCLES_FLOOR_MB = 6.0  # RSS growth over --cycles instantiate/free cycles of a P
 WINDOWS = 3            # windows of --cycles cycles measured
 
 CYCLES_CHILD = r"""
-import json, os, shutil, sys
+import json, os, shutil, sys, time
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
@@ -93,12 +94,12 @@ def cycle():
         shutil.rmtree(folder)
 
 cycle()
-memory = [rss_mb()]
+memory, started = [rss_mb()], time.perf_counter()
 for _ in range(windows):
     for _ in range(cycles):
         cycle()
     memory.append(rss_mb())
-print(json.dumps(memory))
+print(json.dumps({"memory_MB": memory, "cycle_s": (time.perf_counter() - started) / (windows * cycles)}))
 """
 
 
@@ -134,13 +135,15 @@ def soak(path: Path, hours: float, step: float) -> dict:
             "non_finite_samples": non_finite, "errors": len(fmu.log.errors())}
 
 
-def cycles_growth(path: Path, way: str, cycles: int) -> list[float]:
-    """RSS growth [MB] of a fresh process in each window of `cycles` cycles of `way`."""
+def cycles_growth(path: Path, way: str, cycles: int) -> tuple[list[float], float]:
+    """RSS growth [MB] of a fresh process in each window of `cycles` cycles of `way`, and the
+    wall time of a cycle [s]."""
     environment = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the FMU's own packages only
     done = subprocess.run([sys.executable, "-c", CYCLES_CHILD, str(path), way, str(cycles), str(WINDOWS)],
                           env=environment, capture_output=True, text=True, check=True)
-    memory = json.loads(done.stdout.strip().splitlines()[-1])
-    return [after - before for before, after in zip(memory, memory[1:])]
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    memory = result["memory_MB"]
+    return [after - before for before, after in zip(memory, memory[1:])], result["cycle_s"]
 
 
 def main(argv=None) -> int:
@@ -172,11 +175,11 @@ def main(argv=None) -> int:
         for recipe in (ESTIMATOR, PLANT) if args.cycles > 0 else ():
             path = build(recipe, Path(tmp) / "cycles")
             for way in ("one folder", "extracted anew", "reset"):
-                growth = cycles_growth(path, way, args.cycles)
+                growth, cycle_s = cycles_growth(path, way, args.cycles)
                 met = growth[-1] < CYCLES_FLOOR_MB
                 missed |= not met
                 print(f"  {path.name}, {way}: " + ", ".join(f"{g:+.1f}" for g in growth) +
-                      f" MB: {'met' if met else 'missed'}")
+                      f" MB: {'met' if met else 'missed'}; {cycle_s * 1e3:.1f} ms per cycle")
     return 1 if args.check and missed else 0
 
 

@@ -224,9 +224,9 @@ class FmuInstances:
 
     Each FMU file is extracted once, into `folder`; an instance whose run is over (`release`) is
     kept and, when a run asks for the same FMU and instance name again, reset with fmi2Reset
-    rather than made anew: a new instance of a Python FMU costs 15-25 ms and a little memory that
-    stays in the process (docs/hosts.md, Known limits), a reset 4-6 ms and none. An instance that
-    cannot be reset is closed and a new one made. Safe to use from several threads.
+    rather than made anew: a new instance of a Python FMU imports its slave script again, a reset
+    only makes a new object of its class (`python benchmarks/soak.py --hours 0` times both). An
+    instance that cannot be reset is closed and a new one made. Safe to use from several threads.
     """
 
     def __init__(self, folder: Path) -> None:

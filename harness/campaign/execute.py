@@ -164,14 +164,17 @@ def make_client(workers: int, scheduler: str | None):
         return Client(scheduler, timeout="20s"), None
     # A lost worker fails its task at once; run_campaign's own retry submits it again (no third try).
     # A paused worker would wait for ever, so a worker is not paused but restarted by its nanny at
-    # 95 % of its memory limit (its run fails and is retried once).
+    # 95 % of its memory limit (its run fails and is retried once). The workers' statistical profiler
+    # is off: it samples the running task every 10 ms, and the history it keeps grows by about
+    # 0.3 MB per second of runs for an hour (benchmarks/campaign_scaling.py measures a worker's memory).
     # The worker processes start with SIGINT ignored, so Ctrl-C stops this process alone, which
     # keeps what has finished and closes the cluster (no traceback from every worker).
     main_thread = threading.current_thread() is threading.main_thread()  # signal handlers live there
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
     try:
         with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.worker.memory.pause": False,
-                              "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False}):
+                              "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False,
+                              "distributed.worker.profile.enabled": False}):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                                    silence_logs=logging.ERROR)
     finally:
