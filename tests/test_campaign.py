@@ -348,7 +348,12 @@ CLUSTER_RUNS = "".join(f"[[runs]]\nvariant = '{variant}'\nsensor_seed = {seed}\n
                                              ("plant sub-step", 2)])
 # A worker: in a mount namespace of its own, an empty tmpfs over each folder it must not see, then
 # `dask worker` in its own working directory.
-HIDE_AND_START = ('for folder in "$@"; do mount -t tmpfs -o size=1m hidden "$folder" || exit 1; done; '
+# The worker's Python environment ($ENVIRONMENT, sys.prefix: the software a worker has installed) stays
+# visible where it is, also when it lies in a hidden folder (a virtual environment in the checkout, as CI
+# makes): bound aside first, then bound back into the empty folder.
+HIDE_AND_START = ('mkdir -p "$KEEP" && mount --bind "$ENVIRONMENT" "$KEEP" || exit 1; '
+                  'for folder in "$@"; do mount -t tmpfs -o size=1m hidden "$folder" || exit 1; done; '
+                  'mkdir -p "$ENVIRONMENT" && mount --bind "$KEEP" "$ENVIRONMENT" || exit 1; '
                   'cd "$WORK" && exec "$PYTHON" -m dask worker --scheduler-file "$SCHEDULER_FILE" --no-nanny '
                   '--nthreads 1 --local-directory "$WORK/local" --no-dashboard')
 
@@ -418,15 +423,21 @@ def cluster_without_the_checkout(tmp_path_factory):
             processes.append(subprocess.Popen(
                 ["unshare", "--mount", "sh", "-c", HIDE_AND_START, "sh", *map(str, hidden)], stdout=log, stderr=log,
                 env={**environment, "PYTHONPATH": str(site), "WORK": str(work), "PYTHON": sys.executable,
-                     "SCHEDULER_FILE": str(scheduler_file)}))
+                     "SCHEDULER_FILE": str(scheduler_file), "ENVIRONMENT": sys.prefix, "KEEP": str(work / "environment")}))
         deadline = time.monotonic() + 60
         while not scheduler_file.exists() and time.monotonic() < deadline:
             time.sleep(0.1)
 
+        environment_path = Path(sys.prefix)
+
         def what_a_worker_sees():  # nested: sent by value, as the workers cannot import this test
             import harness
-            return {"harness": harness.__file__, "cwd": os.getcwd(),
-                    "visible": [str(f) for f in hidden if not os.path.isdir(f) or os.listdir(f)]}
+
+            def seen(folder):  # what the folder shows beside the way to the Python environment
+                inside = environment_path.is_relative_to(folder)
+                kept = {environment_path.relative_to(folder).parts[0]} if inside else set()
+                return set(os.listdir(folder)) - kept if os.path.isdir(folder) else {"(not a folder)"}
+            return {"harness": harness.__file__, "cwd": os.getcwd(), "visible": [str(f) for f in hidden if seen(f)]}
 
         with Client(scheduler_file=str(scheduler_file), timeout="30s") as client:
             client.wait_for_workers(2, timeout=60)
