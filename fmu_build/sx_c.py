@@ -51,7 +51,6 @@ class _Node:
     constant: float = 0.0
     source: tuple = ()  # OP_INPUT: (argument, element)
     choice: tuple = ()  # a recognised choice: (condition, if_true, if_false)
-    users: int = 0
 
 
 def _literal(value: float) -> str:

@@ -6,9 +6,8 @@
  * into estimator_equations.h, over one flat state vector whose layout (X_LENGTH, X_FORCES, ...) comes
  * with them. This driver keeps that vector, the copy of it before the last sample (a sample at the same
  * time replaces the last one), and runs the sliding-mode observer's sub-step loop, whose count is a
- * parameter. The step is generated twice: for any settings, and for the default structural choices
- * (observer kind, discretisation, each addition on or off), which computes only the branches those take;
- * estimator_init picks one. No allocation, no global state: an `EstimatorCore` is a plain struct of doubles after the
+ * parameter. One generated step serves every setting: each choice computes only the side it takes
+ * (fmu_build/sx_c.py). No allocation, no global state: an `EstimatorCore` is a plain struct of doubles after the
  * parameters, that may be copied (a snapshot) and compared byte for byte.
  */
 #ifndef ESTIMATOR_CORE_H
