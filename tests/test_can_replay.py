@@ -93,8 +93,10 @@ def test_native_estimator_replays_the_same_forces(drive, messages, dbc, native_f
 
 def test_a_dbc_without_the_torque_fraction_replays_with_the_whole_percent(drive, messages, dbc, estimator_fmu,
                                                                           tmp_path):
-    """An older engine's DBC has no SPN 4154: the replay takes SPN 513 alone, so only F_x_r moves,
-    by less than one percent of the rear reference torque over the rolling radius."""
+    """An older engine's DBC has no SPN 4154: the replay takes SPN 513 alone, so only F_x_r moves, by less
+    than one percent of the rear reference torque over the rolling radius, through the wheel filter (section
+    4.7), which takes the torque as its known input and answers a step of it with an overshoot to 1.39 times
+    the step's T / r_w 40 ms on (the road truck's step steer, cores): at most 1.5 times that."""
     log = tmp_path / "drive.blf"
     write_log(drive, messages, log)
     older = tmp_path / "older.dbc"
@@ -104,7 +106,7 @@ def test_a_dbc_without_the_torque_fraction_replays_with_the_whole_percent(drive,
     reference = estimates_of(drive, "st")
     step = 0.01 * 2100.0 * 3.4 / 0.51  # N: 1 % of the road truck's 7140 N.m at r_w_r
     difference = np.abs(forces["F_x_r"].to_numpy() - reference["F_x_r"].to_numpy())
-    assert 0.0 < difference.max() <= step * (1.0 + 1e-9)
+    assert 0.0 < difference.max() <= 1.5 * step
     for name in set(FORCE_NAMES) - {"F_x_r"}:
         np.testing.assert_array_equal(forces[name], reference[name], err_msg=name)
 

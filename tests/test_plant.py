@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from truck_plant.dynamics import Commands, TruckPlantModel
+from truck_plant.dynamics import Commands, MotionState, TruckPlantModel
 from truck_contract.codes import RoadClass, SensorProfile
 from truck_contract.constants import GRAVITY
 from truck_contract.signals import INPUT_NAMES
@@ -148,6 +148,31 @@ def test_realistic_sensors_sample_hold_and_quantise(truck):
     assert len(np.unique(spring)) == 2          # ASC4 every 100 ms
     again = SensorModel(truck, SensorProfile.REALISTIC, seed=5).measure(0.0, {name: 10.0 for name in INPUT_NAMES})
     assert again == readings[0]
+
+
+def test_the_lateral_forces_carry_the_bodys_and_the_axles_roll_about_their_joints():
+    # on a rough road the axles roll about their joints at the roll centres, d = h_rc - h_a above their CGs:
+    # the tyres' lateral forces are m a_y (the accelerometer at the sprung CG) + m_u h_s phi'' + sum m_a d phi_a''
+    truck = load_truck("road_truck_18t")
+    v = truck.vehicle
+    model = TruckPlantModel(truck, RoadProfile(RoadClass.C, 1))
+    model.reset(20.0)
+    axle_part, residuals = [], []
+    for _ in range(150):
+        model.step(0.01, Commands())
+        dy, exact, true, _ = model.derivative(model.state, Commands(), outputs=True)
+        phi_dd = dy[MotionState._fields.index("p")]
+        axles = (v.m_a_f * (v.h_rc_f - v.h_a_f) * exact["a_phi_f"] + v.m_a_r * (v.h_rc_r - v.h_a_r) * exact["a_phi_r"])
+        total = true["F_y_f_true"] + true["F_y_r_true"]
+        residuals.append(total - (v.m * exact["a_y"] + (v.m_a_f + v.m_a_r) * truck.roll_lever * phi_dd + axles))
+        axle_part.append(axles)
+    assert np.sqrt(np.mean(np.square(axle_part))) > 1000.0  # N: the axles' share is not small there
+    assert np.abs(residuals).max() < 1e-6
+
+
+def test_the_anti_roll_bars_keep_their_stiffness_with_the_payload(truck):
+    for share in (0.0, 0.5, 1.3):
+        assert with_payload(truck, share).anti_roll_stiffness == pytest.approx(truck.anti_roll_stiffness, rel=1e-12)
 
 
 def test_the_vehicle_sets_state_the_plant_bodys_roll_frequency(truck):

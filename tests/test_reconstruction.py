@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from truck_contact_forces.reconstruction import (axle_vertical_forces, lateral_forces_lateral_mode,
+from truck_contact_forces.reconstruction import (axle_roll_lateral_force, axle_vertical_forces, lateral_forces_lateral_mode,
                                                  lateral_forces_paper_mode, longitudinal_forces)
 from truck_contract.constants import GRAVITY
 from truck_contract.vehicle_model import (axle_accelerations, body_accelerations, front_axle_lateral_force,
@@ -105,6 +105,23 @@ def test_the_axles_share_of_the_bodys_roll_acceleration_adds_to_the_lateral_bala
                                                roll_force)
     np.testing.assert_allclose(got_f, F_y_f, rtol=0, atol=1e-8)
     np.testing.assert_allclose(got_r, F_y_r, rtol=0, atol=1e-8)
+
+
+def test_each_axles_roll_about_its_roll_centre_adds_its_own_lateral_inertia(road_truck):
+    # an axle rolling at a_phi about its joint d = h_rc - h_a above its CG moves its CG sideways at d a_phi: the
+    # tyres' forces carry m a_y + e_f + e_r, and the yaw balance l_f e_f - l_r e_r more (e = m_a d a_phi)
+    p = road_truck
+    delta, F_x_f, F_x_r, F_y_f, F_y_r = random_forces()
+    _, a_y, yaw_acc = body_accelerations(p, delta, F_x_f, F_x_r, F_y_f, F_y_r)
+    a_phi_f, a_phi_r = 12.0, -7.0  # rad/s2
+    e_f = axle_roll_lateral_force(p.m_a_f, p.h_rc_f, p.h_a_f, a_phi_f)
+    e_r = axle_roll_lateral_force(p.m_a_r, p.h_rc_r, p.h_a_r, a_phi_r)
+    assert e_f == pytest.approx(p.m_a_f * (p.h_rc_f - p.h_a_f) * a_phi_f, rel=1e-15) and e_r < 0.0
+    got_f, got_r = lateral_forces_lateral_mode(p, delta, F_x_f, a_y - (e_f + e_r) / p.m,
+                                               yaw_acc - (p.l_f * e_f - p.l_r * e_r) / p.I_z, 0.0, (e_f, e_r))
+    np.testing.assert_allclose(got_f, F_y_f, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(got_r, F_y_r, rtol=0, atol=1e-7)
+    assert axle_roll_lateral_force(p.m_a_r, p.h_a_r, p.h_a_r, a_phi_r) == 0.0  # roll centre at the CG: none
 
 
 def test_axle_model_balances_a_static_load_to_round_off(road_truck):

@@ -17,6 +17,7 @@ from truck_contact_forces import springs as springs_module
 from truck_contact_forces.payload import static_spring_loads
 from truck_contact_forces.springs import (BodyRollState, ModeFilterState, SpringTrackerState, body_roll_damping_ratio,
                                          body_roll_model_step, damper_time_constants_at, mode_value, oscillator_step,
+                                         roll_stiffness_ratios_at,
                                          spring_constants, spring_difference_step, spring_stiffnesses,
                                          spring_tracker_step)
 from truck_contract.constants import GRAVITY
@@ -197,6 +198,26 @@ def test_the_tracker_scales_with_the_axle_loads_and_the_anti_roll_bars(monkeypat
         assert (d["q_gain"], d["q_level"], d["q_rate"]) == pytest.approx((3.0 * roll_front ** 2, 5.0 * roll_front ** 2,
                                                                          7.0 * roll_front ** 2))
         assert differences[2]["q_level"] == pytest.approx(5.0 * (rear / (1.0 + ROAD.roll_stiffness_ratio_r)) ** 2)
+        # the filters' start scales are the sample's own spring loads', whatever the adaptation has weighed
+        # (before the first weighing its loads are the parameters', another payload's for a mismatched set)
+        start_front = springs[0] + springs[1] + ROAD.m_a_f * GRAVITY  # N
+        q_front = roll_stiffness_ratios_at(ROAD, (springs[0] + springs[1], springs[2] + springs[3]))[0]
+        start_roll = start_front / (1.0 + q_front)
+        assert sums[0]["extras_start"][1:] == pytest.approx((start_front ** 2, start_front ** 2))
+        assert d["extras_start"] == pytest.approx(((2.0 * start_roll / GRAVITY) ** 2, 2.0 * 70.0 ** 2, start_roll ** 2))
+
+
+def test_the_anti_roll_bars_keep_their_stiffness_as_the_springs_level():
+    static = static_spring_loads(ROAD)
+    assert roll_stiffness_ratios_at(ROAD, static) == (ROAD.roll_stiffness_ratio_f, ROAD.roll_stiffness_ratio_r)
+    half_loads = (0.5 * static[0], 0.5 * static[1])
+    half = roll_stiffness_ratios_at(ROAD, half_loads, static)
+    assert half == pytest.approx((2.0 * ROAD.roll_stiffness_ratio_f, 2.0 * ROAD.roll_stiffness_ratio_r))
+    # q k_s: the bars' stiffness, the same at any load
+    heave_static, heave_half = spring_stiffnesses(ROAD, static), spring_stiffnesses(ROAD, half_loads)
+    assert half[1] * heave_half[1] == pytest.approx(ROAD.roll_stiffness_ratio_r * heave_static[1])
+    assert roll_stiffness_ratios_at(ROAD, (0.0, -1.0), static) == (ROAD.roll_stiffness_ratio_f,
+                                                                   ROAD.roll_stiffness_ratio_r)
 
 
 def test_the_estimator_uses_the_tracked_springs_unless_switched_off():
@@ -320,7 +341,7 @@ def test_the_body_roll_model_has_unit_static_gain_and_is_stable_for_any_step():
 def test_the_roll_damping_ratio_is_pi_f_times_damping_over_stiffness():
     # both axles alike: zeta = pi f tau / (1 + q); without dampers, or without spring loads, none
     same = dataclasses.replace(ROAD, roll_stiffness_ratio_f=5.0, roll_stiffness_ratio_r=5.0)
-    loads = (3e4, 6e4)  # N
+    loads = static_spring_loads(same)  # N, where q is the parameters' (roll_stiffness_ratios_at)
     assert body_roll_damping_ratio(same, loads, (0.08, 0.08)) == pytest.approx(
         math.pi * ROAD.body_roll_frequency * 0.08 / 6.0, rel=1e-14)
     assert body_roll_damping_ratio(same, loads, (0.0, 0.0)) == 0.0
@@ -329,13 +350,18 @@ def test_the_roll_damping_ratio_is_pi_f_times_damping_over_stiffness():
 
 def test_the_roll_damping_follows_the_payload_as_the_dampers_do():
     # the tracker's damping ratio at the parameters' static spring loads is the parameters', and at
-    # a quarter of them (the dampers' time constants twice as long, section 5.6) twice that
+    # a quarter of them the dampers' time constants twice as long (section 5.6) over the springs' quarter
+    # rate and the bars' unchanged stiffness (q four times the parameters', section 5.5)
     static = spring_constants(ROAD, tracker_settings(70.0, 2.25, 2.5e-7, 2.25e-6, 1e-4, 0.1).springs).static_spring_loads
     zeta = body_roll_damping_ratio(ROAD, static, damper_time_constants_at(ROAD, static, static))
     assert zeta == pytest.approx(0.055, abs=0.005)  # the laden road truck's, as its plant has it: 0.058
     quarter = (0.25 * static[0], 0.25 * static[1])
+    weights = [load * l_s * l_s for load, l_s in zip(static, (ROAD.l_s_f, ROAD.l_s_r))]
+    ratios = (ROAD.roll_stiffness_ratio_f, ROAD.roll_stiffness_ratio_r)
+    stiffness = sum((1.0 + q) * w for q, w in zip(ratios, weights))
+    stiffness_quarter = sum((0.25 + q) * w for q, w in zip(ratios, weights))
     assert body_roll_damping_ratio(ROAD, quarter, damper_time_constants_at(ROAD, quarter, static)) == pytest.approx(
-        2.0 * zeta, rel=1e-12)
+        0.5 * zeta * stiffness / stiffness_quarter, rel=1e-12)
 
 
 def test_the_regression_on_the_roll_mode_follows_the_roll_overshoot_that_a_y_alone_misses():

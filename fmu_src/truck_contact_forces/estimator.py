@@ -42,10 +42,11 @@ from .lateral_filter import LateralFilterState, lateral_filter_predict, lateral_
 from .observers import (SlidingModeState, sliding_mode_finish, sliding_mode_substep, sliding_mode_substeps)
 from .payload import (PayloadState, payload_axle_loads, payload_lever, payload_pitch_inertia, payload_start,
                       payload_update)
-from .reconstruction import (axle_loads, axle_vertical_forces, lateral_forces_lateral_mode,
+from .reconstruction import (axle_loads, axle_roll_lateral_force, axle_vertical_forces, lateral_forces_lateral_mode,
                              lateral_forces_paper_mode, longitudinal_forces)
 from .settings import ObserverSettings
-from .springs import SpringConstants, SpringTrackerState, spring_constants, spring_tracker_step
+from .springs import (SpringConstants, SpringTrackerState, roll_stiffness_ratios_at, spring_constants,
+                      spring_tracker_step)
 from .wheel_model import WheelAxle, WheelFilterState, wheel_axle_constants, wheel_filter_load, wheel_filter_step
 from .yaw_model import YawFilterState, yaw_filter_step
 
@@ -305,7 +306,10 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
         def lateral_mode():
             # the axles do not share the body's roll acceleration the accelerometer reads (section 5.2)
             roll_force = ((p.m_a_f + p.m_a_r) * payload_lever(body, p)) * sample.roll_acceleration  # N
-            F_y = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc, roll_force)
+            # nor their own roll about their roll centres, which the axle accelerometers read (section 5.2)
+            axle_roll_forces = (axle_roll_lateral_force(p.m_a_f, p.h_rc_f, p.h_a_f, a_phi_f),
+                                axle_roll_lateral_force(p.m_a_r, p.h_rc_r, p.h_a_r, a_phi_r))  # N
+            F_y = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc, roll_force, axle_roll_forces)
 
             def filtered():
                 # each axle's force as its load times a smooth force-to-load ratio (section 5.8)
@@ -318,12 +322,13 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
             F_y, lateral = branch(s.lateral.lateral_filter != 0.0, filtered, lambda: (F_y, x.lateral))
             return F_y, 0.0, lateral
         (F_y_f, F_y_r), mode_status, lateral = branch(s.lateral_mode == LateralMode.PAPER, paper_mode, lateral_mode)
+        # the anti-roll bars' share at the weighed spring loads (section 5.5)
+        q_f, q_r = roll_stiffness_ratios_at(p, (body.spring_front, body.spring_rear))
         F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
                                               a_z_f, a_phi_f, front_axle_lateral_force(delta, F_x_f, F_y_f),
-                                              p.roll_stiffness_ratio_f, a_y, p.h_a_f, damper_f, damper_sum_f)
+                                              q_f, a_y, p.h_a_f, damper_f, damper_sum_f)
         F_z_rl, F_z_rr = axle_vertical_forces(p.m_a_r, p.I_a_r, p.l_t_r, p.l_s_r, p.h_rc_r, F_s_rl, F_s_rr,
-                                              a_z_r, a_phi_r, F_y_r, p.roll_stiffness_ratio_r, a_y, p.h_a_r, damper_r,
-                                              damper_sum_r)
+                                              a_z_r, a_phi_r, F_y_r, q_r, a_y, p.h_a_r, damper_r, damper_sum_r)
         return (F_x_f, F_x_r, F_y_f, F_y_r, F_z_fl, F_z_fr, F_z_rl, F_z_rr), status + mode_status, lateral
 
     return branch(abs(delta) >= s.limits.delta_max, out_of_range, in_range)

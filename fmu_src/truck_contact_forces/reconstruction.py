@@ -34,17 +34,29 @@ def longitudinal_forces(p: VehicleParameters, T_f, T_r, omega_f_dot, omega_r_dot
             (T_r - p.I_w_r * omega_r_dot) / p.r_w_r - p.f_rr * F_z_r)
 
 
-def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acceleration, roll_force=0.0):
+def axle_roll_lateral_force(m_a, h_rc, h_a, a_phi):
+    """Section 5.2: the lateral inertial force [N] of an axle rolling at a_phi [rad/s2] about its roll centre
+    h_rc [m], its CG of mass m_a [kg] at h_a [m]: m_a (h_rc - h_a) a_phi (the CG moves sideways by
+    (h_rc - h_a) phi_a)."""
+    return m_a * (h_rc - h_a) * a_phi
+
+
+def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acceleration, roll_force=0.0,
+                                axle_roll_forces=(0.0, 0.0)):
     """Section 5.2 `lateral` mode: (F_y_f, F_y_r) [N] from the a_y [m/s2] and yaw [rad/s2] equations.
 
     `p` gives m, I_z, l_f, l_r: the vehicle parameters, or the payload adaptation's values (section 5.5).
     `roll_force` [N]: m_u h_s d2phi/dt2, what the axles' lateral inertia differs from m a_y when the body
     rolls (the accelerometer on the body reads its roll acceleration, the axles do not; section 5.2).
+    `axle_roll_forces` (front, rear) [N]: what each axle's own roll about its roll centre adds to its lateral
+    inertia (`axle_roll_lateral_force`), at the axle's position.
     """
     s, c = sin_cos(delta)
     front_x_lateral = F_x_f * s                  # body-y part of the front longitudinal force [N]
-    A = (p.m * a_y + roll_force) - front_x_lateral  # = F_y_r + F_y_f cos(delta) [N]
-    B = p.I_z * yaw_acceleration - p.l_f * front_x_lateral  # = l_f F_y_f cos(delta) - l_r F_y_r [N.m]
+    e_f, e_r = axle_roll_forces
+    A = (p.m * a_y + roll_force + e_f + e_r) - front_x_lateral  # = F_y_r + F_y_f cos(delta) [N]
+    # = l_f F_y_f cos(delta) - l_r F_y_r [N.m]
+    B = p.I_z * yaw_acceleration + (p.l_f * e_f - p.l_r * e_r) - p.l_f * front_x_lateral
     L = p.l_f + p.l_r
     return (p.l_r * A + B) / (L * c), (p.l_f * A - B) / L
 
@@ -65,14 +77,16 @@ def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y
     """section 3.2: wheel loads (F_z_l, F_z_r) [N] of one axle.
 
     S = F_s_l + F_s_r + F_d_sum + m_a (g + a_z),
-    D = (I_a a_phi + l_s ((1 + q) (F_s_l - F_s_r) + F_d) - h_rc F_y + (h_rc - h_a) m_a a_y) / l_t,
+    D = ((I_a + m_a d^2) a_phi + l_s ((1 + q) (F_s_l - F_s_r) + F_d) - h_rc F_y + d m_a a_y) / l_t,
+    d = h_rc - h_a,
     F_z_l = (S + D) / 2, F_z_r = (S - D) / 2. Masses kg, inertia kg.m2, lengths m, forces N,
     a_z, a_y m/s2, a_phi rad/s2; F_y is the axle's lateral force in the axle frame.
 
     Beyond the paper, both zero in its model:
-    - roll centre at h_rc != h_a (section 3.2): the axle passes F_y - m_a a_y (its own lateral
-      inertia taken off) to the body at h_rc, so the lateral roll moment on the axle is
-      h_rc F_y - (h_rc - h_a) m_a a_y; `h_a` defaults to h_rc (no correction);
+    - roll centre at h_rc != h_a (section 3.2): the axle rolls about its joint at h_rc, d above its CG,
+      and passes F_y less its own lateral inertia m_a (a_y + d a_phi) to the body there, so the lateral
+      roll moment on the axle is h_rc F_y - d m_a (a_y + d a_phi) (I_a is about the axle's CG); `h_a`
+      defaults to h_rc (no correction);
     - anti-roll bar (the paper's assumption 4) of roll stiffness q times the springs'
       (q = k_arb / (2 k_s l_s^2)): its moment k_arb (phi_body - phi_axle) reaches no pressure
       sensor, but the spring force difference measures the same relative roll,
@@ -83,6 +97,7 @@ def axle_vertical_forces(m_a, I_a, l_t, l_s, h_rc, F_s_l, F_s_r, a_z, a_phi, F_y
     """
     h_a = h_rc if h_a is None else h_a
     S = (F_s_l + F_s_r + damper_sum) + m_a * (GRAVITY + a_z)
-    D = (I_a * a_phi + l_s * ((1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r) + damper_difference) - h_rc * F_y
-         + (h_rc - h_a) * m_a * a_y) / l_t
+    d = h_rc - h_a  # m
+    D = ((I_a + m_a * d * d) * a_phi + l_s * ((1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r) + damper_difference)
+         - h_rc * F_y + d * m_a * a_y) / l_t
     return 0.5 * (S + D), 0.5 * (S - D)

@@ -61,11 +61,12 @@ def body_roll_damping_ratio(vehicle: VehicleParameters, spring_loads, damper_tim
     over the roll stiffness,
     sum tau_d S l_s^2 / sum (1 + q) S l_s^2 over the axles: the spring loads S (front, rear) [N]
     stand for the spring rates (air springs levelled to their load), tau_d (front, rear) [s] are
-    the damper time constants at those loads; 0 without dampers or loads."""
+    the damper time constants at those loads, q the roll stiffness ratios there (`roll_stiffness_ratios_at`);
+    0 without dampers or loads."""
     weights = [fmax(load, 0.0) * l_s * l_s for load, l_s in zip(spring_loads, (vehicle.l_s_f, vehicle.l_s_r))]
     damping = damper_time_constants[0] * weights[0] + damper_time_constants[1] * weights[1]
-    stiffness = ((1.0 + vehicle.roll_stiffness_ratio_f) * weights[0]
-                 + (1.0 + vehicle.roll_stiffness_ratio_r) * weights[1])
+    ratios = roll_stiffness_ratios_at(vehicle, spring_loads)
+    stiffness = (1.0 + ratios[0]) * weights[0] + (1.0 + ratios[1]) * weights[1]
     frequency = vehicle.body_roll_frequency if frequency is None else frequency
     return branch(stiffness > 0.0, lambda: math.pi * frequency * damping / stiffness, lambda: 0.0)
 
@@ -343,6 +344,21 @@ def damper_time_constants_at(vehicle: VehicleParameters, spring_loads, static_lo
             at(vehicle.damper_time_constant_r, statics[1], spring_loads[1]))
 
 
+def roll_stiffness_ratios_at(vehicle: VehicleParameters, spring_loads, static_loads=None) -> tuple[float, float]:
+    """The roll stiffness ratios q = k_arb / (2 k_s l_s^2) (front, rear) [-] at the spring loads `spring_loads`
+    (front, rear) [N], the payload adaptation's (section 5.5): the parameters' at the parameters' static spring
+    loads S_0 (`static_loads`, computed unless given), q_0 S_0 / S elsewhere (a steel anti-roll bar keeps its
+    stiffness while the air springs, levelled to their load, stiffen in proportion to it); the parameters' if a
+    load is not positive."""
+    statics = static_spring_loads(vehicle) if static_loads is None else static_loads
+
+    def at(q, static, load):
+        return branch(logical_and(static > 0.0, load > 0.0), lambda: q * (static / load), lambda: q)
+
+    return (at(vehicle.roll_stiffness_ratio_f, statics[0], spring_loads[0]),
+            at(vehicle.roll_stiffness_ratio_r, statics[1], spring_loads[1]))
+
+
 def spring_stiffnesses(vehicle: VehicleParameters, spring_loads) -> tuple[float, float]:
     """Both springs' heave stiffness per axle (front, rear) [N/m], 2 k_s = 2 (2 pi f)^2 (S / 2) / g (section
     5.7): the `spring_frequency_*` f [Hz] at the spring loads S (front, rear) [N]."""
@@ -383,12 +399,13 @@ def body_compliance(vehicle: VehicleParameters, spring_loads, pitch_inertia: flo
     return branch(_has_pitch(spring_loads, pitch_inertia), with_pitch, lambda: (1.0, 1.0, 0.0))
 
 
-def roll_stiffnesses(vehicle: VehicleParameters, heave_stiffness) -> tuple[float, float]:
+def roll_stiffnesses(vehicle: VehicleParameters, heave_stiffness, ratios) -> tuple[float, float]:
     """The axles' roll stiffnesses (1 + q) 2 k_s l_s^2 [N.m/rad], front and rear, from the springs' heave stiffness
-    2 k_s (front, rear) [N/m] (`spring_stiffnesses`), the anti-roll bars' share q included (section 5.7)."""
+    2 k_s (front, rear) [N/m] (`spring_stiffnesses`), the anti-roll bars' share q (front, rear) [-] included
+    (`ratios`, `roll_stiffness_ratios_at` the same spring loads; section 5.7)."""
     v = vehicle
-    return ((1.0 + v.roll_stiffness_ratio_f) * ((heave_stiffness[0] * v.l_s_f) * v.l_s_f),
-            (1.0 + v.roll_stiffness_ratio_r) * ((heave_stiffness[1] * v.l_s_r) * v.l_s_r))
+    return ((1.0 + ratios[0]) * ((heave_stiffness[0] * v.l_s_f) * v.l_s_f),
+            (1.0 + ratios[1]) * ((heave_stiffness[1] * v.l_s_r) * v.l_s_r))
 
 
 def roll_margin(vehicle: VehicleParameters, spring_loads, roll_lever: float,
@@ -397,7 +414,8 @@ def roll_margin(vehicle: VehicleParameters, spring_loads, roll_lever: float,
     (section 5.5): K [N.m/rad] the sum of `roll_stiffnesses` with the springs levelled to the spring loads S
     (front, rear) [N] (computed unless given as `stiffness`), m_s = (S_f + S_r) / g, h_s = `roll_lever` [m]."""
     if stiffness is None:
-        front, rear = roll_stiffnesses(vehicle, spring_stiffnesses(vehicle, spring_loads))
+        front, rear = roll_stiffnesses(vehicle, spring_stiffnesses(vehicle, spring_loads),
+                                       roll_stiffness_ratios_at(vehicle, spring_loads))
         stiffness = front + rear
     sprung = (spring_loads[0] + spring_loads[1]) / GRAVITY
     return stiffness - (sprung * GRAVITY) * roll_lever, sprung
@@ -511,10 +529,10 @@ def spring_tracker_step(state: SpringTrackerState, constants: SpringConstants, h
     taus = damper_time_constants_at(v, spring_loads, constants.static_spring_loads)
     heave_stiffness = spring_stiffnesses(v, spring_loads)
     levers = (v.l_s_f, v.l_s_r)
-    ratios = (v.roll_stiffness_ratio_f, v.roll_stiffness_ratio_r)
+    ratios = roll_stiffness_ratios_at(v, spring_loads, constants.static_spring_loads)  # -, the bars at the loads
     # the axles' shares of the roll stiffness (1 + q) 2 k_s l_s^2, and what each roll mode gives the body
     # (w^2 e + 2 zeta w de/dt, rad/s2) at the states before this sample
-    weights = roll_stiffnesses(v, heave_stiffness)
+    weights = roll_stiffnesses(v, heave_stiffness, ratios)
     stiffness_sum = weights[0] + weights[1]
     frequency = roll_frequency(v, spring_loads, v.roll_lever if roll_lever is None else roll_lever,
                                stiffness_sum, constants)  # Hz (5.5)
@@ -532,6 +550,10 @@ def spring_tracker_step(state: SpringTrackerState, constants: SpringConstants, h
     heave_own = (sqrt(own_f), sqrt(own_r))  # 1 exactly without the pitch
     heave_forces_before = heave_forces(state, heave_stiffness, taus)  # N
     roll_ks = (heave_stiffness[0] * levers[0], heave_stiffness[1] * levers[1])  # N/rad, 2 k_s l_s
+    # the filters start at this sample's own spring loads: before the first weighing the loads are the
+    # parameters' (5.5), which may be another payload's
+    start_springs = (springs[0] + springs[1], springs[2] + springs[3])  # N
+    start_ratios = roll_stiffness_ratios_at(v, start_springs, constants.static_spring_loads)
     noise, hold_max = constants.pair_noise, kalman.hold_max
     out, sums, differences = [], [], []
     next_sums, next_differences, next_body_differences = [], [], []
@@ -541,10 +563,12 @@ def spring_tracker_step(state: SpringTrackerState, constants: SpringConstants, h
         roll_load = load / (1.0 + ratios[axle])  # N, W_roll: the springs' share of the roll moment's scale
         limit = OUTLIER_LOAD_SHARE * load        # N
         roll_square = roll_load * roll_load
-        gain_deviation = ROLL_GAIN_SCALE * roll_load / GRAVITY  # N/(m/s2)
         q_gain, q_level, q_rate = (tracking.q_F_s_gain * roll_square, tracking.q_F_s_level * roll_square,
                                    tracking.q_F_s_rate * roll_square)
-        difference_start = (gain_deviation * gain_deviation, noise * noise, roll_square)
+        start_load = start_springs[axle] + (v.m_a_f, v.m_a_r)[axle] * GRAVITY  # N
+        start_roll_load = start_load / (1.0 + start_ratios[axle])  # N
+        gain_deviation = ROLL_GAIN_SCALE * start_roll_load / GRAVITY  # N/(m/s2)
+        difference_start = (gain_deviation * gain_deviation, noise * noise, start_roll_load * start_roll_load)
         left, right = springs[2 * axle], springs[2 * axle + 1]
         heave_k = heave_stiffness[axle]  # N/m, 2 k_s
         roll_k = roll_ks[axle]  # N/rad, 2 k_s l_s
@@ -553,7 +577,8 @@ def spring_tracker_step(state: SpringTrackerState, constants: SpringConstants, h
         heave_zeta = (math.pi * frequency * taus[axle]) * own  # -
         total_state, total = spring_sum_step(
             state.sums[axle], h, left + right, axle_accelerations[axle] - cross * heave_forces_before[1 - axle],
-            heave_k, heave_omega, heave_zeta, tracking.q_F_s_sum * load * load, (noise * noise, load * load, load * load),
+            heave_k, heave_omega, heave_zeta, tracking.q_F_s_sum * load * load,
+            (noise * noise, start_load * start_load, start_load * start_load),
             noise, hold_max, limit)
         # the roll mode: the body rolls with both axles, ROLL_COUPLING of the other's share an input (its
         # mode's acceleration before this sample), the rest of the body's stiffness and damping this mode's own;

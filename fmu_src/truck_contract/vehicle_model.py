@@ -53,18 +53,20 @@ def axle_accelerations(m_a, I_a, l_t, l_s, h_rc, h_a, F_z_l, F_z_r, F_s_l, F_s_r
     """Section 3.2, one axle: (heave acceleration a_z [m/s2], roll acceleration a_phi [rad/s2]).
 
         m_a (g + a_z) = F_z_l + F_z_r - F_s_l - F_s_r
-        I_a a_phi     = l_t (F_z_l - F_z_r) + h_rc F_y - (h_rc - h_a) m_a a_y - l_s (1 + q) (F_s_l - F_s_r)
+        (I_a + m_a d^2) a_phi = l_t (F_z_l - F_z_r) + h_rc F_y - d m_a a_y - l_s (1 + q) (F_s_l - F_s_r)
 
     Wheel loads F_z and spring forces F_s [N] (springs positive in compression), the axle's
     lateral force F_y [N] in the axle frame, the body's lateral acceleration a_y [m/s2];
     masses kg, inertia kg.m2, lengths m. Beyond the paper (both zero in its model): the roll
-    centre at h_rc instead of the axle CG h_a, through which the axle passes F_y less its own
-    lateral inertia m_a a_y to the body, and the anti-roll bar of q times the springs' roll
+    centre at h_rc instead of the axle CG h_a, d = h_rc - h_a above it, about which the axle rolls and
+    through which it passes F_y less its own lateral inertia m_a (a_y + d a_phi) to the body (I_a is about
+    the axle's CG), and the anti-roll bar of q times the springs' roll
     stiffness, whose moment the spring force difference measures.
     """
     a_z = (F_z_l + F_z_r - F_s_l - F_s_r) / m_a - GRAVITY
-    a_phi = (l_t * (F_z_l - F_z_r) + h_rc * F_y - (h_rc - h_a) * m_a * a_y
-             - l_s * (1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r)) / I_a
+    d = h_rc - h_a  # m
+    a_phi = (l_t * (F_z_l - F_z_r) + h_rc * F_y - d * m_a * a_y
+             - l_s * (1.0 + roll_stiffness_ratio) * (F_s_l - F_s_r)) / (I_a + m_a * d * d)
     return a_z, a_phi
 
 

@@ -8,21 +8,23 @@ Degrees of freedom (body frame at the CG, ISO 8855, small pitch and roll angles)
   f_rr F_z r_w;
 - tyres: Magic Formula, combined slip, load dependent (`tyre.py`), with first-order transient
   slip (relaxation lengths sigma_x, sigma_y): sigma_x dk/dt = (omega r_w - v_long) - |v_long| k,
-  sigma_y da/dt = v_lat - |v_long| a; twin tyres share the wheel position's load;
+  sigma_y da/dt = v_lat - |v_long| a, the slips of the contact point (which the axle's roll about
+  its joint moves sideways at h_rc dphi_a/dt); twin tyres share the wheel position's load;
 - sprung body: heave z_s, roll phi about the roll axis (through the roll centres h_rc), pitch
-  theta, coupled to the planar motion by the sprung mass m_s at h_s above the roll axis:
-      m a_p - m_s h_s phi''        = sum F_y            (a_p = dv_y/dt + r v_x)
-      I_xs phi'' - m_s h_s a_p     = m_s g h_s phi + M_roll
-      m a_px + m_s h_p theta''     = sum F_x - F_drag   (a_px = dv_x/dt - r v_y)
-      I_ys theta'' + m_s h_p a_px  = m_s g h_p theta + M_pitch
-  with M_roll, M_pitch from the springs, dampers and anti-roll bars at the four corners;
-- each axle: heave z_a and roll phi_a of the unsprung mass on the tyres' vertical stiffness
-  and damping, with the springs and dampers to the body at +-l_s, the lateral force passed to
-  the body at the roll centre h_rc:
-      m_a z_a''  = sum dF_z - sum dF_susp
-      I_a phi_a'' = l_t (F_z_l - F_z_r) - l_s (dF_susp_l - dF_susp_r) + h_rc F_y
-                   - (h_rc - h_a) m_a a_p + k_arb (phi - phi_a)
-  so that the load transfer comes out of the dynamics;
+  theta, coupled to the planar motion by the sprung mass m_s at h_s above the roll axis;
+- each axle: heave z_a of the unsprung mass on the tyres' vertical stiffness and damping, and
+  roll phi_a about its joint to the body at the roll centre h_rc, d = h_rc - h_a above the
+  axle's CG, so that a roll of the axle moves its CG sideways by d phi_a; the springs and
+  dampers to the body at +-l_s, the anti-roll bar's k_arb (phi - phi_a) between axle and body:
+      m a_p - m_s h_s phi'' + sum m_a d phi_a''  = sum F_y          (a_p = dv_y/dt + r v_x)
+      I_xs phi'' - m_s h_s a_p                   = m_s g h_s phi + M_roll
+      (I_a + m_a d^2) phi_a'' + m_a d a_p        = l_t (F_z_l - F_z_r) - l_s (dF_susp_l - dF_susp_r)
+                                                   + h_rc F_y + k_arb (phi - phi_a)
+      m a_px + m_s h_p theta''                   = sum F_x - F_drag   (a_px = dv_x/dt - r v_y)
+      I_ys theta'' + m_s h_p a_px                = m_s g h_p theta + M_pitch
+      m_a z_a''                                  = sum dF_z - sum dF_susp
+  with M_roll, M_pitch from the springs, dampers and anti-roll bars at the four corners, so that
+  the load transfer comes out of the dynamics;
 - road: flat or ISO 8608 (`road.py`); aerodynamic drag 0.5 rho CdA v_x |v_x|.
 
 Displacements are measured from the static equilibrium on flat ground; static preloads come
@@ -136,6 +138,7 @@ class TruckPlantModel:
         self.x = np.array([v.l_f, v.l_f, -v.l_r, -v.l_r])              # m, axle positions
         self.y_t = np.array([v.l_t_f, -v.l_t_f, v.l_t_r, -v.l_t_r])    # m, tyre contact
         self.y_s = np.array([v.l_s_f, -v.l_s_f, v.l_s_r, -v.l_s_r])    # m, spring line
+        self.h_rc = np.array([v.h_rc_f] * 2 + [v.h_rc_r] * 2)          # m, the axles' roll joints
         self.n_tyres = np.array([p.tyres_front] * 2 + [p.tyres_rear] * 2, dtype=float)
         self.I_w = np.array([v.I_w_f / 2] * 2 + [v.I_w_r / 2] * 2)      # kg.m2 per wheel
         self.r_w = np.array([v.r_w_f] * 2 + [v.r_w_r] * 2)              # m
@@ -151,7 +154,13 @@ class TruckPlantModel:
         self.h_s = truck.roll_lever
         self.I_xs = truck.roll_inertia
         self.I_ys = v.I_y_s + m_s * self.h_s ** 2
-        roll = np.array([[v.m, -m_s * self.h_s], [-m_s * self.h_s, self.I_xs]])
+        # the lateral, body roll and axle roll accelerations' mass matrix (a_p, phi'', phi_af'', phi_ar''):
+        # the axles' CGs d = h_rc - h_a below their joints
+        m_a = np.array([v.m_a_f, v.m_a_r])
+        depth = np.array([v.h_rc_f - v.h_a_f, v.h_rc_r - v.h_a_r])  # m
+        roll = np.diag([v.m, self.I_xs, v.I_a_f, v.I_a_r]) + np.diag([0.0, 0.0, *(m_a * depth ** 2)])
+        roll[0, 1] = roll[1, 0] = -m_s * self.h_s
+        roll[0, 2:] = roll[2:, 0] = m_a * depth
         pitch = np.array([[v.m, m_s * self.h_s], [m_s * self.h_s, self.I_ys]])
         self._roll_inverse, self._pitch_inverse = np.linalg.inv(roll), np.linalg.inv(pitch)
         self.state = np.zeros(len(STATE_NAMES))
@@ -176,16 +185,16 @@ class TruckPlantModel:
         # each axle's heave, heave rate, roll and roll rate, per corner (fl, fr, rl, rr)
         z_a, w_a, phi_a, p_a = (np.array([front[i], front[i], rear[i], rear[i]]) for i in range(4))
 
-        sin_w, cos_w, v_long, v_lat = self._wheel_velocities(c.delta, v_x, v_y, r)
+        sin_w, cos_w, v_long, v_lat = self._wheel_velocities(c.delta, v_x, v_y, r, p_a)
         F_z, dF_spring, dF_susp, arb = self._vertical_forces(y[_I["s"]], v_x, z_a, w_a, phi_a, p_a,
                                                              z_s, w_s, phi, p_rate, theta, q,
                                                              np.array([front[2], rear[2]]))
         F_x_w, F_y_w, F_xb, F_yb = self._tyre_forces(F_z, y[KAPPA], y[ALPHA], sin_w, cos_w)
         T_wheel, omega_dot, kappa_dot, alpha_dot = self._wheel_spin(c, y[OMEGA], y[KAPPA], y[ALPHA], F_z, F_x_w,
                                                                     v_long, v_lat)
-        a_p, phi_dd, a_px, theta_dd, r_dot, z_s_dd = self._body_accelerations(v_x, phi, theta, dF_susp, arb,
-                                                                              F_xb, F_yb)
-        z_a_dd, phi_a_dd = self._axle_accelerations(F_z, dF_susp, F_yb, arb, a_p)
+        z_a_dd, axle_moments = self._axle_heave_and_roll_moments(F_z, dF_susp, F_yb, arb)
+        a_p, phi_dd, phi_a_dd, a_px, theta_dd, r_dot, z_s_dd = self._body_accelerations(v_x, phi, theta, dF_susp,
+                                                                                        arb, F_xb, F_yb, axle_moments)
 
         psi = y[_I["psi"]]
         dy = np.empty_like(y)
@@ -221,12 +230,13 @@ class TruckPlantModel:
 
     # -- the steps of the derivative, per corner in the order fl, fr, rl, rr -----------------------
 
-    def _wheel_velocities(self, delta: float, v_x, v_y, r):
-        """(sin, cos) of each wheel's steering angle and its centre velocity along and across
-        the wheel [m/s]."""
+    def _wheel_velocities(self, delta: float, v_x, v_y, r, p_a):
+        """(sin, cos) of each wheel's steering angle and its contact point's velocity along and across
+        the wheel [m/s]: the body's motion at the wheel, and the axle's roll rate p_a [rad/s] about its
+        joint h_rc above the ground, which moves the contact point sideways at h_rc p_a."""
         s_d, c_d = math.sin(delta), math.cos(delta)
         sin_w, cos_w = np.array([s_d, s_d, 0.0, 0.0]), np.array([c_d, c_d, 1.0, 1.0])
-        v_cx, v_cy = v_x - r * self.y_t, v_y + r * self.x
+        v_cx, v_cy = v_x - r * self.y_t, v_y + r * self.x + self.h_rc * p_a
         return sin_w, cos_w, v_cx * cos_w + v_cy * sin_w, -v_cx * sin_w + v_cy * cos_w
 
     def _vertical_forces(self, distance, v_x, z_a, w_a, phi_a, p_a, z_s, w_s, phi, p_rate, theta, q, axle_roll):
@@ -267,32 +277,34 @@ class TruckPlantModel:
         alpha_dot = (v_lat - np.abs(v_long) * alpha) / sigma_y
         return T_wheel, omega_dot, kappa_dot, alpha_dot
 
-    def _body_accelerations(self, v_x, phi, theta, dF_susp, arb, F_xb, F_yb):
-        """Planar motion coupled with roll and pitch of the sprung mass: (a_p, phi'', a_px, theta'',
-        dr/dt, z_s'')."""
+    def _body_accelerations(self, v_x, phi, theta, dF_susp, arb, F_xb, F_yb, axle_moments):
+        """Planar motion coupled with roll and pitch of the sprung mass and the axles' roll: (a_p, phi'',
+        (phi_af'', phi_ar''), a_px, theta'', dr/dt, z_s'')."""
         p = self.truck.plant
         drag = 0.5 * p.air_density * p.CdA * v_x * abs(v_x)
         M_roll = float(np.dot(self.y_s, dF_susp)) - arb.sum()
         M_pitch = -float(np.dot(self.x, dF_susp))
         m_s, h = self.m_s, self.h_s
-        a_p, phi_dd = self._roll_inverse @ np.array([F_yb.sum(), m_s * GRAVITY * h * phi + M_roll])
+        a_p, phi_dd, phi_af_dd, phi_ar_dd = self._roll_inverse @ np.array(
+            [F_yb.sum(), m_s * GRAVITY * h * phi + M_roll, axle_moments[0], axle_moments[1]])
         a_px, theta_dd = self._pitch_inverse @ np.array([F_xb.sum() - drag, m_s * GRAVITY * h * theta + M_pitch])
         r_dot = (float(np.dot(self.x, F_yb)) - float(np.dot(self.y_t, F_xb))) / self.truck.vehicle.I_z
-        return a_p, phi_dd, a_px, theta_dd, r_dot, dF_susp.sum() / m_s
+        return a_p, phi_dd, np.array([phi_af_dd, phi_ar_dd]), a_px, theta_dd, r_dot, dF_susp.sum() / m_s
 
-    def _axle_accelerations(self, F_z, dF_susp, F_yb, arb, a_p):
-        """Heave and roll accelerations of the front and rear axle (z_a'' [m/s2], phi_a'' [rad/s2])."""
+    def _axle_heave_and_roll_moments(self, F_z, dF_susp, F_yb, arb):
+        """Heave accelerations of the front and rear axle z_a'' [m/s2], and the roll moments on them about
+        their CGs [N.m] from the tyres, springs, dampers and bars (the joint's inertial share is in the
+        roll mass matrix)."""
         v = self.truck.vehicle
         F_y_axle = np.array([F_yb[0] + F_yb[1], F_yb[2] + F_yb[3]])
         dF_z = F_z - self.F_z0
-        m_a, I_a = np.array([v.m_a_f, v.m_a_r]), np.array([v.I_a_f, v.I_a_r])
-        h_rc, h_a = np.array([v.h_rc_f, v.h_rc_r]), np.array([v.h_a_f, v.h_a_r])
-        z_a_dd = (dF_z[[0, 2]] + dF_z[[1, 3]] - dF_susp[[0, 2]] - dF_susp[[1, 3]]) / m_a
+        h_rc = np.array([v.h_rc_f, v.h_rc_r])
+        z_a_dd = (dF_z[[0, 2]] + dF_z[[1, 3]] - dF_susp[[0, 2]] - dF_susp[[1, 3]]) / np.array([v.m_a_f, v.m_a_r])
         roll_tyres = self.y_t * F_z
         roll_springs = self.y_s * dF_susp
-        phi_a_dd = (roll_tyres[[0, 2]] + roll_tyres[[1, 3]] - roll_springs[[0, 2]] - roll_springs[[1, 3]]
-                    + h_rc * F_y_axle - (h_rc - h_a) * m_a * a_p + arb) / I_a
-        return z_a_dd, phi_a_dd
+        moments = (roll_tyres[[0, 2]] + roll_tyres[[1, 3]] - roll_springs[[0, 2]] - roll_springs[[1, 3]]
+                   + h_rc * F_y_axle + arb)
+        return z_a_dd, moments
 
     # -- integration -------------------------------------------------------------------------
 

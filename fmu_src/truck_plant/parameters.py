@@ -165,7 +165,9 @@ def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0
     vehicle set's `payload_gyration_radius`); the CG height follows, the pitch inertia changes as
     the yaw inertia does, the roll inertia with the sprung mass; the air springs, levelled to the
     new load, keep their bounce frequency (stiffness in proportion to the static spring load,
-    damping to its square root). share 1 and shift 0 is the set itself.
+    damping to its square root); the steel anti-roll bars keep their stiffness, so their ratio to the
+    springs' roll stiffness goes with the inverse of the spring load (the set's `roll_stiffness_ratio_*`
+    holds at the set's load). share 1 and shift 0 is the set itself.
     """
     if share == 1.0 and shift == 0.0:
         return truck
@@ -181,9 +183,12 @@ def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0
     spring = [(v.static_wheel_loads()[i] * 2.0 - (v.m_a_f, v.m_a_r)[i] * GRAVITY) for i in (0, 1)]
     spring_new = [(body.static_wheel_loads()[i] * 2.0 - (v.m_a_f, v.m_a_r)[i] * GRAVITY) for i in (0, 1)]
     ratio_f, ratio_r = spring_new[0] / spring[0], spring_new[1] / spring[1]
-    # the damping rate follows the square root of the spring rate's ratio, so c_s / k_s its inverse
+    # the damping rate follows the square root of the spring rate's ratio, so c_s / k_s its inverse; the bars'
+    # ratio q = k_arb / (2 k_s l_s^2) the inverse of the spring rate's ratio
     vehicle = dataclasses.replace(body, damper_time_constant_f=v.damper_time_constant_f / ratio_f ** 0.5,
-                                  damper_time_constant_r=v.damper_time_constant_r / ratio_r ** 0.5)
+                                  damper_time_constant_r=v.damper_time_constant_r / ratio_r ** 0.5,
+                                  roll_stiffness_ratio_f=v.roll_stiffness_ratio_f / ratio_f,
+                                  roll_stiffness_ratio_r=v.roll_stiffness_ratio_r / ratio_r)
     plant = dataclasses.replace(p, h_cg=h_cg, I_xx_s=p.I_xx_s * sprung_new / sprung,
                                 k_s_f=p.k_s_f * ratio_f, k_s_r=p.k_s_r * ratio_r, payload=max(payload, 1e-9),
                                 payload_x=p.payload_x + shift)
