@@ -18,6 +18,7 @@ from truck_contact_forces.reconstruction import lateral_forces_lateral_mode
 from truck_contact_forces.settings import ObserverSettings
 from truck_contact_forces.tuning import START_RATE_DEVIATION
 from truck_contract.signals import FORCE_NAMES, INPUT_NAMES
+from truck_contract.vehicle_model import twin_scrub_moment
 
 H = 0.01        # s, the communication step
 LOAD = 41.0e3   # N, the empty road truck's rear axle
@@ -142,8 +143,12 @@ def test_the_estimator_filters_only_in_the_lateral_mode_and_when_asked(road_truc
     est.update(times[0], inputs[0])
     yaw_acc = est.derivatives[0]
     F_x_f = est.forces[0]
+    # and the rear twins' scrub moment at the rear axle's load, the yaw rate and the wheels' 20 m/s
+    twins = twin_scrub_moment(road_truck.tyre_slip_stiffness_r, weight - front, road_truck.twin_spacing_r,
+                              inputs[0, idx["yaw_rate"]], 20.0)
     np.testing.assert_allclose(off[0], lateral_forces_lateral_mode(road_truck, inputs[0, idx["delta"]], F_x_f,
-                                                                   inputs[0, idx["a_y"]], yaw_acc), rtol=1e-12)
+                                                                   inputs[0, idx["a_y"]], yaw_acc, 0.0, (0.0, 0.0),
+                                                                   twins), rtol=1e-12)
     noise = road_truck.m * 0.02  # N
     difference = np.abs(on - off)[50:]
     assert 0.0 < difference.mean() < 2.0 * noise

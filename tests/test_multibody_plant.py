@@ -218,6 +218,13 @@ def test_data_sheet_of_the_multibody_truck(vehicle, payload):
                                                                  rel=1e-9)
     assert sheet["f_rr"] == plant.truck.tyre.rolling_resistance
     assert sheet["I_y_s"] == plant.model.body_inertia[plant.sprung][1]
+    # the tyres' slip stiffness over the load: the steady characteristic's slope at a small slip, per tyre
+    for tag, axle in (("f", plant.truck.front), ("r", plant.truck.rear)):
+        load, slip = axle.wheel_load / axle.tyres, 1e-6
+        slope = plant.truck.tyre.steady_forces(load, slip, 0.0)[0] / slip / load
+        assert sheet[f"tyre_slip_stiffness_{tag}"] == pytest.approx(float(slope), rel=1e-4)
+        assert 0.0 < sheet[f"tyre_relaxation_length_{tag}"] < 2.0
+    assert sheet.get("twin_spacing_r", own.twin_spacing_r) == plant.truck.data.twin_spacing
 
 
 def test_data_sheet_of_the_own_truck_is_its_vehicle_set():

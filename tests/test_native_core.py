@@ -49,7 +49,7 @@ SHIM_VEHICLE_FIELDS = ("m", "I_z", "l_f", "l_r", "I_w_f", "I_w_r", "r_w_f", "r_w
                        "damper_time_constant_f", "damper_time_constant_r", "tyre_slip_stiffness_f",
                        "tyre_slip_stiffness_r", "tyre_relaxation_length_f", "tyre_relaxation_length_r",
                        "body_roll_frequency", "spring_frequency_f", "spring_frequency_r", "roll_lever",
-                       "I_y_s", "payload_roll_lever")
+                       "I_y_s", "payload_roll_lever", "twin_spacing_r")
 SHIM_SETTINGS_FIELDS = ("observer", "lateral_mode", "discretisation", "lead_compensation", "n_substeps", "K_r",
                         "K_wf", "K_wr", "tau_eq", "alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf",
                         "lambda_wr", "delta_min", "delta_max", "v_standstill", "L_r", "L_wf", "L_wr",
@@ -415,7 +415,8 @@ def test_random_settings(core_lib, mining_truck, road_truck, seed):
                                   spring_frequency_f=0.0 if rng.random() < 0.2 else log_uniform(0.1, 10.0),
                                   spring_frequency_r=log_uniform(0.1, 10.0), roll_lever=rng.uniform(0.0, 5.0),
                                   I_y_s=0.0 if rng.random() < 0.2 else log_uniform(1e2, 1e8),
-                                  payload_roll_lever=rng.uniform(0.0, 10.0))
+                                  payload_roll_lever=rng.uniform(0.0, 10.0),
+                                  twin_spacing_r=0.0 if rng.random() < 0.2 else rng.uniform(0.0, 2.0))
     times, inputs = noisy_signal(seed % 3)
     check(core_lib, vehicle, settings, times, inputs, f"random settings {seed}: {settings}")
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from truck_plant.prescribed_forces import Harmonics, PaperScenario, generate
-from truck_contract.vehicle_model import axle_accelerations, body_accelerations, wheel_accelerations
+from truck_contract.vehicle_model import axle_accelerations, body_accelerations, twin_scrub_moment, wheel_accelerations
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +24,12 @@ def test_harmonics_derivative_and_integral_are_consistent():
 
 def test_signals_satisfy_the_model_equations(signals, mining_truck):
     s, p = signals, mining_truck
-    a_x, a_y, yaw_acc = body_accelerations(p, s.delta, s.F_x_f_true, s.F_x_r_true, s.F_y_f_true, s.F_y_r_true)
+    # the rear twin tyres' scrub moment (section 3.1) at the rear axle's load, the yaw rate and the speed
+    twins = twin_scrub_moment(p.tyre_slip_stiffness_r, s.F_z_rl_true + s.F_z_rr_true, p.twin_spacing_r, s.yaw_rate,
+                              s.omega_r * p.r_w_r)
+    assert p.twin_spacing_r > 0.0 and np.abs(twins).max() > 100.0  # N.m: the mining truck's twins
+    a_x, a_y, yaw_acc = body_accelerations(p, s.delta, s.F_x_f_true, s.F_x_r_true, s.F_y_f_true, s.F_y_r_true,
+                                           twins)
     np.testing.assert_allclose(s.a_x, a_x, atol=1e-12)
     np.testing.assert_allclose(s.a_y, a_y, atol=1e-12)
     omega_f_dot, omega_r_dot = wheel_accelerations(p, s.T_f, s.T_r, s.F_x_f_true, s.F_x_r_true,

@@ -67,7 +67,10 @@ def steady_cornering(truck, speed, delta, duration=8.0):
 
 def test_steady_cornering_agrees_with_the_linear_bicycle_model():
     # delta = L / R + K_us a_y at small a_y, with K_us = (m / L) (l_r / C_f - l_f / C_r) and the
-    # axle cornering stiffnesses C of the Magic Formula at the static loads. K_us is a small
+    # axle cornering stiffnesses C of the Magic Formula at the static loads, plus the rear twin tyres'
+    # scrub: a pair s apart on one hub rolls at one speed while its contacts move at v -+ r s / 2, a yaw
+    # moment -c r / v with c = C_x s^2 / 4 (C_x the axle's four tyres' slip stiffness), which adds
+    # c (1 / C_f + 1 / C_r) / (v^2 L) to K_us. K_us is a small
     # difference of two slip angles, so second-order effects weigh: the rolling-resistance
     # moments of the laterally loaded outer wheels make a yaw moment that adds about 10 %
     # understeer. Without rolling resistance the plant must agree to 3 %, with it to 15 %.
@@ -76,6 +79,10 @@ def test_steady_cornering_agrees_with_the_linear_bicycle_model():
     front, rear = v.static_wheel_loads()
     C_f = 2 * p.tyres_front * base.tyre.cornering_stiffness(front / p.tyres_front)
     C_r = 2 * p.tyres_rear * base.tyre.cornering_stiffness(rear / p.tyres_rear)
+    slip = 1e-6
+    C_x = 2 * p.tyres_rear * base.tyre.forces(rear / p.tyres_rear, slip, 0.0)[0] / slip  # N, the rear axle's
+    scrub = C_x * v.twin_spacing_r ** 2 / 4.0  # N.m2
+    assert p.tyres_rear == 2 and scrub > 0.0
     K_us_linear = v.m / v.wheelbase * (v.l_r / C_f - v.l_f / C_r)  # rad / (m/s2)
     assert K_us_linear > 0  # an understeering truck
     no_rolling_resistance = dataclasses.replace(base, tyre=dataclasses.replace(base.tyre, rolling_resistance=0.0))
@@ -86,7 +93,8 @@ def test_steady_cornering_agrees_with_the_linear_bicycle_model():
             a_y = exact["yaw_rate"] * states["speed"]
             assert a_y < 0.5  # small lateral acceleration
             K_us = (delta - v.wheelbase * exact["yaw_rate"] / states["speed"]) / a_y
-            assert K_us == pytest.approx(K_us_linear, rel=tolerance)
+            twins = scrub * (1.0 / C_f + 1.0 / C_r) / (states["speed"] ** 2 * v.wheelbase)
+            assert K_us == pytest.approx(K_us_linear + twins, rel=tolerance)
 
 
 def numerical_jacobian(model, y, commands, eps=1e-6):

@@ -9,7 +9,7 @@ from truck_contact_forces.reconstruction import (axle_roll_lateral_force, axle_v
                                                  lateral_forces_paper_mode, longitudinal_forces)
 from truck_contract.constants import GRAVITY
 from truck_contract.vehicle_model import (axle_accelerations, body_accelerations, front_axle_lateral_force,
-                                          wheel_accelerations)
+                                          twin_scrub_moment, wheel_accelerations)
 
 RNG = np.random.default_rng(2009)
 N = 2000
@@ -122,6 +122,24 @@ def test_each_axles_roll_about_its_roll_centre_adds_its_own_lateral_inertia(road
     np.testing.assert_allclose(got_f, F_y_f, rtol=0, atol=1e-7)
     np.testing.assert_allclose(got_r, F_y_r, rtol=0, atol=1e-7)
     assert axle_roll_lateral_force(p.m_a_r, p.h_a_r, p.h_a_r, a_phi_r) == 0.0  # roll centre at the CG: none
+
+
+def test_the_twin_tyres_scrub_moment_leaves_the_yaw_balance_in_both_modes(vehicle):
+    # a yaw moment besides the axles' lateral forces' (the rear twins' scrub): the forward model's yaw
+    # acceleration carries it, and both modes take it off before splitting the lateral forces
+    delta, F_x_f, F_x_r, F_y_f, F_y_r = random_forces()
+    yaw_rate, speed = RNG.uniform(-0.5, 0.5, F_y_f.size), RNG.uniform(3.0, 30.0, F_y_f.size)
+    twins = twin_scrub_moment(19.0, 2.0e5, 0.7, yaw_rate, speed)
+    assert np.all(twins * yaw_rate <= 0.0)  # against the yaw rate
+    assert twin_scrub_moment(19.0, 2.0e5, 0.7, 0.2, 10.0) == pytest.approx(-19.0 * 2.0e5 * 0.49 * 0.2 / 40.0)
+    a_x, a_y, yaw_acc = body_accelerations(vehicle, delta, F_x_f, F_x_r, F_y_f, F_y_r, twins)
+    steered = delta != 0.0  # the paper mode divides by sin(delta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        paper = lateral_forces_paper_mode(vehicle, delta, F_x_f, F_x_r, a_x, yaw_acc, twins)
+    for got, rows in ((lateral_forces_lateral_mode(vehicle, delta, F_x_f, a_y, yaw_acc, 0.0, (0.0, 0.0), twins),
+                       slice(None)), (paper, steered)):
+        np.testing.assert_allclose(got[0][rows], F_y_f[rows], rtol=0, atol=1e-5)
+        np.testing.assert_allclose(got[1][rows], F_y_r[rows], rtol=0, atol=1e-5)
 
 
 def test_axle_model_balances_a_static_load_to_round_off(road_truck):

@@ -116,6 +116,10 @@ class TMeasyTyre:
                 raise ParameterError(f"tyre data '{name}': '{f.name}' = {value!r} must be > 0")
         return tyre
 
+    def slip_stiffness(self, F_z):
+        """The longitudinal characteristic's initial slope dF0_x [N] (per unit slip) under the load F_z [N]."""
+        return float(self.longitudinal.at_load(F_z / self.nominal_load)[0])
+
     def dynamic_radius(self, static_radius):
         """r_D [m] from the loaded radius [m]: 2/3 of the unloaded plus 1/3 of the loaded (Rill 2011, chapter 3,
         dynamic rolling radius)."""

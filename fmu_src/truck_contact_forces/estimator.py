@@ -36,7 +36,7 @@ from truck_contract.signals import (ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES
                                     LOAD_FACTOR, Status)
 from truck_contract.state_vector import flatten, unflatten
 from truck_contract.vehicle import VehicleParameters
-from truck_contract.vehicle_model import front_axle_lateral_force
+from truck_contract.vehicle_model import front_axle_lateral_force, twin_scrub_moment
 
 from .lateral_filter import LateralFilterState, lateral_filter_predict, lateral_filter_step
 from .observers import (SlidingModeState, sliding_mode_finish, sliding_mode_substep, sliding_mode_substeps)
@@ -296,11 +296,16 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
         lateral = tuple(lateral_filter_predict(k, h, s.lateral.q_lateral_filter) for k in x.lateral)
         return (F_x_f, F_x_r) + x.forces[2:], status + float(Status.STEERING_OUT_OF_RANGE), lateral
 
+    # the rear twin tyres' scrub takes its share of the yaw moment (section 5.2)
+    speed = fmax(0.5 * (abs(omega_f) * p.r_w_f + abs(omega_r) * p.r_w_r), s.limits.v_standstill)  # m/s
+    twins = branch(speed > 0.0, lambda: twin_scrub_moment(p.tyre_slip_stiffness_r, F_z_rear, p.twin_spacing_r,
+                                                          yaw_rate, speed), lambda: 0.0)  # N.m
+
     def in_range():
         def paper_mode():
             straight = abs(delta) < s.limits.delta_min
             F_y = branch(straight, lambda: (0.0, 0.0),
-                         lambda: lateral_forces_paper_mode(body, delta, F_x_f, F_x_r, a_x, yaw_acc))
+                         lambda: lateral_forces_paper_mode(body, delta, F_x_f, F_x_r, a_x, yaw_acc, twins))
             return F_y, select(straight, float(Status.STRAIGHT_LINE_PAPER_MODE), 0.0), x.lateral
 
         def lateral_mode():
@@ -309,7 +314,7 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
             # nor their own roll about their roll centres, which the axle accelerometers read (section 5.2)
             axle_roll_forces = (axle_roll_lateral_force(p.m_a_f, p.h_rc_f, p.h_a_f, a_phi_f),
                                 axle_roll_lateral_force(p.m_a_r, p.h_rc_r, p.h_a_r, a_phi_r))  # N
-            F_y = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc, roll_force, axle_roll_forces)
+            F_y = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc, roll_force, axle_roll_forces, twins)
 
             def filtered():
                 # each axle's force as its load times a smooth force-to-load ratio (section 5.8)

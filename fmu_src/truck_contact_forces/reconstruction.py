@@ -42,33 +42,35 @@ def axle_roll_lateral_force(m_a, h_rc, h_a, a_phi):
 
 
 def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acceleration, roll_force=0.0,
-                                axle_roll_forces=(0.0, 0.0)):
+                                axle_roll_forces=(0.0, 0.0), yaw_moment=0.0):
     """Section 5.2 `lateral` mode: (F_y_f, F_y_r) [N] from the a_y [m/s2] and yaw [rad/s2] equations.
 
     `p` gives m, I_z, l_f, l_r: the vehicle parameters, or the payload adaptation's values (section 5.5).
     `roll_force` [N]: m_u h_s d2phi/dt2, what the axles' lateral inertia differs from m a_y when the body
     rolls (the accelerometer on the body reads its roll acceleration, the axles do not; section 5.2).
     `axle_roll_forces` (front, rear) [N]: what each axle's own roll about its roll centre adds to its lateral
-    inertia (`axle_roll_lateral_force`), at the axle's position.
+    inertia (`axle_roll_lateral_force`), at the axle's position. `yaw_moment` [N.m]: the tyres' yaw moment
+    besides that of the axles' lateral forces (`vehicle_model.twin_scrub_moment`).
     """
     s, c = sin_cos(delta)
     front_x_lateral = F_x_f * s                  # body-y part of the front longitudinal force [N]
     e_f, e_r = axle_roll_forces
     A = (p.m * a_y + roll_force + e_f + e_r) - front_x_lateral  # = F_y_r + F_y_f cos(delta) [N]
     # = l_f F_y_f cos(delta) - l_r F_y_r [N.m]
-    B = p.I_z * yaw_acceleration + (p.l_f * e_f - p.l_r * e_r) - p.l_f * front_x_lateral
+    B = (p.I_z * yaw_acceleration - yaw_moment) + (p.l_f * e_f - p.l_r * e_r) - p.l_f * front_x_lateral
     L = p.l_f + p.l_r
     return (p.l_r * A + B) / (L * c), (p.l_f * A - B) / L
 
 
-def lateral_forces_paper_mode(p: VehicleParameters, delta, F_x_f, F_x_r, a_x, yaw_acceleration):
+def lateral_forces_paper_mode(p: VehicleParameters, delta, F_x_f, F_x_r, a_x, yaw_acceleration, yaw_moment=0.0):
     """Section 5.2 `paper` mode (paper (19), corrected signs): (F_y_f, F_y_r) [N]; needs delta != 0.
 
-    `p` gives m, I_z, l_f, l_r, as in `lateral_forces_lateral_mode`.
+    `p` gives m, I_z, l_f, l_r, and `yaw_moment` [N.m] is the tyres' yaw moment besides that of the axles'
+    lateral forces, as in `lateral_forces_lateral_mode`.
     """
     s, c = sin_cos(delta)
     F_y_f = (F_x_r + F_x_f * c - p.m * a_x) / s
-    F_y_r = (p.l_f * (F_x_f * s + F_y_f * c) - p.I_z * yaw_acceleration) / p.l_r
+    F_y_r = (p.l_f * (F_x_f * s + F_y_f * c) - (p.I_z * yaw_acceleration - yaw_moment)) / p.l_r
     return F_y_f, F_y_r
 
 

@@ -106,6 +106,10 @@ class VehicleParameters:
     payload_roll_lever: float = quantity(
         "m", "Height of the payload's CG above the roll axis: the payload adaptation moves roll_lever with the "
         "weighed payload (section 5.5)", strict=False, maximum=10.0, default=1.04)
+    # The rear twin tyres' scrub in the yaw balance (section 5.2)
+    twin_spacing_r: float = quantity(
+        "m", "Rear twin tyres: spacing of a pair, centre to centre (0: single tyres)", strict=False, maximum=2.0,
+        default=0.0)
 
     def __post_init__(self) -> None:
         # The paper's assumption 1: roll centre at the axle CG, unless the set says otherwise.

@@ -30,14 +30,23 @@ def front_axle_lateral_force(delta, F_x_f, F_y_f):
     return F_x_f * s + F_y_f * c
 
 
-def body_accelerations(p: VehicleParameters, delta, F_x_f, F_x_r, F_y_f, F_y_r):
-    """Section 3.1: (a_x [m/s2], a_y [m/s2], yaw acceleration [rad/s2]) from the axle forces [N]."""
+def twin_scrub_moment(slip_stiffness, load, spacing, yaw_rate, speed):
+    """Section 3.1: the yaw moment [N.m] of an axle's twin tyres, `spacing` [m] apart on one hub: they roll at
+    one speed while their contacts move at v -+ r s / 2, so each pair's longitudinal forces differ by its slip
+    stiffness times r s / v, -(C_x / F_z) F_z s^2 r / (4 v) for the axle: C_x / F_z `slip_stiffness` [-], the
+    axle's load F_z [N], the yaw rate r [rad/s], the speed v > 0 [m/s]."""
+    return -(slip_stiffness * load) * (spacing * spacing) * yaw_rate / (4.0 * speed)
+
+
+def body_accelerations(p: VehicleParameters, delta, F_x_f, F_x_r, F_y_f, F_y_r, yaw_moment=0.0):
+    """Section 3.1: (a_x [m/s2], a_y [m/s2], yaw acceleration [rad/s2]) from the axle forces [N] and the tyres'
+    yaw moment besides theirs [N.m] (`twin_scrub_moment`)."""
     s, c = sin_cos(delta)
     front_x = F_x_f * c - F_y_f * s   # front axle force in body x [N]
     front_y = F_x_f * s + F_y_f * c   # front axle force in body y [N]
     a_x = (F_x_r + front_x) / p.m
     a_y = (F_y_r + front_y) / p.m
-    yaw_acceleration = (p.l_f * front_y - p.l_r * F_y_r) / p.I_z
+    yaw_acceleration = (p.l_f * front_y - p.l_r * F_y_r + yaw_moment) / p.I_z
     return a_x, a_y, yaw_acceleration
 
 

@@ -9,7 +9,9 @@ Degrees of freedom (body frame at the CG, ISO 8855, small pitch and roll angles)
 - tyres: Magic Formula, combined slip, load dependent (`tyre.py`), with first-order transient
   slip (relaxation lengths sigma_x, sigma_y): sigma_x dk/dt = (omega r_w - v_long) - |v_long| k,
   sigma_y da/dt = v_lat - |v_long| a, the slips of the contact point (which the axle's roll about
-  its joint moves sideways at h_rc dphi_a/dt); twin tyres share the wheel position's load;
+  its joint moves sideways at h_rc dphi_a/dt); twin tyres, twin_spacing_r apart on one hub, share
+  the wheel position's load and spin, each with its own longitudinal slip (they scrub as the truck
+  yaws);
 - sprung body: heave z_s, roll phi about the roll axis (through the roll centres h_rc), pitch
   theta, coupled to the planar motion by the sprung mass m_s at h_s above the roll axis;
 - each axle: heave z_a of the unsprung mass on the tyres' vertical stiffness and damping, and
@@ -72,6 +74,8 @@ class MotionState(NamedTuple):
     kappa_fr: Annotated[float, "-"] = 0.0
     kappa_rl: Annotated[float, "-"] = 0.0
     kappa_rr: Annotated[float, "-"] = 0.0
+    kappa_rl_inner: Annotated[float, "-"] = 0.0  # the inner twin tyres' (0 without twins)
+    kappa_rr_inner: Annotated[float, "-"] = 0.0
     alpha_fl: Annotated[float, "-"] = 0.0    # transient lateral slips (tan of the slip angle)
     alpha_fr: Annotated[float, "-"] = 0.0
     alpha_rl: Annotated[float, "-"] = 0.0
@@ -103,12 +107,13 @@ def _slice(first: str, last: str) -> slice:
 # Named slices of the state vector (order and units of MotionState).
 PLANAR = _slice("X", "r")               # X, Y, psi, s, v_x, v_y, r
 OMEGA = _slice("omega_fl", "omega_rr")  # wheel spin speeds fl, fr, rl, rr
-KAPPA = _slice("kappa_fl", "kappa_rr")  # transient longitudinal slips
+KAPPA = _slice("kappa_fl", "kappa_rr_inner")  # transient longitudinal slips of the tyres (TYRE_POSITION)
 ALPHA = _slice("alpha_fl", "alpha_rr")  # transient lateral slips
 BODY = _slice("z_s", "q")               # sprung body z_s, w_s, phi, p, theta, q
 FRONT_AXLE = _slice("z_af", "p_af")     # front axle z_a, w_a, phi_a, p_a
 REAR_AXLE = _slice("z_ar", "p_ar")      # rear axle, the same four
 BRAKE_SPEED = 0.5  # rad/s, wheel speed over which a brake torque reaches its full value (tanh)
+TYRE_POSITION = np.array([0, 1, 2, 3, 2, 3])  # the wheel position (fl, fr, rl, rr) of each tyre of KAPPA
 MAX_SUBSTEPS = 100_000  # RK4 sub-steps in one call of step(): beyond, the step is refused (a host's mistake)
 
 
@@ -140,6 +145,13 @@ class TruckPlantModel:
         self.y_s = np.array([v.l_s_f, -v.l_s_f, v.l_s_r, -v.l_s_r])    # m, spring line
         self.h_rc = np.array([v.h_rc_f] * 2 + [v.h_rc_r] * 2)          # m, the axles' roll joints
         self.n_tyres = np.array([p.tyres_front] * 2 + [p.tyres_rear] * 2, dtype=float)
+        # the tyres: one per position, and the rear twins' inner ones (TYRE_POSITION), each at its lateral offset
+        # from its position's centre (twin tyres a twin spacing apart); the inner twins weigh 0 without twins
+        twin = 0.5 * v.twin_spacing_r if p.tyres_rear == 2 else 0.0  # m
+        self.tyre_offset = np.array([0.0, 0.0, twin, -twin, -twin, twin])
+        inner = 0.5 if p.tyres_rear == 2 else 0.0
+        self.tyre_share = np.array([1.0, 1.0, 1.0 - inner, 1.0 - inner, inner, inner])  # -, of the position's load
+        self.tyre_y = self.y_t[TYRE_POSITION] + self.tyre_offset  # m, each tyre's contact, laterally
         self.I_w = np.array([v.I_w_f / 2] * 2 + [v.I_w_r / 2] * 2)      # kg.m2 per wheel
         self.r_w = np.array([v.r_w_f] * 2 + [v.r_w_r] * 2)              # m
         self.k_s = np.array([p.k_s_f] * 2 + [p.k_s_r] * 2)
@@ -186,15 +198,16 @@ class TruckPlantModel:
         z_a, w_a, phi_a, p_a = (np.array([front[i], front[i], rear[i], rear[i]]) for i in range(4))
 
         sin_w, cos_w, v_long, v_lat = self._wheel_velocities(c.delta, v_x, v_y, r, p_a)
+        v_tyre = self._tyre_speeds(sin_w, cos_w, v_x, v_y, r)
         F_z, dF_spring, dF_susp, arb = self._vertical_forces(y[_I["s"]], v_x, z_a, w_a, phi_a, p_a,
                                                              z_s, w_s, phi, p_rate, theta, q,
                                                              np.array([front[2], rear[2]]))
-        F_x_w, F_y_w, F_xb, F_yb = self._tyre_forces(F_z, y[KAPPA], y[ALPHA], sin_w, cos_w)
+        F_x_w, F_y_w, F_xb, F_yb, yaw_moment = self._tyre_forces(F_z, y[KAPPA], y[ALPHA], sin_w, cos_w)
         T_wheel, omega_dot, kappa_dot, alpha_dot = self._wheel_spin(c, y[OMEGA], y[KAPPA], y[ALPHA], F_z, F_x_w,
-                                                                    v_long, v_lat)
+                                                                    v_tyre, v_long, v_lat)
         z_a_dd, axle_moments = self._axle_heave_and_roll_moments(F_z, dF_susp, F_yb, arb)
-        a_p, phi_dd, phi_a_dd, a_px, theta_dd, r_dot, z_s_dd = self._body_accelerations(v_x, phi, theta, dF_susp,
-                                                                                        arb, F_xb, F_yb, axle_moments)
+        a_p, phi_dd, phi_a_dd, a_px, theta_dd, r_dot, z_s_dd = self._body_accelerations(
+            v_x, phi, theta, dF_susp, arb, F_xb, F_yb, yaw_moment, axle_moments)
 
         psi = y[_I["psi"]]
         dy = np.empty_like(y)
@@ -239,6 +252,12 @@ class TruckPlantModel:
         v_cx, v_cy = v_x - r * self.y_t, v_y + r * self.x + self.h_rc * p_a
         return sin_w, cos_w, v_cx * cos_w + v_cy * sin_w, -v_cx * sin_w + v_cy * cos_w
 
+    def _tyre_speeds(self, sin_w, cos_w, v_x, v_y, r):
+        """Each tyre's contact speed along its wheel [m/s] (KAPPA's order): twin tyres, a twin spacing apart on
+        one hub, roll at one speed while their contacts move at v -+ r s / 2."""
+        at = TYRE_POSITION
+        return (v_x - r * self.tyre_y) * cos_w[at] + (v_y + r * self.x[at]) * sin_w[at]
+
     def _vertical_forces(self, distance, v_x, z_a, w_a, phi_a, p_a, z_s, w_s, phi, p_rate, theta, q, axle_roll):
         """Tyre loads F_z [N] from the road and the axles; air-spring and total suspension forces
         minus their preloads [N]; anti-roll bar moments on the front and rear axle [N.m]."""
@@ -258,14 +277,19 @@ class TruckPlantModel:
         return F_z, dF_spring, dF_susp, arb
 
     def _tyre_forces(self, F_z, kappa, alpha, sin_w, cos_w):
-        """Tyre forces per wheel position [N]: in the wheel frame (F_x_w, F_y_w) and the body frame."""
-        n = self.n_tyres
-        F_x_w, F_y_w = self.truck.tyre.forces(F_z / n, kappa, alpha)
-        F_x_w, F_y_w = F_x_w * n, F_y_w * n
-        return F_x_w, F_y_w, F_x_w * cos_w - F_y_w * sin_w, F_x_w * sin_w + F_y_w * cos_w
+        """Tyre forces per wheel position [N]: in the wheel frame (F_x_w, F_y_w) and the body frame, each the sum
+        of its tyres' (each tyre's own slip kappa, the position's alpha, its share of the load); and the yaw moment
+        of the longitudinal forces at each tyre's contact [N.m]."""
+        at = TYRE_POSITION
+        F_x_t, F_y_t = self.truck.tyre.forces(F_z[at] * self.tyre_share, kappa, alpha[at])
+        F_xb_t = F_x_t * cos_w[at] - F_y_t * sin_w[at]
+        F_x_w, F_y_w = np.bincount(at, F_x_t, minlength=4), np.bincount(at, F_y_t, minlength=4)
+        yaw_moment = -float(np.dot(self.tyre_y, F_xb_t))
+        return F_x_w, F_y_w, F_x_w * cos_w - F_y_w * sin_w, F_x_w * sin_w + F_y_w * cos_w, yaw_moment
 
-    def _wheel_spin(self, c: Commands, omega, kappa, alpha, F_z, F_x_w, v_long, v_lat):
-        """Wheel torques [N.m] and the derivatives of the spin speeds and transient slips."""
+    def _wheel_spin(self, c: Commands, omega, kappa, alpha, F_z, F_x_w, v_tyre, v_long, v_lat):
+        """Wheel torques [N.m] and the derivatives of the spin speeds and transient slips (kappa per tyre at its
+        contact speed v_tyre, alpha per position)."""
         tyre = self.truck.tyre
         spin = np.tanh(omega / BRAKE_SPEED)
         T_wheel = np.array([c.T_drive_f, c.T_drive_f, c.T_drive_r, c.T_drive_r]) / 2.0 \
@@ -273,11 +297,11 @@ class TruckPlantModel:
         M_roll_res = tyre.rolling_resistance * F_z * self.r_w * spin
         omega_dot = (T_wheel - self.r_w * F_x_w - M_roll_res) / self.I_w
         sigma_x, sigma_y = tyre.relaxation_length_longitudinal, tyre.relaxation_length_lateral
-        kappa_dot = ((omega * self.r_w - v_long) - np.abs(v_long) * kappa) / sigma_x
+        kappa_dot = ((omega[TYRE_POSITION] * self.r_w[TYRE_POSITION] - v_tyre) - np.abs(v_tyre) * kappa) / sigma_x
         alpha_dot = (v_lat - np.abs(v_long) * alpha) / sigma_y
         return T_wheel, omega_dot, kappa_dot, alpha_dot
 
-    def _body_accelerations(self, v_x, phi, theta, dF_susp, arb, F_xb, F_yb, axle_moments):
+    def _body_accelerations(self, v_x, phi, theta, dF_susp, arb, F_xb, F_yb, yaw_moment, axle_moments):
         """Planar motion coupled with roll and pitch of the sprung mass and the axles' roll: (a_p, phi'',
         (phi_af'', phi_ar''), a_px, theta'', dr/dt, z_s'')."""
         p = self.truck.plant
@@ -288,7 +312,7 @@ class TruckPlantModel:
         a_p, phi_dd, phi_af_dd, phi_ar_dd = self._roll_inverse @ np.array(
             [F_yb.sum(), m_s * GRAVITY * h * phi + M_roll, axle_moments[0], axle_moments[1]])
         a_px, theta_dd = self._pitch_inverse @ np.array([F_xb.sum() - drag, m_s * GRAVITY * h * theta + M_pitch])
-        r_dot = (float(np.dot(self.x, F_yb)) - float(np.dot(self.y_t, F_xb))) / self.truck.vehicle.I_z
+        r_dot = (float(np.dot(self.x, F_yb)) + yaw_moment) / self.truck.vehicle.I_z
         return a_p, phi_dd, np.array([phi_af_dd, phi_ar_dd]), a_px, theta_dd, r_dot, dF_susp.sum() / m_s
 
     def _axle_heave_and_roll_moments(self, F_z, dF_susp, F_yb, arb):

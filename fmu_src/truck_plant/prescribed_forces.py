@@ -32,7 +32,8 @@ import pandas as pd
 from truck_contract.constants import GRAVITY
 from truck_contract.signals import FORCE_NAMES
 from truck_contract.vehicle import VehicleParameters, load_vehicle_parameters
-from truck_contract.vehicle_model import axle_accelerations, body_accelerations, front_axle_lateral_force
+from truck_contract.vehicle_model import (axle_accelerations, body_accelerations, front_axle_lateral_force,
+                                          twin_scrub_moment)
 
 
 @dataclass(frozen=True)
@@ -115,10 +116,18 @@ def evaluate(scenario: PaperScenario, t, vehicle: VehicleParameters | None = Non
     yaw_acc_h = (front_y_h.scaled(p.l_f) + F_y_r.scaled(-p.l_r)).scaled(1.0 / p.I_z)
 
     F_x_f, F_x_r, F_y_f, F_y_r_t = scenario.F_x_f(t), scenario.F_x_r(t), scenario.F_y_f(t), F_y_r(t)
-    a_x, a_y, yaw_acc = body_accelerations(p, scenario.delta, F_x_f, F_x_r, F_y_f, F_y_r_t)
     yaw_rate = scenario.yaw_rate0 + yaw_acc_h.integral(t)
     speed = scenario.speed0 + a_x_h.integral(t)
     omega_f, omega_r = speed / p.r_w_f, speed / p.r_w_r
+
+    # The rear twin tyres' scrub moment on the rear axle's load (the springs' sum below, which the lateral load
+    # transfer does not change, and the axle's weight and heave): F_y_r carries it, so that the yaw acceleration
+    # keeps its harmonics (section 3.1)
+    rear_load = p.m * GRAVITY * (1.0 - p.front_axle_share) + 2.0 * -0.8 * scenario.spring_ride(t) \
+        + p.m_a_r * scenario.tyre_heave_rear(t)  # N
+    twins = twin_scrub_moment(p.tyre_slip_stiffness_r, rear_load, p.twin_spacing_r, yaw_rate, speed)  # N.m
+    F_y_r_t = F_y_r_t + twins / p.l_r
+    a_x, a_y, yaw_acc = body_accelerations(p, scenario.delta, F_x_f, F_x_r, F_y_f, F_y_r_t, twins)
 
     # Air springs: static sprung load per side, lateral load transfer of the sprung mass (outer
     # = right in a left turn), ride oscillation.

@@ -55,6 +55,7 @@ static void vehicle_from(const double *v, VehicleParameters *p)
     p->roll_lever = v[33];
     p->I_y_s = v[34];
     p->payload_roll_lever = v[35];
+    p->twin_spacing_r = v[36];
 }
 
 static void settings_from(const double *v, ObserverSettings *s)
