@@ -239,3 +239,11 @@ def test_a_restored_plant_continues_bitwise(mode):
         plant.step(k * 0.01, 0.01, commands)
         restored.step(k * 0.01, 0.01, commands)
         assert restored.outputs(commands) == plant.outputs(commands)
+
+
+def test_the_plant_refuses_tyre_counts_it_does_not_model(truck):
+    for front, rear in ((2, 2), (1, 3)):
+        with pytest.raises(ParameterError, match="1 front tyre and 1 or 2 rear tyres"):
+            dataclasses.replace(truck.plant, tyres_front=front, tyres_rear=rear)
+    with pytest.raises(ParameterError, match="'tyres_rear' = 0 must be > 0"):
+        dataclasses.replace(truck.plant, tyres_rear=0)

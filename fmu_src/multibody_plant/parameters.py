@@ -215,9 +215,10 @@ def data_sheet(vehicle: str, payload_share: float) -> dict[str, float]:
     # the TMeasy tyre's longitudinal slip stiffness over its load, dF0_x / F_z at the static load (method 4.7)
     for tag, axle in (("f", truck.front), ("r", truck.rear)):
         load = axle.wheel_load / axle.tyres  # N, one tyre's
-        sheet[f"tyre_slip_stiffness_{tag}"] = truck.tyre.slip_stiffness(load) / load
+        slope = truck.tyre.slip_stiffness(load)  # N
+        sheet[f"tyre_slip_stiffness_{tag}"] = slope / load
         # and its relaxation length there, dF0_x / c_x (method 4.7, 6.2.1)
-        sheet[f"tyre_relaxation_length_{tag}"] = truck.tyre.slip_stiffness(load) / truck.tyre.longitudinal_stiffness
+        sheet[f"tyre_relaxation_length_{tag}"] = slope / truck.tyre.longitudinal_stiffness
     # the TMeasy tyre's rolling-resistance coefficient (the plant's moment f_rr F_z r on the wheel)
     sheet["f_rr"] = truck.tyre.rolling_resistance
     # the sprung body's pitch inertia about its CG, as the MJCF has it

@@ -226,7 +226,7 @@ def estimator_finish(entry: EstimatorState, x: EstimatorState, sample: Sample, t
         payload = branch(s.payload.payload_adaptation != 0.0,
                          lambda: payload_update(x.payload, h, u[6], u[8] + u[9], u[10] + u[11], p, s.payload),
                          lambda: x.payload)
-        forces, status, lateral = reconstruct(x, sample, derivative, payload, p, s)
+        forces, status, lateral = reconstruct(x, sample, derivative, payload, p, s, c.springs.static_spring_loads)
         finite = logical_and(_all_finite(forces), _all_finite(derivative))
         status = status + select(logical_and(sliding[0] != 0.0, logical_and(sliding[1] != 0.0, sliding[2] != 0.0)),
                                  0.0, float(Status.OBSERVER_NOT_SLIDING))
@@ -270,9 +270,10 @@ def rolling_load(load, omega):
 
 
 def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadState, vehicle: VehicleParameters,
-                settings: ObserverSettings):
+                settings: ObserverSettings, static_spring_loads):
     """Sections 5 and 3.2 for one sample, with the bad-input rules of section 5.4: (forces, status bits, the
-    lateral force filters' states). `body` gives m, l_f, l_r, I_z as weighed (5.5)."""
+    lateral force filters' states). `body` gives m, l_f, l_r, I_z and the spring loads as weighed (5.5),
+    `static_spring_loads` (front, rear) [N] the parameters' (`SpringConstants.static_spring_loads`)."""
     p, s = vehicle, settings
     delta, T_f, T_r, yaw_rate, omega_f, omega_r, a_x, a_y, F_s_fl, F_s_fr, F_s_rl, F_s_rr, \
         a_z_f, a_z_r, a_phi_f, a_phi_r = sample.u
@@ -328,7 +329,7 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
             return F_y, 0.0, lateral
         (F_y_f, F_y_r), mode_status, lateral = branch(s.lateral_mode == LateralMode.PAPER, paper_mode, lateral_mode)
         # the anti-roll bars' share at the weighed spring loads (section 5.5)
-        q_f, q_r = roll_stiffness_ratios_at(p, (body.spring_front, body.spring_rear))
+        q_f, q_r = roll_stiffness_ratios_at(p, (body.spring_front, body.spring_rear), static_spring_loads)
         F_z_fl, F_z_fr = axle_vertical_forces(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, F_s_fl, F_s_fr,
                                               a_z_f, a_phi_f, front_axle_lateral_force(delta, F_x_f, F_y_f),
                                               q_f, a_y, p.h_a_f, damper_f, damper_sum_f)

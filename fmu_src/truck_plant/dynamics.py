@@ -170,7 +170,7 @@ class TruckPlantModel:
         # the axles' CGs d = h_rc - h_a below their joints
         m_a = np.array([v.m_a_f, v.m_a_r])
         depth = np.array([v.h_rc_f - v.h_a_f, v.h_rc_r - v.h_a_r])  # m
-        roll = np.diag([v.m, self.I_xs, v.I_a_f, v.I_a_r]) + np.diag([0.0, 0.0, *(m_a * depth ** 2)])
+        roll = np.diag([v.m, self.I_xs, *(np.array([v.I_a_f, v.I_a_r]) + m_a * depth ** 2)])
         roll[0, 1] = roll[1, 0] = -m_s * self.h_s
         roll[0, 2:] = roll[2:, 0] = m_a * depth
         pitch = np.array([[v.m, m_s * self.h_s], [m_s * self.h_s, self.I_ys]])

@@ -52,6 +52,10 @@ class PlantParameters:
             value = getattr(self, f.name)
             if not value > 0.0:
                 raise ParameterError(f"plant parameter '{f.name}' = {value!r} must be > 0")
+        # the dynamics model single front tyres and single or twin rear tyres (TYRE_POSITION)
+        if self.tyres_front != 1 or self.tyres_rear not in (1, 2):
+            raise ParameterError(f"plant parameters 'tyres_front' = {self.tyres_front!r}, 'tyres_rear' = "
+                                 f"{self.tyres_rear!r}: the plant has 1 front tyre and 1 or 2 rear tyres per side")
 
 
 @dataclass(frozen=True)

@@ -36,6 +36,9 @@ from truck_contract.vehicle_model import (axle_accelerations, body_accelerations
                                           twin_scrub_moment)
 
 
+RIDE_SIGN_REAR = -0.8  # -, the rear springs' share of the ride oscillation, against the front's (1)
+
+
 @dataclass(frozen=True)
 class Harmonics:
     """c0 + sum_i a_i sin(2 pi f_i t + phi_i): value, time derivative and integral from 0."""
@@ -123,7 +126,7 @@ def evaluate(scenario: PaperScenario, t, vehicle: VehicleParameters | None = Non
     # The rear twin tyres' scrub moment on the rear axle's load (the springs' sum below, which the lateral load
     # transfer does not change, and the axle's weight and heave): F_y_r carries it, so that the yaw acceleration
     # keeps its harmonics (section 3.1)
-    rear_load = p.m * GRAVITY * (1.0 - p.front_axle_share) + 2.0 * -0.8 * scenario.spring_ride(t) \
+    rear_load = p.m * GRAVITY * (1.0 - p.front_axle_share) + 2.0 * RIDE_SIGN_REAR * scenario.spring_ride(t) \
         + p.m_a_r * scenario.tyre_heave_rear(t)  # N
     twins = twin_scrub_moment(p.tyre_slip_stiffness_r, rear_load, p.twin_spacing_r, yaw_rate, speed)  # N.m
     F_y_r_t = F_y_r_t + twins / p.l_r
@@ -145,7 +148,7 @@ def evaluate(scenario: PaperScenario, t, vehicle: VehicleParameters | None = Non
 
     front_share = p.front_axle_share
     F_s_fl, F_s_fr = springs(front_share, p.m_a_f, p.l_s_f, 1.0)
-    F_s_rl, F_s_rr = springs(1.0 - front_share, p.m_a_r, p.l_s_r, -0.8)
+    F_s_rl, F_s_rr = springs(1.0 - front_share, p.m_a_r, p.l_s_r, RIDE_SIGN_REAR)
     F_y_front_axle = front_axle_lateral_force(scenario.delta, F_x_f, F_y_f)
     F_z_fl, F_z_fr = wheel_loads(p.m_a_f, p.I_a_f, p.l_t_f, p.l_s_f, p.h_rc_f, p.roll_stiffness_ratio_f,
                                  F_s_fl, F_s_fr, F_y_front_axle, scenario.tyre_heave_front, scenario.tyre_roll_front)
