@@ -202,6 +202,22 @@ def test_the_vehicle_sets_state_the_plant_springs_frequencies_and_roll_lever(tru
     assert empty.roll_lever < truck.roll_lever
 
 
+def test_the_vehicle_sets_state_the_plant_tyres_and_the_payload_moves_them(truck):
+    # tyre_slip_stiffness_* and tyre_relaxation_length_* (the wheel filters, method 4.7) are the plant's tyre's at
+    # the static loads: the bundled sets state them to their digits, and with_payload moves them to the tyre's at
+    # the new loads (its slip stiffness per load rises as the load falls, its relaxation length follows the load)
+    for share in (1.0, 0.0, 1.3):
+        changed = with_payload(truck, share)
+        v = changed.vehicle
+        assert (v.tyre_slip_stiffness_f, v.tyre_slip_stiffness_r) == pytest.approx(changed.tyre_slip_stiffness,
+                                                                                   rel=0.01)
+        assert (v.tyre_relaxation_length_f, v.tyre_relaxation_length_r) == pytest.approx(
+            changed.tyre_relaxation_length, rel=0.01)
+    empty = with_payload(truck, 0.0)
+    assert empty.tyre_relaxation_length[1] < 0.5 * truck.tyre_relaxation_length[1]
+    assert empty.tyre_slip_stiffness[1] > truck.tyre_slip_stiffness[1]
+
+
 def test_the_pitch_inertia_changes_with_the_payload_as_the_yaw_inertia_and_the_plant_needs_one(truck):
     # I_y_s is the vehicle set's (the estimator's spring tracking, method 5.7) and the plant's one pitch inertia
     empty = with_payload(truck, 0.0)

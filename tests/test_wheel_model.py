@@ -17,9 +17,10 @@ from truck_contact_forces.kalman import packed_index
 from truck_contact_forces.observers import SlidingModeState, sliding_mode_step
 from truck_contact_forces.settings import ObserverSettings
 from truck_contact_forces.tuning import MIN_LOAD_SHARE
-from truck_contact_forces.wheel_model import (STATE_COUNT, WheelFilterState, wheel_axle_constants, wheel_filter_load,
-                                              wheel_filter_step)
+from truck_contact_forces.wheel_model import (STATE_COUNT, WheelFilterState, wheel_axle_constants,
+                                              wheel_constants_at_load, wheel_filter_load, wheel_filter_step)
 from truck_contract.codes import Observer
+from truck_contract.constants import GRAVITY
 from truck_contract.parameter_fields import ParameterError
 from truck_contract.state_vector import flatten, unflatten
 
@@ -28,27 +29,31 @@ SLIP_STIFFNESS, SIGMA = 6.0, 0.4    # -, m
 LOAD = 1.0e5                        # N
 SPEED = 14.0                        # m/s
 REAR = 1                            # the axle `wheel_filter_step` takes of VEHICLE
-# what the filter reads of a vehicle for the rear axle (`wheel_model.wheel_axle`)
-VEHICLE = SimpleNamespace(I_w_r=I_W, r_w_r=R_W, tyre_slip_stiffness_r=SLIP_STIFFNESS, tyre_relaxation_length_r=SIGMA)
+# what the filter reads of a vehicle for the rear axle (`wheel_model.wheel_axle_constants`): its static load is LOAD,
+# where SIGMA holds
+VEHICLE = SimpleNamespace(I_w_r=I_W, r_w_r=R_W, tyre_slip_stiffness_r=SLIP_STIFFNESS, tyre_relaxation_length_r=SIGMA,
+                          m=LOAD / GRAVITY, front_axle_share=0.0)
 
 
 class Wheel:
     """The tests' handle on one filter: its `WheelFilterState` (`state`) and settings, stepped by
     `wheel_filter_step`."""
 
-    def __init__(self, settings: ObserverSettings, state: WheelFilterState = WheelFilterState()) -> None:
-        self.settings, self.state = settings, state
+    def __init__(self, settings: ObserverSettings, state: WheelFilterState = WheelFilterState(),
+                 vehicle=VEHICLE) -> None:
+        self.settings, self.state, self.axle = settings, state, wheel_axle_constants(vehicle, REAR)
 
     def step(self, h, omega, torque, a_x, load, speed) -> float:
-        self.state, rate = wheel_filter_step(self.state, h, omega, torque, a_x, load, speed,
-                                             wheel_axle_constants(VEHICLE, REAR), self.settings.wheels,
-                                             self.settings.kalman)
+        self.state, rate = wheel_filter_step(self.state, h, omega, torque, a_x, load, speed, self.axle,
+                                             self.settings.wheels, self.settings.kalman)
         return rate
 
 
-def make_filter(**changes) -> Wheel:
-    """A filter before its first sample with the default settings but `changes` (ObserverSettings' names)."""
-    return Wheel(ObserverSettings.from_values(**changes))
+def make_filter(static_load: float = LOAD, **changes) -> Wheel:
+    """A filter before its first sample with the default settings but `changes` (ObserverSettings' names), on
+    VEHICLE with its rear axle's static load `static_load` [N], where SIGMA holds."""
+    return Wheel(ObserverSettings.from_values(**changes),
+                 vehicle=SimpleNamespace(**{**vars(VEHICLE), "m": static_load / GRAVITY}))
 
 
 def tyre_mode() -> tuple[float, float]:
@@ -235,7 +240,7 @@ def load_following_error(h: float, frame: float, depth: float, follows: bool) ->
     torque, omega_mean = 1000.0, speed / R_W     # N.m, rad/s
     mean_force = torque / R_W
     w_n2 = SLIP_STIFFNESS * load * R_W * R_W / (SIGMA * I_W)
-    wheel = make_filter()
+    wheel = make_filter(static_load=load)
     held_omega, swing, error = omega_mean, [], []
     for k in range(round(3.0 / h) + 1):
         t = k * h
@@ -266,3 +271,17 @@ def test_the_filters_load_is_the_dynamic_one_above_a_share_of_the_static_one():
     assert wheel_filter_load(6.0e4, 5.0e4) == 6.0e4
     assert wheel_filter_load(-2.0e3, 5.0e4) == MIN_LOAD_SHARE * 5.0e4
     assert wheel_filter_load(1e-9, 5.0e4) == MIN_LOAD_SHARE * 5.0e4
+
+
+def test_the_relaxation_length_follows_the_axle_load(road_truck):
+    # sigma = C / c_x with C = c F_z: at half the static load the tyre relaxes over half the length, and its
+    # mode's w_n^2 = c F_z r_w^2 / (sigma I_w) keeps its value; without a load the parameters' own
+    axle = wheel_axle_constants(road_truck, 0)
+    static = road_truck.m * 9.81 * road_truck.front_axle_share  # N, the front axle's
+    assert axle.static_load == pytest.approx(static, rel=1e-12)
+    own = tuple(axle[2:])
+    half = wheel_constants_at_load(axle, 0.5 * static)
+    assert half[4] == pytest.approx(2.0 * axle.inverse_sigma, rel=1e-12)
+    assert half[3] * (0.5 * static) == pytest.approx(axle.stiffness_per_load * static, rel=1e-12)
+    assert wheel_constants_at_load(axle, static) == pytest.approx(own, rel=1e-15)
+    assert wheel_constants_at_load(axle, 0.0) == own

@@ -42,6 +42,7 @@ from __future__ import annotations
 from typing import Annotated, NamedTuple
 
 from truck_contract.algebra import branch, fmax, logical_and, select
+from truck_contract.constants import GRAVITY
 
 from .kalman import ONE, TransitionShape, kalman_predict, kalman_scalar_update
 from .observers import is_held_frame
@@ -76,10 +77,11 @@ def wheel_axle(vehicle, axle: int) -> tuple:
 
 
 class WheelAxle(NamedTuple):
-    """One axle's wheel radius and its filter's constants (`wheel_constants`), computed once from the
-    parameters (`wheel_axle_constants`)."""
+    """One axle's wheel radius, its static load and its filter's constants (`wheel_constants`) at that load,
+    computed once from the parameters (`wheel_axle_constants`)."""
 
     r_w: Annotated[float, "m"] = 0.0
+    static_load: Annotated[float, "N"] = 0.0  # the parameters' static axle load, where their sigma holds
     inverse_inertia: Annotated[float, "1/(kg.m2)"] = 0.0
     inverse_radius: Annotated[float, "1/m"] = 0.0
     inertia_over_radius_squared: Annotated[float, "kg"] = 0.0
@@ -91,7 +93,21 @@ class WheelAxle(NamedTuple):
 def wheel_axle_constants(vehicle, axle: int) -> WheelAxle:
     """The `WheelAxle` of the front (axle 0) or the rear (axle 1) axle."""
     wheel_inertia, wheel_radius, slip_stiffness, relaxation_length = wheel_axle(vehicle, axle)
-    return WheelAxle(wheel_radius, *wheel_constants(wheel_inertia, wheel_radius, slip_stiffness, relaxation_length))
+    front_load = vehicle.m * GRAVITY * vehicle.front_axle_share  # N, the parameters' static axle loads
+    static_load = front_load if axle == 0 else vehicle.m * GRAVITY - front_load
+    return WheelAxle(wheel_radius, static_load,
+                     *wheel_constants(wheel_inertia, wheel_radius, slip_stiffness, relaxation_length))
+
+
+def wheel_constants_at_load(axle: WheelAxle, load: float) -> tuple:
+    """The axle's `wheel_constants` with the relaxation length at the axle load [N]: sigma F_z / F_z0, F_z0 the
+    parameters' static axle load, as a tyre's sigma = C / c_x follows its slip stiffness C = c F_z (4.7). The
+    mode's w_n^2 keeps its value, its damping v / sigma does not. The parameters' own without a load."""
+    ratio = branch(logical_and(load > 0.0, axle.static_load > 0.0), lambda: load / axle.static_load, lambda: 1.0)
+    inverse_inertia, inverse_radius, inertia_over_radius_squared, stiffness_per_load, inverse_sigma, \
+        half_radius_over_inertia = axle[2:]
+    return (inverse_inertia, inverse_radius, inertia_over_radius_squared, stiffness_per_load / ratio,
+            inverse_sigma / ratio, half_radius_over_inertia)
 
 
 class WheelFilterState(NamedTuple):
@@ -175,7 +191,7 @@ def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float
     wheel and tyre (`wheel_axle_constants`); `model` noise_omega [rad/s] and those of `wheel_filter_predict`;
     `kalman` hold_max [s] as section 4.5. Returns the next state and the estimate of domega/dt [rad/s2]
     = (T - r_w F) / I_w at the measured torque."""
-    wheel_radius, constants = axle.r_w, tuple(axle[1:])
+    wheel_radius, constants = axle.r_w, wheel_constants_at_load(axle, load)
     speed_variance = model.noise_omega * model.noise_omega
 
     def started():

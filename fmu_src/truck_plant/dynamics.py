@@ -296,7 +296,8 @@ class TruckPlantModel:
             - np.array([c.T_brake_f, c.T_brake_f, c.T_brake_r, c.T_brake_r]) / 2.0 * spin
         M_roll_res = tyre.rolling_resistance * F_z * self.r_w * spin
         omega_dot = (T_wheel - self.r_w * F_x_w - M_roll_res) / self.I_w
-        sigma_x, sigma_y = tyre.relaxation_length_longitudinal, tyre.relaxation_length_lateral
+        sigma_x = tyre.longitudinal_relaxation_length(F_z[TYRE_POSITION] * self.tyre_share)  # m, at each tyre's load
+        sigma_y = tyre.relaxation_length_lateral
         kappa_dot = ((omega[TYRE_POSITION] * self.r_w[TYRE_POSITION] - v_tyre) - np.abs(v_tyre) * kappa) / sigma_x
         alpha_dot = (v_lat - np.abs(v_long) * alpha) / sigma_y
         return T_wheel, omega_dot, kappa_dot, alpha_dot

@@ -120,6 +120,24 @@ class TruckDescription:
         return tuple(spring_frequency(k, load) for k, load in zip((p.k_s_f, p.k_s_r), loads))
 
     @property
+    def tyre_loads(self) -> tuple[float, float]:
+        """Static load of one tyre front, rear [N]: the wheel's over its tyres."""
+        front, rear = self.vehicle.static_wheel_loads()
+        return front / self.plant.tyres_front, rear / self.plant.tyres_rear
+
+    @property
+    def tyre_slip_stiffness(self) -> tuple[float, float]:
+        """The tyres' longitudinal slip stiffness over their load K_x / F_z front, rear [-] at the static load
+        (method 4.7). The vehicle set's `tyre_slip_stiffness_*` are these (tests/test_plant.py)."""
+        return tuple(float(self.tyre.longitudinal_slip_stiffness(load) / load) for load in self.tyre_loads)
+
+    @property
+    def tyre_relaxation_length(self) -> tuple[float, float]:
+        """The tyres' longitudinal relaxation length front, rear [m] at the static load (method 4.7). The vehicle
+        set's `tyre_relaxation_length_*` are these (tests/test_plant.py)."""
+        return tuple(float(self.tyre.longitudinal_relaxation_length(load)) for load in self.tyre_loads)
+
+    @property
     def damping(self) -> tuple[float, float]:
         """Damping rate per side at the spring line front, rear [N.s/m], from the vehicle set's
         damper time constant c_s / k_s (the one place that fact is written)."""
@@ -153,7 +171,8 @@ def data_sheet(vehicle: str, payload_share: float) -> dict[str, float]:
     `payload_share` of its set's payload, has otherwise than `with_payload(load_truck(vehicle),
     payload_share).vehicle` gives them: none. The vehicle sets state this plant's values (their sources) within
     their rounding, and `with_payload` moves them with the payload as the plant's own change: body_roll_frequency,
-    spring_frequency_*, roll_lever under 1 % off the plant's, laden and empty (tests/test_multibody_plant.py). The
+    spring_frequency_*, roll_lever, tyre_slip_stiffness_*, tyre_relaxation_length_* under 1 % off the plant's,
+    laden and empty (tests/test_plant.py, tests/test_multibody_plant.py). The
     multibody plant's `data_sheet` is the one with values (method section 6.2.1)."""
     load_truck(vehicle)  # ParameterError naming the trucks there are
     if not 0.0 <= payload_share <= PAYLOAD_SHARE_MAX:
@@ -171,7 +190,8 @@ def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0
     new load, keep their bounce frequency (stiffness in proportion to the static spring load,
     damping to its square root); the steel anti-roll bars keep their stiffness, so their ratio to the
     springs' roll stiffness goes with the inverse of the spring load (the set's `roll_stiffness_ratio_*`
-    holds at the set's load). share 1 and shift 0 is the set itself.
+    holds at the set's load); the tyres' slip stiffness and relaxation length are the tyre's at the new
+    static loads. share 1 and shift 0 is the set itself.
     """
     if share == 1.0 and shift == 0.0:
         return truck
@@ -197,11 +217,18 @@ def with_payload(truck: TruckDescription, share: float = 1.0, shift: float = 0.0
                                 k_s_f=p.k_s_f * ratio_f, k_s_r=p.k_s_r * ratio_r, payload=max(payload, 1e-9),
                                 payload_x=p.payload_x + shift)
     changed = dataclasses.replace(truck, vehicle=vehicle, plant=plant)
-    # the roll frequency and the roll lever as the set states them, changed as the plant's change with the payload
+    # the roll frequency, the roll lever and the tyres as the set states them, changed as the plant's change with
+    # the payload
     frequency = v.body_roll_frequency * changed.body_roll_frequency / truck.body_roll_frequency
     lever = v.roll_lever * changed.roll_lever / truck.roll_lever
-    return dataclasses.replace(changed, vehicle=dataclasses.replace(vehicle, body_roll_frequency=frequency,
-                                                                    roll_lever=lever))
+    slip = [stated * new / old for stated, new, old in zip((v.tyre_slip_stiffness_f, v.tyre_slip_stiffness_r),
+                                                            changed.tyre_slip_stiffness, truck.tyre_slip_stiffness)]
+    sigma = [stated * new / old for stated, new, old in zip((v.tyre_relaxation_length_f, v.tyre_relaxation_length_r),
+                                                             changed.tyre_relaxation_length,
+                                                             truck.tyre_relaxation_length)]
+    return dataclasses.replace(changed, vehicle=dataclasses.replace(
+        vehicle, body_roll_frequency=frequency, roll_lever=lever, tyre_slip_stiffness_f=slip[0],
+        tyre_slip_stiffness_r=slip[1], tyre_relaxation_length_f=sigma[0], tyre_relaxation_length_r=sigma[1]))
 
 
 def available_trucks() -> list[str]:

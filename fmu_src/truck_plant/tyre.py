@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 DATA_DIR = Path(__file__).with_name("data")
+RELAXATION_LOAD_FLOOR = 0.2  # -, the longitudinal relaxation length's load ratio at least this
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,7 @@ class MagicFormulaTyre:
         C_x = self.PCX1
         D_x = (self.PDX1 + self.PDX2 * dfz) * load
         E_x = np.minimum(self.PEX1 + self.PEX2 * dfz + self.PEX3 * dfz * dfz, 1.0)
-        K_x = load * (self.PKX1 + self.PKX2 * dfz) * np.exp(self.PKX3 * dfz)
+        K_x = self.longitudinal_slip_stiffness(load)
         B_x = K_x / (C_x * D_x)
         C_y = self.PCY1
         D_y = (self.PDY1 + self.PDY2 * dfz) * load
@@ -119,6 +120,17 @@ class MagicFormulaTyre:
         scale = np.where(F_z > 0.0, 1.0, 0.0)
         # for small slips this reduces to the pure-slip values (share -> 1 on the single slip)
         return scale * F_x0 * share_x, -scale * F_y0 * share_y
+
+    def longitudinal_slip_stiffness(self, F_z):
+        """dF_x / dk at zero slip [N] under the load F_z [N] (> 0): K_x = F_z (PKX1 + PKX2 dfz) exp(PKX3 dfz)."""
+        dfz = (F_z - self.nominal_load) / self.nominal_load
+        return F_z * (self.PKX1 + self.PKX2 * dfz) * np.exp(self.PKX3 * dfz)
+
+    def longitudinal_relaxation_length(self, F_z):
+        """sigma_x [m] under the load F_z [N]: the set's value at the nominal load times F_z / F_z0 (MF-Tyre 6's
+        PTX1 term alone: sigma = K_x / c_x, the slip stiffness over the carcass's longitudinal stiffness, and K_x
+        grows with the load), at least RELAXATION_LOAD_FLOOR of it (RK4's stability on a wheel that lifts)."""
+        return self.relaxation_length_longitudinal * np.maximum(F_z / self.nominal_load, RELAXATION_LOAD_FLOOR)
 
     def cornering_stiffness(self, F_z) -> float:
         """dF_y / d(slip angle) at zero slip [N/rad] (positive number)."""
