@@ -57,7 +57,7 @@ SHIM_SETTINGS_FIELDS = ("observer", "lateral_mode", "discretisation", "lead_comp
                         "hold_max", "spring_tracking", "noise_F_s", "q_F_s_sum", "q_F_s_gain", "q_F_s_level",
                         "q_F_s_rate", "yaw_model", "noise_yaw_model", "q_yaw_model_slip", "q_yaw_model_a_y",
                         "q_yaw_model_bias", "wheel_model", "q_wheel_model", "noise_T", "noise_omega",
-                        "q_wheel_model_bias", "lateral_filter", "q_lateral_filter", "noise_a_y")
+                        "q_wheel_model_bias", "lateral_filter", "q_lateral_filter", "noise_a_y", "wheel_moments")
 
 
 # -- build and call the C core ------------------------------------------------------------------
@@ -299,6 +299,7 @@ BAD_STREAM_SETTINGS = {
     "wheel_model_extreme": dict(q_wheel_model=1e6, noise_T=1e-6, noise_omega=1e-6, hold_max=0.0,
                                 q_wheel_model_bias=1e3),
     "no_lateral_filter": dict(lateral_filter=False),
+    "no_wheel_moments": dict(wheel_moments=False),
     "lateral_filter_extreme": dict(q_lateral_filter=1e6, noise_a_y=1e-6),
     "lateral_filter_slow": dict(q_lateral_filter=1e-12, noise_a_y=10.0),
     "st_implicit": dict(observer=2),
@@ -382,7 +383,7 @@ def random_settings(rng) -> ObserverSettings:
         wheel_model=bool(rng.random() < 0.8), q_wheel_model=log_uniform(1e-12, 1e6), noise_T=log_uniform(1e-6, 1e6),
         noise_omega=log_uniform(1e-6, 1.0), q_wheel_model_bias=log_uniform(1e-15, 1e3),
         lateral_filter=bool(rng.random() < 0.8), q_lateral_filter=log_uniform(1e-12, 1e6),
-        noise_a_y=log_uniform(1e-6, 10.0))
+        noise_a_y=log_uniform(1e-6, 10.0), wheel_moments=bool(rng.random() < 0.8))
     for gain in ("alpha_r", "alpha_wf", "alpha_wr", "lambda_r", "lambda_wf", "lambda_wr"):
         if rng.random() < 0.3:
             values[gain] = 0.0  # derived from L by Levant's rule

@@ -11,6 +11,7 @@ from truck_plant.dynamics import Commands, MotionState, TruckPlantModel
 from truck_contract.codes import RoadClass, SensorProfile
 from truck_contract.constants import GRAVITY
 from truck_contract.signals import INPUT_NAMES
+from truck_contract.vehicle_model import wheel_difference_moment
 from truck_contract.parameter_fields import ParameterError
 from truck_plant.parameters import load_truck, with_payload
 from truck_plant.plant import ReferencePlant
@@ -53,7 +54,9 @@ def test_tyre_forces_saturate_at_the_friction_limit(truck):
     assert tyre.forces(F_z, 0.05, 0.0)[0] > 0 and tyre.forces(F_z, 0.0, 0.05)[1] < 0
 
 
-def steady_cornering(truck, speed, delta, duration=8.0):
+def steady_cornering(truck, speed, delta, duration=8.0, forces=False):
+    """The plant's exact estimator inputs and its states after `duration` [s] at `delta` [rad] and the torque
+    that holds about `speed` [m/s]; with `forces`, the true forces [N] by name too."""
     model = TruckPlantModel(truck)
     model.reset(speed)
     v = truck.vehicle
@@ -62,7 +65,27 @@ def steady_cornering(truck, speed, delta, duration=8.0):
     for _ in range(int(duration / 0.01)):
         model.step(0.01, Commands(delta=delta, T_drive_r=resistance_torque))
     exact, truth, states = model.measure(Commands(delta=delta, T_drive_r=resistance_torque))
+    if forces:
+        return exact, states, {name.removesuffix("_true"): value for name, value in truth.items()}
     return exact, states
+
+
+def test_the_rolling_resistance_of_the_outer_wheels_is_the_yaw_moment_the_estimator_takes(truck):
+    # section 5.2: in a steady turn the yaw moment the axles' lateral forces leave over is the wheels' own
+    # (their rolling resistances at their loads, the twins' scrub, the steered wheels' unequal lateral forces);
+    # with the tyres' rolling resistance it grows by f_rr (l_t_f cos(delta) (F_z_fl - F_z_fr) + l_t_r (F_z_rl -
+    # F_z_rr)) at the plant's own wheel loads (measured: 0.3 % off on the road truck)
+    v, delta = truck.vehicle, 0.05
+    leftover, rolling = [], []
+    for f_rr in (truck.tyre.rolling_resistance, 0.0):
+        plant = dataclasses.replace(truck, tyre=dataclasses.replace(truck.tyre, rolling_resistance=f_rr))
+        _, _, F = steady_cornering(plant, 12.0, delta, forces=True)
+        front_y = F["F_x_f"] * np.sin(delta) + F["F_y_f"] * np.cos(delta)
+        leftover.append(-(v.l_f * front_y - v.l_r * F["F_y_r"]))
+        loads = (F["F_z_fl"], F["F_z_fr"], F["F_z_rl"], F["F_z_rr"])
+        rolling.append(wheel_difference_moment(f_rr, v.l_t_f, v.l_t_r, delta, 0.0, *loads))
+    assert rolling[0] < -100.0 and rolling[1] == 0.0  # N.m, against the turn
+    assert leftover[0] - leftover[1] == pytest.approx(rolling[0], rel=0.03)
 
 
 def test_steady_cornering_agrees_with_the_linear_bicycle_model():

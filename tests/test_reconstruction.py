@@ -9,7 +9,7 @@ from truck_contact_forces.reconstruction import (axle_roll_lateral_force, axle_v
                                                  lateral_forces_paper_mode, longitudinal_forces)
 from truck_contract.constants import GRAVITY
 from truck_contract.vehicle_model import (axle_accelerations, body_accelerations, front_axle_lateral_force,
-                                          twin_scrub_moment, wheel_accelerations)
+                                          twin_scrub_moment, wheel_accelerations, wheel_difference_moment)
 
 RNG = np.random.default_rng(2009)
 N = 2000
@@ -140,6 +140,35 @@ def test_the_twin_tyres_scrub_moment_leaves_the_yaw_balance_in_both_modes(vehicl
                        slice(None)), (paper, steered)):
         np.testing.assert_allclose(got[0][rows], F_y_f[rows], rtol=0, atol=1e-5)
         np.testing.assert_allclose(got[1][rows], F_y_r[rows], rtol=0, atol=1e-5)
+
+
+def test_the_wheels_unequal_forces_are_the_yaw_moment_of_each_wheels_force_at_its_place(vehicle):
+    # section 5.2: each axle's torque shared evenly between its wheels, each wheel's rolling resistance f_rr F_z
+    # its own, the front wheels' lateral forces shared in proportion to their loads and turned by delta: the yaw
+    # moment of the eight wheel forces at their contact points, less that of the axles' forces on the centre line
+    v = vehicle
+    delta, F_x_f, F_x_r, F_y_f, F_y_r = random_forces()
+    loads = [RNG.uniform(0.0, 1e5, N) for _ in range(4)]  # N: fl, fr, rl, rr
+    loads[0][:5] = loads[1][:5] = 0.0  # a front axle in the air
+    f_rr = 0.008
+    s, c = np.sin(delta), np.cos(delta)
+    moment = np.zeros(N)
+    for F_x, F_y, (left, right), x, l_t, steer in ((F_x_f, F_y_f, loads[:2], v.l_f, v.l_t_f, delta),
+                                                    (F_x_r, F_y_r, loads[2:], -v.l_r, v.l_t_r, 0.0 * delta)):
+        axle_load = left + right
+        with np.errstate(divide="ignore", invalid="ignore"):
+            shares = [np.where(axle_load > 0.0, load / axle_load, 0.5) for load in (left, right)]
+        for load, share, y in ((left, shares[0], l_t), (right, shares[1], -l_t)):
+            F_x_wheel = F_x / 2.0 - f_rr * (load - axle_load / 2.0)  # N, the wheel frame's
+            F_y_wheel = F_y * share if x > 0.0 else F_y / 2.0  # the rear's split sets no moment
+            sw, cw = np.sin(steer), np.cos(steer)
+            body_x, body_y = F_x_wheel * cw - F_y_wheel * sw, F_x_wheel * sw + F_y_wheel * cw
+            moment += x * body_y - y * body_x
+    centre_line = v.l_f * (F_x_f * s + F_y_f * c) - v.l_r * F_y_r
+    np.testing.assert_allclose(wheel_difference_moment(f_rr, v.l_t_f, v.l_t_r, delta, F_y_f, *loads),
+                               moment - centre_line, rtol=1e-9, atol=1e-6)
+    # against the turn: in a left turn (F_y > 0) the right wheels carry more
+    assert wheel_difference_moment(f_rr, v.l_t_f, v.l_t_r, 0.1, 2e4, 3e4, 5e4, 4e4, 7e4) < 0.0
 
 
 def test_axle_model_balances_a_static_load_to_round_off(road_truck):

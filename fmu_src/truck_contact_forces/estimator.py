@@ -36,7 +36,7 @@ from truck_contract.signals import (ADAPTED_NAMES, DERIVATIVE_NAMES, FORCE_NAMES
                                     LOAD_FACTOR, Status)
 from truck_contract.state_vector import flatten, unflatten
 from truck_contract.vehicle import VehicleParameters
-from truck_contract.vehicle_model import front_axle_lateral_force, twin_scrub_moment
+from truck_contract.vehicle_model import front_axle_lateral_force, twin_scrub_moment, wheel_difference_moment
 
 from .lateral_filter import LateralFilterState, lateral_filter_predict, lateral_filter_step
 from .observers import (SlidingModeState, sliding_mode_finish, sliding_mode_substep, sliding_mode_substeps)
@@ -301,12 +301,19 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
     speed = fmax(0.5 * (abs(omega_f) * p.r_w_f + abs(omega_r) * p.r_w_r), s.limits.v_standstill)  # m/s
     twins = branch(speed > 0.0, lambda: twin_scrub_moment(p.tyre_slip_stiffness_r, F_z_rear, p.twin_spacing_r,
                                                           yaw_rate, speed), lambda: 0.0)  # N.m
+    # and so do the left and right wheels' unequal forces, at the last sample's forces (section 5.2)
+    _, _, F_y_f_last, _, F_z_fl_last, F_z_fr_last, F_z_rl_last, F_z_rr_last = x.forces
+    wheels = branch(s.wheel_moments != 0.0,
+                    lambda: wheel_difference_moment(p.f_rr, p.l_t_f, p.l_t_r, delta, F_y_f_last, F_z_fl_last,
+                                                    F_z_fr_last, F_z_rl_last, F_z_rr_last),
+                    lambda: 0.0)  # N.m
+    yaw_moment = twins + wheels  # N.m, the tyres' besides that of the axles' lateral forces
 
     def in_range():
         def paper_mode():
             straight = abs(delta) < s.limits.delta_min
             F_y = branch(straight, lambda: (0.0, 0.0),
-                         lambda: lateral_forces_paper_mode(body, delta, F_x_f, F_x_r, a_x, yaw_acc, twins))
+                         lambda: lateral_forces_paper_mode(body, delta, F_x_f, F_x_r, a_x, yaw_acc, yaw_moment))
             return F_y, select(straight, float(Status.STRAIGHT_LINE_PAPER_MODE), 0.0), x.lateral
 
         def lateral_mode():
@@ -315,7 +322,8 @@ def reconstruct(x: EstimatorState, sample: Sample, derivative, body: PayloadStat
             # nor their own roll about their roll centres, which the axle accelerometers read (section 5.2)
             axle_roll_forces = (axle_roll_lateral_force(p.m_a_f, p.h_rc_f, p.h_a_f, a_phi_f),
                                 axle_roll_lateral_force(p.m_a_r, p.h_rc_r, p.h_a_r, a_phi_r))  # N
-            F_y = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc, roll_force, axle_roll_forces, twins)
+            F_y = lateral_forces_lateral_mode(body, delta, F_x_f, a_y, yaw_acc, roll_force, axle_roll_forces,
+                                              yaw_moment)
 
             def filtered():
                 # each axle's force as its load times a smooth force-to-load ratio (section 5.8)

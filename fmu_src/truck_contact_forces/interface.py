@@ -53,7 +53,7 @@ VALUE_REFERENCES: dict[str, int] = {
     "delta_max": 99, "v_standstill": 100, "yaw_model": 101, "noise_yaw_model": 102, "q_yaw_model_slip": 103,
     "q_yaw_model_a_y": 104, "q_yaw_model_bias": 105, "wheel_model": 106, "q_wheel_model": 107, "noise_T": 108,
     "noise_omega": 109, "q_wheel_model_bias": 110, "lateral_filter": 111, "q_lateral_filter": 112, "noise_a_y": 113,
-    "twin_spacing_r": 114,
+    "twin_spacing_r": 114, "wheel_moments": 115,
 }
 """The value reference of every variable of both estimator FMUs: part of the contract, never renumbered. The
 order of the signal table and of the parameter dataclasses' fields is free; a new variable takes the next

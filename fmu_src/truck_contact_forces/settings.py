@@ -206,6 +206,9 @@ class ObserverSettings:
 
     observer: int = choice("Observer type", Observer, Observer.KALMAN_YAW)
     lateral_mode: int = choice("Lateral reconstruction", LateralMode, LateralMode.LATERAL)
+    wheel_moments: bool = switch(
+        "Yaw balance: the yaw moment of the left and right wheels' unequal forces (rolling resistance, the steered "
+        "wheels' lateral forces)", True)
     discretisation: int = choice("Discretisation of the sign terms (section 4.3)", Discretisation,
                                  Discretisation.IMPLICIT)
     lead_compensation: bool = switch(

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from .algebra import fmax, select
 from .constants import GRAVITY
 from .vehicle import VehicleParameters
 
@@ -36,6 +37,26 @@ def twin_scrub_moment(slip_stiffness, load, spacing, yaw_rate, speed):
     stiffness times r s / v, -(C_x / F_z) F_z s^2 r / (4 v) for the axle: C_x / F_z `slip_stiffness` [-], the
     axle's load F_z [N], the yaw rate r [rad/s], the speed v > 0 [m/s]."""
     return -(slip_stiffness * load) * (spacing * spacing) * yaw_rate / (4.0 * speed)
+
+
+def wheel_difference_moment(f_rr, l_t_f, l_t_r, delta, F_y_f, F_z_fl, F_z_fr, F_z_rl, F_z_rr):
+    """Section 3.1: the yaw moment [N.m] of the left and right wheels' unequal forces, at the wheel loads F_z_fl,
+    F_z_fr, F_z_rl, F_z_rr [N]. The axles' torques are shared evenly between their wheels, so each wheel's
+    longitudinal force differs from its axle's mean by its own rolling resistance, -f_rr F_z (f_rr [-]), at
+    -+ l_t (l_t_f, l_t_r [m]) from the centre line; and the steered front wheels (delta [rad]), whose lateral
+    forces share F_y_f [N] in proportion to their loads, turn the difference of those forces by sin(delta)
+    into the body's x at -+ l_t_f:
+
+        f_rr (l_t_f cos(delta) (F_z_fl - F_z_fr) + l_t_r (F_z_rl - F_z_rr))
+        + l_t_f sin(delta) F_y_f (F_z_fl - F_z_fr) / (F_z_fl + F_z_fr)
+
+    (0 from the steering term without a front load). In a turn the outer wheels carry more: the moment is
+    against the turn."""
+    s, c = sin_cos(delta)
+    front_load = F_z_fl + F_z_fr  # N
+    rolling = f_rr * ((l_t_f * c) * (F_z_fl - F_z_fr) + l_t_r * (F_z_rl - F_z_rr))
+    steering = select(front_load > 0.0, (l_t_f * s) * F_y_f * (F_z_fl - F_z_fr) / fmax(front_load, 1.0), 0.0)
+    return rolling + steering
 
 
 def body_accelerations(p: VehicleParameters, delta, F_x_f, F_x_r, F_y_f, F_y_r, yaw_moment=0.0):

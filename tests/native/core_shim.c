@@ -106,6 +106,7 @@ static void settings_from(const double *v, ObserverSettings *s)
     s->lateral_filter = (int)v[43];
     s->q_lateral_filter = v[44];
     s->noise_a_y = v[45];
+    s->wheel_moments = (int)v[46];
 }
 
 SHIM_EXPORT int core_run(const double *vehicle_values, const double *settings_values, int n, const double *times,
