@@ -17,8 +17,10 @@ from truck_contact_forces.kalman import packed_index
 from truck_contact_forces.observers import SlidingModeState, sliding_mode_step
 from truck_contact_forces.settings import ObserverSettings
 from truck_contact_forces.tuning import MIN_LOAD_SHARE
-from truck_contact_forces.wheel_model import (STATE_COUNT, WheelFilterState, wheel_axle_constants,
-                                              wheel_constants_at_load, wheel_filter_load, wheel_filter_step)
+from truck_contact_forces.tuning import MODEL_FIT_WINDOW
+from truck_contact_forces.wheel_model import (STATE_COUNT, WheelFilterState, model_fit_update, model_trust,
+                                              wheel_axle_constants, wheel_constants_at_load, wheel_filter_load,
+                                              wheel_filter_step)
 from truck_contract.codes import Observer
 from truck_contract.constants import GRAVITY
 from truck_contract.parameter_fields import ParameterError
@@ -155,6 +157,50 @@ def test_after_a_torque_step_it_tracks_the_force_the_differentiator_lags():
     peak = np.abs(force).max()
     assert filter_error < 0.03 * peak
     assert filter_error < 0.5 * differentiator_error
+
+
+def torque_steps_through(vehicle, checked: bool) -> tuple[float, float]:
+    """The simulated wheel (the model of VEHICLE's rear tyre) braked at 0.5 s and driven at 1.2 s, its speed in
+    20 ms frames at the CAN resolution, filtered on `vehicle`'s tyre: (RMS force error after the first step [N],
+    mean model fit); `checked` False holds the model fit at 1 (no check)."""
+    times = np.arange(0.0, 2.0, 0.01)
+    torque = np.where(times >= 0.5, -8000.0, 0.0) + np.where(times >= 1.2, 12000.0, 0.0)
+    omega, force = simulate_wheel(times, torque)
+    step = 1.0 / 256.0 / 3.6 / R_W    # rad/s, the CAN resolution
+    frames = np.round(omega[(np.arange(times.size) // 2) * 2] / step) * step
+    wheel = Wheel(ObserverSettings(), vehicle=vehicle)
+    estimate, fit = [], []
+    for k, t in enumerate(times):
+        rate = wheel.step(0.0 if k == 0 else t - times[k - 1], frames[k], torque[k], 0.0, LOAD, SPEED)
+        if not checked:
+            wheel.state = wheel.state._replace(model_fit=1.0)
+        estimate.append((torque[k] - I_W * rate) / R_W)
+        fit.append(wheel.state.model_fit)
+    after = times >= 0.5
+    return float(np.sqrt(np.mean((np.array(estimate) - force)[after] ** 2))), float(np.mean(fit))
+
+
+def test_the_filter_checks_its_tyre_model_on_its_own_innovations():
+    """Section 4.7: the wheel speed's normalised innovation squared, averaged over MODEL_FIT_WINDOW, stays at or
+    below 1 where the model is the wheel's (its process noise then as set: the force error within 1 % of the
+    unchecked filter's), and rises far over it where the filter is told a tyre three times too stiff or too soft
+    (measured: 0.5 against 28 and 12), which takes the model's noise up by as much."""
+    fits_error, fits = torque_steps_through(VEHICLE, True)
+    assert fits < 1.0
+    assert fits_error == pytest.approx(torque_steps_through(VEHICLE, False)[0], rel=0.01)
+    for wrong in (3.0, 1.0 / 3.0):
+        told = SimpleNamespace(**{**vars(VEHICLE), "tyre_slip_stiffness_r": SLIP_STIFFNESS * wrong})
+        assert torque_steps_through(told, True)[1] > 5.0
+
+
+def test_the_model_fit_is_the_innovations_mean_over_its_window():
+    # an exponential mean: a frame MODEL_FIT_WINDOW or more after the last replaces it, a sooner one moves it by
+    # its share of the window; the model's noise grows with it only over 1
+    assert model_fit_update(1.0, 3.0, 1.0, MODEL_FIT_WINDOW) == 9.0
+    assert model_fit_update(1.0, 3.0, 1.0, 5.0 * MODEL_FIT_WINDOW) == 9.0
+    assert model_fit_update(1.0, 3.0, 9.0, 0.25 * MODEL_FIT_WINDOW) == pytest.approx(1.0)
+    assert model_fit_update(2.0, 0.0, 1.0, 0.5 * MODEL_FIT_WINDOW) == pytest.approx(1.0)
+    assert (model_trust(0.2), model_trust(1.0), model_trust(7.5)) == (1.0, 1.0, 7.5)
 
 
 def test_a_held_frame_is_predicted_not_measured():

@@ -31,6 +31,7 @@ INITIAL_FORCE_SHARE = 0.1  # -, 1 sigma of F at the first sample, per axle load 
 INITIAL_FORCE_RATE = 10.0  # 1/s, 1 sigma of dF/dt at the first sample, per axle load (4.7)
 INITIAL_OFFSET_SHARE = 0.01  # -, 1 sigma of the offset b at the first sample, per axle load (4.7)
 MIN_LOAD_SHARE = 0.1  # -, the wheel filters' dynamic axle load at least this share of the static one (4.8)
+MODEL_FIT_WINDOW = 0.2  # s, the wheel filters' check of their own innovations averages over this (10 frames of 20 ms, 4.7)
 
 # Payload adaptation: plausibility guards
 MASS_RANGE = (0.2, 5.0)  # -, admissible m_est / m (plausibility guard, 5.5)

@@ -41,13 +41,14 @@ from __future__ import annotations
 
 from typing import Annotated, NamedTuple
 
-from truck_contract.algebra import branch, fmax, logical_and, select
+from truck_contract.algebra import branch, fmax, fmin, logical_and, select
 from truck_contract.constants import GRAVITY
 
 from .kalman import ONE, TransitionShape, kalman_predict, kalman_scalar_update
 from .observers import is_held_frame
 from .settings import KalmanDifferentiator, WheelModel
-from .tuning import INITIAL_FORCE_RATE, INITIAL_FORCE_SHARE, INITIAL_OFFSET_SHARE, MIN_LOAD_SHARE, TYRE_MODEL_MIN_SPEED
+from .tuning import (INITIAL_FORCE_RATE, INITIAL_FORCE_SHARE, INITIAL_OFFSET_SHARE, MIN_LOAD_SHARE, MODEL_FIT_WINDOW,
+                     TYRE_MODEL_MIN_SPEED)
 
 STATE_COUNT = 4           # omega [rad/s], F [N], dF/dt [N/s], the offset b [N]
 
@@ -121,6 +122,7 @@ class WheelFilterState(NamedTuple):
     last_measurement: Annotated[float, "rad/s"] = 0.0  # the last new wheel speed
     held_time: Annotated[float, "s"] = 0.0             # since the last new wheel speed
     last_load: Annotated[float, "N"] = 0.0             # the axle load of the last step
+    model_fit: Annotated[float, "-"] = 1.0  # mean normalised innovation squared over MODEL_FIT_WINDOW (1: it fits)
 
 
 def quasi_static_force(torque: float, a_x: float, constants: tuple) -> float:
@@ -150,10 +152,11 @@ _TRANSITION = TransitionShape(STATE_COUNT, {0: (0, 1, 2, 3), 1: (1, 2, 3), 2: (1
 
 
 def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float, load: float, speed: float,
-                         constants: tuple, model: WheelModel) -> tuple[tuple, tuple]:
+                         constants: tuple, model: WheelModel, trust: float = 1.0) -> tuple[tuple, tuple]:
     """x = Phi x + (input), P = Phi P Phi^T + Q, the trapezoidal rule over h [s] at the axle's torque
     [N.m], a_x [m/s2], the axle load [N] and the speed [m/s]; `constants` from `wheel_constants`,
-    `model` noise_T [N.m], q_wheel_model [1/s3] and q_wheel_model_bias [1/s] (per squared axle load)."""
+    `model` noise_T [N.m], q_wheel_model [1/s3] and q_wheel_model_bias [1/s] (per squared axle load);
+    `trust` [-] >= 1 scales q_wheel_model up where the model does not fit (`model_trust`)."""
     inverse_inertia, inverse_radius, _, stiffness_per_load, inverse_sigma, half_radius_over_inertia = constants
     w = stiffness_per_load * select(load > 0.0, load, 0.0)  # w_n^2 [1/s2]; no load, no tyre stiffness
     half_hd = (0.5 * h) * (fmax(abs(speed), TYRE_MODEL_MIN_SPEED) * inverse_sigma)  # h d / 2, d = 2 zeta w_n [1/s]
@@ -175,12 +178,25 @@ def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float
     g1 = a_b * inverse_radius
     g0, g2 = h * inverse_inertia - k * g1, -e * inverse_radius
     torque_variance = model.noise_T * model.noise_T
-    q = (model.q_wheel_model * load) * load                 # white d2F/dt2 [N2/s3]
+    q = ((model.q_wheel_model * trust) * load) * load       # white d2F/dt2 [N2/s3]
     q_offset = (model.q_wheel_model_bias * load) * load     # random walk of the offset [N2/s]
     Q = (torque_variance * (g0 * g0), torque_variance * (g0 * g1), torque_variance * (g0 * g2),
          torque_variance * (g1 * g1), q * ((h * h) * h / 3.0), torque_variance * (g1 * g2), q * (h * h / 2.0),
          torque_variance * (g2 * g2), q * h, q_offset * h)
     return kalman_predict(x, P, _TRANSITION, ((ONE, f1, f2, f3), (a, c, a_b), (e, b, -e)), Q, moved)
+
+
+def model_trust(model_fit: float) -> float:
+    """How much more process noise the tyre model takes [-]: its mean normalised innovation squared where that
+    is over 1, its expected value when the model fits (4.7); 1 otherwise."""
+    return fmax(model_fit, 1.0)
+
+
+def model_fit_update(model_fit: float, innovation: float, variance: float, elapsed: float) -> float:
+    """The mean of the normalised innovation squared, innovation^2 / variance ([rad/s]^2 over its predicted
+    variance), exponentially over MODEL_FIT_WINDOW, after `elapsed` [s] since the last new frame."""
+    weight = fmin(elapsed / MODEL_FIT_WINDOW, 1.0)
+    return model_fit + weight * ((innovation * innovation) / variance - model_fit)
 
 
 def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float, a_x: float, load: float,
@@ -200,20 +216,22 @@ def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float
              (INITIAL_FORCE_SHARE * load) * (INITIAL_FORCE_SHARE * load), 0.0, 0.0,
              (INITIAL_FORCE_RATE * load) * (INITIAL_FORCE_RATE * load), 0.0,
              (INITIAL_OFFSET_SHARE * load) * (INITIAL_OFFSET_SHARE * load))
-        return WheelFilterState(1.0, x, P, omega, 0.0, load)
+        return WheelFilterState(1.0, x, P, omega, 0.0, load, 1.0)
 
     def predicted():
         x, P = wheel_filter_follow_load(k.x, k.P, load, k.last_load)
-        x, P = wheel_filter_predict(x, P, h, torque, a_x, load, speed, constants, model)
+        x, P = wheel_filter_predict(x, P, h, torque, a_x, load, speed, constants, model, model_trust(k.model_fit))
         held_time = k.held_time + h
         return branch(is_held_frame(omega, k.last_measurement, held_time, kalman.hold_max),
-                      lambda: WheelFilterState(1.0, x, P, k.last_measurement, held_time, load),  # a held frame
-                      lambda: measured(x, P))
+                      lambda: WheelFilterState(1.0, x, P, k.last_measurement, held_time, load, k.model_fit),  # held
+                      lambda: measured(x, P, held_time))
 
-    def measured(x, P):
-        """The measurement omega = x[0] + noise."""
-        x, P = kalman_scalar_update(x, P, P[0:STATE_COUNT], P[0] + speed_variance, omega - x[0])
-        return WheelFilterState(1.0, x, P, omega, 0.0, load)
+    def measured(x, P, frame_time):
+        """The measurement omega = x[0] + noise, and the check of the model on its innovation."""
+        innovation, variance = omega - x[0], P[0] + speed_variance
+        x, P = kalman_scalar_update(x, P, P[0:STATE_COUNT], variance, innovation)
+        return WheelFilterState(1.0, x, P, omega, 0.0, load,
+                                model_fit_update(k.model_fit, innovation, variance, frame_time))
 
     state = branch(k.initialised != 0.0, lambda: branch(h > 0.0, predicted, lambda: k), started)
     return state, (torque - wheel_radius * state.x[1]) * constants[0]
