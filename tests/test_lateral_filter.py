@@ -114,6 +114,40 @@ def test_the_output_keeps_the_loads_swing_and_drops_the_noise(seed):
     assert constant_error > 0.6 * swing and constant_error > 2.5 * error
 
 
+def run_noisier(actual: float, told: float, checked: bool) -> tuple[float, float]:
+    """A ratio swinging by 20 % at 0.5 Hz (a lane change) on a load swinging by 30 % at 10 Hz, the balance's
+    force with `actual` [N] of white noise, the filter told `told` [N]; `checked` False holds the balance fit
+    at 1. Returns the output's RMS error [N] and the mean balance fit, after the first 10 s."""
+    rng = np.random.default_rng(4)
+    t = np.arange(4000) * H
+    load = LOAD * (1.0 + 0.3 * np.sin(2.0 * math.pi * 10.0 * t))
+    truth = RATIO * (1.0 + 0.2 * np.sin(2.0 * math.pi * 0.5 * t)) * load
+    raw = truth + actual * rng.standard_normal(t.size)
+    k = LateralFilterState()
+    out, fit = np.empty(t.size), np.empty(t.size)
+    for i in range(t.size):
+        k, out[i] = lateral_filter_step(k, H if i else 0.0, raw[i], load[i], told, Q)
+        if not checked:
+            k = k._replace(balance_fit=1.0)
+        fit[i] = k.balance_fit
+    return float(np.sqrt(np.mean((out - truth)[1000:] ** 2))), float(np.mean(fit[1000:]))
+
+
+def test_the_filter_weighs_a_balance_noisier_than_told_less():
+    """Section 5.8: the balance's normalised innovation squared, averaged over BALANCE_FIT_WINDOW, stays below 1
+    at the noise the filter was told (the output within 1 % of the unchecked filter's), and shows a balance five
+    times noisier (measured 8.1): the filter then takes its noise as that much larger, and its error falls most
+    of the way from the unchecked filter's to that of a filter told the true noise (measured 568, 462, 413 N)."""
+    error, fit = run_noisier(NOISE, NOISE, True)
+    assert fit < 1.0
+    assert error == pytest.approx(run_noisier(NOISE, NOISE, False)[0], rel=0.01)
+    error, fit = run_noisier(5.0 * NOISE, NOISE, True)
+    unchecked, told = run_noisier(5.0 * NOISE, NOISE, False)[0], run_noisier(5.0 * NOISE, 5.0 * NOISE, False)[0]
+    assert fit > 4.0
+    assert error < 0.85 * unchecked
+    assert error < 1.2 * told
+
+
 def test_the_estimator_filters_only_in_the_lateral_mode_and_when_asked(road_truck):
     """With the filter off, the estimator's lateral forces are the balance's (section 5.2); with it on they differ
     by less than the balance's noise on a smooth input, and the paper mode is unchanged by the setting."""

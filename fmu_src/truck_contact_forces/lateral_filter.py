@@ -19,10 +19,10 @@ from __future__ import annotations
 
 from typing import Annotated, NamedTuple
 
-from truck_contract.algebra import branch
+from truck_contract.algebra import branch, fmax, fmin
 
-from .kalman import ONE, Measurement, TransitionShape, kalman_predict, kalman_scalar_measurement
-from .tuning import START_RATE_DEVIATION
+from .kalman import ONE, Measurement, TransitionShape, kalman_predict, kalman_scalar_update
+from .tuning import BALANCE_FIT_WINDOW, START_RATE_DEVIATION
 
 
 class LateralFilterState(NamedTuple):
@@ -33,6 +33,7 @@ class LateralFilterState(NamedTuple):
     ratio: Annotated[float, "-"] = 0.0        # mu
     rate: Annotated[float, "1/s"] = 0.0       # dmu/dt
     P: Annotated[tuple, "1, 1/s, 1/s2"] = (0.0, 0.0, 0.0)  # covariance, upper entries (P00, P01, P11)
+    balance_fit: Annotated[float, "-"] = 1.0  # mean normalised innovation squared over BALANCE_FIT_WINDOW
 
 
 _TRANSITION = TransitionShape(2, {0: (0, 1)}, ones=((0, 0),), noise=(0, 1, 2))  # F = [[1, h], [0, 1]], Q full
@@ -47,7 +48,7 @@ def lateral_filter_predict(k: LateralFilterState, h: float, q: float) -> Lateral
         h2 = h * h
         (ratio, rate), P = kalman_predict((k.ratio, k.rate), k.P, _TRANSITION, ((ONE, h),),
                                           (q * (h2 * h / 3.0), q * (h2 / 2.0), q * h))
-        return LateralFilterState(1.0, ratio, rate, P)
+        return LateralFilterState(1.0, ratio, rate, P, k.balance_fit)
     return branch(k.initialised != 0.0, lambda: branch(h > 0.0, predicted, lambda: k), lambda: k)
 
 
@@ -55,17 +56,26 @@ def lateral_filter_step(k: LateralFilterState, h: float, force: float, load: flo
                         q: float) -> tuple[LateralFilterState, float]:
     """The balance's lateral force `force` [N] of this sample, h [s] after the previous one, at the axle
     load `load` [N] (> 0, `wheel_filter_load`), with its noise [N, 1 sigma]; q [1/s3] as in
-    `lateral_filter_predict`. Returns the next state and load times the filtered ratio [N]."""
+    `lateral_filter_predict`. Returns the next state and load times the filtered ratio [N].
+
+    The filter checks the balance on its own innovations (section 5.8): the mean of their normalised square
+    over BALANCE_FIT_WINDOW, where it is over 1, is how much noisier the balance is than `noise` says, and the
+    measurement's noise variance is taken that much larger."""
     r = noise * noise
 
     def started():
         return LateralFilterState(1.0, force / load, 0.0,
-                                  (r / (load * load), 0.0, START_RATE_DEVIATION * START_RATE_DEVIATION)), force
+                                  (r / (load * load), 0.0, START_RATE_DEVIATION * START_RATE_DEVIATION), 1.0), force
 
     def updated():
         p = lateral_filter_predict(k, h, q)
-        # the measurement z = load mu + noise
-        (ratio, rate), P = kalman_scalar_measurement((p.ratio, p.rate), p.P, _FORCE, (load,), force, r)
-        return LateralFilterState(1.0, ratio, rate, P), load * ratio
+        # the measurement z = load mu + noise, its noise variance as the balance's innovations show it
+        inflated = r * fmax(k.balance_fit, 1.0)  # N2
+        PH, variance, innovation = _FORCE.innovation((p.ratio, p.rate), p.P, (load,), force, inflated)
+        (ratio, rate), P = kalman_scalar_update((p.ratio, p.rate), p.P, PH, variance, innovation)
+        # the check, on the innovation's variance at the noise as set
+        weight = fmin(h / BALANCE_FIT_WINDOW, 1.0)
+        fit = k.balance_fit + weight * ((innovation * innovation) / ((variance - inflated) + r) - k.balance_fit)
+        return LateralFilterState(1.0, ratio, rate, P, fit), load * ratio
 
     return branch(k.initialised != 0.0, lambda: branch(h > 0.0, updated, lambda: (k, load * k.ratio)), started)

@@ -50,3 +50,4 @@ ROLL_COUPLING = 0.7  # -, share of the other axle's roll mode in the roll an axl
 
 # Lateral forces following their load
 START_RATE_DEVIATION = 1.0  # 1/s, 1 sigma of dmu/dt at the first sample (5.8)
+BALANCE_FIT_WINDOW = 2.0  # s, the lateral filters' check of the balance averages its innovations over this (5.8)
