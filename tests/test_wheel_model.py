@@ -13,14 +13,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from truck_contact_forces.kalman import packed_index
+from truck_contact_forces.kalman import fit_scale, innovation_fit, packed_index
 from truck_contact_forces.observers import SlidingModeState, sliding_mode_step
 from truck_contact_forces.settings import ObserverSettings
 from truck_contact_forces.tuning import MIN_LOAD_SHARE
 from truck_contact_forces.tuning import MODEL_FIT_WINDOW
-from truck_contact_forces.wheel_model import (STATE_COUNT, WheelFilterState, model_fit_update, model_trust,
-                                              wheel_axle_constants, wheel_constants_at_load, wheel_filter_load,
-                                              wheel_filter_step)
+from truck_contact_forces.wheel_model import (STATE_COUNT, WheelFilterState, wheel_axle_constants,
+                                              wheel_constants_at_load, wheel_filter_load, wheel_filter_step)
 from truck_contract.codes import Observer
 from truck_contract.constants import GRAVITY
 from truck_contract.parameter_fields import ParameterError
@@ -196,11 +195,12 @@ def test_the_filter_checks_its_tyre_model_on_its_own_innovations():
 def test_the_model_fit_is_the_innovations_mean_over_its_window():
     # an exponential mean: a frame MODEL_FIT_WINDOW or more after the last replaces it, a sooner one moves it by
     # its share of the window; the model's noise grows with it only over 1
-    assert model_fit_update(1.0, 3.0, 1.0, MODEL_FIT_WINDOW) == 9.0
-    assert model_fit_update(1.0, 3.0, 1.0, 5.0 * MODEL_FIT_WINDOW) == 9.0
-    assert model_fit_update(1.0, 3.0, 9.0, 0.25 * MODEL_FIT_WINDOW) == pytest.approx(1.0)
-    assert model_fit_update(2.0, 0.0, 1.0, 0.5 * MODEL_FIT_WINDOW) == pytest.approx(1.0)
-    assert (model_trust(0.2), model_trust(1.0), model_trust(7.5)) == (1.0, 1.0, 7.5)
+    window = MODEL_FIT_WINDOW
+    assert innovation_fit(1.0, 3.0, 1.0, window, window) == 9.0
+    assert innovation_fit(1.0, 3.0, 1.0, 5.0 * window, window) == 9.0
+    assert innovation_fit(1.0, 3.0, 9.0, 0.25 * window, window) == pytest.approx(1.0)
+    assert innovation_fit(2.0, 0.0, 1.0, 0.5 * window, window) == pytest.approx(1.0)
+    assert (fit_scale(0.2), fit_scale(1.0), fit_scale(7.5)) == (1.0, 1.0, 7.5)
 
 
 def test_a_held_frame_is_predicted_not_measured():

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import functools
 
+from truck_contract.algebra import fmax, fmin
+
 
 def packed_index(n: int, i: int, j: int) -> int:
     """The position of P[i][j] (either triangle) in the packed upper triangle of an n x n matrix."""
@@ -69,6 +71,21 @@ def kalman_scalar_update(x: tuple, P: tuple, PH, s, innovation) -> tuple[tuple, 
     if update is None:
         update = _UPDATES[len(x)] = _compiled_update(len(x))
     return update(x, P, PH, s, innovation)
+
+
+def innovation_fit(fit, innovation, variance, elapsed, window):
+    """A filter's check of its own model (docs/method.md 4.7, 5.8): the exponential mean over `window` [s] of the
+    normalised innovation squared, innovation^2 / variance with `variance` the innovation's predicted variance
+    at the noises as set, `elapsed` [s] after the last measurement. It is 1 on average where the model and its
+    noises are the measurements'."""
+    weight = fmin(elapsed / window, 1.0)
+    return fit + weight * ((innovation * innovation) / variance - fit)
+
+
+def fit_scale(fit):
+    """How many times its noise a filter that checks its model takes (`innovation_fit`) [-]: the mean normalised
+    innovation squared where it is over 1, 1 otherwise."""
+    return fmax(fit, 1.0)
 
 
 def kalman_scalar_measurement(x: tuple, P: tuple, measurement: Measurement, H: tuple, z, noise_variance

@@ -19,9 +19,10 @@ from __future__ import annotations
 
 from typing import Annotated, NamedTuple
 
-from truck_contract.algebra import branch, fmax, fmin
+from truck_contract.algebra import branch
 
-from .kalman import ONE, Measurement, TransitionShape, kalman_predict, kalman_scalar_update
+from .kalman import (ONE, Measurement, TransitionShape, fit_scale, innovation_fit, kalman_innovation, kalman_predict,
+                     kalman_scalar_update)
 from .tuning import BALANCE_FIT_WINDOW, START_RATE_DEVIATION
 
 
@@ -70,12 +71,11 @@ def lateral_filter_step(k: LateralFilterState, h: float, force: float, load: flo
     def updated():
         p = lateral_filter_predict(k, h, q)
         # the measurement z = load mu + noise, its noise variance as the balance's innovations show it
-        inflated = r * fmax(k.balance_fit, 1.0)  # N2
-        PH, variance, innovation = _FORCE.innovation((p.ratio, p.rate), p.P, (load,), force, inflated)
+        inflated = r * fit_scale(k.balance_fit)  # N2
+        PH, variance, innovation = kalman_innovation((p.ratio, p.rate), p.P, _FORCE, (load,), force, inflated)
         (ratio, rate), P = kalman_scalar_update((p.ratio, p.rate), p.P, PH, variance, innovation)
         # the check, on the innovation's variance at the noise as set
-        weight = fmin(h / BALANCE_FIT_WINDOW, 1.0)
-        fit = k.balance_fit + weight * ((innovation * innovation) / ((variance - inflated) + r) - k.balance_fit)
+        fit = innovation_fit(k.balance_fit, innovation, (variance - inflated) + r, h, BALANCE_FIT_WINDOW)
         return LateralFilterState(1.0, ratio, rate, P, fit), load * ratio
 
     return branch(k.initialised != 0.0, lambda: branch(h > 0.0, updated, lambda: (k, load * k.ratio)), started)

@@ -41,10 +41,10 @@ from __future__ import annotations
 
 from typing import Annotated, NamedTuple
 
-from truck_contract.algebra import branch, fmax, fmin, logical_and, select
+from truck_contract.algebra import branch, fmax, logical_and, select
 from truck_contract.constants import GRAVITY
 
-from .kalman import ONE, TransitionShape, kalman_predict, kalman_scalar_update
+from .kalman import ONE, TransitionShape, fit_scale, innovation_fit, kalman_predict, kalman_scalar_update
 from .observers import is_held_frame
 from .settings import KalmanDifferentiator, WheelModel
 from .tuning import (INITIAL_FORCE_RATE, INITIAL_FORCE_SHARE, INITIAL_OFFSET_SHARE, MIN_LOAD_SHARE, MODEL_FIT_WINDOW,
@@ -156,7 +156,7 @@ def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float
     """x = Phi x + (input), P = Phi P Phi^T + Q, the trapezoidal rule over h [s] at the axle's torque
     [N.m], a_x [m/s2], the axle load [N] and the speed [m/s]; `constants` from `wheel_constants`,
     `model` noise_T [N.m], q_wheel_model [1/s3] and q_wheel_model_bias [1/s] (per squared axle load);
-    `trust` [-] >= 1 scales q_wheel_model up where the model does not fit (`model_trust`)."""
+    `trust` [-] >= 1 scales q_wheel_model up where the model does not fit (`kalman.fit_scale`)."""
     inverse_inertia, inverse_radius, _, stiffness_per_load, inverse_sigma, half_radius_over_inertia = constants
     w = stiffness_per_load * select(load > 0.0, load, 0.0)  # w_n^2 [1/s2]; no load, no tyre stiffness
     half_hd = (0.5 * h) * (fmax(abs(speed), TYRE_MODEL_MIN_SPEED) * inverse_sigma)  # h d / 2, d = 2 zeta w_n [1/s]
@@ -186,19 +186,6 @@ def wheel_filter_predict(x: tuple, P: tuple, h: float, torque: float, a_x: float
     return kalman_predict(x, P, _TRANSITION, ((ONE, f1, f2, f3), (a, c, a_b), (e, b, -e)), Q, moved)
 
 
-def model_trust(model_fit: float) -> float:
-    """How much more process noise the tyre model takes [-]: its mean normalised innovation squared where that
-    is over 1, its expected value when the model fits (4.7); 1 otherwise."""
-    return fmax(model_fit, 1.0)
-
-
-def model_fit_update(model_fit: float, innovation: float, variance: float, elapsed: float) -> float:
-    """The mean of the normalised innovation squared, innovation^2 / variance ([rad/s]^2 over its predicted
-    variance), exponentially over MODEL_FIT_WINDOW, after `elapsed` [s] since the last new frame."""
-    weight = fmin(elapsed / MODEL_FIT_WINDOW, 1.0)
-    return model_fit + weight * ((innovation * innovation) / variance - model_fit)
-
-
 def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float, a_x: float, load: float,
                       speed: float, axle: WheelAxle, model: WheelModel,
                       kalman: KalmanDifferentiator) -> tuple[WheelFilterState, float]:
@@ -220,7 +207,7 @@ def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float
 
     def predicted():
         x, P = wheel_filter_follow_load(k.x, k.P, load, k.last_load)
-        x, P = wheel_filter_predict(x, P, h, torque, a_x, load, speed, constants, model, model_trust(k.model_fit))
+        x, P = wheel_filter_predict(x, P, h, torque, a_x, load, speed, constants, model, fit_scale(k.model_fit))
         held_time = k.held_time + h
         return branch(is_held_frame(omega, k.last_measurement, held_time, kalman.hold_max),
                       lambda: WheelFilterState(1.0, x, P, k.last_measurement, held_time, load, k.model_fit),  # held
@@ -231,7 +218,7 @@ def wheel_filter_step(k: WheelFilterState, h: float, omega: float, torque: float
         innovation, variance = omega - x[0], P[0] + speed_variance
         x, P = kalman_scalar_update(x, P, P[0:STATE_COUNT], variance, innovation)
         return WheelFilterState(1.0, x, P, omega, 0.0, load,
-                                model_fit_update(k.model_fit, innovation, variance, frame_time))
+                                innovation_fit(k.model_fit, innovation, variance, frame_time, MODEL_FIT_WINDOW))
 
     state = branch(k.initialised != 0.0, lambda: branch(h > 0.0, predicted, lambda: k), started)
     return state, (torque - wheel_radius * state.x[1]) * constants[0]
