@@ -32,11 +32,17 @@ from .settings import PayloadAdaptation
 from .tuning import INERTIA_FLOOR, MASS_RANGE, OFFSET_LIMIT
 
 
-def static_spring_loads(vehicle: VehicleParameters) -> tuple[float, float]:
-    """The front and rear spring force sums [N] of the parameters' static axle loads."""
+def static_axle_loads(vehicle: VehicleParameters) -> tuple[float, float]:
+    """The parameters' static axle loads, front and rear [N]."""
     weight = vehicle.m * GRAVITY
     front_load = weight * vehicle.front_axle_share  # N
-    return front_load - vehicle.m_a_f * GRAVITY, weight - front_load - vehicle.m_a_r * GRAVITY
+    return front_load, weight - front_load
+
+
+def static_spring_loads(vehicle: VehicleParameters) -> tuple[float, float]:
+    """The front and rear spring force sums [N] of the parameters' static axle loads."""
+    front_load, rear_load = static_axle_loads(vehicle)
+    return front_load - vehicle.m_a_f * GRAVITY, rear_load - vehicle.m_a_r * GRAVITY
 
 
 def payload_roll_lever(vehicle: VehicleParameters, m: float) -> float:

@@ -50,7 +50,8 @@ def lateral_forces_lateral_mode(p: VehicleParameters, delta, F_x_f, a_y, yaw_acc
     rolls (the accelerometer on the body reads its roll acceleration, the axles do not; section 5.2).
     `axle_roll_forces` (front, rear) [N]: what each axle's own roll about its roll centre adds to its lateral
     inertia (`axle_roll_lateral_force`), at the axle's position. `yaw_moment` [N.m]: the tyres' yaw moment
-    besides that of the axles' lateral forces (`vehicle_model.twin_scrub_moment`).
+    besides that of the axles' lateral forces (`vehicle_model.twin_scrub_moment`,
+    `vehicle_model.wheel_difference_moment`).
     """
     s, c = sin_cos(delta)
     front_x_lateral = F_x_f * s                  # body-y part of the front longitudinal force [N]

@@ -42,10 +42,10 @@ from __future__ import annotations
 from typing import Annotated, NamedTuple
 
 from truck_contract.algebra import branch, fmax, logical_and, select
-from truck_contract.constants import GRAVITY
 
 from .kalman import ONE, TransitionShape, fit_scale, innovation_fit, kalman_predict, kalman_scalar_update
 from .observers import is_held_frame
+from .payload import static_axle_loads
 from .settings import KalmanDifferentiator, WheelModel
 from .tuning import (INITIAL_FORCE_RATE, INITIAL_FORCE_SHARE, INITIAL_OFFSET_SHARE, MIN_LOAD_SHARE, MODEL_FIT_WINDOW,
                      TYRE_MODEL_MIN_SPEED)
@@ -94,9 +94,7 @@ class WheelAxle(NamedTuple):
 def wheel_axle_constants(vehicle, axle: int) -> WheelAxle:
     """The `WheelAxle` of the front (axle 0) or the rear (axle 1) axle."""
     wheel_inertia, wheel_radius, slip_stiffness, relaxation_length = wheel_axle(vehicle, axle)
-    front_load = vehicle.m * GRAVITY * vehicle.front_axle_share  # N, the parameters' static axle loads
-    static_load = front_load if axle == 0 else vehicle.m * GRAVITY - front_load
-    return WheelAxle(wheel_radius, static_load,
+    return WheelAxle(wheel_radius, static_axle_loads(vehicle)[axle],
                      *wheel_constants(wheel_inertia, wheel_radius, slip_stiffness, relaxation_length))
 
 

@@ -61,7 +61,7 @@ def wheel_difference_moment(f_rr, l_t_f, l_t_r, delta, F_y_f, F_z_fl, F_z_fr, F_
 
 def body_accelerations(p: VehicleParameters, delta, F_x_f, F_x_r, F_y_f, F_y_r, yaw_moment=0.0):
     """Section 3.1: (a_x [m/s2], a_y [m/s2], yaw acceleration [rad/s2]) from the axle forces [N] and the tyres'
-    yaw moment besides theirs [N.m] (`twin_scrub_moment`)."""
+    yaw moment besides theirs [N.m] (`twin_scrub_moment`, `wheel_difference_moment`)."""
     s, c = sin_cos(delta)
     front_x = F_x_f * c - F_y_f * s   # front axle force in body x [N]
     front_y = F_x_f * s + F_y_f * c   # front axle force in body y [N]
